@@ -1,0 +1,1 @@
+"""Contact localization: where on the robot body each collision happened."""

@@ -1,0 +1,1 @@
+"""Compensation and collision detection on the external wrench of a whole session."""

@@ -1,0 +1,1 @@
+"""Exporters: CSV/Markdown tables, parquet frame tables and rerun recordings."""

@@ -1,0 +1,1 @@
+"""Readers: normalize recordings (MCAP) into one columnar frame table."""

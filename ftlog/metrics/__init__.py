@@ -1,0 +1,1 @@
+"""Scoring against ground truth: position and force errors, the accuracy factor."""

@@ -1,0 +1,1 @@
+"""Simulated sessions with known ground truth (optional extra ftlog[sim], Pinocchio physics)."""

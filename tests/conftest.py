@@ -1,0 +1,28 @@
+"""Shared test helpers."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+DATA = Path(__file__).parent / "data"
+ROOT = Path(__file__).parent.parent
+
+
+def with_base_sensor(urdf_text: str, child: str, xyz: str = "0.01 -0.02 0.03",
+                     rpy: str = "0.1 -0.2 0.3") -> str:
+    """Put a massless ``ft_sensor`` root link under ``child`` (the URDF's root) with a
+    non-trivial pose, as a base-mounted F/T sensor."""
+    extra = (
+        '<link name="ft_sensor"/>'
+        f'<joint name="ft_sensor_mount" type="fixed"><parent link="ft_sensor"/>'
+        f'<child link="{child}"/><origin xyz="{xyz}" rpy="{rpy}"/></joint>'
+    )
+    return re.sub(r"(<robot[^>]*>)", lambda m: m.group(1) + extra, urdf_text, count=1)
+
+
+@pytest.fixture(scope="session")
+def data_dir() -> Path:
+    return DATA

@@ -1,0 +1,109 @@
+"""The batch base wrench against Pinocchio's RNEA (an independent implementation)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ftlog.dynamics.model import G0, build_model
+from ftlog.dynamics.rnea import link_poses, sensor_wrench
+from ftlog.dynamics.urdf import parse_urdf
+
+from .conftest import DATA, ROOT, with_base_sensor
+
+pin = pytest.importorskip("pinocchio")
+
+CASES = {
+    "ur5": (DATA / "ur5_robot.urdf", "world"),
+    "panda": (DATA / "panda.urdf", "panda_link0"),
+}
+
+
+def _pin_model(text: str):  # type: ignore[no-untyped-def]
+    model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
+    model.gravity.linear = np.array([0.0, 0.0, -G0])
+    return model
+
+
+def _pin_base_wrench(pmodel, names, q, dq, ddq):  # type: ignore[no-untyped-def]
+    """Reading of a sensor at the free-flyer root: minus the wrench needed to hold the robot."""
+    data = pmodel.createData()
+    out = np.empty((len(q), 6))
+    qi = [pmodel.joints[pmodel.getJointId(n)].idx_q for n in names]
+    vi = [pmodel.joints[pmodel.getJointId(n)].idx_v for n in names]
+    for k in range(len(q)):
+        qq = pin.neutral(pmodel)
+        vv = np.zeros(pmodel.nv)
+        aa = np.zeros(pmodel.nv)
+        qq[qi] = q[k]
+        vv[vi] = dq[k]
+        aa[vi] = ddq[k]
+        tau = pin.rnea(pmodel, data, qq, vv, aa)
+        out[k] = -tau[:6]
+    return out
+
+
+def _random_states(model, n, rng):  # type: ignore[no-untyped-def]
+    nj = model.n_joints
+    q = rng.uniform(-np.pi, np.pi, (n, nj))
+    for i, jn in enumerate(model.joint_names):
+        j = model.urdf.joints[jn]
+        if j.type == "prismatic":
+            q[:, i] = rng.uniform(j.lower, j.upper, n)
+    return q, rng.normal(0, 2.0, (n, nj)), rng.normal(0, 5.0, (n, nj))
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_base_wrench_matches_pinocchio(name: str) -> None:
+    path, root = CASES[name]
+    text = with_base_sensor(path.read_text(), root)
+    model = build_model(parse_urdf(text), "ft_sensor")
+    rng = np.random.default_rng(7)
+    q, dq, ddq = _random_states(model, 200, rng)
+    ours = sensor_wrench(model, q, dq, ddq, block=37)  # odd block: exercises block edges
+    ref = _pin_base_wrench(_pin_model(text), model.joint_names, q, dq, ddq)
+    scale = np.linalg.norm(ref, axis=1, keepdims=True)
+    assert np.max(np.abs(ours - ref) / scale) < 1e-9
+
+
+def test_paper_arm_matches_pinocchio() -> None:
+    text = (ROOT / "fixtures" / "paper_3dof.urdf").read_text()
+    model = build_model(parse_urdf(text), "ft_sensor")
+    rng = np.random.default_rng(3)
+    q, dq, ddq = _random_states(model, 100, rng)
+    ours = sensor_wrench(model, q, dq, ddq)
+    ref = _pin_base_wrench(_pin_model(text), model.joint_names, q, dq, ddq)
+    scale = np.linalg.norm(ref, axis=1, keepdims=True)
+    assert np.max(np.abs(ours - ref) / scale) < 1e-9
+
+
+def test_static_weight_at_rest() -> None:
+    """At rest the reading is the robot's weight, pointing down, whatever the pose."""
+    text = with_base_sensor((DATA / "ur5_robot.urdf").read_text(), "world", rpy="0 0 0",
+                            xyz="0 0 0")
+    urdf = parse_urdf(text)
+    model = build_model(urdf, "ft_sensor")
+    mass = sum(lk.inertial.mass for lk in urdf.links.values() if lk.inertial)
+    q = np.random.default_rng(1).uniform(-3, 3, (10, model.n_joints))
+    w = sensor_wrench(model, q, np.zeros_like(q), np.zeros_like(q))
+    np.testing.assert_allclose(w[:, :3], np.tile([0, 0, -mass * G0], (10, 1)), atol=1e-9)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_link_poses_match_pinocchio(name: str) -> None:
+    path, root = CASES[name]
+    text = with_base_sensor(path.read_text(), root)
+    model = build_model(parse_urdf(text), "ft_sensor")
+    pm = _pin_model(text)
+    data = pm.createData()
+    q, _, _ = _random_states(model, 20, np.random.default_rng(5))
+    poses = link_poses(model, q)
+    qi = [pm.joints[pm.getJointId(n)].idx_q for n in model.joint_names]
+    for k in range(len(q)):
+        qq = pin.neutral(pm)
+        qq[qi] = q[k]
+        pin.framesForwardKinematics(pm, data, qq)
+        for ln, (r, p) in poses.items():
+            fid = pm.getFrameId(ln)
+            np.testing.assert_allclose(r[k], data.oMf[fid].rotation, atol=1e-12)
+            np.testing.assert_allclose(p[k], data.oMf[fid].translation, atol=1e-12)
