@@ -67,7 +67,7 @@ def test_base_wrench_matches_pinocchio(name: str) -> None:
 
 
 def test_paper_arm_matches_pinocchio() -> None:
-    text = (ROOT / "fixtures" / "paper_3dof.urdf").read_text()
+    text = (ROOT / "ftlog" / "data" / "paper_3dof.urdf").read_text()
     model = build_model(parse_urdf(text), "ft_sensor")
     rng = np.random.default_rng(3)
     q, dq, ddq = _random_states(model, 100, rng)

@@ -1,0 +1,188 @@
+"""``ftlog`` command line: argument parsing and one place that turns errors into exit codes.
+
+Exit codes (as the mcap CLI): 0 ok, 1 error, 2 usage, 3 finished with data loss or warnings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from ftlog import __version__
+from ftlog.errors import FtlogError
+
+EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_WARNINGS = 0, 1, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        print(f"ftlog: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+def _window(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START:END in seconds, got {text!r}") from None
+    if not b > a >= 0:
+        raise argparse.ArgumentTypeError(f"expected 0 <= START < END, got {text!r}")
+    return a, b
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+    return v
+
+
+ANALYZE_EXAMPLE = """\
+example:
+  ftlog analyze fixtures/moving_6dof.mcap --out reports/moving_6dof
+  rerun reports/moving_6dof/session.rrd
+"""
+SIMULATE_EXAMPLE = """\
+example:
+  ftlog simulate moving-6dof --out session.mcap --seed 3
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="ftlog", description="Collisions from six-axis F/T sensor recordings.")
+    p.add_argument("--version", action="version", version=f"ftlog {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    a = sub.add_parser(
+        "analyze", help="compensate, detect, localize and report one session",
+        description="Analyze a ROS 2 MCAP session: compensate the F/T sensor for the robot's "
+        "gravity and motion, detect collisions, localize them on the robot body, score them "
+        "against ground truth when the session carries it, and write events.csv, errors.csv, "
+        "frames.parquet, report.md and session.rrd.",
+        epilog=ANALYZE_EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    a.add_argument("session", type=Path, help="the recording (.mcap)")
+    a.add_argument("--out", type=Path, help="output folder (default reports/<session stem>/)")
+    a.add_argument("--urdf", type=Path, help="robot model (wins over /robot_description)")
+    a.add_argument("--wrench-topic", help="WrenchStamped topic (default: the only one)")
+    a.add_argument("--joints-topic", help="JointState topic (default: the only one)")
+    a.add_argument("--sensor-frame", help="URDF link of the sensor (default: header.frame_id)")
+    a.add_argument("--bias", choices=("interpolated", "first"), default="interpolated",
+                   help="tare from every rest window, interpolated in time (default), or "
+                   "from the first only (the paper)")
+    a.add_argument("--bias-window", type=_window, metavar="START:END",
+                   help="tare window, seconds from the session start (robot at rest, free)")
+    a.add_argument("--on-threshold", type=_positive, metavar="N",
+                   help="detection on level, N (default: from the noise)")
+    a.add_argument("--off-threshold", type=_positive, metavar="N",
+                   help="detection off level, N (default: half the on level)")
+    a.add_argument("--min-duration", type=_positive, default=0.02, metavar="S",
+                   help="shortest event, s (default 0.02)")
+    a.add_argument("--merge-gap", type=_positive, default=0.03, metavar="S",
+                   help="events closer than this merge, s (default 0.03)")
+    a.add_argument("--accel-window", type=_positive, default=0.06, metavar="S",
+                   help="Savitzky–Golay window for accelerations, s (default 0.06)")
+    a.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
+    a.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+
+    s = sub.add_parser(
+        "simulate", help="write a simulated session with its ground truth",
+        description="Simulate a session with Pinocchio physics (pip install 'ftlog[sim]') and "
+        "write it as ROS 2 MCAP with /robot_description and the ground truth in the "
+        "metadata record ftlog.ground_truth.",
+        epilog=SIMULATE_EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    s.add_argument("scenario", help="moving-6dof or free-6dof")
+    s.add_argument("--out", type=Path, required=True, help="the .mcap to write")
+    s.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    s.add_argument("--duration", type=_positive, metavar="S", help="session length, s")
+    s.add_argument("--mass-error", type=float, default=0.0,
+                   help="relative std of link masses of the generating robot (model error)")
+    s.add_argument("--com-error", type=float, default=0.0, metavar="M",
+                   help="std of centre-of-mass coordinates of the generating robot, m")
+    return p
+
+
+def _progress(quiet: bool):  # type: ignore[no-untyped-def]
+    if quiet:
+        return None
+    return lambda msg: print(f"ftlog: {msg}", file=sys.stderr, flush=True)
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from ftlog.detect.events import DetectionSettings
+    from ftlog.export.session import write_outputs
+    from ftlog.pipeline import AnalyzeOptions, analyze
+
+    opts = AnalyzeOptions(
+        urdf=args.urdf, wrench_topic=args.wrench_topic, joints_topic=args.joints_topic,
+        sensor_frame=args.sensor_frame, bias_mode=args.bias, bias_window_s=args.bias_window,
+        accel_window_s=args.accel_window,
+        detection=DetectionSettings(on_n=args.on_threshold, off_n=args.off_threshold,
+                                    min_duration_s=args.min_duration, merge_s=args.merge_gap),
+    )
+    result = analyze(args.session, opts, _progress(args.quiet))
+    out = args.out or Path("reports") / args.session.stem
+    write_outputs(result, out, rrd=not args.no_rrd)
+    for w in result.warnings:
+        print(f"ftlog: warning: {w}", file=sys.stderr)
+    n_loc = sum(e.loc.localized for e in result.events)
+    r = result.residual
+    line = (f"ftlog: {args.session.name}: {len(result.events)} events ({n_loc} localized), "
+            f"residual RMS {r.force_rms_n:.3g} N / {r.moment_rms_nm:.3g} N·m")
+    if result.score is not None:
+        med = result.score.medians()
+        line += (f"; truth: {result.score.n_found}/{len(result.score.contacts)} found, "
+                 f"{len(result.score.false_events)} false, median error "
+                 f"{med['pos_err_m'] * 1e3:.2f} mm / {med['force_pct']:.2f} %")
+    print(f"{line}; outputs in {out}", file=sys.stderr)
+    return EXIT_WARNINGS if result.warnings else EXIT_OK
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from ftlog.sim.scenarios import run_scenario
+
+    opts: dict[str, object] = {}
+    if args.seed is not None:
+        opts["seed"] = args.seed
+    if args.duration is not None:
+        opts["duration_s"] = args.duration
+    if args.mass_error:
+        opts["mass_error"] = args.mass_error
+    if args.com_error:
+        opts["com_error_m"] = args.com_error
+    truth = run_scenario(args.scenario, args.out, **opts)
+    print(f"ftlog: wrote {args.out}: {truth['duration_s']:g} s, "
+          f"{len(truth['contacts'])} contacts", file=sys.stderr)
+    return EXIT_OK
+
+
+COMMANDS = {"analyze": cmd_analyze, "simulate": cmd_simulate}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (the console script exits with it)."""
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except FtlogError as exc:
+        print(f"ftlog: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("ftlog: error: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug, not a bad input: still one line, unless debugging
+        if os.environ.get("FTLOG_DEBUG"):
+            raise
+        print(f"ftlog: error: internal error ({type(exc).__name__}: {exc}); "
+              "rerun with FTLOG_DEBUG=1 for a traceback and please report it", file=sys.stderr)
+        return EXIT_ERROR
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,242 @@
+"""Where a contact is: intersect the lines of action in each candidate link's frame.
+
+Each frame k of a contact gives a line of action (Eq. 3): the points P (sensor frame) with
+``P × F_k = M_k``. The contact point is fixed on a link, not in the sensor frame, so with
+``P = R_k p + t_k`` (``sensor_T_link`` at frame k) every frame gives two independent linear
+equations in the link-frame point ``p``::
+
+    -[F_k]× R_k p = M_k - t_k × F_k
+
+Stacked over the frames and solved by least squares, this weights each frame by what it
+knows: the moment residual's noise (sensor moment noise plus lever arm times force noise) is
+the same in every frame, while the constraint a frame puts on ``p`` grows with |F_k|. The
+distance of line k from the point is its moment residual divided by |F_k|.
+
+The link is chosen from the residuals (on a moving robot only the true body — and bodies
+that did not move relative to it during the contact — make the lines meet) and then from
+geometry: among the bodies whose residual is within ``tie_factor`` of the best, the one
+whose links (collision shapes, else skeleton) come closest to the point. A contact whose
+lines are near-parallel in the chosen frame (the point is unknown along them) is reported
+unlocalized instead of as a wrong point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftlog.contact.geometry import distance_to_link
+from ftlog.dynamics.model import RobotModel
+from ftlog.dynamics.rnea import link_poses
+from ftlog.dynamics.urdf import Urdf
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LocalizeSettings:
+    """Options of the default (link-frame least-squares) method."""
+
+    min_fraction: float = 0.3  # frames whose |F| is at least this fraction of the peak's
+    max_frames: int = 600
+    tie_factor: float = 1.5
+    tie_abs_m: float = 5e-4
+    min_cond: float = 0.005  # ≈ 0.3° of spread between the lines
+    max_sigma_m: float = 0.02
+
+
+@dataclass
+class Candidate:
+    """One body's fit."""
+
+    link: str
+    body: int
+    p_body: F64
+    residual_m: float
+    cond: float
+    sigma_m: float
+    distance_m: float
+
+
+@dataclass
+class Localization:
+    """The localization of one event.
+
+    Attributes
+    ----------
+    link : str or None
+        The link the contact is on (None when unlocalized).
+    p_link : ndarray, shape (3,)
+        Contact point in ``link``'s frame, m (NaN when unlocalized).
+    p_sensor : ndarray, shape (3,)
+        Contact point in the sensor frame at the peak frame, m (NaN when unlocalized).
+    residual_m : float
+        RMS distance of the lines of action from the point.
+    cond : float
+        Smallest over largest singular value of the line-direction matrix (≈ the angular
+        spread of the lines, rad); near 0 for near-parallel lines.
+    sigma_m : float
+        Largest standard deviation of the point from the fit's residuals.
+    """
+
+    link: str | None
+    p_link: F64
+    p_sensor: F64
+    residual_m: float
+    cond: float
+    sigma_m: float
+    n_frames: int
+    localized: bool
+    reason: str = ""
+    candidates: list[Candidate] = field(default_factory=list)
+
+
+def skew(v: F64) -> F64:
+    """Cross-product matrices of vectors ``v`` of shape (K, 3): shape (K, 3, 3)."""
+    z = np.zeros(len(v))
+    return np.stack(
+        [np.stack([z, -v[:, 2], v[:, 1]], 1), np.stack([v[:, 2], z, -v[:, 0]], 1),
+         np.stack([-v[:, 1], v[:, 0], z], 1)], 1)
+
+
+def fit_point(
+    force: F64, moment: F64, rot: F64, trans: F64, sigma_f: float, sigma_m: float,
+    iterations: int = 3,
+) -> tuple[F64, float, float, float]:
+    """Generalized least-squares point fixed in a moving frame, from lines of action.
+
+    With measurement noise δF (σ_f per axis) and δM (σ_m per axis), the residual
+    ``M_k − P_k × F_k`` of frame k has covariance ``σ_m² I + σ_f² (|P_k|² I − P_k P_kᵀ)``:
+    along ``P_k`` only the moment noise, across it also the force noise times the lever arm
+    (at 0.7 m, 14× the moment noise of a typical sensor). The fit starts from ordinary least
+    squares and re-weights each frame by that covariance (``iterations`` times).
+
+    Parameters
+    ----------
+    force, moment : ndarray, shape (K, 3)
+        External wrench per frame, sensor frame.
+    rot, trans : ndarray, shapes (K, 3, 3) and (K, 3)
+        ``sensor_T_frame`` per frame.
+    sigma_f, sigma_m : float
+        Noise per axis of the external force (N) and moment (N·m).
+
+    Returns
+    -------
+    p : ndarray, shape (3,)
+        The point in the moving frame.
+    residual_m : float
+        RMS distance of the lines of action from the point.
+    cond : float
+        Smallest over largest singular value of the stacked unit line-direction matrices.
+    sigma_m : float
+        Largest standard deviation of ``p`` (from the weighted fit's covariance).
+    """
+    fn = np.linalg.norm(force, axis=1)
+    a = -skew(force) @ rot  # (K, 3, 3)
+    b = moment - np.cross(trans, force)
+    a_n = (a / fn[:, None, None]).reshape(-1, 3)
+    b_n = (b / fn[:, None]).reshape(-1)
+    p, *_ = np.linalg.lstsq(a_n, b_n, rcond=None)
+    sm = max(sigma_m, 1e-9)
+    aw, bw = a_n, b_n
+    for _ in range(iterations):
+        pk = np.einsum("kij,j->ki", rot, p) + trans
+        n2 = np.sum(pk * pk, axis=1)
+        u = pk / np.sqrt(np.maximum(n2, 1e-18))[:, None]
+        w_par = 1.0 / sm
+        w_perp = 1.0 / np.sqrt(sm**2 + sigma_f**2 * n2)
+        w = w_perp[:, None, None] * np.eye(3)[None] + (w_par - w_perp)[:, None, None] * (
+            u[:, :, None] * u[:, None, :])
+        aw = (w @ a).reshape(-1, 3)
+        bw = np.einsum("kij,kj->ki", w, b).reshape(-1)
+        p, *_ = np.linalg.lstsq(aw, bw, rcond=None)
+    k = len(force)
+    r = a_n @ p - b_n
+    resid = float(np.sqrt(np.sum(r**2) / k))
+    s = np.linalg.svd(a_n, compute_uv=False)
+    cond = float(s[-1] / s[0]) if s[0] > 0 else 0.0
+    rw = aw @ p - bw
+    dof = max(1, 2 * k - 3)
+    cov = np.linalg.pinv(aw.T @ aw) * max(1.0, float(np.sum(rw**2)) / dof)
+    sigma = float(np.sqrt(max(np.linalg.eigvalsh(cov).max(), 0.0)))
+    return p, resid, cond, sigma
+
+
+def _substantial(urdf: Urdf, link: str) -> bool:
+    lk = urdf.links[link]
+    if any(g.kind != "mesh" for g in lk.collisions):
+        return True
+    if lk.inertial is not None and lk.inertial.mass > 0:
+        return True
+    return any(
+        np.linalg.norm(urdf.joints[j].parent_T_joint.translation) > 1e-6
+        for j in urdf.child_joints.get(link, [])
+    )
+
+
+def _nearest_link(model: RobotModel, body: int, p_body: F64) -> tuple[str, float]:
+    links = model.bodies[body].body_T_link
+    best = (model.bodies[body].frame, float("inf"))
+    for ln, pose in links.items():
+        if not _substantial(model.urdf, ln):
+            continue
+        p_l = pose.rotation.T @ (p_body - pose.translation)
+        d, _ = distance_to_link(model.urdf, ln, p_l)
+        if d < best[1]:
+            best = (ln, d)
+    return best
+
+
+def localize(
+    model: RobotModel, q: F64, force: F64, moment: F64, peak: int, settings: LocalizeSettings,
+    sigma_f: float = 0.2, sigma_m: float = 0.01,
+) -> Localization:
+    """Localize one contact from its frames.
+
+    Parameters
+    ----------
+    q : ndarray, shape (K, J)
+        Joint positions of the event's frames.
+    force, moment : ndarray, shape (K, 3)
+        External wrench of those frames, sensor frame.
+    peak : int
+        Index (into the K frames) of the peak.
+    sigma_f, sigma_m : float
+        Noise per axis of the external force (N) and moment (N·m), from collision-free time.
+    """
+    fn = np.linalg.norm(force, axis=1)
+    use = np.flatnonzero(fn >= settings.min_fraction * fn[peak])
+    if use.size > settings.max_frames:
+        use = use[np.linspace(0, use.size - 1, settings.max_frames).round().astype(int)]
+    nan3 = np.full(3, np.nan)
+    if use.size < 2:
+        return Localization(None, nan3, nan3, float("nan"), 0.0, float("inf"), int(use.size),
+                            False, "fewer than two loaded frames")
+    frames = [model.bodies[b].frame for b in range(1, len(model.bodies))]
+    qs = np.concatenate((q[use], q[[peak]]))
+    poses = link_poses(model, qs, frames)
+    cands: list[Candidate] = []
+    for b, fr in enumerate(frames, start=1):
+        r, t = poses[fr]
+        p, resid, cond, sigma = fit_point(force[use], moment[use], r[:-1], t[:-1], sigma_f, sigma_m)
+        link, dist = _nearest_link(model, b, p)
+        pose = model.bodies[b].body_T_link[link]
+        p_l = pose.rotation.T @ (p - pose.translation)
+        cands.append(Candidate(link, b, p_l, resid, cond, sigma, dist))
+    best_res = min(c.residual_m for c in cands)
+    tied = [c for c in cands
+            if c.residual_m <= best_res * settings.tie_factor + settings.tie_abs_m]
+    chosen = min(tied, key=lambda c: (c.distance_m, c.residual_m))
+    r, t = poses[frames[chosen.body - 1]]
+    pose = model.bodies[chosen.body].body_T_link[chosen.link]
+    p_body = pose.rotation @ chosen.p_body + pose.translation
+    p_sensor = r[-1] @ p_body + t[-1]
+    ok = chosen.cond >= settings.min_cond and chosen.sigma_m <= settings.max_sigma_m
+    reason = "" if ok else (
+        f"lines of action near-parallel (cond {chosen.cond:.3g}, sigma {chosen.sigma_m:.3g} m)")
+    return Localization(
+        chosen.link if ok else None, chosen.p_body if ok else nan3, p_sensor if ok else nan3,
+        chosen.residual_m, chosen.cond, chosen.sigma_m, int(use.size), ok, reason, cands,
+    )

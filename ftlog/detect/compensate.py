@@ -1,0 +1,93 @@
+"""Compensation (Eq. 33): external = measured − predicted − sensor bias.
+
+The bias (tare) is estimated where the robot is at rest and free. By default every rest
+window of the session is used and the bias is interpolated linearly in time between them
+(constant before the first and after the last), which follows a slow drift; with one window
+(or ``mode="first"``, the paper's single tare) it is constant. A window can also be given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftlog.errors import AnalysisError
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class BiasEstimate:
+    """The tare windows used and the bias at each.
+
+    Attributes
+    ----------
+    windows_ns : list of (int, int)
+        Half-open ``[start, end)`` windows, ns.
+    values : ndarray, shape (W, 6)
+        Median of measured − predicted in each window.
+    mode : str
+        ``interpolated`` (several windows), ``single`` (one), ``given`` (the user's window)
+        or ``median`` (no rest window: whole-session median, a fallback).
+    """
+
+    windows_ns: list[tuple[int, int]]
+    values: F64
+    mode: str
+    notes: list[str] = field(default_factory=list)
+
+    def at(self, t_ns: NDArray[np.int64]) -> F64:
+        """Bias at times ``t_ns`` (N,): shape (N, 6)."""
+        if len(self.values) == 1:
+            return np.broadcast_to(self.values[0], (len(t_ns), 6)).copy()
+        centers = np.array([(a + b) / 2 for a, b in self.windows_ns], dtype=np.float64)
+        x = (t_ns - t_ns[0]).astype(np.float64)
+        c = centers - float(t_ns[0])
+        return np.stack([np.interp(x, c, self.values[:, i]) for i in range(6)], axis=1)
+
+
+def rest_windows(
+    t_ns: NDArray[np.int64], dq: F64, ddq: F64, valid: NDArray[np.bool_],
+    min_s: float = 0.5, v_max: float = 0.02, a_max: float = 0.1,
+) -> list[tuple[int, int]]:
+    """Half-open index windows ``[i, j)`` of at least ``min_s`` where every joint is at rest.
+
+    Parameters
+    ----------
+    t_ns : (N,) ; dq, ddq : (N, J) ; valid : (N,)
+    v_max, a_max : rest thresholds, rad/s (m/s) and rad/s² (m/s²)
+    """
+    with np.errstate(invalid="ignore"):
+        still = valid & (np.abs(dq) < v_max).all(1) & (np.abs(ddq) < a_max).all(1)
+    edges = np.diff(np.concatenate(([0], still.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    out = []
+    for a, b in zip(starts, ends, strict=True):
+        if b - a >= 2 and (t_ns[b - 1] - t_ns[a]) >= min_s * 1e9:
+            out.append((int(a), int(b)))
+    return out
+
+
+def estimate_bias(
+    t_ns: NDArray[np.int64], residual: F64, windows: list[tuple[int, int]], mode: str = "interpolated",
+    valid: NDArray[np.bool_] | None = None,
+) -> BiasEstimate:
+    """Bias from ``residual = measured − predicted`` (N, 6) over index ``windows``."""
+    if mode not in ("interpolated", "first", "given"):
+        raise AnalysisError(f"unknown bias mode {mode!r}")
+    notes: list[str] = []
+    if not windows:
+        ok = valid if valid is not None else np.ones(len(t_ns), bool)
+        if not ok.any():
+            raise AnalysisError("no valid frame to estimate the sensor bias from")
+        notes.append("no rest window found: the bias is the median residual of the whole "
+                     "session (give a tare window with --bias-window)")
+        return BiasEstimate([(int(t_ns[0]), int(t_ns[-1]) + 1)],
+                            np.median(residual[ok], axis=0)[None], "median", notes)
+    use = windows[:1] if mode in ("first", "given") else windows
+    vals = np.stack([np.nanmedian(residual[a:b], axis=0) for a, b in use])
+    wins = [(int(t_ns[a]), int(t_ns[b - 1]) + 1) for a, b in use]
+    used = "interpolated" if len(use) > 1 else ("given" if mode == "given" else "single")
+    return BiasEstimate(wins, vals, used, notes)

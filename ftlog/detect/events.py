@@ -1,0 +1,124 @@
+"""Collision detection on the external force magnitude: hysteresis, minimum duration, merging.
+
+The force is first smoothed by a centred moving average of ``smooth_s`` (5 ms: it takes the
+white sensor noise down by √5 and leaves a 150 ms contact untouched). Defaults come from the
+noise itself: ``noise_n`` is the RMS norm of the smoothed force's noise, from the per-axis
+median absolute deviation over the whole session (contacts are a small fraction of it, so
+they barely move a median); the on level is ``max(on_sigma · noise_n, on_min_n)`` and the off
+level half of it. An event starts where |F| rises above the off level on its way to the on
+level and ends where it falls back below the off level (the vectorized equivalent of a
+hysteresis state machine: runs above *off* that contain a sample above *on*). Events closer
+than ``merge_s`` are merged, then events shorter than ``min_duration_s`` dropped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DetectionSettings:
+    """Detection options; ``None`` thresholds are chosen from the noise."""
+
+    on_n: float | None = None
+    off_n: float | None = None
+    on_sigma: float = 6.0
+    on_min_n: float = 1.5
+    min_duration_s: float = 0.02
+    merge_s: float = 0.03
+    smooth_s: float = 0.005
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """The levels in force (N) and the noise figure they came from."""
+
+    on_n: float
+    off_n: float
+    noise_n: float
+    smooth_samples: int
+
+
+@dataclass(frozen=True)
+class Event:
+    """A detected contact: half-open frame index window ``[start, end)`` and its peak."""
+
+    start: int
+    end: int
+    peak: int
+
+
+def moving_average(x: F64, n: int) -> F64:
+    """Centred moving average over ``n`` samples along axis 0 (edges: shorter windows)."""
+    if n <= 1:
+        return x.copy()
+    c = np.cumsum(np.concatenate((np.zeros((1,) + x.shape[1:]), x)), axis=0)
+    h = n // 2
+    idx = np.arange(len(x))
+    lo = np.clip(idx - h, 0, len(x))
+    hi = np.clip(idx + h + 1, 0, len(x))
+    den = (hi - lo).reshape((-1,) + (1,) * (x.ndim - 1))
+    return (c[hi] - c[lo]) / den  # type: ignore[no-any-return]
+
+
+def noise_level(force: F64, ok: NDArray[np.bool_]) -> float:
+    """RMS norm of the noise of ``force`` (N, 3) from each axis' MAD over ``ok`` frames."""
+    f = force[ok]
+    if len(f) == 0:
+        return 0.0
+    mad = np.median(np.abs(f - np.median(f, axis=0)), axis=0) * 1.4826
+    return float(np.sqrt(np.sum(mad**2)))
+
+
+def detect(
+    t_ns: NDArray[np.int64], force: F64, ok: NDArray[np.bool_], settings: DetectionSettings
+) -> tuple[list[Event], Thresholds, F64]:
+    """Find contacts.
+
+    Parameters
+    ----------
+    t_ns : (N,) int64
+    force : (N, 3), external force in the sensor frame
+    ok : (N,) bool, frames that may be analyzed (NaN-free, joint state known)
+
+    Returns
+    -------
+    events : list of Event
+    thresholds : Thresholds
+    magnitude : (N,) smoothed |F|, 0 where not ok
+    """
+    period = float(np.median(np.diff(t_ns))) * 1e-9 if len(t_ns) > 1 else 1e-3
+    n_s = max(1, int(round(settings.smooth_s / period)))
+    f = np.where(ok[:, None], force, 0.0)
+    fs = moving_average(f, n_s)
+    mag = np.where(ok, np.linalg.norm(fs, axis=1), 0.0)
+    noise = noise_level(fs, ok)
+    on = settings.on_n if settings.on_n is not None else max(settings.on_sigma * noise,
+                                                             settings.on_min_n)
+    off = settings.off_n if settings.off_n is not None else 0.5 * on
+    above_off = mag > off
+    edges = np.diff(np.concatenate(([0], above_off.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    if starts.size:
+        # runs above off that reach on
+        cmax = np.maximum.reduceat(mag, starts) if len(mag) else np.array([])
+        keep = cmax > on
+        starts, ends = starts[keep], ends[keep]
+    # merge close events
+    if starts.size > 1:
+        gap = (t_ns[np.minimum(starts[1:], len(t_ns) - 1)] - t_ns[ends[:-1] - 1]) * 1e-9
+        join = gap < settings.merge_s
+        first = np.concatenate(([True], ~join))
+        last = np.concatenate((~join, [True]))
+        starts, ends = starts[first], ends[last]
+    events = []
+    for a, b in zip(starts, ends, strict=True):
+        if (t_ns[b - 1] - t_ns[a]) * 1e-9 < settings.min_duration_s:
+            continue
+        events.append(Event(int(a), int(b), int(a + np.argmax(mag[a:b]))))
+    return events, Thresholds(on, off, noise, n_s), mag

@@ -1,0 +1,31 @@
+"""Write every output of one analysis into a folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ftlog.export.report import write_report
+from ftlog.export.rrd import write_rrd
+from ftlog.export.tables import errors_frame, events_frame, frame_table, write_csv, write_parquet
+from ftlog.pipeline import Analysis
+
+
+def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
+    """``events.csv``, ``errors.csv`` (with ground truth), ``frames.parquet``, ``report.md``
+    and ``session.rrd`` in ``out``; returns the paths written."""
+    written = []
+    ev = events_frame(a)
+    write_csv(ev, out / "events.csv")
+    written.append(out / "events.csv")
+    err = errors_frame(a)
+    if err is not None:
+        write_csv(err, out / "errors.csv")
+        written.append(out / "errors.csv")
+    write_parquet(frame_table(a), out / "frames.parquet")
+    written.append(out / "frames.parquet")
+    write_report(a, ev, err, out / "report.md")
+    written.append(out / "report.md")
+    if rrd:
+        write_rrd(a, out / "session.rrd")
+        written.append(out / "session.rrd")
+    return written

@@ -1,0 +1,132 @@
+"""CSV and parquet tables of an analysis: ``events.csv``, ``errors.csv``, ``frames.parquet``.
+
+Column layouts are documented in ``schemas/events.json``, ``schemas/errors.json`` and
+``schemas/frame_table.json``. Missing values (an unlocalized point, a missed contact) are
+empty cells, never NaN.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+
+from ftlog.export.atomic import atomic_path
+from ftlog.pipeline import Analysis
+
+WRENCH = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
+
+
+def _f(x: float) -> float | None:
+    return None if not np.isfinite(x) else float(x)
+
+
+def events_frame(a: Analysis) -> pl.DataFrame:
+    """One row per detected event (``schemas/events.json``)."""
+    rows: list[dict[str, Any]] = []
+    for ev in a.events:
+        loc = ev.loc
+        row: dict[str, Any] = {
+            "event_id": ev.event_id,
+            "t_start_ns": ev.t_start_ns,
+            "t_end_ns": ev.t_end_ns,
+            "t_peak_ns": ev.t_peak_ns,
+            "duration_s": (ev.t_end_ns - ev.t_start_ns) * 1e-9,
+            "peak_force_n": ev.peak_force_n,
+        }
+        for name, v in zip(WRENCH, np.concatenate((ev.force, ev.moment)), strict=True):
+            row[name] = float(v)
+        for name, v in zip(("px_m", "py_m", "pz_m"), loc.p_sensor, strict=True):
+            row[name] = _f(v)
+        row["link"] = loc.link
+        for name, v in zip(("link_px_m", "link_py_m", "link_pz_m"), loc.p_link, strict=True):
+            row[name] = _f(v)
+        row.update({
+            "residual_m": _f(loc.residual_m),
+            "cond": _f(loc.cond),
+            "sigma_m": _f(loc.sigma_m),
+            "n_frames": loc.n_frames,
+            "localized": loc.localized,
+            "touches_gap": ev.touches_gap,
+            "note": loc.reason,
+        })
+        rows.append(row)
+    schema = {
+        "event_id": pl.Int64, "t_start_ns": pl.Int64, "t_end_ns": pl.Int64, "t_peak_ns": pl.Int64,
+        "duration_s": pl.Float64, "peak_force_n": pl.Float64,
+        **{w: pl.Float64 for w in WRENCH},
+        "px_m": pl.Float64, "py_m": pl.Float64, "pz_m": pl.Float64, "link": pl.String,
+        "link_px_m": pl.Float64, "link_py_m": pl.Float64, "link_pz_m": pl.Float64,
+        "residual_m": pl.Float64, "cond": pl.Float64, "sigma_m": pl.Float64,
+        "n_frames": pl.Int64, "localized": pl.Boolean, "touches_gap": pl.Boolean,
+        "note": pl.String,
+    }
+    return pl.DataFrame(rows, schema=schema, orient="row")
+
+
+def errors_frame(a: Analysis) -> pl.DataFrame | None:
+    """One row per ground-truth contact (``schemas/errors.json``), or None without truth."""
+    if a.score is None:
+        return None
+    rows = []
+    for c in a.score.contacts:
+        t = c.truth
+        e = c.errors
+        ev = a.events[c.event_id] if c.event_id is not None else None
+        rows.append({
+            "contact_id": t["id"],
+            "link_true": t["link"],
+            "t_peak_ns": t["t_peak_ns"],
+            "force_true_n": t["peak_force_n"],
+            "detected": c.event_id is not None,
+            "event_id": c.event_id,
+            "link_est": ev.loc.link if ev is not None else None,
+            "link_ok": c.link_ok,
+            "force_est_n": ev.peak_force_n if ev is not None else None,
+            "force_pct": e.force_pct if e else None,
+            "pos_err_m": e.pos_err_m if e else None,
+            "pos_err_pct": e.pos_err_pct if e else None,
+            "pos_pct_paper": e.pos_pct if e else None,
+            "dpx_m": float(e.pos_abs_m[0]) if e else None,
+            "dpy_m": float(e.pos_abs_m[1]) if e else None,
+            "dpz_m": float(e.pos_abs_m[2]) if e else None,
+            "dfx_n": float(e.force_abs_n[0]) if e else None,
+            "dfy_n": float(e.force_abs_n[1]) if e else None,
+            "dfz_n": float(e.force_abs_n[2]) if e else None,
+            "distance_m": float(np.linalg.norm(t["p_sensor_m"])),
+        })
+    schema = {
+        "contact_id": pl.Int64, "link_true": pl.String, "t_peak_ns": pl.Int64,
+        "force_true_n": pl.Float64, "detected": pl.Boolean, "event_id": pl.Int64,
+        "link_est": pl.String, "link_ok": pl.Boolean, "force_est_n": pl.Float64,
+        "force_pct": pl.Float64, "pos_err_m": pl.Float64, "pos_err_pct": pl.Float64,
+        "pos_pct_paper": pl.Float64, "dpx_m": pl.Float64, "dpy_m": pl.Float64,
+        "dpz_m": pl.Float64, "dfx_n": pl.Float64, "dfy_n": pl.Float64, "dfz_n": pl.Float64,
+        "distance_m": pl.Float64,
+    }
+    return pl.DataFrame(rows, schema=schema, orient="row")
+
+
+def frame_table(a: Analysis) -> pl.DataFrame:
+    """The full frame table (``schemas/frame_table.json``)."""
+    extra: dict[str, Any] = {}
+    for i, c in enumerate(WRENCH):
+        extra["pred_" + c] = a.predicted[:, i]
+    for i, c in enumerate(WRENCH):
+        extra["ext_" + c] = a.external[:, i]
+    extra["in_contact"] = a.in_contact
+    return a.frames.to_polars(extra)
+
+
+def write_csv(df: pl.DataFrame, path: Path) -> None:
+    """Write ``df`` as CSV atomically."""
+    with atomic_path(path) as tmp:
+        df.write_csv(tmp, float_precision=9)
+
+
+def write_parquet(df: pl.DataFrame, path: Path) -> None:
+    """Write ``df`` as zstd parquet atomically."""
+    with atomic_path(path) as tmp:
+        df.write_parquet(tmp, compression="zstd")

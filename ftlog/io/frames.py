@@ -1,0 +1,188 @@
+"""The frame table: one row per wrench sample, joint states aligned to the wrench clock.
+
+Joint positions (and velocities, where the messages carry them) are interpolated linearly
+onto the wrench stamps, never across a gap of more than ``gap_periods`` joint periods and
+never beyond the first or last joint sample: such rows keep their measured wrench, get NaN
+joint states and ``valid = False``.
+
+Accelerations are never recorded. They are estimated by a centred Savitzky–Golay filter
+(second derivative, polynomial order 3) on the joint positions resampled to a uniform grid at
+the median joint period, one segment between gaps at a time: positions are the most precise
+signal an encoder gives (2^-20 rev quantization ≈ 1.7e-6 rad RMS, against ~2e-3 rad/s noise on
+a reported velocity). The filter is symmetric, so its delay is zero (the analysis is offline);
+its noise gain is reported as ``AccelFilter.noise_gain`` (rad/s² per rad of position noise).
+Velocities missing from the messages come from the same filter's first derivative.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import polars as pl
+from numpy.typing import NDArray
+from scipy.signal import savgol_coeffs, savgol_filter
+
+from ftlog.errors import ReaderError
+from ftlog.io.recording import JointStream, WrenchStream
+
+WRENCH_COLS = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
+
+
+@dataclass(frozen=True)
+class AccelFilter:
+    """The acceleration estimator's settings and its figures of merit."""
+
+    window_s: float = 0.1
+    polyorder: int = 3
+    window: int = 0  # samples, set from the joint period
+    period_s: float = 0.0
+    noise_gain: float = 0.0  # std of ddq per unit std of white position noise, 1/s²
+    delay_s: float = 0.0
+
+
+@dataclass
+class Frames:
+    """Numpy view of the frame table (see ``schemas/frame_table.json``).
+
+    Attributes
+    ----------
+    t_ns : ndarray, shape (N,), int64
+    wrench : ndarray, shape (N, 6)
+        Measured, sensor frame.
+    q, dq, ddq : ndarray, shape (N, J)
+        Joint states on the wrench clock, NaN where ``valid`` is False.
+    valid : ndarray, shape (N,), bool
+        The joint state is known (interpolated inside a sampled interval).
+    """
+
+    joint_names: list[str]
+    t_ns: NDArray[np.int64]
+    wrench: NDArray[np.float64]
+    q: NDArray[np.float64]
+    dq: NDArray[np.float64]
+    ddq: NDArray[np.float64]
+    valid: NDArray[np.bool_]
+    accel: AccelFilter
+    velocity_source: str
+    joint_period_s: float
+    n_gaps: int
+
+    def to_polars(self, extra: dict[str, NDArray[np.generic]] | None = None) -> pl.DataFrame:
+        """The frame table as a polars DataFrame (SI units in every column)."""
+        cols: dict[str, NDArray[np.generic]] = {"t_ns": self.t_ns}
+        for i, c in enumerate(WRENCH_COLS):
+            cols[c] = self.wrench[:, i]
+        for prefix, arr in (("q_", self.q), ("dq_", self.dq), ("ddq_", self.ddq)):
+            for i, j in enumerate(self.joint_names):
+                cols[prefix + j] = arr[:, i]
+        cols["valid"] = self.valid
+        if extra:
+            cols.update(extra)
+        return pl.DataFrame(cols)
+
+
+def _odd_window(window_s: float, period_s: float, polyorder: int) -> int:
+    n = int(round(window_s / period_s))
+    n += 1 - n % 2
+    return max(n, polyorder + 2 + (polyorder % 2))
+
+
+def _segments(t: NDArray[np.int64], max_gap_ns: float) -> list[tuple[int, int]]:
+    cuts = np.flatnonzero(np.diff(t) > max_gap_ns) + 1
+    bounds = np.concatenate(([0], cuts, [len(t)]))
+    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+
+
+def build_frames(
+    wrench: WrenchStream,
+    joints: JointStream,
+    joint_names: list[str],
+    gap_periods: float = 5.0,
+    accel_window_s: float = 0.1,
+    warnings: list[str] | None = None,
+) -> Frames:
+    """Align the joint stream to the wrench clock and estimate accelerations.
+
+    Parameters
+    ----------
+    wrench, joints : the decoded streams
+    joint_names : list of str
+        The model's joints, in column order.
+    gap_periods : float
+        A joint-sample interval longer than this many median periods is a gap.
+    accel_window_s : float
+        Savitzky–Golay window, seconds.
+    warnings : list of str, optional
+        Appended to with one line per data problem.
+    """
+    warn = warnings if warnings is not None else []
+    q_j, dq_j, has_v = joints.matrices(joint_names)
+    good = np.isfinite(q_j).all(1)
+    if not good.all():
+        warn.append(f"{joints.topic}: {int((~good).sum())} messages lack a joint or have bad "
+                    "arrays; dropped")
+    use_msg_v = bool(has_v[good].all()) and bool(np.isfinite(dq_j[good]).all())
+    tj = joints.t_ns[good]
+    q_j, dq_j = q_j[good], dq_j[good]
+    if tj.size < 4:
+        raise ReaderError(f"{joints.topic}: fewer than four usable JointState messages")
+    period_ns = float(np.median(np.diff(tj)))
+    max_gap = gap_periods * period_ns
+    segs = _segments(tj, max_gap)
+    n_gaps = len(segs) - 1
+    if n_gaps:
+        warn.append(f"{joints.topic}: {n_gaps} gaps longer than {gap_periods:g} periods; "
+                    "frames inside them are not interpolated")
+
+    tw = wrench.t_ns
+    n, nj = len(tw), len(joint_names)
+    q = np.full((n, nj), np.nan)
+    dq = np.full((n, nj), np.nan)
+    ddq = np.full((n, nj), np.nan)
+    valid = np.zeros(n, bool)
+    p_s = period_ns * 1e-9
+    window = _odd_window(accel_window_s, p_s, 3)
+    for a, b in segs:
+        ts = tj[a:b]
+        if b - a < 2:
+            continue
+        lo = int(np.searchsorted(tw, ts[0], side="left"))
+        hi = int(np.searchsorted(tw, ts[-1], side="right"))
+        if hi <= lo:
+            continue
+        sel = slice(lo, hi)
+        x = (tw[sel] - ts[0]).astype(np.float64)
+        xs = (ts - ts[0]).astype(np.float64)
+        # a uniform grid for the filter
+        n_u = int(np.floor(xs[-1] / period_ns)) + 1
+        xu = np.arange(n_u) * period_ns
+        win = min(window, n_u - (1 - n_u % 2))
+        for k in range(nj):
+            q[sel, k] = np.interp(x, xs, q_j[a:b, k])
+            qu = np.interp(xu, xs, q_j[a:b, k])
+            if win > 4:
+                acc = savgol_filter(qu, win, 3, deriv=2, delta=p_s, mode="interp")
+                vel = savgol_filter(qu, win, 3, deriv=1, delta=p_s, mode="interp")
+            else:
+                acc = np.zeros_like(qu)
+                vel = np.gradient(qu, p_s) if n_u > 1 else np.zeros_like(qu)
+            ddq[sel, k] = np.interp(x, xu, acc)
+            if use_msg_v:
+                dq[sel, k] = np.interp(x, xs, dq_j[a:b, k])
+            else:
+                dq[sel, k] = np.interp(x, xu, vel)
+        valid[sel] = True
+    if not valid.any():
+        raise ReaderError("no wrench sample falls inside the joint states' time range")
+    # samples before the first or after the last joint state by less than a period are the
+    # normal start-up offset of two streams; anything more is data the analysis cannot use
+    edge = (tw < tj[0] - period_ns) | (tw > tj[-1] + period_ns)
+    n_out = int((~valid & (edge | (tw >= tj[0]) & (tw <= tj[-1]))).sum())
+    if n_out:
+        warn.append(f"{n_out} wrench samples lie outside the joint states (before the first, "
+                    "after the last, or in a gap) and are not analyzed")
+    coeffs = savgol_coeffs(window, 3, deriv=2, delta=p_s)
+    accel = AccelFilter(accel_window_s, 3, window, p_s, float(np.linalg.norm(coeffs)), 0.0)
+    return Frames(list(joint_names), tw, wrench.wrench, q, dq, ddq, valid, accel,
+                  "message" if use_msg_v else "savitzky-golay", p_s, n_gaps)

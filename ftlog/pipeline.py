@@ -1,0 +1,248 @@
+"""The analysis of one session, end to end: read, model, align, compensate, detect, localize,
+score. Each step is a call into its layer; this module only wires them together."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftlog.contact.localize import Localization, LocalizeSettings, localize
+from ftlog.detect.compensate import BiasEstimate, estimate_bias, rest_windows
+from ftlog.detect.events import DetectionSettings, Event, Thresholds, detect
+from ftlog.dynamics.model import RobotModel, build_model
+from ftlog.dynamics.rnea import link_poses, sensor_wrench
+from ftlog.dynamics.urdf import load_urdf, parse_urdf
+from ftlog.errors import AnalysisError, ModelError
+from ftlog.io.frames import Frames, build_frames
+from ftlog.io.mcap_reader import read_mcap
+from ftlog.io.recording import Recording
+from ftlog.metrics.score import Score, load_truth, score
+
+F64 = NDArray[np.float64]
+Progress = Callable[[str], None]
+
+
+@dataclass
+class AnalyzeOptions:
+    """Options of ``ftlog analyze`` (see its ``--help``)."""
+
+    urdf: Path | None = None
+    wrench_topic: str | None = None
+    joints_topic: str | None = None
+    sensor_frame: str | None = None
+    bias_mode: str = "interpolated"
+    bias_window_s: tuple[float, float] | None = None
+    accel_window_s: float = 0.06
+    gap_periods: float = 5.0
+    detection: DetectionSettings = field(default_factory=DetectionSettings)
+    localize: LocalizeSettings = field(default_factory=LocalizeSettings)
+    free_margin_s: float = 0.1
+
+
+@dataclass
+class EventResult:
+    """A detected event with its localization."""
+
+    event_id: int
+    event: Event
+    t_start_ns: int
+    t_end_ns: int
+    t_peak_ns: int
+    force: F64  # (3,) external force at the peak, sensor frame
+    moment: F64  # (3,)
+    loc: Localization
+    touches_gap: bool
+
+    @property
+    def peak_force_n(self) -> float:
+        return float(np.linalg.norm(self.force))
+
+
+@dataclass
+class ResidualStats:
+    """The external wrench where no contact was detected (the compensation's error)."""
+
+    n_frames: int
+    force_rms_n: float  # RMS of |F_ext|
+    moment_rms_nm: float  # RMS of |M_ext|
+    force_axis_rms_n: F64  # (3,)
+    moment_axis_rms_nm: F64  # (3,)
+
+
+@dataclass
+class Analysis:
+    """Everything an exporter needs about one analyzed session."""
+
+    recording: Recording
+    model: RobotModel
+    urdf_source: str
+    frames: Frames
+    predicted: F64  # (N, 6)
+    external: F64  # (N, 6)
+    bias: BiasEstimate
+    thresholds: Thresholds
+    magnitude: F64  # (N,) smoothed |F_ext|
+    in_contact: NDArray[np.bool_]  # (N,)
+    events: list[EventResult]
+    residual: ResidualStats
+    warnings: list[str]
+    truth: dict[str, Any] | None
+    score: Score | None
+    timings_s: dict[str, float]
+
+    def point_at(self, ev: EventResult, t_ns: int) -> F64:
+        """The event's contact point in the sensor frame at time ``t_ns`` (its link moves)."""
+        if not ev.loc.localized or ev.loc.link is None:
+            return np.full(3, np.nan)
+        k = int(np.clip(np.searchsorted(self.frames.t_ns, t_ns), 0, len(self.frames.t_ns) - 1))
+        q = self.frames.q[[k]]
+        if not np.isfinite(q).all():
+            return np.full(3, np.nan)
+        r, t = link_poses(self.model, q, [ev.loc.link])[ev.loc.link]
+        return r[0] @ ev.loc.p_link + t[0]  # type: ignore[no-any-return]
+
+
+def _load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
+    if opts.urdf is not None:
+        urdf, source = load_urdf(opts.urdf), str(opts.urdf)
+    elif rec.robot_description:
+        urdf, source = parse_urdf(rec.robot_description, "/robot_description"), \
+            "/robot_description"
+    else:
+        raise ModelError(
+            "no robot model: the recording has no /robot_description; give the URDF with --urdf"
+        )
+    sensor = opts.sensor_frame or rec.wrench.frame_id
+    if not sensor:
+        raise ModelError("the wrench has an empty frame_id; name the sensor link with "
+                         "--sensor-frame")
+    return build_model(urdf, sensor), source
+
+
+def _residual_stats(ext: F64, free: NDArray[np.bool_]) -> ResidualStats:
+    e = ext[free]
+    if len(e) == 0:
+        nan3 = np.full(3, np.nan)
+        return ResidualStats(0, float("nan"), float("nan"), nan3, nan3)
+    return ResidualStats(
+        len(e),
+        float(np.sqrt(np.mean(np.sum(e[:, :3] ** 2, 1)))),
+        float(np.sqrt(np.mean(np.sum(e[:, 3:] ** 2, 1)))),
+        np.sqrt(np.mean(e[:, :3] ** 2, 0)),
+        np.sqrt(np.mean(e[:, 3:] ** 2, 0)),
+    )
+
+
+def _robust_sigma(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float]:
+    """Per-axis noise of the external force and moment (mean over axes of 1.4826·MAD)."""
+    e = ext[free]
+    if len(e) < 10:
+        return 0.2, 0.01
+    mad = np.median(np.abs(e - np.median(e, axis=0)), axis=0) * 1.4826
+    return float(np.mean(mad[:3])), float(np.mean(mad[3:]))
+
+
+def analyze(
+    path: str | Path, opts: AnalyzeOptions | None = None, progress: Progress | None = None
+) -> Analysis:
+    """Analyze one recording.
+
+    Parameters
+    ----------
+    path : the session (ROS 2 MCAP)
+    opts : AnalyzeOptions
+    progress : callable, optional
+        Called with a short line at each stage (the CLI prints it on stderr).
+    """
+    opts = opts or AnalyzeOptions()
+    say = progress or (lambda _msg: None)
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+
+    say(f"reading {path}")
+    rec = read_mcap(path, opts.wrench_topic, opts.joints_topic)
+    warnings = list(rec.warnings)
+    model, urdf_source = _load_model(rec, opts)
+    extra = sorted(rec.joints.names() - set(model.joint_names))
+    if extra:
+        warnings.append(f"{rec.joints.topic}: joints not in the URDF are ignored: "
+                        f"{', '.join(extra[:6])}")
+    frames = build_frames(rec.wrench, rec.joints, model.joint_names, opts.gap_periods,
+                          opts.accel_window_s, warnings)
+    timings["read"] = time.perf_counter() - t0
+
+    say(f"dynamics on {len(frames.t_ns)} frames")
+    t1 = time.perf_counter()
+    n = len(frames.t_ns)
+    pred = np.full((n, 6), np.nan)
+    v = frames.valid
+    pred[v] = sensor_wrench(model, frames.q[v], frames.dq[v], frames.ddq[v])
+    timings["dynamics"] = time.perf_counter() - t1
+
+    t2 = time.perf_counter()
+    resid = frames.wrench - pred
+    if opts.bias_window_s is not None:
+        a_s, b_s = opts.bias_window_s
+        t_rel = (frames.t_ns - frames.t_ns[0]) * 1e-9
+        idx = np.flatnonzero((t_rel >= a_s) & (t_rel < b_s) & v)
+        if idx.size < 10:
+            raise AnalysisError(f"--bias-window {a_s:g}:{b_s:g} holds {idx.size} valid frames; "
+                                "need at least 10")
+        bias = estimate_bias(frames.t_ns, resid, [(int(idx[0]), int(idx[-1]) + 1)], "given")
+    else:
+        wins = rest_windows(frames.t_ns, frames.dq, frames.ddq, v)
+        bias = estimate_bias(frames.t_ns, resid, wins, opts.bias_mode, v)
+    warnings.extend(bias.notes)
+    ext = resid - bias.at(frames.t_ns)
+    ok = v & np.isfinite(ext).all(1)
+    events, thr, mag = detect(frames.t_ns, ext[:, :3], ok, opts.detection)
+    timings["detect"] = time.perf_counter() - t2
+
+    in_contact = np.zeros(n, bool)
+    for e in events:
+        in_contact[e.start:e.end] = True
+    # collision-free: valid, and farther than a margin from every event
+    w_period = float(np.median(np.diff(frames.t_ns))) * 1e-9
+    margin = int(round(opts.free_margin_s / max(w_period, 1e-6)))
+    near = np.convolve(in_contact.astype(np.int32), np.ones(2 * margin + 1, np.int32), "same") > 0
+    free = ok & ~near
+    stats = _residual_stats(ext, free)
+    sigma_f, sigma_m = _robust_sigma(ext, free)
+
+    say(f"localizing {len(events)} events")
+    t3 = time.perf_counter()
+    results = []
+    for i, e in enumerate(events):
+        idx = np.flatnonzero(ok[e.start:e.end]) + e.start
+        peak_local = int(np.searchsorted(idx, e.peak))
+        h = max(1, thr.smooth_samples // 2)
+        pk = slice(max(e.start, e.peak - h), min(e.end, e.peak + h + 1))
+        f_pk = np.mean(ext[pk, :3][ok[pk]], axis=0)
+        m_pk = np.mean(ext[pk, 3:][ok[pk]], axis=0)
+        loc = localize(model, frames.q[idx], ext[idx, :3], ext[idx, 3:],
+                       min(peak_local, idx.size - 1), opts.localize, sigma_f, sigma_m)
+        lo, hi = max(0, e.start - 1), min(n, e.end + 1)
+        results.append(EventResult(
+            i, e, int(frames.t_ns[e.start]), int(frames.t_ns[e.end - 1]) + 1,
+            int(frames.t_ns[e.peak]), f_pk, m_pk, loc, bool((~v[lo:hi]).any()),
+        ))
+    timings["localize"] = time.perf_counter() - t3
+
+    truth = load_truth(rec.metadata)
+    sc = None
+    analysis = Analysis(rec, model, urdf_source, frames, pred, ext, bias, thr, mag, in_contact,
+                        results, stats, warnings, truth, None, timings)
+    if truth is not None:
+        rows = [{"event_id": r.event_id, "t_start_ns": r.t_start_ns, "t_end_ns": r.t_end_ns,
+                 "link": r.loc.link, "force": r.force,
+                 "p_at": (lambda t, r=r: analysis.point_at(r, t))} for r in results]
+        sc = score(truth, rows)
+        analysis.score = sc
+    timings["total"] = time.perf_counter() - t0
+    return analysis

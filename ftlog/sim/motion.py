@@ -1,0 +1,103 @@
+"""Analytic joint trajectories and contact force profiles for simulated sessions.
+
+Everything here is a closed-form function of time, so the simulator knows the exact joint
+state (and so the exact wrench) at every sample instant, jittered or not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+F64 = NDArray[np.float64]
+
+
+def _smoothstep(u: F64) -> tuple[F64, F64, F64]:
+    """Quintic 0→1 ramp on u in [0, 1] (clipped) and its first two derivatives in u."""
+    u = np.clip(u, 0.0, 1.0)
+    s = u**3 * (10 - 15 * u + 6 * u**2)
+    ds = 30 * u**2 * (1 - u) ** 2
+    dds = 60 * u * (1 - u) * (1 - 2 * u)
+    return s, ds, dds
+
+
+@dataclass(frozen=True)
+class SineTrajectory:
+    """``q(t) = q0 + e(t) Σ_k A_k sin(2π f_k t + φ_k)`` per joint, where the envelope ``e``
+    rises from 0 to 1 over ``ramp_s`` after ``rest_start_s`` and falls back to 0 over
+    ``ramp_s`` before ``duration_s - rest_end_s``: the robot rests (and is free) at both ends.
+
+    Attributes
+    ----------
+    q0 : ndarray, shape (J,)
+    amp, freq, phase : ndarray, shape (J, K)
+        rad, Hz, rad.
+    """
+
+    q0: F64
+    amp: F64
+    freq: F64
+    phase: F64
+    duration_s: float
+    rest_start_s: float = 1.5
+    rest_end_s: float = 1.5
+    ramp_s: float = 1.0
+
+    def _envelope(self, t: F64) -> tuple[F64, F64, F64]:
+        r = self.ramp_s
+        up, dup, ddup = _smoothstep((t - self.rest_start_s) / r)
+        t_down = self.duration_s - self.rest_end_s - r
+        dn, ddn, dddn = _smoothstep((t - t_down) / r)
+        return up - dn, (dup - ddn) / r, (ddup - dddn) / r**2
+
+    def state(self, t: F64) -> tuple[F64, F64, F64]:
+        """Exact ``q, dq, ddq`` at times ``t`` (s, shape (N,)), each of shape (N, J)."""
+        t = np.asarray(t, dtype=float)[:, None, None]
+        w = 2 * np.pi * self.freq[None]
+        arg = w * t + self.phase[None]
+        s = (self.amp[None] * np.sin(arg)).sum(-1)
+        ds = (self.amp[None] * w * np.cos(arg)).sum(-1)
+        dds = (-self.amp[None] * w**2 * np.sin(arg)).sum(-1)
+        e, de, dde = (x[:, None] for x in self._envelope(t[:, 0, 0]))
+        q = self.q0[None] + e * s
+        dq = de * s + e * ds
+        ddq = dde * s + 2 * de * ds + e * dds
+        return q, dq, ddq
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    """One simulated contact: a force applied at a point fixed on a link.
+
+    The magnitude follows ``peak_n · sin²(π u)``, ``u = (t - t_start_s) / duration_s``;
+    the direction turns by ``turn_rad`` about ``turn_axis`` (both in the sensor frame, which
+    for a base sensor is fixed in the world) and equals ``direction`` at the peak (u = 0.5).
+    """
+
+    link: str
+    p_link: F64
+    t_start_s: float
+    duration_s: float
+    peak_n: float
+    direction: F64
+    turn_axis: F64
+    turn_rad: float
+
+    @property
+    def t_peak_s(self) -> float:
+        return self.t_start_s + 0.5 * self.duration_s
+
+    def force(self, t: F64) -> F64:
+        """Force on the robot (N, sensor frame) at times ``t`` (N,): shape (N, 3), zero
+        outside the contact."""
+        u = (np.asarray(t, dtype=float) - self.t_start_s) / self.duration_s
+        inside = (u > 0) & (u < 1)
+        mag = np.where(inside, self.peak_n * np.sin(np.pi * u) ** 2, 0.0)
+        ang = (np.clip(u, 0, 1) - 0.5) * self.turn_rad
+        k = self.turn_axis
+        d = self.direction
+        c, s = np.cos(ang)[:, None], np.sin(ang)[:, None]
+        rot = d[None] * c + np.cross(k, d)[None] * s + (k @ d) * k[None] * (1 - c)
+        return rot * mag[:, None]  # type: ignore[no-any-return]

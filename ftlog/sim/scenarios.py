@@ -1,0 +1,109 @@
+"""Named simulated sessions (``ftlog simulate NAME``)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ftlog.dynamics.urdf import parse_urdf
+from ftlog.errors import SimulationError
+from ftlog.sim.motion import ContactSpec, SineTrajectory
+from ftlog.sim.session import SessionSpec, _Physics, simulate
+
+UR5_JOINTS = [
+    "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
+    "wrist_1_joint", "wrist_2_joint", "wrist_3_joint",
+]
+UR5_CONTACT_LINKS = [
+    "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link",
+    "wrist_3_link", "upper_arm_link", "forearm_link", "wrist_2_link",
+]
+
+
+def bundled_urdf(name: str) -> str:
+    """Text of a robot model shipped in ``ftlog/data``."""
+    return resources.files("ftlog").joinpath("data", name).read_text(encoding="utf-8")
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _perp(v: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    r = rng.normal(size=3)
+    return _unit(r - (r @ v) * v)
+
+
+def _ur5_trajectory(duration_s: float, rng: np.random.Generator) -> SineTrajectory:
+    q0 = np.array([0.2, -1.3, 1.5, -1.4, -1.5, 0.3])
+    amp = rng.uniform(0.25, 0.5, (6, 2))
+    freq = rng.uniform(0.08, 0.25, (6, 2))
+    phase = rng.uniform(0, 2 * np.pi, (6, 2))
+    return SineTrajectory(q0, amp, freq, phase, duration_s)
+
+
+def _contacts(
+    urdf_text: str, traj: SineTrajectory, links: list[str], times: list[float],
+    rng: np.random.Generator, physics: _Physics, names: list[str],
+) -> list[ContactSpec]:
+    """Contacts at points a few cm off each link's axis, pushing into the link."""
+    urdf = parse_urdf(urdf_text)
+    out = []
+    for link, t0 in zip(links, times, strict=True):
+        kids = urdf.child_joints.get(link, [])
+        end = urdf.joints[kids[0]].parent_T_joint.translation if kids else np.zeros(3)
+        axis = _unit(end) if np.linalg.norm(end) > 1e-6 else np.array([0.0, 0.0, 1.0])
+        off_dir = _perp(axis, rng)
+        p_link = end * rng.uniform(0.3, 0.9) + off_dir * rng.uniform(0.03, 0.06)
+        dur = rng.uniform(0.15, 0.40)
+        qp, _, _ = traj.state(np.array([t0 + dur / 2]))
+        r, _ = physics.link_pose(names, qp[0], link)
+        inward = -(r @ off_dir)
+        d0 = _unit(inward + 0.6 * _perp(inward, rng))
+        out.append(ContactSpec(
+            link, p_link, t0, dur, rng.uniform(30.0, 150.0), d0, _perp(d0, rng),
+            math.radians(rng.uniform(8.0, 30.0)),
+        ))
+    return out
+
+
+def moving_6dof(seed: int = 1, duration_s: float = 30.0, **kw: Any) -> tuple[SessionSpec, list[str]]:
+    """UR5 on a base sensor, moving through eight contacts of 30–150 N, 150–400 ms,
+    turning 8–30°, on links past the first, 3–6 cm off the link axes."""
+    rng = np.random.default_rng(seed)
+    text = bundled_urdf("ur5_ft.urdf")
+    traj = _ur5_trajectory(duration_s, rng)
+    spec = SessionSpec("moving-6dof", text, "ft_sensor", traj, seed=seed, **kw)
+    n = max(1, int((duration_s - 6.0) // 3.0) + 1)
+    times = [3.5 + 3.0 * i for i in range(n)]
+    links = [UR5_CONTACT_LINKS[i % len(UR5_CONTACT_LINKS)] for i in range(n)]
+    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    spec.contacts = _contacts(text, traj, links, times, rng, phys, UR5_JOINTS)
+    return spec, UR5_JOINTS
+
+
+def free_6dof(seed: int = 2, duration_s: float = 60.0, **kw: Any) -> tuple[SessionSpec, list[str]]:
+    """UR5 on a base sensor, moving with no contact at all (false-alarm check)."""
+    rng = np.random.default_rng(seed)
+    traj = _ur5_trajectory(duration_s, rng)
+    return SessionSpec("free-6dof", bundled_urdf("ur5_ft.urdf"), "ft_sensor", traj,
+                       seed=seed, **kw), UR5_JOINTS
+
+
+SCENARIOS: dict[str, Callable[..., tuple[SessionSpec, list[str]]]] = {
+    "moving-6dof": moving_6dof,
+    "free-6dof": free_6dof,
+}
+
+
+def run_scenario(name: str, out: Path, **options: Any) -> dict[str, Any]:
+    """Make scenario ``name`` and write it to ``out``; returns its ground truth."""
+    if name not in SCENARIOS:
+        raise SimulationError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
+    spec, names = SCENARIOS[name](**options)
+    return simulate(spec, names, out)

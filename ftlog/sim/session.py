@@ -1,0 +1,239 @@
+"""Simulate a recorded session: exact physics from Pinocchio, a realistic sensor, ROS 2 MCAP.
+
+The wrench is Pinocchio's RNEA with the contact force as an external force, evaluated at
+every (jittered) sample instant; ftlog's own dynamics are never used here, so a session is
+an independent check of the analysis. The generating robot may differ from the URDF written
+into the recording (``mass_error``, ``com_error_m``), as a real robot differs from its CAD.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftlog.errors import SimulationError
+from ftlog.export.atomic import atomic_path
+from ftlog.sim.motion import ContactSpec, SineTrajectory
+
+F64 = NDArray[np.float64]
+
+from ftlog.metrics.score import GROUND_TRUTH_METADATA  # noqa: E402
+T0_NS = 1_765_000_000_000_000_000  # the recording's first instant (a 2025 epoch time)
+
+
+@dataclass
+class SensorNoise:
+    """The sensor and encoder model (SI units)."""
+
+    force_sigma_n: float = 0.2
+    moment_sigma_nm: float = 0.01
+    bias: tuple[float, ...] = (2.4, -1.7, 3.1, 0.12, -0.08, 0.05)
+    drift_per_s: tuple[float, ...] = (0.01, -0.006, 0.012, 5e-4, -3e-4, 2e-4)
+    encoder_bits: int = 20  # quantization: one revolution / 2**bits
+    velocity_sigma: float = 2e-3
+    stamp_jitter_s: float = 50e-6
+
+
+@dataclass
+class SessionSpec:
+    """Everything that defines a simulated session."""
+
+    name: str
+    urdf_text: str
+    sensor_frame: str
+    trajectory: SineTrajectory
+    contacts: list[ContactSpec] = field(default_factory=list)
+    wrench_hz: float = 1000.0
+    joint_hz: float = 500.0
+    noise: SensorNoise = field(default_factory=SensorNoise)
+    mass_error: float = 0.0  # relative std of each link's mass in the generating robot
+    com_error_m: float = 0.0  # std of each centre-of-mass coordinate, m
+    seed: int = 0
+    wrench_topic: str = "/ft_sensor/wrench"
+    joints_topic: str = "/joint_states"
+
+
+def _pin() -> Any:
+    try:
+        import pinocchio
+    except ImportError:
+        raise SimulationError(
+            "the simulator needs Pinocchio: pip install 'ftlog[sim]'"
+        ) from None
+    return pinocchio
+
+
+def _stamps(duration_s: float, hz: float, jitter_s: float, rng: np.random.Generator) -> F64:
+    n = int(round(duration_s * hz))
+    t = np.arange(n) / hz + rng.normal(0.0, jitter_s, n)
+    t = np.clip(t, 0.0, duration_s)
+    return np.sort(t)
+
+
+class _Physics:
+    """Pinocchio model of the generating robot, free-flyer root at the sensor frame."""
+
+    def __init__(self, spec: SessionSpec, rng: np.random.Generator) -> None:
+        pin = self.pin = _pin()
+        self.model = pin.buildModelFromXML(spec.urdf_text, pin.JointModelFreeFlyer())
+        self.model.gravity.linear = np.array([0.0, 0.0, -9.80665])
+        if spec.mass_error or spec.com_error_m:
+            for i in range(1, self.model.njoints):
+                ins = self.model.inertias[i]
+                if ins.mass <= 0:
+                    continue
+                scale = max(0.5, 1.0 + rng.normal(0.0, spec.mass_error))
+                lever = ins.lever + rng.normal(0.0, spec.com_error_m, 3)
+                self.model.inertias[i] = pin.Inertia(ins.mass * scale, lever, ins.inertia * scale)
+        self.data = self.model.createData()
+
+    def joint_index(self, names: list[str]) -> tuple[list[int], list[int]]:
+        m = self.model
+        missing = [n for n in names if not m.existJointName(n)]
+        if missing:
+            raise SimulationError(f"the URDF has no joints {missing}")
+        ids = [m.getJointId(n) for n in names]
+        return [m.joints[i].idx_q for i in ids], [m.joints[i].idx_v for i in ids]
+
+    def wrench(
+        self, names: list[str], q: F64, dq: F64, ddq: F64, forces: list[tuple[str, F64, F64]]
+    ) -> F64:
+        """Sensor reading per frame, (N, 6); ``forces`` = (link, p_link (3,), f (N, 3))."""
+        pin, m, d = self.pin, self.model, self.data
+        iq, iv = self.joint_index(names)
+        frames = [(m.frames[m.getFrameId(ln)], p, f) for ln, p, f in forces]
+        out = np.empty((len(q), 6))
+        qq = pin.neutral(m)
+        vv = np.zeros(m.nv)
+        aa = np.zeros(m.nv)
+        for k in range(len(q)):
+            qq[iq], vv[iv], aa[iv] = q[k], dq[k], ddq[k]
+            fext = [pin.Force.Zero() for _ in range(m.njoints)]
+            if any(np.any(f[k]) for _, _, f in frames):
+                pin.forwardKinematics(m, d, qq)
+                for fr, p_link, f in frames:
+                    if not np.any(f[k]):
+                        continue
+                    o_joint = d.oMi[fr.parentJoint]
+                    p_joint = fr.placement.act(p_link)
+                    f_joint = o_joint.rotation.T @ f[k]
+                    fext[fr.parentJoint] += pin.Force(f_joint, np.cross(p_joint, f_joint))
+            tau = pin.rnea(m, d, qq, vv, aa, fext)
+            out[k] = -tau[:6]
+        return out
+
+    def link_pose(self, names: list[str], q: F64, link: str) -> tuple[F64, F64]:
+        pin, m, d = self.pin, self.model, self.data
+        iq, _ = self.joint_index(names)
+        qq = pin.neutral(m)
+        qq[iq] = q
+        pin.framesForwardKinematics(m, d, qq)
+        o = d.oMf[m.getFrameId(link)]
+        return np.array(o.rotation), np.array(o.translation)
+
+
+def _ros_time(t_ns: int) -> dict[str, int]:
+    return {"sec": int(t_ns // 1_000_000_000), "nanosec": int(t_ns % 1_000_000_000)}
+
+
+def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, Any]:
+    """Simulate ``spec`` and write a ROS 2 MCAP session to ``out`` (atomically).
+
+    Returns the ground truth that is also stored in the file's metadata record
+    ``ftlog.ground_truth`` (see ``schemas/ground_truth.json``).
+    """
+    try:
+        from mcap.writer import CompressionType
+        from mcap_ros2.writer import Writer
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise SimulationError("the simulator needs mcap-ros2-support: pip install 'ftlog[sim]'") \
+            from None
+    rng = np.random.default_rng(spec.seed)
+    phys = _Physics(spec, rng)
+    nz = spec.noise
+    dur = spec.trajectory.duration_s
+    t_w = _stamps(dur, spec.wrench_hz, nz.stamp_jitter_s, rng)
+    t_j = _stamps(dur, spec.joint_hz, nz.stamp_jitter_s, rng)
+
+    q, dq, ddq = spec.trajectory.state(t_w)
+    forces = [(c.link, c.p_link, c.force(t_w)) for c in spec.contacts]
+    wrench = phys.wrench(joint_names, q, dq, ddq, forces)
+    bias = np.asarray(nz.bias) + np.outer(t_w, nz.drift_per_s)
+    sig = np.array([nz.force_sigma_n] * 3 + [nz.moment_sigma_nm] * 3)
+    measured = wrench + bias + rng.normal(0.0, 1.0, wrench.shape) * sig
+
+    qj, dqj, _ = spec.trajectory.state(t_j)
+    step = 2 * math.pi / 2**nz.encoder_bits
+    qj_meas = np.round(qj / step) * step
+    dqj_meas = dqj + rng.normal(0.0, nz.velocity_sigma, dqj.shape)
+
+    truth: dict[str, Any] = {
+        "version": 1,
+        "scenario": spec.name,
+        "sensor_frame": spec.sensor_frame,
+        "t0_ns": T0_NS,
+        "duration_s": dur,
+        "noise": asdict(nz),
+        "mass_error": spec.mass_error,
+        "com_error_m": spec.com_error_m,
+        "seed": spec.seed,
+        "contacts": [],
+    }
+    for i, c in enumerate(spec.contacts):
+        tp = c.t_peak_s
+        qp, _, _ = spec.trajectory.state(np.array([tp]))
+        r, p = phys.link_pose(joint_names, qp[0], c.link)
+        f_peak = c.force(np.array([tp]))[0]
+        truth["contacts"].append({
+            "id": i,
+            "link": c.link,
+            "t_start_ns": T0_NS + int(round(c.t_start_s * 1e9)),
+            "t_end_ns": T0_NS + int(round((c.t_start_s + c.duration_s) * 1e9)),
+            "t_peak_ns": T0_NS + int(round(tp * 1e9)),
+            "p_link_m": [float(x) for x in c.p_link],
+            "p_sensor_m": [float(x) for x in r @ c.p_link + p],
+            "f_peak_n": [float(x) for x in f_peak],
+            "peak_force_n": float(np.linalg.norm(f_peak)),
+            "turn_deg": math.degrees(c.turn_rad),
+        })
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    defs = {n: ts.generate_msgdef(n, ros_version=2)[0] for n in (
+        "sensor_msgs/msg/JointState", "geometry_msgs/msg/WrenchStamped", "std_msgs/msg/String")}
+    w_ns = T0_NS + np.round(t_w * 1e9).astype(np.int64)
+    j_ns = T0_NS + np.round(t_j * 1e9).astype(np.int64)
+    with atomic_path(out) as tmp, open(tmp, "wb") as fh:
+        wr = Writer(fh, compression=CompressionType.ZSTD)
+        sch = {n: wr.register_msgdef(n, d) for n, d in defs.items()}
+        wr.write_message("/robot_description", sch["std_msgs/msg/String"],
+                         {"data": spec.urdf_text}, log_time=T0_NS, publish_time=T0_NS)
+        # interleave both streams in log-time order (transport delay ~0.3 ms)
+        events = [(int(x) + 300_000, 0, k) for k, x in enumerate(w_ns)]
+        events += [(int(x) + 300_000, 1, k) for k, x in enumerate(j_ns)]
+        events.sort()
+        for seq, (log_ns, kind, k) in enumerate(events):
+            if kind == 0:
+                m = measured[k]
+                msg = {"header": {"stamp": _ros_time(int(w_ns[k])), "frame_id": spec.sensor_frame},
+                       "wrench": {"force": {"x": m[0], "y": m[1], "z": m[2]},
+                                  "torque": {"x": m[3], "y": m[4], "z": m[5]}}}
+                wr.write_message(spec.wrench_topic, sch["geometry_msgs/msg/WrenchStamped"], msg,
+                                 log_time=log_ns, publish_time=log_ns, sequence=seq)
+            else:
+                msg = {"header": {"stamp": _ros_time(int(j_ns[k])), "frame_id": ""},
+                       "name": list(joint_names),
+                       "position": [float(x) for x in qj_meas[k]],
+                       "velocity": [float(x) for x in dqj_meas[k]],
+                       "effort": []}
+                wr.write_message(spec.joints_topic, sch["sensor_msgs/msg/JointState"], msg,
+                                 log_time=log_ns, publish_time=log_ns, sequence=seq)
+        wr.add_metadata(GROUND_TRUTH_METADATA, {"json": json.dumps(truth)})
+        wr.finish()
+    return truth
