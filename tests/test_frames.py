@@ -1,0 +1,66 @@
+"""Alignment of joint states to the wrench clock and acceleration estimation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ftlog.io.frames import build_frames
+from ftlog.io.recording import JointStream, WrenchStream
+
+
+def _streams(t_j: np.ndarray, q: np.ndarray, dq: np.ndarray | None, t_w: np.ndarray):  # type: ignore[no-untyped-def]
+    names = tuple(f"j{i}" for i in range(q.shape[1]))
+    vel = [np.empty(0)] * len(t_j) if dq is None else list(dq)
+    js = JointStream("/joint_states", t_j, [names], np.zeros(len(t_j), np.int64), list(q), vel)
+    ws = WrenchStream("/w", "s", t_w, np.zeros((len(t_w), 6)))
+    return ws, js, list(names)
+
+
+def test_interpolation_and_acceleration_of_a_smooth_motion() -> None:
+    t_j = np.arange(0, 2_000_000_000, 2_000_000, dtype=np.int64)  # 500 Hz
+    t_w = np.arange(10_000_000, 1_990_000_000, 1_000_000, dtype=np.int64)  # 1 kHz
+    s = t_j * 1e-9
+    q = np.column_stack([np.sin(2 * s), 0.5 * s**3])
+    dq = np.column_stack([2 * np.cos(2 * s), 1.5 * s**2])
+    ws, js, names = _streams(t_j, q, dq, t_w)
+    fr = build_frames(ws, js, names)
+    sw = t_w * 1e-9
+    assert fr.valid.all() and fr.velocity_source == "message"
+    np.testing.assert_allclose(fr.q[:, 0], np.sin(2 * sw), atol=2e-6)
+    # a 62 ms cubic Savitzky–Golay window: 0.25 % amplitude error at 0.32 Hz
+    np.testing.assert_allclose(fr.ddq[:, 0], -4 * np.sin(2 * sw), atol=0.004 * 4)
+    np.testing.assert_allclose(fr.ddq[:, 1], 3 * sw, atol=1e-6)
+    assert fr.accel.delay_s == 0.0 and fr.accel.window % 2 == 1
+
+
+def test_velocity_differentiated_when_absent() -> None:
+    t_j = np.arange(0, 1_000_000_000, 2_000_000, dtype=np.int64)
+    s = t_j * 1e-9
+    ws, js, names = _streams(t_j, np.column_stack([s**2]), None, t_j[10:-10])
+    warnings: list[str] = []
+    fr = build_frames(ws, js, names, warnings=warnings)
+    assert fr.velocity_source == "savitzky-golay"
+    np.testing.assert_allclose(fr.dq[:, 0], 2 * t_j[10:-10] * 1e-9, atol=1e-9)
+
+
+def test_never_interpolates_across_a_gap() -> None:
+    t_j = np.concatenate([np.arange(0, 500, 2), np.arange(600, 1000, 2)]).astype(np.int64) * \
+        1_000_000
+    t_w = np.arange(0, 1000, 1, dtype=np.int64) * 1_000_000
+    q = (t_j * 1e-9)[:, None]
+    ws, js, names = _streams(t_j, q, np.ones_like(q), t_w)
+    warnings: list[str] = []
+    fr = build_frames(ws, js, names, warnings=warnings)
+    gap = (t_w > 498_000_000) & (t_w < 600_000_000)
+    assert not fr.valid[gap].any() and np.isnan(fr.q[gap]).all()
+    assert fr.valid[~gap & (t_w <= 998_000_000)].all()
+    assert fr.n_gaps == 1
+    assert any("1 gaps longer than 5 periods" in w for w in warnings)
+
+
+def test_missing_joint_is_an_error() -> None:
+    t = np.arange(10, dtype=np.int64) * 2_000_000
+    ws, js, _ = _streams(t, np.zeros((10, 1)), None, t)
+    with pytest.raises(Exception, match="has no state for URDF joints elbow"):
+        build_frames(ws, js, ["j0", "elbow"])

@@ -1,0 +1,85 @@
+"""Contact localization from lines of action."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from ftlog.contact.localize import LocalizeSettings, fit_point, localize, skew
+from ftlog.dynamics.model import build_model
+from ftlog.dynamics.rnea import link_poses
+from ftlog.dynamics.urdf import parse_urdf
+from ftlog.sim.scenarios import bundled_urdf
+
+
+def test_skew_is_cross() -> None:
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(5, 3)), rng.normal(size=(5, 3))
+    np.testing.assert_allclose(np.einsum("kij,kj->ki", skew(a), b), np.cross(a, b))
+
+
+def _lines(p_frame: np.ndarray, rot: np.ndarray, trans: np.ndarray, force: np.ndarray):  # type: ignore[no-untyped-def]
+    p = np.einsum("kij,j->ki", rot, p_frame) + trans
+    return np.cross(p, force)
+
+
+def test_exact_point_in_a_moving_frame() -> None:
+    rng = np.random.default_rng(1)
+    k = 50
+    rot = Rotation.from_rotvec(np.linspace(0, 0.3, k)[:, None] * [0, 0.6, 0.8]).as_matrix()
+    trans = np.linspace([0.1, 0, 0.3], [0.2, 0.05, 0.35], k)
+    force = rng.normal(size=(k, 3)) * 5 + [0, 0, 50]
+    p = np.array([0.05, -0.02, 0.3])
+    got, resid, cond, sigma = fit_point(force, _lines(p, rot, trans, force), rot, trans, 0.2, 0.01)
+    np.testing.assert_allclose(got, p, atol=1e-10)
+    assert resid < 1e-10 and cond > 0.01
+
+
+def test_parallel_lines_are_ill_conditioned() -> None:
+    k = 20
+    rot = np.repeat(np.eye(3)[None], k, axis=0)
+    trans = np.zeros((k, 3))
+    force = np.tile([0.0, 0.0, 40.0], (k, 1)) * np.linspace(0.5, 1, k)[:, None]
+    _, _, cond, _ = fit_point(force, _lines(np.array([0.1, 0, 0.2]), rot, trans, force), rot,
+                              trans, 0.2, 0.01)
+    assert cond < 1e-8
+
+
+def test_localize_picks_the_moving_link() -> None:
+    """On a moving UR5 the lines meet only in the true link's frame."""
+    model = build_model(parse_urdf(bundled_urdf("ur5_ft.urdf")), "ft_sensor")
+    k = 200
+    t = np.linspace(0, 0.3, k)
+    q = np.array([0.2, -1.3, 1.5, -1.4, -1.5, 0.3]) + np.outer(t, [0.5, -0.4, 0.6, 0.8, -0.7, 0.9])
+    r, tr = link_poses(model, q, ["forearm_link"])["forearm_link"]
+    p = np.array([0.04, 0.0, 0.2])
+    force = np.column_stack([30 * np.cos(3 * t), 30 * np.sin(3 * t), np.full(k, 40.0)])
+    moment = _lines(p, r, tr, force)
+    loc = localize(model, q, force, moment, k // 2, LocalizeSettings())
+    assert loc.localized and loc.link == "forearm_link"
+    np.testing.assert_allclose(loc.p_link, p, atol=1e-9)
+    np.testing.assert_allclose(loc.p_sensor, r[k // 2] @ p + tr[k // 2], atol=1e-9)
+
+
+def test_localize_reports_unlocalized_for_one_direction() -> None:
+    model = build_model(parse_urdf(bundled_urdf("ur5_ft.urdf")), "ft_sensor")
+    k = 50
+    q = np.tile([0.2, -1.3, 1.5, -1.4, -1.5, 0.3], (k, 1))
+    r, tr = link_poses(model, q, ["forearm_link"])["forearm_link"]
+    force = np.tile([10.0, 0.0, 40.0], (k, 1)) * np.sin(np.linspace(0.1, 3.0, k))[:, None]
+    moment = _lines(np.array([0.04, 0.0, 0.2]), r, tr, force)
+    loc = localize(model, q, force, moment, k // 2, LocalizeSettings())
+    assert not loc.localized and loc.link is None
+    assert np.isnan(loc.p_sensor).all()
+    assert loc.reason.startswith("lines of action near-parallel")
+
+
+@pytest.mark.parametrize("frac", [0.1, 0.5])
+def test_min_fraction_selects_frames(frac: float) -> None:
+    model = build_model(parse_urdf(bundled_urdf("ur5_ft.urdf")), "ft_sensor")
+    k = 100
+    q = np.tile([0.2, -1.3, 1.5, -1.4, -1.5, 0.3], (k, 1))
+    force = np.column_stack([np.zeros(k), np.zeros(k), np.linspace(1, 100, k)])
+    loc = localize(model, q, force, np.zeros((k, 3)), k - 1, LocalizeSettings(min_fraction=frac))
+    assert loc.n_frames == int(np.sum(force[:, 2] >= frac * 100))
