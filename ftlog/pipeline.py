@@ -112,16 +112,16 @@ def _load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
     if opts.urdf is not None:
         urdf, source = load_urdf(opts.urdf), str(opts.urdf)
     elif rec.robot_description:
-        urdf, source = parse_urdf(rec.robot_description, "/robot_description"), \
-            "/robot_description"
+        urdf, source = parse_urdf(rec.robot_description, "/robot_description"), "/robot_description"
     else:
         raise ModelError(
             "no robot model: the recording has no /robot_description; give the URDF with --urdf"
         )
     sensor = opts.sensor_frame or rec.wrench.frame_id
     if not sensor:
-        raise ModelError("the wrench has an empty frame_id; name the sensor link with "
-                         "--sensor-frame")
+        raise ModelError(
+            "the wrench has an empty frame_id; name the sensor link with --sensor-frame"
+        )
     return build_model(urdf, sensor), source
 
 
@@ -171,10 +171,12 @@ def analyze(
     model, urdf_source = _load_model(rec, opts)
     extra = sorted(rec.joints.names() - set(model.joint_names))
     if extra:
-        warnings.append(f"{rec.joints.topic}: joints not in the URDF are ignored: "
-                        f"{', '.join(extra[:6])}")
-    frames = build_frames(rec.wrench, rec.joints, model.joint_names, opts.gap_periods,
-                          opts.accel_window_s, warnings)
+        warnings.append(
+            f"{rec.joints.topic}: joints not in the URDF are ignored: {', '.join(extra[:6])}"
+        )
+    frames = build_frames(
+        rec.wrench, rec.joints, model.joint_names, opts.gap_periods, opts.accel_window_s, warnings
+    )
     timings["read"] = time.perf_counter() - t0
 
     say(f"dynamics on {len(frames.t_ns)} frames")
@@ -192,8 +194,9 @@ def analyze(
         t_rel = (frames.t_ns - frames.t_ns[0]) * 1e-9
         idx = np.flatnonzero((t_rel >= a_s) & (t_rel < b_s) & v)
         if idx.size < 10:
-            raise AnalysisError(f"--bias-window {a_s:g}:{b_s:g} holds {idx.size} valid frames; "
-                                "need at least 10")
+            raise AnalysisError(
+                f"--bias-window {a_s:g}:{b_s:g} holds {idx.size} valid frames; need at least 10"
+            )
         bias = estimate_bias(frames.t_ns, resid, [(int(idx[0]), int(idx[-1]) + 1)], "given")
     else:
         wins = rest_windows(frames.t_ns, frames.dq, frames.ddq, v)
@@ -206,10 +209,10 @@ def analyze(
 
     in_contact = np.zeros(n, bool)
     for e in events:
-        in_contact[e.start:e.end] = True
+        in_contact[e.start : e.end] = True
     # collision-free: valid, and farther than a margin from every event
     w_period = float(np.median(np.diff(frames.t_ns))) * 1e-9
-    margin = int(round(opts.free_margin_s / max(w_period, 1e-6)))
+    margin = round(opts.free_margin_s / max(w_period, 1e-6))
     near = np.convolve(in_contact.astype(np.int32), np.ones(2 * margin + 1, np.int32), "same") > 0
     free = ok & ~near
     stats = _residual_stats(ext, free)
@@ -219,29 +222,70 @@ def analyze(
     t3 = time.perf_counter()
     results = []
     for i, e in enumerate(events):
-        idx = np.flatnonzero(ok[e.start:e.end]) + e.start
+        idx = np.flatnonzero(ok[e.start : e.end]) + e.start
         peak_local = int(np.searchsorted(idx, e.peak))
         h = max(1, thr.smooth_samples // 2)
         pk = slice(max(e.start, e.peak - h), min(e.end, e.peak + h + 1))
         f_pk = np.mean(ext[pk, :3][ok[pk]], axis=0)
         m_pk = np.mean(ext[pk, 3:][ok[pk]], axis=0)
-        loc = localize(model, frames.q[idx], ext[idx, :3], ext[idx, 3:],
-                       min(peak_local, idx.size - 1), opts.localize, sigma_f, sigma_m)
+        loc = localize(
+            model,
+            frames.q[idx],
+            ext[idx, :3],
+            ext[idx, 3:],
+            min(peak_local, idx.size - 1),
+            opts.localize,
+            sigma_f,
+            sigma_m,
+        )
         lo, hi = max(0, e.start - 1), min(n, e.end + 1)
-        results.append(EventResult(
-            i, e, int(frames.t_ns[e.start]), int(frames.t_ns[e.end - 1]) + 1,
-            int(frames.t_ns[e.peak]), f_pk, m_pk, loc, bool((~v[lo:hi]).any()),
-        ))
+        results.append(
+            EventResult(
+                i,
+                e,
+                int(frames.t_ns[e.start]),
+                int(frames.t_ns[e.end - 1]) + 1,
+                int(frames.t_ns[e.peak]),
+                f_pk,
+                m_pk,
+                loc,
+                bool((~v[lo:hi]).any()),
+            )
+        )
     timings["localize"] = time.perf_counter() - t3
 
     truth = load_truth(rec.metadata)
     sc = None
-    analysis = Analysis(rec, model, urdf_source, frames, pred, ext, bias, thr, mag, in_contact,
-                        results, stats, warnings, truth, None, timings)
+    analysis = Analysis(
+        rec,
+        model,
+        urdf_source,
+        frames,
+        pred,
+        ext,
+        bias,
+        thr,
+        mag,
+        in_contact,
+        results,
+        stats,
+        warnings,
+        truth,
+        None,
+        timings,
+    )
     if truth is not None:
-        rows = [{"event_id": r.event_id, "t_start_ns": r.t_start_ns, "t_end_ns": r.t_end_ns,
-                 "link": r.loc.link, "force": r.force,
-                 "p_at": (lambda t, r=r: analysis.point_at(r, t))} for r in results]
+        rows = [
+            {
+                "event_id": r.event_id,
+                "t_start_ns": r.t_start_ns,
+                "t_end_ns": r.t_end_ns,
+                "link": r.loc.link,
+                "force": r.force,
+                "p_at": (lambda t, r=r: analysis.point_at(r, t)),
+            }
+            for r in results
+        ]
         sc = score(truth, rows)
         analysis.score = sc
     timings["total"] = time.perf_counter() - t0

@@ -11,8 +11,9 @@ DATA = Path(__file__).parent / "data"
 ROOT = Path(__file__).parent.parent
 
 
-def with_base_sensor(urdf_text: str, child: str, xyz: str = "0.01 -0.02 0.03",
-                     rpy: str = "0.1 -0.2 0.3") -> str:
+def with_base_sensor(
+    urdf_text: str, child: str, xyz: str = "0.01 -0.02 0.03", rpy: str = "0.1 -0.2 0.3"
+) -> str:
     """Put a massless ``ft_sensor`` root link under ``child`` (the URDF's root) with a
     non-trivial pose, as a base-mounted F/T sensor."""
     extra = (

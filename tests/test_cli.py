@@ -54,8 +54,18 @@ def test_moving_session_meets_the_accuracy_targets(moving_out: tuple[Path, int, 
 def test_frame_table_columns(moving_out: tuple[Path, int, str]) -> None:
     out, _, _ = moving_out
     df = pl.read_parquet(out / "frames.parquet")
-    for c in ("t_ns", "fx_n", "mz_nm", "q_elbow_joint", "dq_elbow_joint", "ddq_elbow_joint",
-              "pred_fz_n", "ext_mx_nm", "in_contact", "valid"):
+    for c in (
+        "t_ns",
+        "fx_n",
+        "mz_nm",
+        "q_elbow_joint",
+        "dq_elbow_joint",
+        "ddq_elbow_joint",
+        "pred_fz_n",
+        "ext_mx_nm",
+        "in_contact",
+        "valid",
+    ):
         assert c in df.columns, c
     assert df["t_ns"].dtype == pl.Int64
     assert df["in_contact"].sum() > 0
@@ -76,16 +86,24 @@ def test_free_session_residual_and_no_false_event(tmp_path: Path) -> None:
     ("setup", "message"),
     [
         (lambda d: d / "nope.mcap", "ftlog: error: {d}/nope.mcap: no such file"),
-        (lambda d: _write(d / "x.mcap", b"hello"),
-         "ftlog: error: {d}/x.mcap: this is not a recording ftlog knows (no MCAP magic), "
-         "not an MCAP file"),
-        (lambda d: _write(d / "x.bag", b"#ROSBAG V2.0\n" + b"\0" * 64),
-         "ftlog: error: {d}/x.bag: this is a ROS 1 bag, not an MCAP file"),
-        (lambda d: _write(d / "empty.mcap", b""),
-         "ftlog: error: {d}/empty.mcap: this is an empty file, not an MCAP file"),
+        (
+            lambda d: _write(d / "x.mcap", b"hello"),
+            "ftlog: error: {d}/x.mcap: this is not a recording ftlog knows (no MCAP magic), "
+            "not an MCAP file",
+        ),
+        (
+            lambda d: _write(d / "x.bag", b"#ROSBAG V2.0\n" + b"\0" * 64),
+            "ftlog: error: {d}/x.bag: this is a ROS 1 bag, not an MCAP file",
+        ),
+        (
+            lambda d: _write(d / "empty.mcap", b""),
+            "ftlog: error: {d}/empty.mcap: this is an empty file, not an MCAP file",
+        ),
     ],
 )
-def test_bad_input_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str], setup, message) -> None:  # type: ignore[no-untyped-def]
+def test_bad_input_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], setup, message
+) -> None:  # type: ignore[no-untyped-def]
     path = setup(tmp_path)
     rc = main(["analyze", str(path), "--out", str(tmp_path / "out"), "-q"])
     err = capsys.readouterr().err.strip().splitlines()
@@ -98,7 +116,9 @@ def _write(p: Path, data: bytes) -> Path:
     return p
 
 
-def test_truncated_mcap_is_an_error_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_truncated_mcap_is_an_error_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(MOVING.read_bytes()[:300_000])
     rc = main(["analyze", str(cut), "--out", str(tmp_path / "o"), "-q"])
@@ -115,35 +135,43 @@ def test_urdf_without_sensor_frame(tmp_path: Path, capsys: pytest.CaptureFixture
     assert rc == 1
     assert capsys.readouterr().err.strip() == (
         "ftlog: error: the URDF has no link 'ft_sensor' for the sensor frame (links: a…); "
-        "give the sensor link with --sensor-frame")
+        "give the sensor link with --sensor-frame"
+    )
 
 
-def test_urdf_without_the_recorded_joints(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_urdf_without_the_recorded_joints(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     urdf = tmp_path / "r.urdf"
-    urdf.write_text('<robot name="r"><link name="ft_sensor"/><link name="b"/>'
-                    '<joint name="other" type="revolute"><parent link="ft_sensor"/>'
-                    '<child link="b"/><axis xyz="0 0 1"/></joint></robot>')
+    urdf.write_text(
+        '<robot name="r"><link name="ft_sensor"/><link name="b"/>'
+        '<joint name="other" type="revolute"><parent link="ft_sensor"/>'
+        '<child link="b"/><axis xyz="0 0 1"/></joint></robot>'
+    )
     rc = main(["analyze", str(MOVING), "--urdf", str(urdf), "--out", str(tmp_path), "-q"])
     assert rc == 1
     assert capsys.readouterr().err.strip() == (
         "ftlog: error: the JointState topic /joint_states has no state for URDF joints other; "
-        "give the matching URDF with --urdf")
+        "give the matching URDF with --urdf"
+    )
 
 
 def test_wrong_topic_names_what_exists(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     rc = main(["analyze", str(MOVING), "--wrench-topic", "/nope", "--out", str(tmp_path), "-q"])
     assert rc == 1
     assert capsys.readouterr().err.strip() == (
-        "ftlog: error: --wrench-topic /nope: no such WrenchStamped topic "
-        "(found: /ft_sensor/wrench)")
+        "ftlog: error: --wrench-topic /nope: no such WrenchStamped topic (found: /ft_sensor/wrench)"
+    )
 
 
 def test_usage_error_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as ex:
         main(["analyze", str(MOVING), "--bias-window", "3:1"])
     assert ex.value.code == 2
-    assert "ftlog: error: argument --bias-window: expected 0 <= START < END, got '3:1'" in \
-        capsys.readouterr().err
+    assert (
+        "ftlog: error: argument --bias-window: expected 0 <= START < END, got '3:1'"
+        in capsys.readouterr().err
+    )
 
 
 def test_every_command_help_has_an_example(capsys: pytest.CaptureFixture[str]) -> None:

@@ -19,9 +19,10 @@ def test_events_found_with_hysteresis_and_noise_thresholds() -> None:
     t, f = _signal()
     f[1000:1200, 2] += 30 * np.sin(np.linspace(0, np.pi, 200)) ** 2
     f[3000:3100, 0] += 10.0
-    events, thr, mag = detect(t, f, np.ones(len(t), bool), DetectionSettings())
+    events, thr, _mag = detect(t, f, np.ones(len(t), bool), DetectionSettings())
     assert [(e.start // 10, e.end // 10) for e in events] == [(100, 119), (300, 310)] or len(
-        events) == 2
+        events
+    ) == 2
     assert abs(events[0].peak - 1100) < 10
     assert thr.off_n == 0.5 * thr.on_n
     assert 0.1 < thr.noise_n < 0.25  # 5-sample mean of σ 0.2 per axis: 0.2·√3/√5 ≈ 0.155
@@ -47,8 +48,9 @@ def test_no_event_in_noise() -> None:
 def test_moving_average_matches_convolution() -> None:
     x = np.random.default_rng(0).normal(size=(50, 2))
     got = moving_average(x, 5)
-    np.testing.assert_allclose(got[2:-2], np.stack(
-        [np.convolve(x[:, i], np.ones(5) / 5, "valid") for i in range(2)], 1))
+    np.testing.assert_allclose(
+        got[2:-2], np.stack([np.convolve(x[:, i], np.ones(5) / 5, "valid") for i in range(2)], 1)
+    )
 
 
 def test_rest_windows_and_interpolated_bias() -> None:

@@ -79,8 +79,9 @@ def test_paper_arm_matches_pinocchio() -> None:
 
 def test_static_weight_at_rest() -> None:
     """At rest the reading is the robot's weight, pointing down, whatever the pose."""
-    text = with_base_sensor((DATA / "ur5_robot.urdf").read_text(), "world", rpy="0 0 0",
-                            xyz="0 0 0")
+    text = with_base_sensor(
+        (DATA / "ur5_robot.urdf").read_text(), "world", rpy="0 0 0", xyz="0 0 0"
+    )
     urdf = parse_urdf(text)
     model = build_model(urdf, "ft_sensor")
     mass = sum(lk.inertial.mass for lk in urdf.links.values() if lk.inertial)

@@ -45,8 +45,9 @@ def test_velocity_differentiated_when_absent() -> None:
 
 
 def test_never_interpolates_across_a_gap() -> None:
-    t_j = np.concatenate([np.arange(0, 500, 2), np.arange(600, 1000, 2)]).astype(np.int64) * \
-        1_000_000
+    t_j = (
+        np.concatenate([np.arange(0, 500, 2), np.arange(600, 1000, 2)]).astype(np.int64) * 1_000_000
+    )
     t_w = np.arange(0, 1000, 1, dtype=np.int64) * 1_000_000
     q = (t_j * 1e-9)[:, None]
     ws, js, names = _streams(t_j, q, np.ones_like(q), t_w)

@@ -31,7 +31,7 @@ def test_exact_point_in_a_moving_frame() -> None:
     trans = np.linspace([0.1, 0, 0.3], [0.2, 0.05, 0.35], k)
     force = rng.normal(size=(k, 3)) * 5 + [0, 0, 50]
     p = np.array([0.05, -0.02, 0.3])
-    got, resid, cond, sigma = fit_point(force, _lines(p, rot, trans, force), rot, trans, 0.2, 0.01)
+    got, resid, cond, _sigma = fit_point(force, _lines(p, rot, trans, force), rot, trans, 0.2, 0.01)
     np.testing.assert_allclose(got, p, atol=1e-10)
     assert resid < 1e-10 and cond > 0.01
 
@@ -41,8 +41,9 @@ def test_parallel_lines_are_ill_conditioned() -> None:
     rot = np.repeat(np.eye(3)[None], k, axis=0)
     trans = np.zeros((k, 3))
     force = np.tile([0.0, 0.0, 40.0], (k, 1)) * np.linspace(0.5, 1, k)[:, None]
-    _, _, cond, _ = fit_point(force, _lines(np.array([0.1, 0, 0.2]), rot, trans, force), rot,
-                              trans, 0.2, 0.01)
+    _, _, cond, _ = fit_point(
+        force, _lines(np.array([0.1, 0, 0.2]), rot, trans, force), rot, trans, 0.2, 0.01
+    )
     assert cond < 1e-8
 
 

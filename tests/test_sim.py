@@ -13,21 +13,34 @@ from ftlog.sim.motion import ContactSpec, SineTrajectory
 from ftlog.sim.scenarios import UR5_JOINTS, bundled_urdf
 
 pytest.importorskip("pinocchio")
-from ftlog.sim.session import SessionSpec, _Physics  # noqa: E402
+from ftlog.sim.session import SessionSpec, _Physics
 
 
 def test_contact_wrench_convention() -> None:
     text = bundled_urdf("ur5_ft.urdf")
     rng = np.random.default_rng(0)
-    traj = SineTrajectory(np.zeros(6), rng.uniform(0.2, 0.5, (6, 1)),
-                          rng.uniform(0.1, 0.3, (6, 1)), rng.uniform(0, 6, (6, 1)), 10.0)
+    traj = SineTrajectory(
+        np.zeros(6),
+        rng.uniform(0.2, 0.5, (6, 1)),
+        rng.uniform(0.1, 0.3, (6, 1)),
+        rng.uniform(0, 6, (6, 1)),
+        10.0,
+    )
     spec = SessionSpec("t", text, "ft_sensor", traj)
     phys = _Physics(spec, rng)
     t = np.linspace(3.0, 3.3, 40)
     q, dq, ddq = traj.state(t)
     p_link = np.array([0.03, -0.05, 0.2])
-    c = ContactSpec("forearm_link", p_link, 3.0, 0.3, 80.0, np.array([0.0, 0.6, 0.8]),
-                    np.array([1.0, 0.0, 0.0]), 0.3)
+    c = ContactSpec(
+        "forearm_link",
+        p_link,
+        3.0,
+        0.3,
+        80.0,
+        np.array([0.0, 0.6, 0.8]),
+        np.array([1.0, 0.0, 0.0]),
+        0.3,
+    )
     f = c.force(t)
     reading = phys.wrench(UR5_JOINTS, q, dq, ddq, [("forearm_link", p_link, f)])
     model = build_model(parse_urdf(text), "ft_sensor")
@@ -40,8 +53,13 @@ def test_contact_wrench_convention() -> None:
 
 def test_trajectory_derivatives_are_consistent() -> None:
     rng = np.random.default_rng(1)
-    traj = SineTrajectory(np.zeros(3), rng.uniform(0.2, 0.5, (3, 2)),
-                          rng.uniform(0.1, 0.3, (3, 2)), rng.uniform(0, 6, (3, 2)), 10.0)
+    traj = SineTrajectory(
+        np.zeros(3),
+        rng.uniform(0.2, 0.5, (3, 2)),
+        rng.uniform(0.1, 0.3, (3, 2)),
+        rng.uniform(0, 6, (3, 2)),
+        10.0,
+    )
     t = np.linspace(0.0, 10.0, 200001)
     q, dq, ddq = traj.state(t)
     h = t[1] - t[0]

@@ -29,35 +29,53 @@ def test_real_models_parse() -> None:
 
 def test_rpy_is_fixed_axis_xyz() -> None:
     r = rpy_to_matrix(0.3, -0.2, 1.1)
+
     def rx(a: float) -> np.ndarray:
         return np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+
     def ry(a: float) -> np.ndarray:
         return np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+
     def rz(a: float) -> np.ndarray:
         return np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+
     np.testing.assert_allclose(r, rz(1.1) @ ry(-0.2) @ rx(0.3), atol=1e-15)
 
 
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ('<?xml version="1.0"?><!DOCTYPE lolz [<!ENTITY lol "lol">]><robot name="x"/>',
-         "URDF: a DOCTYPE or ENTITY declaration is not accepted in a URDF"),
-        ('<!DOCTYPE r SYSTEM "file:///etc/passwd"><robot/>',
-         "URDF: a DOCTYPE or ENTITY declaration is not accepted in a URDF"),
+        (
+            '<?xml version="1.0"?><!DOCTYPE lolz [<!ENTITY lol "lol">]><robot name="x"/>',
+            "URDF: a DOCTYPE or ENTITY declaration is not accepted in a URDF",
+        ),
+        (
+            '<!DOCTYPE r SYSTEM "file:///etc/passwd"><robot/>',
+            "URDF: a DOCTYPE or ENTITY declaration is not accepted in a URDF",
+        ),
         ("<robot><link", "URDF: not well-formed XML (unclosed token: line 1, column 7)"),
         ("<model/>", "URDF: the root element is <model>, not <robot>"),
         ("<robot/>", "URDF: no <link> element"),
-        (MINI.format(jtype="ball"),
-         "URDF: joint 'j' has type 'ball'; supported: revolute, continuous, prismatic, fixed"),
-        (MINI.replace('<child link="b"/>', '<child link="c"/>').format(jtype="revolute"),
-         "URDF: joint 'j' names child link 'c', not defined"),
-        (MINI.replace('<mass value="1"/>', '<mass value="-1"/>').format(jtype="fixed"),
-         "URDF: link 'b' has negative mass -1.0"),
-        (MINI.replace('<mass value="1"/>', '<mass value="nan"/>').format(jtype="fixed"),
-         "URDF: link 'b' mass value is not finite: 'nan'"),
-        ('<robot><link name="a"/><link name="b"/></robot>',
-         "URDF: links must form one tree, found roots ['a', 'b']"),
+        (
+            MINI.format(jtype="ball"),
+            "URDF: joint 'j' has type 'ball'; supported: revolute, continuous, prismatic, fixed",
+        ),
+        (
+            MINI.replace('<child link="b"/>', '<child link="c"/>').format(jtype="revolute"),
+            "URDF: joint 'j' names child link 'c', not defined",
+        ),
+        (
+            MINI.replace('<mass value="1"/>', '<mass value="-1"/>').format(jtype="fixed"),
+            "URDF: link 'b' has negative mass -1.0",
+        ),
+        (
+            MINI.replace('<mass value="1"/>', '<mass value="nan"/>').format(jtype="fixed"),
+            "URDF: link 'b' mass value is not finite: 'nan'",
+        ),
+        (
+            '<robot><link name="a"/><link name="b"/></robot>',
+            "URDF: links must form one tree, found roots ['a', 'b']",
+        ),
     ],
 )
 def test_bad_urdf_exact_message(text: str, message: str) -> None:
@@ -78,7 +96,8 @@ def test_missing_sensor_link_names_the_option() -> None:
         build_model(urdf, "ft_sensor")
     assert str(err.value) == (
         "the URDF has no link 'ft_sensor' for the sensor frame (links: a, b…); "
-        "give the sensor link with --sensor-frame")
+        "give the sensor link with --sensor-frame"
+    )
 
 
 def test_fixed_links_below_sensor_form_body_zero() -> None:

@@ -61,50 +61,96 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     a = sub.add_parser(
-        "analyze", help="compensate, detect, localize and report one session",
+        "analyze",
+        help="compensate, detect, localize and report one session",
         description="Analyze a ROS 2 MCAP session: compensate the F/T sensor for the robot's "
         "gravity and motion, detect collisions, localize them on the robot body, score them "
         "against ground truth when the session carries it, and write events.csv, errors.csv, "
         "frames.parquet, report.md and session.rrd.",
-        epilog=ANALYZE_EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
+        epilog=ANALYZE_EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     a.add_argument("session", type=Path, help="the recording (.mcap)")
     a.add_argument("--out", type=Path, help="output folder (default reports/<session stem>/)")
     a.add_argument("--urdf", type=Path, help="robot model (wins over /robot_description)")
     a.add_argument("--wrench-topic", help="WrenchStamped topic (default: the only one)")
     a.add_argument("--joints-topic", help="JointState topic (default: the only one)")
     a.add_argument("--sensor-frame", help="URDF link of the sensor (default: header.frame_id)")
-    a.add_argument("--bias", choices=("interpolated", "first"), default="interpolated",
-                   help="tare from every rest window, interpolated in time (default), or "
-                   "from the first only (the paper)")
-    a.add_argument("--bias-window", type=_window, metavar="START:END",
-                   help="tare window, seconds from the session start (robot at rest, free)")
-    a.add_argument("--on-threshold", type=_positive, metavar="N",
-                   help="detection on level, N (default: from the noise)")
-    a.add_argument("--off-threshold", type=_positive, metavar="N",
-                   help="detection off level, N (default: half the on level)")
-    a.add_argument("--min-duration", type=_positive, default=0.02, metavar="S",
-                   help="shortest event, s (default 0.02)")
-    a.add_argument("--merge-gap", type=_positive, default=0.03, metavar="S",
-                   help="events closer than this merge, s (default 0.03)")
-    a.add_argument("--accel-window", type=_positive, default=0.06, metavar="S",
-                   help="Savitzky–Golay window for accelerations, s (default 0.06)")
+    a.add_argument(
+        "--bias",
+        choices=("interpolated", "first"),
+        default="interpolated",
+        help="tare from every rest window, interpolated in time (default), or "
+        "from the first only (the paper)",
+    )
+    a.add_argument(
+        "--bias-window",
+        type=_window,
+        metavar="START:END",
+        help="tare window, seconds from the session start (robot at rest, free)",
+    )
+    a.add_argument(
+        "--on-threshold",
+        type=_positive,
+        metavar="N",
+        help="detection on level, N (default: from the noise)",
+    )
+    a.add_argument(
+        "--off-threshold",
+        type=_positive,
+        metavar="N",
+        help="detection off level, N (default: half the on level)",
+    )
+    a.add_argument(
+        "--min-duration",
+        type=_positive,
+        default=0.02,
+        metavar="S",
+        help="shortest event, s (default 0.02)",
+    )
+    a.add_argument(
+        "--merge-gap",
+        type=_positive,
+        default=0.03,
+        metavar="S",
+        help="events closer than this merge, s (default 0.03)",
+    )
+    a.add_argument(
+        "--accel-window",
+        type=_positive,
+        default=0.06,
+        metavar="S",
+        help="Savitzky–Golay window for accelerations, s (default 0.06)",
+    )
     a.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
     a.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
     s = sub.add_parser(
-        "simulate", help="write a simulated session with its ground truth",
+        "simulate",
+        help="write a simulated session with its ground truth",
         description="Simulate a session with Pinocchio physics (pip install 'ftlog[sim]') and "
         "write it as ROS 2 MCAP with /robot_description and the ground truth in the "
         "metadata record ftlog.ground_truth.",
-        epilog=SIMULATE_EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
+        epilog=SIMULATE_EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     s.add_argument("scenario", help="moving-6dof or free-6dof")
     s.add_argument("--out", type=Path, required=True, help="the .mcap to write")
     s.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
     s.add_argument("--duration", type=_positive, metavar="S", help="session length, s")
-    s.add_argument("--mass-error", type=float, default=0.0,
-                   help="relative std of link masses of the generating robot (model error)")
-    s.add_argument("--com-error", type=float, default=0.0, metavar="M",
-                   help="std of centre-of-mass coordinates of the generating robot, m")
+    s.add_argument(
+        "--mass-error",
+        type=float,
+        default=0.0,
+        help="relative std of link masses of the generating robot (model error)",
+    )
+    s.add_argument(
+        "--com-error",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="std of centre-of-mass coordinates of the generating robot, m",
+    )
     return p
 
 
@@ -120,11 +166,19 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from ftlog.pipeline import AnalyzeOptions, analyze
 
     opts = AnalyzeOptions(
-        urdf=args.urdf, wrench_topic=args.wrench_topic, joints_topic=args.joints_topic,
-        sensor_frame=args.sensor_frame, bias_mode=args.bias, bias_window_s=args.bias_window,
+        urdf=args.urdf,
+        wrench_topic=args.wrench_topic,
+        joints_topic=args.joints_topic,
+        sensor_frame=args.sensor_frame,
+        bias_mode=args.bias,
+        bias_window_s=args.bias_window,
         accel_window_s=args.accel_window,
-        detection=DetectionSettings(on_n=args.on_threshold, off_n=args.off_threshold,
-                                    min_duration_s=args.min_duration, merge_s=args.merge_gap),
+        detection=DetectionSettings(
+            on_n=args.on_threshold,
+            off_n=args.off_threshold,
+            min_duration_s=args.min_duration,
+            merge_s=args.merge_gap,
+        ),
     )
     result = analyze(args.session, opts, _progress(args.quiet))
     out = args.out or Path("reports") / args.session.stem
@@ -133,13 +187,17 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         print(f"ftlog: warning: {w}", file=sys.stderr)
     n_loc = sum(e.loc.localized for e in result.events)
     r = result.residual
-    line = (f"ftlog: {args.session.name}: {len(result.events)} events ({n_loc} localized), "
-            f"residual RMS {r.force_rms_n:.3g} N / {r.moment_rms_nm:.3g} N·m")
+    line = (
+        f"ftlog: {args.session.name}: {len(result.events)} events ({n_loc} localized), "
+        f"residual RMS {r.force_rms_n:.3g} N / {r.moment_rms_nm:.3g} N·m"
+    )
     if result.score is not None:
         med = result.score.medians()
-        line += (f"; truth: {result.score.n_found}/{len(result.score.contacts)} found, "
-                 f"{len(result.score.false_events)} false, median error "
-                 f"{med['pos_err_m'] * 1e3:.2f} mm / {med['force_pct']:.2f} %")
+        line += (
+            f"; truth: {result.score.n_found}/{len(result.score.contacts)} found, "
+            f"{len(result.score.false_events)} false, median error "
+            f"{med['pos_err_m'] * 1e3:.2f} mm / {med['force_pct']:.2f} %"
+        )
     print(f"{line}; outputs in {out}", file=sys.stderr)
     return EXIT_WARNINGS if result.warnings else EXIT_OK
 
@@ -157,8 +215,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.com_error:
         opts["com_error_m"] = args.com_error
     truth = run_scenario(args.scenario, args.out, **opts)
-    print(f"ftlog: wrote {args.out}: {truth['duration_s']:g} s, "
-          f"{len(truth['contacts'])} contacts", file=sys.stderr)
+    print(
+        f"ftlog: wrote {args.out}: {truth['duration_s']:g} s, {len(truth['contacts'])} contacts",
+        file=sys.stderr,
+    )
     return EXIT_OK
 
 
@@ -179,8 +239,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # a bug, not a bad input: still one line, unless debugging
         if os.environ.get("FTLOG_DEBUG"):
             raise
-        print(f"ftlog: error: internal error ({type(exc).__name__}: {exc}); "
-              "rerun with FTLOG_DEBUG=1 for a traceback and please report it", file=sys.stderr)
+        print(
+            f"ftlog: error: internal error ({type(exc).__name__}: {exc}); "
+            "rerun with FTLOG_DEBUG=1 for a traceback and please report it",
+            file=sys.stderr,
+        )
         return EXIT_ERROR
 
 

@@ -97,12 +97,22 @@ def skew(v: F64) -> F64:
     """Cross-product matrices of vectors ``v`` of shape (K, 3): shape (K, 3, 3)."""
     z = np.zeros(len(v))
     return np.stack(
-        [np.stack([z, -v[:, 2], v[:, 1]], 1), np.stack([v[:, 2], z, -v[:, 0]], 1),
-         np.stack([-v[:, 1], v[:, 0], z], 1)], 1)
+        [
+            np.stack([z, -v[:, 2], v[:, 1]], 1),
+            np.stack([v[:, 2], z, -v[:, 0]], 1),
+            np.stack([-v[:, 1], v[:, 0], z], 1),
+        ],
+        1,
+    )
 
 
 def fit_point(
-    force: F64, moment: F64, rot: F64, trans: F64, sigma_f: float, sigma_m: float,
+    force: F64,
+    moment: F64,
+    rot: F64,
+    trans: F64,
+    sigma_f: float,
+    sigma_m: float,
     iterations: int = 3,
 ) -> tuple[F64, float, float, float]:
     """Generalized least-squares point fixed in a moving frame, from lines of action.
@@ -148,7 +158,8 @@ def fit_point(
         w_par = 1.0 / sm
         w_perp = 1.0 / np.sqrt(sm**2 + sigma_f**2 * n2)
         w = w_perp[:, None, None] * np.eye(3)[None] + (w_par - w_perp)[:, None, None] * (
-            u[:, :, None] * u[:, None, :])
+            u[:, :, None] * u[:, None, :]
+        )
         aw = (w @ a).reshape(-1, 3)
         bw = np.einsum("kij,kj->ki", w, b).reshape(-1)
         p, *_ = np.linalg.lstsq(aw, bw, rcond=None)
@@ -190,8 +201,14 @@ def _nearest_link(model: RobotModel, body: int, p_body: F64) -> tuple[str, float
 
 
 def localize(
-    model: RobotModel, q: F64, force: F64, moment: F64, peak: int, settings: LocalizeSettings,
-    sigma_f: float = 0.2, sigma_m: float = 0.01,
+    model: RobotModel,
+    q: F64,
+    force: F64,
+    moment: F64,
+    peak: int,
+    settings: LocalizeSettings,
+    sigma_f: float = 0.2,
+    sigma_m: float = 0.01,
 ) -> Localization:
     """Localize one contact from its frames.
 
@@ -212,8 +229,17 @@ def localize(
         use = use[np.linspace(0, use.size - 1, settings.max_frames).round().astype(int)]
     nan3 = np.full(3, np.nan)
     if use.size < 2:
-        return Localization(None, nan3, nan3, float("nan"), 0.0, float("inf"), int(use.size),
-                            False, "fewer than two loaded frames")
+        return Localization(
+            None,
+            nan3,
+            nan3,
+            float("nan"),
+            0.0,
+            float("inf"),
+            int(use.size),
+            False,
+            "fewer than two loaded frames",
+        )
     frames = [model.bodies[b].frame for b in range(1, len(model.bodies))]
     qs = np.concatenate((q[use], q[[peak]]))
     poses = link_poses(model, qs, frames)
@@ -226,17 +252,29 @@ def localize(
         p_l = pose.rotation.T @ (p - pose.translation)
         cands.append(Candidate(link, b, p_l, resid, cond, sigma, dist))
     best_res = min(c.residual_m for c in cands)
-    tied = [c for c in cands
-            if c.residual_m <= best_res * settings.tie_factor + settings.tie_abs_m]
+    tied = [c for c in cands if c.residual_m <= best_res * settings.tie_factor + settings.tie_abs_m]
     chosen = min(tied, key=lambda c: (c.distance_m, c.residual_m))
     r, t = poses[frames[chosen.body - 1]]
     pose = model.bodies[chosen.body].body_T_link[chosen.link]
     p_body = pose.rotation @ chosen.p_body + pose.translation
     p_sensor = r[-1] @ p_body + t[-1]
     ok = chosen.cond >= settings.min_cond and chosen.sigma_m <= settings.max_sigma_m
-    reason = "" if ok else (
-        f"lines of action near-parallel (cond {chosen.cond:.3g}, sigma {chosen.sigma_m:.3g} m)")
+    reason = (
+        ""
+        if ok
+        else (
+            f"lines of action near-parallel (cond {chosen.cond:.3g}, sigma {chosen.sigma_m:.3g} m)"
+        )
+    )
     return Localization(
-        chosen.link if ok else None, chosen.p_body if ok else nan3, p_sensor if ok else nan3,
-        chosen.residual_m, chosen.cond, chosen.sigma_m, int(use.size), ok, reason, cands,
+        chosen.link if ok else None,
+        chosen.p_body if ok else nan3,
+        p_sensor if ok else nan3,
+        chosen.residual_m,
+        chosen.cond,
+        chosen.sigma_m,
+        int(use.size),
+        ok,
+        reason,
+        cands,
     )

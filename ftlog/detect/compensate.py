@@ -49,8 +49,13 @@ class BiasEstimate:
 
 
 def rest_windows(
-    t_ns: NDArray[np.int64], dq: F64, ddq: F64, valid: NDArray[np.bool_],
-    min_s: float = 0.5, v_max: float = 0.02, a_max: float = 0.1,
+    t_ns: NDArray[np.int64],
+    dq: F64,
+    ddq: F64,
+    valid: NDArray[np.bool_],
+    min_s: float = 0.5,
+    v_max: float = 0.02,
+    a_max: float = 0.1,
 ) -> list[tuple[int, int]]:
     """Half-open index windows ``[i, j)`` of at least ``min_s`` where every joint is at rest.
 
@@ -71,7 +76,10 @@ def rest_windows(
 
 
 def estimate_bias(
-    t_ns: NDArray[np.int64], residual: F64, windows: list[tuple[int, int]], mode: str = "interpolated",
+    t_ns: NDArray[np.int64],
+    residual: F64,
+    windows: list[tuple[int, int]],
+    mode: str = "interpolated",
     valid: NDArray[np.bool_] | None = None,
 ) -> BiasEstimate:
     """Bias from ``residual = measured − predicted`` (N, 6) over index ``windows``."""
@@ -82,10 +90,16 @@ def estimate_bias(
         ok = valid if valid is not None else np.ones(len(t_ns), bool)
         if not ok.any():
             raise AnalysisError("no valid frame to estimate the sensor bias from")
-        notes.append("no rest window found: the bias is the median residual of the whole "
-                     "session (give a tare window with --bias-window)")
-        return BiasEstimate([(int(t_ns[0]), int(t_ns[-1]) + 1)],
-                            np.median(residual[ok], axis=0)[None], "median", notes)
+        notes.append(
+            "no rest window found: the bias is the median residual of the whole "
+            "session (give a tare window with --bias-window)"
+        )
+        return BiasEstimate(
+            [(int(t_ns[0]), int(t_ns[-1]) + 1)],
+            np.median(residual[ok], axis=0)[None],
+            "median",
+            notes,
+        )
     use = windows[:1] if mode in ("first", "given") else windows
     vals = np.stack([np.nanmedian(residual[a:b], axis=0) for a, b in use])
     wins = [(int(t_ns[a]), int(t_ns[b - 1]) + 1) for a, b in use]

@@ -57,7 +57,7 @@ def moving_average(x: F64, n: int) -> F64:
     """Centred moving average over ``n`` samples along axis 0 (edges: shorter windows)."""
     if n <= 1:
         return x.copy()
-    c = np.cumsum(np.concatenate((np.zeros((1,) + x.shape[1:]), x)), axis=0)
+    c = np.cumsum(np.concatenate((np.zeros((1, *x.shape[1:])), x)), axis=0)
     h = n // 2
     idx = np.arange(len(x))
     lo = np.clip(idx - h, 0, len(x))
@@ -93,13 +93,16 @@ def detect(
     magnitude : (N,) smoothed |F|, 0 where not ok
     """
     period = float(np.median(np.diff(t_ns))) * 1e-9 if len(t_ns) > 1 else 1e-3
-    n_s = max(1, int(round(settings.smooth_s / period)))
+    n_s = max(1, round(settings.smooth_s / period))
     f = np.where(ok[:, None], force, 0.0)
     fs = moving_average(f, n_s)
     mag = np.where(ok, np.linalg.norm(fs, axis=1), 0.0)
     noise = noise_level(fs, ok)
-    on = settings.on_n if settings.on_n is not None else max(settings.on_sigma * noise,
-                                                             settings.on_min_n)
+    on = (
+        settings.on_n
+        if settings.on_n is not None
+        else max(settings.on_sigma * noise, settings.on_min_n)
+    )
     off = settings.off_n if settings.off_n is not None else 0.5 * on
     above_off = mag > off
     edges = np.diff(np.concatenate(([0], above_off.astype(np.int8), [0])))

@@ -173,8 +173,14 @@ def build_model(
         j = urdf.joints[jn]
         if j.moving:
             upstream.append(
-                Step(jn, _kind(j.type), len(upstream) - 1, acc.compose(j.parent_T_joint),
-                     j.axis.copy(), len(joint_names))
+                Step(
+                    jn,
+                    _kind(j.type),
+                    len(upstream) - 1,
+                    acc.compose(j.parent_T_joint),
+                    j.axis.copy(),
+                    len(joint_names),
+                )
             )
             joint_names.append(jn)
             acc = Pose()
@@ -212,8 +218,14 @@ def build_model(
                 queue.append(j.child)
                 continue
             steps.append(
-                Step(jn, _kind(j.type), b_idx, b_T_link.compose(j.parent_T_joint),
-                     j.axis.copy(), len(joint_names))
+                Step(
+                    jn,
+                    _kind(j.type),
+                    b_idx,
+                    b_T_link.compose(j.parent_T_joint),
+                    j.axis.copy(),
+                    len(joint_names),
+                )
             )
             joint_names.append(jn)
             add_body(j.child, _rigid_group(urdf, j.child), skip=None)
@@ -221,7 +233,13 @@ def build_model(
     if not steps:
         raise ModelError(f"the URDF has no moving joint beyond the sensor link {sensor!r}")
     return RobotModel(
-        urdf, sensor, joint_names, bodies, steps, upstream, upstream_T_sensor,
+        urdf,
+        sensor,
+        joint_names,
+        bodies,
+        steps,
+        upstream,
+        upstream_T_sensor,
         np.asarray(gravity_root, dtype=float),
     )
 

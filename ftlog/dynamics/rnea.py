@@ -2,9 +2,10 @@
 
 This is the paper's Eqs. 27–33 (outward velocity/acceleration recursion, inward force
 recursion) generalized from its DH form to URDF trees, revolute and prismatic joints, and a
-sensor anywhere in the tree. Every quantity is held component-major, shape ``(3, N)`` for
-``N`` frames, so that each step is a handful of contiguous numpy operations; frames are
-processed in blocks that fit the cache. The only Python loops run over joints and blocks,
+sensor anywhere in the tree. Every vector is held as three component arrays of shape
+``(N,)`` for ``N`` frames (see :mod:`ftlog.dynamics.vec3`: constants such as a fixed base's
+zero velocity or a diagonal inertia's zeros fold away), so that each step is a handful of
+contiguous numpy operations; frames are processed in blocks that fit the cache. The only Python loops run over joints and blocks,
 never over frames.
 
 Conventions: ``w`` angular velocity, ``dw`` angular acceleration, ``a`` linear acceleration
@@ -18,18 +19,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.dynamics import vec3 as v3
 from ftlog.dynamics.model import RobotModel, Step
-from ftlog.dynamics.urdf import Pose
+from ftlog.dynamics.vec3 import V3
 
 F64 = NDArray[np.float64]
 BLOCK = 8192
-
-
-def _cross(a: F64, b: F64) -> F64:
-    """Cross product of component-major vectors, shapes (3, N) (or (3, 1) / (3,) with (3, N))."""
-    return np.stack(
-        (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-    )
 
 
 def _cross_const(c: F64, b: F64) -> F64:
@@ -44,123 +39,139 @@ def _rot_axis(axis: F64, c: F64, s: F64, u: F64) -> F64:
     (each (N,)): Rodrigues' formula ``u c + s (axis × u) + (1 - c)(axis · u) axis``."""
     dot = axis[0] * u[0] + axis[1] * u[1] + axis[2] * u[2]
     k = (1.0 - c) * dot
-    return u * c + s * _cross_const(axis, u) + axis[:, None] * k
+    out: F64 = u * c + s * _cross_const(axis, u) + axis[:, None] * k
+    return out
 
 
 class _Motion:
-    """Angular velocity, angular acceleration and linear acceleration of a frame, (3, N) each."""
+    """Angular velocity, angular acceleration and linear acceleration of a frame (V3 each)."""
 
     __slots__ = ("a", "dw", "w")
 
-    def __init__(self, w: F64, dw: F64, a: F64) -> None:
+    def __init__(self, w: V3, dw: V3, a: V3) -> None:
         self.w, self.dw, self.a = w, dw, a
 
 
-def _const_transform(m: _Motion, pose: Pose) -> _Motion:
-    """Motion of a frame rigidly attached at ``pose`` (parent_T_frame) to the frame of ``m``."""
-    rt = pose.rotation.T
-    p = pose.translation
+class _Joint:
+    """A step's constants, cleaned for folding."""
+
+    __slots__ = ("axis", "parent", "prismatic", "q_index", "r0", "r0t", "t0")
+
+    def __init__(self, st: Step) -> None:
+        self.r0 = v3.clean(st.parent_T_joint.rotation)
+        self.r0t = v3.clean(st.parent_T_joint.rotation.T)
+        self.t0 = v3.const(st.parent_T_joint.translation)
+        self.axis = v3.const(st.axis)
+        self.prismatic = st.kind == "prismatic"
+        self.parent = st.parent
+        self.q_index = st.q_index
+
+
+class _Compiled:
+    """The model's constants in folded form (built once per call, cheap)."""
+
+    def __init__(self, model: RobotModel) -> None:
+        self.up = [_Joint(st) for st in model.upstream]
+        self.up_end = (
+            v3.clean(model.upstream_T_sensor.rotation.T),
+            v3.const(model.upstream_T_sensor.translation),
+        )
+        self.steps = [_Joint(st) for st in model.steps]
+        self.bodies = [(float(b.mass), v3.const(b.com), v3.clean(b.inertia)) for b in model.bodies]
+        self.root = _Motion(v3.ZERO, v3.ZERO, v3.const(-model.gravity_root))
+
+
+def _const_transform(m: _Motion, rt: list[list[float]], p: V3) -> _Motion:
+    """Motion of a frame attached at a constant pose (rotation transpose ``rt``, origin ``p``)
+    to the frame of ``m``."""
     a = m.a
-    if np.any(p):
-        a = a + _cross_const(-p, m.dw) + _cross(m.w, _cross_const(-p, m.w))
-    return _Motion(rt @ m.w, rt @ m.dw, rt @ a)
+    if p != v3.ZERO:
+        a = v3.vadd(a, v3.vadd(v3.cross(m.dw, p), v3.cross(m.w, v3.cross(m.w, p))))
+    return _Motion(v3.matvec(rt, m.w), v3.matvec(rt, m.dw), v3.matvec(rt, a))
 
 
 def _step_forward(
-    m: _Motion, step: Step, q: F64, dq: F64, ddq: F64, cs: tuple[F64, F64] | None
+    m: _Motion, j: _Joint, q: F64, dq: F64, ddq: F64, cs: tuple[F64, F64] | None
 ) -> _Motion:
-    """Motion of a step's child frame from its parent's motion and the joint's state (N,)."""
-    j = _const_transform(m, step.parent_T_joint)
-    ax = step.axis
-    axc = ax[:, None]
-    if step.kind == "revolute":
+    """Motion of a step's child frame from its parent's motion and the joint state (N,)."""
+    jm = _const_transform(m, j.r0t, j.t0)
+    ax = j.axis
+    if not j.prismatic:
         assert cs is not None
         c, s = cs
         # child = joint frame rotated by +q: a vector's child coordinates are R(-q) u
-        w = _rot_axis(ax, c, -s, j.w)
-        dw = _rot_axis(ax, c, -s, j.dw)
-        a = _rot_axis(ax, c, -s, j.a)
-        wj = axc * dq
-        return _Motion(w + wj, dw + _cross(w, wj) + axc * ddq, a)
+        w = v3.rotate(ax, c, s, jm.w, inverse=True)
+        dw = v3.rotate(ax, c, s, jm.dw, inverse=True)
+        a = v3.rotate(ax, c, s, jm.a, inverse=True)
+        wj = v3.vscale(dq, ax)
+        return _Motion(v3.vadd(w, wj), v3.vadd(v3.vadd(dw, v3.cross(w, wj)), v3.vscale(ddq, ax)), a)
     # prismatic: the child frame slides by q·axis, orientation unchanged
-    w, dw = j.w, j.dw
-    r = axc * q
-    v = axc * dq
-    a = j.a + _cross(dw, r) + _cross(w, _cross(w, r)) + 2.0 * _cross(w, v) + axc * ddq
+    w, dw = jm.w, jm.dw
+    r = v3.vscale(q, ax)
+    v = v3.vscale(2.0 * dq, ax)
+    a = v3.vadd(jm.a, v3.vadd(v3.cross(dw, r), v3.cross(w, v3.cross(w, r))))
+    a = v3.vadd(a, v3.vadd(v3.cross(w, v), v3.vscale(ddq, ax)))
     return _Motion(w, dw, a)
 
 
-def _to_parent(step: Step, f: F64, n: F64, q: F64, cs: tuple[F64, F64] | None) -> tuple[F64, F64]:
+def _to_parent(j: _Joint, f: V3, n: V3, q: F64, cs: tuple[F64, F64] | None) -> tuple[V3, V3]:
     """Express a wrench (force ``f``, moment ``n`` about the child origin) in the parent body
     frame, moment about the parent origin."""
-    ax = step.axis
-    if step.kind == "revolute":
+    if not j.prismatic:
         assert cs is not None
         c, s = cs
-        f = _rot_axis(ax, c, s, f)
-        n = _rot_axis(ax, c, s, n)
-        p_j = None
+        f = v3.rotate(j.axis, c, s, f)
+        n = v3.rotate(j.axis, c, s, n)
     else:
-        p_j = ax[:, None] * q  # child origin in the joint frame
-        n = n + _cross(p_j, f)
-    r0 = step.parent_T_joint.rotation
-    p0 = step.parent_T_joint.translation
-    f = r0 @ f
-    n = r0 @ n
-    if np.any(p0):
-        n = n + _cross_const(p0, f)
+        n = v3.vadd(n, v3.cross(v3.vscale(q, j.axis), f))  # child origin in the joint frame
+    f = v3.matvec(j.r0, f)
+    n = v3.matvec(j.r0, n)
+    if j.t0 != v3.ZERO:
+        n = v3.vadd(n, v3.cross(j.t0, f))
     return f, n
 
 
-def _root_motion(model: RobotModel, n: int) -> _Motion:
-    zero = np.zeros((3, 1))
-    return _Motion(zero, zero, np.broadcast_to(-model.gravity_root[:, None], (3, 1)).copy())
+def _trig(j: _Joint, q: F64) -> tuple[F64, F64] | None:
+    if j.prismatic:
+        return None
+    qi = q[j.q_index]
+    return np.cos(qi), np.sin(qi)
 
 
-def _sensor_motion(model: RobotModel, q: F64, dq: F64, ddq: F64) -> _Motion:
-    """Motion of the sensor frame, (3, N) or (3, 1) each; q, dq, ddq are (n_joints, N)."""
-    m = _root_motion(model, q.shape[1])
-    for st in model.upstream:
-        qi = q[st.q_index]
-        cs = (np.cos(qi), np.sin(qi)) if st.kind == "revolute" else None
-        m = _step_forward(m, st, qi, dq[st.q_index], ddq[st.q_index], cs)
-    return _const_transform(m, model.upstream_T_sensor)
+def _sensor_motion(cm: _Compiled, q: F64, dq: F64, ddq: F64) -> _Motion:
+    """Motion of the sensor frame; q, dq, ddq are (n_joints, N)."""
+    m = cm.root
+    for j in cm.up:
+        m = _step_forward(m, j, q[j.q_index], dq[j.q_index], ddq[j.q_index], _trig(j, q))
+    return _const_transform(m, *cm.up_end)
 
 
-def _block_wrench(model: RobotModel, q: F64, dq: F64, ddq: F64) -> F64:
+def _block_wrench(cm: _Compiled, q: F64, dq: F64, ddq: F64) -> F64:
     nb = q.shape[1]
-    ms = [_sensor_motion(model, q, dq, ddq)]
-    trig: list[tuple[F64, F64] | None] = []
-    for st in model.steps:
-        qi = q[st.q_index]
-        cs = (np.cos(qi), np.sin(qi)) if st.kind == "revolute" else None
-        trig.append(cs)
-        ms.append(_step_forward(ms[st.parent], st, qi, dq[st.q_index], ddq[st.q_index], cs))
+    ms = [_sensor_motion(cm, q, dq, ddq)]
+    trig = [_trig(j, q) for j in cm.steps]
+    for j, cs in zip(cm.steps, trig, strict=True):
+        i = j.q_index
+        ms.append(_step_forward(ms[j.parent], j, q[i], dq[i], ddq[i], cs))
     # body wrenches about each body origin, body frame
-    fs: list[F64] = []
-    ns: list[F64] = []
-    for body, m in zip(model.bodies, ms, strict=True):
-        w = np.broadcast_to(m.w, (3, nb))
-        dw = np.broadcast_to(m.dw, (3, nb))
-        a = np.broadcast_to(m.a, (3, nb))
-        c = body.com
-        f = body.mass * (a + _cross(dw, c[:, None]) + _cross(w, _cross(w, c[:, None])))
-        iw = body.inertia @ w
-        n = body.inertia @ dw + _cross(w, iw) + _cross_const(c, f)
+    fs: list[V3] = []
+    ns: list[V3] = []
+    for (mass, c, inertia), m in zip(cm.bodies, ms, strict=True):
+        acc = v3.vadd(m.a, v3.vadd(v3.cross(m.dw, c), v3.cross(m.w, v3.cross(m.w, c))))
+        f = v3.vscale(mass, acc)
+        n = v3.vadd(v3.matvec(inertia, m.dw), v3.cross(m.w, v3.matvec(inertia, m.w)))
         fs.append(f)
-        ns.append(n)
+        ns.append(v3.vadd(n, v3.cross(c, f)))
     # inward pass: children before parents
-    for k in range(len(model.steps) - 1, -1, -1):
-        st = model.steps[k]
-        f, n = _to_parent(st, fs[k + 1], ns[k + 1], q[st.q_index], trig[k])
-        fs[st.parent] = fs[st.parent] + f
-        ns[st.parent] = ns[st.parent] + n
-    return -np.concatenate((fs[0], ns[0]))
+    for k in range(len(cm.steps) - 1, -1, -1):
+        j = cm.steps[k]
+        f, n = _to_parent(j, fs[k + 1], ns[k + 1], q[j.q_index], trig[k])
+        fs[j.parent] = v3.vadd(fs[j.parent], f)
+        ns[j.parent] = v3.vadd(ns[j.parent], n)
+    return -np.concatenate((v3.full(fs[0], nb), v3.full(ns[0], nb)))
 
 
-def sensor_wrench(
-    model: RobotModel, q: F64, dq: F64, ddq: F64, block: int = BLOCK
-) -> F64:
+def sensor_wrench(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int = BLOCK) -> F64:
     """Predicted sensor reading for every frame: the wrench the carried robot exerts on the
     sensor when no external force acts.
 
@@ -180,15 +191,18 @@ def sensor_wrench(
         sensor origin.
     """
     q, dq, ddq = (np.ascontiguousarray(np.asarray(x, dtype=np.float64).T) for x in (q, dq, ddq))
+    cm = _Compiled(model)
     n = q.shape[1]
     out = np.empty((6, n))
     for s in range(0, n, block):
         e = min(n, s + block)
-        out[:, s:e] = _block_wrench(model, q[:, s:e], dq[:, s:e], ddq[:, s:e])
+        out[:, s:e] = _block_wrench(cm, q[:, s:e], dq[:, s:e], ddq[:, s:e])
     return out.T.copy()
 
 
-def link_poses(model: RobotModel, q: F64, links: list[str] | None = None) -> dict[str, tuple[F64, F64]]:
+def link_poses(
+    model: RobotModel, q: F64, links: list[str] | None = None
+) -> dict[str, tuple[F64, F64]]:
     """Pose of links the sensor carries, in the sensor frame, for every frame.
 
     Parameters
@@ -216,8 +230,9 @@ def link_poses(model: RobotModel, q: F64, links: list[str] | None = None) -> dic
         qi = qt[st.q_index]
         if st.kind == "revolute":
             c, s = np.cos(qi), np.sin(qi)
-            cols = [_rot_axis(st.axis, c, s, np.repeat(np.eye(3)[:, [k]], n, axis=1))
-                    for k in range(3)]
+            cols = [
+                _rot_axis(st.axis, c, s, np.repeat(np.eye(3)[:, [k]], n, axis=1)) for k in range(3)
+            ]
             rq = np.stack(cols, axis=1)  # (3, 3, N): column k = R(q) e_k
             rs.append(np.einsum("ijn,jkn->ikn", rj, rq))
             ps.append(pj)

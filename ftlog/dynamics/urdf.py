@@ -65,7 +65,7 @@ class Pose:
 
     def apply(self, p: Vec3) -> Vec3:
         """Map a point of the child frame, shape (3,), into the parent frame."""
-        return self.rotation @ p + self.translation  # type: ignore[no-any-return]
+        return self.rotation @ p + self.translation
 
 
 @dataclass(frozen=True)
@@ -332,8 +332,14 @@ def parse_urdf(text: str | bytes, source: str = "URDF") -> Urdf:
             lower = _attr_float(lim, "lower", f"joint {name!r} limit", 0.0)
             upper = _attr_float(lim, "upper", f"joint {name!r} limit", 0.0)
         joints[name] = Joint(
-            name, jtype, parent, child, _origin(el.find("origin"), f"joint {name!r}"),
-            axis, lower, upper,
+            name,
+            jtype,
+            parent,
+            child,
+            _origin(el.find("origin"), f"joint {name!r}"),
+            axis,
+            lower,
+            upper,
         )
         parent_joint[child] = name
         child_joints.setdefault(parent, []).append(name)

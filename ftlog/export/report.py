@@ -15,6 +15,7 @@ from ftlog.pipeline import Analysis
 
 def md_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
     """A GitHub Markdown table."""
+
     def cell(x: object) -> str:
         if x is None:
             return ""
@@ -35,12 +36,21 @@ def render(a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None) -> st
     """The report's Markdown text."""
     rec, fr, m = a.recording, a.frames, a.model
     dur = (rec.end_ns - rec.start_ns) * 1e-9
-    out = [f"# ftlog report: {Path(rec.path).name}", "",
-           f"ftlog {__version__}; {len(a.events)} events in {dur:.3f} s.", ""]
-    out += ["## Session", "", f"- file: `{rec.path}` ({rec.format})",
-            f"- time: {rec.start_ns} … {rec.end_ns} ns ({dur:.3f} s)",
-            f"- wrench: `{rec.wrench.topic}` in frame `{rec.wrench.frame_id}`",
-            f"- joints: `{rec.joints.topic}`", ""]
+    out = [
+        f"# ftlog report: {Path(rec.path).name}",
+        "",
+        f"ftlog {__version__}; {len(a.events)} events in {dur:.3f} s.",
+        "",
+    ]
+    out += [
+        "## Session",
+        "",
+        f"- file: `{rec.path}` ({rec.format})",
+        f"- time: {rec.start_ns} … {rec.end_ns} ns ({dur:.3f} s)",
+        f"- wrench: `{rec.wrench.topic}` in frame `{rec.wrench.frame_id}`",
+        f"- joints: `{rec.joints.topic}`",
+        "",
+    ]
     rows = []
     for t in rec.topics:
         span = (t.last_ns - t.first_ns) * 1e-9
@@ -48,62 +58,107 @@ def render(a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None) -> st
         rows.append((t.topic, t.type, t.count, rate))
     out += [md_table(("topic", "type", "messages", "rate (Hz)"), rows), ""]
     carried = sum(b.mass for b in m.bodies)
-    out += ["## Robot", "", f"- URDF: {a.urdf_source} (robot `{m.urdf.name}`)",
-            f"- sensor link: `{m.sensor}`; carried mass {carried:.3f} kg in {len(m.bodies)} "
-            f"rigid bodies ({m.bodies[0].mass:.3f} kg fixed below the sensor)",
-            f"- joints ({m.n_joints}): " + ", ".join(f"`{j}`" for j in m.joint_names), ""]
+    out += [
+        "## Robot",
+        "",
+        f"- URDF: {a.urdf_source} (robot `{m.urdf.name}`)",
+        f"- sensor link: `{m.sensor}`; carried mass {carried:.3f} kg in {len(m.bodies)} "
+        f"rigid bodies ({m.bodies[0].mass:.3f} kg fixed below the sensor)",
+        f"- joints ({m.n_joints}): " + ", ".join(f"`{j}`" for j in m.joint_names),
+        "",
+    ]
     acc = fr.accel
-    out += ["## Frame table", "",
-            f"- {len(fr.t_ns)} wrench frames, {int(fr.valid.sum())} with a known joint state; "
-            f"joint period {fr.joint_period_s * 1e3:.3f} ms; {fr.n_gaps} joint-state gaps",
-            f"- velocities: {fr.velocity_source}",
-            f"- accelerations: centred Savitzky–Golay, 2nd derivative, order {acc.polyorder}, "
-            f"{acc.window} samples ({acc.window * acc.period_s * 1e3:.1f} ms) on positions; "
-            f"delay {acc.delay_s:g} s (zero-phase, offline); noise gain {acc.noise_gain:.4g} "
-            "rad/s² per rad of white position noise (at 2^-20 rev quantization, σ ≈ "
-            f"{acc.noise_gain * 2 * np.pi / 2**20 / np.sqrt(12):.2g} rad/s²)", ""]
+    out += [
+        "## Frame table",
+        "",
+        f"- {len(fr.t_ns)} wrench frames, {int(fr.valid.sum())} with a known joint state; "
+        f"joint period {fr.joint_period_s * 1e3:.3f} ms; {fr.n_gaps} joint-state gaps",
+        f"- velocities: {fr.velocity_source}",
+        f"- accelerations: centred Savitzky–Golay, 2nd derivative, order {acc.polyorder}, "
+        f"{acc.window} samples ({acc.window * acc.period_s * 1e3:.1f} ms) on positions; "
+        f"delay {acc.delay_s:g} s (zero-phase, offline); noise gain {acc.noise_gain:.4g} "
+        "rad/s² per rad of white position noise (at 2^-20 rev quantization, σ ≈ "
+        f"{acc.noise_gain * 2 * np.pi / 2**20 / np.sqrt(12):.2g} rad/s²)",
+        "",
+    ]
     b = a.bias
-    out += ["## Compensation (Eq. 33)", "",
-            f"- bias: {b.mode}, from {len(b.windows_ns)} rest window(s)"]
+    out += [
+        "## Compensation (Eq. 33)",
+        "",
+        f"- bias: {b.mode}, from {len(b.windows_ns)} rest window(s)",
+    ]
     for (w0, w1), v in zip(b.windows_ns, b.values, strict=True):
-        out.append(f"  - [{(w0 - rec.start_ns) * 1e-9:.3f}, {(w1 - rec.start_ns) * 1e-9:.3f}) s: "
-                   f"F {_vec(v[:3])} N, M {_vec(v[3:])} N·m")
+        out.append(
+            f"  - [{(w0 - rec.start_ns) * 1e-9:.3f}, {(w1 - rec.start_ns) * 1e-9:.3f}) s: "
+            f"F {_vec(v[:3])} N, M {_vec(v[3:])} N·m"
+        )
     r = a.residual
-    out += [f"- collision-free residual ({r.n_frames} frames): RMS |F| {r.force_rms_n:.4g} N, "
-            f"RMS |M| {r.moment_rms_nm:.4g} N·m; per axis F {_vec(r.force_axis_rms_n)} N, "
-            f"M {_vec(r.moment_axis_rms_nm)} N·m", ""]
+    out += [
+        f"- collision-free residual ({r.n_frames} frames): RMS |F| {r.force_rms_n:.4g} N, "
+        f"RMS |M| {r.moment_rms_nm:.4g} N·m; per axis F {_vec(r.force_axis_rms_n)} N, "
+        f"M {_vec(r.moment_axis_rms_nm)} N·m",
+        "",
+    ]
     th = a.thresholds
-    out += ["## Detection", "",
-            f"- on {th.on_n:.4g} N, off {th.off_n:.4g} N on |F_ext| smoothed over "
-            f"{th.smooth_samples} samples; noise (RMS norm, from MAD) {th.noise_n:.4g} N", ""]
+    out += [
+        "## Detection",
+        "",
+        f"- on {th.on_n:.4g} N, off {th.off_n:.4g} N on |F_ext| smoothed over "
+        f"{th.smooth_samples} samples; noise (RMS norm, from MAD) {th.noise_n:.4g} N",
+        "",
+    ]
     out += ["## Events", ""]
     if len(events):
-        cols = ("event_id", "t_peak_ns", "duration_s", "peak_force_n", "link", "px_m", "py_m",
-                "pz_m", "residual_m", "sigma_m", "note")
+        cols = (
+            "event_id",
+            "t_peak_ns",
+            "duration_s",
+            "peak_force_n",
+            "link",
+            "px_m",
+            "py_m",
+            "pz_m",
+            "residual_m",
+            "sigma_m",
+            "note",
+        )
         out += [md_table(cols, events.select(cols).rows()), ""]
     else:
         out += ["No event.", ""]
     if a.score is not None and errors is not None:
         med = a.score.medians()
         n = len(a.score.contacts)
-        out += ["## Errors against ground truth", "",
-                f"- contacts found: {a.score.n_found}/{n}; false events: "
-                f"{len(a.score.false_events)}; link right: "
-                f"{sum(c.link_ok for c in a.score.contacts)}/{n}",
-                f"- median position error {med['pos_err_m'] * 1e3:.3f} mm (Euclidean), "
-                f"{med['pos_pct']:.3f} % (paper, Eq. 39); median force error "
-                f"{med['force_pct']:.3f} % (Eq. 36)", ""]
-        cols = ("contact_id", "link_true", "link_est", "force_true_n", "force_pct", "pos_err_m",
-                "pos_err_pct", "pos_pct_paper")
-        out += [md_table(cols, errors.select(cols).rows()), ""]
+        out += [
+            "## Errors against ground truth",
+            "",
+            f"- contacts found: {a.score.n_found}/{n}; false events: "
+            f"{len(a.score.false_events)}; link right: "
+            f"{sum(c.link_ok for c in a.score.contacts)}/{n}",
+            f"- median position error {med['pos_err_m'] * 1e3:.3f} mm (Euclidean), "
+            f"{med['pos_pct']:.3f} % (paper, Eq. 39); median force error "
+            f"{med['force_pct']:.3f} % (Eq. 36)",
+            "",
+        ]
+        ecols = (
+            "contact_id",
+            "link_true",
+            "link_est",
+            "force_true_n",
+            "force_pct",
+            "pos_err_m",
+            "pos_err_pct",
+            "pos_pct_paper",
+        )
+        out += [md_table(ecols, errors.select(ecols).rows()), ""]
     if a.warnings:
         out += ["## Warnings", ""] + [f"- {w}" for w in a.warnings] + [""]
-    t = a.timings_s
-    out += ["## Timing", "", ", ".join(f"{k} {v:.3f} s" for k, v in t.items()), ""]
+    timing = ", ".join(f"{k} {v:.3f} s" for k, v in a.timings_s.items())
+    out += ["## Timing", "", timing, ""]
     return "\n".join(out)
 
 
-def write_report(a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None,
-                 path: Path) -> None:
+def write_report(
+    a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None, path: Path
+) -> None:
     """Write ``report.md`` atomically."""
     write_text(path, render(a, events, errors))

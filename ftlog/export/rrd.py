@@ -43,76 +43,128 @@ def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0) -> None:
         t_s = fr.t_ns.astype(np.float64) * 1e-9
         times = rr.TimeColumn(TIMELINE, timestamp=t_s)
 
-        for name, arr in (("measured", fr.wrench), ("predicted", a.predicted),
-                          ("external", a.external)):
+        for name, arr in (
+            ("measured", fr.wrench),
+            ("predicted", a.predicted),
+            ("external", a.external),
+        ):
             for i, ax in enumerate(AXES):
                 col = arr[:, i]
                 ok = np.isfinite(col)
-                rr.send_columns(f"wrench/{name}/{ax}",
-                                indexes=[rr.TimeColumn(TIMELINE, timestamp=t_s[ok])],
-                                columns=rr.Scalars.columns(scalars=col[ok]), recording=rec)
-        rr.send_columns("wrench/external/norm", indexes=[times],
-                        columns=rr.Scalars.columns(scalars=a.magnitude), recording=rec)
+                rr.send_columns(
+                    f"wrench/{name}/{ax}",
+                    indexes=[rr.TimeColumn(TIMELINE, timestamp=t_s[ok])],
+                    columns=rr.Scalars.columns(scalars=col[ok]),
+                    recording=rec,
+                )
+        rr.send_columns(
+            "wrench/external/norm",
+            indexes=[times],
+            columns=rr.Scalars.columns(scalars=a.magnitude),
+            recording=rec,
+        )
         ends = rr.TimeColumn(TIMELINE, timestamp=t_s[[0, -1]])
         for lvl, val in (("on", a.thresholds.on_n), ("off", a.thresholds.off_n)):
-            rr.send_columns(f"wrench/threshold/{lvl}", indexes=[ends],
-                            columns=rr.Scalars.columns(scalars=[val, val]), recording=rec)
+            rr.send_columns(
+                f"wrench/threshold/{lvl}",
+                indexes=[ends],
+                columns=rr.Scalars.columns(scalars=[val, val]),
+                recording=rec,
+            )
 
         # the robot
         urdf = a.model.urdf
         links = list(a.model.link_body())
         for ln in links:
             segs = [np.stack((p0, p1)) for p0, p1 in skeleton(urdf, ln)]
-            rr.log(f"robot/{ln}/skeleton", rr.LineStrips3D(segs, radii=0.008), static=True,
-                   recording=rec)
+            rr.log(
+                f"robot/{ln}/skeleton",
+                rr.LineStrips3D(segs, radii=0.008),
+                static=True,
+                recording=rec,
+            )
             for k, g in enumerate(urdf.links[ln].collisions):
                 ent = f"robot/{ln}/collision_{k}"
                 tr = g.link_T_geom.translation
                 quat = Rotation.from_matrix(g.link_T_geom.rotation).as_quat()  # x, y, z, w
                 if g.kind == "box":
-                    rr.log(ent, rr.Boxes3D(centers=[tr], half_sizes=[np.asarray(g.size) / 2],
-                                           quaternions=[quat]), static=True, recording=rec)
+                    rr.log(
+                        ent,
+                        rr.Boxes3D(
+                            centers=[tr], half_sizes=[np.asarray(g.size) / 2], quaternions=[quat]
+                        ),
+                        static=True,
+                        recording=rec,
+                    )
                 elif g.kind == "sphere":
-                    rr.log(ent, rr.Ellipsoids3D(centers=[tr], half_sizes=[[g.size[0]] * 3]),
-                           static=True, recording=rec)
+                    rr.log(
+                        ent,
+                        rr.Ellipsoids3D(centers=[tr], half_sizes=[[g.size[0]] * 3]),
+                        static=True,
+                        recording=rec,
+                    )
                 elif g.kind == "cylinder":
-                    rr.log(ent, rr.Cylinders3D(lengths=[g.size[1]], radii=[g.size[0]],
-                                               centers=[tr], quaternions=[quat]),
-                           static=True, recording=rec)
-        step = max(1, int(round(1.0 / (pose_hz * np.median(np.diff(t_s))))))
+                    rr.log(
+                        ent,
+                        rr.Cylinders3D(
+                            lengths=[g.size[1]], radii=[g.size[0]], centers=[tr], quaternions=[quat]
+                        ),
+                        static=True,
+                        recording=rec,
+                    )
+        step = max(1, round(1.0 / (pose_hz * np.median(np.diff(t_s)))))
         sel = np.flatnonzero(fr.valid)[::step]
         if sel.size:
             poses = link_poses(a.model, fr.q[sel], links)
             pt = rr.TimeColumn(TIMELINE, timestamp=t_s[sel])
             for ln, (r, p) in poses.items():
-                rr.send_columns(f"robot/{ln}", indexes=[pt],
-                                columns=rr.Transform3D.columns(translation=p, mat3x3=r),
-                                recording=rec)
+                rr.send_columns(
+                    f"robot/{ln}",
+                    indexes=[pt],
+                    columns=rr.Transform3D.columns(translation=p, mat3x3=r),
+                    recording=rec,
+                )
 
         # events
         if a.events:
             tp = np.array([ev.t_peak_ns for ev in a.events], np.float64) * 1e-9
             texts = []
             for ev in a.events:
-                where = (f"on {ev.loc.link} at ({', '.join(f'{x:.3f}' for x in ev.loc.p_sensor)}) m"
-                         if ev.loc.localized else f"unlocalized: {ev.loc.reason}")
-                texts.append(f"event {ev.event_id}: {ev.peak_force_n:.1f} N, "
-                             f"{(ev.t_end_ns - ev.t_start_ns) * 1e-6:.0f} ms, {where}")
-            rr.send_columns("events", indexes=[rr.TimeColumn(TIMELINE, timestamp=tp)],
-                            columns=rr.TextLog.columns(text=texts, level=["WARN"] * len(texts)),
-                            recording=rec)
+                where = (
+                    f"on {ev.loc.link} at ({', '.join(f'{x:.3f}' for x in ev.loc.p_sensor)}) m"
+                    if ev.loc.localized
+                    else f"unlocalized: {ev.loc.reason}"
+                )
+                texts.append(
+                    f"event {ev.event_id}: {ev.peak_force_n:.1f} N, "
+                    f"{(ev.t_end_ns - ev.t_start_ns) * 1e-6:.0f} ms, {where}"
+                )
+            rr.send_columns(
+                "events",
+                indexes=[rr.TimeColumn(TIMELINE, timestamp=tp)],
+                columns=rr.TextLog.columns(text=texts, level=["WARN"] * len(texts)),
+                recording=rec,
+            )
             for ev in a.events:
                 rr.set_time(TIMELINE, timestamp=ev.t_peak_ns * 1e-9, recording=rec)
                 if ev.loc.localized:
                     p = ev.loc.p_sensor
-                    rr.log(f"contact/{ev.event_id}/force",
-                           rr.Arrows3D(origins=[p - ev.force * ARROW_M_PER_N],
-                                       vectors=[ev.force * ARROW_M_PER_N],
-                                       labels=[f"{ev.peak_force_n:.0f} N"]), recording=rec)
+                    rr.log(
+                        f"contact/{ev.event_id}/force",
+                        rr.Arrows3D(
+                            origins=[p - ev.force * ARROW_M_PER_N],
+                            vectors=[ev.force * ARROW_M_PER_N],
+                            labels=[f"{ev.peak_force_n:.0f} N"],
+                        ),
+                        recording=rec,
+                    )
                 lines = _lines_of_action(a, ev)
                 if lines:
-                    rr.log(f"contact/{ev.event_id}/lines", rr.LineStrips3D(lines, radii=0.001),
-                           recording=rec)
+                    rr.log(
+                        f"contact/{ev.event_id}/lines",
+                        rr.LineStrips3D(lines, radii=0.001),
+                        recording=rec,
+                    )
         rec.flush()
         rec.disconnect()
 
@@ -124,8 +176,8 @@ def _lines_of_action(a: Analysis, ev: object, n: int = 12, half_m: float = 0.3) 
 
     assert isinstance(ev, EventResult)
     e = ev.event
-    f = a.external[e.start:e.end, :3]
-    m = a.external[e.start:e.end, 3:]
+    f = a.external[e.start : e.end, :3]
+    m = a.external[e.start : e.end, 3:]
     fn = np.linalg.norm(f, axis=1)
     ok = np.isfinite(fn) & (fn > 0.3 * np.nanmax(fn))
     idx = np.flatnonzero(ok)

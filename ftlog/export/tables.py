@@ -43,24 +43,39 @@ def events_frame(a: Analysis) -> pl.DataFrame:
         row["link"] = loc.link
         for name, v in zip(("link_px_m", "link_py_m", "link_pz_m"), loc.p_link, strict=True):
             row[name] = _f(v)
-        row.update({
-            "residual_m": _f(loc.residual_m),
-            "cond": _f(loc.cond),
-            "sigma_m": _f(loc.sigma_m),
-            "n_frames": loc.n_frames,
-            "localized": loc.localized,
-            "touches_gap": ev.touches_gap,
-            "note": loc.reason,
-        })
+        row.update(
+            {
+                "residual_m": _f(loc.residual_m),
+                "cond": _f(loc.cond),
+                "sigma_m": _f(loc.sigma_m),
+                "n_frames": loc.n_frames,
+                "localized": loc.localized,
+                "touches_gap": ev.touches_gap,
+                "note": loc.reason,
+            }
+        )
         rows.append(row)
     schema = {
-        "event_id": pl.Int64, "t_start_ns": pl.Int64, "t_end_ns": pl.Int64, "t_peak_ns": pl.Int64,
-        "duration_s": pl.Float64, "peak_force_n": pl.Float64,
+        "event_id": pl.Int64,
+        "t_start_ns": pl.Int64,
+        "t_end_ns": pl.Int64,
+        "t_peak_ns": pl.Int64,
+        "duration_s": pl.Float64,
+        "peak_force_n": pl.Float64,
         **{w: pl.Float64 for w in WRENCH},
-        "px_m": pl.Float64, "py_m": pl.Float64, "pz_m": pl.Float64, "link": pl.String,
-        "link_px_m": pl.Float64, "link_py_m": pl.Float64, "link_pz_m": pl.Float64,
-        "residual_m": pl.Float64, "cond": pl.Float64, "sigma_m": pl.Float64,
-        "n_frames": pl.Int64, "localized": pl.Boolean, "touches_gap": pl.Boolean,
+        "px_m": pl.Float64,
+        "py_m": pl.Float64,
+        "pz_m": pl.Float64,
+        "link": pl.String,
+        "link_px_m": pl.Float64,
+        "link_py_m": pl.Float64,
+        "link_pz_m": pl.Float64,
+        "residual_m": pl.Float64,
+        "cond": pl.Float64,
+        "sigma_m": pl.Float64,
+        "n_frames": pl.Int64,
+        "localized": pl.Boolean,
+        "touches_gap": pl.Boolean,
         "note": pl.String,
     }
     return pl.DataFrame(rows, schema=schema, orient="row")
@@ -75,35 +90,50 @@ def errors_frame(a: Analysis) -> pl.DataFrame | None:
         t = c.truth
         e = c.errors
         ev = a.events[c.event_id] if c.event_id is not None else None
-        rows.append({
-            "contact_id": t["id"],
-            "link_true": t["link"],
-            "t_peak_ns": t["t_peak_ns"],
-            "force_true_n": t["peak_force_n"],
-            "detected": c.event_id is not None,
-            "event_id": c.event_id,
-            "link_est": ev.loc.link if ev is not None else None,
-            "link_ok": c.link_ok,
-            "force_est_n": ev.peak_force_n if ev is not None else None,
-            "force_pct": e.force_pct if e else None,
-            "pos_err_m": e.pos_err_m if e else None,
-            "pos_err_pct": e.pos_err_pct if e else None,
-            "pos_pct_paper": e.pos_pct if e else None,
-            "dpx_m": float(e.pos_abs_m[0]) if e else None,
-            "dpy_m": float(e.pos_abs_m[1]) if e else None,
-            "dpz_m": float(e.pos_abs_m[2]) if e else None,
-            "dfx_n": float(e.force_abs_n[0]) if e else None,
-            "dfy_n": float(e.force_abs_n[1]) if e else None,
-            "dfz_n": float(e.force_abs_n[2]) if e else None,
-            "distance_m": float(np.linalg.norm(t["p_sensor_m"])),
-        })
+        rows.append(
+            {
+                "contact_id": t["id"],
+                "link_true": t["link"],
+                "t_peak_ns": t["t_peak_ns"],
+                "force_true_n": t["peak_force_n"],
+                "detected": c.event_id is not None,
+                "event_id": c.event_id,
+                "link_est": ev.loc.link if ev is not None else None,
+                "link_ok": c.link_ok,
+                "force_est_n": ev.peak_force_n if ev is not None else None,
+                "force_pct": e.force_pct if e else None,
+                "pos_err_m": e.pos_err_m if e else None,
+                "pos_err_pct": e.pos_err_pct if e else None,
+                "pos_pct_paper": e.pos_pct if e else None,
+                "dpx_m": float(e.pos_abs_m[0]) if e else None,
+                "dpy_m": float(e.pos_abs_m[1]) if e else None,
+                "dpz_m": float(e.pos_abs_m[2]) if e else None,
+                "dfx_n": float(e.force_abs_n[0]) if e else None,
+                "dfy_n": float(e.force_abs_n[1]) if e else None,
+                "dfz_n": float(e.force_abs_n[2]) if e else None,
+                "distance_m": float(np.linalg.norm(t["p_sensor_m"])),
+            }
+        )
     schema = {
-        "contact_id": pl.Int64, "link_true": pl.String, "t_peak_ns": pl.Int64,
-        "force_true_n": pl.Float64, "detected": pl.Boolean, "event_id": pl.Int64,
-        "link_est": pl.String, "link_ok": pl.Boolean, "force_est_n": pl.Float64,
-        "force_pct": pl.Float64, "pos_err_m": pl.Float64, "pos_err_pct": pl.Float64,
-        "pos_pct_paper": pl.Float64, "dpx_m": pl.Float64, "dpy_m": pl.Float64,
-        "dpz_m": pl.Float64, "dfx_n": pl.Float64, "dfy_n": pl.Float64, "dfz_n": pl.Float64,
+        "contact_id": pl.Int64,
+        "link_true": pl.String,
+        "t_peak_ns": pl.Int64,
+        "force_true_n": pl.Float64,
+        "detected": pl.Boolean,
+        "event_id": pl.Int64,
+        "link_est": pl.String,
+        "link_ok": pl.Boolean,
+        "force_est_n": pl.Float64,
+        "force_pct": pl.Float64,
+        "pos_err_m": pl.Float64,
+        "pos_err_pct": pl.Float64,
+        "pos_pct_paper": pl.Float64,
+        "dpx_m": pl.Float64,
+        "dpy_m": pl.Float64,
+        "dpz_m": pl.Float64,
+        "dfx_n": pl.Float64,
+        "dfy_n": pl.Float64,
+        "dfz_n": pl.Float64,
         "distance_m": pl.Float64,
     }
     return pl.DataFrame(rows, schema=schema, orient="row")

@@ -50,10 +50,10 @@ class _Cursor:
         return vals
 
     def u32(self) -> int:
-        return int(self._take("I", 4, 4)[0])  # type: ignore[call-overload]
+        return int(self._take("I", 4, 4)[0])  # type: ignore[call-overload,no-any-return]
 
     def i32(self) -> int:
-        return int(self._take("i", 4, 4)[0])  # type: ignore[call-overload]
+        return int(self._take("i", 4, 4)[0])  # type: ignore[call-overload,no-any-return]
 
     def string(self) -> str:
         n = self.u32()
@@ -145,10 +145,14 @@ def decode_wrench_batch(
             off = 4 + _align(12 + slen, 8)
             fast = slen >= 1 and off + 48 == length
         if fast:
-            block = np.frombuffer(b"".join(payloads[i] for i in idx), np.uint8).reshape(-1, length)
-            same = (block[:, :4] == block[0, :4]).all(1) & (
-                block[:, 12:16].view("<u4")[:, 0] == slen
-            ) & (block[:, 16 : 16 + slen] == block[0, 16 : 16 + slen]).all(1)
+            block = np.frombuffer(b"".join(payloads[int(i)] for i in idx), np.uint8).reshape(
+                -1, length
+            )
+            same = (
+                (block[:, :4] == block[0, :4]).all(1)
+                & (block[:, 12:16].view("<u4")[:, 0] == slen)
+                & (block[:, 16 : 16 + slen] == block[0, 16 : 16 + slen]).all(1)
+            )
             sec = block[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
             nsec = block[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
             vals = block[:, off : off + 48].copy().view("<f8")
@@ -163,7 +167,7 @@ def decode_wrench_batch(
             idx = idx[~same]
         for i in idx:  # slow path: anything the block decode could not prove
             try:
-                t, fr, w = decode_wrench(payloads[i])
+                t, fr, w = decode_wrench(payloads[int(i)])
             except CdrError:
                 continue
             stamp[i], wrench[i], ok[i] = t, w, True

@@ -16,6 +16,7 @@ Velocities missing from the messages come from the same filter's first derivativ
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,7 +84,7 @@ class Frames:
 
 
 def _odd_window(window_s: float, period_s: float, polyorder: int) -> int:
-    n = int(round(window_s / period_s))
+    n = round(window_s / period_s)
     n += 1 - n % 2
     return max(n, polyorder + 2 + (polyorder % 2))
 
@@ -91,7 +92,7 @@ def _odd_window(window_s: float, period_s: float, polyorder: int) -> int:
 def _segments(t: NDArray[np.int64], max_gap_ns: float) -> list[tuple[int, int]]:
     cuts = np.flatnonzero(np.diff(t) > max_gap_ns) + 1
     bounds = np.concatenate(([0], cuts, [len(t)]))
-    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    return [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
 
 
 def build_frames(
@@ -120,8 +121,10 @@ def build_frames(
     q_j, dq_j, has_v = joints.matrices(joint_names)
     good = np.isfinite(q_j).all(1)
     if not good.all():
-        warn.append(f"{joints.topic}: {int((~good).sum())} messages lack a joint or have bad "
-                    "arrays; dropped")
+        warn.append(
+            f"{joints.topic}: {int((~good).sum())} messages lack a joint or have bad "
+            "arrays; dropped"
+        )
     use_msg_v = bool(has_v[good].all()) and bool(np.isfinite(dq_j[good]).all())
     tj = joints.t_ns[good]
     q_j, dq_j = q_j[good], dq_j[good]
@@ -132,8 +135,10 @@ def build_frames(
     segs = _segments(tj, max_gap)
     n_gaps = len(segs) - 1
     if n_gaps:
-        warn.append(f"{joints.topic}: {n_gaps} gaps longer than {gap_periods:g} periods; "
-                    "frames inside them are not interpolated")
+        warn.append(
+            f"{joints.topic}: {n_gaps} gaps longer than {gap_periods:g} periods; "
+            "frames inside them are not interpolated"
+        )
 
     tw = wrench.t_ns
     n, nj = len(tw), len(joint_names)
@@ -180,9 +185,22 @@ def build_frames(
     edge = (tw < tj[0] - period_ns) | (tw > tj[-1] + period_ns)
     n_out = int((~valid & (edge | (tw >= tj[0]) & (tw <= tj[-1]))).sum())
     if n_out:
-        warn.append(f"{n_out} wrench samples lie outside the joint states (before the first, "
-                    "after the last, or in a gap) and are not analyzed")
+        warn.append(
+            f"{n_out} wrench samples lie outside the joint states (before the first, "
+            "after the last, or in a gap) and are not analyzed"
+        )
     coeffs = savgol_coeffs(window, 3, deriv=2, delta=p_s)
     accel = AccelFilter(accel_window_s, 3, window, p_s, float(np.linalg.norm(coeffs)), 0.0)
-    return Frames(list(joint_names), tw, wrench.wrench, q, dq, ddq, valid, accel,
-                  "message" if use_msg_v else "savitzky-golay", p_s, n_gaps)
+    return Frames(
+        list(joint_names),
+        tw,
+        wrench.wrench,
+        q,
+        dq,
+        ddq,
+        valid,
+        accel,
+        "message" if use_msg_v else "savitzky-golay",
+        p_s,
+        n_gaps,
+    )

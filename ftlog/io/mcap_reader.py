@@ -55,7 +55,7 @@ def _sorted(t: np.ndarray, what: str, warnings: list[str]) -> np.ndarray:
     n_dup = int(np.sum(~keep))
     if n_dup:
         warnings.append(f"{what}: {n_dup} duplicate stamps dropped")
-    return order[keep]  # type: ignore[no-any-return]
+    return order[keep]
 
 
 def read_mcap(
@@ -103,8 +103,9 @@ def _read(p: Path, wrench_topic: str | None, joints_topic: str | None) -> Record
             info = topics.get(channel.topic)
             stype = schema.name if schema is not None else ""
             if info is None:
-                info = topics[channel.topic] = TopicInfo(channel.topic, stype, 0,
-                                                         message.log_time, message.log_time)
+                info = topics[channel.topic] = TopicInfo(
+                    channel.topic, stype, 0, message.log_time, message.log_time
+                )
             info.count += 1
             info.first_ns = min(info.first_ns, message.log_time)
             info.last_ns = max(info.last_ns, message.log_time)
@@ -123,10 +124,18 @@ def _read(p: Path, wrench_topic: str | None, joints_topic: str | None) -> Record
         except Exception:  # metadata is optional; a damaged summary must not stop the read
             warnings.append("the metadata records could not be read")
 
-    wt = _pick("WrenchStamped", [t for t, i in topics.items() if i.type in WRENCH_TYPES],
-               wrench_topic, "--wrench-topic")
-    jt = _pick("JointState", [t for t, i in topics.items() if i.type in JOINT_TYPES],
-               joints_topic, "--joints-topic")
+    wt = _pick(
+        "WrenchStamped",
+        [t for t, i in topics.items() if i.type in WRENCH_TYPES],
+        wrench_topic,
+        "--wrench-topic",
+    )
+    jt = _pick(
+        "JointState",
+        [t for t, i in topics.items() if i.type in JOINT_TYPES],
+        joints_topic,
+        "--joints-topic",
+    )
 
     stamp, wrench, frames, ok = decode_wrench_batch(payloads[wt])
     if not ok.all():
@@ -145,8 +154,16 @@ def _read(p: Path, wrench_topic: str | None, joints_topic: str | None) -> Record
     wstream = WrenchStream(wt, frames[0] if frames else "", t_w[order], wrench[order])
 
     jstream = _joint_stream(jt, payloads[jt], np.asarray(logs[jt], np.int64), warnings)
-    return Recording(str(p), "mcap-ros2", list(topics.values()), wstream, jstream,
-                     robot_description, metadata, warnings)
+    return Recording(
+        str(p),
+        "mcap-ros2",
+        list(topics.values()),
+        wstream,
+        jstream,
+        robot_description,
+        metadata,
+        warnings,
+    )
 
 
 def _joint_stream(
@@ -173,12 +190,18 @@ def _joint_stream(
     if bad:
         warnings.append(f"{topic}: {bad} messages did not decode and were skipped")
     if len(sets) > 1:
-        warnings.append(f"{topic}: the joint name order changes ({len(sets)} orders); mapped by name")
-    t = np.asarray(stamps, np.int64)
-    if t.size < 2:
+        warnings.append(
+            f"{topic}: the joint name order changes ({len(sets)} orders); mapped by name"
+        )
+    t_arr = np.asarray(stamps, np.int64)
+    if t_arr.size < 2:
         raise ReaderError(f"the JointState topic {topic} has fewer than two usable messages")
-    order = _sorted(t, topic, warnings)
+    order = _sorted(t_arr, topic, warnings)
     return JointStream(
-        topic, t[order], list(sets), np.asarray(ids, np.int64)[order],
-        [pos[i] for i in order], [vel[i] for i in order],
+        topic,
+        t_arr[order],
+        list(sets),
+        np.asarray(ids, np.int64)[order],
+        [pos[i] for i in order],
+        [vel[i] for i in order],
     )

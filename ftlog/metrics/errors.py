@@ -60,9 +60,14 @@ def contact_errors(
     nfc, npc = float(np.linalg.norm(fc)), float(np.linalg.norm(pc))
     df, dp = np.abs(fc - fd), np.abs(pc - pd)
     return ContactErrors(
-        df, df / nfc, abs(float(np.linalg.norm(fd)) - nfc) / nfc * 100.0,
-        dp, dp / npc, float(dp.sum()) / npc * 100.0,
-        float(np.linalg.norm(pc - pd)), float(np.linalg.norm(pc - pd)) / npc * 100.0,
+        df,
+        df / nfc,
+        abs(float(np.linalg.norm(fd)) - nfc) / nfc * 100.0,
+        dp,
+        dp / npc,
+        float(dp.sum()) / npc * 100.0,
+        float(np.linalg.norm(pc - pd)),
+        float(np.linalg.norm(pc - pd)) / npc * 100.0,
     )
 
 

@@ -39,8 +39,7 @@ class Score:
         """Median Euclidean position error (m), force error (%), paper position error (%)."""
         errs = [c.errors for c in self.contacts if c.errors is not None]
         if not errs:
-            return {"pos_err_m": float("nan"), "force_pct": float("nan"),
-                    "pos_pct": float("nan")}
+            return {"pos_err_m": float("nan"), "force_pct": float("nan"), "pos_pct": float("nan")}
         return {
             "pos_err_m": float(np.median([e.pos_err_m for e in errs])),
             "force_pct": float(np.median([e.force_pct for e in errs])),
@@ -55,15 +54,18 @@ def load_truth(metadata: dict[str, dict[str, str]]) -> dict[str, Any] | None:
         return None
     try:
         truth = json.loads(rec["json"])
-        _ = [(c["t_start_ns"], c["t_end_ns"], c["p_sensor_m"], c["f_peak_n"])
-             for c in truth["contacts"]]
+        _ = [
+            (c["t_start_ns"], c["t_end_ns"], c["p_sensor_m"], c["f_peak_n"])
+            for c in truth["contacts"]
+        ]
     except (KeyError, TypeError, ValueError) as exc:
         raise AnalysisError(f"the recording's ground truth is malformed ({exc})") from None
     return truth  # type: ignore[no-any-return]
 
 
 def score(
-    truth: dict[str, Any], events: list[dict[str, Any]],
+    truth: dict[str, Any],
+    events: list[dict[str, Any]],
 ) -> Score:
     """Match events to true contacts by time overlap of their half-open windows.
 

@@ -16,12 +16,22 @@ from ftlog.sim.motion import ContactSpec, SineTrajectory
 from ftlog.sim.session import SessionSpec, _Physics, simulate
 
 UR5_JOINTS = [
-    "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
-    "wrist_1_joint", "wrist_2_joint", "wrist_3_joint",
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
 ]
 UR5_CONTACT_LINKS = [
-    "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link",
-    "wrist_3_link", "upper_arm_link", "forearm_link", "wrist_2_link",
+    "upper_arm_link",
+    "forearm_link",
+    "wrist_1_link",
+    "wrist_2_link",
+    "wrist_3_link",
+    "upper_arm_link",
+    "forearm_link",
+    "wrist_2_link",
 ]
 
 
@@ -31,7 +41,8 @@ def bundled_urdf(name: str) -> str:
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v)
+    out: np.ndarray = v / np.linalg.norm(v)
+    return out
 
 
 def _perp(v: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -48,8 +59,13 @@ def _ur5_trajectory(duration_s: float, rng: np.random.Generator) -> SineTrajecto
 
 
 def _contacts(
-    urdf_text: str, traj: SineTrajectory, links: list[str], times: list[float],
-    rng: np.random.Generator, physics: _Physics, names: list[str],
+    urdf_text: str,
+    traj: SineTrajectory,
+    links: list[str],
+    times: list[float],
+    rng: np.random.Generator,
+    physics: _Physics,
+    names: list[str],
 ) -> list[ContactSpec]:
     """Contacts at points a few cm off each link's axis, pushing into the link."""
     urdf = parse_urdf(urdf_text)
@@ -65,14 +81,24 @@ def _contacts(
         r, _ = physics.link_pose(names, qp[0], link)
         inward = -(r @ off_dir)
         d0 = _unit(inward + 0.6 * _perp(inward, rng))
-        out.append(ContactSpec(
-            link, p_link, t0, dur, rng.uniform(30.0, 150.0), d0, _perp(d0, rng),
-            math.radians(rng.uniform(8.0, 30.0)),
-        ))
+        out.append(
+            ContactSpec(
+                link,
+                p_link,
+                t0,
+                dur,
+                rng.uniform(30.0, 150.0),
+                d0,
+                _perp(d0, rng),
+                math.radians(rng.uniform(8.0, 30.0)),
+            )
+        )
     return out
 
 
-def moving_6dof(seed: int = 1, duration_s: float = 30.0, **kw: Any) -> tuple[SessionSpec, list[str]]:
+def moving_6dof(
+    seed: int = 1, duration_s: float = 30.0, **kw: Any
+) -> tuple[SessionSpec, list[str]]:
     """UR5 on a base sensor, moving through eight contacts of 30–150 N, 150–400 ms,
     turning 8–30°, on links past the first, 3–6 cm off the link axes."""
     rng = np.random.default_rng(seed)
@@ -91,8 +117,9 @@ def free_6dof(seed: int = 2, duration_s: float = 60.0, **kw: Any) -> tuple[Sessi
     """UR5 on a base sensor, moving with no contact at all (false-alarm check)."""
     rng = np.random.default_rng(seed)
     traj = _ur5_trajectory(duration_s, rng)
-    return SessionSpec("free-6dof", bundled_urdf("ur5_ft.urdf"), "ft_sensor", traj,
-                       seed=seed, **kw), UR5_JOINTS
+    return SessionSpec(
+        "free-6dof", bundled_urdf("ur5_ft.urdf"), "ft_sensor", traj, seed=seed, **kw
+    ), UR5_JOINTS
 
 
 SCENARIOS: dict[str, Callable[..., tuple[SessionSpec, list[str]]]] = {

@@ -24,6 +24,7 @@ from ftlog.sim.motion import ContactSpec, SineTrajectory
 F64 = NDArray[np.float64]
 
 from ftlog.metrics.score import GROUND_TRUTH_METADATA  # noqa: E402
+
 T0_NS = 1_765_000_000_000_000_000  # the recording's first instant (a 2025 epoch time)
 
 
@@ -63,14 +64,12 @@ def _pin() -> Any:
     try:
         import pinocchio
     except ImportError:
-        raise SimulationError(
-            "the simulator needs Pinocchio: pip install 'ftlog[sim]'"
-        ) from None
+        raise SimulationError("the simulator needs Pinocchio: pip install 'ftlog[sim]'") from None
     return pinocchio
 
 
 def _stamps(duration_s: float, hz: float, jitter_s: float, rng: np.random.Generator) -> F64:
-    n = int(round(duration_s * hz))
+    n = round(duration_s * hz)
     t = np.arange(n) / hz + rng.normal(0.0, jitter_s, n)
     t = np.clip(t, 0.0, duration_s)
     return np.sort(t)
@@ -153,8 +152,9 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
         from mcap_ros2.writer import Writer
         from rosbags.typesys import Stores, get_typestore
     except ImportError:
-        raise SimulationError("the simulator needs mcap-ros2-support: pip install 'ftlog[sim]'") \
-            from None
+        raise SimulationError(
+            "the simulator needs mcap-ros2-support: pip install 'ftlog[sim]'"
+        ) from None
     rng = np.random.default_rng(spec.seed)
     phys = _Physics(spec, rng)
     nz = spec.noise
@@ -191,29 +191,42 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
         qp, _, _ = spec.trajectory.state(np.array([tp]))
         r, p = phys.link_pose(joint_names, qp[0], c.link)
         f_peak = c.force(np.array([tp]))[0]
-        truth["contacts"].append({
-            "id": i,
-            "link": c.link,
-            "t_start_ns": T0_NS + int(round(c.t_start_s * 1e9)),
-            "t_end_ns": T0_NS + int(round((c.t_start_s + c.duration_s) * 1e9)),
-            "t_peak_ns": T0_NS + int(round(tp * 1e9)),
-            "p_link_m": [float(x) for x in c.p_link],
-            "p_sensor_m": [float(x) for x in r @ c.p_link + p],
-            "f_peak_n": [float(x) for x in f_peak],
-            "peak_force_n": float(np.linalg.norm(f_peak)),
-            "turn_deg": math.degrees(c.turn_rad),
-        })
+        truth["contacts"].append(
+            {
+                "id": i,
+                "link": c.link,
+                "t_start_ns": T0_NS + round(c.t_start_s * 1e9),
+                "t_end_ns": T0_NS + round((c.t_start_s + c.duration_s) * 1e9),
+                "t_peak_ns": T0_NS + round(tp * 1e9),
+                "p_link_m": [float(x) for x in c.p_link],
+                "p_sensor_m": [float(x) for x in r @ c.p_link + p],
+                "f_peak_n": [float(x) for x in f_peak],
+                "peak_force_n": float(np.linalg.norm(f_peak)),
+                "turn_deg": math.degrees(c.turn_rad),
+            }
+        )
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
-    defs = {n: ts.generate_msgdef(n, ros_version=2)[0] for n in (
-        "sensor_msgs/msg/JointState", "geometry_msgs/msg/WrenchStamped", "std_msgs/msg/String")}
+    defs = {
+        n: ts.generate_msgdef(n, ros_version=2)[0]
+        for n in (
+            "sensor_msgs/msg/JointState",
+            "geometry_msgs/msg/WrenchStamped",
+            "std_msgs/msg/String",
+        )
+    }
     w_ns = T0_NS + np.round(t_w * 1e9).astype(np.int64)
     j_ns = T0_NS + np.round(t_j * 1e9).astype(np.int64)
     with atomic_path(out) as tmp, open(tmp, "wb") as fh:
         wr = Writer(fh, compression=CompressionType.ZSTD)
         sch = {n: wr.register_msgdef(n, d) for n, d in defs.items()}
-        wr.write_message("/robot_description", sch["std_msgs/msg/String"],
-                         {"data": spec.urdf_text}, log_time=T0_NS, publish_time=T0_NS)
+        wr.write_message(
+            "/robot_description",
+            sch["std_msgs/msg/String"],
+            {"data": spec.urdf_text},
+            log_time=T0_NS,
+            publish_time=T0_NS,
+        )
         # interleave both streams in log-time order (transport delay ~0.3 ms)
         events = [(int(x) + 300_000, 0, k) for k, x in enumerate(w_ns)]
         events += [(int(x) + 300_000, 1, k) for k, x in enumerate(j_ns)]
@@ -221,19 +234,37 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
         for seq, (log_ns, kind, k) in enumerate(events):
             if kind == 0:
                 m = measured[k]
-                msg = {"header": {"stamp": _ros_time(int(w_ns[k])), "frame_id": spec.sensor_frame},
-                       "wrench": {"force": {"x": m[0], "y": m[1], "z": m[2]},
-                                  "torque": {"x": m[3], "y": m[4], "z": m[5]}}}
-                wr.write_message(spec.wrench_topic, sch["geometry_msgs/msg/WrenchStamped"], msg,
-                                 log_time=log_ns, publish_time=log_ns, sequence=seq)
+                msg = {
+                    "header": {"stamp": _ros_time(int(w_ns[k])), "frame_id": spec.sensor_frame},
+                    "wrench": {
+                        "force": {"x": m[0], "y": m[1], "z": m[2]},
+                        "torque": {"x": m[3], "y": m[4], "z": m[5]},
+                    },
+                }
+                wr.write_message(
+                    spec.wrench_topic,
+                    sch["geometry_msgs/msg/WrenchStamped"],
+                    msg,
+                    log_time=log_ns,
+                    publish_time=log_ns,
+                    sequence=seq,
+                )
             else:
-                msg = {"header": {"stamp": _ros_time(int(j_ns[k])), "frame_id": ""},
-                       "name": list(joint_names),
-                       "position": [float(x) for x in qj_meas[k]],
-                       "velocity": [float(x) for x in dqj_meas[k]],
-                       "effort": []}
-                wr.write_message(spec.joints_topic, sch["sensor_msgs/msg/JointState"], msg,
-                                 log_time=log_ns, publish_time=log_ns, sequence=seq)
+                msg = {
+                    "header": {"stamp": _ros_time(int(j_ns[k])), "frame_id": ""},
+                    "name": list(joint_names),
+                    "position": [float(x) for x in qj_meas[k]],
+                    "velocity": [float(x) for x in dqj_meas[k]],
+                    "effort": [],
+                }
+                wr.write_message(
+                    spec.joints_topic,
+                    sch["sensor_msgs/msg/JointState"],
+                    msg,
+                    log_time=log_ns,
+                    publish_time=log_ns,
+                    sequence=seq,
+                )
         wr.add_metadata(GROUND_TRUTH_METADATA, {"json": json.dumps(truth)})
-        wr.finish()
+        wr.finish()  # type: ignore[no-untyped-call]
     return truth
