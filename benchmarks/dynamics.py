@@ -19,13 +19,13 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
+import numpy as np
+import pinocchio as pin
 
-from ftlog.dynamics.model import G0, build_model  # noqa: E402
-from ftlog.dynamics.rnea import sensor_wrench  # noqa: E402
-from ftlog.dynamics.urdf import parse_urdf  # noqa: E402
-from ftlog.sim.scenarios import bundled_urdf  # noqa: E402
+from ftlog.dynamics.model import G0, build_model
+from ftlog.dynamics.rnea import sensor_wrench
+from ftlog.dynamics.urdf import parse_urdf
+from ftlog.sim.scenarios import bundled_urdf
 
 
 def best_of(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]

@@ -5,8 +5,8 @@ recursion) generalized from its DH form to URDF trees, revolute and prismatic jo
 sensor anywhere in the tree. Every vector is held as three component arrays of shape
 ``(N,)`` for ``N`` frames (see :mod:`ftlog.dynamics.vec3`: constants such as a fixed base's
 zero velocity or a diagonal inertia's zeros fold away), so that each step is a handful of
-contiguous numpy operations; frames are processed in blocks that fit the cache. The only Python loops run over joints and blocks,
-never over frames.
+contiguous numpy operations; frames are processed in blocks that fit the cache. The only
+Python loops run over joints and blocks, never over frames.
 
 Conventions: ``w`` angular velocity, ``dw`` angular acceleration, ``a`` linear acceleration
 of the frame origin, all expressed in the frame itself; gravity enters as an upward

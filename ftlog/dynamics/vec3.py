@@ -108,10 +108,10 @@ def rotate(axis: V3, c: Scalar, s: Scalar, v: V3, inverse: bool = False) -> V3:
     """Rotate ``v`` about the constant unit ``axis`` by the angle whose cosine and sine are
     ``c`` and ``s`` (by minus that angle with ``inverse``): Rodrigues' formula, with the
     cheap special case of a coordinate axis."""
-    ax = [abs(a) == 1.0 for a in axis]  # type: ignore[arg-type]
+    ax = [abs(a) == 1.0 for a in axis]
     if any(ax):
         k = ax.index(True)
-        sign = float(axis[k])  # type: ignore[arg-type]
+        sign = float(axis[k])
         ss = mul(-sign if inverse else sign, s)
         i, j = (k + 1) % 3, (k + 2) % 3
         out: list[Scalar] = [0.0, 0.0, 0.0]
