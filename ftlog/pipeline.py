@@ -12,8 +12,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ftlog.contact.localize import Localization, LocalizeSettings, localize
-from ftlog.detect.compensate import BiasEstimate, estimate_bias, rest_windows
+from ftlog.contact.localize import Localization, LocalizeSettings, assign_link, localize
+from ftlog.contact.paper import localize_paper
+from ftlog.detect.compensate import BiasEstimate, estimate_bias, rest_windows, split_windows
 from ftlog.detect.events import DetectionSettings, Event, Thresholds, detect
 from ftlog.dynamics.model import RobotModel, build_model
 from ftlog.dynamics.rnea import link_poses, sensor_wrench
@@ -43,6 +44,11 @@ class AnalyzeOptions:
     detection: DetectionSettings = field(default_factory=DetectionSettings)
     localize: LocalizeSettings = field(default_factory=LocalizeSettings)
     free_margin_s: float = 0.1
+    method: str = "ftlog"  # or "paper" (Eqs. 5–13)
+    paper_stride: int = 1  # frames between the two frames of a pair (the paper: adjacent)
+
+
+METHODS = ("ftlog", "paper")
 
 
 @dataclass
@@ -139,6 +145,65 @@ def _residual_stats(ext: F64, free: NDArray[np.bool_]) -> ResidualStats:
     )
 
 
+def _margin(t_ns: NDArray[np.int64], margin_s: float) -> int:
+    period = float(np.median(np.diff(t_ns))) * 1e-9
+    return int(round(margin_s / max(period, 1e-6)))
+
+
+def _near(events: list[Event], n: int, margin: int) -> NDArray[np.bool_]:
+    """Frames inside an event or within ``margin`` frames of one."""
+    near = np.zeros(n + 1, np.int32)
+    for e in events:
+        near[max(0, e.start - margin)] += 1
+        near[min(n, e.end + margin)] -= 1
+    out: NDArray[np.bool_] = np.cumsum(near[:n]) > 0
+    return out
+
+
+def _localize_paper(
+    model: RobotModel, q: F64, ext: F64, peak: int, opts: AnalyzeOptions
+) -> Localization:
+    """The paper's projection method and least-error search on one event's frames, in the
+    sensor frame; the link is the one nearest the point (at the chosen pair's pose)."""
+    fn = np.linalg.norm(ext[:, :3], axis=1)
+    use = np.flatnonzero(fn >= opts.localize.min_fraction * fn[peak])
+    res = localize_paper(ext[use, :3], ext[use, 3:], opts.paper_stride)
+    nan3 = np.full(3, np.nan)
+    if not np.isfinite(res.p_sensor).all():
+        return Localization(
+            None,
+            nan3,
+            nan3,
+            float("nan"),
+            float("nan"),
+            float("nan"),
+            int(use.size),
+            False,
+            "paper method: no pair could be solved",
+        )
+    k = int(use[res.pair])
+    link, p_link, _ = assign_link(model, q[k], res.p_sensor)
+    r, t = (
+        link_poses(model, q[[peak]], [link])[link]
+        if link in model.link_body()
+        else (np.eye(3)[None], np.zeros((1, 3)))
+    )
+    p_peak = r[0] @ p_link + t[0]
+    f, m = ext[use, :3], ext[use, 3:]
+    dist = np.linalg.norm(np.cross(res.p_sensor, f) - m, axis=1) / fn[use]
+    return Localization(
+        link,
+        p_link,
+        p_peak,
+        float(np.sqrt(np.mean(dist**2))),
+        float("nan"),
+        float("nan"),
+        int(use.size),
+        True,
+        f"paper method: plane {res.plane}, |ζ| {res.zeta:.3g} N·m",
+    )
+
+
 def _robust_sigma(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float]:
     """Per-axis noise of the external force and moment (mean over axes of 1.4826·MAD)."""
     e = ext[free]
@@ -161,6 +226,8 @@ def analyze(
         Called with a short line at each stage (the CLI prints it on stderr).
     """
     opts = opts or AnalyzeOptions()
+    if opts.method not in METHODS:
+        raise AnalysisError(f"unknown method {opts.method!r}; choose from {', '.join(METHODS)}")
     say = progress or (lambda _msg: None)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -199,22 +266,27 @@ def analyze(
             )
         bias = estimate_bias(frames.t_ns, resid, [(int(idx[0]), int(idx[-1]) + 1)], "given")
     else:
-        wins = rest_windows(frames.t_ns, frames.dq, frames.ddq, v)
+        wins = split_windows(rest_windows(frames.t_ns, frames.dq, frames.ddq, v), frames.t_ns)
         bias = estimate_bias(frames.t_ns, resid, wins, opts.bias_mode, v)
-    warnings.extend(bias.notes)
     ext = resid - bias.at(frames.t_ns)
     ok = v & np.isfinite(ext).all(1)
     events, thr, mag = detect(frames.t_ns, ext[:, :3], ok, opts.detection)
+    margin = _margin(frames.t_ns, opts.free_margin_s)
+    if opts.bias_window_s is None and events:
+        # second pass: tare only where the robot is at rest *and free* of the detected contacts
+        free = ~_near(events, n, margin)
+        bias = estimate_bias(frames.t_ns, resid, wins, opts.bias_mode, v, free)
+        ext = resid - bias.at(frames.t_ns)
+        ok = v & np.isfinite(ext).all(1)
+        events, thr, mag = detect(frames.t_ns, ext[:, :3], ok, opts.detection)
+    warnings.extend(bias.notes)
     timings["detect"] = time.perf_counter() - t2
 
     in_contact = np.zeros(n, bool)
     for e in events:
         in_contact[e.start : e.end] = True
     # collision-free: valid, and farther than a margin from every event
-    w_period = float(np.median(np.diff(frames.t_ns))) * 1e-9
-    margin = round(opts.free_margin_s / max(w_period, 1e-6))
-    near = np.convolve(in_contact.astype(np.int32), np.ones(2 * margin + 1, np.int32), "same") > 0
-    free = ok & ~near
+    free = ok & ~_near(events, n, margin)
     stats = _residual_stats(ext, free)
     sigma_f, sigma_m = _robust_sigma(ext, free)
 
@@ -228,16 +300,21 @@ def analyze(
         pk = slice(max(e.start, e.peak - h), min(e.end, e.peak + h + 1))
         f_pk = np.mean(ext[pk, :3][ok[pk]], axis=0)
         m_pk = np.mean(ext[pk, 3:][ok[pk]], axis=0)
-        loc = localize(
-            model,
-            frames.q[idx],
-            ext[idx, :3],
-            ext[idx, 3:],
-            min(peak_local, idx.size - 1),
-            opts.localize,
-            sigma_f,
-            sigma_m,
-        )
+        if opts.method == "paper":
+            loc = _localize_paper(
+                model, frames.q[idx], ext[idx], min(peak_local, idx.size - 1), opts
+            )
+        else:
+            loc = localize(
+                model,
+                frames.q[idx],
+                ext[idx, :3],
+                ext[idx, 3:],
+                min(peak_local, idx.size - 1),
+                opts.localize,
+                sigma_f,
+                sigma_m,
+            )
         lo, hi = max(0, e.start - 1), min(n, e.end + 1)
         results.append(
             EventResult(

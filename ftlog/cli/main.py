@@ -52,6 +52,7 @@ example:
 SIMULATE_EXAMPLE = """\
 example:
   ftlog simulate moving-6dof --out session.mcap --seed 3
+  ftlog simulate paper-exp2 --out exp2.mcap          # exp2_p01.mcap … exp2_p10.mcap
 """
 
 
@@ -122,6 +123,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="Savitzky–Golay window for accelerations, s (default 0.06)",
     )
+    a.add_argument(
+        "--method",
+        choices=("ftlog", "paper"),
+        default="ftlog",
+        help="localization: ftlog's link-frame least squares (default) or the "
+        "paper's projection method with least-error search (Eqs. 5-13)",
+    )
     a.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
     a.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
@@ -134,7 +142,11 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=SIMULATE_EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    s.add_argument("scenario", help="moving-6dof or free-6dof")
+    s.add_argument(
+        "scenario",
+        help="moving-6dof, free-6dof, paper-exp1 or paper-exp2 (ten sessions "
+        "OUT_p01.mcap … OUT_p10.mcap, or one with --point)",
+    )
     s.add_argument("--out", type=Path, required=True, help="the .mcap to write")
     s.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
     s.add_argument("--duration", type=_positive, metavar="S", help="session length, s")
@@ -150,6 +162,18 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.0,
         metavar="M",
         help="std of centre-of-mass coordinates of the generating robot, m",
+    )
+    s.add_argument(
+        "--point",
+        type=int,
+        choices=range(1, 11),
+        metavar="K",
+        help="paper-exp2: only the session of Table 3's row K",
+    )
+    s.add_argument(
+        "--noise-free",
+        action="store_true",
+        help="paper scenarios: an ideal sensor (the paper's ADAMS conditions)",
     )
     return p
 
@@ -173,6 +197,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         bias_mode=args.bias,
         bias_window_s=args.bias_window,
         accel_window_s=args.accel_window,
+        method=args.method,
         detection=DetectionSettings(
             on_n=args.on_threshold,
             off_n=args.off_threshold,
@@ -203,7 +228,20 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from ftlog.sim.scenarios import run_scenario
+    from ftlog.sim.scenarios import PAPER_SCENARIOS, run_scenario
+
+    if args.scenario in PAPER_SCENARIOS:
+        from ftlog.sim.paper import simulate_paper
+
+        kw: dict[str, object] = {"point": args.point} if args.point else {}
+        if args.seed is not None:
+            kw["seed"] = args.seed
+        paths = simulate_paper(args.scenario, args.out, noisy=not args.noise_free, **kw)
+        print(
+            f"ftlog: wrote {len(paths)} session(s): {', '.join(str(p) for p in paths)}",
+            file=sys.stderr,
+        )
+        return EXIT_OK
 
     opts: dict[str, object] = {}
     if args.seed is not None:

@@ -200,6 +200,44 @@ def _nearest_link(model: RobotModel, body: int, p_body: F64) -> tuple[str, float
     return best
 
 
+def candidate_bodies(model: RobotModel) -> list[int]:
+    """Bodies a contact can be on: every moving one, and the links fixed below the sensor when
+    they have substance (a base sensor's robot base can be hit too)."""
+    first = 0 if any(_substantial(model.urdf, ln) for ln in model.bodies[0].body_T_link) else 1
+    return list(range(first, len(model.bodies)))
+
+
+def body_poses(model: RobotModel, q: F64, bodies: list[int]) -> dict[int, tuple[F64, F64]]:
+    """``sensor_T_body`` per frame for ``bodies``: (R (K, 3, 3), p (K, 3)) each; body 0 is
+    the sensor frame itself."""
+    frames = [model.bodies[b].frame for b in bodies if b > 0]
+    poses = link_poses(model, q, frames)
+    k = len(q)
+    out = {}
+    for b in bodies:
+        if b == 0:
+            out[b] = (np.broadcast_to(np.eye(3), (k, 3, 3)), np.zeros((k, 3)))
+        else:
+            out[b] = poses[model.bodies[b].frame]
+    return out
+
+
+def assign_link(model: RobotModel, q: F64, p_sensor: F64) -> tuple[str, F64, float]:
+    """The link nearest to a sensor-frame point at one pose ``q`` (J,): (link, point in the
+    link frame, distance to the link's geometry)."""
+    bodies = candidate_bodies(model)
+    poses = body_poses(model, q[None], bodies)
+    best: tuple[str, F64, float] = ("", np.full(3, np.nan), float("inf"))
+    for b in bodies:
+        r, t = poses[b]
+        p_body = r[0].T @ (p_sensor - t[0])
+        link, dist = _nearest_link(model, b, p_body)
+        if dist < best[2]:
+            pose = model.bodies[b].body_T_link[link]
+            best = (link, pose.rotation.T @ (p_body - pose.translation), dist)
+    return best
+
+
 def localize(
     model: RobotModel,
     q: F64,
@@ -240,12 +278,12 @@ def localize(
             False,
             "fewer than two loaded frames",
         )
-    frames = [model.bodies[b].frame for b in range(1, len(model.bodies))]
+    bodies = candidate_bodies(model)
     qs = np.concatenate((q[use], q[[peak]]))
-    poses = link_poses(model, qs, frames)
+    poses = body_poses(model, qs, bodies)
     cands: list[Candidate] = []
-    for b, fr in enumerate(frames, start=1):
-        r, t = poses[fr]
+    for b in bodies:
+        r, t = poses[b]
         p, resid, cond, sigma = fit_point(force[use], moment[use], r[:-1], t[:-1], sigma_f, sigma_m)
         link, dist = _nearest_link(model, b, p)
         pose = model.bodies[b].body_T_link[link]
@@ -254,7 +292,7 @@ def localize(
     best_res = min(c.residual_m for c in cands)
     tied = [c for c in cands if c.residual_m <= best_res * settings.tie_factor + settings.tie_abs_m]
     chosen = min(tied, key=lambda c: (c.distance_m, c.residual_m))
-    r, t = poses[frames[chosen.body - 1]]
+    r, t = poses[chosen.body]
     pose = model.bodies[chosen.body].body_T_link[chosen.link]
     p_body = pose.rotation @ chosen.p_body + pose.translation
     p_sensor = r[-1] @ p_body + t[-1]

@@ -75,14 +75,34 @@ def rest_windows(
     return out
 
 
+def split_windows(
+    windows: list[tuple[int, int]], t_ns: NDArray[np.int64], max_s: float = 2.0
+) -> list[tuple[int, int]]:
+    """Cut index windows longer than ``max_s`` into equal pieces of at most ``max_s``, so that
+    a long rest still follows a drift."""
+    out = []
+    for a, b in windows:
+        span = (t_ns[b - 1] - t_ns[a]) * 1e-9
+        k = max(1, int(np.ceil(span / max_s)))
+        edges = np.linspace(a, b, k + 1).round().astype(int)
+        out += [(int(x), int(y)) for x, y in zip(edges[:-1], edges[1:], strict=True) if y > x]
+    return out
+
+
 def estimate_bias(
     t_ns: NDArray[np.int64],
     residual: F64,
     windows: list[tuple[int, int]],
     mode: str = "interpolated",
     valid: NDArray[np.bool_] | None = None,
+    free: NDArray[np.bool_] | None = None,
+    min_free: int = 50,
 ) -> BiasEstimate:
-    """Bias from ``residual = measured − predicted`` (N, 6) over index ``windows``."""
+    """Bias from ``residual = measured − predicted`` (N, 6) over index ``windows``.
+
+    ``free`` (N,) marks the frames known to be free of contact: a window's bias is the median
+    over its free frames, and a window with fewer than ``min_free`` of them is not used.
+    """
     if mode not in ("interpolated", "first", "given"):
         raise AnalysisError(f"unknown bias mode {mode!r}")
     notes: list[str] = []
@@ -100,8 +120,20 @@ def estimate_bias(
             "median",
             notes,
         )
+    if free is not None:
+        windows = [(a, b) for a, b in windows if int(free[a:b].sum()) >= min_free] or windows
     use = windows[:1] if mode in ("first", "given") else windows
-    vals = np.stack([np.nanmedian(residual[a:b], axis=0) for a, b in use])
+    vals = np.stack(
+        [
+            np.nanmedian(
+                residual[a:b][free[a:b]]
+                if free is not None and free[a:b].sum() >= min_free
+                else residual[a:b],
+                axis=0,
+            )
+            for a, b in use
+        ]
+    )
     wins = [(int(t_ns[a]), int(t_ns[b - 1]) + 1) for a, b in use]
     used = "interpolated" if len(use) > 1 else ("given" if mode == "given" else "single")
     return BiasEstimate(wins, vals, used, notes)

@@ -7,6 +7,7 @@ state (and so the exact wrench) at every sample instant, jittered or not.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +22,36 @@ def _smoothstep(u: F64) -> tuple[F64, F64, F64]:
     ds = 30 * u**2 * (1 - u) ** 2
     dds = 60 * u * (1 - u) * (1 - 2 * u)
     return s, ds, dds
+
+
+class Trajectory(Protocol):
+    """A joint trajectory known in closed form."""
+
+    duration_s: float
+
+    def state(self, t: F64) -> tuple[F64, F64, F64]:
+        """Exact ``q, dq, ddq`` at times ``t`` (s, shape (N,)), each of shape (N, J)."""
+        ...
+
+
+@dataclass(frozen=True)
+class RampTrajectory:
+    """At rest at ``q0`` until ``t_start_s``, then constant accelerations ``ddq`` (J,)."""
+
+    q0: F64
+    ddq: F64
+    t_start_s: float
+    duration_s: float
+
+    def state(self, t: F64) -> tuple[F64, F64, F64]:
+        """Exact ``q, dq, ddq`` at times ``t`` (s, shape (N,)), each of shape (N, J)."""
+        dt = np.maximum(np.asarray(t, dtype=float) - self.t_start_s, 0.0)[:, None]
+        moving = (dt > 0).astype(float)
+        return (
+            self.q0[None] + 0.5 * self.ddq[None] * dt**2,
+            self.ddq[None] * dt,
+            self.ddq[None] * moving,
+        )
 
 
 @dataclass(frozen=True)

@@ -128,9 +128,14 @@ SCENARIOS: dict[str, Callable[..., tuple[SessionSpec, list[str]]]] = {
 }
 
 
+PAPER_SCENARIOS = ("paper-exp1", "paper-exp2")
+
+
 def run_scenario(name: str, out: Path, **options: Any) -> dict[str, Any]:
     """Make scenario ``name`` and write it to ``out``; returns its ground truth."""
     if name not in SCENARIOS:
-        raise SimulationError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
+        raise SimulationError(
+            f"unknown scenario {name!r}; choose from {', '.join([*SCENARIOS, *PAPER_SCENARIOS])}"
+        )
     spec, names = SCENARIOS[name](**options)
     return simulate(spec, names, out)

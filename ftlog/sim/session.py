@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from ftlog.errors import SimulationError
 from ftlog.export.atomic import atomic_path
-from ftlog.sim.motion import ContactSpec, SineTrajectory
+from ftlog.sim.motion import ContactSpec, Trajectory
 
 F64 = NDArray[np.float64]
 
@@ -48,7 +48,7 @@ class SessionSpec:
     name: str
     urdf_text: str
     sensor_frame: str
-    trajectory: SineTrajectory
+    trajectory: Trajectory
     contacts: list[ContactSpec] = field(default_factory=list)
     wrench_hz: float = 1000.0
     joint_hz: float = 500.0
