@@ -147,7 +147,7 @@ def _residual_stats(ext: F64, free: NDArray[np.bool_]) -> ResidualStats:
 
 def _margin(t_ns: NDArray[np.int64], margin_s: float) -> int:
     period = float(np.median(np.diff(t_ns))) * 1e-9
-    return int(round(margin_s / max(period, 1e-6)))
+    return round(margin_s / max(period, 1e-6))
 
 
 def _near(events: list[Event], n: int, margin: int) -> NDArray[np.bool_]:

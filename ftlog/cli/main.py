@@ -56,6 +56,18 @@ example:
 """
 
 
+REPRODUCE_EXAMPLE = """\
+example:
+  ftlog reproduce paper --out reports/paper
+"""
+
+
+CHECK_EXAMPLE = """\
+example:
+  ftlog check fixtures/
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ftlog", description="Collisions from six-axis F/T sensor recordings.")
     p.add_argument("--version", action="version", version=f"ftlog {__version__}")
@@ -175,6 +187,34 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="paper scenarios: an ideal sensor (the paper's ADAMS conditions)",
     )
+    r = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper's experiments and tables",
+        description="Simulate the paper's experiments 1 and 2 (noisy and ideal sensor), analyze "
+        "them with ftlog's method and the paper's, and write Tables 2-4 (Markdown and CSV, the "
+        "paper's values beside ours) and Figures 11-15 (PNG). Needs the sim extra.",
+        epilog=REPRODUCE_EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    r.add_argument("target", choices=("paper",), help="what to reproduce")
+    r.add_argument("--out", type=Path, default=Path("reports/paper"), help="output folder")
+    r.add_argument("--sessions", type=Path, help="keep the simulated sessions in this folder")
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    c = sub.add_parser(
+        "check",
+        help="re-analyze the stored fixtures and compare with their expected results",
+        description="Re-analyze every session named by FOLDER/expected/*.json and print one "
+        "line per result that moved past its tolerance; exit 1 if any did.",
+        epilog=CHECK_EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    c.add_argument("folder", type=Path, help="the fixtures folder")
+    c.add_argument(
+        "--update",
+        action="store_true",
+        help="rewrite the expected results from this version's analysis",
+    )
+    c.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     return p
 
 
@@ -260,7 +300,43 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-COMMANDS = {"analyze": cmd_analyze, "simulate": cmd_simulate}
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from ftlog.reproduce import reproduce_paper
+
+    res = reproduce_paper(args.out, _progress(args.quiet), args.sessions)
+    worst = res["max_pos_pct"]
+    assert isinstance(worst, dict)
+    print(
+        "ftlog: worst position error (Eq. 39): "
+        + ", ".join(f"{k} {v:.3f} %" for k, v in worst.items())
+        + f"; written to {args.out}",
+        file=sys.stderr,
+    )
+    return EXIT_OK
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from ftlog.check import check
+
+    report = check(args.folder, args.update, _progress(args.quiet))
+    for line in report.diffs:
+        print(line)
+    if report.diffs:
+        print(
+            f"ftlog: error: {len(report.diffs)} results moved past their tolerance", file=sys.stderr
+        )
+        return EXIT_ERROR
+    verb = "updated" if args.update else "ok"
+    print(f"ftlog: {verb}: {', '.join(report.checked)}", file=sys.stderr)
+    return EXIT_OK
+
+
+COMMANDS = {
+    "analyze": cmd_analyze,
+    "simulate": cmd_simulate,
+    "reproduce": cmd_reproduce,
+    "check": cmd_check,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

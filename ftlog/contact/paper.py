@@ -142,7 +142,8 @@ def pair_points(f1: F64, m1: F64, f2: F64, m2: F64) -> tuple[F64, NDArray[np.int
 
 def zeta(p: F64, f: F64, m: F64) -> F64:
     """Eq. 13: ζ = P × F − M, shape (K, 3), for points and frames paired row by row."""
-    return np.cross(p, f) - m  # type: ignore[no-any-return]
+    out: F64 = np.cross(p, f) - m
+    return out
 
 
 def localize_paper(force: F64, moment: F64, stride: int = 1) -> PaperResult:

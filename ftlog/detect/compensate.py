@@ -8,6 +8,7 @@ window of the session is used and the bias is interpolated linearly in time betw
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,7 +86,7 @@ def split_windows(
         span = (t_ns[b - 1] - t_ns[a]) * 1e-9
         k = max(1, int(np.ceil(span / max_s)))
         edges = np.linspace(a, b, k + 1).round().astype(int)
-        out += [(int(x), int(y)) for x, y in zip(edges[:-1], edges[1:], strict=True) if y > x]
+        out += [(int(x), int(y)) for x, y in itertools.pairwise(edges) if y > x]
     return out
 
 

@@ -27,7 +27,10 @@ def _smoothstep(u: F64) -> tuple[F64, F64, F64]:
 class Trajectory(Protocol):
     """A joint trajectory known in closed form."""
 
-    duration_s: float
+    @property
+    def duration_s(self) -> float:
+        """Length of the session, s."""
+        ...
 
     def state(self, t: F64) -> tuple[F64, F64, F64]:
         """Exact ``q, dq, ddq`` at times ``t`` (s, shape (N,)), each of shape (N, J)."""
