@@ -21,7 +21,7 @@ from ftlog.dynamics.rnea import link_poses, sensor_wrench
 from ftlog.dynamics.urdf import load_urdf, parse_urdf
 from ftlog.errors import AnalysisError, ModelError
 from ftlog.io.frames import Frames, build_frames
-from ftlog.io.mcap_reader import read_mcap
+from ftlog.io.session import read_session
 from ftlog.io.recording import Recording
 from ftlog.metrics.score import Score, load_truth, score
 
@@ -233,10 +233,10 @@ def analyze(
     t0 = time.perf_counter()
 
     say(f"reading {path}")
-    rec = read_mcap(path, opts.wrench_topic, opts.joints_topic)
+    rec = read_session(path, opts.wrench_topic, opts.joints_topic, say)
     warnings = list(rec.warnings)
     model, urdf_source = _load_model(rec, opts)
-    extra = sorted(rec.joints.names() - set(model.joint_names))
+    extra = sorted(rec.joints.name_set() - set(model.joint_names))
     if extra:
         warnings.append(
             f"{rec.joints.topic}: joints not in the URDF are ignored: {', '.join(extra[:6])}"

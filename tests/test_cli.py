@@ -88,16 +88,22 @@ def test_free_session_residual_and_no_false_event(tmp_path: Path) -> None:
         (lambda d: d / "nope.mcap", "ftlog: error: {d}/nope.mcap: no such file"),
         (
             lambda d: _write(d / "x.mcap", b"hello"),
-            "ftlog: error: {d}/x.mcap: this is not a recording ftlog knows (no MCAP magic), "
-            "not an MCAP file",
+            "ftlog: error: {d}/x.mcap: is of an unknown kind, not a recording (ftlog reads MCAP "
+            "files, ROS 1 bags and ROS 2 bag folders)",
         ),
         (
-            lambda d: _write(d / "x.bag", b"#ROSBAG V2.0\n" + b"\0" * 64),
-            "ftlog: error: {d}/x.bag: this is a ROS 1 bag, not an MCAP file",
+            lambda d: _write(d / "x.db3", b"SQLite format 3\x00" + b"\0" * 64),
+            "ftlog: error: {d}/x.db3: is an SQLite database, a ROS 2 bag file? give the bag's "
+            "folder (with its metadata.yaml)",
         ),
         (
             lambda d: _write(d / "empty.mcap", b""),
-            "ftlog: error: {d}/empty.mcap: this is an empty file, not an MCAP file",
+            "ftlog: error: {d}/empty.mcap: is an empty file, not a recording (ftlog reads MCAP "
+            "files, ROS 1 bags and ROS 2 bag folders)",
+        ),
+        (
+            lambda d: d,
+            "ftlog: error: {d}: is a folder, not a recording",
         ),
     ],
 )

@@ -10,9 +10,9 @@ from ftlog.io.recording import JointStream, WrenchStream
 
 
 def _streams(t_j: np.ndarray, q: np.ndarray, dq: np.ndarray | None, t_w: np.ndarray):  # type: ignore[no-untyped-def]
-    names = tuple(f"j{i}" for i in range(q.shape[1]))
-    vel = [np.empty(0)] * len(t_j) if dq is None else list(dq)
-    js = JointStream("/joint_states", t_j, [names], np.zeros(len(t_j), np.int64), list(q), vel)
+    names = [f"j{i}" for i in range(q.shape[1])]
+    vel = np.full_like(q, np.nan) if dq is None else dq
+    js = JointStream("/joint_states", t_j, names, q, vel)
     ws = WrenchStream("/w", "s", t_w, np.zeros((len(t_w), 6)))
     return ws, js, list(names)
 

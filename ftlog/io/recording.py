@@ -45,19 +45,27 @@ class WrenchStream:
 
 @dataclass
 class JointStream:
-    """Samples of a JointState topic, sorted by stamp; arrays are kept per message until the
-    robot model says which joints are wanted (mapping is by name, never by order)."""
+    """Samples of a JointState topic, sorted by stamp, over the union of the joint names its
+    messages carry (mapping is by name, never by order).
+
+    Attributes
+    ----------
+    t_ns : ndarray, shape (M,), int64
+    names : list of str
+        Every joint name any message carries, in order of first appearance.
+    position, velocity : ndarray, shape (M, U)
+        NaN where a message lacks the joint (or, for velocity, carries no velocities).
+    """
 
     topic: str
     t_ns: NDArray[np.int64]
-    name_sets: list[tuple[str, ...]]
-    name_id: NDArray[np.int64]
-    position: list[NDArray[np.float64]]
-    velocity: list[NDArray[np.float64]]
+    names: list[str]
+    position: NDArray[np.float64]
+    velocity: NDArray[np.float64]
 
-    def names(self) -> set[str]:
+    def name_set(self) -> set[str]:
         """Every joint name any message carries."""
-        return {n for s in self.name_sets for n in s}
+        return set(self.names)
 
     def matrices(
         self, joints: list[str]
@@ -69,36 +77,18 @@ class JointStream:
         q, dq : ndarray, shape (M, J)
             NaN where a message lacks the joint (or, for ``dq``, lacks velocities).
         has_velocity : ndarray, shape (M,), bool
+            Every one of ``joints`` has a finite velocity in the message.
         """
-        missing = [j for j in joints if j not in self.names()]
+        missing = [j for j in joints if j not in self.name_set()]
         if missing:
             raise ModelError(
                 f"the JointState topic {self.topic} has no state for URDF joints "
                 f"{', '.join(missing)}; give the matching URDF with --urdf"
             )
-        m, nj = len(self.t_ns), len(joints)
-        q = np.full((m, nj), np.nan)
-        dq = np.full((m, nj), np.nan)
-        has_v = np.zeros(m, bool)
-        for sid, names in enumerate(self.name_sets):
-            rows = np.flatnonzero(self.name_id == sid)
-            if rows.size == 0:
-                continue
-            cols = [names.index(j) if j in names else -1 for j in joints]
-            src = np.array([c for c in cols if c >= 0], dtype=np.int64)
-            dst = np.array([i for i, c in enumerate(cols) if c >= 0], dtype=np.int64)
-            pos = [self.position[r] for r in rows]
-            good = np.array([len(p) == len(names) for p in pos])
-            if good.any():
-                block = np.stack([p for p, g in zip(pos, good, strict=True) if g])
-                q[np.ix_(rows[good], dst)] = block[:, src]
-            vel = [self.velocity[r] for r in rows]
-            vgood = np.array([len(v) == len(names) for v in vel]) & good
-            if vgood.any():
-                block = np.stack([v for v, g in zip(vel, vgood, strict=True) if g])
-                dq[np.ix_(rows[vgood], dst)] = block[:, src]
-                has_v[rows[vgood]] = True
-        return q, dq, has_v
+        cols = [self.names.index(j) for j in joints]
+        q = self.position[:, cols]
+        dq = self.velocity[:, cols]
+        return q, dq, np.isfinite(dq).all(axis=1)
 
 
 @dataclass

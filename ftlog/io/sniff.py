@@ -11,7 +11,7 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 _KINDS = (
     (MCAP_MAGIC, "mcap"),
     (b"#ROSBAG V2.0", "a ROS 1 bag"),
-    (b"SQLite format 3\x00", "an SQLite database (a ROS 2 .db3 bag file?)"),
+    (b"SQLite format 3\x00", "an SQLite database"),
     (b"PK\x03\x04", "a zip archive"),
     (b"\x1f\x8b", "a gzip file"),
     (b"\x28\xb5\x2f\xfd", "a zstd-compressed file"),
@@ -22,7 +22,8 @@ _KINDS = (
 
 
 def sniff(path: str | Path) -> str:
-    """``"mcap"`` for an MCAP file, else a phrase naming what the file is.
+    """``"mcap"``, ``"a ROS 1 bag"``, ``"a ROS 2 bag folder"``, or a phrase naming what the
+    file is (``"an SQLite database"``, ``"an empty file"``, ``"of an unknown kind"``…).
 
     Raises
     ------
@@ -46,4 +47,4 @@ def sniff(path: str | Path) -> str:
     for magic, kind in _KINDS:
         if head.startswith(magic):
             return kind
-    return "not a recording ftlog knows (no MCAP magic)"
+    return "of an unknown kind"

@@ -1,0 +1,269 @@
+"""Bulk decoding of WrenchStamped and JointState, in ROS 2 CDR and ROS 1 encodings.
+
+A message's *layout* says where its stamp and its float64 arrays are and which bytes may
+differ from one message to the next (stamp, ROS 1 sequence number, array values); every
+other byte (encapsulation header, frame_id, joint names, array lengths, padding) is
+structure. Messages of a topic are grouped by length; the first of a group is parsed fully
+(the general decoder) to get its layout, and every message of the group whose structural
+bytes equal the first one's shares that layout provably, so its values are gathered with
+numpy for the whole group at once. Any other message is parsed on its own. CDR alignment
+counts from after the 4-byte encapsulation header; either endianness is accepted.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftlog.errors import ReaderError
+from ftlog.io.batch import Batch
+
+F64 = NDArray[np.float64]
+I64 = NDArray[np.int64]
+
+
+class DecodeError(ReaderError):
+    """A message's bytes do not decode as the type its channel declares."""
+
+
+@dataclass
+class Layout:
+    """Where the values of one message are (byte offsets into the payload)."""
+
+    length: int
+    endian: str  # "<" or ">"
+    stamp_off: int
+    arrays: list[tuple[int, int]]  # (offset, count) of each float64 array
+    varying: list[tuple[int, int]]  # (offset, size) of bytes that may differ between messages
+    frame_id: str = ""
+    names: tuple[str, ...] = ()
+
+
+class _Reader:
+    """Sequential reads; ``base`` is where CDR alignment counts from (None: no alignment)."""
+
+    __slots__ = ("base", "buf", "end", "pos", "pre")
+
+    def __init__(self, buf: bytes, pos: int, pre: str, base: int | None) -> None:
+        self.buf, self.pos, self.pre, self.base, self.end = buf, pos, pre, base, len(buf)
+
+    def align(self, n: int) -> None:
+        if self.base is not None:
+            rel = self.pos - self.base
+            self.pos = self.base + (rel + n - 1) // n * n
+
+    def take(self, fmt: str, size: int) -> int:
+        self.align(size)
+        if self.pos + size > self.end:
+            raise DecodeError("message ends inside a field")
+        v = struct.unpack_from(self.pre + fmt, self.buf, self.pos)[0]
+        self.pos += size
+        return int(v)
+
+    def string(self) -> str:
+        n = self.take("I", 4)
+        cdr = self.base is not None
+        if (cdr and n == 0) or self.pos + n > self.end:
+            raise DecodeError("bad string length")
+        raw = self.buf[self.pos : self.pos + (n - 1 if cdr else n)]
+        if cdr and self.buf[self.pos + n - 1] != 0:
+            raise DecodeError("CDR string without its terminating NUL")
+        self.pos += n
+        try:
+            return raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise DecodeError("string is not UTF-8") from None
+
+    def f64_array(self, n: int) -> tuple[int, int]:
+        if n:
+            self.align(8)
+        if self.pos + 8 * n > self.end:
+            raise DecodeError("message ends inside a float64 sequence")
+        off = self.pos
+        self.pos += 8 * n
+        return off, n
+
+    def count(self, elem: int) -> int:
+        n = self.take("I", 4)
+        if n * elem > self.end - self.pos:
+            raise DecodeError("sequence longer than the message")
+        return n
+
+
+def _cdr(data: bytes) -> _Reader:
+    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+        raise DecodeError("not a CDR message (bad encapsulation header)")
+    return _Reader(data, 4, "<" if data[1] == 1 else ">", 4)
+
+
+def _finish(r: _Reader) -> None:
+    if r.pos > r.end:
+        raise DecodeError("message ends inside a field")
+
+
+def wrench_layout_cdr(data: bytes) -> Layout:
+    r = _cdr(data)
+    stamp = r.pos
+    r.take("i", 4)
+    r.take("I", 4)
+    frame = r.string()
+    arr = r.f64_array(6)
+    _finish(r)
+    return Layout(len(data), r.pre, stamp, [arr], [(stamp, 8), (arr[0], 48)], frame)
+
+
+def wrench_layout_ros1(data: bytes) -> Layout:
+    r = _Reader(data, 0, "<", None)
+    r.take("I", 4)  # seq
+    stamp = r.pos
+    r.take("I", 4)
+    r.take("I", 4)
+    frame = r.string()
+    arr = r.f64_array(6)
+    _finish(r)
+    return Layout(len(data), "<", stamp, [arr], [(0, 4), (stamp, 8), (arr[0], 48)], frame)
+
+
+def _joint_body(r: _Reader, lay: Layout) -> Layout:
+    n = r.count(4)
+    names = tuple(r.string() for _ in range(n))
+    arrays = [r.f64_array(r.count(8)) for _ in range(3)]
+    _finish(r)
+    lay.names = names
+    lay.arrays = arrays
+    lay.varying += [(off, 8 * k) for off, k in arrays if k]
+    return lay
+
+
+def joint_layout_cdr(data: bytes) -> Layout:
+    r = _cdr(data)
+    stamp = r.pos
+    r.take("i", 4)
+    r.take("I", 4)
+    frame = r.string()
+    return _joint_body(r, Layout(len(data), r.pre, stamp, [], [(stamp, 8)], frame))
+
+
+def joint_layout_ros1(data: bytes) -> Layout:
+    r = _Reader(data, 0, "<", None)
+    r.take("I", 4)
+    stamp = r.pos
+    r.take("I", 4)
+    r.take("I", 4)
+    frame = r.string()
+    return _joint_body(r, Layout(len(data), "<", stamp, [], [(0, 4), (stamp, 8)], frame))
+
+
+def decode_string(data: bytes, encoding: str) -> str:
+    """A std_msgs/String payload."""
+    r = _cdr(data) if encoding == "cdr" else _Reader(data, 0, "<", None)
+    return r.string()
+
+
+LAYOUTS: dict[tuple[str, str], Callable[[bytes], Layout]] = {
+    ("wrench", "cdr"): wrench_layout_cdr,
+    ("wrench", "ros1"): wrench_layout_ros1,
+    ("joints", "cdr"): joint_layout_cdr,
+    ("joints", "ros1"): joint_layout_ros1,
+}
+
+
+@dataclass
+class Decoded:
+    """Values of a batch, row k for message k.
+
+    ``stamp_ns`` (N,) and ``ok`` (N,); ``arrays[j]`` (N, n_j) for a fixed-size type (the
+    wrench: one array of 6), else per-row arrays in ``rows``; ``layout_id`` (N,) indexes
+    ``layouts`` (frame ids, joint names).
+    """
+
+    stamp_ns: I64
+    ok: NDArray[np.bool_]
+    layout_id: I64
+    layouts: list[Layout] = field(default_factory=list)
+    values: list[list[F64 | None]] = field(default_factory=list)  # per array: (N, n) blocks
+
+
+def _stamp(block: NDArray[np.uint8], off: int, endian: str, ros1: bool) -> I64:
+    sec = block[:, off : off + 4].copy().view(endian + ("u4" if ros1 else "i4"))[:, 0]
+    nsec = block[:, off + 4 : off + 8].copy().view(endian + "u4")[:, 0]
+    out: I64 = sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64)
+    return out
+
+
+def decode_batch(batch: Batch, kind: str, encoding: str) -> Decoded:
+    """Decode every message of ``batch`` as ``kind`` ("wrench" or "joints") in ``encoding``
+    ("cdr" or "ros1").
+
+    Returns
+    -------
+    Decoded
+        ``values[a]`` is, for the a-th float array of the type, a list over distinct layouts
+        of arrays (rows of that layout, n_a); use :func:`rows_of` to assemble.
+    """
+    layout_fn = LAYOUTS[(kind, encoding)]
+    ros1 = encoding == "ros1"
+    n = len(batch)
+    stamp = np.zeros(n, np.int64)
+    ok = np.zeros(n, bool)
+    lid = np.full(n, -1, np.int64)
+    layouts: list[Layout] = []
+    keys: dict[tuple[object, ...], int] = {}
+    # per layout: value arrays, filled row by row of the layout
+    vals: list[list[F64]] = []
+
+    def layout_index(lay: Layout) -> int:
+        key = (lay.frame_id, lay.names, tuple(k for _, k in lay.arrays))
+        if key not in keys:
+            keys[key] = len(layouts)
+            layouts.append(lay)
+            vals.append([np.full((n, k), np.nan) for _, k in lay.arrays])
+        return keys[key]
+
+    def slow(k: int) -> None:
+        data = batch.payload(k)
+        try:
+            lay = layout_fn(data)
+        except DecodeError:
+            return
+        li = layout_index(lay)
+        blk = np.frombuffer(data, np.uint8)[None, :]
+        stamp[k] = _stamp(blk, lay.stamp_off, lay.endian, ros1)[0]
+        for a, (off, cnt) in enumerate(lay.arrays):
+            vals[li][a][k] = np.frombuffer(data, lay.endian + "f8", cnt, off)
+        ok[k] = True
+        lid[k] = li
+
+    sizes = batch.size
+    for length in np.unique(sizes):
+        rows = np.flatnonzero(sizes == length).astype(np.int64)
+        try:
+            lay = layout_fn(batch.payload(int(rows[0])))
+        except DecodeError:
+            lay = None
+        if lay is None or len(rows) < 4:
+            for k in rows:
+                slow(int(k))
+            continue
+        block = batch.block(rows, int(length))
+        mask = np.ones(int(length), bool)
+        for off, size in lay.varying:
+            mask[off : off + size] = False
+        same = (block[:, mask] == block[0, mask]).all(axis=1)
+        good = rows[same]
+        li = layout_index(lay)
+        sub = block[same]
+        stamp[good] = _stamp(sub, lay.stamp_off, lay.endian, ros1)
+        for a, (off, cnt) in enumerate(lay.arrays):
+            if cnt:
+                vals[li][a][good] = sub[:, off : off + 8 * cnt].copy().view(lay.endian + "f8")
+        ok[good] = True
+        lid[good] = li
+        for k in rows[~same]:
+            slow(int(k))
+    # keep only the rows of each layout (the rest are NaN)
+    return Decoded(stamp, ok, lid, layouts, [list(v) for v in vals])  # type: ignore[arg-type]

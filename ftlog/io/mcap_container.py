@@ -1,0 +1,374 @@
+"""A bounded, streaming MCAP container reader with a vectorized path through chunks.
+
+The file is memory-mapped and walked record by record from the start, so a file without a
+summary, without indexes, or cut short by a crash is read as far as it goes. For a chunk,
+the message index records that follow it give every message's offset: the message headers
+and payload positions of a channel are then gathered with numpy, without a Python step per
+message. A chunk without message indexes (or holding a channel not seen before) is walked
+record by record instead.
+
+Every length is checked against the bytes that remain and a per-record limit, a chunk's
+declared uncompressed size against a budget before it is decompressed, decompression is
+bounded by that size, CRCs are checked when the writer set them, and an unknown compression
+is refused: a damaged chunk is skipped and counted, and the rest of the file is read.
+"""
+
+from __future__ import annotations
+
+import mmap
+import struct
+import zlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftlog.errors import ReaderError
+from ftlog.io.batch import Batch, gather_u16, gather_u64
+from ftlog.io.sniff import MCAP_MAGIC
+
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
+OP_MESSAGE_INDEX, OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 7, 9, 12, 15
+
+#: The largest record accepted (bytes).
+MAX_RECORD = 512 * 1024 * 1024
+#: The largest uncompressed chunk accepted (bytes).
+MAX_CHUNK = 512 * 1024 * 1024
+
+
+class McapFormatError(ReaderError):
+    """A record of the file cannot be parsed."""
+
+
+@dataclass
+class ChannelInfo:
+    """A channel with its schema (name "" for schemaless)."""
+
+    id: int
+    topic: str
+    message_encoding: str
+    schema_name: str = ""
+    schema_encoding: str = ""
+    schema_data: bytes = b""
+
+
+@dataclass
+class ScanResult:
+    """What a scan found.
+
+    ``batches`` holds payloads of the wanted channels; ``log_ns`` the log times of every
+    channel's messages (for counts, rates and gaps); ``problems`` one line per loss.
+    """
+
+    channels: dict[int, ChannelInfo] = field(default_factory=dict)
+    batches: dict[int, list[Batch]] = field(default_factory=dict)
+    log_ns: dict[int, list[NDArray[np.int64]]] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+    attachments: int = 0
+    chunks: int = 0
+    bad_chunks: int = 0
+    truncated_at: int | None = None
+    bytes_read: int = 0
+    file_size: int = 0
+
+
+class _Cur:
+    """Bounded little-endian reads inside one record's content."""
+
+    __slots__ = ("buf", "end", "pos")
+
+    def __init__(self, buf: Any, pos: int, end: int) -> None:
+        self.buf, self.pos, self.end = buf, pos, end
+
+    def need(self, n: int) -> None:
+        if n < 0 or self.pos + n > self.end:
+            raise McapFormatError("record field runs past the record")
+
+    def u16(self) -> int:
+        self.need(2)
+        v = int(struct.unpack_from("<H", self.buf, self.pos)[0])
+        self.pos += 2
+        return v
+
+    def u32(self) -> int:
+        self.need(4)
+        v = int(struct.unpack_from("<I", self.buf, self.pos)[0])
+        self.pos += 4
+        return v
+
+    def u64(self) -> int:
+        self.need(8)
+        v = int(struct.unpack_from("<Q", self.buf, self.pos)[0])
+        self.pos += 8
+        return v
+
+    def raw(self, n: int) -> bytes:
+        self.need(n)
+        v = bytes(self.buf[self.pos : self.pos + n])
+        self.pos += n
+        return v
+
+    def string(self) -> str:
+        try:
+            return self.raw(self.u32()).decode("utf-8")
+        except UnicodeDecodeError:
+            raise McapFormatError("string is not UTF-8") from None
+
+    def str_map(self) -> dict[str, str]:
+        n = self.u32()
+        self.need(n)
+        end = self.pos + n
+        out = {}
+        while self.pos < end:
+            k = self.string()
+            out[k] = self.string()
+        return out
+
+
+def _decompress(kind: str, data: bytes, size: int) -> bytes:
+    if kind == "":
+        return data
+    if kind == "zstd":
+        import zstandard
+
+        out = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    elif kind == "lz4":
+        import lz4.frame
+
+        dec = lz4.frame.LZ4FrameDecompressor()
+        out = dec.decompress(data, max_length=size)
+        if not dec.eof:
+            raise McapFormatError("lz4 chunk longer than its declared uncompressed size")
+    else:
+        raise McapFormatError(f"unknown chunk compression {kind!r}")
+    return bytes(out)
+
+
+class _Scanner:
+    def __init__(self, buf: Any, size: int, want: Callable[[ChannelInfo], bool],
+                 progress: Callable[[int, int], None] | None) -> None:
+        self.buf, self.size, self.want = buf, size, want
+        self.res = ScanResult(file_size=size)
+        self.schemas: dict[int, tuple[str, str, bytes]] = {}
+        self.progress = progress
+        self.top_msgs: dict[int, list[tuple[int, int, int]]] = {}
+        self.np_file = np.frombuffer(buf, np.uint8)
+
+    # -- records shared by the data section and chunks
+    def schema(self, c: _Cur) -> None:
+        sid = c.u16()
+        name = c.string()
+        enc = c.string()
+        data = c.raw(c.u32())
+        self.schemas[sid] = (name, enc, data)
+
+    def channel(self, c: _Cur) -> None:
+        cid = c.u16()
+        sid = c.u16()
+        topic = c.string()
+        menc = c.string()
+        name, senc, data = self.schemas.get(sid, ("", "", b""))
+        if cid not in self.res.channels:
+            self.res.channels[cid] = ChannelInfo(cid, topic, menc, name, senc, data)
+            self.res.log_ns.setdefault(cid, [])
+            if self.want(self.res.channels[cid]):
+                self.res.batches.setdefault(cid, [])
+
+    def _add(self, cid: int, batch: Batch) -> None:
+        if cid not in self.res.channels:
+            return
+        self.res.log_ns[cid].append(batch.log_ns)
+        if cid in self.res.batches:
+            self.res.batches[cid].append(batch)
+
+    # -- chunks
+    def walk_records(self, buf: Any, start: int, end: int, nbuf: NDArray[np.uint8]) -> None:
+        """Record-by-record walk (schemas, channels and messages) of ``buf[start:end]``."""
+        pos = start
+        msgs: dict[int, list[tuple[int, int, int]]] = {}
+        while pos + 9 <= end:
+            op = buf[pos]
+            length = int(struct.unpack_from("<Q", buf, pos + 1)[0])
+            body = pos + 9
+            if length > end - body:
+                raise McapFormatError("record runs past the end of its chunk")
+            c = _Cur(buf, body, body + length)
+            if op == OP_MESSAGE:
+                if length < 22:
+                    raise McapFormatError("message record shorter than its header")
+                cid = int(struct.unpack_from("<H", buf, body)[0])
+                log = int(struct.unpack_from("<Q", buf, body + 6)[0])
+                msgs.setdefault(cid, []).append((body + 22, length - 22, log))
+            elif op == OP_SCHEMA:
+                self.schema(c)
+            elif op == OP_CHANNEL:
+                self.channel(c)
+            pos = body + length
+        for cid, rows in msgs.items():
+            arr = np.array(rows, np.int64).reshape(-1, 3)
+            self._add(cid, Batch(nbuf, arr[:, 0], arr[:, 1], arr[:, 2]))
+
+    def chunk(self, c: _Cur, next_pos: int) -> int:
+        """Read a chunk and the message indexes after it; returns where reading goes on."""
+        c.u64()  # message start time
+        c.u64()  # message end time
+        usize = c.u64()
+        crc = c.u32()
+        kind = c.string()
+        clen = c.u64()
+        c.need(clen)
+        if usize > MAX_CHUNK:
+            raise McapFormatError(f"chunk declares {usize} bytes uncompressed, over the "
+                                  f"{MAX_CHUNK}-byte budget")
+        if kind not in ("", "zstd", "lz4"):
+            raise McapFormatError(f"unknown chunk compression {kind!r}")
+        # message indexes after the chunk
+        indexes: dict[int, NDArray[np.int64]] = {}
+        pos = next_pos
+        while pos + 9 <= self.size and self.buf[pos] == OP_MESSAGE_INDEX:
+            length = int(struct.unpack_from("<Q", self.buf, pos + 1)[0])
+            if length > self.size - pos - 9 or length < 6:
+                break
+            cid = int(struct.unpack_from("<H", self.buf, pos + 9)[0])
+            n = int(struct.unpack_from("<I", self.buf, pos + 11)[0])
+            if n % 16 or n > length - 6:
+                break
+            entries = np.frombuffer(self.buf, "<u8", n // 8, pos + 15).astype(np.int64)
+            indexes[cid] = entries.reshape(-1, 2)
+            pos += 9 + length
+        data = _decompress(kind, bytes(self.buf[c.pos : c.pos + clen]), usize)
+        if len(data) != usize:
+            raise McapFormatError(f"chunk decompresses to {len(data)} bytes, declared {usize}")
+        if crc and zlib.crc32(data) != crc:
+            raise McapFormatError("chunk CRC mismatch")
+        nbuf = np.frombuffer(data, np.uint8)
+        if indexes and all(cid in self.res.channels for cid in indexes):
+            for cid, ent in indexes.items():
+                self.indexed(cid, ent, nbuf)
+        else:
+            self.walk_records(data, 0, len(data), nbuf)
+        self.res.chunks += 1
+        return pos
+
+    def indexed(self, cid: int, ent: NDArray[np.int64], nbuf: NDArray[np.uint8]) -> None:
+        """Messages of one channel in a chunk, located by its message index."""
+        if len(ent) == 0:
+            return
+        off = ent[:, 1]
+        n = len(nbuf)
+        ok = (off >= 0) & (off + 31 <= n)
+        if not ok.all():
+            raise McapFormatError("message index points outside its chunk")
+        if not (nbuf[off] == OP_MESSAGE).all():
+            raise McapFormatError("message index does not point at a message")
+        length = gather_u64(nbuf, off + 1)
+        if ((length < 22) | (off + 9 + length > n)).any():
+            raise McapFormatError("indexed message runs past its chunk")
+        if not (gather_u16(nbuf, off + 9) == cid).all():
+            raise McapFormatError("message index names another channel")
+        log = gather_u64(nbuf, off + 15)
+        order = np.argsort(off, kind="stable")
+        self._add(cid, Batch(nbuf, (off + 31)[order], (length - 22)[order], log[order]))
+
+    # -- the data section
+    def run(self) -> ScanResult:
+        buf, size, res = self.buf, self.size, self.res
+        if size < 8 or bytes(buf[:8]) != MCAP_MAGIC:
+            raise McapFormatError("no MCAP magic at the start")
+        pos = 8
+        last_report = 0
+        while True:
+            if pos + 9 > size:
+                if pos < size or not _ends_with_magic(buf, size):
+                    res.truncated_at = pos
+                break
+            op = buf[pos]
+            length = int(struct.unpack_from("<Q", buf, pos + 1)[0])
+            body = pos + 9
+            if length > size - body:
+                res.truncated_at = pos
+                break
+            if length > MAX_RECORD:
+                res.problems.append(f"record at byte {pos} declares {length} bytes, over the "
+                                    f"{MAX_RECORD}-byte limit; reading stops there")
+                res.truncated_at = pos
+                break
+            nxt = body + length
+            c = _Cur(buf, body, nxt)
+            try:
+                if op == OP_CHUNK:
+                    nxt = self.chunk(c, nxt)
+                elif op == OP_MESSAGE:
+                    if length < 22:
+                        raise McapFormatError("message record shorter than its header")
+                    cid = int(struct.unpack_from("<H", buf, body)[0])
+                    log = int(struct.unpack_from("<Q", buf, body + 6)[0])
+                    self.top_msgs.setdefault(cid, []).append((body + 22, length - 22, log))
+                elif op == OP_SCHEMA:
+                    self.schema(c)
+                elif op == OP_CHANNEL:
+                    self.channel(c)
+                elif op == OP_METADATA:
+                    name = c.string()
+                    res.metadata[name] = c.str_map()
+                elif op == OP_ATTACHMENT:
+                    res.attachments += 1
+                elif op in (OP_DATA_END, OP_FOOTER):
+                    break
+            except (McapFormatError, struct.error, ValueError, MemoryError) as exc:
+                what = "chunk" if op == OP_CHUNK else f"record (opcode {op:#x})"
+                if op == OP_CHUNK:
+                    res.bad_chunks += 1
+                res.problems.append(f"{what} at byte {pos} skipped: {_why(exc)}")
+            except Exception as exc:  # decompressors raise their own types
+                if op != OP_CHUNK:
+                    raise
+                res.bad_chunks += 1
+                res.problems.append(f"chunk at byte {pos} skipped: {_why(exc)}")
+            pos = nxt
+            if self.progress and pos - last_report > 64 * 1024 * 1024:
+                self.progress(pos, size)
+                last_report = pos
+        for cid, rows in self.top_msgs.items():
+            arr = np.array(rows, np.int64).reshape(-1, 3)
+            self._add(cid, Batch(self.np_file, arr[:, 0], arr[:, 1], arr[:, 2]))
+        res.bytes_read = pos
+        return res
+
+
+def _why(exc: BaseException) -> str:
+    text = str(exc) or type(exc).__name__
+    return text if isinstance(exc, McapFormatError) else f"{type(exc).__name__}: {text}"
+
+
+def _ends_with_magic(buf: Any, size: int) -> bool:
+    return size >= 16 and bytes(buf[size - 8 : size]) == MCAP_MAGIC
+
+
+def scan_mcap(
+    path: str | Path,
+    want: Callable[[ChannelInfo], bool],
+    progress: Callable[[int, int], None] | None = None,
+) -> ScanResult:
+    """Scan an MCAP file; keep the payloads of the channels ``want`` accepts.
+
+    The file is opened read-only and memory-mapped; the payload buffers of the result may
+    point into the mapping, which stays open as long as they live.
+    """
+    p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            size = p.stat().st_size
+            if size == 0:
+                raise McapFormatError(f"{p}: empty file")
+            buf = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+    except OSError as exc:
+        raise ReaderError(f"{p}: cannot open: {exc.strerror or exc}") from None
+    try:
+        return _Scanner(buf, size, want, progress).run()
+    except McapFormatError as exc:
+        raise ReaderError(f"{p}: {exc}") from None

@@ -1,0 +1,347 @@
+"""Read any supported recording into a :class:`~ftlog.io.recording.Recording`.
+
+Formats: MCAP (ROS 2 CDR or ROS 1 encoding; any compression, chunked or not, with or
+without summary and indexes) through ftlog's own container reader; ROS 1 bags and ROS 2 bag
+folders (sqlite3 or MCAP storage, one or several files) through rosbags' readers. Payloads
+of every format go through the same bulk decoders (:mod:`ftlog.io.decode`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftlog.errors import ReaderError
+from ftlog.io.batch import Batch
+from ftlog.io.decode import Decoded, DecodeError, decode_batch, decode_string
+from ftlog.io.mcap_container import ChannelInfo, scan_mcap
+from ftlog.io.recording import (
+    JOINT_TYPES,
+    STRING_TYPES,
+    WRENCH_TYPES,
+    JointStream,
+    Recording,
+    TopicInfo,
+    WrenchStream,
+)
+from ftlog.io.sniff import sniff
+
+ROBOT_DESCRIPTION = "/robot_description"
+Progress = Callable[[str], None]
+
+
+@dataclass
+class RawTopic:
+    """One topic's messages, undecoded."""
+
+    topic: str
+    type: str
+    encoding: str  # "cdr" or "ros1"
+    batches: list[Batch] = field(default_factory=list)
+    log_ns: list[NDArray[np.int64]] = field(default_factory=list)
+
+    @property
+    def count(self) -> int:
+        return sum(len(x) for x in self.log_ns)
+
+    def merged(self) -> Batch:
+        """All batches as one (payload buffers concatenated only when there are several)."""
+        if len(self.batches) == 1:
+            return self.batches[0]
+        sizes = [int(b.size.sum()) for b in self.batches]
+        bufs, starts = [], []
+        base = 0
+        for b, total in zip(self.batches, sizes, strict=True):
+            compact = np.concatenate([b.buf[s : s + n] for s, n in zip(b.start, b.size,
+                                                                      strict=True)]) \
+                if len(b) else np.zeros(0, np.uint8)
+            local = np.zeros(len(b), np.int64)
+            if len(b) > 1:
+                local[1:] = np.cumsum(b.size)[:-1]
+            bufs.append(compact)
+            starts.append(local + base)
+            base += total
+        size = np.concatenate([b.size for b in self.batches]) if self.batches else \
+            np.zeros(0, np.int64)
+        log = np.concatenate([b.log_ns for b in self.batches]) if self.batches else \
+            np.zeros(0, np.int64)
+        buf = np.concatenate(bufs) if bufs else np.zeros(0, np.uint8)
+        start = np.concatenate(starts) if starts else np.zeros(0, np.int64)
+        return Batch(buf, start, size, log)
+
+
+@dataclass
+class RawSession:
+    """A recording before decoding: every topic (payloads only for the ones ftlog uses)."""
+
+    path: str
+    format: str
+    topics: dict[str, RawTopic]
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+    partial: str | None = None
+
+
+def _encoding(message_encoding: str) -> str:
+    return "ros1" if message_encoding.startswith("ros1") else "cdr"
+
+
+def _wanted(topic: str, msgtype: str) -> bool:
+    return msgtype in WRENCH_TYPES or msgtype in JOINT_TYPES or (
+        topic == ROBOT_DESCRIPTION and msgtype in STRING_TYPES)
+
+
+def _read_mcap(p: Path, say: Progress) -> RawSession:
+    def prog(pos: int, size: int) -> None:
+        say(f"read {pos / 2**20:.0f} of {size / 2**20:.0f} MiB")
+
+    res = scan_mcap(p, lambda c: _wanted(c.topic, c.schema_name), prog)
+    topics: dict[str, RawTopic] = {}
+    for cid, ch in res.channels.items():
+        rt = topics.setdefault(ch.topic, RawTopic(ch.topic, ch.schema_name,
+                                                  _encoding(ch.message_encoding)))
+        rt.log_ns += res.log_ns.get(cid, [])
+        rt.batches += res.batches.get(cid, [])
+    fmt = "mcap-" + ("ros1" if any(t.encoding == "ros1" for t in topics.values()) else "ros2")
+    partial = None
+    problems = list(res.problems)
+    if res.truncated_at is not None:
+        n = sum(t.count for t in topics.values())
+        last = max((int(x.max()) for t in topics.values() for x in t.log_ns if len(x)),
+                   default=0)
+        partial = (f"partial: {n} messages up to {last} ns, file cut at byte "
+                   f"{res.truncated_at} of {res.file_size}")
+    if res.bad_chunks:
+        problems.append(f"{res.bad_chunks} damaged chunks skipped")
+    return RawSession(str(p), fmt, topics, res.metadata, problems, partial)
+
+
+def _read_rosbags(p: Path, kind: str, say: Progress) -> RawSession:
+    try:
+        if kind == "rosbag1":
+            from rosbags.rosbag1 import Reader as Reader1
+
+            reader: object = Reader1(p)
+        else:
+            from rosbags.rosbag2 import Reader as Reader2
+
+            reader = Reader2(p)
+    except Exception as exc:
+        raise ReaderError(f"{p}: cannot open the bag ({type(exc).__name__}: {exc})") from None
+    topics: dict[str, RawTopic] = {}
+    problems: list[str] = []
+    enc = "ros1" if kind == "rosbag1" else "cdr"
+    try:
+        with reader:  # type: ignore[attr-defined]
+            conns = list(reader.connections)  # type: ignore[attr-defined]
+            for c in conns:
+                topics.setdefault(c.topic, RawTopic(c.topic, c.msgtype, enc))
+            want = {c.id for c in conns if _wanted(c.topic, c.msgtype)}
+            payloads: dict[str, list[bytes]] = {c.topic: [] for c in conns}
+            logs: dict[str, list[int]] = {c.topic: [] for c in conns}
+            n = 0
+            for c, ts, raw in reader.messages():  # type: ignore[attr-defined]
+                logs[c.topic].append(int(ts))
+                if c.id in want:
+                    payloads[c.topic].append(bytes(raw))
+                n += 1
+                if n % 500_000 == 0:
+                    say(f"read {n} messages")
+    except ReaderError:
+        raise
+    except Exception as exc:
+        problems.append(f"the bag could not be read to its end ({type(exc).__name__}: {exc})")
+    for t, rt in topics.items():
+        rt.log_ns = [np.asarray(logs.get(t, []), np.int64)]
+        if payloads.get(t):
+            rt.batches = [Batch.from_payloads(payloads[t], logs[t])]
+    return RawSession(str(p), "ros1-bag" if kind == "rosbag1" else "ros2-bag", topics, {},
+                      problems)
+
+
+def read_raw(path: str | Path, progress: Progress | None = None) -> RawSession:
+    """Read every topic of a recording (payloads of the ones ftlog decodes)."""
+    p = Path(path)
+    say = progress or (lambda _m: None)
+    kind = sniff(p)
+    if kind == "mcap":
+        return _read_mcap(p, say)
+    if kind == "a ROS 1 bag":
+        return _read_rosbags(p, "rosbag1", say)
+    if kind == "a ROS 2 bag folder":
+        return _read_rosbags(p, "rosbag2", say)
+    if kind == "an SQLite database":
+        raise ReaderError(f"{p}: is an SQLite database, a ROS 2 bag file? give the bag's folder "
+                          "(with its metadata.yaml)")
+    raise ReaderError(f"{p}: is {kind}, not a recording (ftlog reads MCAP files, ROS 1 bags "
+                      "and ROS 2 bag folders)")
+
+
+def _pick(kind: str, found: list[str], wanted: str | None, option: str) -> str:
+    if wanted is not None:
+        if wanted not in found:
+            raise ReaderError(
+                f"{option} {wanted}: no such {kind} topic (found: {', '.join(found) or 'none'})"
+            )
+        return wanted
+    if not found:
+        raise ReaderError(f"no {kind} topic in the recording; name one with {option}")
+    if len(found) > 1:
+        raise ReaderError(f"several {kind} topics ({', '.join(found)}); choose one with {option}")
+    return found[0]
+
+
+def _order(t: NDArray[np.int64], what: str, warnings: list[str]) -> NDArray[np.int64]:
+    """Stable order by stamp with duplicates dropped; says how many were moved or dropped."""
+    n_back = int(np.sum(np.diff(t) < 0))
+    if n_back:
+        warnings.append(f"{what}: {n_back} stamps go backwards; samples sorted by stamp")
+    order = np.argsort(t, kind="stable")
+    ts = t[order]
+    keep = np.ones(len(ts), bool)
+    keep[1:] = np.diff(ts) > 0
+    n_dup = int(np.sum(~keep))
+    if n_dup:
+        warnings.append(f"{what}: {n_dup} duplicate stamps dropped")
+    out: NDArray[np.int64] = order[keep]
+    return out
+
+
+def _stamps(d: Decoded, log: NDArray[np.int64]) -> NDArray[np.int64]:
+    out: NDArray[np.int64] = np.where(d.stamp_ns == 0, log, d.stamp_ns)
+    return out
+
+
+def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
+    b = rt.merged()
+    d = decode_batch(b, "wrench", rt.encoding)
+    if not d.ok.all():
+        warnings.append(f"{rt.topic}: {int((~d.ok).sum())} messages did not decode and were "
+                        "skipped")
+    frames = sorted({lay.frame_id for lay in d.layouts})
+    if len(frames) > 1:
+        raise ReaderError(f"{rt.topic}: the wrench changes frame_id ({', '.join(frames)})")
+    w = np.full((len(b), 6), np.nan)
+    for li in range(len(d.layouts)):
+        rows = d.layout_id == li
+        w[rows] = d.values[li][0][rows]  # type: ignore[index]
+    t = _stamps(d, b.log_ns)
+    keep = d.ok & np.isfinite(w).all(axis=1)
+    n_bad = int((d.ok & ~np.isfinite(w).all(axis=1)).sum())
+    if n_bad:
+        warnings.append(f"{rt.topic}: {n_bad} samples with NaN/inf masked")
+    t, w = t[keep], w[keep]
+    order = _order(t, rt.topic, warnings)
+    if order.size < 2:
+        raise ReaderError(f"the wrench topic {rt.topic} has fewer than two usable samples")
+    return WrenchStream(rt.topic, frames[0] if frames else "", t[order], w[order])
+
+
+def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
+    b = rt.merged()
+    d = decode_batch(b, "joints", rt.encoding)
+    if not d.ok.all():
+        warnings.append(f"{rt.topic}: {int((~d.ok).sum())} messages did not decode and were "
+                        "skipped")
+    names: list[str] = []
+    for lay in d.layouts:
+        names += [n for n in lay.names if n not in names]
+    m = len(b)
+    pos = np.full((m, len(names)), np.nan)
+    vel = np.full((m, len(names)), np.nan)
+    keep = d.ok.copy()
+    bad_len = 0
+    no_vel = 0
+    for li, lay in enumerate(d.layouts):
+        rows = np.flatnonzero(d.layout_id == li)
+        cols = [names.index(n) for n in lay.names]
+        (_, npos), (_, nvel), _ = lay.arrays
+        if npos != len(lay.names):
+            keep[rows] = False
+            bad_len += rows.size
+            continue
+        pos[np.ix_(rows, cols)] = d.values[li][0][rows]  # type: ignore[index]
+        if nvel == len(lay.names):
+            vel[np.ix_(rows, cols)] = d.values[li][1][rows]  # type: ignore[index]
+        else:
+            no_vel += rows.size
+    if bad_len:
+        warnings.append(f"{rt.topic}: {bad_len} messages whose positions do not match their "
+                        "names were dropped")
+    if no_vel and no_vel < int(keep.sum()):
+        warnings.append(f"{rt.topic}: {no_vel} messages carry no velocities")
+    if len(d.layouts) > 1 and len({lay.names for lay in d.layouts}) > 1:
+        warnings.append(f"{rt.topic}: the joint names or their order change "
+                        f"({len({lay.names for lay in d.layouts})} orders); mapped by name")
+    t = _stamps(d, b.log_ns)[keep]
+    pos, vel = pos[keep], vel[keep]
+    order = _order(t, rt.topic, warnings)
+    if order.size < 2:
+        raise ReaderError(f"the JointState topic {rt.topic} has fewer than two usable messages")
+    return JointStream(rt.topic, t[order], names, pos[order], vel[order])
+
+
+def topic_infos(raw: RawSession) -> list[TopicInfo]:
+    """Type, count and log-time range of every topic."""
+    out = []
+    for rt in raw.topics.values():
+        logs = [x for x in rt.log_ns if len(x)]
+        lo = min((int(x.min()) for x in logs), default=0)
+        hi = max((int(x.max()) for x in logs), default=0)
+        out.append(TopicInfo(rt.topic, rt.type, rt.count, lo, hi))
+    return out
+
+
+def read_session(
+    path: str | Path,
+    wrench_topic: str | None = None,
+    joints_topic: str | None = None,
+    progress: Progress | None = None,
+) -> Recording:
+    """Read the wrench and joint streams, the robot description and the metadata.
+
+    Raises
+    ------
+    ReaderError
+        One line naming the file and what is wrong with it.
+    """
+    p = Path(path)
+    try:
+        raw = read_raw(p, progress)
+        return _to_recording(raw, wrench_topic, joints_topic)
+    except ReaderError:
+        raise
+    except MemoryError:
+        raise ReaderError(f"{p}: out of memory while reading") from None
+    except Exception as exc:  # a damaged file must never escape as a traceback
+        raise ReaderError(f"{p}: damaged recording ({type(exc).__name__}: {exc})") from None
+
+
+def _to_recording(raw: RawSession, wrench_topic: str | None,
+                  joints_topic: str | None) -> Recording:
+    warnings = list(raw.problems)
+    if raw.partial:
+        warnings.insert(0, raw.partial)
+    wt = _pick("WrenchStamped", [t for t, r in raw.topics.items() if r.type in WRENCH_TYPES],
+               wrench_topic, "--wrench-topic")
+    jt = _pick("JointState", [t for t, r in raw.topics.items() if r.type in JOINT_TYPES],
+               joints_topic, "--joints-topic")
+    wstream = _wrench(raw.topics[wt], warnings)
+    jstream = _joints(raw.topics[jt], warnings)
+    desc = None
+    rd = raw.topics.get(ROBOT_DESCRIPTION)
+    if rd is not None and rd.type in STRING_TYPES and rd.batches:
+        b = rd.merged()
+        try:
+            desc = decode_string(b.payload(len(b) - 1), rd.encoding)
+        except DecodeError:
+            warnings.append(f"{ROBOT_DESCRIPTION}: the message did not decode")
+    return Recording(raw.path, raw.format, topic_infos(raw), wstream, jstream, desc,
+                     raw.metadata, warnings)
+
+
+__all__ = ["ChannelInfo", "RawSession", "RawTopic", "read_raw", "read_session"]
