@@ -21,8 +21,8 @@ from ftlog.dynamics.rnea import link_poses, sensor_wrench
 from ftlog.dynamics.urdf import load_urdf, parse_urdf
 from ftlog.errors import AnalysisError, ModelError
 from ftlog.io.frames import Frames, build_frames
-from ftlog.io.session import read_session
 from ftlog.io.recording import Recording
+from ftlog.io.session import read_session
 from ftlog.metrics.score import Score, load_truth, score
 
 F64 = NDArray[np.float64]

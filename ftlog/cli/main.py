@@ -62,6 +62,14 @@ example:
 """
 
 
+INFO_EXAMPLE = """\
+example:
+  ftlog info fixtures/moving_6dof.mcap --json
+"""
+CONVERT_EXAMPLE = """\
+example:
+  ftlog convert fixtures/moving_6dof.mcap --out frames.parquet
+"""
 CHECK_EXAMPLE = """\
 example:
   ftlog check fixtures/
@@ -200,6 +208,32 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=Path("reports/paper"), help="output folder")
     r.add_argument("--sessions", type=Path, help="keep the simulated sessions in this folder")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    i = sub.add_parser(
+        "info",
+        help="what a recording holds and what is wrong with it",
+        description="Format, time range and, per topic: type, count, rate, gaps, duplicate and "
+        "backward stamps, stamp-vs-log-time offset, NaN/inf samples, runs of a constant value.",
+        epilog=INFO_EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    i.add_argument("session", type=Path, help="an MCAP file, ROS 1 bag or ROS 2 bag folder")
+    i.add_argument("--json", action="store_true", help="print one JSON object")
+
+    v = sub.add_parser(
+        "convert",
+        help="write the aligned frame table (no analysis)",
+        description="Read a session and write its frame table (wrench, and joint states "
+        "aligned to the wrench clock, with estimated accelerations) as parquet.",
+        epilog=CONVERT_EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    v.add_argument("session", type=Path)
+    v.add_argument("--out", type=Path, required=True, help="the .parquet to write")
+    v.add_argument("--urdf", type=Path, help="robot model (to order the joints; optional)")
+    v.add_argument("--wrench-topic")
+    v.add_argument("--joints-topic")
+    v.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+
     c = sub.add_parser(
         "check",
         help="re-analyze the stored fixtures and compare with their expected results",
@@ -331,7 +365,36 @@ def cmd_check(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_info(args: argparse.Namespace) -> int:
+    import json
+
+    from ftlog.io.info import render_info, session_info
+
+    info = session_info(args.session)
+    print(json.dumps(info) if args.json else render_info(info))
+    return EXIT_WARNINGS if info["partial"] or info["problems"] else EXIT_OK
+
+
+def cmd_convert(args: argparse.Namespace) -> int:
+    from ftlog.convert import convert
+
+    warnings = convert(
+        args.session,
+        args.out,
+        args.urdf,
+        args.wrench_topic,
+        args.joints_topic,
+        _progress(args.quiet),
+    )
+    for w in warnings:
+        print(f"ftlog: warning: {w}", file=sys.stderr)
+    print(f"ftlog: wrote {args.out}", file=sys.stderr)
+    return EXIT_WARNINGS if warnings else EXIT_OK
+
+
 COMMANDS = {
+    "info": cmd_info,
+    "convert": cmd_convert,
     "analyze": cmd_analyze,
     "simulate": cmd_simulate,
     "reproduce": cmd_reproduce,

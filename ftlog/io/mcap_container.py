@@ -149,8 +149,13 @@ def _decompress(kind: str, data: bytes, size: int) -> bytes:
 
 
 class _Scanner:
-    def __init__(self, buf: Any, size: int, want: Callable[[ChannelInfo], bool],
-                 progress: Callable[[int, int], None] | None) -> None:
+    def __init__(
+        self,
+        buf: Any,
+        size: int,
+        want: Callable[[ChannelInfo], bool],
+        progress: Callable[[int, int], None] | None,
+    ) -> None:
         self.buf, self.size, self.want = buf, size, want
         self.res = ScanResult(file_size=size)
         self.schemas: dict[int, tuple[str, str, bytes]] = {}
@@ -222,8 +227,9 @@ class _Scanner:
         clen = c.u64()
         c.need(clen)
         if usize > MAX_CHUNK:
-            raise McapFormatError(f"chunk declares {usize} bytes uncompressed, over the "
-                                  f"{MAX_CHUNK}-byte budget")
+            raise McapFormatError(
+                f"chunk declares {usize} bytes uncompressed, over the {MAX_CHUNK}-byte budget"
+            )
         if kind not in ("", "zstd", "lz4"):
             raise McapFormatError(f"unknown chunk compression {kind!r}")
         # message indexes after the chunk
@@ -293,8 +299,10 @@ class _Scanner:
                 res.truncated_at = pos
                 break
             if length > MAX_RECORD:
-                res.problems.append(f"record at byte {pos} declares {length} bytes, over the "
-                                    f"{MAX_RECORD}-byte limit; reading stops there")
+                res.problems.append(
+                    f"record at byte {pos} declares {length} bytes, over the "
+                    f"{MAX_RECORD}-byte limit; reading stops there"
+                )
                 res.truncated_at = pos
                 break
             nxt = body + length

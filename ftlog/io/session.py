@@ -56,19 +56,27 @@ class RawTopic:
         bufs, starts = [], []
         base = 0
         for b, total in zip(self.batches, sizes, strict=True):
-            compact = np.concatenate([b.buf[s : s + n] for s, n in zip(b.start, b.size,
-                                                                      strict=True)]) \
-                if len(b) else np.zeros(0, np.uint8)
+            compact = (
+                np.concatenate([b.buf[s : s + n] for s, n in zip(b.start, b.size, strict=True)])
+                if len(b)
+                else np.zeros(0, np.uint8)
+            )
             local = np.zeros(len(b), np.int64)
             if len(b) > 1:
                 local[1:] = np.cumsum(b.size)[:-1]
             bufs.append(compact)
             starts.append(local + base)
             base += total
-        size = np.concatenate([b.size for b in self.batches]) if self.batches else \
-            np.zeros(0, np.int64)
-        log = np.concatenate([b.log_ns for b in self.batches]) if self.batches else \
-            np.zeros(0, np.int64)
+        size = (
+            np.concatenate([b.size for b in self.batches])
+            if self.batches
+            else np.zeros(0, np.int64)
+        )
+        log = (
+            np.concatenate([b.log_ns for b in self.batches])
+            if self.batches
+            else np.zeros(0, np.int64)
+        )
         buf = np.concatenate(bufs) if bufs else np.zeros(0, np.uint8)
         start = np.concatenate(starts) if starts else np.zeros(0, np.int64)
         return Batch(buf, start, size, log)
@@ -91,8 +99,11 @@ def _encoding(message_encoding: str) -> str:
 
 
 def _wanted(topic: str, msgtype: str) -> bool:
-    return msgtype in WRENCH_TYPES or msgtype in JOINT_TYPES or (
-        topic == ROBOT_DESCRIPTION and msgtype in STRING_TYPES)
+    return (
+        msgtype in WRENCH_TYPES
+        or msgtype in JOINT_TYPES
+        or (topic == ROBOT_DESCRIPTION and msgtype in STRING_TYPES)
+    )
 
 
 def _read_mcap(p: Path, say: Progress) -> RawSession:
@@ -102,8 +113,9 @@ def _read_mcap(p: Path, say: Progress) -> RawSession:
     res = scan_mcap(p, lambda c: _wanted(c.topic, c.schema_name), prog)
     topics: dict[str, RawTopic] = {}
     for cid, ch in res.channels.items():
-        rt = topics.setdefault(ch.topic, RawTopic(ch.topic, ch.schema_name,
-                                                  _encoding(ch.message_encoding)))
+        rt = topics.setdefault(
+            ch.topic, RawTopic(ch.topic, ch.schema_name, _encoding(ch.message_encoding))
+        )
         rt.log_ns += res.log_ns.get(cid, [])
         rt.batches += res.batches.get(cid, [])
     fmt = "mcap-" + ("ros1" if any(t.encoding == "ros1" for t in topics.values()) else "ros2")
@@ -111,10 +123,11 @@ def _read_mcap(p: Path, say: Progress) -> RawSession:
     problems = list(res.problems)
     if res.truncated_at is not None:
         n = sum(t.count for t in topics.values())
-        last = max((int(x.max()) for t in topics.values() for x in t.log_ns if len(x)),
-                   default=0)
-        partial = (f"partial: {n} messages up to {last} ns, file cut at byte "
-                   f"{res.truncated_at} of {res.file_size}")
+        last = max((int(x.max()) for t in topics.values() for x in t.log_ns if len(x)), default=0)
+        partial = (
+            f"partial: {n} messages up to {last} ns, file cut at byte "
+            f"{res.truncated_at} of {res.file_size}"
+        )
     if res.bad_chunks:
         problems.append(f"{res.bad_chunks} damaged chunks skipped")
     return RawSession(str(p), fmt, topics, res.metadata, problems, partial)
@@ -143,12 +156,10 @@ def _read_rosbags(p: Path, kind: str, say: Progress) -> RawSession:
             want = {c.id for c in conns if _wanted(c.topic, c.msgtype)}
             payloads: dict[str, list[bytes]] = {c.topic: [] for c in conns}
             logs: dict[str, list[int]] = {c.topic: [] for c in conns}
-            n = 0
-            for c, ts, raw in reader.messages():  # type: ignore[attr-defined]
+            for n, (c, ts, raw) in enumerate(reader.messages(), 1):  # type: ignore[attr-defined]
                 logs[c.topic].append(int(ts))
                 if c.id in want:
                     payloads[c.topic].append(bytes(raw))
-                n += 1
                 if n % 500_000 == 0:
                     say(f"read {n} messages")
     except ReaderError:
@@ -159,8 +170,7 @@ def _read_rosbags(p: Path, kind: str, say: Progress) -> RawSession:
         rt.log_ns = [np.asarray(logs.get(t, []), np.int64)]
         if payloads.get(t):
             rt.batches = [Batch.from_payloads(payloads[t], logs[t])]
-    return RawSession(str(p), "ros1-bag" if kind == "rosbag1" else "ros2-bag", topics, {},
-                      problems)
+    return RawSession(str(p), "ros1-bag" if kind == "rosbag1" else "ros2-bag", topics, {}, problems)
 
 
 def read_raw(path: str | Path, progress: Progress | None = None) -> RawSession:
@@ -175,10 +185,14 @@ def read_raw(path: str | Path, progress: Progress | None = None) -> RawSession:
     if kind == "a ROS 2 bag folder":
         return _read_rosbags(p, "rosbag2", say)
     if kind == "an SQLite database":
-        raise ReaderError(f"{p}: is an SQLite database, a ROS 2 bag file? give the bag's folder "
-                          "(with its metadata.yaml)")
-    raise ReaderError(f"{p}: is {kind}, not a recording (ftlog reads MCAP files, ROS 1 bags "
-                      "and ROS 2 bag folders)")
+        raise ReaderError(
+            f"{p}: is an SQLite database, a ROS 2 bag file? give the bag's folder "
+            "(with its metadata.yaml)"
+        )
+    raise ReaderError(
+        f"{p}: is {kind}, not a recording (ftlog reads MCAP files, ROS 1 bags "
+        "and ROS 2 bag folders)"
+    )
 
 
 def _pick(kind: str, found: list[str], wanted: str | None, option: str) -> str:
@@ -220,8 +234,9 @@ def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
     b = rt.merged()
     d = decode_batch(b, "wrench", rt.encoding)
     if not d.ok.all():
-        warnings.append(f"{rt.topic}: {int((~d.ok).sum())} messages did not decode and were "
-                        "skipped")
+        warnings.append(
+            f"{rt.topic}: {int((~d.ok).sum())} messages did not decode and were skipped"
+        )
     frames = sorted({lay.frame_id for lay in d.layouts})
     if len(frames) > 1:
         raise ReaderError(f"{rt.topic}: the wrench changes frame_id ({', '.join(frames)})")
@@ -245,8 +260,9 @@ def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
     b = rt.merged()
     d = decode_batch(b, "joints", rt.encoding)
     if not d.ok.all():
-        warnings.append(f"{rt.topic}: {int((~d.ok).sum())} messages did not decode and were "
-                        "skipped")
+        warnings.append(
+            f"{rt.topic}: {int((~d.ok).sum())} messages did not decode and were skipped"
+        )
     names: list[str] = []
     for lay in d.layouts:
         names += [n for n in lay.names if n not in names]
@@ -270,13 +286,16 @@ def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
         else:
             no_vel += rows.size
     if bad_len:
-        warnings.append(f"{rt.topic}: {bad_len} messages whose positions do not match their "
-                        "names were dropped")
+        warnings.append(
+            f"{rt.topic}: {bad_len} messages whose positions do not match their names were dropped"
+        )
     if no_vel and no_vel < int(keep.sum()):
         warnings.append(f"{rt.topic}: {no_vel} messages carry no velocities")
     if len(d.layouts) > 1 and len({lay.names for lay in d.layouts}) > 1:
-        warnings.append(f"{rt.topic}: the joint names or their order change "
-                        f"({len({lay.names for lay in d.layouts})} orders); mapped by name")
+        warnings.append(
+            f"{rt.topic}: the joint names or their order change "
+            f"({len({lay.names for lay in d.layouts})} orders); mapped by name"
+        )
     t = _stamps(d, b.log_ns)[keep]
     pos, vel = pos[keep], vel[keep]
     order = _order(t, rt.topic, warnings)
@@ -321,15 +340,22 @@ def read_session(
         raise ReaderError(f"{p}: damaged recording ({type(exc).__name__}: {exc})") from None
 
 
-def _to_recording(raw: RawSession, wrench_topic: str | None,
-                  joints_topic: str | None) -> Recording:
+def _to_recording(raw: RawSession, wrench_topic: str | None, joints_topic: str | None) -> Recording:
     warnings = list(raw.problems)
     if raw.partial:
         warnings.insert(0, raw.partial)
-    wt = _pick("WrenchStamped", [t for t, r in raw.topics.items() if r.type in WRENCH_TYPES],
-               wrench_topic, "--wrench-topic")
-    jt = _pick("JointState", [t for t, r in raw.topics.items() if r.type in JOINT_TYPES],
-               joints_topic, "--joints-topic")
+    wt = _pick(
+        "WrenchStamped",
+        [t for t, r in raw.topics.items() if r.type in WRENCH_TYPES],
+        wrench_topic,
+        "--wrench-topic",
+    )
+    jt = _pick(
+        "JointState",
+        [t for t, r in raw.topics.items() if r.type in JOINT_TYPES],
+        joints_topic,
+        "--joints-topic",
+    )
     wstream = _wrench(raw.topics[wt], warnings)
     jstream = _joints(raw.topics[jt], warnings)
     desc = None
@@ -340,8 +366,9 @@ def _to_recording(raw: RawSession, wrench_topic: str | None,
             desc = decode_string(b.payload(len(b) - 1), rd.encoding)
         except DecodeError:
             warnings.append(f"{ROBOT_DESCRIPTION}: the message did not decode")
-    return Recording(raw.path, raw.format, topic_infos(raw), wstream, jstream, desc,
-                     raw.metadata, warnings)
+    return Recording(
+        raw.path, raw.format, topic_infos(raw), wstream, jstream, desc, raw.metadata, warnings
+    )
 
 
 __all__ = ["ChannelInfo", "RawSession", "RawTopic", "read_raw", "read_session"]

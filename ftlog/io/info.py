@@ -1,0 +1,161 @@
+"""``ftlog info``: what a recording holds and what is wrong with it, per topic.
+
+For every topic: type, message count, rate and gaps (intervals longer than five median
+periods, by log time). For the wrench and joint topics, from their decoded stamps as well:
+duplicate and backward stamps, the stamp-minus-log-time offset, NaN/inf samples and runs of
+a constant value (a saturated or frozen sensor: at least ``CONSTANT_RUN`` equal samples in a
+row on one axis).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftlog.io.decode import decode_batch
+from ftlog.io.recording import JOINT_TYPES, WRENCH_TYPES
+from ftlog.io.session import RawTopic, read_raw
+
+GAP_PERIODS = 5.0
+CONSTANT_RUN = 20
+
+
+def _gaps(t: NDArray[np.int64]) -> dict[str, Any]:
+    if len(t) < 3:
+        return {"rate_hz": None, "gaps": 0, "max_gap_s": None}
+    d = np.diff(np.sort(t)).astype(np.float64)
+    med = float(np.median(d))
+    span = (t.max() - t.min()) * 1e-9
+    big = d > GAP_PERIODS * med if med > 0 else np.zeros(len(d), bool)
+    return {
+        "rate_hz": (len(t) - 1) / span if span > 0 else None,
+        "gaps": int(big.sum()),
+        "max_gap_s": float(d.max()) * 1e-9,
+    }
+
+
+def _runs(x: NDArray[np.float64]) -> tuple[int, int]:
+    """Runs of at least CONSTANT_RUN equal values in a row: (count, samples in them)."""
+    if len(x) < CONSTANT_RUN:
+        return 0, 0
+    change = np.flatnonzero(np.diff(x) != 0) + 1
+    bounds = np.concatenate(([0], change, [len(x)]))
+    lengths = np.diff(bounds)
+    long = lengths >= CONSTANT_RUN
+    return int(long.sum()), int(lengths[long].sum())
+
+
+def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
+    b = rt.merged()
+    kind = "wrench" if rt.type in WRENCH_TYPES else "joints"
+    d = decode_batch(b, kind, rt.encoding)
+    out: dict[str, Any] = {"undecodable": int((~d.ok).sum())}
+    st = d.stamp_ns[d.ok]
+    log = b.log_ns[d.ok]
+    zero = st == 0
+    out["zero_stamps"] = int(zero.sum())
+    st = np.where(zero, log, st)
+    diff = np.diff(st)
+    out["duplicate_stamps"] = int((diff == 0).sum())
+    out["backward_stamps"] = int((diff < 0).sum())
+    off = (st - log)[~zero]
+    out["stamp_minus_log_ms"] = (
+        None
+        if off.size == 0
+        else {
+            "median": float(np.median(off)) * 1e-6,
+            "min": float(off.min()) * 1e-6,
+            "max": float(off.max()) * 1e-6,
+        }
+    )
+    out["stamp_gaps"] = _gaps(st)["gaps"]
+    vals = [v for li in range(len(d.layouts)) for v in d.values[li] if v is not None and v.shape[1]]
+    if kind == "wrench" and vals:
+        w = np.full((len(b), 6), np.nan)
+        for li in range(len(d.layouts)):
+            rows = d.layout_id == li
+            w[rows] = d.values[li][0][rows]  # type: ignore[index]
+        w = w[d.ok]
+        out["frame_id"] = sorted({lay.frame_id for lay in d.layouts})
+        out["nan_inf"] = int((~np.isfinite(w)).any(axis=1).sum())
+        runs = [_runs(w[:, i]) for i in range(6)]
+        out["constant_runs"] = int(sum(r[0] for r in runs))
+        out["constant_run_samples"] = int(sum(r[1] for r in runs))
+    elif kind == "joints":
+        out["joint_orders"] = len({lay.names for lay in d.layouts})
+        out["joints"] = sorted({n for lay in d.layouts for n in lay.names})
+        n_nan = 0
+        for li in range(len(d.layouts)):
+            rows = d.layout_id == li
+            for v in d.values[li]:
+                if v is not None and v.shape[1]:
+                    n_nan += int((~np.isfinite(v[rows])).any(axis=1).sum())
+        out["nan_inf"] = n_nan
+    return out
+
+
+def session_info(path: str | Path) -> dict[str, Any]:
+    """The ``ftlog info --json`` object of a recording."""
+    raw = read_raw(path)
+    topics = []
+    starts, ends = [], []
+    for rt in raw.topics.values():
+        logs = [x for x in rt.log_ns if len(x)]
+        t = np.concatenate(logs) if logs else np.zeros(0, np.int64)
+        row: dict[str, Any] = {
+            "topic": rt.topic,
+            "type": rt.type,
+            "encoding": rt.encoding,
+            "count": len(t),
+        }
+        if len(t):
+            row["first_ns"], row["last_ns"] = int(t.min()), int(t.max())
+            starts.append(row["first_ns"])
+            ends.append(row["last_ns"])
+        row.update(_gaps(t))
+        if rt.batches and (rt.type in WRENCH_TYPES or rt.type in JOINT_TYPES):
+            row.update(_stamp_stats(rt))
+        topics.append(row)
+    return {
+        "path": str(path),
+        "format": raw.format,
+        "start_ns": min(starts) if starts else None,
+        "end_ns": max(ends) if ends else None,
+        "duration_s": (max(ends) - min(starts)) * 1e-9 if starts else 0.0,
+        "topics": topics,
+        "metadata": sorted(raw.metadata),
+        "partial": raw.partial,
+        "problems": raw.problems,
+    }
+
+
+def render_info(info: dict[str, Any]) -> str:
+    """Plain-text form of :func:`session_info`."""
+    lines = [
+        f"{info['path']}: {info['format']}, {info['duration_s']:.3f} s "
+        f"({info['start_ns']} … {info['end_ns']} ns)"
+    ]
+    if info["partial"]:
+        lines.append(f"  {info['partial']}")
+    for p in info["problems"]:
+        lines.append(f"  problem: {p}")
+    for t in info["topics"]:
+        rate = f"{t['rate_hz']:.1f} Hz" if t.get("rate_hz") else "-"
+        line = f"  {t['topic']}  {t['type']}  {t['count']} msgs  {rate}  gaps {t['gaps']}"
+        if "duplicate_stamps" in t:
+            off = t["stamp_minus_log_ms"]
+            line += (
+                f"  dup {t['duplicate_stamps']}  back {t['backward_stamps']}"
+                f"  nan {t.get('nan_inf', 0)}"
+            )
+            if off:
+                line += f"  stamp-log {off['median']:.3f} ms"
+            if t.get("constant_runs"):
+                line += f"  constant runs {t['constant_runs']}"
+        lines.append(line)
+    if info["metadata"]:
+        lines.append(f"  metadata: {', '.join(info['metadata'])}")
+    return "\n".join(lines)
