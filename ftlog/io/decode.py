@@ -185,7 +185,7 @@ class Decoded:
     ok: NDArray[np.bool_]
     layout_id: I64
     layouts: list[Layout] = field(default_factory=list)
-    values: list[list[F64 | None]] = field(default_factory=list)  # per array: (N, n) blocks
+    values: list[list[F64]] = field(default_factory=list)  # per layout, per array: (N, n)
 
 
 def _stamp(block: NDArray[np.uint8], off: int, endian: str, ros1: bool) -> I64:
@@ -266,4 +266,4 @@ def decode_batch(batch: Batch, kind: str, encoding: str) -> Decoded:
         for k in rows[~same]:
             slow(int(k))
     # keep only the rows of each layout (the rest are NaN)
-    return Decoded(stamp, ok, lid, layouts, [list(v) for v in vals])  # type: ignore[arg-type]
+    return Decoded(stamp, ok, lid, layouts, vals)

@@ -77,7 +77,7 @@ def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
         w = np.full((len(b), 6), np.nan)
         for li in range(len(d.layouts)):
             rows = d.layout_id == li
-            w[rows] = d.values[li][0][rows]  # type: ignore[index]
+            w[rows] = d.values[li][0][rows]
         w = w[d.ok]
         out["frame_id"] = sorted({lay.frame_id for lay in d.layouts})
         out["nan_inf"] = int((~np.isfinite(w)).any(axis=1).sum())
@@ -91,7 +91,7 @@ def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
         for li in range(len(d.layouts)):
             rows = d.layout_id == li
             for v in d.values[li]:
-                if v is not None and v.shape[1]:
+                if v.shape[1]:
                     n_nan += int((~np.isfinite(v[rows])).any(axis=1).sum())
         out["nan_inf"] = n_nan
     return out

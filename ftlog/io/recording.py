@@ -88,7 +88,8 @@ class JointStream:
         cols = [self.names.index(j) for j in joints]
         q = self.position[:, cols]
         dq = self.velocity[:, cols]
-        return q, dq, np.isfinite(dq).all(axis=1)
+        has_v: NDArray[np.bool_] = np.asarray(np.isfinite(dq).all(axis=1))
+        return q, dq, has_v
 
 
 @dataclass

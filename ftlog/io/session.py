@@ -243,7 +243,7 @@ def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
     w = np.full((len(b), 6), np.nan)
     for li in range(len(d.layouts)):
         rows = d.layout_id == li
-        w[rows] = d.values[li][0][rows]  # type: ignore[index]
+        w[rows] = d.values[li][0][rows]
     t = _stamps(d, b.log_ns)
     keep = d.ok & np.isfinite(w).all(axis=1)
     n_bad = int((d.ok & ~np.isfinite(w).all(axis=1)).sum())
@@ -274,15 +274,15 @@ def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
     no_vel = 0
     for li, lay in enumerate(d.layouts):
         rows = np.flatnonzero(d.layout_id == li)
-        cols = [names.index(n) for n in lay.names]
+        cols = np.array([names.index(n) for n in lay.names], np.int64)
         (_, npos), (_, nvel), _ = lay.arrays
         if npos != len(lay.names):
             keep[rows] = False
             bad_len += rows.size
             continue
-        pos[np.ix_(rows, cols)] = d.values[li][0][rows]  # type: ignore[index]
+        pos[np.ix_(rows, cols)] = d.values[li][0][rows]
         if nvel == len(lay.names):
-            vel[np.ix_(rows, cols)] = d.values[li][1][rows]  # type: ignore[index]
+            vel[np.ix_(rows, cols)] = d.values[li][1][rows]
         else:
             no_vel += rows.size
     if bad_len:
