@@ -33,10 +33,32 @@ class Batch:
         return bytes(self.buf[s : s + int(self.size[k])])
 
     def block(self, rows: I64, length: int) -> U8:
-        """The payloads of ``rows`` (all of size ``length``) as an array (len(rows), length)."""
-        idx = self.start[rows][:, None] + np.arange(length, dtype=np.int64)[None, :]
-        out: U8 = self.buf[idx]
+        """The payloads of ``rows`` (all of size ``length``) as an array (len(rows), length).
+
+        Rows are copied out of a zero-copy sliding-window view of the buffer, so the gather
+        moves each payload once and builds no per-byte index.
+        """
+        if length == 0:
+            return np.zeros((len(rows), 0), np.uint8)
+        win = np.lib.stride_tricks.sliding_window_view(self.buf, length)
+        out: U8 = win[self.start[rows]]
         return out
+
+    @classmethod
+    def concat(cls, batches: Sequence[Batch]) -> Batch:
+        """One batch over the buffers of several (each buffer copied once, whole)."""
+        if len(batches) == 1:
+            return batches[0]
+        if not batches:
+            z = np.zeros(0, np.int64)
+            return cls(np.zeros(0, np.uint8), z, z, z)
+        bases = np.cumsum([0] + [len(b.buf) for b in batches[:-1]])
+        return cls(
+            np.concatenate([b.buf for b in batches]),
+            np.concatenate([b.start + base for b, base in zip(batches, bases, strict=True)]),
+            np.concatenate([b.size for b in batches]),
+            np.concatenate([b.log_ns for b in batches]),
+        )
 
     @classmethod
     def from_payloads(cls, payloads: Sequence[bytes], log_ns: Sequence[int]) -> Batch:
@@ -45,26 +67,27 @@ class Batch:
         start = np.zeros(len(payloads), np.int64)
         if len(payloads) > 1:
             start[1:] = np.cumsum(size)[:-1]
-        buf = np.frombuffer(b"".join(payloads), np.uint8) if payloads else np.zeros(0, np.uint8)
+        # 8 spare bytes after the last payload: the decoders read whole words
+        buf = np.frombuffer(b"".join(payloads) + bytes(8), np.uint8)
         return cls(buf, start, size, np.asarray(log_ns, np.int64))
+
+
+def _gather(buf: U8, pos: I64, width: int, dtype: str) -> I64:
+    win = np.lib.stride_tricks.sliding_window_view(buf, width)
+    out: I64 = np.ascontiguousarray(win[pos]).view(dtype)[:, 0].astype(np.int64)
+    return out
 
 
 def gather_u64(buf: U8, pos: I64) -> I64:
     """Little-endian uint64 at byte positions ``pos`` (any alignment), as int64."""
-    idx = pos[:, None] + np.arange(8, dtype=np.int64)[None, :]
-    out: I64 = buf[idx].copy().view("<u8")[:, 0].astype(np.int64)
-    return out
+    return _gather(buf, pos, 8, "<u8")
 
 
 def gather_u32(buf: U8, pos: I64) -> I64:
     """Little-endian uint32 at byte positions ``pos``, as int64."""
-    idx = pos[:, None] + np.arange(4, dtype=np.int64)[None, :]
-    out: I64 = buf[idx].copy().view("<u4")[:, 0].astype(np.int64)
-    return out
+    return _gather(buf, pos, 4, "<u4")
 
 
 def gather_u16(buf: U8, pos: I64) -> I64:
     """Little-endian uint16 at byte positions ``pos``, as int64."""
-    idx = pos[:, None] + np.arange(2, dtype=np.int64)[None, :]
-    out: I64 = buf[idx].copy().view("<u2")[:, 0].astype(np.int64)
-    return out
+    return _gather(buf, pos, 2, "<u2")

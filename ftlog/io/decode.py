@@ -188,32 +188,51 @@ class Decoded:
     values: list[list[F64]] = field(default_factory=list)  # per layout, per array: (N, n)
 
 
-def _stamp(block: NDArray[np.uint8], off: int, endian: str, ros1: bool) -> I64:
-    sec = block[:, off : off + 4].copy().view(endian + ("u4" if ros1 else "i4"))[:, 0]
-    nsec = block[:, off + 4 : off + 8].copy().view(endian + "u4")[:, 0]
+def _word_mask(lay: Layout, length: int, width: int) -> tuple[NDArray[np.uint64], I64]:
+    """The structural bytes of a layout as 64-bit word masks: (masks, word columns)."""
+    m = np.zeros(width, np.uint8)
+    m[:length] = 0xFF
+    for off, size in lay.varying:
+        m[off : off + size] = 0
+    words = m.view(np.uint64)
+    cols = np.flatnonzero(words)
+    return words[cols], cols
+
+
+def _field(batch: Batch, rows: I64, off: int, width: int) -> NDArray[np.uint8]:
+    """Bytes ``[off, off + width)`` of the payloads ``rows``, as a contiguous (n, width)."""
+    win = np.lib.stride_tricks.sliding_window_view(batch.buf, width)
+    out: NDArray[np.uint8] = win[batch.start[rows] + off]
+    return out
+
+
+def _stamps_at(batch: Batch, rows: I64, lay: Layout, ros1: bool) -> I64:
+    raw = _field(batch, rows, lay.stamp_off, 8)
+    sec = raw[:, :4].copy().view(lay.endian + ("u4" if ros1 else "i4"))[:, 0]
+    nsec = raw[:, 4:].copy().view(lay.endian + "u4")[:, 0]
     out: I64 = sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64)
     return out
 
 
-def decode_batch(batch: Batch, kind: str, encoding: str) -> Decoded:
-    """Decode every message of ``batch`` as ``kind`` ("wrench" or "joints") in ``encoding``
-    ("cdr" or "ros1").
+def decode_batch(batch: Batch | list[Batch], kind: str, encoding: str) -> Decoded:
+    """Decode every message of ``batch`` (or of several, in order) as ``kind`` ("wrench" or
+    "joints") in ``encoding`` ("cdr" or "ros1").
 
     Returns
     -------
     Decoded
-        ``values[a]`` is, for the a-th float array of the type, a list over distinct layouts
-        of arrays (rows of that layout, n_a); use :func:`rows_of` to assemble.
+        Row k is message k; ``values[layout][a]`` holds the a-th float array of the type for
+        the rows of that layout (NaN elsewhere).
     """
+    batches = batch if isinstance(batch, list) else [batch]
     layout_fn = LAYOUTS[(kind, encoding)]
     ros1 = encoding == "ros1"
-    n = len(batch)
+    n = sum(len(b) for b in batches)
     stamp = np.zeros(n, np.int64)
     ok = np.zeros(n, bool)
     lid = np.full(n, -1, np.int64)
     layouts: list[Layout] = []
     keys: dict[tuple[object, ...], int] = {}
-    # per layout: value arrays, filled row by row of the layout
     vals: list[list[F64]] = []
 
     def layout_index(lay: Layout) -> int:
@@ -224,46 +243,81 @@ def decode_batch(batch: Batch, kind: str, encoding: str) -> Decoded:
             vals.append([np.full((n, k), np.nan) for _, k in lay.arrays])
         return keys[key]
 
-    def slow(k: int) -> None:
-        data = batch.payload(k)
+    def slow(b: Batch, k: int, row: int) -> None:
+        data = b.payload(k)
         try:
             lay = layout_fn(data)
         except DecodeError:
             return
         li = layout_index(lay)
-        blk = np.frombuffer(data, np.uint8)[None, :]
-        stamp[k] = _stamp(blk, lay.stamp_off, lay.endian, ros1)[0]
+        one = Batch(np.frombuffer(data, np.uint8), np.zeros(1, np.int64),
+                    np.array([len(data)]), np.zeros(1, np.int64))
+        stamp[row] = _stamps_at(one, np.zeros(1, np.int64), lay, ros1)[0]
         for a, (off, cnt) in enumerate(lay.arrays):
-            vals[li][a][k] = np.frombuffer(data, lay.endian + "f8", cnt, off)
-        ok[k] = True
-        lid[k] = li
+            vals[li][a][row] = np.frombuffer(data, lay.endian + "f8", cnt, off)
+        ok[row] = True
+        lid[row] = li
 
-    sizes = batch.size
-    for length in np.unique(sizes):
-        rows = np.flatnonzero(sizes == length).astype(np.int64)
-        try:
-            lay = layout_fn(batch.payload(int(rows[0])))
-        except DecodeError:
-            lay = None
-        if lay is None or len(rows) < 4:
-            for k in rows:
-                slow(int(k))
-            continue
-        block = batch.block(rows, int(length))
-        mask = np.ones(int(length), bool)
-        for off, size in lay.varying:
-            mask[off : off + size] = False
-        same = (block[:, mask] == block[0, mask]).all(axis=1)
-        good = rows[same]
-        li = layout_index(lay)
-        sub = block[same]
-        stamp[good] = _stamp(sub, lay.stamp_off, lay.endian, ros1)
-        for a, (off, cnt) in enumerate(lay.arrays):
-            if cnt:
-                vals[li][a][good] = sub[:, off : off + 8 * cnt].copy().view(lay.endian + "f8")
-        ok[good] = True
-        lid[good] = li
-        for k in rows[~same]:
-            slow(int(k))
-    # keep only the rows of each layout (the rest are NaN)
+    base = 0
+    for b in batches:
+        sizes = b.size
+        uniq = sizes[:1] if len(sizes) and bool((sizes == sizes[0]).all()) else np.unique(sizes)
+        for length in uniq:
+            rows = np.flatnonzero(sizes == length).astype(np.int64)
+            try:
+                lay = layout_fn(b.payload(int(rows[0])))
+            except DecodeError:
+                lay = None
+            if lay is None or len(rows) < 4:
+                for k in rows:
+                    slow(b, int(k), base + int(k))
+                continue
+            li = layout_index(lay)
+            L = int(length)
+            # rows are read as whole 8-byte words; payloads too close to the end of their
+            # buffer for that go through the per-message path
+            W = (L + 7) // 8 * 8
+            fits = b.start[rows] + W <= len(b.buf)
+            if not fits.all():
+                for k in rows[~fits]:
+                    slow(b, int(k), base + int(k))
+                rows = rows[fits]
+                if rows.size == 0:
+                    continue
+            block = b.block(rows, W)  # (n, W), contiguous: one gather per group
+            n_rows = len(rows)
+            if int(rows[-1] - rows[0]) == n_rows - 1:
+                out: slice | I64 = slice(base + int(rows[0]), base + int(rows[-1]) + 1)
+            else:
+                out = rows + base
+
+            def strided(off: int, dtype: str, cols: int) -> NDArray[np.generic]:
+                """Column view of ``cols`` values at byte ``off`` of every row (unaligned)."""
+                dt = np.dtype(lay.endian + dtype)  # noqa: B023
+                return np.ndarray((n_rows, cols), dt, block, off, (W, dt.itemsize))  # noqa: B023
+
+            sec = strided(lay.stamp_off, "u4" if ros1 else "i4", 1)[:, 0].astype(np.int64)
+            nsec = strided(lay.stamp_off + 4, "u4", 1)[:, 0]
+            stamp[out] = sec * 1_000_000_000 + nsec
+            for a, (off, cnt) in enumerate(lay.arrays):
+                if cnt:
+                    vals[li][a][out] = strided(off, "f8", cnt)
+            # structure check: every structural byte equals the first row's, compared as
+            # masked 64-bit words (varying bytes and the padding masked out)
+            wmask, wcols = _word_mask(lay, L, W)
+            words = block.view(np.uint64)[:, wcols] & wmask
+            same = (words == words[0]).all(axis=1)
+            if same.all():
+                ok[out] = True
+                lid[out] = li
+                continue
+            good, badr = rows[same] + base, rows[~same]
+            ok[good] = True
+            lid[good] = li
+            stamp[badr + base] = 0
+            for a in range(len(lay.arrays)):
+                vals[li][a][badr + base] = np.nan
+            for k in badr:
+                slow(b, int(k), base + int(k))
+        base += len(b)
     return Decoded(stamp, ok, lid, layouts, vals)

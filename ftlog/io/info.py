@@ -51,7 +51,7 @@ def _runs(x: NDArray[np.float64]) -> tuple[int, int]:
 def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
     b = rt.merged()
     kind = "wrench" if rt.type in WRENCH_TYPES else "joints"
-    d = decode_batch(b, kind, rt.encoding)
+    d = decode_batch(rt.batches, kind, rt.encoding)
     out: dict[str, Any] = {"undecodable": int((~d.ok).sum())}
     st = d.stamp_ns[d.ok]
     log = b.log_ns[d.ok]

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.errors import ReaderError
-from ftlog.io.batch import Batch, gather_u16, gather_u64
+from ftlog.io.batch import Batch, gather_u64
 from ftlog.io.sniff import MCAP_MAGIC
 
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
@@ -129,23 +129,32 @@ class _Cur:
         return out
 
 
-def _decompress(kind: str, data: bytes, size: int) -> bytes:
-    if kind == "":
-        return data
-    if kind == "zstd":
-        import zstandard
+_ZSTD: Any = None
 
-        out = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+
+def _decompress(kind: str, data: memoryview, size: int) -> NDArray[np.uint8]:
+    """Decompress a chunk's records; never more than ``size`` bytes are produced."""
+    global _ZSTD
+    if kind == "":
+        raw: Any = data
+    elif kind == "zstd":
+        if _ZSTD is None:
+            import zstandard
+
+            _ZSTD = zstandard.ZstdDecompressor()
+        raw = _ZSTD.decompress(data, max_output_size=size)
     elif kind == "lz4":
         import lz4.frame
 
         dec = lz4.frame.LZ4FrameDecompressor()
-        out = dec.decompress(data, max_length=size)
+        raw = dec.decompress(data, max_length=size)
         if not dec.eof:
             raise McapFormatError("lz4 chunk longer than its declared uncompressed size")
     else:
         raise McapFormatError(f"unknown chunk compression {kind!r}")
-    return bytes(out)
+    if len(raw) != size:
+        raise McapFormatError(f"chunk decompresses to {len(raw)} bytes, declared {size}")
+    return np.frombuffer(raw, np.uint8)
 
 
 class _Scanner:
@@ -162,6 +171,7 @@ class _Scanner:
         self.progress = progress
         self.top_msgs: dict[int, list[tuple[int, int, int]]] = {}
         self.np_file = np.frombuffer(buf, np.uint8)
+        self.view = memoryview(buf)
 
     # -- records shared by the data section and chunks
     def schema(self, c: _Cur) -> None:
@@ -192,6 +202,7 @@ class _Scanner:
 
     # -- chunks
     def walk_records(self, buf: Any, start: int, end: int, nbuf: NDArray[np.uint8]) -> None:
+        # buf: anything struct can read (bytes, memoryview, mmap)
         """Record-by-record walk (schemas, channels and messages) of ``buf[start:end]``."""
         pos = start
         msgs: dict[int, list[tuple[int, int, int]]] = {}
@@ -246,39 +257,62 @@ class _Scanner:
             entries = np.frombuffer(self.buf, "<u8", n // 8, pos + 15).astype(np.int64)
             indexes[cid] = entries.reshape(-1, 2)
             pos += 9 + length
-        data = _decompress(kind, bytes(self.buf[c.pos : c.pos + clen]), usize)
-        if len(data) != usize:
-            raise McapFormatError(f"chunk decompresses to {len(data)} bytes, declared {usize}")
+        nbuf = _decompress(kind, self.view[c.pos : c.pos + clen], usize)
+        data = memoryview(nbuf)[:usize]
         if crc and zlib.crc32(data) != crc:
             raise McapFormatError("chunk CRC mismatch")
-        nbuf = np.frombuffer(data, np.uint8)
-        if indexes and all(cid in self.res.channels for cid in indexes):
-            for cid, ent in indexes.items():
-                self.indexed(cid, ent, nbuf)
+        if indexes:
+            heads = {cid: self.headers(cid, ent, nbuf, usize) for cid, ent in indexes.items()}
+            covered = sum(int(h[1].sum()) + 9 * len(h[1]) for h in heads.values())
+            if covered != usize:  # schema/channel records (or unindexed messages) in between
+                self.walk_gaps(data, heads)
+            for cid, (off, length, log) in heads.items():
+                if cid in self.res.channels and len(off):
+                    self._add(cid, Batch(nbuf, off + 31, length - 22, log))
         else:
-            self.walk_records(data, 0, len(data), nbuf)
+            self.walk_records(data, 0, usize, nbuf)
         self.res.chunks += 1
         return pos
 
-    def indexed(self, cid: int, ent: NDArray[np.int64], nbuf: NDArray[np.uint8]) -> None:
-        """Messages of one channel in a chunk, located by its message index."""
-        if len(ent) == 0:
-            return
+    def walk_gaps(self, data: memoryview,
+                  heads: dict[int, tuple[NDArray[np.int64], ...]]) -> None:
+        """Walk only the stretches of a chunk that its message indexes do not cover: the
+        schema and channel records (and the messages of any channel without an index)."""
+        off = np.concatenate([h[0] for h in heads.values()])
+        order = np.argsort(off, kind="stable")
+        off = off[order]
+        ends = off + 9 + np.concatenate([h[1] for h in heads.values()])[order]
+        n = len(data)
+        starts = np.concatenate(([0], ends))
+        nexts = np.concatenate((off, [n]))
+        if (starts > nexts).any():
+            raise McapFormatError("indexed messages overlap")
+        nbuf = np.frombuffer(data, np.uint8)
+        for a, b in zip(starts[starts < nexts], nexts[starts < nexts], strict=True):
+            self.walk_records(data, int(a), int(b), nbuf)
+
+    def headers(self, cid: int, ent: NDArray[np.int64], nbuf: NDArray[np.uint8],
+                n: int) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+        """Offsets, record lengths and log times of one channel's messages in a chunk of
+        ``n`` bytes, from its message index, checked against the records themselves."""
         off = ent[:, 1]
-        n = len(nbuf)
-        ok = (off >= 0) & (off + 31 <= n)
-        if not ok.all():
+        if len(off) > 1 and not bool((np.diff(off) > 0).all()):
+            off = np.sort(off)
+        if len(off) == 0:
+            return off, off, off
+        if off[0] < 0 or off[-1] + 31 > n:
             raise McapFormatError("message index points outside its chunk")
-        if not (nbuf[off] == OP_MESSAGE).all():
+        # the 31-byte record headers in one gather: opcode, length, channel, sequence, log time
+        hdr = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(nbuf, 31)[off])
+        if not (hdr[:, 0] == OP_MESSAGE).all():
             raise McapFormatError("message index does not point at a message")
-        length = gather_u64(nbuf, off + 1)
+        length = hdr[:, 1:9].copy().view("<u8")[:, 0].astype(np.int64)
         if ((length < 22) | (off + 9 + length > n)).any():
             raise McapFormatError("indexed message runs past its chunk")
-        if not (gather_u16(nbuf, off + 9) == cid).all():
+        if not (hdr[:, 9:11].copy().view("<u2")[:, 0] == cid).all():
             raise McapFormatError("message index names another channel")
-        log = gather_u64(nbuf, off + 15)
-        order = np.argsort(off, kind="stable")
-        self._add(cid, Batch(nbuf, (off + 31)[order], (length - 22)[order], log[order]))
+        log = hdr[:, 15:23].copy().view("<u8")[:, 0].astype(np.int64)
+        return off, length, log
 
     # -- the data section
     def run(self) -> ScanResult:
@@ -374,6 +408,8 @@ def scan_mcap(
             if size == 0:
                 raise McapFormatError(f"{p}: empty file")
             buf = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+            if hasattr(buf, "madvise"):
+                buf.madvise(mmap.MADV_SEQUENTIAL)
     except OSError as exc:
         raise ReaderError(f"{p}: cannot open: {exc.strerror or exc}") from None
     try:

@@ -49,37 +49,8 @@ class RawTopic:
         return sum(len(x) for x in self.log_ns)
 
     def merged(self) -> Batch:
-        """All batches as one (payload buffers concatenated only when there are several)."""
-        if len(self.batches) == 1:
-            return self.batches[0]
-        sizes = [int(b.size.sum()) for b in self.batches]
-        bufs, starts = [], []
-        base = 0
-        for b, total in zip(self.batches, sizes, strict=True):
-            compact = (
-                np.concatenate([b.buf[s : s + n] for s, n in zip(b.start, b.size, strict=True)])
-                if len(b)
-                else np.zeros(0, np.uint8)
-            )
-            local = np.zeros(len(b), np.int64)
-            if len(b) > 1:
-                local[1:] = np.cumsum(b.size)[:-1]
-            bufs.append(compact)
-            starts.append(local + base)
-            base += total
-        size = (
-            np.concatenate([b.size for b in self.batches])
-            if self.batches
-            else np.zeros(0, np.int64)
-        )
-        log = (
-            np.concatenate([b.log_ns for b in self.batches])
-            if self.batches
-            else np.zeros(0, np.int64)
-        )
-        buf = np.concatenate(bufs) if bufs else np.zeros(0, np.uint8)
-        start = np.concatenate(starts) if starts else np.zeros(0, np.int64)
-        return Batch(buf, start, size, log)
+        """All batches as one."""
+        return Batch.concat(self.batches)
 
 
 @dataclass
@@ -209,8 +180,11 @@ def _pick(kind: str, found: list[str], wanted: str | None, option: str) -> str:
     return found[0]
 
 
-def _order(t: NDArray[np.int64], what: str, warnings: list[str]) -> NDArray[np.int64]:
-    """Stable order by stamp with duplicates dropped; says how many were moved or dropped."""
+def _order(t: NDArray[np.int64], what: str, warnings: list[str]) -> NDArray[np.int64] | None:
+    """Stable order by stamp with duplicates dropped (None: already strictly increasing);
+    says how many were moved or dropped."""
+    if len(t) < 2 or bool((np.diff(t) > 0).all()):
+        return None
     n_back = int(np.sum(np.diff(t) < 0))
     if n_back:
         warnings.append(f"{what}: {n_back} stamps go backwards; samples sorted by stamp")
@@ -230,9 +204,15 @@ def _stamps(d: Decoded, log: NDArray[np.int64]) -> NDArray[np.int64]:
     return out
 
 
+def _log(rt: RawTopic) -> NDArray[np.int64]:
+    if not rt.batches:
+        return np.zeros(0, np.int64)
+    return np.concatenate([b.log_ns for b in rt.batches])
+
+
 def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
-    b = rt.merged()
-    d = decode_batch(b, "wrench", rt.encoding)
+    d = decode_batch(rt.batches, "wrench", rt.encoding)
+    log = _log(rt)
     if not d.ok.all():
         warnings.append(
             f"{rt.topic}: {int((~d.ok).sum())} messages did not decode and were skipped"
@@ -240,25 +220,32 @@ def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
     frames = sorted({lay.frame_id for lay in d.layouts})
     if len(frames) > 1:
         raise ReaderError(f"{rt.topic}: the wrench changes frame_id ({', '.join(frames)})")
-    w = np.full((len(b), 6), np.nan)
-    for li in range(len(d.layouts)):
-        rows = d.layout_id == li
-        w[rows] = d.values[li][0][rows]
-    t = _stamps(d, b.log_ns)
-    keep = d.ok & np.isfinite(w).all(axis=1)
-    n_bad = int((d.ok & ~np.isfinite(w).all(axis=1)).sum())
+    if len(d.layouts) == 1:
+        w = d.values[0][0]
+    else:
+        w = np.full((len(log), 6), np.nan)
+        for li in range(len(d.layouts)):
+            rows = d.layout_id == li
+            w[rows] = d.values[li][0][rows]
+    t = _stamps(d, log)
+    finite = np.isfinite(w @ np.ones(6))  # NaN and ±inf propagate through the sum
+    keep = d.ok & finite
+    n_bad = int((d.ok & ~finite).sum())
     if n_bad:
         warnings.append(f"{rt.topic}: {n_bad} samples with NaN/inf masked")
-    t, w = t[keep], w[keep]
+    if not keep.all():
+        t, w = t[keep], w[keep]
     order = _order(t, rt.topic, warnings)
-    if order.size < 2:
+    if order is not None:
+        t, w = t[order], w[order]
+    if len(t) < 2:
         raise ReaderError(f"the wrench topic {rt.topic} has fewer than two usable samples")
-    return WrenchStream(rt.topic, frames[0] if frames else "", t[order], w[order])
+    return WrenchStream(rt.topic, frames[0] if frames else "", t, w)
 
 
 def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
-    b = rt.merged()
-    d = decode_batch(b, "joints", rt.encoding)
+    d = decode_batch(rt.batches, "joints", rt.encoding)
+    log = _log(rt)
     if not d.ok.all():
         warnings.append(
             f"{rt.topic}: {int((~d.ok).sum())} messages did not decode and were skipped"
@@ -266,13 +253,22 @@ def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
     names: list[str] = []
     for lay in d.layouts:
         names += [n for n in lay.names if n not in names]
-    m = len(b)
-    pos = np.full((m, len(names)), np.nan)
-    vel = np.full((m, len(names)), np.nan)
+    m = len(log)
     keep = d.ok.copy()
     bad_len = 0
     no_vel = 0
-    for li, lay in enumerate(d.layouts):
+    one = len(d.layouts) == 1 and list(d.layouts[0].names) == names
+    if one and d.layouts[0].arrays[0][1] == len(names):
+        # the usual recording: one layout, names in order (rows not decoded are NaN)
+        pos = d.values[0][0]
+        vel = d.values[0][1] if d.layouts[0].arrays[1][1] == len(names) else \
+            np.full((m, len(names)), np.nan)
+        no_vel = 0 if d.layouts[0].arrays[1][1] == len(names) else m
+    else:
+        pos = np.full((m, len(names)), np.nan)
+        vel = np.full((m, len(names)), np.nan)
+    for li, lay in enumerate([] if one and d.layouts[0].arrays[0][1] == len(names)
+                             else d.layouts):
         rows = np.flatnonzero(d.layout_id == li)
         cols = np.array([names.index(n) for n in lay.names], np.int64)
         (_, npos), (_, nvel), _ = lay.arrays
@@ -296,12 +292,15 @@ def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
             f"{rt.topic}: the joint names or their order change "
             f"({len({lay.names for lay in d.layouts})} orders); mapped by name"
         )
-    t = _stamps(d, b.log_ns)[keep]
-    pos, vel = pos[keep], vel[keep]
+    t = _stamps(d, log)
+    if not keep.all():
+        t, pos, vel = t[keep], pos[keep], vel[keep]
     order = _order(t, rt.topic, warnings)
-    if order.size < 2:
+    if order is not None:
+        t, pos, vel = t[order], pos[order], vel[order]
+    if len(t) < 2:
         raise ReaderError(f"the JointState topic {rt.topic} has fewer than two usable messages")
-    return JointStream(rt.topic, t[order], names, pos[order], vel[order])
+    return JointStream(rt.topic, t, names, pos, vel)
 
 
 def topic_infos(raw: RawSession) -> list[TopicInfo]:
