@@ -30,18 +30,18 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from session_gen import write_session  # noqa: E402
+from session_gen import write_session
 
-from ftlog.dynamics.model import G0  # noqa: E402
-from ftlog.export.session import write_outputs  # noqa: E402
-from ftlog.io.frames import build_frames  # noqa: E402
-from ftlog.io.session import read_session  # noqa: E402
-from ftlog.pipeline import analyze  # noqa: E402
-from ftlog.sim.scenarios import UR5_JOINTS, bundled_urdf  # noqa: E402
+from ftlog.dynamics.model import G0
+from ftlog.export.session import write_outputs
+from ftlog.io.frames import build_frames
+from ftlog.io.session import read_session
+from ftlog.pipeline import analyze
+from ftlog.sim.scenarios import UR5_JOINTS, bundled_urdf
 
 
 def timed(fn):  # type: ignore[no-untyped-def]
@@ -64,7 +64,8 @@ def mcap_ros2_arrays(path: Path):  # type: ignore[no-untyped-def]
     with open(path, "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
         for _, ch, _, msg in reader.iter_decoded_messages(
-                topics=["/ft_sensor/wrench", "/joint_states"]):
+            topics=["/ft_sensor/wrench", "/joint_states"]
+        ):
             st = msg.header.stamp
             if ch.topic == "/ft_sensor/wrench":
                 tw.append(st.sec * 1_000_000_000 + st.nanosec)
@@ -115,7 +116,7 @@ def decompress_floor(path: Path) -> int:
             clen_s = struct.unpack_from("<I", data, body + 28)[0]
             rec = body + 32 + clen_s
             rlen = struct.unpack_from("<Q", data, rec)[0]
-            total += len(dec.decompress(data[rec + 8: rec + 8 + rlen], max_output_size=usize))
+            total += len(dec.decompress(data[rec + 8 : rec + 8 + rlen], max_output_size=usize))
         elif op in (0x0F, 0x02):
             break
         pos += 9 + length
@@ -169,22 +170,32 @@ def main() -> None:
         np.testing.assert_array_equal(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
 
     n_w, n_j = len(ours[0]), len(ours[2])
-    print(f"session: {args.minutes:g} min, {n_w} WrenchStamped + {n_j} JointState, "
-          f"{size / 2**20:.1f} MiB zstd ({nbytes / 2**20:.1f} MiB uncompressed)")
+    print(
+        f"session: {args.minutes:g} min, {n_w} WrenchStamped + {n_j} JointState, "
+        f"{size / 2**20:.1f} MiB zstd ({nbytes / 2**20:.1f} MiB uncompressed)"
+    )
     print(f"ftlog read into arrays           {t_read:8.3f} s")
     print(f"ftlog read into the frame table  {t_read + t_frames:8.3f} s")
-    print(f"mcap_ros2 iter_decoded_messages  {t_ros2:8.3f} s   ftlog is "
-          f"{t_ros2 / t_read:6.1f}× faster (target ≥ 80×)")
-    print(f"rosbags AnyReader+deserialize    {t_rosbags:8.3f} s   ftlog is "
-          f"{t_rosbags / t_read:6.1f}× faster (target ≥ 30×)")
-    print(f"zstd decompression only (floor)  {t_floor:8.3f} s   ftlog takes "
-          f"{t_read / t_floor:6.2f}× the floor (target ≤ 2.5×)")
+    print(
+        f"mcap_ros2 iter_decoded_messages  {t_ros2:8.3f} s   ftlog is "
+        f"{t_ros2 / t_read:6.1f}× faster (target ≥ 80×)"
+    )
+    print(
+        f"rosbags AnyReader+deserialize    {t_rosbags:8.3f} s   ftlog is "
+        f"{t_rosbags / t_read:6.1f}× faster (target ≥ 30×)"
+    )
+    print(
+        f"zstd decompression only (floor)  {t_floor:8.3f} s   ftlog takes "
+        f"{t_read / t_floor:6.2f}× the floor (target ≤ 2.5×)"
+    )
     print(f"ftlog peak RSS (read + analyze)  {rss:8.0f} MiB")
     if not args.skip_e2e:
         t_peer, _ = timed(lambda: per_message_pipeline(path))
         print(f"ftlog analyze, end to end        {t_e2e:8.3f} s")
-        print(f"per-message pipeline (mcap_ros2 + Pinocchio loop) {t_peer:8.3f} s   ftlog is "
-              f"{t_peer / t_e2e:6.1f}× faster (target ≥ 30×)")
+        print(
+            f"per-message pipeline (mcap_ros2 + Pinocchio loop) {t_peer:8.3f} s   ftlog is "
+            f"{t_peer / t_e2e:6.1f}× faster (target ≥ 30×)"
+        )
 
 
 if __name__ == "__main__":

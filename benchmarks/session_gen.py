@@ -42,7 +42,7 @@ def write_session(path: Path, minutes: float, seed: int = 0) -> Path:
     q = q0 + amp * np.sin(arg)
     dq = amp * 2 * np.pi * f * np.cos(arg)
     ddq = -amp * (2 * np.pi * f) ** 2 * np.sin(arg)
-    w = sensor_wrench(model, q, dq, ddq) + [2.0, -1.0, 3.0, 0.1, -0.05, 0.02]
+    w = sensor_wrench(model, q, dq, ddq) + np.array([2.0, -1.0, 3.0, 0.1, -0.05, 0.02])
     w += rng.normal(0, 1, w.shape) * [0.2, 0.2, 0.2, 0.01, 0.01, 0.01]
     for c0 in np.arange(5.0, s_w[-1] - 1, 10.0):  # a 60 N, 300 ms push every 10 s
         m = (s_w >= c0) & (s_w < c0 + 0.3)
@@ -55,12 +55,23 @@ def write_session(path: Path, minutes: float, seed: int = 0) -> Path:
     ty = ts.types
     hdr = ty["std_msgs/msg/Header"](ty["builtin_interfaces/msg/Time"](0, 0), "ft_sensor")
     v3 = ty["geometry_msgs/msg/Vector3"]
-    tmpl_w = bytearray(ts.serialize_cdr(ty["geometry_msgs/msg/WrenchStamped"](
-        hdr, ty["geometry_msgs/msg/Wrench"](v3(0, 0, 0), v3(0, 0, 0))),
-        "geometry_msgs/msg/WrenchStamped"))
+    tmpl_w = bytearray(
+        ts.serialize_cdr(
+            ty["geometry_msgs/msg/WrenchStamped"](
+                hdr, ty["geometry_msgs/msg/Wrench"](v3(0, 0, 0), v3(0, 0, 0))
+            ),
+            "geometry_msgs/msg/WrenchStamped",
+        )
+    )
     hdr_j = ty["std_msgs/msg/Header"](ty["builtin_interfaces/msg/Time"](0, 0), "")
-    tmpl_j = bytearray(ts.serialize_cdr(ty["sensor_msgs/msg/JointState"](
-        hdr_j, UR5_JOINTS, np.zeros(6), np.zeros(6), np.zeros(0)), "sensor_msgs/msg/JointState"))
+    tmpl_j = bytearray(
+        ts.serialize_cdr(
+            ty["sensor_msgs/msg/JointState"](
+                hdr_j, UR5_JOINTS, np.zeros(6), np.zeros(6), np.zeros(0)
+            ),
+            "sensor_msgs/msg/JointState",
+        )
+    )
     # where rosbags put the numbers (checked below by rosbags' own deserializer)
     w_off = len(tmpl_w) - 48
     lay = joint_layout_cdr(bytes(tmpl_j))
@@ -71,29 +82,46 @@ def write_session(path: Path, minutes: float, seed: int = 0) -> Path:
         wr = Writer(fh, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
         wr.start(profile="ros2", library="ftlog-benchmark")
         ids = {}
-        for topic, typ in (("/robot_description", "std_msgs/msg/String"),
-                           ("/joint_states", "sensor_msgs/msg/JointState"),
-                           ("/ft_sensor/wrench", "geometry_msgs/msg/WrenchStamped")):
-            sid = wr.register_schema(typ, "ros2msg",
-                                     ts.generate_msgdef(typ, ros_version=2)[0].encode())
+        for topic, typ in (
+            ("/robot_description", "std_msgs/msg/String"),
+            ("/joint_states", "sensor_msgs/msg/JointState"),
+            ("/ft_sensor/wrench", "geometry_msgs/msg/WrenchStamped"),
+        ):
+            sid = wr.register_schema(
+                typ, "ros2msg", ts.generate_msgdef(typ, ros_version=2)[0].encode()
+            )
             ids[topic] = wr.register_channel(topic, "cdr", sid)
-        wr.add_message(ids["/robot_description"], log_time=T0, publish_time=T0, sequence=0,
-                       data=bytes(ts.serialize_cdr(ty["std_msgs/msg/String"](text),
-                                                   "std_msgs/msg/String")))
+        wr.add_message(
+            ids["/robot_description"],
+            log_time=T0,
+            publish_time=T0,
+            sequence=0,
+            data=bytes(ts.serialize_cdr(ty["std_msgs/msg/String"](text), "std_msgs/msg/String")),
+        )
         qj, dqj = q[::2], dq[::2]
         for k in range(n_w):
             t = int(t_w[k])
             stamp.pack_into(tmpl_w, 4, t // 1_000_000_000, t % 1_000_000_000)
             six.pack_into(tmpl_w, w_off, *w[k])
-            wr.add_message(ids["/ft_sensor/wrench"], log_time=t + 300_000,
-                           publish_time=t + 300_000, sequence=k, data=bytes(tmpl_w))
+            wr.add_message(
+                ids["/ft_sensor/wrench"],
+                log_time=t + 300_000,
+                publish_time=t + 300_000,
+                sequence=k,
+                data=bytes(tmpl_w),
+            )
             if k % 2 == 0:
                 j = k // 2
                 stamp.pack_into(tmpl_j, 4, t // 1_000_000_000, t % 1_000_000_000)
                 six.pack_into(tmpl_j, p_off, *qj[j])
                 six.pack_into(tmpl_j, v_off, *dqj[j])
-                wr.add_message(ids["/joint_states"], log_time=t + 300_000,
-                               publish_time=t + 300_000, sequence=k, data=bytes(tmpl_j))
+                wr.add_message(
+                    ids["/joint_states"],
+                    log_time=t + 300_000,
+                    publish_time=t + 300_000,
+                    sequence=k,
+                    data=bytes(tmpl_j),
+                )
             if k % 200_000 == 0 and k:
                 print(f"  wrote {k}/{n_w} wrench samples", file=sys.stderr)
         wr.finish()

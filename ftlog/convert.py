@@ -8,7 +8,7 @@ from pathlib import Path
 from ftlog.dynamics.model import build_model
 from ftlog.dynamics.urdf import load_urdf, parse_urdf
 from ftlog.errors import FtlogError
-from ftlog.export.tables import write_parquet
+from ftlog.export.tables import write_columns_parquet
 from ftlog.io.frames import build_frames
 from ftlog.io.session import read_session
 
@@ -38,5 +38,5 @@ def convert(
         except FtlogError as exc:
             warnings.append(f"robot model not used ({exc}); joints in message order")
     frames = build_frames(rec.wrench, rec.joints, joints, warnings=warnings)
-    write_parquet(frames.to_polars(), out)
+    write_columns_parquet(frames.columns(), out)
     return warnings

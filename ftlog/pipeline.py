@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from ftlog.contact.localize import Localization, LocalizeSettings, assign_link, localize
 from ftlog.contact.paper import localize_paper
 from ftlog.detect.compensate import BiasEstimate, estimate_bias, rest_windows, split_windows
-from ftlog.detect.events import DetectionSettings, Event, Thresholds, detect
+from ftlog.detect.events import DetectionSettings, Event, Thresholds, detect, robust_sigma
 from ftlog.dynamics.model import RobotModel, build_model
 from ftlog.dynamics.rnea import link_poses, sensor_wrench
 from ftlog.dynamics.urdf import load_urdf, parse_urdf
@@ -209,7 +209,7 @@ def _robust_sigma(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float]:
     e = ext[free]
     if len(e) < 10:
         return 0.2, 0.01
-    mad = np.median(np.abs(e - np.median(e, axis=0)), axis=0) * 1.4826
+    mad = robust_sigma(e)
     return float(np.mean(mad[:3])), float(np.mean(mad[3:]))
 
 
@@ -245,17 +245,19 @@ def analyze(
         rec.wrench, rec.joints, model.joint_names, opts.gap_periods, opts.accel_window_s, warnings
     )
     timings["read"] = time.perf_counter() - t0
+    # the joint samples now live on the wrench clock; their per-message arrays are not needed
+    rec.joints.position = rec.joints.position[:0]
+    rec.joints.velocity = rec.joints.velocity[:0]
 
     say(f"dynamics on {len(frames.t_ns)} frames")
     t1 = time.perf_counter()
     n = len(frames.t_ns)
-    pred = np.full((n, 6), np.nan)
     v = frames.valid
-    pred[v] = sensor_wrench(model, frames.q[v], frames.dq[v], frames.ddq[v])
+    pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)  # NaN where not valid
     timings["dynamics"] = time.perf_counter() - t1
 
     t2 = time.perf_counter()
-    resid = frames.wrench - pred
+    ext = frames.wrench - pred  # the residual; the bias is then taken off in place
     if opts.bias_window_s is not None:
         a_s, b_s = opts.bias_window_s
         t_rel = (frames.t_ns - frames.t_ns[0]) * 1e-9
@@ -264,19 +266,20 @@ def analyze(
             raise AnalysisError(
                 f"--bias-window {a_s:g}:{b_s:g} holds {idx.size} valid frames; need at least 10"
             )
-        bias = estimate_bias(frames.t_ns, resid, [(int(idx[0]), int(idx[-1]) + 1)], "given")
+        bias = estimate_bias(frames.t_ns, ext, [(int(idx[0]), int(idx[-1]) + 1)], "given")
     else:
         wins = split_windows(rest_windows(frames.t_ns, frames.dq, frames.ddq, v), frames.t_ns)
-        bias = estimate_bias(frames.t_ns, resid, wins, opts.bias_mode, v)
-    ext = resid - bias.at(frames.t_ns)
+        bias = estimate_bias(frames.t_ns, ext, wins, opts.bias_mode, v)
+    bias.subtract_from(ext, frames.t_ns, out=ext)
     ok = v & np.isfinite(ext).all(1)
     events, thr, mag = detect(frames.t_ns, ext[:, :3], ok, opts.detection)
     margin = _margin(frames.t_ns, opts.free_margin_s)
     if opts.bias_window_s is None and events:
         # second pass: tare only where the robot is at rest *and free* of the detected contacts
         free = ~_near(events, n, margin)
-        bias = estimate_bias(frames.t_ns, resid, wins, opts.bias_mode, v, free)
-        ext = resid - bias.at(frames.t_ns)
+        bias.subtract_from(ext, frames.t_ns, out=ext, sign=-1.0)  # back to the residual
+        bias = estimate_bias(frames.t_ns, ext, wins, opts.bias_mode, v, free)
+        bias.subtract_from(ext, frames.t_ns, out=ext)
         ok = v & np.isfinite(ext).all(1)
         events, thr, mag = detect(frames.t_ns, ext[:, :3], ok, opts.detection)
     warnings.extend(bias.notes)

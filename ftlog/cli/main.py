@@ -402,8 +402,24 @@ COMMANDS = {
 }
 
 
+def _bound_heap() -> None:
+    """Have glibc return large freed blocks to the system at once (a fixed mmap threshold):
+    long sessions free and allocate arrays of hundreds of MB, which a growing heap would
+    otherwise keep, adding them to the peak RSS."""
+    if sys.platform != "linux":
+        return
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(-3, 128 * 1024)  # M_MMAP_THRESHOLD
+    except (OSError, AttributeError):
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (the console script exits with it)."""
+    _bound_heap()
     args = build_parser().parse_args(argv)
     try:
         return COMMANDS[args.command](args)

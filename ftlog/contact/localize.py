@@ -146,11 +146,22 @@ def fit_point(
     fn = np.linalg.norm(force, axis=1)
     a = -skew(force) @ rot  # (K, 3, 3)
     b = moment - np.cross(trans, force)
-    a_n = (a / fn[:, None, None]).reshape(-1, 3)
-    b_n = (b / fn[:, None]).reshape(-1)
-    p, *_ = np.linalg.lstsq(a_n, b_n, rcond=None)
+    a_n = a / fn[:, None, None]
+    b_n = b / fn[:, None]
+
+    def solve(aa: F64, bb: F64) -> tuple[F64, F64]:
+        """Least squares through the 3×3 normal equations (K frames at once)."""
+        ata = np.einsum("kij,kil->jl", aa, aa)
+        atb = np.einsum("kij,ki->j", aa, bb)
+        sol = np.linalg.lstsq(ata, atb, rcond=None)[0]  # minimum norm when singular
+        return sol, ata
+
+    try:
+        p, ata_n = solve(a_n, b_n)
+    except np.linalg.LinAlgError:
+        return np.full(3, np.nan), float("inf"), 0.0, float("inf")
     sm = max(sigma_m, 1e-9)
-    aw, bw = a_n, b_n
+    aw, bw, ata = a_n, b_n, ata_n
     for _ in range(iterations):
         pk = np.einsum("kij,j->ki", rot, p) + trans
         n2 = np.sum(pk * pk, axis=1)
@@ -160,17 +171,20 @@ def fit_point(
         w = w_perp[:, None, None] * np.eye(3)[None] + (w_par - w_perp)[:, None, None] * (
             u[:, :, None] * u[:, None, :]
         )
-        aw = (w @ a).reshape(-1, 3)
-        bw = np.einsum("kij,kj->ki", w, b).reshape(-1)
-        p, *_ = np.linalg.lstsq(aw, bw, rcond=None)
+        aw = w @ a
+        bw = np.einsum("kij,kj->ki", w, b)
+        try:
+            p, ata = solve(aw, bw)
+        except np.linalg.LinAlgError:
+            break
     k = len(force)
-    r = a_n @ p - b_n
+    r = np.einsum("kij,j->ki", a_n, p) - b_n
     resid = float(np.sqrt(np.sum(r**2) / k))
-    s = np.linalg.svd(a_n, compute_uv=False)
-    cond = float(s[-1] / s[0]) if s[0] > 0 else 0.0
-    rw = aw @ p - bw
+    ev = np.linalg.eigvalsh(ata_n)
+    cond = float(np.sqrt(max(ev[0], 0.0) / ev[-1])) if ev[-1] > 0 else 0.0
+    rw = np.einsum("kij,j->ki", aw, p) - bw
     dof = max(1, 2 * k - 3)
-    cov = np.linalg.pinv(aw.T @ aw) * max(1.0, float(np.sum(rw**2)) / dof)
+    cov = np.linalg.pinv(ata) * max(1.0, float(np.sum(rw**2)) / dof)
     sigma = float(np.sqrt(max(np.linalg.eigvalsh(cov).max(), 0.0)))
     return p, resid, cond, sigma
 
@@ -189,7 +203,7 @@ def _substantial(urdf: Urdf, link: str) -> bool:
 
 def _nearest_link(model: RobotModel, body: int, p_body: F64) -> tuple[str, float]:
     links = model.bodies[body].body_T_link
-    best = (model.bodies[body].frame, float("inf"))
+    best = (next(iter(links)), float("inf"))
     for ln, pose in links.items():
         if not _substantial(model.urdf, ln):
             continue

@@ -41,12 +41,25 @@ class BiasEstimate:
 
     def at(self, t_ns: NDArray[np.int64]) -> F64:
         """Bias at times ``t_ns`` (N,): shape (N, 6)."""
+        out = np.empty((len(t_ns), 6))
+        self.subtract_from(np.zeros((len(t_ns), 6)), t_ns, out)
+        return -out
+
+    def subtract_from(
+        self, residual: F64, t_ns: NDArray[np.int64], out: F64 | None = None, sign: float = 1.0
+    ) -> F64:
+        """``residual − sign · bias(t)`` for ``residual`` (N, 6), column by column (no (N, 6)
+        temporary); into ``out`` (may be ``residual`` itself)."""
+        out = np.empty_like(residual) if out is None else out
         if len(self.values) == 1:
-            return np.broadcast_to(self.values[0], (len(t_ns), 6)).copy()
+            np.subtract(residual, sign * self.values[0], out=out)
+            return out
         centers = np.array([(a + b) / 2 for a, b in self.windows_ns], dtype=np.float64)
         x = (t_ns - t_ns[0]).astype(np.float64)
         c = centers - float(t_ns[0])
-        return np.stack([np.interp(x, c, self.values[:, i]) for i in range(6)], axis=1)
+        for i in range(6):
+            np.subtract(residual[:, i], sign * np.interp(x, c, self.values[:, i]), out=out[:, i])
+        return out
 
 
 def rest_windows(

@@ -57,13 +57,29 @@ def moving_average(x: F64, n: int) -> F64:
     """Centred moving average over ``n`` samples along axis 0 (edges: shorter windows)."""
     if n <= 1:
         return x.copy()
-    c = np.cumsum(np.concatenate((np.zeros((1, *x.shape[1:])), x)), axis=0)
+    out = np.empty_like(x)
     h = n // 2
-    idx = np.arange(len(x))
-    lo = np.clip(idx - h, 0, len(x))
-    hi = np.clip(idx + h + 1, 0, len(x))
-    den = (hi - lo).reshape((-1,) + (1,) * (x.ndim - 1))
-    return (c[hi] - c[lo]) / den  # type: ignore[no-any-return]
+    for j in range(x.shape[1] if x.ndim > 1 else 1):  # a column at a time: small temporaries
+        col = x[:, j] if x.ndim > 1 else x
+        c = np.concatenate(([0.0], np.cumsum(col)))
+        idx = np.arange(len(col))
+        lo = np.clip(idx - h, 0, len(col))
+        hi = np.clip(idx + h + 1, 0, len(col))
+        res = (c[hi] - c[lo]) / (hi - lo)
+        if x.ndim > 1:
+            out[:, j] = res
+        else:
+            out[:] = res
+    return out
+
+
+def robust_sigma(x: F64, max_samples: int = 200_000) -> F64:
+    """Per-column 1.4826 · median absolute deviation of ``x`` (N, C), from at most
+    ``max_samples`` evenly spaced rows (a median needs no more)."""
+    if len(x) > max_samples:
+        x = x[:: int(np.ceil(len(x) / max_samples))]
+    out: F64 = np.median(np.abs(x - np.median(x, axis=0)), axis=0) * 1.4826
+    return out
 
 
 def noise_level(force: F64, ok: NDArray[np.bool_]) -> float:
@@ -71,8 +87,7 @@ def noise_level(force: F64, ok: NDArray[np.bool_]) -> float:
     f = force[ok]
     if len(f) == 0:
         return 0.0
-    mad = np.median(np.abs(f - np.median(f, axis=0)), axis=0) * 1.4826
-    return float(np.sqrt(np.sum(mad**2)))
+    return float(np.sqrt(np.sum(robust_sigma(f) ** 2)))
 
 
 def detect(

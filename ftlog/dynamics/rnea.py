@@ -190,14 +190,16 @@ def sensor_wrench(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int = BLO
         ``fx, fy, fz`` (N) and ``mx, my, mz`` (N·m) in the sensor frame, moments about the
         sensor origin.
     """
-    q, dq, ddq = (np.ascontiguousarray(np.asarray(x, dtype=np.float64).T) for x in (q, dq, ddq))
+    q, dq, ddq = (np.asarray(x, dtype=np.float64) for x in (q, dq, ddq))
     cm = _Compiled(model)
-    n = q.shape[1]
-    out = np.empty((6, n))
+    n = q.shape[0]
+    out = np.empty((n, 6))
     for s in range(0, n, block):
         e = min(n, s + block)
-        out[:, s:e] = _block_wrench(cm, q[:, s:e], dq[:, s:e], ddq[:, s:e])
-    return out.T.copy()
+        # one block at a time, component-major: memory beyond the result stays at one block
+        qb, dqb, ddqb = (np.ascontiguousarray(x[s:e].T) for x in (q, dq, ddq))
+        out[s:e] = _block_wrench(cm, qb, dqb, ddqb).T
+    return out
 
 
 def link_poses(

@@ -6,7 +6,8 @@ call per sample. Entities:
 - ``robot/<link>``: each link's pose in the sensor frame over time (decimated to
   ``pose_hz``), with its skeleton (segments to its child joints) and its collision
   primitives as static geometry.
-- ``wrench/{measured,predicted,external}/<axis>``: the six components, SI units.
+- ``wrench/{measured,predicted,external}/<axis>``: the six components, SI units
+  (decimated outside the events for long sessions, see :func:`write_rrd`).
 - ``wrench/external/norm`` with ``wrench/threshold/{on,off}``: the detection signal.
 - ``events``: one text log entry per event; ``contact/<id>``: at each event's peak the
   force arrow at the estimated point (0.002 m per N) and its lines of action.
@@ -30,8 +31,28 @@ ARROW_M_PER_N = 0.002
 TIMELINE = "time"
 
 
-def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0) -> None:
-    """Write the rerun recording of ``a`` to ``path`` atomically."""
+def _series_rows(a: Analysis, max_points: int) -> np.ndarray:
+    """Rows of the time series to log: all of them for a short session; for a long one every
+    k-th row (at most ``max_points``), and every row within 0.5 s of an event."""
+    n = len(a.frames.t_ns)
+    if n <= max_points:
+        return np.arange(n)
+    step = int(np.ceil(n / max_points))
+    mask = np.zeros(n, bool)
+    mask[::step] = True
+    t = a.frames.t_ns
+    for ev in a.events:
+        lo, hi = np.searchsorted(t, [ev.t_start_ns - 500_000_000, ev.t_end_ns + 500_000_000])
+        mask[lo:hi] = True
+    return np.flatnonzero(mask)
+
+
+def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0, max_points: int = 200_000) -> None:
+    """Write the rerun recording of ``a`` to ``path`` atomically.
+
+    Time series of sessions longer than ``max_points`` samples are decimated outside the
+    events (every sample within 0.5 s of an event is kept); the frame table keeps them all.
+    """
     try:
         import rerun as rr
     except ImportError:  # pragma: no cover - rerun-sdk is a runtime dependency
@@ -41,26 +62,26 @@ def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0) -> None:
     with atomic_path(path) as tmp:
         rec.save(tmp)
         t_s = fr.t_ns.astype(np.float64) * 1e-9
-        times = rr.TimeColumn(TIMELINE, timestamp=t_s)
-
+        keep = _series_rows(a, max_points)
         for name, arr in (
             ("measured", fr.wrench),
             ("predicted", a.predicted),
             ("external", a.external),
         ):
             for i, ax in enumerate(AXES):
-                col = arr[:, i]
+                col = arr[keep, i]
                 ok = np.isfinite(col)
                 rr.send_columns(
                     f"wrench/{name}/{ax}",
-                    indexes=[rr.TimeColumn(TIMELINE, timestamp=t_s[ok])],
+                    indexes=[rr.TimeColumn(TIMELINE, timestamp=t_s[keep][ok])],
                     columns=rr.Scalars.columns(scalars=col[ok]),
                     recording=rec,
                 )
+            rec.flush()
         rr.send_columns(
             "wrench/external/norm",
-            indexes=[times],
-            columns=rr.Scalars.columns(scalars=a.magnitude),
+            indexes=[rr.TimeColumn(TIMELINE, timestamp=t_s[keep])],
+            columns=rr.Scalars.columns(scalars=a.magnitude[keep]),
             recording=rec,
         )
         ends = rr.TimeColumn(TIMELINE, timestamp=t_s[[0, -1]])
@@ -118,12 +139,15 @@ def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0) -> None:
             poses = link_poses(a.model, fr.q[sel], links)
             pt = rr.TimeColumn(TIMELINE, timestamp=t_s[sel])
             for ln, (r, p) in poses.items():
+                quat = Rotation.from_matrix(r).as_quat()  # x, y, z, w: rerun's order
                 rr.send_columns(
                     f"robot/{ln}",
                     indexes=[pt],
-                    columns=rr.Transform3D.columns(translation=p, mat3x3=r),
+                    columns=rr.Transform3D.columns(translation=p, quaternion=quat),
                     recording=rec,
                 )
+                rec.flush()  # hand each entity to the file before the next (bounded memory)
+            del poses
 
         # events
         if a.events:

@@ -6,7 +6,13 @@ from pathlib import Path
 
 from ftlog.export.report import write_report
 from ftlog.export.rrd import write_rrd
-from ftlog.export.tables import errors_frame, events_frame, frame_table, write_csv, write_parquet
+from ftlog.export.tables import (
+    errors_frame,
+    events_frame,
+    frame_table,
+    write_columns_parquet,
+    write_csv,
+)
 from ftlog.pipeline import Analysis
 
 
@@ -21,7 +27,7 @@ def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
     if err is not None:
         write_csv(err, out / "errors.csv")
         written.append(out / "errors.csv")
-    write_parquet(frame_table(a), out / "frames.parquet")
+    write_columns_parquet(frame_table(a), out / "frames.parquet")
     written.append(out / "frames.parquet")
     write_report(a, ev, err, out / "report.md")
     written.append(out / "report.md")

@@ -139,15 +139,32 @@ def errors_frame(a: Analysis) -> pl.DataFrame | None:
     return pl.DataFrame(rows, schema=schema, orient="row")
 
 
-def frame_table(a: Analysis) -> pl.DataFrame:
-    """The full frame table (``schemas/frame_table.json``)."""
+def frame_table(a: Analysis) -> dict[str, Any]:
+    """The full frame table's columns (``schemas/frame_table.json``), as array views."""
     extra: dict[str, Any] = {}
     for i, c in enumerate(WRENCH):
         extra["pred_" + c] = a.predicted[:, i]
     for i, c in enumerate(WRENCH):
         extra["ext_" + c] = a.external[:, i]
     extra["in_contact"] = a.in_contact
-    return a.frames.to_polars(extra)
+    return a.frames.columns(extra)
+
+
+def write_columns_parquet(cols: dict[str, Any], path: Path, rows: int = 262_144) -> None:
+    """Write columns of equal length as zstd parquet, atomically, one row group of ``rows``
+    at a time (memory stays at one row group, whatever the session's length)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    n = len(next(iter(cols.values())))
+    schema = pa.schema([(k, pa.from_numpy_dtype(np.asarray(v).dtype)) for k, v in cols.items()])
+    with atomic_path(path) as tmp, pq.ParquetWriter(tmp, schema, compression="zstd") as w:
+        for s in range(0, max(n, 1), rows):
+            batch = pa.record_batch(
+                [pa.array(np.ascontiguousarray(v[s : s + rows])) for v in cols.values()],
+                schema=schema,
+            )
+            w.write_batch(batch)
 
 
 def write_csv(df: pl.DataFrame, path: Path) -> None:

@@ -250,8 +250,12 @@ def decode_batch(batch: Batch | list[Batch], kind: str, encoding: str) -> Decode
         except DecodeError:
             return
         li = layout_index(lay)
-        one = Batch(np.frombuffer(data, np.uint8), np.zeros(1, np.int64),
-                    np.array([len(data)]), np.zeros(1, np.int64))
+        one = Batch(
+            np.frombuffer(data, np.uint8),
+            np.zeros(1, np.int64),
+            np.array([len(data)]),
+            np.zeros(1, np.int64),
+        )
         stamp[row] = _stamps_at(one, np.zeros(1, np.int64), lay, ros1)[0]
         for a, (off, cnt) in enumerate(lay.arrays):
             vals[li][a][row] = np.frombuffer(data, lay.endian + "f8", cnt, off)
@@ -297,7 +301,7 @@ def decode_batch(batch: Batch | list[Batch], kind: str, encoding: str) -> Decode
                 return np.ndarray((n_rows, cols), dt, block, off, (W, dt.itemsize))  # noqa: B023
 
             sec = strided(lay.stamp_off, "u4" if ros1 else "i4", 1)[:, 0].astype(np.int64)
-            nsec = strided(lay.stamp_off + 4, "u4", 1)[:, 0]
+            nsec = strided(lay.stamp_off + 4, "u4", 1)[:, 0].astype(np.int64)
             stamp[out] = sec * 1_000_000_000 + nsec
             for a, (off, cnt) in enumerate(lay.arrays):
                 if cnt:
@@ -321,3 +325,37 @@ def decode_batch(batch: Batch | list[Batch], kind: str, encoding: str) -> Decode
                 slow(b, int(k), base + int(k))
         base += len(b)
     return Decoded(stamp, ok, lid, layouts, vals)
+
+
+def combine(parts: list[Decoded]) -> Decoded:
+    """Concatenate the results of :func:`decode_batch` on consecutive batches (layouts that
+    are the same in several parts are merged)."""
+    if len(parts) == 1:
+        return parts[0]
+    n = sum(len(p.stamp_ns) for p in parts)
+    layouts: list[Layout] = []
+    keys: dict[tuple[object, ...], int] = {}
+    lid = np.full(n, -1, np.int64)
+    vals: list[list[F64]] = []
+    base = 0
+    for p in parts:
+        m = len(p.stamp_ns)
+        for li, lay in enumerate(p.layouts):
+            key = (lay.frame_id, lay.names, tuple(k for _, k in lay.arrays))
+            if key not in keys:
+                keys[key] = len(layouts)
+                layouts.append(lay)
+                vals.append([np.full((n, k), np.nan) for _, k in lay.arrays])
+            g = keys[key]
+            rows = p.layout_id == li
+            lid[base : base + m][rows] = g
+            for a in range(len(lay.arrays)):
+                vals[g][a][base : base + m][rows] = p.values[li][a][rows]
+        base += m
+    return Decoded(
+        np.concatenate([p.stamp_ns for p in parts]),
+        np.concatenate([p.ok for p in parts]),
+        lid,
+        layouts,
+        vals,
+    )

@@ -71,6 +71,12 @@ class Frames:
 
     def to_polars(self, extra: dict[str, NDArray[np.generic]] | None = None) -> pl.DataFrame:
         """The frame table as a polars DataFrame (SI units in every column)."""
+        return pl.DataFrame(self.columns(extra))
+
+    def columns(
+        self, extra: dict[str, NDArray[np.generic]] | None = None
+    ) -> dict[str, NDArray[np.generic]]:
+        """The frame table's columns by name, as views of the arrays (no copy)."""
         cols: dict[str, NDArray[np.generic]] = {"t_ns": self.t_ns}
         for i, c in enumerate(WRENCH_COLS):
             cols[c] = self.wrench[:, i]
@@ -80,7 +86,25 @@ class Frames:
         cols["valid"] = self.valid
         if extra:
             cols.update(extra)
-        return pl.DataFrame(cols)
+        return cols
+
+
+INTERP_BLOCK = 131_072
+
+
+def _lerp(
+    t: NDArray[np.int64], y: NDArray[np.float64] | None, t_out: NDArray[np.int64]
+) -> NDArray[np.float64]:
+    """Linear interpolation of the rows of ``y`` (M, J) at ``t`` onto ``t_out`` (inside the
+    range of ``t``), every column at once."""
+    assert y is not None
+    if len(t) < 2:
+        return np.repeat(y[:1], len(t_out), axis=0)
+    k = np.clip(np.searchsorted(t, t_out, side="right"), 1, len(t) - 1)
+    w = ((t_out - t[k - 1]) / (t[k] - t[k - 1]).astype(np.float64))[:, None]
+    out: NDArray[np.float64] = y[k - 1] * (1.0 - w)
+    out += y[k] * w
+    return out
 
 
 def _odd_window(window_s: float, period_s: float, polyorder: int) -> int:
@@ -126,8 +150,9 @@ def build_frames(
             "arrays; dropped"
         )
     use_msg_v = bool(has_v[good].all()) and bool(np.isfinite(dq_j[good]).all())
-    tj = joints.t_ns[good]
-    q_j, dq_j = q_j[good], dq_j[good]
+    tj = joints.t_ns
+    if not good.all():
+        tj, q_j, dq_j = tj[good], q_j[good], dq_j[good]
     if tj.size < 4:
         raise ReaderError(f"{joints.topic}: fewer than four usable JointState messages")
     period_ns = float(np.median(np.diff(tj)))
@@ -142,9 +167,9 @@ def build_frames(
 
     tw = wrench.t_ns
     n, nj = len(tw), len(joint_names)
-    q = np.full((n, nj), np.nan)
-    dq = np.full((n, nj), np.nan)
-    ddq = np.full((n, nj), np.nan)
+    q = np.empty((n, nj))
+    dq = np.empty((n, nj))
+    ddq = np.empty((n, nj))
     valid = np.zeros(n, bool)
     p_s = period_ns * 1e-9
     window = _odd_window(accel_window_s, p_s, 3)
@@ -157,27 +182,35 @@ def build_frames(
         if hi <= lo:
             continue
         sel = slice(lo, hi)
-        x = (tw[sel] - ts[0]).astype(np.float64)
-        xs = (ts - ts[0]).astype(np.float64)
-        # a uniform grid for the filter
-        n_u = int(np.floor(xs[-1] / period_ns)) + 1
-        xu = np.arange(n_u) * period_ns
+        # the filter works on a uniform grid at the median period
+        n_u = int((ts[-1] - ts[0]) // period_ns) + 1
+        tu = ts[0] + np.arange(n_u) * period_ns
+        qu = _lerp(ts, q_j[a:b], tu)
         win = min(window, n_u - (1 - n_u % 2))
-        for k in range(nj):
-            q[sel, k] = np.interp(x, xs, q_j[a:b, k])
-            qu = np.interp(xu, xs, q_j[a:b, k])
-            if win > 4:
-                acc = savgol_filter(qu, win, 3, deriv=2, delta=p_s, mode="interp")
-                vel = savgol_filter(qu, win, 3, deriv=1, delta=p_s, mode="interp")
-            else:
-                acc = np.zeros_like(qu)
-                vel = np.gradient(qu, p_s) if n_u > 1 else np.zeros_like(qu)
-            ddq[sel, k] = np.interp(x, xu, acc)
-            if use_msg_v:
-                dq[sel, k] = np.interp(x, xs, dq_j[a:b, k])
-            else:
-                dq[sel, k] = np.interp(x, xu, vel)
+        if win > 4:
+            acc = savgol_filter(qu, win, 3, deriv=2, delta=p_s, mode="interp", axis=0)
+        else:
+            acc = np.zeros_like(qu)
+        vel_u = None
+        if not use_msg_v:
+            vel_u = (
+                savgol_filter(qu, win, 3, deriv=1, delta=p_s, mode="interp", axis=0)
+                if win > 4
+                else np.gradient(qu, p_s, axis=0)
+                if n_u > 1
+                else qu * 0
+            )
+        # onto the wrench clock, a block of frames at a time (bounded temporaries)
+        for s0 in range(lo, hi, INTERP_BLOCK):
+            s1 = min(hi, s0 + INTERP_BLOCK)
+            t_blk = tw[s0:s1]
+            q[s0:s1] = _lerp(ts, q_j[a:b], t_blk)
+            ddq[s0:s1] = _lerp(tu, acc, t_blk)
+            dq[s0:s1] = _lerp(ts, dq_j[a:b], t_blk) if use_msg_v else _lerp(tu, vel_u, t_blk)
         valid[sel] = True
+    q[~valid] = np.nan
+    dq[~valid] = np.nan
+    ddq[~valid] = np.nan
     if not valid.any():
         raise ReaderError("no wrench sample falls inside the joint states' time range")
     # samples before the first or after the last joint state by less than a period are the

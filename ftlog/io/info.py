@@ -15,9 +15,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ftlog.io.decode import decode_batch
 from ftlog.io.recording import JOINT_TYPES, WRENCH_TYPES
-from ftlog.io.session import RawTopic, read_raw
+from ftlog.io.session import RawTopic, _log, decoded, read_raw
 
 GAP_PERIODS = 5.0
 CONSTANT_RUN = 20
@@ -49,12 +48,12 @@ def _runs(x: NDArray[np.float64]) -> tuple[int, int]:
 
 
 def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
-    b = rt.merged()
     kind = "wrench" if rt.type in WRENCH_TYPES else "joints"
-    d = decode_batch(rt.batches, kind, rt.encoding)
+    d = decoded(rt, kind)
+    log_all = _log(rt)
     out: dict[str, Any] = {"undecodable": int((~d.ok).sum())}
     st = d.stamp_ns[d.ok]
-    log = b.log_ns[d.ok]
+    log = log_all[d.ok]
     zero = st == 0
     out["zero_stamps"] = int(zero.sum())
     st = np.where(zero, log, st)
@@ -74,7 +73,7 @@ def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
     out["stamp_gaps"] = _gaps(st)["gaps"]
     vals = [v for li in range(len(d.layouts)) for v in d.values[li] if v is not None and v.shape[1]]
     if kind == "wrench" and vals:
-        w = np.full((len(b), 6), np.nan)
+        w = np.full((len(log_all), 6), np.nan)
         for li in range(len(d.layouts)):
             rows = d.layout_id == li
             w[rows] = d.values[li][0][rows]
@@ -116,7 +115,7 @@ def session_info(path: str | Path) -> dict[str, Any]:
             starts.append(row["first_ns"])
             ends.append(row["last_ns"])
         row.update(_gaps(t))
-        if rt.batches and (rt.type in WRENCH_TYPES or rt.type in JOINT_TYPES):
+        if (rt.batches or rt.decoded) and (rt.type in WRENCH_TYPES or rt.type in JOINT_TYPES):
             row.update(_stamp_stats(rt))
         topics.append(row)
     return {

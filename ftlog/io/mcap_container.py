@@ -18,7 +18,7 @@ from __future__ import annotations
 import mmap
 import struct
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.errors import ReaderError
-from ftlog.io.batch import Batch, gather_u64
+from ftlog.io.batch import Batch
 from ftlog.io.sniff import MCAP_MAGIC
 
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
@@ -164,7 +164,9 @@ class _Scanner:
         size: int,
         want: Callable[[ChannelInfo], bool],
         progress: Callable[[int, int], None] | None,
+        sink: Callable[[ChannelInfo, Batch], bool] | None = None,
     ) -> None:
+        self.sink = sink
         self.buf, self.size, self.want = buf, size, want
         self.res = ScanResult(file_size=size)
         self.schemas: dict[int, tuple[str, str, bytes]] = {}
@@ -198,6 +200,8 @@ class _Scanner:
             return
         self.res.log_ns[cid].append(batch.log_ns)
         if cid in self.res.batches:
+            if self.sink is not None and self.sink(self.res.channels[cid], batch):
+                return  # consumed: the chunk's buffer is not kept
             self.res.batches[cid].append(batch)
 
     # -- chunks
@@ -258,7 +262,7 @@ class _Scanner:
             indexes[cid] = entries.reshape(-1, 2)
             pos += 9 + length
         nbuf = _decompress(kind, self.view[c.pos : c.pos + clen], usize)
-        data = memoryview(nbuf)[:usize]
+        data = memoryview(nbuf.data)[:usize]
         if crc and zlib.crc32(data) != crc:
             raise McapFormatError("chunk CRC mismatch")
         if indexes:
@@ -266,16 +270,15 @@ class _Scanner:
             covered = sum(int(h[1].sum()) + 9 * len(h[1]) for h in heads.values())
             if covered != usize:  # schema/channel records (or unindexed messages) in between
                 self.walk_gaps(data, heads)
-            for cid, (off, length, log) in heads.items():
-                if cid in self.res.channels and len(off):
-                    self._add(cid, Batch(nbuf, off + 31, length - 22, log))
+            for cid, (m_off, m_len, m_log) in heads.items():
+                if cid in self.res.channels and len(m_off):
+                    self._add(cid, Batch(nbuf, m_off + 31, m_len - 22, m_log))
         else:
             self.walk_records(data, 0, usize, nbuf)
         self.res.chunks += 1
         return pos
 
-    def walk_gaps(self, data: memoryview,
-                  heads: dict[int, tuple[NDArray[np.int64], ...]]) -> None:
+    def walk_gaps(self, data: memoryview, heads: dict[int, tuple[NDArray[np.int64], ...]]) -> None:
         """Walk only the stretches of a chunk that its message indexes do not cover: the
         schema and channel records (and the messages of any channel without an index)."""
         off = np.concatenate([h[0] for h in heads.values()])
@@ -291,8 +294,9 @@ class _Scanner:
         for a, b in zip(starts[starts < nexts], nexts[starts < nexts], strict=True):
             self.walk_records(data, int(a), int(b), nbuf)
 
-    def headers(self, cid: int, ent: NDArray[np.int64], nbuf: NDArray[np.uint8],
-                n: int) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    def headers(
+        self, cid: int, ent: NDArray[np.int64], nbuf: NDArray[np.uint8], n: int
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
         """Offsets, record lengths and log times of one channel's messages in a chunk of
         ``n`` bytes, from its message index, checked against the records themselves."""
         off = ent[:, 1]
@@ -372,8 +376,13 @@ class _Scanner:
                 res.bad_chunks += 1
                 res.problems.append(f"chunk at byte {pos} skipped: {_why(exc)}")
             pos = nxt
-            if self.progress and pos - last_report > 64 * 1024 * 1024:
-                self.progress(pos, size)
+            if pos - last_report > 64 * 1024 * 1024:
+                if self.progress:
+                    self.progress(pos, size)
+                if hasattr(buf, "madvise") and self.sink is not None:
+                    # what has been read is no longer needed in memory (payloads were decoded)
+                    page = mmap.PAGESIZE
+                    buf.madvise(mmap.MADV_DONTNEED, 0, (pos // page) * page)
                 last_report = pos
         for cid, rows in self.top_msgs.items():
             arr = np.array(rows, np.int64).reshape(-1, 3)
@@ -395,8 +404,13 @@ def scan_mcap(
     path: str | Path,
     want: Callable[[ChannelInfo], bool],
     progress: Callable[[int, int], None] | None = None,
+    sink: Callable[[ChannelInfo, Batch], bool] | None = None,
 ) -> ScanResult:
     """Scan an MCAP file; keep the payloads of the channels ``want`` accepts.
+
+    ``sink``, when given, sees every batch of a wanted channel first; a batch it returns True
+    for is consumed (decoded on the spot) and not kept, so memory stays bounded by one chunk
+    (and the mapping's pages already read are released).
 
     The file is opened read-only and memory-mapped; the payload buffers of the result may
     point into the mapping, which stays open as long as they live.
@@ -413,6 +427,6 @@ def scan_mcap(
     except OSError as exc:
         raise ReaderError(f"{p}: cannot open: {exc.strerror or exc}") from None
     try:
-        return _Scanner(buf, size, want, progress).run()
+        return _Scanner(buf, size, want, progress, sink).run()
     except McapFormatError as exc:
         raise ReaderError(f"{p}: {exc}") from None

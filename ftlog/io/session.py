@@ -8,6 +8,7 @@ of every format go through the same bulk decoders (:mod:`ftlog.io.decode`).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +18,7 @@ from numpy.typing import NDArray
 
 from ftlog.errors import ReaderError
 from ftlog.io.batch import Batch
-from ftlog.io.decode import Decoded, DecodeError, decode_batch, decode_string
+from ftlog.io.decode import Decoded, DecodeError, combine, decode_batch, decode_string
 from ftlog.io.mcap_container import ChannelInfo, scan_mcap
 from ftlog.io.recording import (
     JOINT_TYPES,
@@ -43,6 +44,7 @@ class RawTopic:
     encoding: str  # "cdr" or "ros1"
     batches: list[Batch] = field(default_factory=list)
     log_ns: list[NDArray[np.int64]] = field(default_factory=list)
+    decoded: list[Decoded] = field(default_factory=list)  # batches decoded while reading
 
     @property
     def count(self) -> int:
@@ -81,7 +83,22 @@ def _read_mcap(p: Path, say: Progress) -> RawSession:
     def prog(pos: int, size: int) -> None:
         say(f"read {pos / 2**20:.0f} of {size / 2**20:.0f} MiB")
 
-    res = scan_mcap(p, lambda c: _wanted(c.topic, c.schema_name), prog)
+    decoded: dict[int, list[Decoded]] = {}
+
+    def sink(ch: ChannelInfo, batch: Batch) -> bool:
+        kind = (
+            "wrench"
+            if ch.schema_name in WRENCH_TYPES
+            else ("joints" if ch.schema_name in JOINT_TYPES else None)
+        )
+        if kind is None:
+            return False
+        decoded.setdefault(ch.id, []).append(
+            decode_batch(batch, kind, _encoding(ch.message_encoding))
+        )
+        return True
+
+    res = scan_mcap(p, lambda c: _wanted(c.topic, c.schema_name), prog, sink)
     topics: dict[str, RawTopic] = {}
     for cid, ch in res.channels.items():
         rt = topics.setdefault(
@@ -89,6 +106,7 @@ def _read_mcap(p: Path, say: Progress) -> RawSession:
         )
         rt.log_ns += res.log_ns.get(cid, [])
         rt.batches += res.batches.get(cid, [])
+        rt.decoded += decoded.get(cid, [])
     fmt = "mcap-" + ("ros1" if any(t.encoding == "ros1" for t in topics.values()) else "ros2")
     partial = None
     problems = list(res.problems)
@@ -205,13 +223,21 @@ def _stamps(d: Decoded, log: NDArray[np.int64]) -> NDArray[np.int64]:
 
 
 def _log(rt: RawTopic) -> NDArray[np.int64]:
-    if not rt.batches:
+    logs = [x for x in rt.log_ns if len(x)] if rt.decoded else [b.log_ns for b in rt.batches]
+    if not logs:
         return np.zeros(0, np.int64)
-    return np.concatenate([b.log_ns for b in rt.batches])
+    return np.concatenate(logs)
+
+
+def decoded(rt: RawTopic, kind: str) -> Decoded:
+    """The topic's messages decoded (while reading, or now)."""
+    if rt.decoded:
+        return combine(rt.decoded)
+    return decode_batch(rt.batches, kind, rt.encoding)
 
 
 def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
-    d = decode_batch(rt.batches, "wrench", rt.encoding)
+    d = decoded(rt, "wrench")
     log = _log(rt)
     if not d.ok.all():
         warnings.append(
@@ -244,7 +270,7 @@ def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
 
 
 def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
-    d = decode_batch(rt.batches, "joints", rt.encoding)
+    d = decoded(rt, "joints")
     log = _log(rt)
     if not d.ok.all():
         warnings.append(
@@ -261,14 +287,16 @@ def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
     if one and d.layouts[0].arrays[0][1] == len(names):
         # the usual recording: one layout, names in order (rows not decoded are NaN)
         pos = d.values[0][0]
-        vel = d.values[0][1] if d.layouts[0].arrays[1][1] == len(names) else \
-            np.full((m, len(names)), np.nan)
+        vel = (
+            d.values[0][1]
+            if d.layouts[0].arrays[1][1] == len(names)
+            else np.full((m, len(names)), np.nan)
+        )
         no_vel = 0 if d.layouts[0].arrays[1][1] == len(names) else m
     else:
         pos = np.full((m, len(names)), np.nan)
         vel = np.full((m, len(names)), np.nan)
-    for li, lay in enumerate([] if one and d.layouts[0].arrays[0][1] == len(names)
-                             else d.layouts):
+    for li, lay in enumerate([] if one and d.layouts[0].arrays[0][1] == len(names) else d.layouts):
         rows = np.flatnonzero(d.layout_id == li)
         cols = np.array([names.index(n) for n in lay.names], np.int64)
         (_, npos), (_, nvel), _ = lay.arrays
@@ -336,6 +364,8 @@ def read_session(
     except MemoryError:
         raise ReaderError(f"{p}: out of memory while reading") from None
     except Exception as exc:  # a damaged file must never escape as a traceback
+        if os.environ.get("FTLOG_DEBUG"):
+            raise
         raise ReaderError(f"{p}: damaged recording ({type(exc).__name__}: {exc})") from None
 
 
