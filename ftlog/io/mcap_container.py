@@ -18,7 +18,7 @@ from __future__ import annotations
 import mmap
 import struct
 import zlib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -278,7 +278,9 @@ class _Scanner:
         self.res.chunks += 1
         return pos
 
-    def walk_gaps(self, data: memoryview, heads: dict[int, tuple[NDArray[np.int64], ...]]) -> None:
+    def walk_gaps(
+        self, data: memoryview, heads: Mapping[int, tuple[NDArray[np.int64], ...]]
+    ) -> None:
         """Walk only the stretches of a chunk that its message indexes do not cover: the
         schema and channel records (and the messages of any channel without an index)."""
         off = np.concatenate([h[0] for h in heads.values()])
