@@ -45,6 +45,7 @@ class AnalyzeOptions:
     localize: LocalizeSettings = field(default_factory=LocalizeSettings)
     free_margin_s: float = 0.1
     method: str = "ftlog"  # or "paper" (Eqs. 5–13)
+    payload: tuple[float, float, float, float] | None = None  # mass, centre of mass (sensor)
     paper_stride: int = 1  # frames between the two frames of a pair (the paper: adjacent)
 
 
@@ -119,6 +120,11 @@ def _load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
         urdf, source = load_urdf(opts.urdf), str(opts.urdf)
     elif rec.robot_description:
         urdf, source = parse_urdf(rec.robot_description, "/robot_description"), "/robot_description"
+    elif rec.format == "ros1-bag":
+        raise ModelError(
+            "no robot model: ROS 1 bags do not record /robot_description (it is a parameter, "
+            "not a topic); give the URDF with --urdf"
+        )
     else:
         raise ModelError(
             "no robot model: the recording has no /robot_description; give the URDF with --urdf"
@@ -128,7 +134,7 @@ def _load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
         raise ModelError(
             "the wrench has an empty frame_id; name the sensor link with --sensor-frame"
         )
-    return build_model(urdf, sensor), source
+    return build_model(urdf, sensor, payload=opts.payload), source
 
 
 def _residual_stats(ext: F64, free: NDArray[np.bool_]) -> ResidualStats:
@@ -236,6 +242,11 @@ def analyze(
     rec = read_session(path, opts.wrench_topic, opts.joints_topic, say)
     warnings = list(rec.warnings)
     model, urdf_source = _load_model(rec, opts)
+    if sum(b.mass for b in model.bodies) <= 0:
+        warnings.append(
+            f"the URDF gives no mass to anything the sensor {model.sensor} carries; "
+            "give the tool's with --payload MASS,CX,CY,CZ"
+        )
     extra = sorted(rec.joints.name_set() - set(model.joint_names))
     if extra:
         warnings.append(

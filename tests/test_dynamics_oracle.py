@@ -108,3 +108,45 @@ def test_link_poses_match_pinocchio(name: str) -> None:
             fid = pm.getFrameId(ln)
             np.testing.assert_allclose(r[k], data.oMf[fid].rotation, atol=1e-12)
             np.testing.assert_allclose(p[k], data.oMf[fid].translation, atol=1e-12)
+
+
+def _as_revolute(text: str, joint: str) -> str:
+    """The same robot with fixed joint ``joint`` made revolute (held at zero): Pinocchio then
+    reports the wrench transmitted through it, ``data.f``."""
+    import re
+
+    pat = re.compile(rf'<joint name="{joint}" type="fixed">(.*?)</joint>', re.S)
+    body = pat.search(text).group(1)  # type: ignore[union-attr]
+    return pat.sub(
+        f'<joint name="{joint}" type="revolute">{body}<axis xyz="0 0 1"/>'
+        '<limit lower="-3.14" upper="3.14" effort="1" velocity="1"/></joint>',
+        text,
+    )
+
+
+def test_wrist_sensor_matches_pinocchio() -> None:
+    """The wrench a tool with mass exerts on a wrist sensor of a moving UR5 (issue 8)."""
+    text = (ROOT / "ftlog" / "data" / "ur5_wrist_probe.urdf").read_text()
+    model = build_model(parse_urdf(text), "ft_wrist")
+    assert model.upstream and model.bodies[0].mass == pytest.approx(0.35)
+    pm = pin.buildModelFromXML(_as_revolute(text, "probe_mount"))
+    pm.gravity.linear = np.array([0.0, 0.0, -G0])
+    data = pm.createData()
+    jid = pm.getJointId("probe_mount")
+    rng = np.random.default_rng(11)
+    q, dq, ddq = _random_states(model, 100, rng)
+    ours = sensor_wrench(model, q, dq, ddq)
+    iq = [pm.joints[pm.getJointId(n)].idx_q for n in model.joint_names]
+    ref = np.empty_like(ours)
+    for k in range(len(q)):
+        qq, vv, aa = pin.neutral(pm), np.zeros(pm.nv), np.zeros(pm.nv)
+        qq[iq], vv[iq], aa[iq] = q[k], dq[k], ddq[k]
+        pin.rnea(pm, data, qq, vv, aa)
+        # into the sensor frame: both placements are relative to the parent joint's frame
+        sensor_M_joint = (
+            pm.frames[pm.getFrameId("ft_wrist")].placement.inverse() * pm.jointPlacements[jid]
+        )
+        f = sensor_M_joint.act(data.f[jid])
+        ref[k] = -np.concatenate((f.linear, f.angular))
+    scale = np.linalg.norm(ref, axis=1, keepdims=True)
+    assert np.max(np.abs(ours - ref) / scale) < 1e-9

@@ -34,6 +34,16 @@ def _window(text: str) -> tuple[float, float]:
     return a, b
 
 
+def _payload(text: str) -> tuple[float, float, float, float]:
+    try:
+        m, cx, cy, cz = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected MASS,CX,CY,CZ, got {text!r}") from None
+    if not m > 0:
+        raise argparse.ArgumentTypeError(f"the payload mass must be positive, got {text!r}")
+    return m, cx, cy, cz
+
+
 def _positive(text: str) -> float:
     try:
         v = float(text)
@@ -144,6 +154,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="Savitzky–Golay window for accelerations, s (default 0.06)",
     )
     a.add_argument(
+        "--payload",
+        type=_payload,
+        metavar="MASS,CX,CY,CZ",
+        help="a tool the URDF does not describe, fixed to the sensor: kg, and its centre of "
+        "mass in the sensor frame, m",
+    )
+    a.add_argument(
         "--method",
         choices=("ftlog", "paper"),
         default="ftlog",
@@ -164,7 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "scenario",
-        help="moving-6dof, free-6dof, paper-exp1 or paper-exp2 (ten sessions "
+        help="moving-6dof, free-6dof, wrist-probe, paper-exp1 or paper-exp2 (ten sessions "
         "OUT_p01.mcap … OUT_p10.mcap, or one with --point)",
     )
     s.add_argument("--out", type=Path, required=True, help="the .mcap to write")
@@ -272,6 +289,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         bias_window_s=args.bias_window,
         accel_window_s=args.accel_window,
         method=args.method,
+        payload=args.payload,
         detection=DetectionSettings(
             on_n=args.on_threshold,
             off_n=args.off_threshold,

@@ -142,7 +142,10 @@ def _rigid_group(urdf: Urdf, link: str) -> dict[str, Pose]:
 
 
 def build_model(
-    urdf: Urdf, sensor: str, gravity_root: tuple[float, float, float] = (0.0, 0.0, -G0)
+    urdf: Urdf,
+    sensor: str,
+    gravity_root: tuple[float, float, float] = (0.0, 0.0, -G0),
+    payload: tuple[float, float, float, float] | None = None,
 ) -> RobotModel:
     """Compile ``urdf`` for a sensor at link ``sensor``.
 
@@ -153,11 +156,14 @@ def build_model(
         The link whose frame the wrench is measured in (``header.frame_id``).
     gravity_root : tuple of 3 float
         Gravity in the URDF root frame (default: -9.80665 m/s² along z).
+    payload : (mass, cx, cy, cz), optional
+        A tool or load rigidly fixed to the sensor that the URDF does not describe: its mass
+        (kg) and centre of mass in the sensor frame (m), as a point mass.
 
     Raises
     ------
     ModelError
-        When ``sensor`` is not a link of the URDF, or the sensor carries no moving joint.
+        When ``sensor`` is not a link of the URDF.
     """
     if sensor not in urdf.links:
         near = ", ".join(list(urdf.links)[:8])
@@ -208,6 +214,17 @@ def build_model(
         return len(bodies) - 1
 
     add_body(sensor, group0, skip=sensor)
+    if payload is not None:
+        mass, cx, cy, cz = payload
+        if not mass > 0:
+            raise ModelError(f"the payload mass must be positive, got {mass}")
+        b0 = bodies[0]
+        parts = [(Inertial(b0.mass, b0.com, b0.inertia), Pose())] if b0.mass > 0 else []
+        parts.append(
+            (Inertial(float(mass), np.array([cx, cy, cz], float), np.zeros((3, 3))), Pose())
+        )
+        m0, c0, i0 = _merge(parts)
+        bodies[0] = Body(b0.frame, m0, c0, i0, b0.body_T_link)
     queue = [sensor]
     while queue:
         link = queue.pop(0)
@@ -230,8 +247,6 @@ def build_model(
             joint_names.append(jn)
             add_body(j.child, _rigid_group(urdf, j.child), skip=None)
             queue.append(j.child)
-    if not steps:
-        raise ModelError(f"the URDF has no moving joint beyond the sensor link {sensor!r}")
     return RobotModel(
         urdf,
         sensor,

@@ -106,8 +106,9 @@ class ContactSpec:
     """One simulated contact: a force applied at a point fixed on a link.
 
     The magnitude follows ``peak_n · sin²(π u)``, ``u = (t - t_start_s) / duration_s``;
-    the direction turns by ``turn_rad`` about ``turn_axis`` (both in the sensor frame, which
-    for a base sensor is fixed in the world) and equals ``direction`` at the peak (u = 0.5).
+    the direction turns by ``turn_rad`` about ``turn_axis`` (both in the world frame, the
+    URDF root's: an object pushing on the robot) and equals ``direction`` at the peak
+    (u = 0.5).
     """
 
     link: str
@@ -124,7 +125,7 @@ class ContactSpec:
         return self.t_start_s + 0.5 * self.duration_s
 
     def force(self, t: F64) -> F64:
-        """Force on the robot (N, sensor frame) at times ``t`` (N,): shape (N, 3), zero
+        """Force on the robot (N, world frame) at times ``t`` (N,): shape (N, 3), zero
         outside the contact."""
         u = (np.asarray(t, dtype=float) - self.t_start_s) / self.duration_s
         inside = (u > 0) & (u < 1)

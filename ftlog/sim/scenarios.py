@@ -122,9 +122,48 @@ def free_6dof(seed: int = 2, duration_s: float = 60.0, **kw: Any) -> tuple[Sessi
     ), UR5_JOINTS
 
 
+def wrist_probe(
+    seed: int = 3, duration_s: float = 30.0, **kw: Any
+) -> tuple[SessionSpec, list[str]]:
+    """UR5 with a six-axis sensor at the wrist carrying a 150 mm probe, moving; nine contacts
+    of 10–40 N, 150–400 ms, turning 8–30°, at points on the probe's surface."""
+    rng = np.random.default_rng(seed)
+    text = bundled_urdf("ur5_wrist_probe.urdf")
+    traj = _ur5_trajectory(duration_s, rng)
+    spec = SessionSpec("wrist-probe", text, "ft_wrist", traj, seed=seed, **kw)
+    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    n = max(1, int((duration_s - 6.0) // 3.0) + 1)
+    contacts = []
+    for i in range(n):
+        t0 = 3.5 + 3.0 * i
+        dur = rng.uniform(0.15, 0.40)
+        ang = rng.uniform(0, 2 * np.pi)
+        radial = np.array([np.cos(ang), np.sin(ang), 0.0])
+        p_link = radial * 0.012 + np.array([0.0, 0.0, rng.uniform(0.04, 0.15)])
+        qp, _, _ = traj.state(np.array([t0 + dur / 2]))
+        r, _ = phys.link_pose(UR5_JOINTS, qp[0], "probe")
+        inward = -(r @ radial)
+        d0 = _unit(inward + 0.6 * _perp(inward, rng))
+        contacts.append(
+            ContactSpec(
+                "probe",
+                p_link,
+                t0,
+                dur,
+                rng.uniform(10.0, 40.0),
+                d0,
+                _perp(d0, rng),
+                math.radians(rng.uniform(8.0, 30.0)),
+            )
+        )
+    spec.contacts = contacts
+    return spec, UR5_JOINTS
+
+
 SCENARIOS: dict[str, Callable[..., tuple[SessionSpec, list[str]]]] = {
     "moving-6dof": moving_6dof,
     "free-6dof": free_6dof,
+    "wrist-probe": wrist_probe,
 }
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.dynamics.urdf import parse_urdf
 from ftlog.errors import SimulationError
 from ftlog.export.atomic import atomic_path
 from ftlog.sim.motion import ContactSpec, Trajectory
@@ -75,12 +77,48 @@ def _stamps(duration_s: float, hz: float, jitter_s: float, rng: np.random.Genera
     return np.sort(t)
 
 
+def as_revolute(text: str, joint: str) -> str:
+    """The URDF with fixed joint ``joint`` made revolute (held at zero by the simulator):
+    Pinocchio then reports the wrench transmitted through it."""
+    pat = re.compile(rf'<joint name="{re.escape(joint)}" type="fixed">(.*?)</joint>', re.S)
+    found = pat.search(text)
+    if found is None:
+        raise SimulationError(f"the URDF has no fixed joint {joint!r} below the sensor")
+    return pat.sub(
+        f'<joint name="{joint}" type="revolute">{found.group(1)}<axis xyz="0 0 1"/>'
+        '<limit lower="-3.14" upper="3.14" effort="1" velocity="1"/></joint>',
+        text,
+    )
+
+
 class _Physics:
-    """Pinocchio model of the generating robot, free-flyer root at the sensor frame."""
+    """Pinocchio model of the generating robot.
+
+    A sensor at the URDF root is the root of a free-flyer model (its first six torques are
+    the base wrench). A sensor elsewhere measures what its one fixed child joint transmits:
+    that joint is made revolute and held at zero, and ``data.f`` of it is the wrench.
+    """
 
     def __init__(self, spec: SessionSpec, rng: np.random.Generator) -> None:
         pin = self.pin = _pin()
-        self.model = pin.buildModelFromXML(spec.urdf_text, pin.JointModelFreeFlyer())
+        urdf = parse_urdf(spec.urdf_text)
+        self.sensor = spec.sensor_frame
+        self.at_root = urdf.root == spec.sensor_frame
+        if self.at_root:
+            self.model = pin.buildModelFromXML(spec.urdf_text, pin.JointModelFreeFlyer())
+        else:
+            kids = urdf.child_joints.get(spec.sensor_frame, [])
+            if len(kids) != 1 or urdf.joints[kids[0]].moving:
+                raise SimulationError(
+                    "the simulator needs a sensor link with one fixed child "
+                    "joint (or the URDF root)"
+                )
+            self.model = pin.buildModelFromXML(as_revolute(spec.urdf_text, kids[0]))
+            self.jid = self.model.getJointId(kids[0])
+            self.sensor_M_joint = (
+                self.model.frames[self.model.getFrameId(spec.sensor_frame)].placement.inverse()
+                * self.model.jointPlacements[self.jid]
+            )
         self.model.gravity.linear = np.array([0.0, 0.0, -9.80665])
         if spec.mass_error or spec.com_error_m:
             for i in range(1, self.model.njoints):
@@ -124,16 +162,24 @@ class _Physics:
                     f_joint = o_joint.rotation.T @ f[k]
                     fext[fr.parentJoint] += pin.Force(f_joint, np.cross(p_joint, f_joint))
             tau = pin.rnea(m, d, qq, vv, aa, fext)
-            out[k] = -tau[:6]
+            if self.at_root:
+                out[k] = -tau[:6]
+            else:
+                f = self.sensor_M_joint.act(d.f[self.jid])
+                out[k, :3], out[k, 3:] = -f.linear, -f.angular
         return out
 
-    def link_pose(self, names: list[str], q: F64, link: str) -> tuple[F64, F64]:
+    def link_pose(self, names: list[str], q: F64, link: str, frame: str = "") -> tuple[F64, F64]:
+        """``frame_T_link`` (rotation, translation) at ``q``; ``frame`` defaults to the world
+        (the URDF root), ``"sensor"`` is the sensor frame."""
         pin, m, d = self.pin, self.model, self.data
         iq, _ = self.joint_index(names)
         qq = pin.neutral(m)
         qq[iq] = q
         pin.framesForwardKinematics(m, d, qq)
         o = d.oMf[m.getFrameId(link)]
+        if frame == "sensor" and not self.at_root:
+            o = d.oMf[m.getFrameId(self.sensor)].inverse() * o
         return np.array(o.rotation), np.array(o.translation)
 
 
@@ -189,8 +235,9 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
     for i, c in enumerate(spec.contacts):
         tp = c.t_peak_s
         qp, _, _ = spec.trajectory.state(np.array([tp]))
-        r, p = phys.link_pose(joint_names, qp[0], c.link)
-        f_peak = c.force(np.array([tp]))[0]
+        r, p = phys.link_pose(joint_names, qp[0], c.link, "sensor")
+        r_s, _ = phys.link_pose(joint_names, qp[0], spec.sensor_frame)
+        f_peak = r_s.T @ c.force(np.array([tp]))[0]  # the force in the sensor frame
         truth["contacts"].append(
             {
                 "id": i,

@@ -1,0 +1,100 @@
+"""Sensors anywhere on the robot (issue 8): a wrist sensor carrying a probe."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+import pytest
+
+from ftlog.cli.main import main
+from ftlog.dynamics.model import build_model
+from ftlog.dynamics.rnea import sensor_wrench
+from ftlog.dynamics.urdf import parse_urdf
+
+from . import formats
+from .conftest import ROOT
+
+WRIST = ROOT / "fixtures" / "wrist_probe.mcap"
+URDF = ROOT / "ftlog" / "data" / "ur5_wrist_probe.urdf"
+
+
+def test_wrist_session_localizes_on_the_probe(tmp_path: Path) -> None:
+    assert main(["analyze", str(WRIST), "--out", str(tmp_path), "-q", "--no-rrd"]) == 0
+    err = pl.read_csv(tmp_path / "errors.csv")
+    assert err["detected"].all() and err["link_ok"].all()
+    assert err["pos_err_m"].median() <= 0.003
+    assert len(pl.read_csv(tmp_path / "events.csv")) == len(err)
+
+
+def test_payload_stands_for_a_tool_without_inertial() -> None:
+    text = URDF.read_text()
+    bare = re.sub(r'(<link name="probe">)\s*<inertial>.*?</inertial>', r"\1", text, flags=re.S)
+    full = build_model(parse_urdf(text), "ft_wrist")
+    none = build_model(parse_urdf(bare), "ft_wrist")
+    assert none.bodies[0].mass == 0
+    point = build_model(parse_urdf(bare), "ft_wrist", payload=(0.35, 0.0, 0.0, 0.095))
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-3, 3, (50, 6))
+    zero = np.zeros_like(q)
+    # at rest, a point mass at the centre of mass loads the sensor exactly like the probe
+    np.testing.assert_allclose(
+        sensor_wrench(point, q, zero, zero), sensor_wrench(full, q, zero, zero), atol=1e-12
+    )
+    # moving, only the probe's own rotational inertia is missing: forces stay exact
+    dq, ddq = rng.normal(0, 1, q.shape), rng.normal(0, 2, q.shape)
+    np.testing.assert_allclose(
+        sensor_wrench(point, q, dq, ddq)[:, :3], sensor_wrench(full, q, dq, ddq)[:, :3], atol=1e-12
+    )
+
+
+def test_payload_option_and_no_mass_warning(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bare = tmp_path / "bare.urdf"
+    bare.write_text(
+        re.sub(
+            r'(<link name="probe">)\s*<inertial>.*?</inertial>', r"\1", URDF.read_text(), flags=re.S
+        )
+    )
+    rc = main(
+        ["analyze", str(WRIST), "--urdf", str(bare), "--out", str(tmp_path / "a"), "-q", "--no-rrd"]
+    )
+    assert rc == 3
+    assert (
+        "ftlog: warning: the URDF gives no mass to anything the sensor ft_wrist carries; "
+        "give the tool's with --payload MASS,CX,CY,CZ"
+    ) in capsys.readouterr().err
+    rc = main(
+        [
+            "analyze",
+            str(WRIST),
+            "--urdf",
+            str(bare),
+            "--payload",
+            "0.35,0,0,0.095",
+            "--out",
+            str(tmp_path / "b"),
+            "-q",
+            "--no-rrd",
+        ]
+    )
+    assert rc == 0
+    err = pl.read_csv(tmp_path / "b" / "errors.csv")
+    assert err["detected"].all() and err["pos_err_m"].median() <= 0.003
+
+
+def test_ros1_bag_without_urdf_says_why(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    msgs = [
+        m
+        for m in formats.load(ROOT / "fixtures" / "moving_6dof.mcap", 1_765_000_002_000_000_000)
+        if m[0] != "/robot_description"
+    ]
+    bag = formats.write_rosbag1(msgs, tmp_path / "s.bag", "")
+    assert main(["analyze", str(bag), "--out", str(tmp_path / "o"), "-q"]) == 1
+    assert capsys.readouterr().err.strip() == (
+        "ftlog: error: no robot model: ROS 1 bags do not record /robot_description (it is a "
+        "parameter, not a topic); give the URDF with --urdf"
+    )
