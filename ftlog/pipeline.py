@@ -151,6 +151,39 @@ def _residual_stats(ext: F64, free: NDArray[np.bool_]) -> ResidualStats:
     )
 
 
+def _unit_checks(model: RobotModel, frames: Frames, pred: F64) -> list[str]:
+    """Warnings for data whose units look wrong: a wrench in mN (or kN) instead of N, from
+    the measured force against the robot's predicted load; joint angles in degrees, from
+    their range."""
+    out = []
+    ok = frames.valid & np.isfinite(pred).all(axis=1)
+    if ok.sum() > 100:
+        fm = np.linalg.norm(frames.wrench[ok, :3], axis=1)
+        fp = np.linalg.norm(pred[ok, :3], axis=1)
+        ratio = float(np.median(fm)) / max(float(np.median(fp)), 1e-9)
+        if float(np.median(fp)) > 1.0 and not 0.2 < ratio < 5.0:
+            unit = (
+                " (as if in mN)"
+                if 200 < ratio < 5000
+                else (" (as if in kN)" if 2e-4 < ratio < 5e-3 else "")
+            )
+            out.append(
+                f"the measured force is {ratio:.3g}× the robot's predicted load{unit}: "
+                "check the wrench's units and the URDF's masses"
+            )
+    for i, jn in enumerate(model.joint_names):
+        j = model.urdf.joints[jn]
+        if j.type == "prismatic":
+            continue
+        q = frames.q[frames.valid, i]
+        if q.size and float(np.nanmax(np.abs(q))) > 2 * np.pi + 0.5:
+            out.append(
+                f"joint {jn} reaches {float(np.nanmax(np.abs(q))):.4g} rad, more than a "
+                "turn: are the joint states in degrees?"
+            )
+    return out
+
+
 def _margin(t_ns: NDArray[np.int64], margin_s: float) -> int:
     period = float(np.median(np.diff(t_ns))) * 1e-9
     return round(margin_s / max(period, 1e-6))
@@ -294,6 +327,7 @@ def analyze(
         ok = v & np.isfinite(ext).all(1)
         events, thr, mag = detect(frames.t_ns, ext[:, :3], ok, opts.detection)
     warnings.extend(bias.notes)
+    warnings.extend(_unit_checks(model, frames, pred))
     timings["detect"] = time.perf_counter() - t2
 
     in_contact = np.zeros(n, bool)

@@ -59,10 +59,12 @@ def write_mcap(
     chunked: bool = True,
     indexes: bool = True,
     summary: bool = True,
+    chunk_size: int = 1 << 20,
 ) -> Path:
     with open(dst, "wb") as fh:
         w = Writer(
             fh,
+            chunk_size=chunk_size,
             compression=compression,
             use_chunking=chunked,
             index_types=IndexType.ALL if indexes else IndexType.NONE,

@@ -390,6 +390,8 @@ def cmd_info(args: argparse.Namespace) -> int:
 
     info = session_info(args.session)
     print(json.dumps(info) if args.json else render_info(info))
+    for line in ([info["partial"]] if info["partial"] else []) + info["problems"]:
+        print(f"ftlog: warning: {line}", file=sys.stderr)
     return EXIT_WARNINGS if info["partial"] or info["problems"] else EXIT_OK
 
 

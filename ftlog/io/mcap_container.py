@@ -37,6 +37,8 @@ OP_MESSAGE_INDEX, OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 7, 9, 12, 15
 MAX_RECORD = 512 * 1024 * 1024
 #: The largest uncompressed chunk accepted (bytes).
 MAX_CHUNK = 512 * 1024 * 1024
+#: The largest compression ratio accepted for a chunk (real recordings are below 20).
+MAX_RATIO = 1000
 
 
 class McapFormatError(ReaderError):

@@ -9,6 +9,8 @@ of every format go through the same bulk decoders (:mod:`ftlog.io.decode`).
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -123,6 +125,21 @@ def _read_mcap(p: Path, say: Progress) -> RawSession:
 
 
 def _read_rosbags(p: Path, kind: str, say: Progress) -> RawSession:
+    if kind == "rosbag2" and any(p.glob("*-wal")):
+        # an unfinished recording: SQLite would fold the WAL into the database on opening,
+        # so it is read from a temporary copy and the input stays as it is
+        with tempfile.TemporaryDirectory(prefix="ftlog-bag-") as tmp:
+            copy = Path(tmp) / p.name
+            shutil.copytree(p, copy)
+            raw = _read_rosbags(copy, "rosbag2-copy", say)
+        raw.path = str(p)
+        raw.problems.insert(
+            0,
+            f"{p}: a -wal file beside the database (an unfinished "
+            "recording); read through a temporary copy",
+        )
+        return raw
+    kind = "rosbag2" if kind == "rosbag2-copy" else kind
     try:
         if kind == "rosbag1":
             from rosbags.rosbag1 import Reader as Reader1

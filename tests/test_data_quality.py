@@ -1,0 +1,172 @@
+"""Data-quality faults in otherwise valid sessions (issue 5): the documented warning, and a
+correct analysis of the good part."""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ftlog.errors import FtlogError
+from ftlog.io.info import session_info
+from ftlog.io.session import read_session
+from ftlog.pipeline import AnalyzeOptions, analyze
+
+from . import formats
+from .conftest import ROOT
+
+SRC = ROOT / "fixtures" / "moving_6dof.mcap"
+URDF = ROOT / "ftlog" / "data" / "ur5_ft.urdf"
+UNTIL = 1_765_000_008_000_000_000  # two contacts
+TS = formats.TS2
+Msg = tuple[str, str, int, bytes]
+
+
+def _edit(msgs: list[Msg], topic: str, fn: Callable[[int, object], object | None]) -> list[Msg]:
+    out: list[Msg] = []
+    k = 0
+    for t, typ, log, data in msgs:
+        if t != topic:
+            out.append((t, typ, log, data))
+            continue
+        m = fn(k, TS.deserialize_cdr(data, typ))
+        k += 1
+        if m is not None:
+            out.append((t, typ, log, bytes(TS.serialize_cdr(m, typ))))
+    return out
+
+
+def _nan(k: int, m):  # type: ignore[no-untyped-def]
+    if 1000 <= k < 1050:
+        m.wrench.force.x = float("nan")
+    return m
+
+
+def _gap(k: int, m):  # type: ignore[no-untyped-def]
+    return None if 2700 <= k < 2950 else m  # 0.5 s without joint states, between contacts
+
+
+def _stamps(k: int, m):  # type: ignore[no-untyped-def]
+    if k % 400 == 7:  # a stamp from the past (backward), then a repeated one (duplicate)
+        m.header.stamp.nanosec = max(0, m.header.stamp.nanosec - 3_000_000)
+    return m
+
+
+def _order(k: int, m):  # type: ignore[no-untyped-def]
+    if k % 2:
+        m.name = m.name[::-1]
+        m.position, m.velocity = m.position[::-1].copy(), m.velocity[::-1].copy()
+    return m
+
+
+def _short(k: int, m):  # type: ignore[no-untyped-def]
+    if k % 200 == 5:
+        m.position = m.position[:5]
+    return m
+
+
+def _no_velocity(k: int, m):  # type: ignore[no-untyped-def]
+    m.velocity = np.zeros(0)
+    return m
+
+
+def _mn(k: int, m):  # type: ignore[no-untyped-def]
+    f, t = m.wrench.force, m.wrench.torque
+    f.x, f.y, f.z = f.x * 1000, f.y * 1000, f.z * 1000
+    t.x, t.y, t.z = t.x * 1000, t.y * 1000, t.z * 1000
+    return m
+
+
+def _degrees(k: int, m):  # type: ignore[no-untyped-def]
+    m.position = np.degrees(m.position)
+    m.velocity = np.degrees(m.velocity)
+    return m
+
+
+CASES = {
+    "nan": ("/ft_sensor/wrench", _nan, "50 samples with NaN/inf masked", 2),
+    "gap": ("/joint_states", _gap, "1 gaps longer than 5 periods", 2),
+    "stamps": ("/ft_sensor/wrench", _stamps, "stamps go backwards; samples sorted by stamp", 2),
+    "order": ("/joint_states", _order, "the joint names or their order change", 2),
+    "short": ("/joint_states", _short, "positions do not match their names were dropped", 2),
+    "no_velocity": ("/joint_states", _no_velocity, None, 2),
+    "mN": ("/ft_sensor/wrench", _mn, "(as if in mN)", None),
+    "degrees": ("/joint_states", _degrees, "are the joint states in degrees?", None),
+}
+
+
+@pytest.fixture(scope="module")
+def base() -> list[Msg]:
+    return formats.load(SRC, UNTIL)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_fault_is_reported_and_the_rest_analyzed(
+    name: str, base: list[Msg], tmp_path: Path
+) -> None:
+    topic, fn, warning, n_found = CASES[name]
+    path = formats.write_mcap(_edit(base, topic, fn), tmp_path / f"{name}.mcap")
+    a = analyze(path, AnalyzeOptions(urdf=URDF))
+    if warning is not None:
+        assert any(warning in w for w in a.warnings), a.warnings
+    if n_found is not None:
+        assert len(a.events) == n_found
+        ref = analyze(formats.write_mcap(base, tmp_path / "ref.mcap"), AnalyzeOptions(urdf=URDF))
+        for e, r in zip(a.events, ref.events, strict=True):
+            assert e.loc.link == r.loc.link
+            assert np.linalg.norm(e.loc.p_sensor - r.loc.p_sensor) < 0.003
+    if name == "no_velocity":
+        assert a.frames.velocity_source == "savitzky-golay"
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory: pytest.TempPathFactory) -> bytes:
+    msgs = formats.load(SRC, 1_765_000_001_000_000_000)
+    p = formats.write_mcap(msgs, tmp_path_factory.mktemp("m") / "s.mcap", chunk_size=16 * 1024)
+    return p.read_bytes()
+
+
+class AlarmError(Exception):
+    pass
+
+
+def _raise(*_a: object) -> None:
+    raise AlarmError
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(data=st.data())
+def test_mutated_files_raise_only_ftlog_errors(
+    small: bytes, data: st.DataObject, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    b = bytearray(small)
+    for _ in range(data.draw(st.integers(1, 3))):
+        op = data.draw(st.sampled_from(["flip", "cut", "splice"]))
+        at = data.draw(st.integers(0, len(b) - 1))
+        if op == "flip":
+            b[at] ^= data.draw(st.integers(1, 255))
+        elif op == "cut":
+            b = b[:at]
+            if not b:
+                break
+        else:
+            n = data.draw(st.integers(1, 512))
+            b[at:at] = b[max(0, at - n) : at]
+    p = tmp_path_factory.mktemp("mut") / "m.mcap"
+    p.write_bytes(bytes(b))
+    signal.signal(signal.SIGALRM, _raise)
+    signal.alarm(20)
+    try:
+        for fn in (read_session, session_info):
+            with contextlib.suppress(FtlogError):
+                fn(p)
+    finally:
+        signal.alarm(0)
