@@ -10,6 +10,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from ftlog import __version__
 from ftlog.errors import FtlogError
@@ -72,6 +73,10 @@ example:
 """
 
 
+BATCH_EXAMPLE = """\
+example:
+  ftlog batch fixtures/ --out reports/fleet --jobs 2
+"""
 INFO_EXAMPLE = """\
 example:
   ftlog info fixtures/moving_6dof.mcap --json
@@ -84,6 +89,75 @@ CHECK_EXAMPLE = """\
 example:
   ftlog check fixtures/
 """
+
+
+def _analysis_args(p: argparse.ArgumentParser) -> None:
+    """The options shared by ``analyze`` and ``batch``."""
+    p.add_argument("--urdf", type=Path, help="robot model (wins over /robot_description)")
+    p.add_argument("--wrench-topic", help="WrenchStamped topic (default: the only one)")
+    p.add_argument("--joints-topic", help="JointState topic (default: the only one)")
+    p.add_argument("--sensor-frame", help="URDF link of the sensor (default: header.frame_id)")
+    p.add_argument(
+        "--bias",
+        choices=("interpolated", "first"),
+        default="interpolated",
+        help="tare from every rest window, interpolated in time (default), or "
+        "from the first only (the paper)",
+    )
+    p.add_argument(
+        "--bias-window",
+        type=_window,
+        metavar="START:END",
+        help="tare window, seconds from the session start (robot at rest, free)",
+    )
+    p.add_argument(
+        "--on-threshold",
+        type=_positive,
+        metavar="N",
+        help="detection on level, N (default: from the noise)",
+    )
+    p.add_argument(
+        "--off-threshold",
+        type=_positive,
+        metavar="N",
+        help="detection off level, N (default: half the on level)",
+    )
+    p.add_argument(
+        "--min-duration",
+        type=_positive,
+        default=0.02,
+        metavar="S",
+        help="shortest event, s (default 0.02)",
+    )
+    p.add_argument(
+        "--merge-gap",
+        type=_positive,
+        default=0.03,
+        metavar="S",
+        help="events closer than this merge, s (default 0.03)",
+    )
+    p.add_argument(
+        "--accel-window",
+        type=_positive,
+        default=0.06,
+        metavar="S",
+        help="Savitzky–Golay window for accelerations, s (default 0.06)",
+    )
+    p.add_argument(
+        "--payload",
+        type=_payload,
+        metavar="MASS,CX,CY,CZ",
+        help="a tool the URDF does not describe, fixed to the sensor: kg, and its centre of "
+        "mass in the sensor frame, m",
+    )
+    p.add_argument(
+        "--method",
+        choices=("ftlog", "paper"),
+        default="ftlog",
+        help="localization: ftlog's link-frame least squares (default) or the "
+        "paper's projection method with least-error search (Eqs. 5-13)",
+    )
+    p.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -101,74 +175,31 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=ANALYZE_EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    a.add_argument("session", type=Path, help="the recording (.mcap)")
+    a.add_argument("session", type=Path, help="the recording (.mcap, .bag, ROS 2 bag folder)")
     a.add_argument("--out", type=Path, help="output folder (default reports/<session stem>/)")
-    a.add_argument("--urdf", type=Path, help="robot model (wins over /robot_description)")
-    a.add_argument("--wrench-topic", help="WrenchStamped topic (default: the only one)")
-    a.add_argument("--joints-topic", help="JointState topic (default: the only one)")
-    a.add_argument("--sensor-frame", help="URDF link of the sensor (default: header.frame_id)")
-    a.add_argument(
-        "--bias",
-        choices=("interpolated", "first"),
-        default="interpolated",
-        help="tare from every rest window, interpolated in time (default), or "
-        "from the first only (the paper)",
-    )
-    a.add_argument(
-        "--bias-window",
-        type=_window,
-        metavar="START:END",
-        help="tare window, seconds from the session start (robot at rest, free)",
-    )
-    a.add_argument(
-        "--on-threshold",
-        type=_positive,
-        metavar="N",
-        help="detection on level, N (default: from the noise)",
-    )
-    a.add_argument(
-        "--off-threshold",
-        type=_positive,
-        metavar="N",
-        help="detection off level, N (default: half the on level)",
-    )
-    a.add_argument(
-        "--min-duration",
-        type=_positive,
-        default=0.02,
-        metavar="S",
-        help="shortest event, s (default 0.02)",
-    )
-    a.add_argument(
-        "--merge-gap",
-        type=_positive,
-        default=0.03,
-        metavar="S",
-        help="events closer than this merge, s (default 0.03)",
-    )
-    a.add_argument(
-        "--accel-window",
-        type=_positive,
-        default=0.06,
-        metavar="S",
-        help="Savitzky–Golay window for accelerations, s (default 0.06)",
-    )
-    a.add_argument(
-        "--payload",
-        type=_payload,
-        metavar="MASS,CX,CY,CZ",
-        help="a tool the URDF does not describe, fixed to the sensor: kg, and its centre of "
-        "mass in the sensor frame, m",
-    )
-    a.add_argument(
-        "--method",
-        choices=("ftlog", "paper"),
-        default="ftlog",
-        help="localization: ftlog's link-frame least squares (default) or the "
-        "paper's projection method with least-error search (Eqs. 5-13)",
-    )
-    a.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
+    _analysis_args(a)
     a.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+
+    bt = sub.add_parser(
+        "batch",
+        help="analyze many sessions; a fleet report",
+        description="Analyze every session (files, or folders of them) into OUT/<stem>/, on a "
+        "local pool of processes or a Dask cluster, and write fleet.csv and fleet.md (the "
+        "accuracy factor over all events, per robot and per link). Resumable: sessions "
+        "already done with the same content, ftlog version and options are skipped.",
+        epilog=BATCH_EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    bt.add_argument("sessions", nargs="+", type=Path, help="sessions or folders of sessions")
+    bt.add_argument("--out", type=Path, required=True, help="output folder")
+    bt.add_argument("--jobs", type=int, help="worker processes (default: the core count)")
+    bt.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="a Dask scheduler, tcp://host:8786 (pip install 'ftlog[dask]')",
+    )
+    _analysis_args(bt)
+    bt.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
     s = sub.add_parser(
         "simulate",
@@ -275,28 +306,36 @@ def _progress(quiet: bool):  # type: ignore[no-untyped-def]
     return lambda msg: print(f"ftlog: {msg}", file=sys.stderr, flush=True)
 
 
+def _options(args: argparse.Namespace) -> dict[str, Any]:
+    """The analysis options of ``analyze``/``batch`` as plain data (JSON, picklable)."""
+    return {
+        "urdf": str(args.urdf) if args.urdf else None,
+        "wrench_topic": args.wrench_topic,
+        "joints_topic": args.joints_topic,
+        "sensor_frame": args.sensor_frame,
+        "bias_mode": args.bias,
+        "bias_window_s": args.bias_window,
+        "accel_window_s": args.accel_window,
+        "method": args.method,
+        "payload": args.payload,
+        "detection": {
+            "on_n": args.on_threshold,
+            "off_n": args.off_threshold,
+            "min_duration_s": args.min_duration,
+            "merge_s": args.merge_gap,
+        },
+    }
+
+
 def cmd_analyze(args: argparse.Namespace) -> int:
     from ftlog.detect.events import DetectionSettings
     from ftlog.export.session import write_outputs
     from ftlog.pipeline import AnalyzeOptions, analyze
 
-    opts = AnalyzeOptions(
-        urdf=args.urdf,
-        wrench_topic=args.wrench_topic,
-        joints_topic=args.joints_topic,
-        sensor_frame=args.sensor_frame,
-        bias_mode=args.bias,
-        bias_window_s=args.bias_window,
-        accel_window_s=args.accel_window,
-        method=args.method,
-        payload=args.payload,
-        detection=DetectionSettings(
-            on_n=args.on_threshold,
-            off_n=args.off_threshold,
-            min_duration_s=args.min_duration,
-            merge_s=args.merge_gap,
-        ),
-    )
+    o = _options(args)
+    det = DetectionSettings(**o.pop("detection"))
+    o["urdf"] = args.urdf
+    opts = AnalyzeOptions(detection=det, **o)
     result = analyze(args.session, opts, _progress(args.quiet))
     out = args.out or Path("reports") / args.session.stem
     write_outputs(result, out, rrd=not args.no_rrd)
@@ -317,6 +356,25 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         )
     print(f"{line}; outputs in {out}", file=sys.stderr)
     return EXIT_WARNINGS if result.warnings else EXIT_OK
+
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    from ftlog.fleet import run_batch
+
+    opts = _options(args)
+    opts["rrd"] = not args.no_rrd
+    res = run_batch(
+        args.sessions, args.out, opts, args.jobs, args.scheduler, progress=_progress(args.quiet)
+    )
+    for s in res.failed:
+        print(f"ftlog: warning: {s['session']}: {s['error']}", file=sys.stderr)
+    ok = len(res.summaries) - len(res.failed)
+    print(
+        f"ftlog: batch: {ok} of {len(res.summaries)} sessions analyzed ({len(res.ran)} now, "
+        f"{len(res.skipped)} already done); fleet report in {args.out / 'fleet.md'}",
+        file=sys.stderr,
+    )
+    return EXIT_WARNINGS if res.failed else EXIT_OK
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -416,6 +474,7 @@ COMMANDS = {
     "info": cmd_info,
     "convert": cmd_convert,
     "analyze": cmd_analyze,
+    "batch": cmd_batch,
     "simulate": cmd_simulate,
     "reproduce": cmd_reproduce,
     "check": cmd_check,

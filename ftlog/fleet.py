@@ -1,0 +1,438 @@
+"""``ftlog batch``: many sessions in one command, on a local process pool or a Dask cluster.
+
+One code path: :func:`analyze_one` is a pure function of (session, output folder, options)
+that writes the session's outputs and returns a small summary; the local pool and Dask both
+map it over the sessions. A manifest (``OUT/manifest.json``) records every finished session
+with its content hash, the ftlog version and the options, so a rerun skips what is done; a
+session that fails is recorded with its error and does not stop the batch.
+
+On a cluster, every worker must see the sessions and the output folder at the same paths
+(a shared file system).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing
+import os
+import sys
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+
+from ftlog import __version__
+from ftlog.errors import FtlogError
+from ftlog.export.atomic import atomic_path, write_text
+from ftlog.export.report import md_table
+from ftlog.metrics.errors import accuracy_factor
+
+Progress = Callable[[str], None]
+SESSION_SUFFIXES = (".mcap", ".bag")
+
+
+class BatchError(FtlogError):
+    """A batch cannot start (no session, bad folder, no scheduler)."""
+
+
+def find_sessions(inputs: Iterable[str | Path]) -> list[Path]:
+    """Sessions named, or found in named folders (``*.mcap``, ``*.bag``, ROS 2 bag folders)."""
+    out: list[Path] = []
+    for item in inputs:
+        p = Path(item)
+        if p.is_dir() and not (p / "metadata.yaml").exists():
+            out += sorted(
+                q
+                for q in p.iterdir()
+                if (q.is_file() and q.suffix in SESSION_SUFFIXES)
+                or (q.is_dir() and (q / "metadata.yaml").exists())
+            )
+        elif p.exists():
+            out.append(p)
+        else:
+            raise BatchError(f"{p}: no such session or folder")
+    if not out:
+        raise BatchError("no session to analyze (looked for *.mcap, *.bag and ROS 2 bag folders)")
+    return out
+
+
+def content_hash(p: Path) -> str:
+    """sha256 of a session file, or of every file of a bag folder."""
+    h = hashlib.sha256()
+    files = [p] if p.is_file() else sorted(q for q in p.rglob("*") if q.is_file())
+    for f in files:
+        h.update(f.name.encode())
+        with open(f, "rb") as fh:
+            while block := fh.read(1 << 20):
+                h.update(block)
+    return h.hexdigest()
+
+
+def options_key(options: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(options, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str, Any]:
+    """Analyze one session into ``out_dir`` and return its summary (never raises for a bad
+    session: the error is in the summary)."""
+    from ftlog.detect.events import DetectionSettings
+    from ftlog.export.session import write_outputs
+    from ftlog.pipeline import AnalyzeOptions, analyze
+
+    t0 = time.perf_counter()
+    base: dict[str, Any] = {"session": session, "out": out_dir}
+    try:
+        opts = dict(options)
+        rrd = bool(opts.pop("rrd", True))
+        det = DetectionSettings(**opts.pop("detection", {}))
+        if opts.get("urdf"):
+            opts["urdf"] = Path(opts["urdf"])
+        a = analyze(session, AnalyzeOptions(detection=det, **opts))
+        write_outputs(a, Path(out_dir), rrd=rrd)
+    except FtlogError as exc:
+        return {**base, "status": "error", "error": str(exc), "seconds": time.perf_counter() - t0}
+    except Exception as exc:  # a bug: still a row of the report, not a dead batch
+        return {
+            **base,
+            "status": "error",
+            "error": f"internal error ({type(exc).__name__}: {exc})",
+            "seconds": time.perf_counter() - t0,
+        }
+    contacts = []
+    if a.score is not None:
+        for c in a.score.contacts:
+            e = c.errors
+            contacts.append(
+                {
+                    "link": c.truth["link"],
+                    "found": c.event_id is not None,
+                    "link_ok": c.link_ok,
+                    "force_n": c.truth["peak_force_n"],
+                    "distance_m": float(np.linalg.norm(c.truth["p_sensor_m"])),
+                    "pos_err_m": None if e is None else e.pos_err_m,
+                    "pos_pct": None if e is None else e.pos_pct,
+                    "force_pct": None if e is None else e.force_pct,
+                    "dp_m": None if e is None else [float(x) for x in e.pos_abs_m],
+                }
+            )
+    med = a.score.medians() if a.score is not None else {}
+    return {
+        **base,
+        "status": "ok",
+        "robot": a.model.urdf.name,
+        "sensor": a.model.sensor,
+        "duration_s": (a.recording.end_ns - a.recording.start_ns) * 1e-9,
+        "events": len(a.events),
+        "localized": sum(e.loc.localized for e in a.events),
+        "residual_rms_n": a.residual.force_rms_n,
+        "residual_rms_nm": a.residual.moment_rms_nm,
+        "contacts": contacts,
+        "found": a.score.n_found if a.score is not None else None,
+        "false_events": len(a.score.false_events) if a.score is not None else None,
+        "median_pos_err_m": med.get("pos_err_m"),
+        "median_force_pct": med.get("force_pct"),
+        "warnings": list(a.warnings),
+        "seconds": time.perf_counter() - t0,
+    }
+
+
+@dataclass
+class BatchResult:
+    """Summaries of every session (done now or before), and which ran now."""
+
+    summaries: list[dict[str, Any]] = field(default_factory=list)
+    ran: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        return [s for s in self.summaries if s.get("status") != "ok"]
+
+
+def _stems(sessions: list[Path]) -> list[str]:
+    seen: dict[str, int] = {}
+    out = []
+    for p in sessions:
+        stem = p.stem if p.is_file() else p.name
+        n = seen.get(stem, 0)
+        seen[stem] = n + 1
+        out.append(stem if n == 0 else f"{stem}_{n}")
+    return out
+
+
+def run_batch(
+    inputs: Iterable[str | Path],
+    out: Path,
+    options: dict[str, Any],
+    jobs: int | None = None,
+    scheduler: str | None = None,
+    client: Any = None,
+    progress: Progress | None = None,
+) -> BatchResult:
+    """Analyze every session of ``inputs`` into ``out/<stem>/`` and write the fleet report.
+
+    ``jobs`` worker processes locally (default: the core count), or the Dask cluster at
+    ``scheduler`` (``tcp://host:8786``), or an existing ``client``.
+    """
+    say = progress or (lambda _m: None)
+    sessions = find_sessions(inputs)
+    out.mkdir(parents=True, exist_ok=True)
+    manifest_path = out / "manifest.json"
+    manifest: dict[str, Any] = {}
+    if manifest_path.exists():
+        try:
+            manifest = json.loads(manifest_path.read_text())
+        except (OSError, ValueError):
+            manifest = {}
+    okey = options_key(options)
+    todo: list[tuple[Path, str, str]] = []
+    result = BatchResult()
+    for p, stem in zip(sessions, _stems(sessions), strict=True):
+        digest = content_hash(p)
+        entry = manifest.get(stem)
+        if (
+            entry
+            and entry.get("sha256") == digest
+            and entry.get("version") == __version__
+            and entry.get("options") == okey
+            and entry["summary"].get("status") == "ok"
+        ):
+            result.skipped.append(stem)
+            continue
+        todo.append((p, stem, digest))
+    say(f"{len(sessions)} sessions: {len(result.skipped)} already done, {len(todo)} to analyze")
+
+    def record(stem: str, digest: str, summary: dict[str, Any]) -> None:
+        manifest[stem] = {
+            "sha256": digest,
+            "version": __version__,
+            "options": okey,
+            "summary": summary,
+        }
+        write_text(manifest_path, json.dumps(manifest, indent=1, default=str) + "\n")
+        result.ran.append(stem)
+        done = len(result.ran)
+        status = "ok" if summary["status"] == "ok" else f"failed: {summary['error']}"
+        say(f"[{done}/{len(todo)}] {stem}: {status}")
+
+    args = [(str(p), str(out / stem), options) for p, stem, _ in todo]
+    meta = {str(p): (stem, digest) for p, stem, digest in todo}
+    if todo:
+        if client is not None or scheduler is not None:
+            _run_dask(args, meta, record, client, scheduler)
+        else:
+            workers = max(1, jobs or os.cpu_count() or 1)
+            # a fresh interpreter per worker (forkserver): forking a process whose thread pools
+            # (polars, BLAS) are running can deadlock the child
+            ctx = multiprocessing.get_context("forkserver" if sys.platform == "linux" else "spawn")
+            with ProcessPoolExecutor(max_workers=min(workers, len(args)), mp_context=ctx) as pool:
+                futs = {pool.submit(analyze_one, *a): a[0] for a in args}
+                for fut in as_completed(futs):
+                    stem, digest = meta[futs[fut]]
+                    record(stem, digest, fut.result())
+    stems = _stems(sessions)
+    result.summaries = [manifest[s]["summary"] for s in stems if s in manifest]
+    write_fleet_report(result.summaries, out)
+    return result
+
+
+def _run_dask(
+    args: list[tuple[str, str, dict[str, Any]]],
+    meta: dict[str, tuple[str, str]],
+    record: Callable[[str, str, dict[str, Any]], None],
+    client: Any,
+    scheduler: str | None,
+) -> None:
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError:
+        raise BatchError("--scheduler needs Dask: pip install 'ftlog[dask]'") from None
+    own = client is None
+    if own:
+        try:
+            client = Client(scheduler, timeout=30)  # type: ignore[no-untyped-call]
+        except (OSError, TimeoutError) as exc:
+            raise BatchError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+    try:
+        futs = [
+            client.submit(analyze_one, *a, key=f"ftlog-{Path(a[1]).name}-{i}", pure=False)
+            for i, a in enumerate(args)
+        ]
+        by_key = {f.key: a[0] for f, a in zip(futs, args, strict=True)}
+        for fut in dask_completed(futs):  # type: ignore[no-untyped-call]
+            stem, digest = meta[by_key[fut.key]]
+            record(stem, digest, fut.result())
+    finally:
+        if own:
+            client.close()
+
+
+FLEET_COLUMNS = (
+    "session",
+    "status",
+    "robot",
+    "sensor",
+    "duration_s",
+    "events",
+    "localized",
+    "residual_rms_n",
+    "residual_rms_nm",
+    "found",
+    "false_events",
+    "median_pos_err_m",
+    "median_force_pct",
+    "warnings",
+    "error",
+)
+
+
+def _omega_rows(contacts: list[dict[str, Any]], group: str) -> list[list[object]]:
+    rows: list[list[object]] = []
+    keys = sorted({c[group] for c in contacts})
+    for k in keys:
+        cs = [c for c in contacts if c[group] == k and c["pos_pct"] is not None]
+        if not cs:
+            continue
+        dp = np.array([c["dp_m"] for c in cs]) * 1e3
+        rows.append(
+            [
+                k,
+                len(cs),
+                accuracy_factor(dp[:, 0]),
+                accuracy_factor(dp[:, 1]),
+                accuracy_factor(dp[:, 2]),
+                accuracy_factor([c["pos_pct"] for c in cs]),
+                float(np.median([c["pos_err_m"] for c in cs])) * 1e3,
+            ]
+        )
+    return rows
+
+
+def write_fleet_report(summaries: list[dict[str, Any]], out: Path) -> None:
+    """``fleet.csv``, ``fleet.md`` and (with matplotlib) ``fleet_errors.png`` in ``out``."""
+    rows = [
+        {k: (len(s.get(k, [])) if k == "warnings" else s.get(k)) for k in FLEET_COLUMNS}
+        for s in summaries
+    ]
+    df = pl.DataFrame(
+        rows,
+        schema={
+            "session": pl.String,
+            "status": pl.String,
+            "robot": pl.String,
+            "sensor": pl.String,
+            "duration_s": pl.Float64,
+            "events": pl.Int64,
+            "localized": pl.Int64,
+            "residual_rms_n": pl.Float64,
+            "residual_rms_nm": pl.Float64,
+            "found": pl.Int64,
+            "false_events": pl.Int64,
+            "median_pos_err_m": pl.Float64,
+            "median_force_pct": pl.Float64,
+            "warnings": pl.Int64,
+            "error": pl.String,
+        },
+        orient="row",
+    )
+    with atomic_path(out / "fleet.csv") as tmp:
+        df.write_csv(tmp, float_precision=6)
+    contacts = [
+        {**c, "robot": s.get("robot"), "session": s["session"]}
+        for s in summaries
+        if s.get("status") == "ok"
+        for c in s.get("contacts", [])
+    ]
+    ok = [s for s in summaries if s.get("status") == "ok"]
+    text = [
+        "# ftlog fleet report",
+        "",
+        f"{len(summaries)} sessions ({len(ok)} analyzed, {len(summaries) - len(ok)} failed), "
+        f"{sum(s.get('events', 0) for s in ok)} events, "
+        f"{sum(s.get('duration_s', 0.0) for s in ok):.1f} s of recording.",
+        "",
+    ]
+    head = (
+        "session",
+        "status",
+        "robot",
+        "duration_s",
+        "events",
+        "residual_rms_n",
+        "found",
+        "false_events",
+        "median_pos_err_m",
+        "median_force_pct",
+    )
+    text += [md_table(head, [[r[k] for k in head] for r in rows]), ""]
+    if contacts:
+        all_row = _omega_rows([{**c, "all": "all"} for c in contacts], "all")
+        text += [
+            "## Accuracy factor ω (Eqs. 40–41) over the fleet's contacts",
+            "",
+            "ω is the sample variance (1/(n−1)) of the per-axis position errors ΔP (mm²) "
+            "and of the position error ΔP_D (Eq. 39, %²); the median Euclidean error "
+            "beside it.",
+            "",
+        ]
+        ohead = ("group", "contacts", "ω_ΔPx", "ω_ΔPy", "ω_ΔPz", "ω_ΔPD", "median error (mm)")
+        text += [
+            md_table(ohead, all_row),
+            "",
+            "Per robot:",
+            "",
+            md_table(ohead, _omega_rows(contacts, "robot")),
+            "",
+            "Per link:",
+            "",
+            md_table(ohead, _omega_rows(contacts, "link")),
+            "",
+        ]
+        if _plot(contacts, out / "fleet_errors.png"):
+            text += ["![errors](fleet_errors.png)", ""]
+    failed = [s for s in summaries if s.get("status") != "ok"]
+    if failed:
+        text += (
+            ["## Failed sessions", ""]
+            + [f"- `{s['session']}`: {s['error']}" for s in failed]
+            + [""]
+        )
+    write_text(out / "fleet.md", "\n".join(text))
+
+
+def _plot(contacts: list[dict[str, Any]], path: Path) -> bool:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    cs = [c for c in contacts if c["pos_err_m"] is not None]
+    if not cs:
+        return False
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for robot in sorted({c["robot"] for c in cs}):
+        sub = [c for c in cs if c["robot"] == robot]
+        err = np.array([c["pos_err_m"] for c in sub]) * 1e3
+        axes[0].scatter([c["distance_m"] * 1e3 for c in sub], err, s=12, label=robot)
+        axes[1].scatter([c["force_n"] for c in sub], err, s=12, label=robot)
+    for ax, xl in zip(axes, ("distance from the sensor (mm)", "peak force (N)"), strict=True):
+        ax.set_xlabel(xl)
+        ax.set_ylabel("position error (mm)")
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Localization error across the fleet", fontsize=10)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return True
