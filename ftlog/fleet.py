@@ -78,6 +78,14 @@ def options_key(options: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(options, sort_keys=True, default=str).encode()).hexdigest()
 
 
+def _warm() -> None:
+    """Worker initializer: import what the analysis needs before the first session."""
+    import rerun  # noqa: F401
+
+    import ftlog.export.session
+    import ftlog.pipeline  # noqa: F401
+
+
 def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str, Any]:
     """Analyze one session into ``out_dir`` and return its summary (never raises for a bad
     session: the error is in the summary)."""
@@ -191,51 +199,57 @@ def run_batch(
         except (OSError, ValueError):
             manifest = {}
     okey = options_key(options)
-    todo: list[tuple[Path, str, str]] = []
-    result = BatchResult()
-    for p, stem in zip(sessions, _stems(sessions), strict=True):
-        digest = content_hash(p)
-        entry = manifest.get(stem)
-        if (
-            entry
-            and entry.get("sha256") == digest
-            and entry.get("version") == __version__
-            and entry.get("options") == okey
-            and entry["summary"].get("status") == "ok"
-        ):
-            result.skipped.append(stem)
-            continue
-        todo.append((p, stem, digest))
-    say(f"{len(sessions)} sessions: {len(result.skipped)} already done, {len(todo)} to analyze")
+    local = client is None and scheduler is None
+    pool = None
+    if local:
+        # workers start (and import the analysis) while the sessions are being hashed
+        workers = max(1, min(jobs or os.cpu_count() or 1, len(sessions)))
+        ctx = multiprocessing.get_context("forkserver" if sys.platform == "linux" else "spawn")
+        # forkserver: a fresh interpreter per worker; forking a process whose thread pools
+        # (polars, BLAS) are running can deadlock the child
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_warm)
+    try:
+        todo: list[tuple[Path, str, str]] = []
+        result = BatchResult()
+        for p, stem in zip(sessions, _stems(sessions), strict=True):
+            digest = content_hash(p)
+            entry = manifest.get(stem)
+            if (
+                entry
+                and entry.get("sha256") == digest
+                and entry.get("version") == __version__
+                and entry.get("options") == okey
+                and entry["summary"].get("status") == "ok"
+            ):
+                result.skipped.append(stem)
+                continue
+            todo.append((p, stem, digest))
+        say(f"{len(sessions)} sessions: {len(result.skipped)} already done, {len(todo)} to analyze")
 
-    def record(stem: str, digest: str, summary: dict[str, Any]) -> None:
-        manifest[stem] = {
-            "sha256": digest,
-            "version": __version__,
-            "options": okey,
-            "summary": summary,
-        }
-        write_text(manifest_path, json.dumps(manifest, indent=1, default=str) + "\n")
-        result.ran.append(stem)
-        done = len(result.ran)
-        status = "ok" if summary["status"] == "ok" else f"failed: {summary['error']}"
-        say(f"[{done}/{len(todo)}] {stem}: {status}")
+        def record(stem: str, digest: str, summary: dict[str, Any]) -> None:
+            manifest[stem] = {
+                "sha256": digest,
+                "version": __version__,
+                "options": okey,
+                "summary": summary,
+            }
+            write_text(manifest_path, json.dumps(manifest, indent=1, default=str) + "\n")
+            result.ran.append(stem)
+            status = "ok" if summary["status"] == "ok" else f"failed: {summary['error']}"
+            say(f"[{len(result.ran)}/{len(todo)}] {stem}: {status}")
 
-    args = [(str(p), str(out / stem), options) for p, stem, _ in todo]
-    meta = {str(p): (stem, digest) for p, stem, digest in todo}
-    if todo:
-        if client is not None or scheduler is not None:
+        args = [(str(p), str(out / stem), options) for p, stem, _ in todo]
+        meta = {str(p): (stem, digest) for p, stem, digest in todo}
+        if todo and pool is None:
             _run_dask(args, meta, record, client, scheduler)
-        else:
-            workers = max(1, jobs or os.cpu_count() or 1)
-            # a fresh interpreter per worker (forkserver): forking a process whose thread pools
-            # (polars, BLAS) are running can deadlock the child
-            ctx = multiprocessing.get_context("forkserver" if sys.platform == "linux" else "spawn")
-            with ProcessPoolExecutor(max_workers=min(workers, len(args)), mp_context=ctx) as pool:
-                futs = {pool.submit(analyze_one, *a): a[0] for a in args}
-                for fut in as_completed(futs):
-                    stem, digest = meta[futs[fut]]
-                    record(stem, digest, fut.result())
+        elif todo and pool is not None:
+            futs = {pool.submit(analyze_one, *a): a[0] for a in args}
+            for fut in as_completed(futs):
+                stem, digest = meta[futs[fut]]
+                record(stem, digest, fut.result())
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
     stems = _stems(sessions)
     result.summaries = [manifest[s]["summary"] for s in stems if s in manifest]
     write_fleet_report(result.summaries, out)
