@@ -60,48 +60,55 @@ def ftlog_arrays(path: Path):  # type: ignore[no-untyped-def]
     return rec, (rec.wrench.t_ns, rec.wrench.wrench, rec.joints.t_ns, q, dq)
 
 
+class _Arrays:
+    """What a user's loop collects from decoded messages (either library's objects)."""
+
+    def __init__(self) -> None:
+        self.tw: list[int] = []
+        self.w: list[tuple[float, ...]] = []
+        self.tj: list[int] = []
+        self.q: list[list[float]] = []
+        self.dq: list[list[float]] = []
+
+    def add(self, topic: str, msg) -> None:  # type: ignore[no-untyped-def]
+        st = msg.header.stamp
+        if topic == "/ft_sensor/wrench":
+            self.tw.append(st.sec * 1_000_000_000 + st.nanosec)
+            f, m = msg.wrench.force, msg.wrench.torque
+            self.w.append((f.x, f.y, f.z, m.x, m.y, m.z))
+        else:
+            self.tj.append(st.sec * 1_000_000_000 + st.nanosec)
+            idx = [list(msg.name).index(j) for j in UR5_JOINTS]
+            self.q.append([msg.position[i] for i in idx])
+            self.dq.append([msg.velocity[i] for i in idx])
+
+    def arrays(self):  # type: ignore[no-untyped-def]
+        return tuple(np.array(x) for x in (self.tw, self.w, self.tj, self.q, self.dq))
+
+
 def mcap_ros2_arrays(path: Path):  # type: ignore[no-untyped-def]
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    tw, w, tj, q, dq = [], [], [], [], []
+    acc = _Arrays()
     with open(path, "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
         for _, ch, _, msg in reader.iter_decoded_messages(
             topics=["/ft_sensor/wrench", "/joint_states"]
         ):
-            st = msg.header.stamp
-            if ch.topic == "/ft_sensor/wrench":
-                tw.append(st.sec * 1_000_000_000 + st.nanosec)
-                f, m = msg.wrench.force, msg.wrench.torque
-                w.append((f.x, f.y, f.z, m.x, m.y, m.z))
-            else:
-                tj.append(st.sec * 1_000_000_000 + st.nanosec)
-                idx = [msg.name.index(j) for j in UR5_JOINTS]
-                q.append([msg.position[i] for i in idx])
-                dq.append([msg.velocity[i] for i in idx])
-    return (np.array(tw), np.array(w), np.array(tj), np.array(q), np.array(dq))
+            acc.add(ch.topic, msg)
+    return acc.arrays()
 
 
 def rosbags_arrays(path: Path):  # type: ignore[no-untyped-def]
     from rosbags.highlevel import AnyReader
 
-    tw, w, tj, q, dq = [], [], [], [], []
+    acc = _Arrays()
     with AnyReader([path]) as r:
         conns = [c for c in r.connections if c.topic in ("/ft_sensor/wrench", "/joint_states")]
         for c, _, raw in r.messages(connections=conns):
-            msg = r.typestore.deserialize_cdr(raw, c.msgtype)
-            st = msg.header.stamp
-            if c.topic == "/ft_sensor/wrench":
-                tw.append(st.sec * 1_000_000_000 + st.nanosec)
-                f, m = msg.wrench.force, msg.wrench.torque
-                w.append((f.x, f.y, f.z, m.x, m.y, m.z))
-            else:
-                tj.append(st.sec * 1_000_000_000 + st.nanosec)
-                idx = [msg.name.index(j) for j in UR5_JOINTS]
-                q.append(msg.position[idx])
-                dq.append(msg.velocity[idx])
-    return (np.array(tw), np.array(w), np.array(tj), np.array(q), np.array(dq))
+            acc.add(c.topic, r.typestore.deserialize_cdr(raw, c.msgtype))
+    return acc.arrays()
 
 
 def decompress_floor(path: Path) -> int:

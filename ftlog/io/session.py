@@ -253,13 +253,20 @@ def decoded(rt: RawTopic, kind: str) -> Decoded:
     return decode_batch(rt.batches, kind, rt.encoding)
 
 
-def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
-    d = decoded(rt, "wrench")
-    log = _log(rt)
+def _decode_topic(
+    rt: RawTopic, kind: str, warnings: list[str]
+) -> tuple[Decoded, NDArray[np.int64]]:
+    """The topic decoded, its log times, and a warning for what did not decode."""
+    d = decoded(rt, kind)
     if not d.ok.all():
         warnings.append(
             f"{rt.topic}: {int((~d.ok).sum())} messages did not decode and were skipped"
         )
+    return d, _log(rt)
+
+
+def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
+    d, log = _decode_topic(rt, "wrench", warnings)
     frames = sorted({lay.frame_id for lay in d.layouts})
     if len(frames) > 1:
         raise ReaderError(f"{rt.topic}: the wrench changes frame_id ({', '.join(frames)})")
@@ -287,12 +294,7 @@ def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
 
 
 def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
-    d = decoded(rt, "joints")
-    log = _log(rt)
-    if not d.ok.all():
-        warnings.append(
-            f"{rt.topic}: {int((~d.ok).sum())} messages did not decode and were skipped"
-        )
+    d, log = _decode_topic(rt, "joints", warnings)
     names: list[str] = []
     for lay in d.layouts:
         names += [n for n in lay.names if n not in names]

@@ -50,6 +50,32 @@ def _perp(v: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return _unit(r - (r @ v) * v)
 
 
+def _push(
+    link: str,
+    p_link: np.ndarray,
+    t0: float,
+    dur: float,
+    world_R_link: np.ndarray,
+    off_dir: np.ndarray,
+    peak: tuple[float, float],
+    rng: np.random.Generator,
+) -> ContactSpec:
+    """A contact at ``p_link`` pushing into the link (against the outward ``off_dir``, link
+    frame) with a random sideways part, turning 8–30° about a random perpendicular axis."""
+    inward = -(world_R_link @ off_dir)
+    d0 = _unit(inward + 0.6 * _perp(inward, rng))
+    return ContactSpec(
+        link,
+        p_link,
+        t0,
+        dur,
+        rng.uniform(*peak),
+        d0,
+        _perp(d0, rng),
+        math.radians(rng.uniform(8.0, 30.0)),
+    )
+
+
 def _ur5_trajectory(duration_s: float, rng: np.random.Generator) -> SineTrajectory:
     q0 = np.array([0.2, -1.3, 1.5, -1.4, -1.5, 0.3])
     amp = rng.uniform(0.25, 0.5, (6, 2))
@@ -79,20 +105,7 @@ def _contacts(
         dur = rng.uniform(0.15, 0.40)
         qp, _, _ = traj.state(np.array([t0 + dur / 2]))
         r, _ = physics.link_pose(names, qp[0], link)
-        inward = -(r @ off_dir)
-        d0 = _unit(inward + 0.6 * _perp(inward, rng))
-        out.append(
-            ContactSpec(
-                link,
-                p_link,
-                t0,
-                dur,
-                rng.uniform(30.0, 150.0),
-                d0,
-                _perp(d0, rng),
-                math.radians(rng.uniform(8.0, 30.0)),
-            )
-        )
+        out.append(_push(link, p_link, t0, dur, r, off_dir, (30.0, 150.0), rng))
     return out
 
 
@@ -142,20 +155,7 @@ def wrist_probe(
         p_link = radial * 0.012 + np.array([0.0, 0.0, rng.uniform(0.04, 0.15)])
         qp, _, _ = traj.state(np.array([t0 + dur / 2]))
         r, _ = phys.link_pose(UR5_JOINTS, qp[0], "probe")
-        inward = -(r @ radial)
-        d0 = _unit(inward + 0.6 * _perp(inward, rng))
-        contacts.append(
-            ContactSpec(
-                "probe",
-                p_link,
-                t0,
-                dur,
-                rng.uniform(10.0, 40.0),
-                d0,
-                _perp(d0, rng),
-                math.radians(rng.uniform(8.0, 30.0)),
-            )
-        )
+        contacts.append(_push("probe", p_link, t0, dur, r, radial, (10.0, 40.0), rng))
     spec.contacts = contacts
     return spec, UR5_JOINTS
 
