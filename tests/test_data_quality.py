@@ -3,19 +3,15 @@ correct analysis of the good part."""
 
 from __future__ import annotations
 
-import contextlib
-import signal
+import json
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
-from ftlog.errors import FtlogError
-from ftlog.io.info import session_info
-from ftlog.io.session import read_session
 from ftlog.pipeline import AnalyzeOptions, analyze
 
 from . import formats
@@ -132,41 +128,21 @@ def small(tmp_path_factory: pytest.TempPathFactory) -> bytes:
     return p.read_bytes()
 
 
-class AlarmError(Exception):
-    pass
-
-
-def _raise(*_a: object) -> None:
-    raise AlarmError
-
-
-@settings(
-    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
-@given(data=st.data())
-def test_mutated_files_raise_only_ftlog_errors(
-    small: bytes, data: st.DataObject, tmp_path_factory: pytest.TempPathFactory
-) -> None:
-    b = bytearray(small)
-    for _ in range(data.draw(st.integers(1, 3))):
-        op = data.draw(st.sampled_from(["flip", "cut", "splice"]))
-        at = data.draw(st.integers(0, len(b) - 1))
-        if op == "flip":
-            b[at] ^= data.draw(st.integers(1, 255))
-        elif op == "cut":
-            b = b[:at]
-            if not b:
-                break
-        else:
-            n = data.draw(st.integers(1, 512))
-            b[at:at] = b[max(0, at - n) : at]
-    p = tmp_path_factory.mktemp("mut") / "m.mcap"
-    p.write_bytes(bytes(b))
-    signal.signal(signal.SIGALRM, _raise)
-    signal.alarm(20)
-    try:
-        for fn in (read_session, session_info):
-            with contextlib.suppress(FtlogError):
-                fn(p)
-    finally:
-        signal.alarm(0)
+def test_mutated_files_raise_only_ftlog_errors(small: bytes, tmp_path: Path) -> None:
+    """Hypothesis mutates a valid file (bytes flipped, cut, spliced) 150 times; the readers
+    raise nothing but ftlog's errors, no read takes over 20 s, and the process stays under
+    1 GiB with its address space capped at 3 GiB."""
+    seed = tmp_path / "valid.mcap"
+    seed.write_bytes(small)
+    proc = subprocess.run(
+        [sys.executable, str(Path(__file__).parent / "_run_mutations.py"), str(seed), "150"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    report = json.loads(proc.stdout)
+    assert report["examples"] >= 100
+    assert report["failures"] == []
+    assert report["maxrss"] < 1024**3
