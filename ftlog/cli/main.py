@@ -347,7 +347,9 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         f"ftlog: {args.session.name}: {len(result.events)} events ({n_loc} localized), "
         f"residual RMS {r.force_rms_n:.3g} N / {r.moment_rms_nm:.3g} N·m"
     )
-    if result.score is not None:
+    if result.score is not None and not result.score.contacts:
+        line += f"; truth: no contact, {len(result.score.false_events)} false events"
+    elif result.score is not None:
         med = result.score.medians()
         line += (
             f"; truth: {result.score.n_found}/{len(result.score.contacts)} found, "
