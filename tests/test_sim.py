@@ -68,3 +68,45 @@ def test_trajectory_derivatives_are_consistent() -> None:
     # about jerk·h
     np.testing.assert_allclose(np.gradient(dq, h, axis=0)[1:-1], ddq[1:-1], atol=1e-3)
     assert np.allclose(dq[t < 1.5], 0) and np.allclose(dq[t > 8.5], 0)
+
+
+def test_simulate_cli_options(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from mcap.reader import make_reader
+
+    from ftlog.cli.main import main
+
+    out = tmp_path / "s.mcap"
+    assert (
+        main(
+            [
+                "simulate",
+                "moving-6dof",
+                "--out",
+                str(out),
+                "--duration",
+                "8",
+                "--force-sigma",
+                "0.5",
+                "--wrench-hz",
+                "500",
+                "--drift-scale",
+                "0",
+                "--mass-error",
+                "0.03",
+            ]
+        )
+        == 0
+    )
+    with open(out, "rb") as fh:
+        meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
+        fh.seek(0)
+        n = sum(
+            1 for _, ch, _ in make_reader(fh).iter_messages() if ch.topic == "/ft_sensor/wrench"
+        )
+    truth = json.loads(meta["ftlog.ground_truth"]["json"])
+    assert truth["noise"]["force_sigma_n"] == 0.5
+    assert truth["noise"]["drift_per_s"] == [0.0] * 6
+    assert truth["mass_error"] == 0.03
+    assert n == 4000 and len(truth["contacts"]) == 1

@@ -231,6 +231,33 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M",
         help="std of centre-of-mass coordinates of the generating robot, m",
     )
+    s.add_argument("--wrench-hz", type=_positive, help="wrench rate, Hz (default 1000)")
+    s.add_argument("--joint-hz", type=_positive, help="joint-state rate, Hz (default 500)")
+    s.add_argument(
+        "--force-sigma",
+        type=float,
+        metavar="N",
+        help="wrench force noise per axis, N (default 0.2)",
+    )
+    s.add_argument(
+        "--moment-sigma",
+        type=float,
+        metavar="NM",
+        help="wrench moment noise per axis, N·m (default 0.01)",
+    )
+    s.add_argument(
+        "--bias-scale",
+        type=float,
+        metavar="K",
+        help="scale the default sensor bias (2.4, -1.7, 3.1 N …) by K",
+    )
+    s.add_argument(
+        "--drift-scale",
+        type=float,
+        metavar="K",
+        help="scale the default bias drift (0.01, -0.006, 0.012 N/s …) by K",
+    )
+    s.add_argument("--jitter", type=float, metavar="S", help="stamp jitter σ, s (default 50e-6)")
     s.add_argument(
         "--point",
         type=int,
@@ -379,6 +406,27 @@ def cmd_batch(args: argparse.Namespace) -> int:
     return EXIT_WARNINGS if res.failed else EXIT_OK
 
 
+def _noise(args: argparse.Namespace) -> Any:
+    """The sensor model the options ask for, or None for the default."""
+    from dataclasses import replace
+
+    from ftlog.sim.session import SensorNoise
+
+    base = SensorNoise()
+    changes: dict[str, Any] = {}
+    if args.force_sigma is not None:
+        changes["force_sigma_n"] = args.force_sigma
+    if args.moment_sigma is not None:
+        changes["moment_sigma_nm"] = args.moment_sigma
+    if args.bias_scale is not None:
+        changes["bias"] = tuple(b * args.bias_scale for b in base.bias)
+    if args.drift_scale is not None:
+        changes["drift_per_s"] = tuple(d * args.drift_scale for d in base.drift_per_s)
+    if args.jitter is not None:
+        changes["stamp_jitter_s"] = args.jitter
+    return replace(base, **changes) if changes else None
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from ftlog.sim.scenarios import PAPER_SCENARIOS, run_scenario
 
@@ -404,6 +452,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         opts["mass_error"] = args.mass_error
     if args.com_error:
         opts["com_error_m"] = args.com_error
+    for key in ("wrench_hz", "joint_hz"):
+        if getattr(args, key) is not None:
+            opts[key] = getattr(args, key)
+    noise = _noise(args)
+    if noise is not None:
+        opts["noise"] = noise
     truth = run_scenario(args.scenario, args.out, **opts)
     print(
         f"ftlog: wrote {args.out}: {truth['duration_s']:g} s, {len(truth['contacts'])} contacts",
