@@ -199,6 +199,7 @@ def run_batch(
         except (OSError, ValueError):
             manifest = {}
     okey = options_key(options)
+    stems = _stems(sessions)
     local = client is None and scheduler is None
     pool = None
     if local:
@@ -211,7 +212,7 @@ def run_batch(
     try:
         todo: list[tuple[Path, str, str]] = []
         result = BatchResult()
-        for p, stem in zip(sessions, _stems(sessions), strict=True):
+        for p, stem in zip(sessions, stems, strict=True):
             digest = content_hash(p)
             entry = manifest.get(stem)
             if (
@@ -250,7 +251,6 @@ def run_batch(
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
-    stems = _stems(sessions)
     result.summaries = [manifest[s]["summary"] for s in stems if s in manifest]
     write_fleet_report(result.summaries, out)
     return result

@@ -41,9 +41,7 @@ class BiasEstimate:
 
     def at(self, t_ns: NDArray[np.int64]) -> F64:
         """Bias at times ``t_ns`` (N,): shape (N, 6)."""
-        out = np.empty((len(t_ns), 6))
-        self.subtract_from(np.zeros((len(t_ns), 6)), t_ns, out)
-        return -out
+        return self.subtract_from(np.zeros((len(t_ns), 6)), t_ns, sign=-1.0)
 
     def subtract_from(
         self, residual: F64, t_ns: NDArray[np.int64], out: F64 | None = None, sign: float = 1.0

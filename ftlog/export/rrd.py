@@ -24,7 +24,7 @@ from ftlog.contact.geometry import skeleton
 from ftlog.dynamics.rnea import link_poses
 from ftlog.errors import ExportError
 from ftlog.export.atomic import atomic_path
-from ftlog.pipeline import Analysis
+from ftlog.pipeline import Analysis, EventResult
 
 AXES = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 ARROW_M_PER_N = 0.002
@@ -193,12 +193,11 @@ def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0, max_points: int = 
         rec.disconnect()
 
 
-def _lines_of_action(a: Analysis, ev: object, n: int = 12, half_m: float = 0.3) -> list[np.ndarray]:
+def _lines_of_action(
+    a: Analysis, ev: EventResult, n: int = 12, half_m: float = 0.3
+) -> list[np.ndarray]:
     """A few lines of action of the event (Eq. 3), sensor frame, ``half_m`` either side of the
     point of each line nearest the sensor origin (or nearest the estimate)."""
-    from ftlog.pipeline import EventResult
-
-    assert isinstance(ev, EventResult)
     e = ev.event
     f = a.external[e.start : e.end, :3]
     m = a.external[e.start : e.end, 3:]

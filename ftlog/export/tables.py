@@ -171,9 +171,3 @@ def write_csv(df: pl.DataFrame, path: Path) -> None:
     """Write ``df`` as CSV atomically."""
     with atomic_path(path) as tmp:
         df.write_csv(tmp, float_precision=9)
-
-
-def write_parquet(df: pl.DataFrame, path: Path) -> None:
-    """Write ``df`` as zstd parquet atomically."""
-    with atomic_path(path) as tmp:
-        df.write_parquet(tmp, compression="zstd")

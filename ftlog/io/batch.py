@@ -70,24 +70,3 @@ class Batch:
         # 8 spare bytes after the last payload: the decoders read whole words
         buf = np.frombuffer(b"".join(payloads) + bytes(8), np.uint8)
         return cls(buf, start, size, np.asarray(log_ns, np.int64))
-
-
-def _gather(buf: U8, pos: I64, width: int, dtype: str) -> I64:
-    win = np.lib.stride_tricks.sliding_window_view(buf, width)
-    out: I64 = np.ascontiguousarray(win[pos]).view(dtype)[:, 0].astype(np.int64)
-    return out
-
-
-def gather_u64(buf: U8, pos: I64) -> I64:
-    """Little-endian uint64 at byte positions ``pos`` (any alignment), as int64."""
-    return _gather(buf, pos, 8, "<u8")
-
-
-def gather_u32(buf: U8, pos: I64) -> I64:
-    """Little-endian uint32 at byte positions ``pos``, as int64."""
-    return _gather(buf, pos, 4, "<u4")
-
-
-def gather_u16(buf: U8, pos: I64) -> I64:
-    """Little-endian uint16 at byte positions ``pos``, as int64."""
-    return _gather(buf, pos, 2, "<u2")

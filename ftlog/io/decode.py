@@ -199,19 +199,10 @@ def _word_mask(lay: Layout, length: int, width: int) -> tuple[NDArray[np.uint64]
     return words[cols], cols
 
 
-def _field(batch: Batch, rows: I64, off: int, width: int) -> NDArray[np.uint8]:
-    """Bytes ``[off, off + width)`` of the payloads ``rows``, as a contiguous (n, width)."""
-    win = np.lib.stride_tricks.sliding_window_view(batch.buf, width)
-    out: NDArray[np.uint8] = win[batch.start[rows] + off]
-    return out
-
-
-def _stamps_at(batch: Batch, rows: I64, lay: Layout, ros1: bool) -> I64:
-    raw = _field(batch, rows, lay.stamp_off, 8)
-    sec = raw[:, :4].copy().view(lay.endian + ("u4" if ros1 else "i4"))[:, 0]
-    nsec = raw[:, 4:].copy().view(lay.endian + "u4")[:, 0]
-    out: I64 = sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64)
-    return out
+def _stamp_one(data: bytes, lay: Layout, ros1: bool) -> int:
+    """The stamp of one message (the per-message path), ns."""
+    sec, nsec = struct.unpack_from(lay.endian + ("II" if ros1 else "iI"), data, lay.stamp_off)
+    return int(sec) * 1_000_000_000 + int(nsec)
 
 
 def decode_batch(batch: Batch | list[Batch], kind: str, encoding: str) -> Decoded:
@@ -250,13 +241,7 @@ def decode_batch(batch: Batch | list[Batch], kind: str, encoding: str) -> Decode
         except DecodeError:
             return
         li = layout_index(lay)
-        one = Batch(
-            np.frombuffer(data, np.uint8),
-            np.zeros(1, np.int64),
-            np.array([len(data)]),
-            np.zeros(1, np.int64),
-        )
-        stamp[row] = _stamps_at(one, np.zeros(1, np.int64), lay, ros1)[0]
+        stamp[row] = _stamp_one(data, lay, ros1)
         for a, (off, cnt) in enumerate(lay.arrays):
             vals[li][a][row] = np.frombuffer(data, lay.endian + "f8", cnt, off)
         ok[row] = True

@@ -22,10 +22,11 @@ from typing import Any
 import numpy as np
 
 from ftlog.contact.localize import assign_link
-from ftlog.dynamics.model import build_model
+from ftlog.dynamics.model import RobotModel, build_model
 from ftlog.dynamics.urdf import parse_urdf
 from ftlog.metrics.paper_tables import EXP1_Q, EXP2_DDQ, TABLE2, TABLE3, PaperRow
 from ftlog.sim.motion import ContactSpec, RampTrajectory
+from ftlog.sim.scenarios import _perp, _unit, bundled_urdf
 from ftlog.sim.session import SensorNoise, SessionSpec, simulate
 
 JOINTS = ["joint1", "joint2", "joint3"]
@@ -43,35 +44,30 @@ def noise_free() -> SensorNoise:
     return SensorNoise(0.0, 0.0, (0.0,) * 6, (0.0,) * 6, 52, 0.0, 0.0)
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    out: np.ndarray = v / np.linalg.norm(v)
-    return out
-
-
 def _contact(
     row: PaperRow,
     q: np.ndarray,
     t_start: float,
     rng: np.random.Generator,
     turn_deg: float,
-    text: str,
+    model: RobotModel,
     magnitude: float | None = None,
 ) -> ContactSpec:
-    model = build_model(parse_urdf(text), "ft_sensor")
     p = np.asarray(row.p_c_mm) / 1e3
     link, p_link, _ = assign_link(model, q, p)
     f = np.asarray(row.f_c, dtype=float)
     d = _unit(f)
-    r = rng.normal(size=3)
-    axis = _unit(r - (r @ d) * d)
+    axis = _perp(d, rng)
     peak = float(np.linalg.norm(f)) if magnitude is None else magnitude
     return ContactSpec(link, p_link, t_start, CONTACT_S, peak, d, axis, math.radians(turn_deg))
 
 
 def paper_text() -> str:
-    from ftlog.sim.scenarios import bundled_urdf
-
     return bundled_urdf("paper_3dof.urdf")
+
+
+def _model(text: str) -> RobotModel:
+    return build_model(parse_urdf(text), "ft_sensor")
 
 
 def exp1_spec(
@@ -86,8 +82,9 @@ def exp1_spec(
     spec = SessionSpec(
         "paper-exp1", text, "ft_sensor", traj, seed=seed, noise=noise or SensorNoise()
     )
+    model = _model(text)
     spec.contacts = [
-        _contact(row, q0, EXP1_FIRST_S + EXP1_EVERY_S * i, rng, turn_deg, text)
+        _contact(row, q0, EXP1_FIRST_S + EXP1_EVERY_S * i, rng, turn_deg, model)
         for i, row in enumerate(TABLE2)
     ]
     return spec, JOINTS
@@ -113,7 +110,13 @@ def exp2_spec(
     )
     spec.contacts = [
         _contact(
-            row, q_peak, EXP2_PEAK_S - CONTACT_S / 2, rng, turn_deg, text, magnitude=row.force_n
+            row,
+            q_peak,
+            EXP2_PEAK_S - CONTACT_S / 2,
+            rng,
+            turn_deg,
+            _model(text),
+            magnitude=row.force_n,
         )
     ]
     return spec, JOINTS
