@@ -33,6 +33,8 @@ TOLERANCES = {
     "median_pos_err_m": 5e-4,
     "median_force_pct": 0.05,
     "omega": 0.05,  # relative
+    "residual_force_rms_n": 0.01,
+    "residual_moment_rms_nm": 0.002,
 }
 
 
@@ -62,7 +64,14 @@ def _summary(a: Analysis) -> dict[str, Any]:
         }
         for e in a.events
     ]
-    out: dict[str, Any] = {"n_events": len(events), "events": events}
+    out: dict[str, Any] = {
+        "n_events": len(events),
+        "events": events,
+        "residual": {
+            "residual_force_rms_n": _num(a.residual.force_rms_n, 6),
+            "residual_moment_rms_nm": _num(a.residual.moment_rms_nm, 6),
+        },
+    }
     if a.score is not None:
         med = a.score.medians()
         out["score"] = {
@@ -86,7 +95,8 @@ def _omega(results: dict[str, dict[str, Any]]) -> float | None:
 
 
 def _run(folder: Path, spec: dict[str, Any]) -> tuple[dict[str, dict[str, Any]], float | None]:
-    opts = AnalyzeOptions(method=spec.get("options", {}).get("method", "ftlog"))
+    o = spec.get("options", {})
+    opts = AnalyzeOptions(method=o.get("method", "ftlog"), identify=bool(o.get("identify", False)))
     results = {s: _summary(analyze(folder / s, opts)) for s in spec["sessions"]}
     return results, _omega(results)
 
@@ -119,6 +129,10 @@ def _compare(
                     g["p_sensor_m"][i],
                     tol["p_sensor_m"],
                 )
+    for key, e_r in exp.get("residual", {}).items():  # older files have none
+        g_r = got["residual"].get(key)
+        if not _close(e_r, g_r, tol[key]):
+            diff(f"residual.{key}", e_r, g_r, tol[key])
     es, gs = exp.get("score"), got.get("score")
     if (es is None) != (gs is None):
         diff("score", es is not None, gs is not None, 0)

@@ -15,11 +15,26 @@ from numpy.typing import NDArray
 from ftlog.contact.localize import Localization, LocalizeSettings, assign_link, localize
 from ftlog.contact.paper import localize_paper
 from ftlog.detect.compensate import BiasEstimate, estimate_bias, rest_windows, split_windows
-from ftlog.detect.events import DetectionSettings, Event, Thresholds, detect, robust_sigma
+from ftlog.detect.events import (
+    DetectionSettings,
+    Event,
+    Thresholds,
+    detect,
+    margin_frames,
+    near_events,
+    robust_sigma,
+)
 from ftlog.dynamics.model import RobotModel, build_model
 from ftlog.dynamics.rnea import link_poses, sensor_wrench
 from ftlog.dynamics.urdf import load_urdf, parse_urdf
 from ftlog.errors import AnalysisError, ModelError
+from ftlog.identify import (
+    Identification,
+    IdentifySettings,
+    identification_frames,
+    identified_bias,
+    identify_frames,
+)
 from ftlog.io.frames import Frames, build_frames
 from ftlog.io.recording import Recording
 from ftlog.io.session import read_session
@@ -47,6 +62,7 @@ class AnalyzeOptions:
     method: str = "ftlog"  # or "paper" (Eqs. 5–13)
     payload: tuple[float, float, float, float] | None = None  # mass, centre of mass (sensor)
     paper_stride: int = 1  # frames between the two frames of a pair (the paper: adjacent)
+    identify: bool = False  # identify inertial parameters, bias and drift on the session first
 
 
 METHODS = ("ftlog", "paper")
@@ -102,6 +118,7 @@ class Analysis:
     truth: dict[str, Any] | None
     score: Score | None
     timings_s: dict[str, float]
+    identification: Identification | None = None
 
     def point_at(self, ev: EventResult, t_ns: int) -> F64:
         """The event's contact point in the sensor frame at time ``t_ns`` (its link moves)."""
@@ -115,7 +132,9 @@ class Analysis:
         return r[0] @ ev.loc.p_link + t[0]  # type: ignore[no-any-return]
 
 
-def _load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
+def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
+    """The robot model of a session: ``opts.urdf`` or the recorded ``/robot_description``,
+    cut at ``opts.sensor_frame`` or the wrench's ``frame_id``; and where it came from."""
     if opts.urdf is not None:
         urdf, source = load_urdf(opts.urdf), str(opts.urdf)
     elif rec.robot_description:
@@ -181,21 +200,6 @@ def _unit_checks(model: RobotModel, frames: Frames, pred: F64) -> list[str]:
                 f"joint {jn} reaches {float(np.nanmax(np.abs(q))):.4g} rad, more than a "
                 "turn: are the joint states in degrees?"
             )
-    return out
-
-
-def _margin(t_ns: NDArray[np.int64], margin_s: float) -> int:
-    period = float(np.median(np.diff(t_ns))) * 1e-9
-    return round(margin_s / max(period, 1e-6))
-
-
-def _near(events: list[Event], n: int, margin: int) -> NDArray[np.bool_]:
-    """Frames inside an event or within ``margin`` frames of one."""
-    near = np.zeros(n + 1, np.int32)
-    for e in events:
-        near[max(0, e.start - margin)] += 1
-        near[min(n, e.end + margin)] -= 1
-    out: NDArray[np.bool_] = np.cumsum(near[:n]) > 0
     return out
 
 
@@ -274,7 +278,7 @@ def analyze(
     say(f"reading {path}")
     rec = read_session(path, opts.wrench_topic, opts.joints_topic, say)
     warnings = list(rec.warnings)
-    model, urdf_source = _load_model(rec, opts)
+    model, urdf_source = load_model(rec, opts)
     if sum(b.mass for b in model.bodies) <= 0:
         warnings.append(
             f"the URDF gives no mass to anything the sensor {model.sensor} carries; "
@@ -289,6 +293,16 @@ def analyze(
         rec.wrench, rec.joints, model.joint_names, opts.gap_periods, opts.accel_window_s, warnings
     )
     timings["read"] = time.perf_counter() - t0
+    ident = None
+    if opts.identify:
+        t_id = time.perf_counter()
+        say("identifying the robot on the session itself")
+        settings = IdentifySettings(detection=opts.detection, free_margin_s=opts.free_margin_s)
+        id_frames = identification_frames(rec, model, opts.gap_periods, settings)
+        ident = identify_frames(model, [id_frames], [Path(path).stem], settings, say)
+        model = ident.model
+        warnings.extend(ident.warnings)
+        timings["identify"] = time.perf_counter() - t_id
     # the joint samples now live on the wrench clock; their per-message arrays are not needed
     rec.joints.position = rec.joints.position[:0]
     rec.joints.velocity = rec.joints.velocity[:0]
@@ -313,14 +327,17 @@ def analyze(
         bias = estimate_bias(frames.t_ns, ext, [(int(idx[0]), int(idx[-1]) + 1)], "given")
     else:
         wins = split_windows(rest_windows(frames.t_ns, frames.dq, frames.ddq, v), frames.t_ns)
-        bias = estimate_bias(frames.t_ns, ext, wins, opts.bias_mode, v)
+        if ident is not None and not wins:
+            bias = identified_bias(ident, frames.t_ns)
+        else:
+            bias = estimate_bias(frames.t_ns, ext, wins, opts.bias_mode, v)
     bias.subtract_from(ext, frames.t_ns, out=ext)
     ok = v & np.isfinite(ext).all(1)
     events, thr, mag = detect(frames.t_ns, ext[:, :3], ok, opts.detection)
-    margin = _margin(frames.t_ns, opts.free_margin_s)
-    if opts.bias_window_s is None and events:
+    margin = margin_frames(frames.t_ns, opts.free_margin_s)
+    if opts.bias_window_s is None and events and bias.mode != "identified":
         # second pass: tare only where the robot is at rest *and free* of the detected contacts
-        free = ~_near(events, n, margin)
+        free = ~near_events(events, n, margin)
         bias.subtract_from(ext, frames.t_ns, out=ext, sign=-1.0)  # back to the residual
         bias = estimate_bias(frames.t_ns, ext, wins, opts.bias_mode, v, free)
         bias.subtract_from(ext, frames.t_ns, out=ext)
@@ -334,7 +351,7 @@ def analyze(
     for e in events:
         in_contact[e.start : e.end] = True
     # collision-free: valid, and farther than a margin from every event
-    free = ok & ~_near(events, n, margin)
+    free = ok & ~near_events(events, n, margin)
     stats = _residual_stats(ext, free)
     sigma_f, sigma_m = _robust_sigma(ext, free)
 
@@ -398,6 +415,7 @@ def analyze(
         truth,
         None,
         timings,
+        ident,
     )
     if truth is not None:
         rows = [

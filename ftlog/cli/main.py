@@ -45,6 +45,22 @@ def _payload(text: str) -> tuple[float, float, float, float]:
     return m, cx, cy, cz
 
 
+def _urdf_out(text: str) -> Path:
+    if not text.lower().endswith(".urdf"):
+        raise argparse.ArgumentTypeError(f"give the identified model a .urdf name, got {text!r}")
+    return Path(text)
+
+
+def _frames(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v < 100:
+        raise argparse.ArgumentTypeError(f"need at least 100 frames, got {text!r}")
+    return v
+
+
 def _positive(text: str) -> float:
     try:
         v = float(text)
@@ -84,6 +100,11 @@ example:
 CONVERT_EXAMPLE = """\
 example:
   ftlog convert fixtures/moving_6dof.mcap --out frames.parquet
+"""
+IDENTIFY_EXAMPLE = """\
+example:
+  ftlog identify calibration.mcap --out robot_identified.urdf
+  ftlog analyze session.mcap --urdf robot_identified.urdf
 """
 CHECK_EXAMPLE = """\
 example:
@@ -156,6 +177,12 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
         default="ftlog",
         help="localization: ftlog's link-frame least squares (default) or the "
         "paper's projection method with least-error search (Eqs. 5-13)",
+    )
+    p.add_argument(
+        "--identify",
+        action="store_true",
+        help="identify the robot's inertial parameters, bias and drift on the session "
+        "itself before compensating (see ftlog identify)",
     )
     p.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
 
@@ -230,6 +257,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.0,
         metavar="M",
         help="std of centre-of-mass coordinates of the generating robot, m",
+    )
+    s.add_argument(
+        "--robot-seed",
+        type=int,
+        default=0,
+        metavar="K",
+        help="which generating robot the model error draws (the same K, the same robot in "
+        "every session: calibrate on one, analyze another)",
     )
     s.add_argument("--wrench-hz", type=_positive, help="wrench rate, Hz (default 1000)")
     s.add_argument("--joint-hz", type=_positive, help="joint-state rate, Hz (default 500)")
@@ -309,6 +344,53 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--joints-topic")
     v.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
+    d = sub.add_parser(
+        "identify",
+        help="identify inertial parameters, sensor bias and drift; write a URDF",
+        description="Identify the robot from its own recordings: the base inertial "
+        "parameters (least squares on collision-free frames, detected contacts excluded, "
+        "jointly with each session's sensor bias and linear drift), then the physically "
+        "consistent parameters nearest the nominal URDF's that reproduce them. Writes OUT "
+        "(the input URDF with only its <inertial> elements changed), OUT's stem + .params.csv "
+        "(per parameter: nominal, identified, uncertainty, excited) and + .md (the report).",
+        epilog=IDENTIFY_EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    d.add_argument("sessions", nargs="+", type=Path, help="recordings of one robot and sensor")
+    d.add_argument("--out", type=_urdf_out, required=True, help="the identified .urdf to write")
+    d.add_argument("--urdf", type=Path, help="nominal model (default: the first session's)")
+    d.add_argument("--wrench-topic", help="WrenchStamped topic (default: the only one)")
+    d.add_argument("--joints-topic", help="JointState topic (default: the only one)")
+    d.add_argument("--sensor-frame", help="URDF link of the sensor (default: header.frame_id)")
+    d.add_argument(
+        "--payload",
+        type=_payload,
+        metavar="MASS,CX,CY,CZ",
+        help="a tool the URDF does not describe, fixed to the sensor (as in analyze)",
+    )
+    d.add_argument(
+        "--max-frames",
+        type=_frames,
+        default=60_000,
+        metavar="N",
+        help="frames used over all sessions, evenly strided (default 60000)",
+    )
+    d.add_argument(
+        "--prior-mass",
+        type=_positive,
+        default=0.1,
+        metavar="REL",
+        help="prior std of each body's mass, relative to the nominal (default 0.1)",
+    )
+    d.add_argument(
+        "--prior-com",
+        type=_positive,
+        default=0.01,
+        metavar="M",
+        help="prior std of each centre-of-mass coordinate, m (default 0.01)",
+    )
+    d.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+
     c = sub.add_parser(
         "check",
         help="re-analyze the stored fixtures and compare with their expected results",
@@ -345,6 +427,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         "accel_window_s": args.accel_window,
         "method": args.method,
         "payload": args.payload,
+        "identify": args.identify,
         "detection": {
             "on_n": args.on_threshold,
             "off_n": args.off_threshold,
@@ -385,6 +468,37 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         )
     print(f"{line}; outputs in {out}", file=sys.stderr)
     return EXIT_WARNINGS if result.warnings else EXIT_OK
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from ftlog.export.identified import write_identification
+    from ftlog.identify import IdentifySettings, identify_sessions
+    from ftlog.pipeline import AnalyzeOptions
+
+    opts = AnalyzeOptions(
+        urdf=args.urdf,
+        wrench_topic=args.wrench_topic,
+        joints_topic=args.joints_topic,
+        sensor_frame=args.sensor_frame,
+        payload=args.payload,
+    )
+    settings = IdentifySettings(
+        max_frames=args.max_frames, prior_mass=args.prior_mass, prior_com_m=args.prior_com
+    )
+    ident, warnings = identify_sessions(args.sessions, opts, settings, _progress(args.quiet))
+    paths, notes = write_identification(ident, args.out)
+    for w in [*warnings, *ident.warnings, *notes]:
+        print(f"ftlog: warning: {w}", file=sys.stderr)
+    f = ident.fit
+    before = max(s.rms_nominal[1] for s in ident.sessions)
+    after = max(s.rms_identified[1] for s in ident.sessions)
+    print(
+        f"ftlog: identified {len(f.beta)} base parameters ({int(f.excited.sum())} excited) on "
+        f"{f.n_frames} frames of {len(ident.sessions)} session(s); collision-free moment "
+        f"residual RMS {before:.3g} -> {after:.3g} N·m; wrote {', '.join(str(p) for p in paths)}",
+        file=sys.stderr,
+    )
+    return EXIT_WARNINGS if warnings or ident.warnings or notes else EXIT_OK
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
@@ -452,6 +566,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         opts["mass_error"] = args.mass_error
     if args.com_error:
         opts["com_error_m"] = args.com_error
+    if args.robot_seed:
+        opts["robot_seed"] = args.robot_seed
     for key in ("wrench_hz", "joint_hz"):
         if getattr(args, key) is not None:
             opts[key] = getattr(args, key)
@@ -534,6 +650,7 @@ COMMANDS = {
     "simulate": cmd_simulate,
     "reproduce": cmd_reproduce,
     "check": cmd_check,
+    "identify": cmd_identify,
 }
 
 

@@ -31,7 +31,8 @@ class BiasEstimate:
         Median of measured − predicted in each window.
     mode : str
         ``interpolated`` (several windows), ``single`` (one), ``given`` (the user's window)
-        or ``median`` (no rest window: whole-session median, a fallback).
+        ``median`` (no rest window: whole-session median, a fallback) or ``identified`` (the
+        bias and linear drift identified with the robot, see :mod:`ftlog.identify`).
     """
 
     windows_ns: list[tuple[int, int]]

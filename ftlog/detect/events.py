@@ -140,3 +140,19 @@ def detect(
             continue
         events.append(Event(int(a), int(b), int(a + np.argmax(mag[a:b]))))
     return events, Thresholds(on, off, noise, n_s), mag
+
+
+def margin_frames(t_ns: NDArray[np.int64], margin_s: float) -> int:
+    """``margin_s`` in frames of the median period of ``t_ns`` (N,)."""
+    period = float(np.median(np.diff(t_ns))) * 1e-9 if len(t_ns) > 1 else 1e-3
+    return round(margin_s / max(period, 1e-6))
+
+
+def near_events(events: list[Event], n: int, margin: int) -> NDArray[np.bool_]:
+    """Frames (n,) inside an event or within ``margin`` frames of one."""
+    near = np.zeros(n + 1, np.int32)
+    for e in events:
+        near[max(0, e.start - margin)] += 1
+        near[min(n, e.end + margin)] -= 1
+    out: NDArray[np.bool_] = np.cumsum(near[:n]) > 0
+    return out

@@ -146,13 +146,21 @@ def _sensor_motion(cm: _Compiled, q: F64, dq: F64, ddq: F64) -> _Motion:
     return _const_transform(m, *cm.up_end)
 
 
-def _block_wrench(cm: _Compiled, q: F64, dq: F64, ddq: F64) -> F64:
-    nb = q.shape[1]
+def _motions(
+    cm: _Compiled, q: F64, dq: F64, ddq: F64
+) -> tuple[list[_Motion], list[tuple[F64, F64] | None]]:
+    """Outward pass: every body's motion (body frame) and every step's (cos q, sin q)."""
     ms = [_sensor_motion(cm, q, dq, ddq)]
     trig = [_trig(j, q) for j in cm.steps]
     for j, cs in zip(cm.steps, trig, strict=True):
         i = j.q_index
         ms.append(_step_forward(ms[j.parent], j, q[i], dq[i], ddq[i], cs))
+    return ms, trig
+
+
+def _block_wrench(cm: _Compiled, q: F64, dq: F64, ddq: F64) -> F64:
+    nb = q.shape[1]
+    ms, trig = _motions(cm, q, dq, ddq)
     # body wrenches about each body origin, body frame
     fs: list[V3] = []
     ns: list[V3] = []

@@ -144,6 +144,8 @@ class Urdf:
     parent_joint: dict[str, str]
     #: child joint names by parent link name, in document order
     child_joints: dict[str, list[str]]
+    #: the document it was parsed from (UTF-8 text), for writing a modified copy
+    text: str = field(default="", repr=False, compare=False)
 
     def moving_joints(self) -> list[str]:
         """Names of the non-fixed joints, pre-order from the root (document order)."""
@@ -346,7 +348,15 @@ def parse_urdf(text: str | bytes, source: str = "URDF") -> Urdf:
     roots = [ln for ln in links if ln not in parent_joint]
     if len(roots) != 1:
         raise ModelError(f"{source}: links must form one tree, found roots {roots[:5]}")
-    urdf = Urdf(root_el.get("name", ""), links, joints, roots[0], parent_joint, child_joints)
+    urdf = Urdf(
+        root_el.get("name", ""),
+        links,
+        joints,
+        roots[0],
+        parent_joint,
+        child_joints,
+        data.decode("utf-8", errors="replace"),
+    )
     if len(urdf.descendants(roots[0])) != len(links) - 1:
         raise ModelError(f"{source}: the joints form a cycle")
     return urdf

@@ -150,6 +150,21 @@ def render(a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None) -> st
             "pos_pct_paper",
         )
         out += [md_table(ecols, errors.select(ecols).rows()), ""]
+    if a.identification is not None:
+        idf = a.identification
+        sf = idf.sessions[0]
+        out += [
+            "## Identification (--identify)",
+            "",
+            f"- {len(idf.fit.beta)} base parameters, {int(idf.fit.excited.sum())} excited by the "
+            f"data, on {idf.fit.n_frames} collision-free frames ({idf.rounds} rounds); details "
+            "in `robot_identified.md`, model in `robot_identified.urdf`",
+            "- collision-free residual RMS, nominal → identified: "
+            f"{sf.rms_nominal[0]:.4g} → {sf.rms_identified[0]:.4g} N, "
+            f"{sf.rms_nominal[1]:.4g} → {sf.rms_identified[1]:.4g} N·m",
+            f"- bias at mid-session {_vec(sf.bias_mid)}, drift {_vec(sf.drift)} per s",
+            "",
+        ]
     if a.warnings:
         out += ["## Warnings", ""] + [f"- {w}" for w in a.warnings] + [""]
     timing = ", ".join(f"{k} {v:.3f} s" for k, v in a.timings_s.items())

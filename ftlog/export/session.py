@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ftlog.export.identified import write_identification
 from ftlog.export.report import write_report
 from ftlog.export.rrd import write_rrd
 from ftlog.export.tables import (
@@ -17,8 +18,9 @@ from ftlog.pipeline import Analysis
 
 
 def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
-    """``events.csv``, ``errors.csv`` (with ground truth), ``frames.parquet``, ``report.md``
-    and ``session.rrd`` in ``out``; returns the paths written."""
+    """``events.csv``, ``errors.csv`` (with ground truth), ``frames.parquet``, ``report.md``,
+    ``robot_identified.{urdf,params.csv,md}`` (with ``--identify``) and ``session.rrd`` in
+    ``out``; returns the paths written."""
     written = []
     ev = events_frame(a)
     write_csv(ev, out / "events.csv")
@@ -29,6 +31,10 @@ def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
         written.append(out / "errors.csv")
     write_columns_parquet(frame_table(a), out / "frames.parquet")
     written.append(out / "frames.parquet")
+    if a.identification is not None:
+        paths, notes = write_identification(a.identification, out / "robot_identified.urdf")
+        written += paths
+        a.warnings.extend(notes)
     write_report(a, ev, err, out / "report.md")
     written.append(out / "report.md")
     if rrd:

@@ -126,6 +126,7 @@ def build_frames(
     gap_periods: float = 5.0,
     accel_window_s: float = 0.1,
     warnings: list[str] | None = None,
+    accel_order: int = 3,
 ) -> Frames:
     """Align the joint stream to the wrench clock and estimate accelerations.
 
@@ -140,6 +141,9 @@ def build_frames(
         Savitzky–Golay window, seconds.
     warnings : list of str, optional
         Appended to with one line per data problem.
+    accel_order : int
+        The filter's polynomial order (3, or 5 for less bias on fast motion at the price of
+        a longer window for the same noise).
     """
     warn = warnings if warnings is not None else []
     q_j, dq_j, has_v = joints.matrices(joint_names)
@@ -172,7 +176,7 @@ def build_frames(
     ddq = np.empty((n, nj))
     valid = np.zeros(n, bool)
     p_s = period_ns * 1e-9
-    window = _odd_window(accel_window_s, p_s, 3)
+    window = _odd_window(accel_window_s, p_s, accel_order)
     for a, b in segs:
         ts = tj[a:b]
         if b - a < 2:
@@ -187,15 +191,15 @@ def build_frames(
         tu = ts[0] + np.arange(n_u) * period_ns
         qu = _lerp(ts, q_j[a:b], tu)
         win = min(window, n_u - (1 - n_u % 2))
-        if win > 4:
-            acc = savgol_filter(qu, win, 3, deriv=2, delta=p_s, mode="interp", axis=0)
+        if win > accel_order + 1:
+            acc = savgol_filter(qu, win, accel_order, deriv=2, delta=p_s, mode="interp", axis=0)
         else:
             acc = np.zeros_like(qu)
         vel_u = None
         if not use_msg_v:
             vel_u = (
-                savgol_filter(qu, win, 3, deriv=1, delta=p_s, mode="interp", axis=0)
-                if win > 4
+                savgol_filter(qu, win, accel_order, deriv=1, delta=p_s, mode="interp", axis=0)
+                if win > accel_order + 1
                 else np.gradient(qu, p_s, axis=0)
                 if n_u > 1
                 else qu * 0
@@ -222,8 +226,10 @@ def build_frames(
             f"{n_out} wrench samples lie outside the joint states (before the first, "
             "after the last, or in a gap) and are not analyzed"
         )
-    coeffs = savgol_coeffs(window, 3, deriv=2, delta=p_s)
-    accel = AccelFilter(accel_window_s, 3, window, p_s, float(np.linalg.norm(coeffs)), 0.0)
+    coeffs = savgol_coeffs(window, accel_order, deriv=2, delta=p_s)
+    accel = AccelFilter(
+        accel_window_s, accel_order, window, p_s, float(np.linalg.norm(coeffs)), 0.0
+    )
     return Frames(
         list(joint_names),
         tw,

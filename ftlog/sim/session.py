@@ -58,6 +58,7 @@ class SessionSpec:
     mass_error: float = 0.0  # relative std of each link's mass in the generating robot
     com_error_m: float = 0.0  # std of each centre-of-mass coordinate, m
     seed: int = 0
+    robot_seed: int = 0  # draws the model error: one generating robot per value
     wrench_topic: str = "/ft_sensor/wrench"
     joints_topic: str = "/joint_states"
 
@@ -121,14 +122,26 @@ class _Physics:
             )
         self.model.gravity.linear = np.array([0.0, 0.0, -9.80665])
         if spec.mass_error or spec.com_error_m:
+            # the robot's own generator: every session of one robot_seed has the same robot
+            robot_rng = np.random.default_rng([spec.robot_seed, 0x0B07])
             for i in range(1, self.model.njoints):
                 ins = self.model.inertias[i]
                 if ins.mass <= 0:
                     continue
-                scale = max(0.5, 1.0 + rng.normal(0.0, spec.mass_error))
-                lever = ins.lever + rng.normal(0.0, spec.com_error_m, 3)
+                scale = max(0.5, 1.0 + robot_rng.normal(0.0, spec.mass_error))
+                lever = ins.lever + robot_rng.normal(0.0, spec.com_error_m, 3)
                 self.model.inertias[i] = pin.Inertia(ins.mass * scale, lever, ins.inertia * scale)
         self.data = self.model.createData()
+
+    def moving_params(self) -> dict[str, list[float]]:
+        """The generating robot's inertial parameters per moving joint (Pinocchio's dynamic
+        parameters: mass, first moment, inertia about the joint frame = the child link's)."""
+        m = self.model
+        return {
+            m.names[i]: [float(x) for x in m.inertias[i].toDynamicParameters()]
+            for i in range(1, m.njoints)
+            if m.joints[i].nq == 1  # not the free flyer
+        }
 
     def joint_index(self, names: list[str]) -> tuple[list[int], list[int]]:
         m = self.model
@@ -232,6 +245,9 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
         "seed": spec.seed,
         "contacts": [],
     }
+    if spec.mass_error or spec.com_error_m:
+        truth["robot_seed"] = spec.robot_seed
+        truth["robot_params"] = phys.moving_params()
     for i, c in enumerate(spec.contacts):
         tp = c.t_peak_s
         qp, _, _ = spec.trajectory.state(np.array([tp]))
