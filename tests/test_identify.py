@@ -315,3 +315,19 @@ def test_with_params_round_trip() -> None:
     model = build_model(parse_urdf(bundled_urdf("ur5_ft.urdf")), "ft_sensor")
     pi = model_params(model)
     assert np.allclose(model_params(with_params(model, pi)), pi, atol=1e-12)
+
+
+def test_a_session_that_barely_moves_warns_and_keeps_the_nominal(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Experiment 1 of the paper holds the arm still: nothing dynamic is excited."""
+    exp1 = ROOT / "fixtures" / "paper_exp1.mcap"
+    out = tmp_path / "r.urdf"
+    assert main(["identify", str(exp1), "--out", str(out), "-q"]) == 3
+    err = capsys.readouterr().err
+    assert "ftlog: warning: the motion excites the parameters poorly (condition number" in err
+    assert "base parameters not excited by the data (kept near nominal)" in err
+    ident, _ = identify_sessions([exp1], AnalyzeOptions())
+    assert not ident.fit.excited.any()
+    # what the data cannot tell stays at the nominal values
+    assert np.allclose(ident.pi, ident.pi_nominal, rtol=0.02, atol=1e-4)
