@@ -78,8 +78,12 @@ def options_key(options: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(options, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def _warm() -> None:
-    """Worker initializer: import what the analysis needs before the first session."""
+def _warm(threads: int | None = None) -> None:
+    """Worker initializer: share the cores out (``threads`` per worker for the libraries'
+    own pools: polars, BLAS), then import what the analysis needs before the first session."""
+    if threads is not None:
+        for var in ("POLARS_MAX_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+            os.environ.setdefault(var, str(threads))
     import rerun  # noqa: F401
 
     import ftlog.export.session
@@ -208,7 +212,10 @@ def run_batch(
         ctx = multiprocessing.get_context("forkserver" if sys.platform == "linux" else "spawn")
         # forkserver: a fresh interpreter per worker; forking a process whose thread pools
         # (polars, BLAS) are running can deadlock the child
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_warm)
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        pool = ProcessPoolExecutor(
+            max_workers=workers, mp_context=ctx, initializer=_warm, initargs=(threads,)
+        )
     try:
         todo: list[tuple[Path, str, str]] = []
         result = BatchResult()

@@ -7,7 +7,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,17 +28,13 @@ from ftlog.dynamics.model import RobotModel, build_model
 from ftlog.dynamics.rnea import link_poses, sensor_wrench
 from ftlog.dynamics.urdf import load_urdf, parse_urdf
 from ftlog.errors import AnalysisError, ModelError
-from ftlog.identify import (
-    Identification,
-    IdentifySettings,
-    identification_frames,
-    identified_bias,
-    identify_frames,
-)
 from ftlog.io.frames import Frames, build_frames
 from ftlog.io.recording import Recording
 from ftlog.io.session import read_session
 from ftlog.metrics.score import Score, load_truth, score
+
+if TYPE_CHECKING:
+    from ftlog.identify import Identification
 
 F64 = NDArray[np.float64]
 Progress = Callable[[str], None]
@@ -295,6 +291,8 @@ def analyze(
     timings["read"] = time.perf_counter() - t0
     ident = None
     if opts.identify:
+        from ftlog.identify import IdentifySettings, identification_frames, identify_frames
+
         t_id = time.perf_counter()
         say("identifying the robot on the session itself")
         settings = IdentifySettings(detection=opts.detection, free_margin_s=opts.free_margin_s)
@@ -328,6 +326,8 @@ def analyze(
     else:
         wins = split_windows(rest_windows(frames.t_ns, frames.dq, frames.ddq, v), frames.t_ns)
         if ident is not None and not wins:
+            from ftlog.identify import identified_bias
+
             bias = identified_bias(ident, frames.t_ns)
         else:
             bias = estimate_bias(frames.t_ns, ext, wins, opts.bias_mode, v)

@@ -6,6 +6,7 @@ import hashlib
 import shutil
 from pathlib import Path
 
+import numpy as np
 import polars as pl
 import pytest
 
@@ -192,3 +193,16 @@ def test_copied_input_never_written(tmp_path: Path) -> None:
     shutil.copy(MOVING, src)
     src.chmod(0o444)  # read-only: analysis must still work
     assert main(["analyze", str(src), "--out", str(tmp_path / "o"), "-q", "--no-rrd"]) == 0
+
+
+def test_rrd_quaternions_equal_scipy() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from ftlog.export.rrd import quat_xyzw
+
+    r = Rotation.random(2000, random_state=3)
+    q = quat_xyzw(r.as_matrix())
+    ref = r.as_quat()
+    assert np.allclose(np.abs(np.sum(q * ref, axis=1)), 1.0, atol=1e-12)  # q and -q agree
+    half_turns = np.array([np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1])])
+    assert np.allclose(Rotation.from_quat(quat_xyzw(half_turns)).as_matrix(), half_turns)

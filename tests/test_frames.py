@@ -65,3 +65,22 @@ def test_missing_joint_is_an_error() -> None:
     ws, js, _ = _streams(t, np.zeros((10, 1)), None, t)
     with pytest.raises(Exception, match="has no state for URDF joints elbow"):
         build_frames(ws, js, ["j0", "elbow"])
+
+
+def test_savgol_equals_scipy() -> None:
+    """ftlog's numpy Savitzky–Golay (no scipy.signal import per process) is scipy's."""
+    from scipy.signal import savgol_coeffs as sc
+    from scipy.signal import savgol_filter as sf
+
+    from ftlog.io.savgol import savgol_coeffs, savgol_filter
+
+    rng = np.random.default_rng(0)
+    for window in (5, 7, 31, 75):
+        for order in (o for o in (2, 3, 5) if o < window):
+            for deriv in (0, 1, 2):
+                x = np.cumsum(rng.normal(size=(300, 3)), axis=0)
+                ours = savgol_filter(x, window, order, deriv, 0.002)
+                ref = sf(x, window, order, deriv=deriv, delta=0.002, mode="interp", axis=0)
+                assert np.allclose(ours, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+                ref_c = sc(window, order, deriv=deriv, delta=0.002)[::-1]
+                assert np.allclose(savgol_coeffs(window, order, deriv, 0.002), ref_c, rtol=1e-9)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
 
 F64 = NDArray[np.float64]
 
@@ -147,6 +146,8 @@ def nearest_consistent(
     -------
     ndarray, shape (10 B,)
     """
+    from scipy.optimize import least_squares  # 0.3 s of import: only identification needs it
+
     nb = len(pi0) // 10
     inv_scale = weight / np.maximum(pi_scale, 1e-12)
     a = info_sqrt @ t_map

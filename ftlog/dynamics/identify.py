@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from ftlog.dynamics.model import RobotModel
@@ -77,7 +76,7 @@ def base_structure(model: RobotModel, n_states: int = 64, seed: int = 0) -> Stru
     norms = np.linalg.norm(a, axis=0)
     live = norms > 1e-12 * max(float(norms.max()), 1.0)
     scaled = np.where(live, a / np.where(live, norms, 1.0), 0.0)
-    r = scipy.linalg.qr(scaled, mode="r")[0]
+    r = np.linalg.qr(scaled, mode="r")
     diag = np.abs(np.diag(r))
     indep = np.flatnonzero(live & (diag > 1e-8))
     dep = np.setdiff1d(np.arange(a.shape[1]), indep)

@@ -6,8 +6,9 @@ call per sample. Entities:
 - ``robot/<link>``: each link's pose in the sensor frame over time (decimated to
   ``pose_hz``), with its skeleton (segments to its child joints) and its collision
   primitives as static geometry.
-- ``wrench/{measured,predicted,external}/<axis>``: the six components, SI units
-  (decimated outside the events for long sessions, see :func:`write_rrd`).
+- ``wrench/{measured,predicted,external}``: the six components as six named series of one
+  entity (``fx_n`` … ``mz_nm``), SI units (decimated outside the events for long sessions,
+  see :func:`write_rrd`).
 - ``wrench/external/norm`` with ``wrench/threshold/{on,off}``: the detection signal.
 - ``events``: one text log entry per event; ``contact/<id>``: at each event's peak the
   force arrow at the estimated point (0.002 m per N) and its lines of action.
@@ -18,7 +19,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ftlog.contact.geometry import skeleton
 from ftlog.dynamics.rnea import link_poses
@@ -29,6 +29,41 @@ from ftlog.pipeline import Analysis, EventResult
 AXES = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 ARROW_M_PER_N = 0.002
 TIMELINE = "time"
+
+
+def quat_xyzw(r: np.ndarray) -> np.ndarray:
+    """Unit quaternions (N, 4), x y z w (rerun's order), of rotation matrices (N, 3, 3).
+
+    Shepperd's method: the largest of w², x², y², z² picks the formula, so no branch
+    divides by a small number."""
+    r = np.asarray(r, dtype=np.float64)
+    tr = r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2]
+    cand = np.stack((tr, r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]), axis=1)
+    k = np.argmax(cand, axis=1)
+    q = np.empty((len(r), 4))
+    # w largest
+    s = np.sqrt(np.maximum(1.0 + tr, 1e-300)) * 2.0
+    q_w = np.stack(
+        ((r[:, 2, 1] - r[:, 1, 2]) / s, (r[:, 0, 2] - r[:, 2, 0]) / s,
+         (r[:, 1, 0] - r[:, 0, 1]) / s, 0.25 * s), axis=1)  # fmt: skip
+    # x, y, z largest
+    sx = np.sqrt(np.maximum(1.0 + r[:, 0, 0] - r[:, 1, 1] - r[:, 2, 2], 1e-300)) * 2.0
+    q_x = np.stack(
+        (0.25 * sx, (r[:, 0, 1] + r[:, 1, 0]) / sx, (r[:, 0, 2] + r[:, 2, 0]) / sx,
+         (r[:, 2, 1] - r[:, 1, 2]) / sx), axis=1)  # fmt: skip
+    sy = np.sqrt(np.maximum(1.0 + r[:, 1, 1] - r[:, 0, 0] - r[:, 2, 2], 1e-300)) * 2.0
+    q_y = np.stack(
+        ((r[:, 0, 1] + r[:, 1, 0]) / sy, 0.25 * sy, (r[:, 1, 2] + r[:, 2, 1]) / sy,
+         (r[:, 0, 2] - r[:, 2, 0]) / sy), axis=1)  # fmt: skip
+    sz = np.sqrt(np.maximum(1.0 + r[:, 2, 2] - r[:, 0, 0] - r[:, 1, 1], 1e-300)) * 2.0
+    q_z = np.stack(
+        ((r[:, 0, 2] + r[:, 2, 0]) / sz, (r[:, 1, 2] + r[:, 2, 1]) / sz, 0.25 * sz,
+         (r[:, 1, 0] - r[:, 0, 1]) / sz), axis=1)  # fmt: skip
+    for i, qi in enumerate((q_w, q_x, q_y, q_z)):
+        sel = k == i
+        q[sel] = qi[sel]
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return q
 
 
 def _series_rows(a: Analysis, max_points: int) -> np.ndarray:
@@ -63,24 +98,26 @@ def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0, max_points: int = 
         rec.save(tmp)
         t_s = fr.t_ns.astype(np.float64) * 1e-9
         keep = _series_rows(a, max_points)
+        t_ns_keep = fr.t_ns[keep].astype("datetime64[ns]")
         for name, arr in (
             ("measured", fr.wrench),
             ("predicted", a.predicted),
             ("external", a.external),
         ):
-            for i, ax in enumerate(AXES):
-                col = arr[keep, i]
-                ok = np.isfinite(col)
-                rr.send_columns(
-                    f"wrench/{name}/{ax}",
-                    indexes=[rr.TimeColumn(TIMELINE, timestamp=t_s[keep][ok])],
-                    columns=rr.Scalars.columns(scalars=col[ok]),
-                    recording=rec,
-                )
+            # one entity, six series: one time column and one call instead of six
+            rows = arr[keep]
+            ok = np.isfinite(rows).all(axis=1)
+            rr.log(f"wrench/{name}", rr.SeriesLines(names=list(AXES)), static=True, recording=rec)
+            rr.send_columns(
+                f"wrench/{name}",
+                indexes=[rr.TimeColumn(TIMELINE, timestamp=t_ns_keep[ok])],
+                columns=rr.Scalars.columns(scalars=rows[ok]),
+                recording=rec,
+            )
             rec.flush()
         rr.send_columns(
             "wrench/external/norm",
-            indexes=[rr.TimeColumn(TIMELINE, timestamp=t_s[keep])],
+            indexes=[rr.TimeColumn(TIMELINE, timestamp=t_ns_keep)],
             columns=rr.Scalars.columns(scalars=a.magnitude[keep]),
             recording=rec,
         )
@@ -107,7 +144,7 @@ def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0, max_points: int = 
             for k, g in enumerate(urdf.links[ln].collisions):
                 ent = f"robot/{ln}/collision_{k}"
                 tr = g.link_T_geom.translation
-                quat = Rotation.from_matrix(g.link_T_geom.rotation).as_quat()  # x, y, z, w
+                quat = quat_xyzw(g.link_T_geom.rotation[None])[0]  # x, y, z, w
                 if g.kind == "box":
                     rr.log(
                         ent,
@@ -139,7 +176,7 @@ def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0, max_points: int = 
             poses = link_poses(a.model, fr.q[sel], links)
             pt = rr.TimeColumn(TIMELINE, timestamp=t_s[sel])
             for ln, (r, p) in poses.items():
-                quat = Rotation.from_matrix(r).as_quat()  # x, y, z, w: rerun's order
+                quat = quat_xyzw(r)  # x, y, z, w: rerun's order
                 rr.send_columns(
                     f"robot/{ln}",
                     indexes=[pt],

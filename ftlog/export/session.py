@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ftlog.export.identified import write_identification
 from ftlog.export.report import write_report
 from ftlog.export.rrd import write_rrd
 from ftlog.export.tables import (
@@ -32,6 +31,8 @@ def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
     write_columns_parquet(frame_table(a), out / "frames.parquet")
     written.append(out / "frames.parquet")
     if a.identification is not None:
+        from ftlog.export.identified import write_identification
+
         paths, notes = write_identification(a.identification, out / "robot_identified.urdf")
         written += paths
         a.warnings.extend(notes)

@@ -158,7 +158,15 @@ def write_columns_parquet(cols: dict[str, Any], path: Path, rows: int = 262_144)
 
     n = len(next(iter(cols.values())))
     schema = pa.schema([(k, pa.from_numpy_dtype(np.asarray(v).dtype)) for k, v in cols.items()])
-    with atomic_path(path) as tmp, pq.ParquetWriter(tmp, schema, compression="zstd") as w:
+    # no dictionaries (measured values are all distinct: trying one costs 6× the write) and
+    # byte-stream-split numbers (zstd then finds the slowly changing high bytes: 20 % smaller)
+    split = [k for k, v in cols.items() if np.asarray(v).dtype.kind in "fi"]
+    with (
+        atomic_path(path) as tmp,
+        pq.ParquetWriter(
+            tmp, schema, compression="zstd", use_dictionary=False, use_byte_stream_split=split
+        ) as w,
+    ):
         for s in range(0, max(n, 1), rows):
             batch = pa.record_batch(
                 [pa.array(np.ascontiguousarray(v[s : s + rows])) for v in cols.values()],

@@ -22,10 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 import polars as pl
 from numpy.typing import NDArray
-from scipy.signal import savgol_coeffs, savgol_filter
 
 from ftlog.errors import ReaderError
 from ftlog.io.recording import JointStream, WrenchStream
+from ftlog.io.savgol import savgol_coeffs, savgol_filter
 
 WRENCH_COLS = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 
@@ -192,13 +192,13 @@ def build_frames(
         qu = _lerp(ts, q_j[a:b], tu)
         win = min(window, n_u - (1 - n_u % 2))
         if win > accel_order + 1:
-            acc = savgol_filter(qu, win, accel_order, deriv=2, delta=p_s, mode="interp", axis=0)
+            acc = savgol_filter(qu, win, accel_order, deriv=2, delta=p_s)
         else:
             acc = np.zeros_like(qu)
         vel_u = None
         if not use_msg_v:
             vel_u = (
-                savgol_filter(qu, win, accel_order, deriv=1, delta=p_s, mode="interp", axis=0)
+                savgol_filter(qu, win, accel_order, deriv=1, delta=p_s)
                 if win > accel_order + 1
                 else np.gradient(qu, p_s, axis=0)
                 if n_u > 1

@@ -1,0 +1,63 @@
+"""Savitzky–Golay filtering in numpy alone (``scipy.signal`` costs 0.6 s of import per process).
+
+Equal to ``scipy.signal.savgol_filter(x, window, order, deriv, delta, mode="interp", axis=0)``
+(a test holds them to 1e-9): a least-squares polynomial of ``order`` through each centred
+window of ``window`` samples, its ``deriv``-th derivative at the centre; the first and last
+``window // 2`` samples take the derivative of the polynomial through the first or last
+window at their own position.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+F64 = NDArray[np.float64]
+
+
+def _eval_rows(window: int, order: int, deriv: int, delta: float, at: F64) -> F64:
+    """Filter rows (len(at), window): the ``deriv``-th derivative, at offsets ``at`` (samples
+    from the window's centre), of the least-squares polynomial through a window."""
+    half = window // 2
+    scale = float(max(half, 1))
+    u = (np.arange(window) - half) / scale  # scaled for conditioning
+    pinv = np.linalg.pinv(np.vander(u, order + 1, increasing=True))  # (order+1, window)
+    out = np.zeros((len(at), window))
+    for m in range(deriv, order + 1):
+        fac = math.factorial(m) / math.factorial(m - deriv)
+        out += np.outer(fac * (np.asarray(at) / scale) ** (m - deriv), pinv[m])
+    return out / (scale * delta) ** deriv
+
+
+def savgol_coeffs(window: int, order: int, deriv: int = 0, delta: float = 1.0) -> F64:
+    """The centred filter's weights (window,), in sample order (not reversed for
+    convolution)."""
+    out: F64 = _eval_rows(window, order, deriv, delta, np.zeros(1))[0]
+    return out
+
+
+def savgol_filter(x: F64, window: int, order: int, deriv: int = 0, delta: float = 1.0) -> F64:
+    """Filter ``x`` (N, …) along axis 0; ``window`` odd, ``order < window`` and ``N >= window``.
+
+    Returns
+    -------
+    ndarray, shape of ``x``
+    """
+    x = np.asarray(x, dtype=np.float64)
+    n = x.shape[0]
+    if window % 2 != 1 or order >= window or n < window:
+        raise ValueError(f"savgol: window {window}, order {order}, {n} samples")
+    half = window // 2
+    c = savgol_coeffs(window, order, deriv, delta)
+    out = np.empty_like(x)
+    inner = out[half : n - half]
+    inner[...] = c[0] * x[: n - 2 * half]
+    for k in range(1, window):  # one axpy per tap: no (N, window) temporary
+        inner += c[k] * x[k : n - 2 * half + k]
+    edge = _eval_rows(window, order, deriv, delta, np.arange(-half, 0, dtype=np.float64))
+    out[:half] = np.tensordot(edge, x[:window], axes=(1, 0))
+    tail = _eval_rows(window, order, deriv, delta, np.arange(1, half + 1, dtype=np.float64))
+    out[n - half :] = np.tensordot(tail, x[n - window :], axes=(1, 0))
+    return out
