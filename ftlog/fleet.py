@@ -90,6 +90,10 @@ def _warm(threads: int | None = None) -> None:
     import ftlog.pipeline  # noqa: F401
 
 
+def _noop() -> None:
+    """A task that only makes the pool start a worker."""
+
+
 def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str, Any]:
     """Analyze one session into ``out_dir`` and return its summary (never raises for a bad
     session: the error is in the summary)."""
@@ -216,6 +220,10 @@ def run_batch(
         pool = ProcessPoolExecutor(
             max_workers=workers, mp_context=ctx, initializer=_warm, initargs=(threads,)
         )
+        # the pool spawns a worker per submitted task: start them all now, so that their
+        # start-up (interpreter, imports) overlaps the hashing below
+        for _ in range(workers):
+            pool.submit(_noop)
     try:
         todo: list[tuple[Path, str, str]] = []
         result = BatchResult()
