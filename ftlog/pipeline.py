@@ -173,8 +173,10 @@ def _unit_checks(model: RobotModel, frames: Frames, pred: F64) -> list[str]:
     out = []
     ok = frames.valid & np.isfinite(pred).all(axis=1)
     if ok.sum() > 100:
-        fm = np.linalg.norm(frames.wrench[ok, :3], axis=1)
-        fp = np.linalg.norm(pred[ok, :3], axis=1)
+        idx = np.flatnonzero(ok)
+        idx = idx[:: max(1, -(-len(idx) // 200_000))]  # medians need no more rows
+        fm = np.linalg.norm(frames.wrench[idx, :3], axis=1)
+        fp = np.linalg.norm(pred[idx, :3], axis=1)
         ratio = float(np.median(fm)) / max(float(np.median(fp)), 1e-9)
         if float(np.median(fp)) > 1.0 and not 0.2 < ratio < 5.0:
             unit = (

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ftlog.contact.localize import LocalizeSettings, fit_point, localize, skew
+from ftlog.contact.localize import LocalizeSettings, fit_point, fit_points, localize, skew
 from ftlog.dynamics.model import build_model
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import parse_urdf
@@ -34,6 +34,23 @@ def test_exact_point_in_a_moving_frame() -> None:
     got, resid, cond, _sigma = fit_point(force, _lines(p, rot, trans, force), rot, trans, 0.2, 0.01)
     np.testing.assert_allclose(got, p, atol=1e-10)
     assert resid < 1e-10 and cond > 0.01
+
+
+def test_batch_over_bodies_equals_one_at_a_time() -> None:
+    rng = np.random.default_rng(4)
+    k, nb = 40, 5
+    force = rng.normal(size=(k, 3)) * 5 + [0, 0, 50]
+    moment = rng.normal(size=(k, 3))
+    rots = Rotation.random(nb * k, random_state=2).as_matrix().reshape(nb, k, 3, 3)
+    trans = rng.normal(size=(nb, k, 3)) * 0.3
+    ps, res, conds, sig = fit_points(force, moment, rots, trans, 0.2, 0.01)
+    for b in range(nb):
+        p, r, c, s = fit_point(force, moment, rots[b], trans[b], 0.2, 0.01)
+        np.testing.assert_allclose(ps[b], p, rtol=1e-12)
+        np.testing.assert_allclose([res[b], conds[b], sig[b]], [r, c, s], rtol=1e-12)
+    # each body alone through the batch: the same as in company
+    p0, *_ = fit_points(force, moment, rots[:1], trans[:1], 0.2, 0.01)
+    np.testing.assert_allclose(p0[0], ps[0], rtol=1e-12)
 
 
 def test_parallel_lines_are_ill_conditioned() -> None:

@@ -143,49 +143,96 @@ def fit_point(
     sigma_m : float
         Largest standard deviation of ``p`` (from the weighted fit's covariance).
     """
-    fn = np.linalg.norm(force, axis=1)
-    a = -skew(force) @ rot  # (K, 3, 3)
-    b = moment - np.cross(trans, force)
-    a_n = a / fn[:, None, None]
-    b_n = b / fn[:, None]
+    p, resid, cond, sigma = fit_points(
+        force, moment, rot[None], trans[None], sigma_f, sigma_m, iterations
+    )
+    return p[0], float(resid[0]), float(cond[0]), float(sigma[0])
 
-    def solve(aa: F64, bb: F64) -> tuple[F64, F64]:
-        """Least squares through the 3×3 normal equations (K frames at once)."""
-        ata = np.einsum("kij,kil->jl", aa, aa)
-        atb = np.einsum("kij,ki->j", aa, bb)
-        sol = np.linalg.lstsq(ata, atb, rcond=None)[0]  # minimum norm when singular
-        return sol, ata
 
+def _solve3(ata: F64, atb: F64) -> F64:
+    """Minimum-norm solutions of B 3×3 systems (B, 3, 3) @ x = (B, 3)."""
     try:
-        p, ata_n = solve(a_n, b_n)
+        sol = np.asarray(np.linalg.solve(ata, atb[..., None])[..., 0], np.float64)
+        if np.isfinite(sol).all() and np.linalg.cond(ata).max() < 1e12:
+            return sol
     except np.linalg.LinAlgError:
-        return np.full(3, np.nan), float("inf"), 0.0, float("inf")
+        pass
+    out = np.empty(atb.shape)
+    for i in range(len(ata)):  # B is the number of bodies (a handful), never frames
+        out[i] = np.linalg.lstsq(ata[i], atb[i], rcond=None)[0]
+    return out
+
+
+def fit_points(
+    force: F64,
+    moment: F64,
+    rot: F64,
+    trans: F64,
+    sigma_f: float,
+    sigma_m: float,
+    iterations: int = 3,
+) -> tuple[F64, F64, F64, F64]:
+    """:func:`fit_point` for B candidate frames at once (the same lines of action).
+
+    Parameters
+    ----------
+    force, moment : ndarray, shape (K, 3)
+    rot, trans : ndarray, shapes (B, K, 3, 3) and (B, K, 3)
+        ``sensor_T_frame`` per candidate and frame.
+
+    Returns
+    -------
+    p : ndarray, shape (B, 3)
+    residual_m, cond, sigma_m : ndarray, shape (B,)
+    """
+    nb, k = rot.shape[0], len(force)
+    fn = np.linalg.norm(force, axis=1)
+    a = np.einsum("kij,bkjl->bkil", -skew(force), rot)  # (B, K, 3, 3)
+    b = moment[None] - np.cross(trans, force[None])  # (B, K, 3)
+    a_n = a / fn[None, :, None, None]
+    b_n = b / fn[None, :, None]
+
+    def normal(aa: F64, bb: F64) -> tuple[F64, F64]:
+        return np.einsum("bkij,bkil->bjl", aa, aa), np.einsum("bkij,bki->bj", aa, bb)
+
+    ata_n, atb = normal(a_n, b_n)
+    try:
+        p = _solve3(ata_n, atb)
+    except np.linalg.LinAlgError:
+        nan = np.full(nb, np.nan)
+        return np.full((nb, 3), np.nan), np.full(nb, np.inf), np.zeros(nb), nan
     sm = max(sigma_m, 1e-9)
     aw, bw, ata = a_n, b_n, ata_n
+    eye = np.eye(3)
     for _ in range(iterations):
-        pk = np.einsum("kij,j->ki", rot, p) + trans
-        n2 = np.sum(pk * pk, axis=1)
-        u = pk / np.sqrt(np.maximum(n2, 1e-18))[:, None]
+        pk = np.einsum("bkij,bj->bki", rot, p) + trans
+        n2 = np.sum(pk * pk, axis=2)
+        u = pk / np.sqrt(np.maximum(n2, 1e-18))[..., None]
         w_par = 1.0 / sm
         w_perp = 1.0 / np.sqrt(sm**2 + sigma_f**2 * n2)
-        w = w_perp[:, None, None] * np.eye(3)[None] + (w_par - w_perp)[:, None, None] * (
-            u[:, :, None] * u[:, None, :]
+        w = w_perp[..., None, None] * eye + (w_par - w_perp)[..., None, None] * (
+            u[..., :, None] * u[..., None, :]
         )
         aw = w @ a
-        bw = np.einsum("kij,kj->ki", w, b)
+        bw = np.einsum("bkij,bkj->bki", w, b)
+        ata, atb = normal(aw, bw)
         try:
-            p, ata = solve(aw, bw)
+            p = _solve3(ata, atb)
         except np.linalg.LinAlgError:
             break
-    k = len(force)
-    r = np.einsum("kij,j->ki", a_n, p) - b_n
-    resid = float(np.sqrt(np.sum(r**2) / k))
-    ev = np.linalg.eigvalsh(ata_n)
-    cond = float(np.sqrt(max(ev[0], 0.0) / ev[-1])) if ev[-1] > 0 else 0.0
-    rw = np.einsum("kij,j->ki", aw, p) - bw
+    r = np.einsum("bkij,bj->bki", a_n, p) - b_n
+    resid = np.sqrt(np.sum(r**2, axis=(1, 2)) / k)
+    ev = np.linalg.eigvalsh(ata_n)  # (B, 3), ascending
+    cond = np.where(
+        ev[:, -1] > 0,
+        np.sqrt(np.maximum(ev[:, 0], 0.0) / np.where(ev[:, -1] > 0, ev[:, -1], 1.0)),
+        0.0,
+    )
+    rw = np.einsum("bkij,bj->bki", aw, p) - bw
     dof = max(1, 2 * k - 3)
-    cov = np.linalg.pinv(ata) * max(1.0, float(np.sum(rw**2)) / dof)
-    sigma = float(np.sqrt(max(np.linalg.eigvalsh(cov).max(), 0.0)))
+    scale = np.maximum(1.0, np.sum(rw**2, axis=(1, 2)) / dof)
+    cov = np.linalg.pinv(ata) * scale[:, None, None]
+    sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(cov).max(axis=1), 0.0))
     return p, resid, cond, sigma
 
 
@@ -296,9 +343,11 @@ def localize(
     qs = np.concatenate((q[use], q[[peak]]))
     poses = body_poses(model, qs, bodies)
     cands: list[Candidate] = []
-    for b in bodies:
-        r, t = poses[b]
-        p, resid, cond, sigma = fit_point(force[use], moment[use], r[:-1], t[:-1], sigma_f, sigma_m)
+    rs = np.stack([np.broadcast_to(poses[b][0][:-1], (use.size, 3, 3)) for b in bodies])
+    ts = np.stack([poses[b][1][:-1] for b in bodies])
+    ps, resids, conds, sigmas = fit_points(force[use], moment[use], rs, ts, sigma_f, sigma_m)
+    for i, b in enumerate(bodies):
+        p, resid, cond, sigma = ps[i], float(resids[i]), float(conds[i]), float(sigmas[i])
         link, dist = _nearest_link(model, b, p)
         pose = model.bodies[b].body_T_link[link]
         p_l = pose.rotation.T @ (p - pose.translation)

@@ -127,9 +127,11 @@ def estimate_bias(
             "no rest window found: the bias is the median residual of the whole "
             "session (give a tare window with --bias-window)"
         )
+        idx = np.flatnonzero(ok)
+        idx = idx[:: max(1, -(-len(idx) // 200_000))]  # a median needs no more rows
         return BiasEstimate(
             [(int(t_ns[0]), int(t_ns[-1]) + 1)],
-            np.median(residual[ok], axis=0)[None],
+            np.median(residual[idx], axis=0)[None],
             "median",
             notes,
         )

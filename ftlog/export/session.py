@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from ftlog.export.report import write_report
@@ -21,6 +22,19 @@ def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
     ``robot_identified.{urdf,params.csv,md}`` (with ``--identify``) and ``session.rrd`` in
     ``out``; returns the paths written."""
     written = []
+    out.mkdir(parents=True, exist_ok=True)
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftlog-parquet") as pool:
+        # the frame table is encoded and compressed on another thread (pyarrow lets go of
+        # the interpreter) while the rest, the rerun recording above all, is written here
+        table = pool.submit(write_columns_parquet, frame_table(a), out / "frames.parquet")
+        written += _write_rest(a, out, rrd)
+        table.result()
+    written.insert(1, out / "frames.parquet")
+    return written
+
+
+def _write_rest(a: Analysis, out: Path, rrd: bool) -> list[Path]:
+    written = []
     ev = events_frame(a)
     write_csv(ev, out / "events.csv")
     written.append(out / "events.csv")
@@ -28,8 +42,6 @@ def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
     if err is not None:
         write_csv(err, out / "errors.csv")
         written.append(out / "errors.csv")
-    write_columns_parquet(frame_table(a), out / "frames.parquet")
-    written.append(out / "frames.parquet")
     if a.identification is not None:
         from ftlog.export.identified import write_identification
 

@@ -227,7 +227,7 @@ def decode_batch(batch: Batch | list[Batch], kind: str, encoding: str) -> Decode
     vals: list[list[F64]] = []
 
     def layout_index(lay: Layout) -> int:
-        key = (lay.frame_id, lay.names, tuple(k for _, k in lay.arrays))
+        key = _layout_key(lay)
         if key not in keys:
             keys[key] = len(layouts)
             layouts.append(lay)
@@ -312,12 +312,31 @@ def decode_batch(batch: Batch | list[Batch], kind: str, encoding: str) -> Decode
     return Decoded(stamp, ok, lid, layouts, vals)
 
 
+def _layout_key(lay: Layout) -> tuple[object, ...]:
+    return (lay.frame_id, lay.names, tuple(k for _, k in lay.arrays))
+
+
 def combine(parts: list[Decoded]) -> Decoded:
     """Concatenate the results of :func:`decode_batch` on consecutive batches (layouts that
     are the same in several parts are merged)."""
     if len(parts) == 1:
         return parts[0]
     n = sum(len(p.stamp_ns) for p in parts)
+    first = parts[0].layouts[0] if parts[0].layouts else None
+    if first is not None and all(
+        len(p.layouts) == 1
+        and _layout_key(p.layouts[0]) == _layout_key(first)
+        and bool((p.layout_id == 0).all())
+        for p in parts
+    ):
+        # the common case: one layout throughout, every row decoded: plain concatenation
+        return Decoded(
+            np.concatenate([p.stamp_ns for p in parts]),
+            np.concatenate([p.ok for p in parts]),
+            np.zeros(n, np.int64),
+            [first],
+            [[np.concatenate([p.values[0][a] for p in parts]) for a in range(len(first.arrays))]],
+        )
     layouts: list[Layout] = []
     keys: dict[tuple[object, ...], int] = {}
     lid = np.full(n, -1, np.int64)
@@ -326,7 +345,7 @@ def combine(parts: list[Decoded]) -> Decoded:
     for p in parts:
         m = len(p.stamp_ns)
         for li, lay in enumerate(p.layouts):
-            key = (lay.frame_id, lay.names, tuple(k for _, k in lay.arrays))
+            key = _layout_key(lay)
             if key not in keys:
                 keys[key] = len(layouts)
                 layouts.append(lay)

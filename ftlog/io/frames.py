@@ -89,7 +89,31 @@ class Frames:
         return cols
 
 
-INTERP_BLOCK = 131_072
+INTERP_BLOCK = 16_384  # rows per block: the temporaries stay in the cache
+
+
+def _weights(
+    t: NDArray[np.int64] | NDArray[np.float64],
+    t_out: NDArray[np.int64],
+    period: float | None = None,
+) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+    """Interpolation indices ``k`` and weights ``w`` (len(t_out),): ``y(t_out) = y[k-1] (1-w)
+    + y[k] w``. A uniform ``t`` (``period`` given) needs no search."""
+    if period is not None:
+        k = np.floor((t_out - t[0]) / period).astype(np.intp) + 1
+        np.clip(k, 1, len(t) - 1, out=k)
+    else:
+        k = np.clip(np.searchsorted(t, t_out, side="right"), 1, len(t) - 1)
+    w = (t_out - t[k - 1]) / (t[k] - t[k - 1]).astype(np.float64)
+    return k, w
+
+
+def _apply(
+    y: NDArray[np.float64], k: NDArray[np.intp], w: NDArray[np.float64], out: NDArray[np.float64]
+) -> None:
+    """``out = y[k-1] (1-w) + y[k] w`` for the rows of ``y`` (M, J), into ``out`` (n, J)."""
+    np.multiply(y[k - 1], (1.0 - w)[:, None], out=out)
+    out += y[k] * w[:, None]
 
 
 def _lerp(
@@ -100,10 +124,8 @@ def _lerp(
     assert y is not None
     if len(t) < 2:
         return np.repeat(y[:1], len(t_out), axis=0)
-    k = np.clip(np.searchsorted(t, t_out, side="right"), 1, len(t) - 1)
-    w = ((t_out - t[k - 1]) / (t[k] - t[k - 1]).astype(np.float64))[:, None]
-    out: NDArray[np.float64] = y[k - 1] * (1.0 - w)
-    out += y[k] * w
+    out = np.empty((len(t_out), y.shape[1]))
+    _apply(y, *_weights(t, t_out), out)
     return out
 
 
@@ -189,15 +211,18 @@ def build_frames(
         # the filter works on a uniform grid at the median period
         n_u = int((ts[-1] - ts[0]) // period_ns) + 1
         tu = ts[0] + np.arange(n_u) * period_ns
-        qu = _lerp(ts, q_j[a:b], tu)
+        qu = np.empty((n_u, nj))
+        for u0 in range(0, n_u, INTERP_BLOCK):
+            u1 = min(n_u, u0 + INTERP_BLOCK)
+            _apply(q_j[a:b], *_weights(ts, tu[u0:u1]), qu[u0:u1])
         win = min(window, n_u - (1 - n_u % 2))
         if win > accel_order + 1:
             acc = savgol_filter(qu, win, accel_order, deriv=2, delta=p_s)
         else:
             acc = np.zeros_like(qu)
-        vel_u = None
+        vel_u: NDArray[np.float64] | None = None
         if not use_msg_v:
-            vel_u = (
+            vel_u = np.asarray(
                 savgol_filter(qu, win, accel_order, deriv=1, delta=p_s)
                 if win > accel_order + 1
                 else np.gradient(qu, p_s, axis=0)
@@ -208,9 +233,25 @@ def build_frames(
         for s0 in range(lo, hi, INTERP_BLOCK):
             s1 = min(hi, s0 + INTERP_BLOCK)
             t_blk = tw[s0:s1]
-            q[s0:s1] = _lerp(ts, q_j[a:b], t_blk)
-            ddq[s0:s1] = _lerp(tu, acc, t_blk)
-            dq[s0:s1] = _lerp(ts, dq_j[a:b], t_blk) if use_msg_v else _lerp(tu, vel_u, t_blk)
+            if b - a > 1:
+                kj, wj = _weights(ts, t_blk)
+                _apply(q_j[a:b], kj, wj, q[s0:s1])
+                if use_msg_v:
+                    _apply(dq_j[a:b], kj, wj, dq[s0:s1])
+            else:
+                q[s0:s1] = q_j[a]
+                dq[s0:s1] = dq_j[a]
+            if n_u > 1:
+                ku, wu = _weights(tu, t_blk, period_ns)
+                _apply(acc, ku, wu, ddq[s0:s1])
+                if not use_msg_v:
+                    assert vel_u is not None
+                    _apply(vel_u, ku, wu, dq[s0:s1])
+            else:
+                ddq[s0:s1] = acc[0]
+                if not use_msg_v:
+                    assert vel_u is not None
+                    dq[s0:s1] = vel_u[0]
         valid[sel] = True
     q[~valid] = np.nan
     dq[~valid] = np.nan

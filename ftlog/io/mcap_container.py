@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import mmap
 import struct
+import threading
 import zlib
 from collections.abc import Callable, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,6 +41,8 @@ MAX_RECORD = 512 * 1024 * 1024
 MAX_CHUNK = 512 * 1024 * 1024
 #: The largest compression ratio accepted for a chunk (real recordings are below 20).
 MAX_RATIO = 1000
+#: Chunks up to this size are decompressed one ahead (memory: two chunks at once).
+READ_AHEAD_MAX = 64 * 1024 * 1024
 
 
 class McapFormatError(ReaderError):
@@ -131,32 +135,67 @@ class _Cur:
         return out
 
 
-_ZSTD: Any = None
+_LOCAL = threading.local()  # one zstd decompressor per thread (they are not thread-safe)
 
 
 def _decompress(kind: str, data: memoryview, size: int) -> NDArray[np.uint8]:
     """Decompress a chunk's records; never more than ``size`` bytes are produced."""
-    global _ZSTD
     if kind == "":
         raw: Any = data
     elif kind == "zstd":
-        if _ZSTD is None:
+        dec = getattr(_LOCAL, "zstd", None)
+        if dec is None:
             import zstandard
 
-            _ZSTD = zstandard.ZstdDecompressor()
-        raw = _ZSTD.decompress(data, max_output_size=size)
+            dec = _LOCAL.zstd = zstandard.ZstdDecompressor()
+        raw = dec.decompress(data, max_output_size=size)
     elif kind == "lz4":
         import lz4.frame
 
-        dec = lz4.frame.LZ4FrameDecompressor()
-        raw = dec.decompress(data, max_length=size)
-        if not dec.eof:
+        lz = lz4.frame.LZ4FrameDecompressor()
+        raw = lz.decompress(data, max_length=size)
+        if not lz.eof:
             raise McapFormatError("lz4 chunk longer than its declared uncompressed size")
     else:
         raise McapFormatError(f"unknown chunk compression {kind!r}")
     if len(raw) != size:
         raise McapFormatError(f"chunk decompresses to {len(raw)} bytes, declared {size}")
     return np.frombuffer(raw, np.uint8)
+
+
+def _inflate(kind: str, data: memoryview, size: int, crc: int) -> NDArray[np.uint8]:
+    """A chunk's records, decompressed and checked against the chunk's CRC (0: none)."""
+    nbuf = _decompress(kind, data, size)
+    if crc and zlib.crc32(memoryview(nbuf.data)[:size]) != crc:
+        raise McapFormatError("chunk CRC mismatch")
+    return nbuf
+
+
+class _ChunkHead:
+    """The fields of a chunk record before its compressed records."""
+
+    __slots__ = ("clen", "crc", "data_pos", "kind", "usize")
+
+    def __init__(self, c: _Cur) -> None:
+        c.u64()  # message start time
+        c.u64()  # message end time
+        self.usize = c.u64()
+        self.crc = c.u32()
+        self.kind = c.string()
+        self.clen = c.u64()
+        c.need(self.clen)
+        self.data_pos = c.pos
+        if self.usize > MAX_CHUNK:
+            raise McapFormatError(
+                f"chunk declares {self.usize} bytes uncompressed, over the {MAX_CHUNK}-byte budget"
+            )
+        if self.kind not in ("", "zstd", "lz4"):
+            raise McapFormatError(f"unknown chunk compression {self.kind!r}")
+        if self.kind and self.usize > max(MAX_RATIO * self.clen, 1 << 24):
+            raise McapFormatError(
+                f"chunk would inflate {self.usize // max(self.clen, 1)}× (over the "
+                f"{MAX_RATIO}× accepted): a decompression bomb?"
+            )
 
 
 class _Scanner:
@@ -176,6 +215,8 @@ class _Scanner:
         self.top_msgs: dict[int, list[tuple[int, int, int]]] = {}
         self.np_file = np.frombuffer(buf, np.uint8)
         self.view = memoryview(buf)
+        self.pool: ThreadPoolExecutor | None = None  # set by run() for the read-ahead
+        self.ahead: tuple[int, Future[NDArray[np.uint8]]] | None = None
 
     # -- records shared by the data section and chunks
     def schema(self, c: _Cur) -> None:
@@ -234,21 +275,44 @@ class _Scanner:
             arr = np.array(rows, np.int64).reshape(-1, 3)
             self._add(cid, Batch(nbuf, arr[:, 0], arr[:, 1], arr[:, 2]))
 
+    def _submit(self, head: _ChunkHead) -> Future[NDArray[np.uint8]]:
+        data = self.view[head.data_pos : head.data_pos + head.clen]
+        if self.pool is None:
+            fut: Future[NDArray[np.uint8]] = Future()
+            try:
+                fut.set_result(_inflate(head.kind, data, head.usize, head.crc))
+            except Exception as exc:
+                fut.set_exception(exc)
+            return fut
+        return self.pool.submit(_inflate, head.kind, data, head.usize, head.crc)
+
+    def _prefetch(self, pos: int) -> None:
+        """Start decompressing the chunk at ``pos`` (if one is there and sound) in the
+        background, while this one is decoded: decompression and CRC release the GIL."""
+        if self.pool is None or pos + 9 > self.size or self.buf[pos] != OP_CHUNK:
+            return
+        length = int(struct.unpack_from("<Q", self.buf, pos + 1)[0])
+        if length > self.size - pos - 9 or length > MAX_RECORD:
+            return
+        try:
+            head = _ChunkHead(_Cur(self.buf, pos + 9, pos + 9 + length))
+        except (McapFormatError, struct.error, ValueError):
+            return  # the main walk meets it and reports it
+        if head.usize > READ_AHEAD_MAX:
+            return  # a huge chunk: one at a time
+        self.ahead = (pos + 9, self._submit(head))
+
     def chunk(self, c: _Cur, next_pos: int) -> int:
         """Read a chunk and the message indexes after it; returns where reading goes on."""
-        c.u64()  # message start time
-        c.u64()  # message end time
-        usize = c.u64()
-        crc = c.u32()
-        kind = c.string()
-        clen = c.u64()
-        c.need(clen)
-        if usize > MAX_CHUNK:
-            raise McapFormatError(
-                f"chunk declares {usize} bytes uncompressed, over the {MAX_CHUNK}-byte budget"
-            )
-        if kind not in ("", "zstd", "lz4"):
-            raise McapFormatError(f"unknown chunk compression {kind!r}")
+        body = c.pos
+        fut = None
+        if self.ahead is not None and self.ahead[0] == body:
+            fut = self.ahead[1]
+        self.ahead = None
+        head = _ChunkHead(c)
+        usize = head.usize
+        if fut is None:
+            fut = self._submit(head)
         # message indexes after the chunk
         indexes: dict[int, NDArray[np.int64]] = {}
         pos = next_pos
@@ -263,10 +327,9 @@ class _Scanner:
             entries = np.frombuffer(self.buf, "<u8", n // 8, pos + 15).astype(np.int64)
             indexes[cid] = entries.reshape(-1, 2)
             pos += 9 + length
-        nbuf = _decompress(kind, self.view[c.pos : c.pos + clen], usize)
+        self._prefetch(pos)
+        nbuf = fut.result()
         data = memoryview(nbuf.data)[:usize]
-        if crc and zlib.crc32(data) != crc:
-            raise McapFormatError("chunk CRC mismatch")
         if indexes:
             heads = {cid: self.headers(cid, ent, nbuf, usize) for cid, ent in indexes.items()}
             covered = sum(int(h[1].sum()) + 9 * len(h[1]) for h in heads.values())
@@ -324,6 +387,15 @@ class _Scanner:
 
     # -- the data section
     def run(self) -> ScanResult:
+        """Walk the file; chunks are decompressed one ahead, on a helper thread."""
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftlog-inflate") as pool:
+            self.pool = pool
+            try:
+                return self._walk()
+            finally:
+                self.pool, self.ahead = None, None
+
+    def _walk(self) -> ScanResult:
         buf, size, res = self.buf, self.size, self.res
         if size < 8 or bytes(buf[:8]) != MCAP_MAGIC:
             raise McapFormatError("no MCAP magic at the start")
