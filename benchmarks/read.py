@@ -37,10 +37,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 from session_gen import write_session
 
 from ftlog.dynamics.model import G0
-from ftlog.export.session import write_outputs
+from ftlog.export.session import analyze_to
 from ftlog.io.frames import build_frames
 from ftlog.io.session import read_session
-from ftlog.pipeline import analyze
 from ftlog.sim.scenarios import UR5_JOINTS, bundled_urdf
 
 
@@ -170,7 +169,7 @@ def main() -> None:
     t_read, (rec, ours) = timed(lambda: ftlog_arrays(path), 3)
     t_frames, _ = timed(lambda: build_frames(rec.wrench, rec.joints, UR5_JOINTS), 3)
     out = Path(tmp.name) / "out"
-    t_e2e, _ = timed(lambda: write_outputs(analyze(path), out), 2)
+    t_e2e, _ = timed(lambda: analyze_to(path, out), 2)  # what `ftlog analyze` runs
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     t_floor, nbytes = timed(lambda: decompress_floor(path), 3)
     t_ros2, theirs = timed(lambda: mcap_ros2_arrays(path))
@@ -185,19 +184,23 @@ def main() -> None:
         f"session: {args.minutes:g} min, {n_w} WrenchStamped + {n_j} JointState, "
         f"{size / 2**20:.1f} MiB zstd ({nbytes / 2**20:.1f} MiB uncompressed)"
     )
+    t_table = t_read + t_frames
     print(f"ftlog read into arrays           {t_read:8.3f} s")
-    print(f"ftlog read into the frame table  {t_read + t_frames:8.3f} s")
+    print(f"ftlog read into the frame table  {t_table:8.3f} s")
     print(
         f"mcap_ros2 iter_decoded_messages  {t_ros2:8.3f} s   ftlog is "
-        f"{t_ros2 / t_read:6.1f}× faster (target ≥ 80×)"
+        f"{t_ros2 / t_read:6.1f}× faster into arrays, {t_ros2 / t_table:6.1f}× into the "
+        "frame table (target ≥ 80×)"
     )
     print(
         f"rosbags AnyReader+deserialize    {t_rosbags:8.3f} s   ftlog is "
-        f"{t_rosbags / t_read:6.1f}× faster (target ≥ 30×)"
+        f"{t_rosbags / t_read:6.1f}× faster into arrays, {t_rosbags / t_table:6.1f}× into the "
+        "frame table (target ≥ 30×)"
     )
     print(
         f"zstd decompression only (floor)  {t_floor:8.3f} s   ftlog takes "
-        f"{t_read / t_floor:6.2f}× the floor (target ≤ 2.5×)"
+        f"{t_read / t_floor:6.2f}× the floor into arrays, {t_table / t_floor:6.2f}× into the "
+        "frame table (target ≤ 2.5×)"
     )
     print(f"ftlog peak RSS (read + analyze)  {rss:8.0f} MiB")
     if not args.skip_e2e:

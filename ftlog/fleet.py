@@ -79,10 +79,15 @@ def options_key(options: dict[str, Any]) -> str:
 
 
 def _warm(threads: int | None = None) -> None:
-    """Worker initializer: share the cores out (``threads`` per worker for the libraries'
-    own pools: polars, BLAS), then import what the analysis needs before the first session."""
+    """Worker initializer: ``threads`` per worker for ftlog's block loops and the libraries'
+    own pools (polars, BLAS), then import what the analysis needs before the first session."""
     if threads is not None:
-        for var in ("POLARS_MAX_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+        for var in (
+            "FTLOG_THREADS",
+            "POLARS_MAX_THREADS",
+            "OPENBLAS_NUM_THREADS",
+            "OMP_NUM_THREADS",
+        ):
             os.environ.setdefault(var, str(threads))
     import rerun  # noqa: F401
 
@@ -98,8 +103,8 @@ def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str
     """Analyze one session into ``out_dir`` and return its summary (never raises for a bad
     session: the error is in the summary)."""
     from ftlog.detect.events import DetectionSettings
-    from ftlog.export.session import write_outputs
-    from ftlog.pipeline import AnalyzeOptions, analyze
+    from ftlog.export.session import analyze_to
+    from ftlog.pipeline import AnalyzeOptions
 
     t0 = time.perf_counter()
     base: dict[str, Any] = {"session": session, "out": out_dir}
@@ -109,8 +114,7 @@ def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str
         det = DetectionSettings(**opts.pop("detection", {}))
         if opts.get("urdf"):
             opts["urdf"] = Path(opts["urdf"])
-        a = analyze(session, AnalyzeOptions(detection=det, **opts))
-        write_outputs(a, Path(out_dir), rrd=rrd)
+        a = analyze_to(session, Path(out_dir), AnalyzeOptions(detection=det, **opts), rrd=rrd)
     except FtlogError as exc:
         return {**base, "status": "error", "error": str(exc), "seconds": time.perf_counter() - t0}
     except Exception as exc:  # a bug: still a row of the report, not a dead batch
@@ -216,7 +220,9 @@ def run_batch(
         ctx = multiprocessing.get_context("forkserver" if sys.platform == "linux" else "spawn")
         # forkserver: a fresh interpreter per worker; forking a process whose thread pools
         # (polars, BLAS) are running can deadlock the child
-        threads = max(1, (os.cpu_count() or 1) // workers)
+        # the batch's parallelism is its processes: each worker runs single-threaded (threads
+        # inside would only contend with the other workers, and --jobs 1 means one core)
+        threads = 1
         pool = ProcessPoolExecutor(
             max_workers=workers, mp_context=ctx, initializer=_warm, initargs=(threads,)
         )

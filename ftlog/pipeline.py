@@ -12,7 +12,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ftlog.contact.localize import Localization, LocalizeSettings, assign_link, localize
+from ftlog.contact.localize import (
+    Localization,
+    LocalizeSettings,
+    assign_link,
+    body_poses,
+    candidate_bodies,
+    localize,
+)
 from ftlog.contact.paper import localize_paper
 from ftlog.detect.compensate import BiasEstimate, estimate_bias, rest_windows, split_windows
 from ftlog.detect.events import (
@@ -28,7 +35,7 @@ from ftlog.dynamics.model import RobotModel, build_model
 from ftlog.dynamics.rnea import link_poses, sensor_wrench
 from ftlog.dynamics.urdf import load_urdf, parse_urdf
 from ftlog.errors import AnalysisError, ModelError
-from ftlog.io.frames import Frames, build_frames
+from ftlog.io.frames import WRENCH_COLS, Frames, build_frames
 from ftlog.io.recording import Recording
 from ftlog.io.session import read_session
 from ftlog.metrics.score import Score, load_truth, score
@@ -153,16 +160,17 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
 
 
 def _residual_stats(ext: F64, free: NDArray[np.bool_]) -> ResidualStats:
-    e = ext[free]
+    e = ext[free]  # the other frames may hold NaN
     if len(e) == 0:
         nan3 = np.full(3, np.nan)
         return ResidualStats(0, float("nan"), float("nan"), nan3, nan3)
+    ms = np.einsum("ij,ij->j", e, e) / len(e)  # per-axis mean squares, one pass
     return ResidualStats(
         len(e),
-        float(np.sqrt(np.mean(np.sum(e[:, :3] ** 2, 1)))),
-        float(np.sqrt(np.mean(np.sum(e[:, 3:] ** 2, 1)))),
-        np.sqrt(np.mean(e[:, :3] ** 2, 0)),
-        np.sqrt(np.mean(e[:, 3:] ** 2, 0)),
+        float(np.sqrt(ms[:3].sum())),
+        float(np.sqrt(ms[3:].sum())),
+        np.sqrt(ms[:3]),
+        np.sqrt(ms[3:]),
     )
 
 
@@ -172,9 +180,9 @@ def _unit_checks(model: RobotModel, frames: Frames, pred: F64) -> list[str]:
     their range."""
     out = []
     ok = frames.valid & np.isfinite(pred).all(axis=1)
+    idx = np.flatnonzero(ok)
+    idx = idx[:: max(1, -(-len(idx) // 200_000))]  # medians (and ranges) need no more rows
     if ok.sum() > 100:
-        idx = np.flatnonzero(ok)
-        idx = idx[:: max(1, -(-len(idx) // 200_000))]  # medians need no more rows
         fm = np.linalg.norm(frames.wrench[idx, :3], axis=1)
         fp = np.linalg.norm(pred[idx, :3], axis=1)
         ratio = float(np.median(fm)) / max(float(np.median(fp)), 1e-9)
@@ -188,14 +196,14 @@ def _unit_checks(model: RobotModel, frames: Frames, pred: F64) -> list[str]:
                 f"the measured force is {ratio:.3g}× the robot's predicted load{unit}: "
                 "check the wrench's units and the URDF's masses"
             )
+    reach = np.abs(frames.q[idx]).max(axis=0) if len(idx) else None
     for i, jn in enumerate(model.joint_names):
         j = model.urdf.joints[jn]
-        if j.type == "prismatic":
+        if j.type == "prismatic" or reach is None:
             continue
-        q = frames.q[frames.valid, i]
-        if q.size and float(np.nanmax(np.abs(q))) > 2 * np.pi + 0.5:
+        if float(reach[i]) > 2 * np.pi + 0.5:
             out.append(
-                f"joint {jn} reaches {float(np.nanmax(np.abs(q))):.4g} rad, more than a "
+                f"joint {jn} reaches {float(reach[i]):.4g} rad, more than a "
                 "turn: are the joint states in degrees?"
             )
     return out
@@ -247,15 +255,31 @@ def _localize_paper(
 
 def _robust_sigma(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float]:
     """Per-axis noise of the external force and moment (mean over axes of 1.4826·MAD)."""
-    e = ext[free]
-    if len(e) < 10:
+    idx = np.flatnonzero(free)
+    if len(idx) < 10:
         return 0.2, 0.01
-    mad = robust_sigma(e)
+    mad = robust_sigma(ext[idx[:: max(1, -(-len(idx) // 200_000))]])
     return float(np.mean(mad[:3])), float(np.mean(mad[3:]))
 
 
+def frame_columns(
+    frames: Frames, predicted: F64, external: F64, in_contact: NDArray[np.bool_]
+) -> dict[str, NDArray[np.generic]]:
+    """The frame table's columns (``schemas/frame_table.json``) as views of the arrays."""
+    extra: dict[str, NDArray[np.generic]] = {}
+    for i, c in enumerate(WRENCH_COLS):
+        extra["pred_" + c] = predicted[:, i]
+    for i, c in enumerate(WRENCH_COLS):
+        extra["ext_" + c] = external[:, i]
+    extra["in_contact"] = in_contact
+    return frames.columns(extra)
+
+
 def analyze(
-    path: str | Path, opts: AnalyzeOptions | None = None, progress: Progress | None = None
+    path: str | Path,
+    opts: AnalyzeOptions | None = None,
+    progress: Progress | None = None,
+    table_ready: Callable[[dict[str, NDArray[np.generic]]], None] | None = None,
 ) -> Analysis:
     """Analyze one recording.
 
@@ -265,6 +289,10 @@ def analyze(
     opts : AnalyzeOptions
     progress : callable, optional
         Called with a short line at each stage (the CLI prints it on stderr).
+    table_ready : callable, optional
+        Called with the frame table's columns (:func:`frame_columns`) as soon as they are
+        final (after detection, before localization), so that a caller can write them while
+        the analysis goes on.
     """
     opts = opts or AnalyzeOptions()
     if opts.method not in METHODS:
@@ -315,6 +343,7 @@ def analyze(
     timings["dynamics"] = time.perf_counter() - t1
 
     t2 = time.perf_counter()
+    wins: list[tuple[int, int]] = []
     ext = frames.wrench - pred  # the residual; the bias is then taken off in place
     if opts.bias_window_s is not None:
         a_s, b_s = opts.bias_window_s
@@ -337,9 +366,10 @@ def analyze(
     ok = v & np.isfinite(ext).all(1)
     events, thr, mag = detect(frames.t_ns, ext[:, :3], ok, opts.detection)
     margin = margin_frames(frames.t_ns, opts.free_margin_s)
-    if opts.bias_window_s is None and events and bias.mode != "identified":
+    free = ~near_events(events, n, margin) if events else np.ones(n, bool)
+    touched = any(not free[a:b].all() for a, b in wins)
+    if touched and bias.mode != "identified":
         # second pass: tare only where the robot is at rest *and free* of the detected contacts
-        free = ~near_events(events, n, margin)
         bias.subtract_from(ext, frames.t_ns, out=ext, sign=-1.0)  # back to the residual
         bias = estimate_bias(frames.t_ns, ext, wins, opts.bias_mode, v, free)
         bias.subtract_from(ext, frames.t_ns, out=ext)
@@ -352,6 +382,8 @@ def analyze(
     in_contact = np.zeros(n, bool)
     for e in events:
         in_contact[e.start : e.end] = True
+    if table_ready is not None:
+        table_ready(frame_columns(frames, pred, ext, in_contact))
     # collision-free: valid, and farther than a margin from every event
     free = ok & ~near_events(events, n, margin)
     stats = _residual_stats(ext, free)
@@ -360,8 +392,17 @@ def analyze(
     say(f"localizing {len(events)} events")
     t3 = time.perf_counter()
     results = []
+    ev_idx = [np.flatnonzero(ok[e.start : e.end]) + e.start for e in events]
+    all_poses = None
+    if opts.method != "paper" and events:
+        # every event's link poses in one batch call, sliced per event below
+        bodies = candidate_bodies(model)
+        all_poses = body_poses(model, frames.q[np.concatenate(ev_idx)], bodies)
+    first = 0
     for i, e in enumerate(events):
-        idx = np.flatnonzero(ok[e.start : e.end]) + e.start
+        idx = ev_idx[i]
+        sl = slice(first, first + len(idx))
+        first += len(idx)
         peak_local = int(np.searchsorted(idx, e.peak))
         h = max(1, thr.smooth_samples // 2)
         pk = slice(max(e.start, e.peak - h), min(e.end, e.peak + h + 1))
@@ -381,6 +422,9 @@ def analyze(
                 opts.localize,
                 sigma_f,
                 sigma_m,
+                None
+                if all_poses is None
+                else {b: (r[sl], t[sl]) for b, (r, t) in all_poses.items()},
             )
         lo, hi = max(0, e.start - 1), min(n, e.end + 1)
         results.append(

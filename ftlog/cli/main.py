@@ -439,16 +439,15 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
 
 def cmd_analyze(args: argparse.Namespace) -> int:
     from ftlog.detect.events import DetectionSettings
-    from ftlog.export.session import write_outputs
-    from ftlog.pipeline import AnalyzeOptions, analyze
+    from ftlog.export.session import analyze_to
+    from ftlog.pipeline import AnalyzeOptions
 
     o = _options(args)
     det = DetectionSettings(**o.pop("detection"))
     o["urdf"] = args.urdf
     opts = AnalyzeOptions(detection=det, **o)
-    result = analyze(args.session, opts, _progress(args.quiet))
     out = args.out or Path("reports") / args.session.stem
-    write_outputs(result, out, rrd=not args.no_rrd)
+    result = analyze_to(args.session, out, opts, _progress(args.quiet), rrd=not args.no_rrd)
     for w in result.warnings:
         print(f"ftlog: warning: {w}", file=sys.stderr)
     n_loc = sum(e.loc.localized for e in result.events)

@@ -150,16 +150,13 @@ def fit_point(
 
 
 def _solve3(ata: F64, atb: F64) -> F64:
-    """Minimum-norm solutions of B 3×3 systems (B, 3, 3) @ x = (B, 3)."""
-    try:
-        sol = np.asarray(np.linalg.solve(ata, atb[..., None])[..., 0], np.float64)
-        if np.isfinite(sol).all() and np.linalg.cond(ata).max() < 1e12:
-            return sol
-    except np.linalg.LinAlgError:
-        pass
-    out = np.empty(atb.shape)
-    for i in range(len(ata)):  # B is the number of bodies (a handful), never frames
-        out[i] = np.linalg.lstsq(ata[i], atb[i], rcond=None)[0]
+    """Minimum-norm least-squares solutions of B symmetric 3×3 systems (B, 3, 3) @ x = (B, 3),
+    as ``numpy.linalg.lstsq`` gives them, from one batched eigendecomposition."""
+    lam, vec = np.linalg.eigh(ata)
+    cut = lam[:, -1:] * (3 * np.finfo(np.float64).eps)
+    inv = np.where(lam > np.maximum(cut, 0.0), 1.0 / np.where(lam > 0, lam, 1.0), 0.0)
+    coef = np.einsum("bij,bi->bj", vec, atb) * inv  # Vᵀ b, scaled
+    out: F64 = np.einsum("bij,bj->bi", vec, coef)
     return out
 
 
@@ -193,7 +190,8 @@ def fit_points(
     b_n = b / fn[None, :, None]
 
     def normal(aa: F64, bb: F64) -> tuple[F64, F64]:
-        return np.einsum("bkij,bkil->bjl", aa, aa), np.einsum("bkij,bki->bj", aa, bb)
+        a2 = aa.reshape(nb, 3 * k, 3)
+        return a2.transpose(0, 2, 1) @ a2, np.einsum("bni,bn->bi", a2, bb.reshape(nb, 3 * k))
 
     ata_n, atb = normal(a_n, b_n)
     try:
@@ -203,18 +201,19 @@ def fit_points(
         return np.full((nb, 3), np.nan), np.full(nb, np.inf), np.zeros(nb), nan
     sm = max(sigma_m, 1e-9)
     aw, bw, ata = a_n, b_n, ata_n
-    eye = np.eye(3)
     for _ in range(iterations):
         pk = np.einsum("bkij,bj->bki", rot, p) + trans
         n2 = np.sum(pk * pk, axis=2)
         u = pk / np.sqrt(np.maximum(n2, 1e-18))[..., None]
         w_par = 1.0 / sm
         w_perp = 1.0 / np.sqrt(sm**2 + sigma_f**2 * n2)
-        w = w_perp[..., None, None] * eye + (w_par - w_perp)[..., None, None] * (
-            u[..., :, None] * u[..., None, :]
+        # W = w_perp 1 + (w_par - w_perp) u uᵀ, applied without forming it
+        gu = (w_par - w_perp)[..., None] * u
+        aw = (
+            w_perp[..., None, None] * a
+            + gu[..., :, None] * np.einsum("bki,bkij->bkj", u, a)[..., None, :]
         )
-        aw = w @ a
-        bw = np.einsum("bkij,bkj->bki", w, b)
+        bw = w_perp[..., None] * b + gu * np.sum(u * b, axis=2, keepdims=True)
         ata, atb = normal(aw, bw)
         try:
             p = _solve3(ata, atb)
@@ -308,6 +307,7 @@ def localize(
     settings: LocalizeSettings,
     sigma_f: float = 0.2,
     sigma_m: float = 0.01,
+    poses: dict[int, tuple[F64, F64]] | None = None,
 ) -> Localization:
     """Localize one contact from its frames.
 
@@ -321,6 +321,9 @@ def localize(
         Index (into the K frames) of the peak.
     sigma_f, sigma_m : float
         Noise per axis of the external force (N) and moment (N·m), from collision-free time.
+    poses : dict, optional
+        ``body_poses(model, q, candidate_bodies(model))`` when the caller has it (one call for
+        many events is cheaper than one each).
     """
     fn = np.linalg.norm(force, axis=1)
     use = np.flatnonzero(fn >= settings.min_fraction * fn[peak])
@@ -340,8 +343,11 @@ def localize(
             "fewer than two loaded frames",
         )
     bodies = candidate_bodies(model)
-    qs = np.concatenate((q[use], q[[peak]]))
-    poses = body_poses(model, qs, bodies)
+    rows = np.concatenate((use, [peak]))
+    if poses is None:
+        poses = body_poses(model, q[rows], bodies)
+    else:
+        poses = {b: (poses[b][0][rows], poses[b][1][rows]) for b in bodies}
     cands: list[Candidate] = []
     rs = np.stack([np.broadcast_to(poses[b][0][:-1], (use.size, 3, 3)) for b in bodies])
     ts = np.stack([poses[b][1][:-1] for b in bodies])

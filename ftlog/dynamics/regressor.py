@@ -23,6 +23,7 @@ from ftlog.dynamics import vec3 as v3
 from ftlog.dynamics.model import Body, RobotModel
 from ftlog.dynamics.rnea import BLOCK, _Compiled, _Motion, _motions, _to_parent
 from ftlog.dynamics.vec3 import V3
+from ftlog.parallel import run_blocks
 
 F64 = NDArray[np.float64]
 
@@ -171,8 +172,11 @@ def regressor(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int = BLOCK) 
     cm = _Compiled(model)
     n = q.shape[0]
     out = np.empty((n, 6, N_PARAMS * len(model.bodies)))
-    for s in range(0, n, block):
+
+    def one(s: int) -> None:
         e = min(n, s + block)
         qb, dqb, ddqb = (np.ascontiguousarray(x[s:e].T) for x in (q, dq, ddq))
         out[s:e] = _block_regressor(cm, qb, dqb, ddqb).transpose(2, 0, 1)
+
+    run_blocks(one, range(0, n, block))
     return out

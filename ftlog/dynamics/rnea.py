@@ -22,9 +22,10 @@ from numpy.typing import NDArray
 from ftlog.dynamics import vec3 as v3
 from ftlog.dynamics.model import RobotModel, Step
 from ftlog.dynamics.vec3 import V3
+from ftlog.parallel import run_blocks
 
 F64 = NDArray[np.float64]
-BLOCK = 8192
+BLOCK = 32768  # frames per block: on two threads, big enough that numpy, not Python, dominates
 
 
 def _cross_const(c: F64, b: F64) -> F64:
@@ -202,11 +203,14 @@ def sensor_wrench(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int = BLO
     cm = _Compiled(model)
     n = q.shape[0]
     out = np.empty((n, 6))
-    for s in range(0, n, block):
+
+    def one(s: int) -> None:
         e = min(n, s + block)
-        # one block at a time, component-major: memory beyond the result stays at one block
+        # block by block, component-major: memory beyond the result stays at a block a thread
         qb, dqb, ddqb = (np.ascontiguousarray(x[s:e].T) for x in (q, dq, ddq))
         out[s:e] = _block_wrench(cm, qb, dqb, ddqb).T
+
+    run_blocks(one, range(0, n, block))
     return out
 
 

@@ -114,7 +114,6 @@ def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0, max_points: int = 
                 columns=rr.Scalars.columns(scalars=rows[ok]),
                 recording=rec,
             )
-            rec.flush()
         rr.send_columns(
             "wrench/external/norm",
             indexes=[rr.TimeColumn(TIMELINE, timestamp=t_ns_keep)],
@@ -183,7 +182,6 @@ def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0, max_points: int = 
                     columns=rr.Transform3D.columns(translation=p, quaternion=quat),
                     recording=rec,
                 )
-                rec.flush()  # hand each entity to the file before the next (bounded memory)
             del poses
 
         # events
@@ -244,11 +242,10 @@ def _lines_of_action(
     if idx.size == 0:
         return []
     idx = idx[np.linspace(0, idx.size - 1, min(n, idx.size)).round().astype(int)]
-    out = []
     center = ev.loc.p_sensor if ev.loc.localized else np.zeros(3)
-    for k in idx:
-        d = f[k] / fn[k]
-        p0 = np.cross(f[k], m[k]) / fn[k] ** 2  # point of the line nearest the origin
-        p0 = p0 + d * float((center - p0) @ d)
-        out.append(np.stack((p0 - half_m * d, p0 + half_m * d)))
-    return out
+    fk, nk = f[idx], fn[idx, None]
+    d = fk / nk
+    p0 = np.cross(fk, m[idx]) / nk**2  # each line's point nearest the origin
+    p0 = p0 + d * np.sum((center - p0) * d, axis=1, keepdims=True)
+    seg = np.stack((p0 - half_m * d, p0 + half_m * d), axis=1)  # (lines, 2, 3)
+    return list(seg)

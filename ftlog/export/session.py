@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 from ftlog.export.report import write_report
 from ftlog.export.rrd import write_rrd
@@ -14,23 +15,62 @@ from ftlog.export.tables import (
     write_columns_parquet,
     write_csv,
 )
-from ftlog.pipeline import Analysis
+from ftlog.parallel import threads
+from ftlog.pipeline import Analysis, AnalyzeOptions, Progress, analyze
 
 
 def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
     """``events.csv``, ``errors.csv`` (with ground truth), ``frames.parquet``, ``report.md``,
     ``robot_identified.{urdf,params.csv,md}`` (with ``--identify``) and ``session.rrd`` in
     ``out``; returns the paths written."""
-    written = []
     out.mkdir(parents=True, exist_ok=True)
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftlog-parquet") as pool:
-        # the frame table is encoded and compressed on another thread (pyarrow lets go of
-        # the interpreter) while the rest, the rerun recording above all, is written here
-        table = pool.submit(write_columns_parquet, frame_table(a), out / "frames.parquet")
-        written += _write_rest(a, out, rrd)
-        table.result()
+    if threads() < 2:
+        write_columns_parquet(frame_table(a), out / "frames.parquet")
+        written = _write_rest(a, out, rrd)
+    else:
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftlog-parquet") as pool:
+            # the frame table is encoded and compressed on another thread (pyarrow lets go
+            # of the interpreter) while the rest, the rerun recording above all, is written
+            table = pool.submit(write_columns_parquet, frame_table(a), out / "frames.parquet")
+            written = _write_rest(a, out, rrd)
+            table.result()
     written.insert(1, out / "frames.parquet")
     return written
+
+
+def analyze_to(
+    path: str | Path,
+    out: Path,
+    opts: AnalyzeOptions | None = None,
+    progress: Progress | None = None,
+    rrd: bool = True,
+) -> Analysis:
+    """``ftlog analyze``: :func:`ftlog.pipeline.analyze` and :func:`write_outputs`, with the
+    frame table written on another thread from the moment it is final (localization and the
+    other outputs go on meanwhile). The same files as ``write_outputs(analyze(path), out)``."""
+    if threads() < 2:
+        a = analyze(path, opts, progress)
+        write_outputs(a, out, rrd)
+        return a
+    out.mkdir(parents=True, exist_ok=True)
+    table = out / "frames.parquet"
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftlog-parquet") as pool:
+        futs: list[Future[None]] = []
+
+        def ready(cols: dict[str, Any]) -> None:
+            futs.append(pool.submit(write_columns_parquet, cols, table))
+
+        try:
+            a = analyze(path, opts, progress, ready)
+            _write_rest(a, out, rrd)
+        except BaseException:
+            for f in futs:  # no frame table of an analysis that failed
+                f.exception()
+                table.unlink(missing_ok=True)
+            raise
+        for f in futs:
+            f.result()
+    return a
 
 
 def _write_rest(a: Analysis, out: Path, rrd: bool) -> list[Path]:

@@ -14,7 +14,7 @@ import numpy as np
 import polars as pl
 
 from ftlog.export.atomic import atomic_path
-from ftlog.pipeline import Analysis
+from ftlog.pipeline import Analysis, frame_columns
 
 WRENCH = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 
@@ -141,17 +141,11 @@ def errors_frame(a: Analysis) -> pl.DataFrame | None:
 
 def frame_table(a: Analysis) -> dict[str, Any]:
     """The full frame table's columns (``schemas/frame_table.json``), as array views."""
-    extra: dict[str, Any] = {}
-    for i, c in enumerate(WRENCH):
-        extra["pred_" + c] = a.predicted[:, i]
-    for i, c in enumerate(WRENCH):
-        extra["ext_" + c] = a.external[:, i]
-    extra["in_contact"] = a.in_contact
-    return a.frames.columns(extra)
+    return frame_columns(a.frames, a.predicted, a.external, a.in_contact)
 
 
 def write_columns_parquet(cols: dict[str, Any], path: Path, rows: int = 262_144) -> None:
-    """Write columns of equal length as zstd parquet, atomically, one row group of ``rows``
+    """Write columns of equal length as LZ4 parquet, atomically, one row group of ``rows``
     at a time (memory stays at one row group, whatever the session's length)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -159,12 +153,14 @@ def write_columns_parquet(cols: dict[str, Any], path: Path, rows: int = 262_144)
     n = len(next(iter(cols.values())))
     schema = pa.schema([(k, pa.from_numpy_dtype(np.asarray(v).dtype)) for k, v in cols.items()])
     # no dictionaries (measured values are all distinct: trying one costs 6× the write) and
-    # byte-stream-split numbers (zstd then finds the slowly changing high bytes: 20 % smaller)
+    # byte-stream-split numbers (the compressor then finds the slowly changing high bytes: 20 %
+    # smaller). LZ4: on measured signals (noise in the low bytes) zstd saves 2.5 % of the
+    # size for 30 % more time.
     split = [k for k, v in cols.items() if np.asarray(v).dtype.kind in "fi"]
     with (
         atomic_path(path) as tmp,
         pq.ParquetWriter(
-            tmp, schema, compression="zstd", use_dictionary=False, use_byte_stream_split=split
+            tmp, schema, compression="lz4", use_dictionary=False, use_byte_stream_split=split
         ) as w,
     ):
         for s in range(0, max(n, 1), rows):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 import polars as pl
@@ -26,6 +27,7 @@ from numpy.typing import NDArray
 from ftlog.errors import ReaderError
 from ftlog.io.recording import JointStream, WrenchStream
 from ftlog.io.savgol import savgol_coeffs, savgol_filter
+from ftlog.parallel import run_blocks
 
 WRENCH_COLS = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 
@@ -89,7 +91,7 @@ class Frames:
         return cols
 
 
-INTERP_BLOCK = 16_384  # rows per block: the temporaries stay in the cache
+INTERP_BLOCK = 32_768  # rows per block: temporaries near the cache, work per thread
 
 
 def _weights(
@@ -127,6 +129,61 @@ def _lerp(
     out = np.empty((len(t_out), y.shape[1]))
     _apply(y, *_weights(t, t_out), out)
     return out
+
+
+class _Segment:
+    """One gap-free stretch of joint samples: its positions on a uniform grid (for the filter)
+    and, once filtered, everything put onto the wrench clock. Both go block by block, and the
+    blocks are independent (threads may share them)."""
+
+    def __init__(
+        self,
+        q_j: NDArray[np.float64],
+        dq_j: NDArray[np.float64],
+        ts: NDArray[np.int64],
+        tu: NDArray[np.float64],
+        period_ns: float,
+    ) -> None:
+        self.q_j, self.dq_j, self.ts, self.tu, self.period_ns = q_j, dq_j, ts, tu, period_ns
+        self.qu = np.empty((len(tu), q_j.shape[1]))
+        self.acc = self.qu
+        self.vel_u: NDArray[np.float64] | None = None  # None: the messages' velocities
+
+    def to_grid(self, u0: int) -> None:
+        """Rows ``[u0, u0 + INTERP_BLOCK)`` of the positions on the uniform grid."""
+        u1 = min(len(self.tu), u0 + INTERP_BLOCK)
+        t = self.tu[u0:u1]
+        _apply(self.q_j, *_weights(self.ts, t), self.qu[u0:u1])  # type: ignore[arg-type]
+
+    def onto(
+        self,
+        tw: NDArray[np.int64],
+        hi: int,
+        q: NDArray[np.float64],
+        dq: NDArray[np.float64],
+        ddq: NDArray[np.float64],
+        s0: int,
+    ) -> None:
+        """Rows ``[s0, min(hi, s0 + INTERP_BLOCK))`` of ``q``, ``dq`` and ``ddq``."""
+        s1 = min(hi, s0 + INTERP_BLOCK)
+        t_blk = tw[s0:s1]
+        if len(self.ts) > 1:
+            kj, wj = _weights(self.ts, t_blk)
+            _apply(self.q_j, kj, wj, q[s0:s1])
+            if self.vel_u is None:
+                _apply(self.dq_j, kj, wj, dq[s0:s1])
+        else:
+            q[s0:s1] = self.q_j[0]
+            dq[s0:s1] = self.dq_j[0]
+        if len(self.tu) > 1:
+            ku, wu = _weights(self.tu, t_blk, self.period_ns)
+            _apply(self.acc, ku, wu, ddq[s0:s1])
+            if self.vel_u is not None:
+                _apply(self.vel_u, ku, wu, dq[s0:s1])
+        else:
+            ddq[s0:s1] = self.acc[0]
+            if self.vel_u is not None:
+                dq[s0:s1] = self.vel_u[0]
 
 
 def _odd_window(window_s: float, period_s: float, polyorder: int) -> int:
@@ -211,10 +268,9 @@ def build_frames(
         # the filter works on a uniform grid at the median period
         n_u = int((ts[-1] - ts[0]) // period_ns) + 1
         tu = ts[0] + np.arange(n_u) * period_ns
-        qu = np.empty((n_u, nj))
-        for u0 in range(0, n_u, INTERP_BLOCK):
-            u1 = min(n_u, u0 + INTERP_BLOCK)
-            _apply(q_j[a:b], *_weights(ts, tu[u0:u1]), qu[u0:u1])
+        seg = _Segment(q_j[a:b], dq_j[a:b], ts, tu, period_ns)
+        run_blocks(seg.to_grid, range(0, n_u, INTERP_BLOCK))
+        qu = seg.qu
         win = min(window, n_u - (1 - n_u % 2))
         if win > accel_order + 1:
             acc = savgol_filter(qu, win, accel_order, deriv=2, delta=p_s)
@@ -230,28 +286,8 @@ def build_frames(
                 else qu * 0
             )
         # onto the wrench clock, a block of frames at a time (bounded temporaries)
-        for s0 in range(lo, hi, INTERP_BLOCK):
-            s1 = min(hi, s0 + INTERP_BLOCK)
-            t_blk = tw[s0:s1]
-            if b - a > 1:
-                kj, wj = _weights(ts, t_blk)
-                _apply(q_j[a:b], kj, wj, q[s0:s1])
-                if use_msg_v:
-                    _apply(dq_j[a:b], kj, wj, dq[s0:s1])
-            else:
-                q[s0:s1] = q_j[a]
-                dq[s0:s1] = dq_j[a]
-            if n_u > 1:
-                ku, wu = _weights(tu, t_blk, period_ns)
-                _apply(acc, ku, wu, ddq[s0:s1])
-                if not use_msg_v:
-                    assert vel_u is not None
-                    _apply(vel_u, ku, wu, dq[s0:s1])
-            else:
-                ddq[s0:s1] = acc[0]
-                if not use_msg_v:
-                    assert vel_u is not None
-                    dq[s0:s1] = vel_u[0]
+        seg.acc, seg.vel_u = acc, vel_u
+        run_blocks(partial(seg.onto, tw, hi, q, dq, ddq), range(lo, hi, INTERP_BLOCK))
         valid[sel] = True
     q[~valid] = np.nan
     dq[~valid] = np.nan

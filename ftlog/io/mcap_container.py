@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from ftlog.errors import ReaderError
 from ftlog.io.batch import Batch
 from ftlog.io.sniff import MCAP_MAGIC
+from ftlog.parallel import threads
 
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
 OP_MESSAGE_INDEX, OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 7, 9, 12, 15
@@ -377,17 +378,26 @@ class _Scanner:
         hdr = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(nbuf, 31)[off])
         if not (hdr[:, 0] == OP_MESSAGE).all():
             raise McapFormatError("message index does not point at a message")
-        length = hdr[:, 1:9].copy().view("<u8")[:, 0].astype(np.int64)
+        k = len(off)
+
+        def field(at: int, dtype: str) -> NDArray[np.generic]:
+            """One little-endian field of every header, as a strided (unaligned) view."""
+            return np.ndarray((k,), dtype, hdr, at, (31,))
+
+        length = field(1, "<u8").astype(np.int64)
         if ((length < 22) | (off + 9 + length > n)).any():
             raise McapFormatError("indexed message runs past its chunk")
-        if not (hdr[:, 9:11].copy().view("<u2")[:, 0] == cid).all():
+        if not (field(9, "<u2") == cid).all():
             raise McapFormatError("message index names another channel")
-        log = hdr[:, 15:23].copy().view("<u8")[:, 0].astype(np.int64)
+        log = field(15, "<u8").astype(np.int64)
         return off, length, log
 
     # -- the data section
     def run(self) -> ScanResult:
-        """Walk the file; chunks are decompressed one ahead, on a helper thread."""
+        """Walk the file; chunks are decompressed one ahead, on a helper thread (when ftlog
+        may use more than one, see :mod:`ftlog.parallel`)."""
+        if threads() < 2:
+            return self._walk()
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftlog-inflate") as pool:
             self.pool = pool
             try:

@@ -14,8 +14,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.parallel import run_blocks
+
 F64 = NDArray[np.float64]
-_BLOCK = 8192
+_BLOCK = 16384
 
 
 def _eval_rows(window: int, order: int, deriv: int, delta: float, at: F64) -> F64:
@@ -54,12 +56,15 @@ def savgol_filter(x: F64, window: int, order: int, deriv: int = 0, delta: float 
     c = savgol_coeffs(window, order, deriv, delta)
     out = np.empty_like(x)
     m = n - 2 * half  # centred outputs
-    for s in range(0, m, _BLOCK):  # one axpy per tap, a cache-sized block of rows at a time
+
+    def rows(s: int) -> None:  # one axpy per tap, a cache-sized block of rows at a time
         e = min(m, s + _BLOCK)
         acc = out[half + s : half + e]
         np.multiply(x[s:e], c[0], out=acc)
         for k in range(1, window):
             acc += c[k] * x[s + k : e + k]
+
+    run_blocks(rows, range(0, m, _BLOCK))
     edge = _eval_rows(window, order, deriv, delta, np.arange(-half, 0, dtype=np.float64))
     out[:half] = np.tensordot(edge, x[:window], axes=(1, 0))
     tail = _eval_rows(window, order, deriv, delta, np.arange(1, half + 1, dtype=np.float64))
