@@ -81,11 +81,10 @@ def rest_windows(
         still = valid & (np.abs(dq) < v_max).all(1) & (np.abs(ddq) < a_max).all(1)
     edges = np.diff(np.concatenate(([0], still.astype(np.int8), [0])))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    out = []
-    for a, b in zip(starts, ends, strict=True):
-        if b - a >= 2 and (t_ns[b - 1] - t_ns[a]) >= min_s * 1e9:
-            out.append((int(a), int(b)))
-    return out
+    keep = ends - starts >= 2  # runs are many where the velocity noise crosses v_max
+    starts, ends = starts[keep], ends[keep]
+    keep = (t_ns[ends - 1] - t_ns[starts]) >= min_s * 1e9
+    return [(int(a), int(b)) for a, b in zip(starts[keep], ends[keep], strict=True)]
 
 
 def split_windows(

@@ -54,26 +54,32 @@ class Event:
 
 
 def moving_average(x: F64, n: int) -> F64:
-    """Centred moving average over ``n`` samples along axis 0 (edges: shorter windows)."""
+    """Centred moving average over ``2 (n // 2) + 1`` samples along axis 0 (edges: the part
+    of the window inside the signal)."""
     if n <= 1:
         return x.copy()
-    out = np.empty_like(x)
     h = n // 2
-    for j in range(x.shape[1] if x.ndim > 1 else 1):  # a column at a time: small temporaries
-        col = x[:, j] if x.ndim > 1 else x
-        c = np.concatenate(([0.0], np.cumsum(col)))
-        idx = np.arange(len(col))
-        lo = np.clip(idx - h, 0, len(col))
-        hi = np.clip(idx + h + 1, 0, len(col))
-        res = (c[hi] - c[lo]) / (hi - lo)
-        if x.ndim > 1:
-            out[:, j] = res
+    flat = x.ndim == 1
+    x2 = x[:, None] if flat else x
+    length = len(x2)
+    out = np.empty(x2.shape)
+    for j in range(x2.shape[1]):  # a column at a time: small temporaries
+        c = np.concatenate(([0.0], np.cumsum(x2[:, j])))
+        w = 2 * h + 1
+        if length >= w:  # full windows by slices, no gathers
+            out[h : length - h, j] = (c[w:] - c[: length + 1 - w]) / w
+            lo_end, hi_start = h, length - h
         else:
-            out[:] = res
-    return out
+            lo_end, hi_start = 0, 0
+        edge = np.concatenate((np.arange(lo_end), np.arange(max(hi_start, lo_end), length)))
+        if edge.size:
+            lo = np.clip(edge - h, 0, length)
+            hi = np.clip(edge + h + 1, 0, length)
+            out[edge, j] = (c[hi] - c[lo]) / (hi - lo)
+    return out[:, 0] if flat else out
 
 
-def robust_sigma(x: F64, max_samples: int = 200_000) -> F64:
+def robust_sigma(x: F64, max_samples: int = 100_000) -> F64:
     """Per-column 1.4826 · median absolute deviation of ``x`` (N, C), from at most
     ``max_samples`` evenly spaced rows (a median needs no more)."""
     if len(x) > max_samples:
