@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 DATA = Path(__file__).parent / "data"
@@ -22,6 +23,17 @@ def with_base_sensor(
         f'<child link="{child}"/><origin xyz="{xyz}" rpy="{rpy}"/></joint>'
     )
     return re.sub(r"(<robot[^>]*>)", lambda m: m.group(1) + extra, urdf_text, count=1)
+
+
+def random_states(model, n, rng):  # type: ignore[no-untyped-def]
+    """``n`` random joint states (q within limits for prismatic joints, dq, ddq) of a model."""
+    nj = model.n_joints
+    q = rng.uniform(-np.pi, np.pi, (n, nj))
+    for i, jn in enumerate(model.joint_names):
+        j = model.urdf.joints[jn]
+        if j.type == "prismatic":
+            q[:, i] = rng.uniform(j.lower, j.upper, n)
+    return q, rng.normal(0, 2.0, (n, nj)), rng.normal(0, 5.0, (n, nj))
 
 
 @pytest.fixture(scope="session")

@@ -9,7 +9,7 @@ from ftlog.dynamics.model import G0, build_model
 from ftlog.dynamics.rnea import link_poses, sensor_wrench
 from ftlog.dynamics.urdf import parse_urdf
 
-from .conftest import DATA, ROOT, with_base_sensor
+from .conftest import DATA, ROOT, random_states, with_base_sensor
 
 pin = pytest.importorskip("pinocchio")
 
@@ -43,23 +43,13 @@ def _pin_base_wrench(pmodel, names, q, dq, ddq):  # type: ignore[no-untyped-def]
     return out
 
 
-def _random_states(model, n, rng):  # type: ignore[no-untyped-def]
-    nj = model.n_joints
-    q = rng.uniform(-np.pi, np.pi, (n, nj))
-    for i, jn in enumerate(model.joint_names):
-        j = model.urdf.joints[jn]
-        if j.type == "prismatic":
-            q[:, i] = rng.uniform(j.lower, j.upper, n)
-    return q, rng.normal(0, 2.0, (n, nj)), rng.normal(0, 5.0, (n, nj))
-
-
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_base_wrench_matches_pinocchio(name: str) -> None:
     path, root = CASES[name]
     text = with_base_sensor(path.read_text(), root)
     model = build_model(parse_urdf(text), "ft_sensor")
     rng = np.random.default_rng(7)
-    q, dq, ddq = _random_states(model, 200, rng)
+    q, dq, ddq = random_states(model, 200, rng)
     ours = sensor_wrench(model, q, dq, ddq, block=37)  # odd block: exercises block edges
     ref = _pin_base_wrench(_pin_model(text), model.joint_names, q, dq, ddq)
     scale = np.linalg.norm(ref, axis=1, keepdims=True)
@@ -70,7 +60,7 @@ def test_paper_arm_matches_pinocchio() -> None:
     text = (ROOT / "ftlog" / "data" / "paper_3dof.urdf").read_text()
     model = build_model(parse_urdf(text), "ft_sensor")
     rng = np.random.default_rng(3)
-    q, dq, ddq = _random_states(model, 100, rng)
+    q, dq, ddq = random_states(model, 100, rng)
     ours = sensor_wrench(model, q, dq, ddq)
     ref = _pin_base_wrench(_pin_model(text), model.joint_names, q, dq, ddq)
     scale = np.linalg.norm(ref, axis=1, keepdims=True)
@@ -97,7 +87,7 @@ def test_link_poses_match_pinocchio(name: str) -> None:
     model = build_model(parse_urdf(text), "ft_sensor")
     pm = _pin_model(text)
     data = pm.createData()
-    q, _, _ = _random_states(model, 20, np.random.default_rng(5))
+    q, _, _ = random_states(model, 20, np.random.default_rng(5))
     poses = link_poses(model, q)
     qi = [pm.joints[pm.getJointId(n)].idx_q for n in model.joint_names]
     for k in range(len(q)):
@@ -134,7 +124,7 @@ def test_wrist_sensor_matches_pinocchio() -> None:
     data = pm.createData()
     jid = pm.getJointId("probe_mount")
     rng = np.random.default_rng(11)
-    q, dq, ddq = _random_states(model, 100, rng)
+    q, dq, ddq = random_states(model, 100, rng)
     ours = sensor_wrench(model, q, dq, ddq)
     iq = [pm.joints[pm.getJointId(n)].idx_q for n in model.joint_names]
     ref = np.empty_like(ours)

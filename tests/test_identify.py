@@ -36,21 +36,20 @@ from ftlog.metrics.score import load_truth
 from ftlog.pipeline import AnalyzeOptions, analyze
 from ftlog.sim.scenarios import bundled_urdf
 
-from .conftest import DATA, ROOT, with_base_sensor
+from .conftest import DATA, ROOT, random_states, with_base_sensor
 
 CALIB = ROOT / "fixtures" / "calib_6dof_err.mcap"
 MOVING_ERR = ROOT / "fixtures" / "moving_6dof_err.mcap"
 CASES = {"ur5": (DATA / "ur5_robot.urdf", "world"), "panda": (DATA / "panda.urdf", "panda_link0")}
 
 
-def _states(model, n, rng):  # type: ignore[no-untyped-def]
-    nj = model.n_joints
-    q = rng.uniform(-np.pi, np.pi, (n, nj))
+def _pin_state(pin, pm, model, q, dq, ddq):  # type: ignore[no-untyped-def]
+    """Pinocchio's (q, v, a) of one frame of our joint-ordered state."""
+    qq, vv, aa = pin.neutral(pm), np.zeros(pm.nv), np.zeros(pm.nv)
     for i, jn in enumerate(model.joint_names):
-        j = model.urdf.joints[jn]
-        if j.type == "prismatic":
-            q[:, i] = rng.uniform(j.lower, j.upper, n)
-    return q, rng.normal(0, 2.0, (n, nj)), rng.normal(0, 5.0, (n, nj))
+        jt = pm.joints[pm.getJointId(jn)]
+        qq[jt.idx_q], vv[jt.idx_v], aa[jt.idx_v] = q[i], dq[i], ddq[i]
+    return qq, vv, aa
 
 
 def _model(name: str):  # type: ignore[no-untyped-def]
@@ -63,16 +62,13 @@ def _model(name: str):  # type: ignore[no-untyped-def]
 def test_regressor_matches_pinocchio(name: str) -> None:
     pin = pytest.importorskip("pinocchio")
     text, model = _model(name)
-    q, dq, ddq = _states(model, 40, np.random.default_rng(5))
+    q, dq, ddq = random_states(model, 40, np.random.default_rng(5))
     ours = regressor(model, q, dq, ddq, block=7)  # odd block: block edges
     pm = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
     pm.gravity.linear = np.array([0.0, 0.0, -G0])
     data = pm.createData()
     for k in range(len(q)):
-        qq, vv, aa = pin.neutral(pm), np.zeros(pm.nv), np.zeros(pm.nv)
-        for i, jn in enumerate(model.joint_names):
-            jt = pm.joints[pm.getJointId(jn)]
-            qq[jt.idx_q], vv[jt.idx_v], aa[jt.idx_v] = q[k, i], dq[k, i], ddq[k, i]
+        qq, vv, aa = _pin_state(pin, pm, model, q[k], dq[k], ddq[k])
         ref = pin.computeJointTorqueRegressor(pm, data, qq, vv, aa)[:6]
         for b, st in enumerate(model.steps, start=1):
             jid = pm.getJointId(st.joint)
@@ -86,7 +82,7 @@ def test_regressor_matches_pinocchio(name: str) -> None:
 def test_regressor_times_parameters_is_the_batch_rnea(urdf: str) -> None:
     sensor = "ft_sensor" if urdf == "ur5_ft.urdf" else "ft_wrist"
     model = build_model(parse_urdf(bundled_urdf(urdf)), sensor)
-    q, dq, ddq = _states(model, 300, np.random.default_rng(2))
+    q, dq, ddq = random_states(model, 300, np.random.default_rng(2))
     y = regressor(model, q, dq, ddq)
     assert y.shape == (300, 6, N_PARAMS * len(model.bodies))
     assert np.allclose(y @ model_params(model), sensor_wrench(model, q, dq, ddq), atol=1e-10)
@@ -101,13 +97,10 @@ def test_base_parameters_match_pinocchio_rank_and_regroup_exactly() -> None:
     # rank of Pinocchio's base-wrench regressor (moving bodies) with the six bias columns
     pm = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
     data = pm.createData()
-    q, dq, ddq = _states(model, 30, np.random.default_rng(9))
+    q, dq, ddq = random_states(model, 30, np.random.default_rng(9))
     rows = []
     for k in range(len(q)):
-        qq, vv, aa = pin.neutral(pm), np.zeros(pm.nv), np.zeros(pm.nv)
-        for i, jn in enumerate(model.joint_names):
-            jt = pm.joints[pm.getJointId(jn)]
-            qq[jt.idx_q], vv[jt.idx_v], aa[jt.idx_v] = q[k, i], dq[k, i], ddq[k, i]
+        qq, vv, aa = _pin_state(pin, pm, model, q[k], dq[k], ddq[k])
         r = pin.computeJointTorqueRegressor(pm, data, qq, vv, aa)[:6]
         rows.append(np.hstack((np.eye(6), r[:, N_PARAMS:])))
     a = np.vstack(rows)

@@ -144,7 +144,7 @@ def frame_table(a: Analysis) -> dict[str, Any]:
     return frame_columns(a.frames, a.predicted, a.external, a.in_contact)
 
 
-def write_columns_parquet(cols: dict[str, Any], path: Path, rows: int = 262_144) -> None:
+def write_columns_parquet(cols: dict[str, Any], path: Path, rows: int = 131_072) -> None:
     """Write columns of equal length as LZ4 parquet, atomically, one row group of ``rows``
     at a time (memory stays at one row group, whatever the session's length)."""
     import pyarrow as pa
