@@ -6,8 +6,8 @@ one ``pin.rnea`` per frame of an (N, 6) array) and Pinocchio's own batch call
 a base sensor (Pinocchio: a free-flyer root at the sensor, whose first six torques are the
 base wrench). Run: ``python benchmarks/dynamics.py [--frames N] [--threads T]``.
 
-numpy's element-wise kernels run on one thread; set ``--threads`` (default 1) for
-Pinocchio's batch call to compare at the same count.
+``--threads`` (default 1) sets both ftlog's block threads (``FTLOG_THREADS``) and
+Pinocchio's batch call, to compare at the same count.
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
+    os.environ["FTLOG_THREADS"] = str(args.threads)  # ftlog's block loops: the same count
     n = args.frames
     text = bundled_urdf("ur5_ft.urdf")
     model = build_model(parse_urdf(text), "ft_sensor")
@@ -104,8 +105,8 @@ def main() -> None:
     err = np.max(np.abs(ours["w"] + tau[:6].T)) / np.max(np.abs(tau[:6]))
     err_loop = np.max(np.abs(ours["w"][:m] - out)) / np.max(np.abs(out))
     print(
-        f"UR5, base sensor, {n} frames (loop: {m}); threads: numpy 1, Pinocchio batch "
-        f"{args.threads}"
+        f"UR5, base sensor, {n} frames (loop: {m}); threads: ftlog {args.threads}, Pinocchio "
+        f"batch {args.threads}"
     )
     print(f"ftlog batch RNEA     {t_ftlog * 1e6:8.3f} µs/frame")
     print(

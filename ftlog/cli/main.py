@@ -663,7 +663,7 @@ def _bound_heap() -> None:
         import ctypes
 
         libc = ctypes.CDLL("libc.so.6")
-        libc.mallopt(-3, 128 * 1024)  # M_MMAP_THRESHOLD
+        libc.mallopt(-3, 1024 * 1024)  # M_MMAP_THRESHOLD: block temporaries stay on the heap
     except (OSError, AttributeError):
         pass
 

@@ -28,6 +28,7 @@ from ftlog.pipeline import Analysis, EventResult
 
 AXES = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 ARROW_M_PER_N = 0.002
+POSE_BLOCK = 32_768  # link poses computed and sent this many frames at a time
 TIMELINE = "time"
 
 
@@ -171,9 +172,10 @@ def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0, max_points: int = 
                     )
         step = max(1, round(1.0 / (pose_hz * np.median(np.diff(t_s)))))
         sel = np.flatnonzero(fr.valid)[::step]
-        if sel.size:
-            poses = link_poses(a.model, fr.q[sel], links)
-            pt = rr.TimeColumn(TIMELINE, timestamp=t_s[sel])
+        for s0 in range(0, sel.size, POSE_BLOCK):  # a block of poses at a time: bounded memory
+            blk = sel[s0 : s0 + POSE_BLOCK]
+            poses = link_poses(a.model, fr.q[blk], links)
+            pt = rr.TimeColumn(TIMELINE, timestamp=t_s[blk])
             for ln, (r, p) in poses.items():
                 quat = quat_xyzw(r)  # x, y, z, w: rerun's order
                 rr.send_columns(
