@@ -78,9 +78,26 @@ def options_key(options: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(options, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def _warm(threads: int | None = None) -> None:
+def _watch(parent: int) -> None:
+    """End this worker when the batch process is gone (killed: it could not shut us down)."""
+    while True:
+        time.sleep(1.0)
+        try:
+            os.kill(parent, 0)
+        except ProcessLookupError:
+            os._exit(1)
+        except PermissionError:
+            pass
+
+
+def _warm(threads: int | None = None, parent: int | None = None) -> None:
     """Worker initializer: ``threads`` per worker for ftlog's block loops and the libraries'
-    own pools (polars, BLAS), then import what the analysis needs before the first session."""
+    own pools (polars, BLAS), a watch on the batch process ``parent``, then the imports the
+    analysis needs before the first session."""
+    if parent is not None:
+        import threading
+
+        threading.Thread(target=_watch, args=(parent,), daemon=True, name="ftlog-watch").start()
     if threads is not None:
         for var in (
             "FTLOG_THREADS",
@@ -224,7 +241,10 @@ def run_batch(
         # inside would only contend with the other workers, and --jobs 1 means one core)
         threads = 1
         pool = ProcessPoolExecutor(
-            max_workers=workers, mp_context=ctx, initializer=_warm, initargs=(threads,)
+            max_workers=workers,
+            mp_context=ctx,
+            initializer=_warm,
+            initargs=(threads, os.getpid()),
         )
         # the pool spawns a worker per submitted task: start them all now, so that their
         # start-up (interpreter, imports) overlaps the hashing below

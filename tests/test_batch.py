@@ -49,6 +49,25 @@ def test_dask_local_cluster_gives_the_local_pool_results(sessions: Path, tmp_pat
     ).read_text().replace(str(tmp_path / "local"), str(tmp_path / "dask"))
 
 
+def _orphans(parent: int) -> list[int]:
+    """Processes started by the batch ``parent`` that outlive it: multiprocessing's helpers
+    (fork server, resource tracker) re-parented to init, and their children."""
+    if not Path("/proc").is_dir():
+        return []
+    found = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ")
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            continue
+        if b"multiprocessing" in cmd and ppid == 1 and int(d.name) > parent:
+            found.append(int(d.name))
+    return found
+
+
 def test_killed_batch_redoes_only_the_unfinished(sessions: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     proc = subprocess.Popen(
@@ -75,6 +94,11 @@ def test_killed_batch_redoes_only_the_unfinished(sessions: Path, tmp_path: Path)
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    # its workers notice and end (else they would wait forever, and the fork server with them)
+    deadline = time.time() + 10
+    while _orphans(proc.pid) and time.time() < deadline:
+        time.sleep(0.2)
+    assert not _orphans(proc.pid)
     done = set(json.loads(manifest.read_text()))
     assert 2 <= len(done) < 6
     args = build_parser().parse_args(["batch", str(sessions), "--out", str(out), "--no-rrd"])
