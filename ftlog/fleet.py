@@ -126,6 +126,7 @@ def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str
     t0 = time.perf_counter()
     base: dict[str, Any] = {"session": session, "out": out_dir}
     try:
+        base["sha256"] = content_hash(Path(session))
         opts = dict(options)
         rrd = bool(opts.pop("rrd", True))
         det = DetectionSettings(**opts.pop("detection", {}))
@@ -251,11 +252,13 @@ def run_batch(
         for _ in range(workers):
             pool.submit(_noop)
     try:
-        todo: list[tuple[Path, str, str]] = []
+        todo: list[tuple[Path, str, str | None]] = []
         result = BatchResult()
         for p, stem in zip(sessions, stems, strict=True):
-            digest = content_hash(p)
             entry = manifest.get(stem)
+            # only a session the manifest knows needs its hash here; the others are hashed by
+            # their worker, in parallel, while it reads them
+            digest = content_hash(p) if entry else None
             if (
                 entry
                 and entry.get("sha256") == digest
@@ -268,9 +271,9 @@ def run_batch(
             todo.append((p, stem, digest))
         say(f"{len(sessions)} sessions: {len(result.skipped)} already done, {len(todo)} to analyze")
 
-        def record(stem: str, digest: str, summary: dict[str, Any]) -> None:
+        def record(stem: str, digest: str | None, summary: dict[str, Any]) -> None:
             manifest[stem] = {
-                "sha256": digest,
+                "sha256": digest or summary.get("sha256"),
                 "version": __version__,
                 "options": okey,
                 "summary": summary,
@@ -299,8 +302,8 @@ def run_batch(
 
 def _run_dask(
     args: list[tuple[str, str, dict[str, Any]]],
-    meta: dict[str, tuple[str, str]],
-    record: Callable[[str, str, dict[str, Any]], None],
+    meta: dict[str, tuple[str, str | None]],
+    record: Callable[[str, str | None, dict[str, Any]], None],
     client: Any,
     scheduler: str | None,
 ) -> None:

@@ -20,6 +20,13 @@ def threads() -> int:
     return max(1, os.cpu_count() or 1)
 
 
+def block_size(one: int, many: int) -> int:
+    """Rows per block: ``one`` on a single thread (small enough for the core's own cache: a
+    batch runs one such process per core, and they share the last-level cache), ``many`` on
+    several (big enough that numpy's work, done without the interpreter lock, dominates)."""
+    return one if threads() < 2 else many
+
+
 def run_blocks(fn: Callable[[int], None], starts: Iterable[int]) -> None:
     """Call ``fn(start)`` for every block start, on :func:`threads` threads (in order on one).
 

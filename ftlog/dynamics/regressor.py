@@ -21,9 +21,9 @@ from numpy.typing import NDArray
 
 from ftlog.dynamics import vec3 as v3
 from ftlog.dynamics.model import Body, RobotModel
-from ftlog.dynamics.rnea import BLOCK, _Compiled, _Motion, _motions, _to_parent
+from ftlog.dynamics.rnea import BLOCK_MANY, BLOCK_ONE, _Compiled, _Motion, _motions, _to_parent
 from ftlog.dynamics.vec3 import V3
-from ftlog.parallel import run_blocks
+from ftlog.parallel import block_size, run_blocks
 
 F64 = NDArray[np.float64]
 
@@ -149,7 +149,7 @@ def _block_regressor(cm: _Compiled, q: F64, dq: F64, ddq: F64) -> F64:
     return out
 
 
-def regressor(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int = BLOCK) -> F64:
+def regressor(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int | None = None) -> F64:
     """The regressor of the predicted sensor reading for every frame.
 
     Parameters
@@ -158,7 +158,7 @@ def regressor(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int = BLOCK) 
         Its kinematics are used; its inertial parameters are not.
     q, dq, ddq : ndarray, shape (N, n_joints)
         Joint positions, velocities and accelerations, columns in ``model.joint_names`` order.
-    block : int
+    block : int, optional
         Frames per block.
 
     Returns
@@ -172,6 +172,7 @@ def regressor(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int = BLOCK) 
     cm = _Compiled(model)
     n = q.shape[0]
     out = np.empty((n, 6, N_PARAMS * len(model.bodies)))
+    block = block or block_size(BLOCK_ONE, BLOCK_MANY) // 4  # 70 columns a frame: smaller
 
     def one(s: int) -> None:
         e = min(n, s + block)

@@ -22,10 +22,10 @@ from numpy.typing import NDArray
 from ftlog.dynamics import vec3 as v3
 from ftlog.dynamics.model import RobotModel, Step
 from ftlog.dynamics.vec3 import V3
-from ftlog.parallel import run_blocks
+from ftlog.parallel import block_size, run_blocks
 
 F64 = NDArray[np.float64]
-BLOCK = 32768  # frames per block: on two threads, big enough that numpy, not Python, dominates
+BLOCK_ONE, BLOCK_MANY = 8192, 32768  # frames per block on one thread, on several
 
 
 def _cross_const(c: F64, b: F64) -> F64:
@@ -180,7 +180,7 @@ def _block_wrench(cm: _Compiled, q: F64, dq: F64, ddq: F64) -> F64:
     return -np.concatenate((v3.full(fs[0], nb), v3.full(ns[0], nb)))
 
 
-def sensor_wrench(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int = BLOCK) -> F64:
+def sensor_wrench(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int | None = None) -> F64:
     """Predicted sensor reading for every frame: the wrench the carried robot exerts on the
     sensor when no external force acts.
 
@@ -190,8 +190,9 @@ def sensor_wrench(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int = BLO
     q, dq, ddq : ndarray, shape (N, n_joints)
         Joint positions (rad or m), velocities and accelerations, columns in
         ``model.joint_names`` order.
-    block : int
-        Frames per block (cache size).
+    block : int, optional
+        Frames per block (default: :func:`ftlog.parallel.block_size` of ``BLOCK_ONE``,
+        ``BLOCK_MANY``).
 
     Returns
     -------
@@ -203,6 +204,7 @@ def sensor_wrench(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int = BLO
     cm = _Compiled(model)
     n = q.shape[0]
     out = np.empty((n, 6))
+    block = block or block_size(BLOCK_ONE, BLOCK_MANY)
 
     def one(s: int) -> None:
         e = min(n, s + block)

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from ftlog.errors import ReaderError
 from ftlog.io.recording import JointStream, WrenchStream
 from ftlog.io.savgol import savgol_coeffs, savgol_filter
-from ftlog.parallel import run_blocks
+from ftlog.parallel import block_size, run_blocks
 
 WRENCH_COLS = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 
@@ -91,7 +91,7 @@ class Frames:
         return cols
 
 
-INTERP_BLOCK = 32_768  # rows per block: temporaries near the cache, work per thread
+INTERP_BLOCKS = (8192, 32_768)  # rows per block on one thread (cache-sized), on several
 
 
 def _weights(
@@ -145,13 +145,14 @@ class _Segment:
         period_ns: float,
     ) -> None:
         self.q_j, self.dq_j, self.ts, self.tu, self.period_ns = q_j, dq_j, ts, tu, period_ns
+        self.block = block_size(*INTERP_BLOCKS)
         self.qu = np.empty((len(tu), q_j.shape[1]))
         self.acc = self.qu
         self.vel_u: NDArray[np.float64] | None = None  # None: the messages' velocities
 
     def to_grid(self, u0: int) -> None:
-        """Rows ``[u0, u0 + INTERP_BLOCK)`` of the positions on the uniform grid."""
-        u1 = min(len(self.tu), u0 + INTERP_BLOCK)
+        """Rows ``[u0, u0 + self.block)`` of the positions on the uniform grid."""
+        u1 = min(len(self.tu), u0 + self.block)
         t = self.tu[u0:u1]
         _apply(self.q_j, *_weights(self.ts, t), self.qu[u0:u1])  # type: ignore[arg-type]
 
@@ -164,8 +165,8 @@ class _Segment:
         ddq: NDArray[np.float64],
         s0: int,
     ) -> None:
-        """Rows ``[s0, min(hi, s0 + INTERP_BLOCK))`` of ``q``, ``dq`` and ``ddq``."""
-        s1 = min(hi, s0 + INTERP_BLOCK)
+        """Rows ``[s0, min(hi, s0 + self.block))`` of ``q``, ``dq`` and ``ddq``."""
+        s1 = min(hi, s0 + self.block)
         t_blk = tw[s0:s1]
         if len(self.ts) > 1:
             kj, wj = _weights(self.ts, t_blk)
@@ -269,7 +270,7 @@ def build_frames(
         n_u = int((ts[-1] - ts[0]) // period_ns) + 1
         tu = ts[0] + np.arange(n_u) * period_ns
         seg = _Segment(q_j[a:b], dq_j[a:b], ts, tu, period_ns)
-        run_blocks(seg.to_grid, range(0, n_u, INTERP_BLOCK))
+        run_blocks(seg.to_grid, range(0, n_u, seg.block))
         qu = seg.qu
         win = min(window, n_u - (1 - n_u % 2))
         if win > accel_order + 1:
@@ -287,7 +288,7 @@ def build_frames(
             )
         # onto the wrench clock, a block of frames at a time (bounded temporaries)
         seg.acc, seg.vel_u = acc, vel_u
-        run_blocks(partial(seg.onto, tw, hi, q, dq, ddq), range(lo, hi, INTERP_BLOCK))
+        run_blocks(partial(seg.onto, tw, hi, q, dq, ddq), range(lo, hi, seg.block))
         valid[sel] = True
     q[~valid] = np.nan
     dq[~valid] = np.nan
