@@ -2,7 +2,8 @@
 
 Makes ``--sessions`` one-minute sessions (benchmarks/session_gen.py), runs the batch with one
 and with two worker processes into fresh folders, with every output and without the rerun
-recording, and prints the times and the ratios (target on a 2-core machine: ≥ 1.7×). Run: ``python benchmarks/batch.py [--sessions 20]``.
+recording, and prints the times and the ratios (target on a 2-core machine: ≥ 1.7×).
+Run: ``python benchmarks/batch.py [--sessions 20]``.
 """
 
 from __future__ import annotations
