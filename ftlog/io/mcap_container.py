@@ -42,7 +42,9 @@ MAX_RECORD = 512 * 1024 * 1024
 MAX_CHUNK = 512 * 1024 * 1024
 #: The largest compression ratio accepted for a chunk (real recordings are below 20).
 MAX_RATIO = 1000
-#: Chunks up to this size are decompressed one ahead (memory: two chunks at once).
+#: Chunks decompressed ahead of the one being decoded, each on its own helper thread.
+READ_AHEAD = 2
+#: Chunks up to this size are decompressed ahead (memory: READ_AHEAD + 1 chunks at once).
 READ_AHEAD_MAX = 64 * 1024 * 1024
 
 
@@ -217,7 +219,8 @@ class _Scanner:
         self.np_file = np.frombuffer(buf, np.uint8)
         self.view = memoryview(buf)
         self.pool: ThreadPoolExecutor | None = None  # set by run() for the read-ahead
-        self.ahead: tuple[int, Future[NDArray[np.uint8]]] | None = None
+        self.ahead: dict[int, Future[NDArray[np.uint8]]] = {}  # chunk body offset: inflating
+        self.scan = 0  # where the look-ahead has reached
 
     # -- records shared by the data section and chunks
     def schema(self, c: _Cur) -> None:
@@ -288,28 +291,34 @@ class _Scanner:
         return self.pool.submit(_inflate, head.kind, data, head.usize, head.crc)
 
     def _prefetch(self, pos: int) -> None:
-        """Start decompressing the chunk at ``pos`` (if one is there and sound) in the
-        background, while this one is decoded: decompression and CRC release the GIL."""
-        if self.pool is None or pos + 9 > self.size or self.buf[pos] != OP_CHUNK:
+        """Keep the next ``READ_AHEAD`` chunks from ``pos`` on (those that are there and
+        sound) decompressing in the background while this one is decoded: decompression and
+        CRC let go of the interpreter, so the helper threads and the decoding overlap."""
+        if self.pool is None:
             return
-        length = int(struct.unpack_from("<Q", self.buf, pos + 1)[0])
-        if length > self.size - pos - 9 or length > MAX_RECORD:
-            return
-        try:
-            head = _ChunkHead(_Cur(self.buf, pos + 9, pos + 9 + length))
-        except (McapFormatError, struct.error, ValueError):
-            return  # the main walk meets it and reports it
-        if head.usize > READ_AHEAD_MAX:
-            return  # a huge chunk: one at a time
-        self.ahead = (pos + 9, self._submit(head))
+        scan = max(pos, self.scan)
+        while len(self.ahead) < READ_AHEAD and scan + 9 <= self.size:
+            op = self.buf[scan]
+            length = int(struct.unpack_from("<Q", self.buf, scan + 1)[0])
+            if length > self.size - scan - 9 or length > MAX_RECORD:
+                break
+            if op == OP_CHUNK:
+                try:
+                    head = _ChunkHead(_Cur(self.buf, scan + 9, scan + 9 + length))
+                except (McapFormatError, struct.error, ValueError):
+                    break  # the main walk meets it and reports it
+                if head.usize > READ_AHEAD_MAX:
+                    break  # a huge chunk: one at a time
+                self.ahead[scan + 9] = self._submit(head)
+            elif op not in (OP_MESSAGE_INDEX,):
+                break  # only chunks and their indexes are looked ahead through
+            scan += 9 + length
+        self.scan = scan
 
     def chunk(self, c: _Cur, next_pos: int) -> int:
         """Read a chunk and the message indexes after it; returns where reading goes on."""
         body = c.pos
-        fut = None
-        if self.ahead is not None and self.ahead[0] == body:
-            fut = self.ahead[1]
-        self.ahead = None
+        fut = self.ahead.pop(body, None)
         head = _ChunkHead(c)
         usize = head.usize
         if fut is None:
@@ -394,16 +403,16 @@ class _Scanner:
 
     # -- the data section
     def run(self) -> ScanResult:
-        """Walk the file; chunks are decompressed one ahead, on a helper thread (when ftlog
+        """Walk the file; chunks are decompressed ahead, on helper threads (when ftlog
         may use more than one, see :mod:`ftlog.parallel`)."""
         if threads() < 2:
             return self._walk()
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftlog-inflate") as pool:
+        with ThreadPoolExecutor(max_workers=READ_AHEAD, thread_name_prefix="ftlog-inflate") as pool:
             self.pool = pool
             try:
                 return self._walk()
             finally:
-                self.pool, self.ahead = None, None
+                self.pool, self.ahead = None, {}
 
     def _walk(self) -> ScanResult:
         buf, size, res = self.buf, self.size, self.res
