@@ -174,6 +174,45 @@ def _inflate(kind: str, data: memoryview, size: int, crc: int) -> NDArray[np.uin
     return nbuf
 
 
+def _headers(
+    cid: int, ent: NDArray[np.int64], nbuf: NDArray[np.uint8], n: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Offsets, record lengths and log times of one channel's messages in a chunk of
+    ``n`` bytes, from its message index, checked against the records themselves."""
+    off = ent[:, 1]
+    if len(off) > 1 and not bool((np.diff(off) > 0).all()):
+        off = np.sort(off)
+    if len(off) == 0:
+        return off, off, off
+    if off[0] < 0 or off[-1] + 31 > n:
+        raise McapFormatError("message index points outside its chunk")
+    # the 31-byte record headers in one gather: opcode, length, channel, sequence, log time
+    hdr = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(nbuf, 31)[off])
+    if not (hdr[:, 0] == OP_MESSAGE).all():
+        raise McapFormatError("message index does not point at a message")
+    k = len(off)
+
+    def field(at: int, dtype: str) -> NDArray[np.generic]:
+        """One little-endian field of every header, as a strided (unaligned) view."""
+        return np.ndarray((k,), dtype, hdr, at, (31,))
+
+    length = field(1, "<u8").astype(np.int64)
+    if ((length < 22) | (off + 9 + length > n)).any():
+        raise McapFormatError("indexed message runs past its chunk")
+    if not (field(9, "<u2") == cid).all():
+        raise McapFormatError("message index names another channel")
+    log = field(15, "<u8").astype(np.int64)
+    return off, length, log
+
+
+#: A chunk opened: its records, the message headers per channel, where its indexes end.
+_Opened = tuple[
+    NDArray[np.uint8],
+    dict[int, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]],
+    int,
+]
+
+
 class _ChunkHead:
     """The fields of a chunk record before its compressed records."""
 
@@ -219,7 +258,7 @@ class _Scanner:
         self.np_file = np.frombuffer(buf, np.uint8)
         self.view = memoryview(buf)
         self.pool: ThreadPoolExecutor | None = None  # set by run() for the read-ahead
-        self.ahead: dict[int, Future[NDArray[np.uint8]]] = {}  # chunk body offset: inflating
+        self.ahead: dict[int, Future[_Opened]] = {}  # chunk body offset: being opened
         self.scan = 0  # where the look-ahead has reached
 
     # -- records shared by the data section and chunks
@@ -279,16 +318,43 @@ class _Scanner:
             arr = np.array(rows, np.int64).reshape(-1, 3)
             self._add(cid, Batch(nbuf, arr[:, 0], arr[:, 1], arr[:, 2]))
 
-    def _submit(self, head: _ChunkHead) -> Future[NDArray[np.uint8]]:
-        data = self.view[head.data_pos : head.data_pos + head.clen]
+    def _indexes(self, pos: int) -> tuple[dict[int, NDArray[np.int64]], int]:
+        """The message index records from ``pos`` on (those after a chunk): entries per
+        channel, and where they end."""
+        indexes: dict[int, NDArray[np.int64]] = {}
+        while pos + 9 <= self.size and self.buf[pos] == OP_MESSAGE_INDEX:
+            length = int(struct.unpack_from("<Q", self.buf, pos + 1)[0])
+            if length > self.size - pos - 9 or length < 6:
+                break
+            cid = int(struct.unpack_from("<H", self.buf, pos + 9)[0])
+            n = int(struct.unpack_from("<I", self.buf, pos + 11)[0])
+            if n % 16 or n > length - 6:
+                break
+            entries = np.frombuffer(self.buf, "<u8", n // 8, pos + 15).astype(np.int64)
+            indexes[cid] = entries.reshape(-1, 2)
+            pos += 9 + length
+        return indexes, pos
+
+    def _open(self, head: _ChunkHead, end: int) -> _Opened:
+        """Everything of a chunk that needs no scanner state: its records decompressed and
+        checked, the message indexes after it (from ``end``) and the message headers they
+        point at (run on a helper thread for the chunks ahead)."""
+        nbuf = _inflate(
+            head.kind, self.view[head.data_pos : head.data_pos + head.clen], head.usize, head.crc
+        )
+        indexes, after = self._indexes(end)
+        heads = {cid: _headers(cid, ent, nbuf, head.usize) for cid, ent in indexes.items()}
+        return nbuf, heads, after
+
+    def _submit(self, head: _ChunkHead, end: int) -> Future[_Opened]:
         if self.pool is None:
-            fut: Future[NDArray[np.uint8]] = Future()
+            fut: Future[_Opened] = Future()
             try:
-                fut.set_result(_inflate(head.kind, data, head.usize, head.crc))
+                fut.set_result(self._open(head, end))
             except Exception as exc:
                 fut.set_exception(exc)
             return fut
-        return self.pool.submit(_inflate, head.kind, data, head.usize, head.crc)
+        return self.pool.submit(self._open, head, end)
 
     def _prefetch(self, pos: int) -> None:
         """Keep the next ``READ_AHEAD`` chunks from ``pos`` on (those that are there and
@@ -309,7 +375,7 @@ class _Scanner:
                     break  # the main walk meets it and reports it
                 if head.usize > READ_AHEAD_MAX:
                     break  # a huge chunk: one at a time
-                self.ahead[scan + 9] = self._submit(head)
+                self.ahead[scan + 9] = self._submit(head, scan + 9 + length)
             elif op not in (OP_MESSAGE_INDEX,):
                 break  # only chunks and their indexes are looked ahead through
             scan += 9 + length
@@ -322,26 +388,11 @@ class _Scanner:
         head = _ChunkHead(c)
         usize = head.usize
         if fut is None:
-            fut = self._submit(head)
-        # message indexes after the chunk
-        indexes: dict[int, NDArray[np.int64]] = {}
-        pos = next_pos
-        while pos + 9 <= self.size and self.buf[pos] == OP_MESSAGE_INDEX:
-            length = int(struct.unpack_from("<Q", self.buf, pos + 1)[0])
-            if length > self.size - pos - 9 or length < 6:
-                break
-            cid = int(struct.unpack_from("<H", self.buf, pos + 9)[0])
-            n = int(struct.unpack_from("<I", self.buf, pos + 11)[0])
-            if n % 16 or n > length - 6:
-                break
-            entries = np.frombuffer(self.buf, "<u8", n // 8, pos + 15).astype(np.int64)
-            indexes[cid] = entries.reshape(-1, 2)
-            pos += 9 + length
-        self._prefetch(pos)
-        nbuf = fut.result()
+            fut = self._submit(head, next_pos)
+        self._prefetch(self._indexes(next_pos)[1])
+        nbuf, heads, pos = fut.result()
         data = memoryview(nbuf.data)[:usize]
-        if indexes:
-            heads = {cid: self.headers(cid, ent, nbuf, usize) for cid, ent in indexes.items()}
+        if heads:
             covered = sum(int(h[1].sum()) + 9 * len(h[1]) for h in heads.values())
             if covered != usize:  # schema/channel records (or unindexed messages) in between
                 self.walk_gaps(data, heads)
@@ -370,36 +421,6 @@ class _Scanner:
         nbuf = np.frombuffer(data, np.uint8)
         for a, b in zip(starts[starts < nexts], nexts[starts < nexts], strict=True):
             self.walk_records(data, int(a), int(b), nbuf)
-
-    def headers(
-        self, cid: int, ent: NDArray[np.int64], nbuf: NDArray[np.uint8], n: int
-    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-        """Offsets, record lengths and log times of one channel's messages in a chunk of
-        ``n`` bytes, from its message index, checked against the records themselves."""
-        off = ent[:, 1]
-        if len(off) > 1 and not bool((np.diff(off) > 0).all()):
-            off = np.sort(off)
-        if len(off) == 0:
-            return off, off, off
-        if off[0] < 0 or off[-1] + 31 > n:
-            raise McapFormatError("message index points outside its chunk")
-        # the 31-byte record headers in one gather: opcode, length, channel, sequence, log time
-        hdr = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(nbuf, 31)[off])
-        if not (hdr[:, 0] == OP_MESSAGE).all():
-            raise McapFormatError("message index does not point at a message")
-        k = len(off)
-
-        def field(at: int, dtype: str) -> NDArray[np.generic]:
-            """One little-endian field of every header, as a strided (unaligned) view."""
-            return np.ndarray((k,), dtype, hdr, at, (31,))
-
-        length = field(1, "<u8").astype(np.int64)
-        if ((length < 22) | (off + 9 + length > n)).any():
-            raise McapFormatError("indexed message runs past its chunk")
-        if not (field(9, "<u2") == cid).all():
-            raise McapFormatError("message index names another channel")
-        log = field(15, "<u8").astype(np.int64)
-        return off, length, log
 
     # -- the data section
     def run(self) -> ScanResult:
