@@ -205,11 +205,13 @@ def _headers(
     return off, length, log
 
 
-#: A chunk opened: its records, the message headers per channel, where its indexes end.
+#: A chunk opened: its records, the message headers per channel, where its indexes end, and
+#: the batches already decoded (channel, batch, result) per channel.
 _Opened = tuple[
     NDArray[np.uint8],
     dict[int, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]],
     int,
+    dict[int, tuple["ChannelInfo", Batch, Any]],
 ]
 
 
@@ -247,9 +249,10 @@ class _Scanner:
         size: int,
         want: Callable[[ChannelInfo], bool],
         progress: Callable[[int, int], None] | None,
-        sink: Callable[[ChannelInfo, Batch], bool] | None = None,
+        sink: Callable[[ChannelInfo, Batch, Any], bool] | None = None,
+        predecode: Callable[[ChannelInfo, Batch], Any] | None = None,
     ) -> None:
-        self.sink = sink
+        self.sink, self.predecode = sink, predecode
         self.buf, self.size, self.want = buf, size, want
         self.res = ScanResult(file_size=size)
         self.schemas: dict[int, tuple[str, str, bytes]] = {}
@@ -281,12 +284,12 @@ class _Scanner:
             if self.want(self.res.channels[cid]):
                 self.res.batches.setdefault(cid, [])
 
-    def _add(self, cid: int, batch: Batch) -> None:
+    def _add(self, cid: int, batch: Batch, pre: Any = None) -> None:
         if cid not in self.res.channels:
             return
         self.res.log_ns[cid].append(batch.log_ns)
         if cid in self.res.batches:
-            if self.sink is not None and self.sink(self.res.channels[cid], batch):
+            if self.sink is not None and self.sink(self.res.channels[cid], batch, pre):
                 return  # consumed: the chunk's buffer is not kept
             self.res.batches[cid].append(batch)
 
@@ -344,7 +347,15 @@ class _Scanner:
         )
         indexes, after = self._indexes(end)
         heads = {cid: _headers(cid, ent, nbuf, head.usize) for cid, ent in indexes.items()}
-        return nbuf, heads, after
+        pre: dict[int, tuple[ChannelInfo, Batch, Any]] = {}
+        if self.predecode is not None:
+            # channels already known (declared before this chunk) are decoded here too
+            for cid, (m_off, m_len, m_log) in heads.items():
+                ch = self.res.channels.get(cid)
+                if ch is not None and cid in self.res.batches and len(m_off):
+                    b = Batch(nbuf, m_off + 31, m_len - 22, m_log)
+                    pre[cid] = (ch, b, self.predecode(ch, b))
+        return nbuf, heads, after, pre
 
     def _submit(self, head: _ChunkHead, end: int) -> Future[_Opened]:
         if self.pool is None:
@@ -390,14 +401,19 @@ class _Scanner:
         if fut is None:
             fut = self._submit(head, next_pos)
         self._prefetch(self._indexes(next_pos)[1])
-        nbuf, heads, pos = fut.result()
+        nbuf, heads, pos, pre = fut.result()
         data = memoryview(nbuf.data)[:usize]
         if heads:
             covered = sum(int(h[1].sum()) + 9 * len(h[1]) for h in heads.values())
             if covered != usize:  # schema/channel records (or unindexed messages) in between
                 self.walk_gaps(data, heads)
             for cid, (m_off, m_len, m_log) in heads.items():
-                if cid in self.res.channels and len(m_off):
+                if cid not in self.res.channels or not len(m_off):
+                    continue
+                done = pre.get(cid)
+                if done is not None and done[0] is self.res.channels[cid]:
+                    self._add(cid, done[1], done[2])
+                else:
                     self._add(cid, Batch(nbuf, m_off + 31, m_len - 22, m_log))
         else:
             self.walk_records(data, 0, usize, nbuf)
@@ -520,13 +536,17 @@ def scan_mcap(
     path: str | Path,
     want: Callable[[ChannelInfo], bool],
     progress: Callable[[int, int], None] | None = None,
-    sink: Callable[[ChannelInfo, Batch], bool] | None = None,
+    sink: Callable[[ChannelInfo, Batch, Any], bool] | None = None,
+    predecode: Callable[[ChannelInfo, Batch], Any] | None = None,
 ) -> ScanResult:
     """Scan an MCAP file; keep the payloads of the channels ``want`` accepts.
 
-    ``sink``, when given, sees every batch of a wanted channel first; a batch it returns True
-    for is consumed (decoded on the spot) and not kept, so memory stays bounded by one chunk
-    (and the mapping's pages already read are released).
+    ``sink``, when given, sees every batch of a wanted channel first, in file order; a batch
+    it returns True for is consumed (decoded on the spot) and not kept, so memory stays
+    bounded by a few chunks (and the mapping's pages already read are released).
+    ``predecode``, when given, is a pure function that the helper threads call on the batches
+    of chunks ahead (of channels already declared); its result is the sink's third argument
+    (None where it did not run).
 
     The file is opened read-only and memory-mapped; the payload buffers of the result may
     point into the mapping, which stays open as long as they live.
@@ -543,6 +563,6 @@ def scan_mcap(
     except OSError as exc:
         raise ReaderError(f"{p}: cannot open: {exc.strerror or exc}") from None
     try:
-        return _Scanner(buf, size, want, progress, sink).run()
+        return _Scanner(buf, size, want, progress, sink, predecode).run()
     except McapFormatError as exc:
         raise ReaderError(f"{p}: {exc}") from None

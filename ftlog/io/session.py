@@ -87,20 +87,22 @@ def _read_mcap(p: Path, say: Progress) -> RawSession:
 
     decoded: dict[int, list[Decoded]] = {}
 
-    def sink(ch: ChannelInfo, batch: Batch) -> bool:
+    def predecode(ch: ChannelInfo, batch: Batch) -> Decoded | None:
         kind = (
             "wrench"
             if ch.schema_name in WRENCH_TYPES
             else ("joints" if ch.schema_name in JOINT_TYPES else None)
         )
-        if kind is None:
+        return None if kind is None else decode_batch(batch, kind, _encoding(ch.message_encoding))
+
+    def sink(ch: ChannelInfo, batch: Batch, pre: Decoded | None) -> bool:
+        result = pre if pre is not None else predecode(ch, batch)
+        if result is None:
             return False
-        decoded.setdefault(ch.id, []).append(
-            decode_batch(batch, kind, _encoding(ch.message_encoding))
-        )
+        decoded.setdefault(ch.id, []).append(result)
         return True
 
-    res = scan_mcap(p, lambda c: _wanted(c.topic, c.schema_name), prog, sink)
+    res = scan_mcap(p, lambda c: _wanted(c.topic, c.schema_name), prog, sink, predecode)
     topics: dict[str, RawTopic] = {}
     for cid, ch in res.channels.items():
         rt = topics.setdefault(
