@@ -86,8 +86,11 @@ class JointStream:
                 f"{', '.join(missing)}; give the matching URDF with --urdf"
             )
         cols = [self.names.index(j) for j in joints]
-        q = self.position[:, cols]
-        dq = self.velocity[:, cols]
+        if cols == list(range(self.position.shape[1])):
+            q, dq = self.position, self.velocity  # the model's order already: no copy
+        else:  # row-major copies (fancy indexing on columns would give column-major ones)
+            q = np.take(self.position, cols, axis=1)
+            dq = np.take(self.velocity, cols, axis=1)
         has_v: NDArray[np.bool_] = np.asarray(np.isfinite(dq).all(axis=1))
         return q, dq, has_v
 
