@@ -252,7 +252,7 @@ def build_frames(
             f"{joints.topic}: {int((~good).sum())} messages lack a joint or have bad "
             "arrays; dropped"
         )
-    use_msg_v = bool(has_v[good].all()) and bool(np.isfinite(dq_j[good]).all())
+    use_msg_v = bool(has_v[good].all())  # has_v: every velocity of the message is finite
     tj = joints.t_ns
     if not good.all():
         tj, q_j, dq_j = tj[good], q_j[good], dq_j[good]
