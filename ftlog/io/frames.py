@@ -115,14 +115,14 @@ def _apply(
     k: NDArray[np.intp],
     w: NDArray[np.float64],
     out: NDArray[np.float64],
-    dy: NDArray[np.float64] | None = None,
 ) -> None:
-    """``out = y[k-1] + w (y[k] - y[k-1])`` for the rows of ``y`` (M, J), into ``out`` (n, J)
-    (contiguous); ``dy`` is ``numpy.diff(y, axis=0)`` when the caller has it. Two ``take``s
-    and one product: fancy indexing would cost twice as much."""
+    """``out = y[k-1] + w (y[k] - y[k-1])`` for the rows of ``y`` (M, J) (row-major), into
+    ``out`` (n, J) (contiguous). ``take`` with ``clip`` (k is in range): fancy indexing
+    would cost twice as much."""
     km = k - 1
-    np.take(y, km, axis=0, out=out, mode="clip")  # k is in range: "clip" is unbuffered
-    step = np.take(np.diff(y, axis=0) if dy is None else dy, km, axis=0, mode="clip")
+    np.take(y, km, axis=0, out=out, mode="clip")
+    step = np.take(y, k, axis=0, mode="clip")
+    step -= out
     step *= w[:, None]
     out += step
 
@@ -158,22 +158,18 @@ class _Segment:
         self.q_j, self.dq_j, self.ts, self.tu, self.period_ns = q_j, dq_j, ts, tu, period_ns
         self.block = block_size(*INTERP_BLOCKS)
         self.qu = np.empty((len(tu), q_j.shape[1]))
-        self.d_q, self.d_dq = np.diff(q_j, axis=0), np.diff(dq_j, axis=0)
-        self.acc = self.d_acc = self.qu
+        self.acc = self.qu
         self.vel_u: NDArray[np.float64] | None = None  # None: the messages' velocities
-        self.d_vel: NDArray[np.float64] | None = None
 
     def filtered(self, acc: NDArray[np.float64], vel_u: NDArray[np.float64] | None) -> None:
         """Set the filter's accelerations (and velocities, when the messages have none)."""
-        self.acc, self.d_acc = acc, np.diff(acc, axis=0)
-        self.vel_u = vel_u
-        self.d_vel = None if vel_u is None else np.diff(vel_u, axis=0)
+        self.acc, self.vel_u = acc, vel_u
 
     def to_grid(self, u0: int) -> None:
         """Rows ``[u0, u0 + self.block)`` of the positions on the uniform grid."""
         u1 = min(len(self.tu), u0 + self.block)
         t = self.tu[u0:u1]
-        _apply(self.q_j, *_weights(self.ts, t), self.qu[u0:u1], self.d_q)  # type: ignore[arg-type]
+        _apply(self.q_j, *_weights(self.ts, t), self.qu[u0:u1])  # type: ignore[arg-type]
 
     def onto(
         self,
@@ -189,17 +185,17 @@ class _Segment:
         t_blk = tw[s0:s1]
         if len(self.ts) > 1:
             kj, wj = _weights(self.ts, t_blk)
-            _apply(self.q_j, kj, wj, q[s0:s1], self.d_q)
+            _apply(self.q_j, kj, wj, q[s0:s1])
             if self.vel_u is None:
-                _apply(self.dq_j, kj, wj, dq[s0:s1], self.d_dq)
+                _apply(self.dq_j, kj, wj, dq[s0:s1])
         else:
             q[s0:s1] = self.q_j[0]
             dq[s0:s1] = self.dq_j[0]
         if len(self.tu) > 1:
             ku, wu = _weights(self.tu, t_blk, self.period_ns)
-            _apply(self.acc, ku, wu, ddq[s0:s1], self.d_acc)
+            _apply(self.acc, ku, wu, ddq[s0:s1])
             if self.vel_u is not None:
-                _apply(self.vel_u, ku, wu, dq[s0:s1], self.d_vel)
+                _apply(self.vel_u, ku, wu, dq[s0:s1])
         else:
             ddq[s0:s1] = self.acc[0]
             if self.vel_u is not None:
