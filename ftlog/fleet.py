@@ -233,7 +233,7 @@ def run_batch(
     local = client is None and scheduler is None
     pool = None
     if local:
-        # workers start (and import the analysis) while the sessions are being hashed
+        # workers start (and import the analysis) while the manifest is checked
         workers = max(1, min(jobs or os.cpu_count() or 1, len(sessions)))
         ctx = multiprocessing.get_context("forkserver" if sys.platform == "linux" else "spawn")
         # forkserver: a fresh interpreter per worker; forking a process whose thread pools
@@ -248,7 +248,7 @@ def run_batch(
             initargs=(threads, os.getpid()),
         )
         # the pool spawns a worker per submitted task: start them all now, so that their
-        # start-up (interpreter, imports) overlaps the hashing below
+        # start-up (interpreter, imports) overlaps the manifest check below
         for _ in range(workers):
             pool.submit(_noop)
     try:
