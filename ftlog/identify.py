@@ -70,10 +70,7 @@ class SessionFit:
 
     def bias_at(self, t_ns: NDArray[np.int64]) -> F64:
         """Bias (N, 6) at times ``t_ns`` of this session."""
-        t0 = float(self.frames.t_ns[0])
-        mid = 0.5 * (float(self.frames.t_ns[-1]) - t0)
-        t = (t_ns.astype(np.float64) - t0 - mid) * 1e-9
-        return self.bias_mid[None, :] + t[:, None] * self.drift[None, :]
+        return _bias_line(self.frames.t_ns, t_ns, self.bias_mid, self.drift)
 
 
 @dataclass
@@ -158,7 +155,7 @@ def identify_frames(
     rounds = 0
     for rounds in range(1, st.max_rounds + 1):
         fit = solve(data, masks, structure, pi0, scale)
-        info_sqrt = np.linalg.cholesky(fit.info + np.linalg.inv(_prior_cov(structure, scale))).T
+        info_sqrt = np.asarray(np.linalg.cholesky(fit.info + fit.prior_info).T, np.float64)
         sub = nearest_consistent(
             structure.t_map[:, cols],
             fit.beta - structure.t_map @ _masked(pi0, cols),
@@ -172,7 +169,7 @@ def identify_frames(
         new_masks, frees = [], []
         for k, (fr, sel) in enumerate(zip(frames, sels, strict=True)):
             ext = fr.wrench - sensor_wrench(cur, fr.q, fr.dq, fr.ddq)
-            ext -= _bias_line(fr, fit, k, structure, pi)
+            ext -= _bias_line(fr.t_ns, fr.t_ns, fit.bias[k] - structure.bias_map @ pi, fit.drift[k])
             ok = fr.valid & np.isfinite(ext).all(1)
             events, _, _ = detect(fr.t_ns, ext[:, :3], ok, st.detection)
             events_n[k] = len(events)
@@ -236,13 +233,10 @@ def _line_fit(t_ns: NDArray[np.int64], res: F64, use: NDArray[np.bool_]) -> F64:
 
 
 def _rms(ext: F64, use: NDArray[np.bool_]) -> tuple[float, float]:
-    e = ext[use]
-    if not len(e):
-        return float("nan"), float("nan")
-    return (
-        float(np.sqrt(np.mean(np.sum(e[:, :3] ** 2, 1)))),
-        float(np.sqrt(np.mean(np.sum(e[:, 3:] ** 2, 1)))),
-    )
+    from ftlog.pipeline import residual_stats
+
+    st = residual_stats(ext, use)
+    return st.force_rms_n, st.moment_rms_nm
 
 
 def _masked(pi: F64, cols: NDArray[np.intp]) -> F64:
@@ -252,19 +246,15 @@ def _masked(pi: F64, cols: NDArray[np.intp]) -> F64:
     return out
 
 
-def _prior_cov(structure: Structure, scale: F64) -> F64:
-    out: F64 = (structure.t_map * scale**2) @ structure.t_map.T
-    return out
-
-
-def _bias_line(fr: Frames, fit: Fit, k: int, structure: Structure, pi: F64) -> F64:
-    """The fitted bias (N, 6) of session ``k`` over its frames (the constant weight that
-    regroups into it taken out again: the model predicts it)."""
-    t0 = float(fr.t_ns[0])
-    mid = 0.5 * (float(fr.t_ns[-1]) - t0)
-    t = (fr.t_ns.astype(np.float64) - t0 - mid) * 1e-9
-    b = fit.bias[k] - structure.bias_map @ pi
-    out: F64 = b[None, :] + t[:, None] * fit.drift[k][None, :]
+def _bias_line(
+    session_t_ns: NDArray[np.int64], t_ns: NDArray[np.int64], bias_mid: F64, drift: F64
+) -> F64:
+    """Bias (N, 6) at ``t_ns``: ``bias_mid`` (6,) at the midpoint of the session whose frame
+    stamps are ``session_t_ns``, changing by ``drift`` (6,) per second."""
+    t0 = float(session_t_ns[0])
+    mid = 0.5 * (float(session_t_ns[-1]) - t0)
+    t = (t_ns.astype(np.float64) - t0 - mid) * 1e-9
+    out: F64 = bias_mid[None, :] + t[:, None] * drift[None, :]
     return out
 
 

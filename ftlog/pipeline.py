@@ -30,6 +30,7 @@ from ftlog.detect.events import (
     margin_frames,
     near_events,
     robust_sigma,
+    thin,
 )
 from ftlog.dynamics.model import RobotModel, build_model
 from ftlog.dynamics.rnea import link_poses, sensor_wrench
@@ -159,7 +160,7 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
     return build_model(urdf, sensor, payload=opts.payload), source
 
 
-def _residual_stats(ext: F64, free: NDArray[np.bool_]) -> ResidualStats:
+def residual_stats(ext: F64, free: NDArray[np.bool_]) -> ResidualStats:
     e = ext[free]  # the other frames may hold NaN
     if len(e) == 0:
         nan3 = np.full(3, np.nan)
@@ -180,8 +181,7 @@ def _unit_checks(model: RobotModel, frames: Frames, pred: F64) -> list[str]:
     their range."""
     out = []
     ok = frames.valid & np.isfinite(pred).all(axis=1)
-    idx = np.flatnonzero(ok)
-    idx = idx[:: max(1, -(-len(idx) // 200_000))]  # medians (and ranges) need no more rows
+    idx = thin(np.flatnonzero(ok))  # medians (and ranges) need no more rows
     if ok.sum() > 100:
         fm = np.linalg.norm(frames.wrench[idx, :3], axis=1)
         fp = np.linalg.norm(pred[idx, :3], axis=1)
@@ -258,7 +258,7 @@ def _robust_sigma(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float]:
     idx = np.flatnonzero(free)
     if len(idx) < 10:
         return 0.2, 0.01
-    mad = robust_sigma(ext[idx[:: max(1, -(-len(idx) // 200_000))]])
+    mad = robust_sigma(ext[thin(idx)])
     return float(np.mean(mad[:3])), float(np.mean(mad[3:]))
 
 
@@ -386,7 +386,7 @@ def analyze(
         table_ready(frame_columns(frames, pred, ext, in_contact))
     # collision-free: valid, and farther than a margin from every event
     free = ok & ~near_events(events, n, margin)
-    stats = _residual_stats(ext, free)
+    stats = residual_stats(ext, free)
     sigma_f, sigma_m = _robust_sigma(ext, free)
 
     say(f"localizing {len(events)} events")

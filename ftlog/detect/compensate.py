@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.detect.events import thin
 from ftlog.errors import AnalysisError
 
 F64 = NDArray[np.float64]
@@ -126,8 +127,7 @@ def estimate_bias(
             "no rest window found: the bias is the median residual of the whole "
             "session (give a tare window with --bias-window)"
         )
-        idx = np.flatnonzero(ok)
-        idx = idx[:: max(1, -(-len(idx) // 200_000))]  # a median needs no more rows
+        idx = thin(np.flatnonzero(ok))  # a median needs no more rows
         return BiasEstimate(
             [(int(t_ns[0]), int(t_ns[-1]) + 1)],
             np.median(residual[idx], axis=0)[None],

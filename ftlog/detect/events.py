@@ -14,6 +14,7 @@ than ``merge_s`` are merged, then events shorter than ``min_duration_s`` dropped
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -79,11 +80,15 @@ def moving_average(x: F64, n: int) -> F64:
     return out[:, 0] if flat else out
 
 
+def thin(x: NDArray[Any], max_rows: int = 200_000) -> NDArray[Any]:
+    """At most about ``max_rows`` evenly spaced rows of ``x`` (every k-th; all when fewer)."""
+    return x[:: max(1, -(-len(x) // max_rows))]
+
+
 def robust_sigma(x: F64, max_samples: int = 100_000) -> F64:
     """Per-column 1.4826 · median absolute deviation of ``x`` (N, C), from at most
     ``max_samples`` evenly spaced rows (a median needs no more)."""
-    if len(x) > max_samples:
-        x = x[:: int(np.ceil(len(x) / max_samples))]
+    x = thin(x, max_samples)
     out: F64 = np.median(np.abs(x - np.median(x, axis=0)), axis=0) * 1.4826
     return out
 

@@ -174,6 +174,8 @@ class Fit:
         Residual noise per channel (N, N·m).
     info : ndarray, shape (P, P)
         Information matrix of the base parameters (bias and drift profiled out).
+    prior_info : ndarray, shape (P, P)
+        The prior's information matrix of the base parameters.
     condition : float
         Condition number of the column-scaled data information (base parameters, bias,
         drift).
@@ -190,6 +192,7 @@ class Fit:
     drift: F64
     sigma: F64
     info: F64
+    prior_info: F64
     condition: float
     n_frames: int
 
@@ -302,6 +305,7 @@ def solve(
         drift,
         sigma,
         info,
+        prior_info[:p, :p],
         cond,
         int(sum(int(k.sum()) for k in keep)),
     )

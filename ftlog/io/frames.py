@@ -127,19 +127,6 @@ def _apply(
     out += step
 
 
-def _lerp(
-    t: NDArray[np.int64], y: NDArray[np.float64] | None, t_out: NDArray[np.int64]
-) -> NDArray[np.float64]:
-    """Linear interpolation of the rows of ``y`` (M, J) at ``t`` onto ``t_out`` (inside the
-    range of ``t``), every column at once."""
-    assert y is not None
-    if len(t) < 2:
-        return np.repeat(y[:1], len(t_out), axis=0)
-    out = np.empty((len(t_out), y.shape[1]))
-    _apply(y, *_weights(t, t_out), out)
-    return out
-
-
 class _Segment:
     """One gap-free stretch of joint samples: its positions on a uniform grid (for the filter)
     and, once filtered, everything put onto the wrench clock. Both go block by block, and the

@@ -400,7 +400,7 @@ class _Scanner:
         usize = head.usize
         if fut is None:
             fut = self._submit(head, next_pos)
-        self._prefetch(self._indexes(next_pos)[1])
+        self._prefetch(next_pos)  # the look-ahead walks past this chunk's index records
         nbuf, heads, pos, pre = fut.result()
         data = memoryview(nbuf.data)[:usize]
         if heads:
