@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +26,21 @@ def with_base_sensor(
         f'<child link="{child}"/><origin xyz="{xyz}" rpy="{rpy}"/></joint>'
     )
     return re.sub(r"(<robot[^>]*>)", lambda m: m.group(1) + extra, urdf_text, count=1)
+
+
+def run_json_script(script: str, args: list[str], timeout: float) -> dict:  # type: ignore[type-arg]
+    """Run ``tests/<script>`` in its own interpreter (from the repository root), assert it
+    exits 0, and return the JSON report it prints."""
+    proc = subprocess.run(
+        [sys.executable, str(Path(__file__).parent / script), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out: dict = json.loads(proc.stdout)  # type: ignore[type-arg]
+    return out
 
 
 def random_states(model, n, rng):  # type: ignore[no-untyped-def]

@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from .broken import make_corpus
-from .conftest import ROOT
+from .conftest import ROOT, run_json_script
 
 URDF = ROOT / "ftlog" / "data" / "ur5_ft.urdf"
 
@@ -32,20 +30,7 @@ def corpus(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
 
 def test_corpus_runs_clean(corpus: list[Path]) -> None:
     before = {p: _digest(p) for p in corpus}
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(Path(__file__).parent / "_run_corpus.py"),
-            str(URDF),
-            *map(str, corpus),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=1200,
-        cwd=ROOT,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    report = json.loads(proc.stdout)
+    report = run_json_script("_run_corpus.py", [str(URDF), *map(str, corpus)], timeout=1200)
     bad = [
         r
         for r in report["results"]

@@ -3,9 +3,6 @@ correct analysis of the good part."""
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -15,7 +12,7 @@ import pytest
 from ftlog.pipeline import AnalyzeOptions, analyze
 
 from . import formats
-from .conftest import ROOT
+from .conftest import ROOT, run_json_script
 
 SRC = ROOT / "fixtures" / "moving_6dof.mcap"
 URDF = ROOT / "ftlog" / "data" / "ur5_ft.urdf"
@@ -134,15 +131,7 @@ def test_mutated_files_raise_only_ftlog_errors(small: bytes, tmp_path: Path) -> 
     1 GiB with its address space capped at 3 GiB."""
     seed = tmp_path / "valid.mcap"
     seed.write_bytes(small)
-    proc = subprocess.run(
-        [sys.executable, str(Path(__file__).parent / "_run_mutations.py"), str(seed), "150"],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        cwd=ROOT,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    report = json.loads(proc.stdout)
+    report = run_json_script("_run_mutations.py", [str(seed), "150"], timeout=900)
     assert report["examples"] >= 100
     assert report["failures"] == []
     assert report["maxrss"] < 1024**3
