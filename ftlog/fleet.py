@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import multiprocessing
 import os
 import sys
@@ -24,14 +25,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import polars as pl
-
 from ftlog import __version__
 from ftlog.errors import FtlogError
-from ftlog.export.atomic import atomic_path, write_text
-from ftlog.export.report import md_table
-from ftlog.metrics.errors import accuracy_factor
+from ftlog.export.atomic import write_text
 
 Progress = Callable[[str], None]
 SESSION_SUFFIXES = (".mcap", ".bag")
@@ -90,10 +86,12 @@ def _watch(parent: int) -> None:
             pass
 
 
-def _warm(threads: int | None = None, parent: int | None = None) -> None:
+def _warm(threads: int | None = None, parent: int | None = None, rrd: bool = True) -> None:
     """Worker initializer: ``threads`` per worker for ftlog's block loops and the libraries'
     own pools (polars, BLAS), a watch on the batch process ``parent``, then the imports the
-    analysis needs before the first session."""
+    analysis needs before the first session (rerun's only with ``rrd``)."""
+    global _POOL_WORKER
+    _POOL_WORKER = True
     if parent is not None:
         import threading
 
@@ -106,10 +104,13 @@ def _warm(threads: int | None = None, parent: int | None = None) -> None:
             "OMP_NUM_THREADS",
         ):
             os.environ.setdefault(var, str(threads))
-    import rerun  # noqa: F401
-
+    if rrd:
+        import rerun  # noqa: F401
     import ftlog.export.session
     import ftlog.pipeline  # noqa: F401
+
+
+_POOL_WORKER = False  # set by _warm: this process is a worker of ftlog's own pool
 
 
 def _noop() -> None:
@@ -125,6 +126,10 @@ def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str
 
     t0 = time.perf_counter()
     base: dict[str, Any] = {"session": session, "out": out_dir}
+    if _POOL_WORKER:  # a process of ours: the heap policy for this session's size
+        from ftlog.heap import session_bytes, tune_heap
+
+        tune_heap(session_bytes([session]))
     try:
         base["sha256"] = content_hash(Path(session))
         opts = dict(options)
@@ -152,7 +157,7 @@ def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str
                     "found": c.event_id is not None,
                     "link_ok": c.link_ok,
                     "force_n": c.truth["peak_force_n"],
-                    "distance_m": float(np.linalg.norm(c.truth["p_sensor_m"])),
+                    "distance_m": math.hypot(*c.truth["p_sensor_m"]),
                     "pos_err_m": None if e is None else e.pos_err_m,
                     "pos_pct": None if e is None else e.pos_pct,
                     "force_pct": None if e is None else e.force_pct,
@@ -245,7 +250,7 @@ def run_batch(
             max_workers=workers,
             mp_context=ctx,
             initializer=_warm,
-            initargs=(threads, os.getpid()),
+            initargs=(threads, os.getpid(), bool(options.get("rrd", True))),
         )
         # the pool spawns a worker per submitted task: start them all now, so that their
         # start-up (interpreter, imports) overlaps the manifest check below
@@ -296,6 +301,8 @@ def run_batch(
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
     result.summaries = [manifest[s]["summary"] for s in stems if s in manifest]
+    from ftlog.export.fleet import write_fleet_report
+
     write_fleet_report(result.summaries, out)
     return result
 
@@ -330,167 +337,3 @@ def _run_dask(
     finally:
         if own:
             client.close()
-
-
-FLEET_COLUMNS = (
-    "session",
-    "status",
-    "robot",
-    "sensor",
-    "duration_s",
-    "events",
-    "localized",
-    "residual_rms_n",
-    "residual_rms_nm",
-    "found",
-    "false_events",
-    "median_pos_err_m",
-    "median_force_pct",
-    "warnings",
-    "error",
-)
-
-
-def _omega_rows(contacts: list[dict[str, Any]], group: str) -> list[list[object]]:
-    rows: list[list[object]] = []
-    keys = sorted({c[group] for c in contacts})
-    for k in keys:
-        cs = [c for c in contacts if c[group] == k and c["pos_pct"] is not None]
-        if not cs:
-            continue
-        dp = np.array([c["dp_m"] for c in cs]) * 1e3
-        rows.append(
-            [
-                k,
-                len(cs),
-                accuracy_factor(dp[:, 0]),
-                accuracy_factor(dp[:, 1]),
-                accuracy_factor(dp[:, 2]),
-                accuracy_factor([c["pos_pct"] for c in cs]),
-                float(np.median([c["pos_err_m"] for c in cs])) * 1e3,
-            ]
-        )
-    return rows
-
-
-def write_fleet_report(summaries: list[dict[str, Any]], out: Path) -> None:
-    """``fleet.csv``, ``fleet.md`` and (with matplotlib) ``fleet_errors.png`` in ``out``."""
-    rows = [
-        {k: (len(s.get(k, [])) if k == "warnings" else s.get(k)) for k in FLEET_COLUMNS}
-        for s in summaries
-    ]
-    df = pl.DataFrame(
-        rows,
-        schema={
-            "session": pl.String,
-            "status": pl.String,
-            "robot": pl.String,
-            "sensor": pl.String,
-            "duration_s": pl.Float64,
-            "events": pl.Int64,
-            "localized": pl.Int64,
-            "residual_rms_n": pl.Float64,
-            "residual_rms_nm": pl.Float64,
-            "found": pl.Int64,
-            "false_events": pl.Int64,
-            "median_pos_err_m": pl.Float64,
-            "median_force_pct": pl.Float64,
-            "warnings": pl.Int64,
-            "error": pl.String,
-        },
-        orient="row",
-    )
-    with atomic_path(out / "fleet.csv") as tmp:
-        df.write_csv(tmp, float_precision=6)
-    contacts = [
-        {**c, "robot": s.get("robot"), "session": s["session"]}
-        for s in summaries
-        if s.get("status") == "ok"
-        for c in s.get("contacts", [])
-    ]
-    ok = [s for s in summaries if s.get("status") == "ok"]
-    text = [
-        "# ftlog fleet report",
-        "",
-        f"{len(summaries)} sessions ({len(ok)} analyzed, {len(summaries) - len(ok)} failed), "
-        f"{sum(s.get('events', 0) for s in ok)} events, "
-        f"{sum(s.get('duration_s', 0.0) for s in ok):.1f} s of recording.",
-        "",
-    ]
-    head = (
-        "session",
-        "status",
-        "robot",
-        "duration_s",
-        "events",
-        "residual_rms_n",
-        "found",
-        "false_events",
-        "median_pos_err_m",
-        "median_force_pct",
-    )
-    text += [md_table(head, [[r[k] for k in head] for r in rows]), ""]
-    if contacts:
-        all_row = _omega_rows([{**c, "all": "all"} for c in contacts], "all")
-        text += [
-            "## Accuracy factor ω (Eqs. 40–41) over the fleet's contacts",
-            "",
-            "ω is the sample variance (1/(n−1)) of the per-axis position errors ΔP (mm²) "
-            "and of the position error ΔP_D (Eq. 39, %²); the median Euclidean error "
-            "beside it.",
-            "",
-        ]
-        ohead = ("group", "contacts", "ω_ΔPx", "ω_ΔPy", "ω_ΔPz", "ω_ΔPD", "median error (mm)")
-        text += [
-            md_table(ohead, all_row),
-            "",
-            "Per robot:",
-            "",
-            md_table(ohead, _omega_rows(contacts, "robot")),
-            "",
-            "Per link:",
-            "",
-            md_table(ohead, _omega_rows(contacts, "link")),
-            "",
-        ]
-        if _plot(contacts, out / "fleet_errors.png"):
-            text += ["![errors](fleet_errors.png)", ""]
-    failed = [s for s in summaries if s.get("status") != "ok"]
-    if failed:
-        text += (
-            ["## Failed sessions", ""]
-            + [f"- `{s['session']}`: {s['error']}" for s in failed]
-            + [""]
-        )
-    write_text(out / "fleet.md", "\n".join(text))
-
-
-def _plot(contacts: list[dict[str, Any]], path: Path) -> bool:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return False
-    cs = [c for c in contacts if c["pos_err_m"] is not None]
-    if not cs:
-        return False
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-    for robot in sorted({c["robot"] for c in cs}):
-        sub = [c for c in cs if c["robot"] == robot]
-        err = np.array([c["pos_err_m"] for c in sub]) * 1e3
-        axes[0].scatter([c["distance_m"] * 1e3 for c in sub], err, s=12, label=robot)
-        axes[1].scatter([c["force_n"] for c in sub], err, s=12, label=robot)
-    for ax, xl in zip(axes, ("distance from the sensor (mm)", "peak force (N)"), strict=True):
-        ax.set_xlabel(xl)
-        ax.set_ylabel("position error (mm)")
-        ax.set_yscale("log")
-        ax.grid(alpha=0.3, which="both")
-    axes[0].legend(fontsize=7)
-    fig.suptitle("Localization error across the fleet", fontsize=10)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
-    return True

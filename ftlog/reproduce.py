@@ -18,7 +18,7 @@ import numpy as np
 import polars as pl
 
 from ftlog.export.atomic import atomic_path, write_text
-from ftlog.export.report import md_table
+from ftlog.export.markdown import md_table
 from ftlog.metrics.errors import accuracy_factor, contact_errors
 from ftlog.metrics.paper_tables import TABLE2, TABLE3, TABLE4, PaperRow
 from ftlog.pipeline import AnalyzeOptions, analyze

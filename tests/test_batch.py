@@ -124,3 +124,71 @@ def test_a_failing_session_does_not_stop_the_batch(
     args = build_parser().parse_args(["batch", str(bad), "--out", "x", "--no-rrd"])
     res = run_batch([bad], tmp_path / "o", {**_options(args), "rrd": False}, jobs=1)
     assert len(res.skipped) == 6 and res.ran == ["broken"]
+
+
+def _summary(name: str, robot: str, contacts: list[dict], **kw: object) -> dict:  # type: ignore[type-arg]
+    return {
+        "session": name,
+        "status": "ok",
+        "robot": robot,
+        "sensor": "ft",
+        "duration_s": 12.5,
+        "events": len(contacts),
+        "localized": len(contacts),
+        "residual_rms_n": 0.1234567891,
+        "residual_rms_nm": float("nan"),
+        "found": len(contacts),
+        "false_events": 0,
+        "median_pos_err_m": None,
+        "median_force_pct": 3.0,
+        "warnings": ["one"],
+        "contacts": contacts,
+        **kw,
+    }
+
+
+def test_fleet_report_tables_and_omega(tmp_path: Path) -> None:
+    import numpy as np
+    import polars as pl
+
+    from ftlog.export.fleet import FLEET_COLUMNS, write_fleet_report
+
+    rng = np.random.default_rng(3)
+    contacts = [
+        {
+            "link": ("upper_arm", "forearm")[k % 2],
+            "found": True,
+            "link_ok": True,
+            "force_n": 30.0 + k,
+            "distance_m": 0.5,
+            "dp_m": [float(x) for x in rng.normal(0, 0.004, 3)],
+            "pos_pct": float(rng.uniform(0, 5)),
+        }
+        for k in range(8)
+    ]
+    for c in contacts:
+        c["pos_err_m"] = float(np.linalg.norm(c["dp_m"]))
+    summaries = [
+        _summary("a, with comma.mcap", "ur5", contacts[:5]),
+        _summary("b.mcap", "panda", contacts[5:]),
+        {"session": "c.mcap", "status": "error", "error": 'bad "header"'},
+    ]
+    write_fleet_report(summaries, tmp_path)
+    df = pl.read_csv(tmp_path / "fleet.csv")
+    assert tuple(df.columns) == FLEET_COLUMNS
+    assert df["session"].to_list() == ["a, with comma.mcap", "b.mcap", "c.mcap"]
+    assert df["residual_rms_n"].to_list()[:2] == [0.123457, 0.123457]
+    assert df["warnings"].to_list() == [1, 1, 0]
+    assert df["error"].to_list() == [None, None, 'bad "header"']
+    assert df["median_pos_err_m"].null_count() == 3 and np.isnan(df["residual_rms_nm"][0])
+    md = (tmp_path / "fleet.md").read_text()
+    assert "3 sessions (2 analyzed, 1 failed), 8 events" in md
+    # ω is the sample variance of the per-axis errors in mm² (numpy's, not ours)
+    for link in ("upper_arm", "forearm"):
+        dp = np.array([c["dp_m"] for c in contacts if c["link"] == link]) * 1e3
+        row = next(r for r in md.splitlines() if r.startswith(f"| {link} |"))
+        cells = row.strip("| ").split(" | ")
+        assert int(cells[1]) == len(dp)
+        for axis in range(3):
+            assert float(cells[2 + axis]) == pytest.approx(np.var(dp[:, axis], ddof=1), rel=1e-3)
+    assert "## Failed sessions" in md and '- `c.mcap`: bad "header"' in md

@@ -653,25 +653,21 @@ COMMANDS = {
 }
 
 
-def _bound_heap() -> None:
-    """Have glibc return large freed blocks to the system at once (a fixed mmap threshold):
-    long sessions free and allocate arrays of hundreds of MB, which a growing heap would
-    otherwise keep, adding them to the peak RSS."""
-    if sys.platform != "linux":
-        return
-    try:
-        import ctypes
+def _tune_heap(args: argparse.Namespace) -> None:
+    """The heap policy for the largest session the command reads (``ftlog batch``'s workers
+    choose theirs per session)."""
+    from ftlog.heap import session_bytes, tune_heap
 
-        libc = ctypes.CDLL("libc.so.6")
-        libc.mallopt(-3, 1024 * 1024)  # M_MMAP_THRESHOLD: block temporaries stay on the heap
-    except (OSError, AttributeError):
-        pass
+    if args.command == "batch":
+        return
+    paths = getattr(args, "sessions", None) or [getattr(args, "session", None)]
+    tune_heap(session_bytes(p for p in paths if p is not None))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (the console script exits with it)."""
-    _bound_heap()
     args = build_parser().parse_args(argv)
+    _tune_heap(args)
     try:
         return COMMANDS[args.command](args)
     except FtlogError as exc:

@@ -15,7 +15,7 @@ from ftlog import __version__
 from ftlog.dynamics.identify import CHANNELS, body_names
 from ftlog.dynamics.regressor import N_PARAMS, params_to_inertial
 from ftlog.export.atomic import write_text
-from ftlog.export.report import md_table
+from ftlog.export.markdown import md_table
 from ftlog.export.tables import write_csv
 from ftlog.export.urdf import identified_urdf
 from ftlog.identify import Identification

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -10,22 +9,8 @@ import polars as pl
 
 from ftlog import __version__
 from ftlog.export.atomic import write_text
+from ftlog.export.markdown import md_table
 from ftlog.pipeline import Analysis
-
-
-def md_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
-    """A GitHub Markdown table."""
-
-    def cell(x: object) -> str:
-        if x is None:
-            return ""
-        if isinstance(x, float):
-            return "" if not np.isfinite(x) else f"{x:.4g}"
-        return str(x).replace("|", "\\|")
-
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(cell(x) for x in r) + " |" for r in rows]
-    return "\n".join(lines)
 
 
 def _vec(v: np.ndarray, fmt: str = "{:.4g}") -> str:

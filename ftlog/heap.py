@@ -1,0 +1,87 @@
+"""The glibc heap policy for the session about to be analyzed: fast for ordinary sessions,
+bounded for long ones.
+
+The analysis allocates and frees whole-session arrays (a 1-minute session's (N, 6) wrench is
+3 MB, a 60-minute one's 170 MB) and block temporaries. glibc's default policy maps and unmaps
+each large array anew (a page fault per 4 KiB on every use) until its threshold has adapted,
+and trims the heap top after every free. Measured with ``ftlog analyze`` on
+``benchmarks/session_gen.py`` sessions (2 threads):
+
+========================  ==================  ==================
+policy                    10 min (79 MB)      60 min (477 MB)
+========================  ==================  ==================
+``bounded`` (1 MiB maps)  3.3 s, 0.58 GiB     13.2 s, 1.95 GiB
+``fast`` (32 MiB maps)    2.7 s, 0.68 GiB     10.9 s, 2.13 GiB
+========================  ==================  ==================
+
+``fast`` keeps arrays of up to 32 MiB on a heap that is neither trimmed nor grown in small
+steps; ``bounded`` maps every array over 1 MiB so that freeing it returns it at once (peak
+RSS within the readers' 2 GiB for an hour of 1 kHz data). Sessions from
+:data:`BOUNDED_FROM_BYTES` on get ``bounded``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+from collections.abc import Iterable
+from pathlib import Path
+
+BOUNDED_FROM_BYTES = 256 << 20
+M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD = -1, -2, -3
+POLICIES = {
+    # name: (mmap threshold, trim threshold, top pad)
+    "fast": (32 << 20, 64 << 20, 16 << 20),
+    "bounded": (1 << 20, 128 << 10, 128 << 10),
+}
+
+
+def _libc() -> ctypes.CDLL | None:
+    if sys.platform != "linux":
+        return None
+    try:
+        return ctypes.CDLL("libc.so.6")
+    except OSError:
+        return None
+
+
+def session_bytes(paths: Iterable[str | Path]) -> int:
+    """The largest size of the sessions named (a ROS 2 bag folder: the sum of its files);
+    0 for what does not exist."""
+    sizes = [0]
+    for p in map(Path, paths):
+        try:
+            if p.is_dir():
+                sizes.append(sum(q.stat().st_size for q in p.rglob("*") if q.is_file()))
+            elif p.exists():
+                sizes.append(p.stat().st_size)
+        except OSError:
+            continue
+    return max(sizes)
+
+
+def policy_for(nbytes: int) -> str:
+    """``bounded`` for a session of ``nbytes`` from :data:`BOUNDED_FROM_BYTES` on, else
+    ``fast``."""
+    return "bounded" if nbytes >= BOUNDED_FROM_BYTES else "fast"
+
+
+def tune_heap(nbytes: int) -> str:
+    """Set the heap policy for a session of ``nbytes`` bytes in this process; returns its
+    name (``system`` where glibc's ``mallopt`` is not available). Switching to ``bounded``
+    also returns the free heap to the system."""
+    libc = _libc()
+    if libc is None or os.environ.get("FTLOG_HEAP") == "system":
+        return "system"
+    name = policy_for(nbytes)
+    try:
+        mmap_threshold, trim_threshold, top_pad = POLICIES[name]
+        libc.mallopt(M_MMAP_THRESHOLD, mmap_threshold)
+        libc.mallopt(M_TRIM_THRESHOLD, trim_threshold)
+        libc.mallopt(M_TOP_PAD, top_pad)
+        if name == "bounded":
+            libc.malloc_trim(0)
+    except AttributeError:
+        return "system"
+    return name
