@@ -89,7 +89,7 @@ def _watch(parent: int) -> None:
 def _warm(threads: int | None = None, parent: int | None = None, rrd: bool = True) -> None:
     """Worker initializer: ``threads`` per worker for ftlog's block loops and the libraries'
     own pools (polars, BLAS), a watch on the batch process ``parent``, then the imports the
-    analysis needs before the first session (rerun's only with ``rrd``)."""
+    analysis needs before the first session (rerun's native module only with ``rrd``)."""
     global _POOL_WORKER
     _POOL_WORKER = True
     if parent is not None:
@@ -105,7 +105,9 @@ def _warm(threads: int | None = None, parent: int | None = None, rrd: bool = Tru
         ):
             os.environ.setdefault(var, str(threads))
     if rrd:
-        import rerun  # noqa: F401
+        import rerun_bindings  # noqa: F401
+
+        import ftlog.export.rerun_native
     import ftlog.export.session
     import ftlog.pipeline  # noqa: F401
 

@@ -1,7 +1,9 @@
 """``session.rrd`` for the rerun viewer.
 
-Everything is sent by columns (one ``send_columns`` call per entity and field), never one
-call per sample. Entities:
+Written through rerun's native module (:mod:`ftlog.export.rerun_native`: the same data as
+rerun's SDK would write, without its 0.44 s import). Time series are sent by columns (one
+chunk per entity, never one call per sample), on the timeline ``time`` in exact int64 ns.
+Entities:
 
 - ``robot/<link>``: each link's pose in the sensor frame over time (decimated to
   ``pose_hz``), with its skeleton (segments to its child joints) and its collision
@@ -16,20 +18,22 @@ call per sample. Entities:
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ftlog.contact.geometry import skeleton
 from ftlog.dynamics.rnea import link_poses
-from ftlog.errors import ExportError
 from ftlog.export.atomic import atomic_path
 from ftlog.pipeline import Analysis, EventResult
 
 AXES = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 ARROW_M_PER_N = 0.002
 POSE_BLOCK = 32_768  # link poses computed and sent this many frames at a time
-TIMELINE = "time"
+F64 = NDArray[np.float64]
 
 
 def quat_xyzw(r: np.ndarray) -> np.ndarray:
@@ -83,151 +87,132 @@ def _series_rows(a: Analysis, max_points: int) -> np.ndarray:
     return np.flatnonzero(mask)
 
 
-def write_rrd(a: Analysis, path: Path, pose_hz: float = 50.0, max_points: int = 200_000) -> None:
+class Sink(Protocol):
+    """Where :func:`write_rrd` logs (:class:`~ftlog.export.rerun_native.NativeSink`; the
+    tests pass one that logs through rerun's Python SDK, to compare the two)."""
+
+    def series_names(self, entity: str, names: Sequence[str]) -> None: ...
+    def scalars(self, entity: str, t_ns: NDArray[np.int64], values: F64) -> None: ...
+    def transforms(
+        self, entity: str, t_ns: NDArray[np.int64], translation: F64, quat_xyzw: F64
+    ) -> None: ...
+    def text_log(
+        self, entity: str, t_ns: NDArray[np.int64], texts: Sequence[str], level: str
+    ) -> None: ...
+    def line_strips(
+        self, entity: str, segments: Sequence[F64], radius: float, t_ns: int | None = None
+    ) -> None: ...
+    def box(self, entity: str, center: F64, half_size: F64, quat_xyzw: F64) -> None: ...
+    def ellipsoid(self, entity: str, center: F64, half_sizes: F64) -> None: ...
+    def cylinder(
+        self, entity: str, length: float, radius: float, center: F64, quat_xyzw: F64
+    ) -> None: ...
+    def arrow(self, entity: str, t_ns: int, origin: F64, vector: F64, label: str) -> None: ...
+    def close(self) -> None: ...
+
+
+def write_rrd(
+    a: Analysis,
+    path: Path,
+    pose_hz: float = 50.0,
+    max_points: int = 200_000,
+    sink: Callable[[str, Path], Sink] | None = None,
+) -> None:
     """Write the rerun recording of ``a`` to ``path`` atomically.
 
     Time series of sessions longer than ``max_points`` samples are decimated outside the
     events (every sample within 0.5 s of an event is kept); the frame table keeps them all.
+    ``sink(recording_id, path)`` makes the stream (default: rerun's native module).
     """
-    try:
-        import rerun as rr
-    except ImportError:  # pragma: no cover - rerun-sdk is a runtime dependency
-        raise ExportError("rerun-sdk is not installed") from None
-    fr = a.frames
-    rec = rr.RecordingStream("ftlog", recording_id=Path(a.recording.path).stem)
+    if sink is None:
+        from ftlog.export.rerun_native import NativeSink
+
+        sink = NativeSink
     with atomic_path(path) as tmp:
-        rec.save(tmp)
-        t_s = fr.t_ns.astype(np.float64) * 1e-9
-        keep = _series_rows(a, max_points)
-        t_ns_keep = fr.t_ns[keep].astype("datetime64[ns]")
-        for name, arr in (
-            ("measured", fr.wrench),
-            ("predicted", a.predicted),
-            ("external", a.external),
-        ):
-            # one entity, six series: one time column and one call instead of six
-            rows = arr[keep]
-            ok = np.isfinite(rows).all(axis=1)
-            rr.log(f"wrench/{name}", rr.SeriesLines(names=list(AXES)), static=True, recording=rec)
-            rr.send_columns(
-                f"wrench/{name}",
-                indexes=[rr.TimeColumn(TIMELINE, timestamp=t_ns_keep[ok])],
-                columns=rr.Scalars.columns(scalars=rows[ok]),
-                recording=rec,
-            )
-        rr.send_columns(
-            "wrench/external/norm",
-            indexes=[rr.TimeColumn(TIMELINE, timestamp=t_ns_keep)],
-            columns=rr.Scalars.columns(scalars=a.magnitude[keep]),
-            recording=rec,
-        )
-        ends = rr.TimeColumn(TIMELINE, timestamp=t_s[[0, -1]])
-        for lvl, val in (("on", a.thresholds.on_n), ("off", a.thresholds.off_n)):
-            rr.send_columns(
-                f"wrench/threshold/{lvl}",
-                indexes=[ends],
-                columns=rr.Scalars.columns(scalars=[val, val]),
-                recording=rec,
-            )
+        rec = sink(Path(a.recording.path).stem, tmp)
+        try:
+            _log_analysis(a, rec, pose_hz, max_points)
+        finally:
+            rec.close()
 
-        # the robot
-        urdf = a.model.urdf
-        links = list(a.model.link_body())
-        for ln in links:
-            segs = [np.stack((p0, p1)) for p0, p1 in skeleton(urdf, ln)]
-            rr.log(
-                f"robot/{ln}/skeleton",
-                rr.LineStrips3D(segs, radii=0.008),
-                static=True,
-                recording=rec,
-            )
-            for k, g in enumerate(urdf.links[ln].collisions):
-                ent = f"robot/{ln}/collision_{k}"
-                tr = g.link_T_geom.translation
-                quat = quat_xyzw(g.link_T_geom.rotation[None])[0]  # x, y, z, w
-                if g.kind == "box":
-                    rr.log(
-                        ent,
-                        rr.Boxes3D(
-                            centers=[tr], half_sizes=[np.asarray(g.size) / 2], quaternions=[quat]
-                        ),
-                        static=True,
-                        recording=rec,
-                    )
-                elif g.kind == "sphere":
-                    rr.log(
-                        ent,
-                        rr.Ellipsoids3D(centers=[tr], half_sizes=[[g.size[0]] * 3]),
-                        static=True,
-                        recording=rec,
-                    )
-                elif g.kind == "cylinder":
-                    rr.log(
-                        ent,
-                        rr.Cylinders3D(
-                            lengths=[g.size[1]], radii=[g.size[0]], centers=[tr], quaternions=[quat]
-                        ),
-                        static=True,
-                        recording=rec,
-                    )
-        step = max(1, round(1.0 / (pose_hz * np.median(np.diff(t_s)))))
-        sel = np.flatnonzero(fr.valid)[::step]
-        for s0 in range(0, sel.size, POSE_BLOCK):  # a block of poses at a time: bounded memory
-            blk = sel[s0 : s0 + POSE_BLOCK]
-            poses = link_poses(a.model, fr.q[blk], links)
-            pt = rr.TimeColumn(TIMELINE, timestamp=t_s[blk])
-            for ln, (r, p) in poses.items():
-                quat = quat_xyzw(r)  # x, y, z, w: rerun's order
-                rr.send_columns(
-                    f"robot/{ln}",
-                    indexes=[pt],
-                    columns=rr.Transform3D.columns(translation=p, quaternion=quat),
-                    recording=rec,
-                )
-            del poses
 
-        # events
-        if a.events:
-            tp = np.array([ev.t_peak_ns for ev in a.events], np.float64) * 1e-9
-            texts = []
-            for ev in a.events:
-                where = (
-                    f"on {ev.loc.link} at ({', '.join(f'{x:.3f}' for x in ev.loc.p_sensor)}) m"
-                    if ev.loc.localized
-                    else f"unlocalized: {ev.loc.reason}"
-                )
-                texts.append(
-                    f"event {ev.event_id}: {ev.peak_force_n:.1f} N, "
-                    f"{(ev.t_end_ns - ev.t_start_ns) * 1e-6:.0f} ms, {where}"
-                )
-            rr.send_columns(
-                "events",
-                indexes=[rr.TimeColumn(TIMELINE, timestamp=tp)],
-                columns=rr.TextLog.columns(text=texts, level=["WARN"] * len(texts)),
-                recording=rec,
+def _log_analysis(a: Analysis, rec: Sink, pose_hz: float, max_points: int) -> None:
+    fr = a.frames
+    keep = _series_rows(a, max_points)
+    whole = keep.size == fr.t_ns.size  # every row: no copies
+    t_keep = fr.t_ns if whole else fr.t_ns[keep]
+    for name, arr in (
+        ("measured", fr.wrench),
+        ("predicted", a.predicted),
+        ("external", a.external),
+    ):
+        # one entity, six series: one time column and one call instead of six
+        rows = arr if whole else arr[keep]
+        ok = np.isfinite(rows).all(axis=1)
+        rec.series_names(f"wrench/{name}", AXES)
+        if ok.all():
+            rec.scalars(f"wrench/{name}", t_keep, rows)
+        else:
+            rec.scalars(f"wrench/{name}", t_keep[ok], rows[ok])
+    rec.scalars("wrench/external/norm", t_keep, a.magnitude if whole else a.magnitude[keep])
+    ends = fr.t_ns[[0, -1]]
+    for lvl, val in (("on", a.thresholds.on_n), ("off", a.thresholds.off_n)):
+        rec.scalars(f"wrench/threshold/{lvl}", ends, np.array([val, val]))
+
+    # the robot
+    urdf = a.model.urdf
+    links = list(a.model.link_body())
+    for ln in links:
+        segs = [np.stack((p0, p1)) for p0, p1 in skeleton(urdf, ln)]
+        rec.line_strips(f"robot/{ln}/skeleton", segs, 0.008)
+        for k, g in enumerate(urdf.links[ln].collisions):
+            ent = f"robot/{ln}/collision_{k}"
+            tr = g.link_T_geom.translation
+            quat = quat_xyzw(g.link_T_geom.rotation[None])[0]  # x, y, z, w
+            if g.kind == "box":
+                rec.box(ent, tr, np.asarray(g.size) / 2, quat)
+            elif g.kind == "sphere":
+                rec.ellipsoid(ent, tr, np.full(3, g.size[0]))
+            elif g.kind == "cylinder":
+                rec.cylinder(ent, g.size[1], g.size[0], tr, quat)
+    dt_s = float(np.median(np.diff(fr.t_ns))) * 1e-9
+    step = max(1, round(1.0 / (pose_hz * dt_s)))
+    sel = np.flatnonzero(fr.valid)[::step]
+    for s0 in range(0, sel.size, POSE_BLOCK):  # a block of poses at a time: bounded memory
+        blk = sel[s0 : s0 + POSE_BLOCK]
+        poses = link_poses(a.model, fr.q[blk], links)
+        for ln, (r, p) in poses.items():
+            rec.transforms(f"robot/{ln}", fr.t_ns[blk], p, quat_xyzw(r))
+        del poses
+
+    # events
+    if a.events:
+        texts = []
+        for ev in a.events:
+            where = (
+                f"on {ev.loc.link} at ({', '.join(f'{x:.3f}' for x in ev.loc.p_sensor)}) m"
+                if ev.loc.localized
+                else f"unlocalized: {ev.loc.reason}"
             )
-            for ev in a.events:
-                rr.set_time(TIMELINE, timestamp=ev.t_peak_ns * 1e-9, recording=rec)
-                if ev.loc.localized:
-                    p = ev.loc.p_sensor
-                    rr.log(
-                        f"contact/{ev.event_id}/force",
-                        rr.Arrows3D(
-                            origins=[p - ev.force * ARROW_M_PER_N],
-                            vectors=[ev.force * ARROW_M_PER_N],
-                            labels=[f"{ev.peak_force_n:.0f} N"],
-                        ),
-                        recording=rec,
-                    )
-                lines = _lines_of_action(a, ev)
-                if lines:
-                    rr.log(
-                        f"contact/{ev.event_id}/lines",
-                        rr.LineStrips3D(lines, radii=0.001),
-                        recording=rec,
-                    )
-        rec.flush()
-        rec.disconnect()
+            texts.append(
+                f"event {ev.event_id}: {ev.peak_force_n:.1f} N, "
+                f"{(ev.t_end_ns - ev.t_start_ns) * 1e-6:.0f} ms, {where}"
+            )
+        t_peak = np.array([ev.t_peak_ns for ev in a.events], np.int64)
+        rec.text_log("events", t_peak, texts, "WARN")
+        for ev in a.events:
+            if ev.loc.localized:
+                p = ev.loc.p_sensor
+                rec.arrow(
+                    f"contact/{ev.event_id}/force",
+                    ev.t_peak_ns,
+                    p - ev.force * ARROW_M_PER_N,
+                    ev.force * ARROW_M_PER_N,
+                    f"{ev.peak_force_n:.0f} N",
+                )
+            lines = _lines_of_action(a, ev)
+            if lines:
+                rec.line_strips(f"contact/{ev.event_id}/lines", lines, 0.001, ev.t_peak_ns)
 
 
 def _lines_of_action(

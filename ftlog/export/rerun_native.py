@@ -1,0 +1,244 @@
+"""A rerun recording written through rerun's native module, without its Python package.
+
+``import rerun`` costs 0.44 s on this machine (it imports every generated archetype class,
+the blueprint API and the viewer client); its native module ``rerun_bindings``, which does
+the encoding and the writing, 6 ms. A one-minute ``ftlog analyze`` took 1.3 s in all, and
+every worker of ``ftlog batch`` paid the import again. ftlog logs a dozen archetypes, so it
+builds their Arrow components itself: the same arrays and component descriptors as rerun's
+own SDK makes of the same data (``tests/test_rrd.py`` captures both at the native boundary
+and compares them call by call), handed to the same native functions. Both come from one
+wheel, ``rerun-sdk``, whose version pyproject pins to the minor release this was checked on.
+
+Times are int64 nanoseconds since the epoch on the timeline :data:`TIMELINE`, sent as they
+are (rerun's SDK rounds seconds given as floats to about 0.2 µs at today's epoch).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+from numpy.typing import NDArray
+
+from ftlog.errors import ExportError
+
+TIMELINE = "time"
+_F32 = pa.field("item", pa.float32(), nullable=False)
+VEC3 = pa.list_(_F32, 3)
+VEC4 = pa.list_(_F32, 4)
+STRIP = pa.list_(pa.field("item", VEC3, nullable=False))
+
+# (archetype, field) -> component type, as rerun's generated archetypes declare them
+COMPONENT_TYPES = {
+    ("Arrows3D", "labels"): "Text",
+    ("Arrows3D", "origins"): "Position3D",
+    ("Arrows3D", "vectors"): "Vector3D",
+    ("Boxes3D", "centers"): "Translation3D",
+    ("Boxes3D", "half_sizes"): "HalfSize3D",
+    ("Boxes3D", "quaternions"): "RotationQuat",
+    ("Cylinders3D", "centers"): "Translation3D",
+    ("Cylinders3D", "lengths"): "Length",
+    ("Cylinders3D", "quaternions"): "RotationQuat",
+    ("Cylinders3D", "radii"): "Radius",
+    ("Ellipsoids3D", "centers"): "Translation3D",
+    ("Ellipsoids3D", "half_sizes"): "HalfSize3D",
+    ("LineStrips3D", "radii"): "Radius",
+    ("LineStrips3D", "strips"): "LineStrip3D",
+    ("Scalars", "scalars"): "Scalar",
+    ("SeriesLines", "names"): "Name",
+    ("TextLog", "level"): "TextLogLevel",
+    ("TextLog", "text"): "Text",
+    ("Transform3D", "quaternion"): "RotationQuat",
+    ("Transform3D", "translation"): "Translation3D",
+}
+
+
+def vec(x: NDArray[np.floating[Any]] | Sequence[Sequence[float]], size: int = 3) -> pa.Array:
+    """Rows of ``x`` (M, size) as rerun's fixed-size float32 vectors."""
+    flat = np.ascontiguousarray(np.asarray(x, np.float64).reshape(-1, size), np.float32).ravel()
+    return pa.FixedSizeListArray.from_arrays(pa.array(flat), type=pa.list_(_F32, size))
+
+
+def floats(x: Sequence[float] | NDArray[np.floating[Any]]) -> pa.Array:
+    """Per-instance float32 values (radii, lengths)."""
+    return pa.array(np.asarray(x, np.float32).ravel())
+
+
+def strips(segments: Sequence[NDArray[np.floating[Any]]]) -> pa.Array:
+    """Line strips, each (k, 3) points."""
+    pts = [np.asarray(s, np.float64).reshape(-1, 3) for s in segments]
+    offsets = np.concatenate(([0], np.cumsum([len(p) for p in pts]))).astype(np.int32)
+    values = vec(np.concatenate(pts) if pts else np.zeros((0, 3)))
+    return pa.ListArray.from_arrays(pa.array(offsets), values, type=STRIP)
+
+
+def column(values: pa.Array, per_row: int = 1) -> pa.Array:
+    """``values`` as a column of rows of ``per_row`` instances each (send_columns' layout)."""
+    n = len(values) // per_row
+    offsets = pa.array(np.arange(0, n * per_row + 1, per_row, dtype=np.int32))
+    return pa.ListArray.from_arrays(offsets, values)
+
+
+class NativeSink:
+    """A recording ``recording_id`` of application ``ftlog`` saved to ``path``, logged by
+    meaning (one method per kind of thing ftlog shows); see the module doc.
+
+    Positions are metres in the entity's frame, quaternions x y z w, times int64 ns."""
+
+    def __init__(self, recording_id: str, path: Path, application_id: str = "ftlog") -> None:
+        try:
+            import rerun_bindings
+        except ImportError:  # pragma: no cover - rerun-sdk is a runtime dependency
+            raise ExportError("rerun-sdk is not installed") from None
+        self._b = rerun_bindings
+        self._rec = rerun_bindings.new_recording(
+            application_id=application_id,
+            recording_id=recording_id,
+            make_default=False,
+            make_thread_default=False,
+            default_enabled=True,
+            send_properties=True,
+            batcher_config=None,
+        )
+        self._b.save(path=str(path), default_blueprint=None, recording=self._rec, write_footer=True)
+
+    # the native calls
+    def _components(self, archetype: str, fields: dict[str, pa.Array]) -> dict[Any, pa.Array]:
+        return {
+            self._b.ComponentDescriptor(
+                f"{archetype}:{name}",
+                archetype=f"rerun.archetypes.{archetype}",
+                component_type=f"rerun.components.{COMPONENT_TYPES[archetype, name]}",
+            ): arr
+            for name, arr in fields.items()
+        }
+
+    def _log(
+        self, entity: str, archetype: str, fields: dict[str, pa.Array], t_ns: int | None
+    ) -> None:
+        if t_ns is not None:
+            self._b.set_time_timestamp_nanos_since_epoch(TIMELINE, int(t_ns), recording=self._rec)
+        self._b.log_arrow_msg(
+            entity,
+            components=self._components(archetype, fields),
+            static_=t_ns is None,
+            recording=self._rec,
+        )
+
+    def _columns(
+        self, entity: str, t_ns: NDArray[np.int64], archetype: str, fields: dict[str, pa.Array]
+    ) -> None:
+        times = pa.array(np.asarray(t_ns, np.int64).astype("datetime64[ns]"), pa.timestamp("ns"))
+        self._b.send_arrow_chunk(
+            entity,
+            timelines={TIMELINE: times},
+            components=self._components(archetype, fields),
+            recording=self._rec,
+        )
+
+    # what ftlog logs
+    def series_names(self, entity: str, names: Sequence[str]) -> None:
+        """Static names of the series of a scalar entity (``SeriesLines``)."""
+        self._log(entity, "SeriesLines", {"names": pa.array(list(names), pa.string())}, None)
+
+    def scalars(self, entity: str, t_ns: NDArray[np.int64], values: NDArray[np.float64]) -> None:
+        """``values`` (N, k): k series sampled at ``t_ns`` (N,)."""
+        v = np.asarray(values, np.float64)
+        k = 1 if v.ndim == 1 else v.shape[1]
+        self._columns(entity, t_ns, "Scalars", {"scalars": column(pa.array(v.ravel()), k)})
+
+    def transforms(
+        self,
+        entity: str,
+        t_ns: NDArray[np.int64],
+        translation: NDArray[np.float64],
+        quat_xyzw: NDArray[np.float64],
+    ) -> None:
+        """The entity's pose over time: ``translation`` (N, 3), ``quat_xyzw`` (N, 4)."""
+        fields = {"translation": column(vec(translation)), "quaternion": column(vec(quat_xyzw, 4))}
+        self._columns(entity, t_ns, "Transform3D", fields)
+
+    def text_log(
+        self, entity: str, t_ns: NDArray[np.int64], texts: Sequence[str], level: str
+    ) -> None:
+        """One text entry per time."""
+        fields = {
+            "text": column(pa.array(list(texts), pa.string())),
+            "level": column(pa.array([level] * len(texts), pa.string())),
+        }
+        self._columns(entity, t_ns, "TextLog", fields)
+
+    def line_strips(
+        self,
+        entity: str,
+        segments: Sequence[NDArray[np.float64]],
+        radius: float,
+        t_ns: int | None = None,
+    ) -> None:
+        """Line strips (each (k, 3)) of one ``radius``; static unless ``t_ns`` is given."""
+        fields = {"strips": strips(segments), "radii": floats([radius])}
+        self._log(entity, "LineStrips3D", fields, t_ns)
+
+    def box(
+        self,
+        entity: str,
+        center: NDArray[np.float64],
+        half_size: NDArray[np.float64],
+        quat_xyzw: NDArray[np.float64],
+    ) -> None:
+        """A static box."""
+        fields = {
+            "half_sizes": vec(half_size),
+            "centers": vec(center),
+            "quaternions": vec(quat_xyzw, 4),
+        }
+        self._log(entity, "Boxes3D", fields, None)
+
+    def ellipsoid(
+        self, entity: str, center: NDArray[np.float64], half_sizes: NDArray[np.float64]
+    ) -> None:
+        """A static ellipsoid (a sphere: three equal half sizes)."""
+        self._log(
+            entity, "Ellipsoids3D", {"half_sizes": vec(half_sizes), "centers": vec(center)}, None
+        )
+
+    def cylinder(
+        self,
+        entity: str,
+        length: float,
+        radius: float,
+        center: NDArray[np.float64],
+        quat_xyzw: NDArray[np.float64],
+    ) -> None:
+        """A static cylinder along its local z."""
+        fields = {
+            "lengths": floats([length]),
+            "radii": floats([radius]),
+            "centers": vec(center),
+            "quaternions": vec(quat_xyzw, 4),
+        }
+        self._log(entity, "Cylinders3D", fields, None)
+
+    def arrow(
+        self,
+        entity: str,
+        t_ns: int,
+        origin: NDArray[np.float64],
+        vector: NDArray[np.float64],
+        label: str,
+    ) -> None:
+        """An arrow at time ``t_ns``."""
+        fields = {
+            "vectors": vec(vector),
+            "origins": vec(origin),
+            "labels": pa.array([label], pa.string()),
+        }
+        self._log(entity, "Arrows3D", fields, t_ns)
+
+    def close(self) -> None:
+        """Flush everything to the file and end the stream."""
+        self._b.flush(timeout_sec=1e38, recording=self._rec)
+        self._b.disconnect(recording=self._rec)

@@ -1,0 +1,206 @@
+"""session.rrd: ftlog's native encoding against rerun's own Python SDK, call by call.
+
+The oracle: the same analysis logged through ``rerun`` (its generated archetypes and
+``send_columns``) and through :class:`ftlog.export.rerun_native.NativeSink`; every call that
+reaches rerun's native module is captured, and the two sequences must be equal — entity,
+static or time, component descriptors and Arrow arrays (types with their nullability
+included). What reaches the native module is all the recording holds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ftlog.export.rrd import write_rrd
+from ftlog.pipeline import analyze
+
+from .conftest import ROOT
+
+rr = pytest.importorskip("rerun")
+import rerun_bindings  # noqa: E402
+
+CAPTURED = ("send_arrow_chunk", "log_arrow_msg", "set_time_timestamp_nanos_since_epoch")
+
+
+class SdkSink:
+    """write_rrd's sink through rerun's Python SDK."""
+
+    def __init__(self, recording_id: str, path: Path) -> None:
+        self.rec = rr.RecordingStream("ftlog", recording_id=recording_id)
+        self.rec.save(path)
+
+    def _ts(self, t_ns: np.ndarray) -> Any:
+        return rr.TimeColumn("time", timestamp=np.asarray(t_ns).astype("datetime64[ns]"))
+
+    def series_names(self, entity: str, names: Sequence[str]) -> None:
+        rr.log(entity, rr.SeriesLines(names=list(names)), static=True, recording=self.rec)
+
+    def scalars(self, entity: str, t_ns: np.ndarray, values: np.ndarray) -> None:
+        rr.send_columns(
+            entity,
+            indexes=[self._ts(t_ns)],
+            columns=rr.Scalars.columns(scalars=values),
+            recording=self.rec,
+        )
+
+    def transforms(self, entity: str, t_ns: np.ndarray, translation: Any, quat_xyzw: Any) -> None:
+        rr.send_columns(
+            entity,
+            indexes=[self._ts(t_ns)],
+            columns=rr.Transform3D.columns(translation=translation, quaternion=quat_xyzw),
+            recording=self.rec,
+        )
+
+    def text_log(self, entity: str, t_ns: np.ndarray, texts: Sequence[str], level: str) -> None:
+        rr.send_columns(
+            entity,
+            indexes=[self._ts(t_ns)],
+            columns=rr.TextLog.columns(text=texts, level=[level] * len(texts)),
+            recording=self.rec,
+        )
+
+    def _at(self, t_ns: int | None) -> bool:
+        if t_ns is not None:
+            rr.set_time("time", timestamp=np.datetime64(int(t_ns), "ns"), recording=self.rec)
+        return t_ns is None
+
+    def line_strips(
+        self, entity: str, segments: Sequence[np.ndarray], radius: float, t_ns: int | None = None
+    ) -> None:
+        static = self._at(t_ns)
+        rr.log(entity, rr.LineStrips3D(segments, radii=radius), static=static, recording=self.rec)
+
+    def box(self, entity: str, center: Any, half_size: Any, quat_xyzw: Any) -> None:
+        arch = rr.Boxes3D(centers=[center], half_sizes=[half_size], quaternions=[quat_xyzw])
+        rr.log(entity, arch, static=True, recording=self.rec)
+
+    def ellipsoid(self, entity: str, center: Any, half_sizes: Any) -> None:
+        arch = rr.Ellipsoids3D(centers=[center], half_sizes=[half_sizes])
+        rr.log(entity, arch, static=True, recording=self.rec)
+
+    def cylinder(self, entity: str, length: float, radius: float, center: Any, quat: Any) -> None:
+        arch = rr.Cylinders3D(
+            lengths=[length], radii=[radius], centers=[center], quaternions=[quat]
+        )
+        rr.log(entity, arch, static=True, recording=self.rec)
+
+    def arrow(self, entity: str, t_ns: int, origin: Any, vector: Any, label: str) -> None:
+        self._at(t_ns)
+        arch = rr.Arrows3D(origins=[origin], vectors=[vector], labels=[label])
+        rr.log(entity, arch, recording=self.rec)
+
+    def close(self) -> None:
+        self.rec.flush()
+        self.rec.disconnect()
+
+
+def _descr(d: Any) -> tuple[str, str | None, str | None]:
+    return (d.component, d.archetype, d.component_type)
+
+
+def _normal(name: str, args: tuple[Any, ...], kw: dict[str, Any]) -> tuple[Any, ...]:
+    if name == "set_time_timestamp_nanos_since_epoch":
+        return (name, args[0], int(args[1]))
+    comps = {_descr(d): arr for d, arr in kw["components"].items()}
+    times = kw.get("timelines", {})
+    return (name, args[0], kw.get("static_"), times, comps)
+
+
+@pytest.fixture
+def capture(monkeypatch: pytest.MonkeyPatch) -> Iterator[list[tuple[Any, ...]]]:
+    calls: list[tuple[Any, ...]] = []
+    for name in CAPTURED:
+        real = getattr(rerun_bindings, name)
+
+        def spy(*args: Any, _real: Any = real, _name: str = name, **kw: Any) -> Any:
+            calls.append(_normal(_name, args, kw))
+            return _real(*args, **kw)
+
+        monkeypatch.setattr(rerun_bindings, name, spy)
+    yield calls
+
+
+def _equal(a: tuple[Any, ...], b: tuple[Any, ...]) -> None:
+    assert a[:3] == b[:3]
+    if a[0] == "set_time_timestamp_nanos_since_epoch":
+        return
+    for key in ("timelines", "components"):
+        da, db = (a[3], b[3]) if key == "timelines" else (a[4], b[4])
+        assert da.keys() == db.keys(), (a[1], key)
+        for k in da:
+            assert da[k].type == db[k].type, (a[1], k, da[k].type, db[k].type)
+            assert da[k].equals(db[k]), (a[1], k)
+
+
+@pytest.mark.parametrize("fixture", ["moving_6dof", "wrist_probe", "paper_exp2_p01"])
+def test_native_recording_equals_rerun_sdk(
+    fixture: str, tmp_path: Path, capture: list[tuple[Any, ...]]
+) -> None:
+    a = analyze(ROOT / "fixtures" / f"{fixture}.mcap")
+    assert a.events
+    write_rrd(a, tmp_path / "sdk.rrd", sink=SdkSink)
+    sdk = list(capture)
+    capture.clear()
+    write_rrd(a, tmp_path / "native.rrd")
+    native = list(capture)
+    assert len(native) == len(sdk) > 10
+    for x, y in zip(native, sdk, strict=True):
+        _equal(x, y)
+    # what the fixture exercises: every kind of entity write_rrd logs
+    kinds = {(c[0], next(iter(c[4]))[1]) for c in native if c[0] != CAPTURED[2]}
+    assert len(kinds) >= 6
+    assert (tmp_path / "native.rrd").stat().st_size > 1000
+
+
+def test_every_archetype_field_equals_rerun_sdk() -> None:
+    """Each encoder against the archetype rerun's SDK builds from the same values (spheres
+    included, which no bundled robot has)."""
+    from ftlog.export import rerun_native as rn
+
+    rng = np.random.default_rng(0)
+    c, h, q = rng.normal(size=3), rng.uniform(0.1, 1, 3), rng.normal(size=4)
+    segs = [rng.normal(size=(2, 3)), rng.normal(size=(5, 3))]
+    cases = {
+        "Boxes3D": (
+            rr.Boxes3D(centers=[c], half_sizes=[h], quaternions=[q]),
+            {"centers": rn.vec([c]), "half_sizes": rn.vec([h]), "quaternions": rn.vec([q], 4)},
+        ),
+        "Ellipsoids3D": (
+            rr.Ellipsoids3D(centers=[c], half_sizes=[h]),
+            {"centers": rn.vec([c]), "half_sizes": rn.vec([h])},
+        ),
+        "Cylinders3D": (
+            rr.Cylinders3D(lengths=[0.3], radii=[0.05], centers=[c], quaternions=[q]),
+            {
+                "lengths": rn.floats([0.3]),
+                "radii": rn.floats([0.05]),
+                "centers": rn.vec([c]),
+                "quaternions": rn.vec([q], 4),
+            },
+        ),
+        "Arrows3D": (
+            rr.Arrows3D(origins=[c], vectors=[h], labels=["12 N"]),
+            {
+                "origins": rn.vec([c]),
+                "vectors": rn.vec([h]),
+                "labels": rn.pa.array(["12 N"], rn.pa.string()),
+            },
+        ),
+        "LineStrips3D": (
+            rr.LineStrips3D(segs, radii=0.002),
+            {"strips": rn.strips(segs), "radii": rn.floats([0.002])},
+        ),
+    }
+    for arch, (sdk, ours) in cases.items():
+        batches = {b.component_descriptor().component: b for b in sdk.as_component_batches()}
+        assert set(batches) == {f"{arch}:{f}" for f in ours}
+        for f, arr in ours.items():
+            b = batches[f"{arch}:{f}"]
+            d = b.component_descriptor()
+            assert d.component_type == f"rerun.components.{rn.COMPONENT_TYPES[arch, f]}"
+            assert b.as_arrow_array().type == arr.type and b.as_arrow_array().equals(arr), f
