@@ -12,7 +12,6 @@ Run: ``python benchmarks/batch.py [--sessions 20] [--repeat 3]``.
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import statistics
 import subprocess
@@ -24,6 +23,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 
 from session_gen import write_session
+
+from ftlog.fleet import MANIFEST, read_manifest
 
 
 def ftlog_command() -> list[str]:
@@ -43,7 +44,7 @@ def run(inp: Path, out: Path, jobs: int, rrd: bool) -> tuple[float, float]:
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}): {done.stderr}")
     wall = time.perf_counter() - t
-    manifest = json.loads((out / "manifest.json").read_text())
+    manifest = read_manifest(out / MANIFEST)
     secs = [e["summary"]["seconds"] for e in manifest.values()]
     assert all(e["summary"]["status"] == "ok" for e in manifest.values())
     return wall, statistics.mean(secs)

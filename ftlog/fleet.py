@@ -2,9 +2,15 @@
 
 One code path: :func:`analyze_one` is a pure function of (session, output folder, options)
 that writes the session's outputs and returns a small summary; the local pool and Dask both
-map it over the sessions. A manifest (``OUT/manifest.json``) records every finished session
+map it over the sessions. A manifest (``OUT/manifest.jsonl``) records every finished session
 with its content hash, the ftlog version and the options, so a rerun skips what is done; a
 session that fails is recorded with its error and does not stop the batch.
+
+The manifest is a journal: one JSON line appended per finished session (rewriting a whole
+JSON document after each one is quadratic: 17 s of the batch process's time for 500
+sessions), the last line of a session winning. A batch killed while appending leaves at
+most a partial last line, which the next run ignores (that session is redone); a finished
+batch compacts the journal to one line per session, atomically.
 
 On a cluster, every worker must see the sessions and the output folder at the same paths
 (a shared file system).
@@ -68,6 +74,35 @@ def content_hash(p: Path) -> str:
             while block := fh.read(1 << 20):
                 h.update(block)
     return h.hexdigest()
+
+
+MANIFEST = "manifest.jsonl"
+
+
+def read_manifest(path: Path) -> dict[str, dict[str, Any]]:
+    """The manifest's entries by session stem (the last line of a stem wins; lines that do
+    not parse, such as a batch killed mid-append leaves, are skipped)."""
+    entries: dict[str, dict[str, Any]] = {}
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return entries
+    for line in text.splitlines():
+        try:
+            e = json.loads(line)
+        except ValueError:
+            continue
+        if (
+            isinstance(e, dict)
+            and isinstance(e.get("stem"), str)
+            and isinstance(e.get("summary"), dict)
+        ):
+            entries[e["stem"]] = e
+    return entries
+
+
+def _manifest_line(entry: dict[str, Any]) -> str:
+    return json.dumps(entry, default=str, separators=(",", ":")) + "\n"
 
 
 def options_key(options: dict[str, Any]) -> str:
@@ -228,13 +263,8 @@ def run_batch(
     say = progress or (lambda _m: None)
     sessions = find_sessions(inputs)
     out.mkdir(parents=True, exist_ok=True)
-    manifest_path = out / "manifest.json"
-    manifest: dict[str, Any] = {}
-    if manifest_path.exists():
-        try:
-            manifest = json.loads(manifest_path.read_text())
-        except (OSError, ValueError):
-            manifest = {}
+    manifest_path = out / MANIFEST
+    manifest = read_manifest(manifest_path)
     okey = options_key(options)
     stems = _stems(sessions)
     local = client is None and scheduler is None
@@ -258,6 +288,7 @@ def run_batch(
         # start-up (interpreter, imports) overlaps the manifest check below
         for _ in range(workers):
             pool.submit(_noop)
+    journal = None
     try:
         todo: list[tuple[Path, str, str | None]] = []
         result = BatchResult()
@@ -278,14 +309,24 @@ def run_batch(
             todo.append((p, stem, digest))
         say(f"{len(sessions)} sessions: {len(result.skipped)} already done, {len(todo)} to analyze")
 
+        try:
+            journal = open(manifest_path, "a", encoding="utf-8")  # noqa: SIM115
+        except OSError as exc:
+            raise BatchError(f"cannot write {manifest_path}: {exc.strerror or exc}") from None
+        if journal.tell() and not manifest_path.read_bytes().endswith(b"\n"):
+            journal.write("\n")  # end a partial line a killed batch left
+
         def record(stem: str, digest: str | None, summary: dict[str, Any]) -> None:
             manifest[stem] = {
+                "stem": stem,
                 "sha256": digest or summary.get("sha256"),
                 "version": __version__,
                 "options": okey,
                 "summary": summary,
             }
-            write_text(manifest_path, json.dumps(manifest, indent=1, default=str) + "\n")
+            assert journal is not None
+            journal.write(_manifest_line(manifest[stem]))
+            journal.flush()  # in the file system once the session is done: a kill loses nothing
             result.ran.append(stem)
             status = "ok" if summary["status"] == "ok" else f"failed: {summary['error']}"
             say(f"[{len(result.ran)}/{len(todo)}] {stem}: {status}")
@@ -300,8 +341,14 @@ def run_batch(
                 stem, digest = meta[futs[fut]]
                 record(stem, digest, fut.result())
     finally:
+        if journal is not None:
+            journal.close()
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
+    # compact: one line per session, in the sessions' order, then those of earlier batches
+    now = set(stems)
+    order = [s for s in stems if s in manifest] + [s for s in manifest if s not in now]
+    write_text(manifest_path, "".join(_manifest_line(manifest[s]) for s in order))
     result.summaries = [manifest[s]["summary"] for s in stems if s in manifest]
     from ftlog.export.fleet import write_fleet_report
 

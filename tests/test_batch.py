@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from ftlog.cli.main import _options, build_parser, main
-from ftlog.fleet import run_batch
+from ftlog.fleet import read_manifest, run_batch
 
 from .conftest import ROOT
 
@@ -86,10 +86,10 @@ def test_killed_batch_redoes_only_the_unfinished(sessions: Path, tmp_path: Path)
         ],
         cwd=ROOT,
     )
-    manifest = out / "manifest.json"
+    manifest = out / "manifest.jsonl"
     deadline = time.time() + 120
     while time.time() < deadline:
-        if manifest.exists() and len(json.loads(manifest.read_text())) >= 2:
+        if len(read_manifest(manifest)) >= 2:
             break
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
@@ -99,13 +99,46 @@ def test_killed_batch_redoes_only_the_unfinished(sessions: Path, tmp_path: Path)
     while _orphans(proc.pid) and time.time() < deadline:
         time.sleep(0.2)
     assert not _orphans(proc.pid)
-    done = set(json.loads(manifest.read_text()))
+    done = set(read_manifest(manifest))
     assert 2 <= len(done) < 6
     args = build_parser().parse_args(["batch", str(sessions), "--out", str(out), "--no-rrd"])
     res = run_batch([sessions], out, {**_options(args), "rrd": False}, jobs=1)
     assert set(res.skipped) == done
     assert set(res.ran) == {p.stem for p in sessions.glob("*.mcap")} - done
     assert not list(out.rglob(".*.tmp"))  # the kill left no half-written output
+    lines = manifest.read_text().splitlines()  # compacted: one line per session
+    assert sorted(json.loads(x)["stem"] for x in lines) == sorted(
+        p.stem for p in sessions.glob("*")
+    )
+
+
+def test_manifest_journal_tolerates_a_partial_line(sessions: Path, tmp_path: Path) -> None:
+    out = tmp_path / "o"
+    first = run_batch([sessions], out, OPTS, jobs=1)
+    journal = out / "manifest.jsonl"
+    entries = read_manifest(journal)
+    assert set(entries) == set(first.ran) and len(first.ran) == 6
+    assert all(e["summary"]["status"] == "ok" and len(e["sha256"]) == 64 for e in entries.values())
+    schema = json.loads((ROOT / "schemas" / "manifest.json").read_text())
+    for e in entries.values():  # every line as schemas/manifest.json documents it
+        assert set(schema["required"]) <= set(e) <= set(schema["properties"])
+    # a kill in the middle of an append: the partial line is not an entry, the rest is intact
+    victim = first.ran[0]
+    with open(journal, "a") as fh:
+        fh.write(json.dumps({**entries[victim], "version": "0"})[:40])
+    assert read_manifest(journal) == entries
+    again = run_batch([sessions], out, OPTS, jobs=1)
+    assert again.ran == [] and len(again.skipped) == 6
+    # a changed session is redone, and its newer line wins
+    shutil.copy(sessions / f"{victim}.mcap", tmp_path / "changed.mcap")
+    with open(tmp_path / "changed.mcap", "ab") as fh:
+        fh.write(b"\0")  # trailing bytes: another content hash
+    src = tmp_path / "in2"
+    shutil.copytree(sessions, src)
+    shutil.copy(tmp_path / "changed.mcap", src / f"{victim}.mcap")
+    third = run_batch([src], out, OPTS, jobs=1)
+    assert third.ran == [victim]
+    assert read_manifest(journal)[victim]["sha256"] != entries[victim]["sha256"]
 
 
 def test_a_failing_session_does_not_stop_the_batch(
