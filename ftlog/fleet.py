@@ -310,11 +310,11 @@ def run_batch(
         say(f"{len(sessions)} sessions: {len(result.skipped)} already done, {len(todo)} to analyze")
 
         try:
-            journal = open(manifest_path, "a", encoding="utf-8")  # noqa: SIM115
+            journal = fh = open(manifest_path, "a", encoding="utf-8")  # noqa: SIM115
         except OSError as exc:
             raise BatchError(f"cannot write {manifest_path}: {exc.strerror or exc}") from None
-        if journal.tell() and not manifest_path.read_bytes().endswith(b"\n"):
-            journal.write("\n")  # end a partial line a killed batch left
+        if fh.tell() and not manifest_path.read_bytes().endswith(b"\n"):
+            fh.write("\n")  # end a partial line a killed batch left
 
         def record(stem: str, digest: str | None, summary: dict[str, Any]) -> None:
             manifest[stem] = {
@@ -324,9 +324,8 @@ def run_batch(
                 "options": okey,
                 "summary": summary,
             }
-            assert journal is not None
-            journal.write(_manifest_line(manifest[stem]))
-            journal.flush()  # in the file system once the session is done: a kill loses nothing
+            fh.write(_manifest_line(manifest[stem]))
+            fh.flush()  # in the file system once the session is done: a kill loses nothing
             result.ran.append(stem)
             status = "ok" if summary["status"] == "ok" else f"failed: {summary['error']}"
             say(f"[{len(result.ran)}/{len(todo)}] {stem}: {status}")
