@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from ftlog.errors import ExportError
 
 TIMELINE = "time"
+FLUSH_BYTES = 16 << 20  # rerun encodes on its own threads: wait for it after this much data
 _F32 = pa.field("item", pa.float32(), nullable=False)
 VEC3 = pa.list_(_F32, 3)
 VEC4 = pa.list_(_F32, 4)
@@ -104,6 +105,7 @@ class NativeSink:
             batcher_config=None,
         )
         self._b.save(path=str(path), default_blueprint=None, recording=self._rec, write_footer=True)
+        self._pending = 0  # bytes sent since the last flush
 
     # the native calls
     def _components(self, archetype: str, fields: dict[str, pa.Array]) -> dict[Any, pa.Array]:
@@ -138,6 +140,13 @@ class NativeSink:
             components=self._components(archetype, fields),
             recording=self._rec,
         )
+        # a long session's chunks would otherwise queue in rerun's memory faster than its
+        # threads write them (an hour at 1 kHz: +0.4 GiB of peak RSS); a one-minute session
+        # stays under the limit and never waits
+        self._pending += times.nbytes + sum(a.nbytes for a in fields.values())
+        if self._pending > FLUSH_BYTES:
+            self._b.flush(timeout_sec=1e38, recording=self._rec)
+            self._pending = 0
 
     # what ftlog logs
     def series_names(self, entity: str, names: Sequence[str]) -> None:

@@ -175,7 +175,9 @@ def _log_analysis(a: Analysis, rec: Sink, pose_hz: float, max_points: int) -> No
                 rec.ellipsoid(ent, tr, np.full(3, g.size[0]))
             elif g.kind == "cylinder":
                 rec.cylinder(ent, g.size[1], g.size[0], tr, quat)
-    dt_s = float(np.median(np.diff(fr.t_ns))) * 1e-9
+    # the frame period from at most 100 000 steps (no whole-length temporaries)
+    stride = max(1, fr.t_ns.size // 100_000)
+    dt_s = float(np.median(np.diff(fr.t_ns[::stride]))) / stride * 1e-9
     step = max(1, round(1.0 / (pose_hz * dt_s)))
     sel = np.flatnonzero(fr.valid)[::step]
     for s0 in range(0, sel.size, POSE_BLOCK):  # a block of poses at a time: bounded memory

@@ -18,6 +18,11 @@ from ftlog.export.tables import (
 from ftlog.parallel import threads
 from ftlog.pipeline import Analysis, AnalyzeOptions, Progress, analyze
 
+# From this many frames (17 minutes at 1 kHz) the frame table's encoding, which holds a few
+# hundred MB of Arrow buffers, is waited for before the rerun recording, which holds as many:
+# overlapping them put an hour-long session's peak RSS over 2 GiB in one run of three.
+SEQUENTIAL_FROM_FRAMES = 1_000_000
+
 
 def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
     """``events.csv``, ``errors.csv`` (with ground truth), ``frames.parquet``, ``report.md``,
@@ -62,6 +67,9 @@ def analyze_to(
 
         try:
             a = analyze(path, opts, progress, ready)
+            if a.frames.t_ns.size >= SEQUENTIAL_FROM_FRAMES:
+                for f in futs:  # the frame table first, then the rest (see the constant)
+                    f.result()
             _write_rest(a, out, rrd)
         except BaseException:
             for f in futs:  # no frame table of an analysis that failed
