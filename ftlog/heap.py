@@ -3,7 +3,7 @@ bounded for long ones.
 
 The analysis allocates and frees whole-session arrays (a 1-minute session's (N, 6) wrench is
 3 MB, a 60-minute one's 170 MB) and block temporaries. glibc's default policy maps and unmaps
-each large array anew (a page fault per 4 KiB on every use) until its threshold has adapted,
+each new large array afresh (a page fault per 4 KiB page) until its threshold has adapted,
 and trims the heap top after every free. Measured with ``ftlog analyze`` on
 ``benchmarks/session_gen.py`` sessions (2 threads):
 
