@@ -150,6 +150,24 @@ def _warm(threads: int | None = None, parent: int | None = None, rrd: bool = Tru
 _POOL_WORKER = False  # set by _warm: this process is a worker of ftlog's own pool
 
 
+def _single_threaded() -> bool:
+    """Whether this process runs one thread only, native threads included (Linux)."""
+    try:
+        return len(os.listdir("/proc/self/task")) == 1
+    except OSError:
+        return False
+
+
+def _start_method() -> str:
+    """``fork`` from a process that runs one thread only (``ftlog batch``'s own: it imports
+    nothing that starts one), which saves each worker a fresh interpreter and 0.1 s;
+    otherwise ``forkserver`` (a process whose thread pools, polars' or BLAS', have run can
+    deadlock a child it forks); ``spawn`` off Linux."""
+    if sys.platform != "linux":
+        return "spawn"
+    return "fork" if _single_threaded() else "forkserver"
+
+
 def _noop() -> None:
     """A task that only makes the pool start a worker."""
 
@@ -272,9 +290,7 @@ def run_batch(
     if local:
         # workers start (and import the analysis) while the manifest is checked
         workers = max(1, min(jobs or os.cpu_count() or 1, len(sessions)))
-        ctx = multiprocessing.get_context("forkserver" if sys.platform == "linux" else "spawn")
-        # forkserver: a fresh interpreter per worker; forking a process whose thread pools
-        # (polars, BLAS) are running can deadlock the child
+        ctx = multiprocessing.get_context(_start_method())
         # the batch's parallelism is its processes: each worker runs single-threaded (threads
         # inside would only contend with the other workers, and --jobs 1 means one core)
         threads = 1

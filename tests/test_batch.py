@@ -50,8 +50,9 @@ def test_dask_local_cluster_gives_the_local_pool_results(sessions: Path, tmp_pat
 
 
 def _orphans(parent: int) -> list[int]:
-    """Processes started by the batch ``parent`` that outlive it: multiprocessing's helpers
-    (fork server, resource tracker) re-parented to init, and their children."""
+    """Processes started by the batch ``parent`` that outlive it, re-parented to init: its
+    forked workers (the batch's command line), or multiprocessing's helpers (fork server,
+    resource tracker) and their children."""
     if not Path("/proc").is_dir():
         return []
     found = []
@@ -63,9 +64,20 @@ def _orphans(parent: int) -> list[int]:
             ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
         except (OSError, ValueError, IndexError):
             continue
-        if b"multiprocessing" in cmd and ppid == 1 and int(d.name) > parent:
+        ours = b"multiprocessing" in cmd or b"ftlog.cli.main" in cmd  # forked workers: ours
+        if ours and ppid == 1 and int(d.name) > parent:
             found.append(int(d.name))
     return found
+
+
+def test_the_batch_process_forks_its_workers_only_when_single_threaded() -> None:
+    code = "import ftlog.fleet as f, ftlog.cli.main; print(f._start_method())"
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert run.stdout.strip() == ("fork" if sys.platform == "linux" else "spawn")
+    if sys.platform == "linux":  # this process has imported numpy and polars: threads
+        from ftlog.fleet import _start_method
+
+        assert _start_method() == "forkserver"
 
 
 def test_killed_batch_redoes_only_the_unfinished(sessions: Path, tmp_path: Path) -> None:
