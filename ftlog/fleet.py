@@ -300,8 +300,8 @@ def run_batch(
             initializer=_warm,
             initargs=(threads, os.getpid(), bool(options.get("rrd", True))),
         )
-        # the pool spawns a worker per submitted task: start them all now, so that their
-        # start-up (interpreter, imports) overlaps the manifest check below
+        # the pool starts workers on submission (from the fork server one per task, forked all
+        # at the first): start them now, so that their imports overlap the manifest check below
         for _ in range(workers):
             pool.submit(_noop)
     journal = None
