@@ -24,6 +24,11 @@ from ftlog.pipeline import Analysis, AnalyzeOptions, Progress, analyze
 SEQUENTIAL_FROM_FRAMES = 1_000_000
 
 
+def _table_first(a: Analysis) -> bool:
+    """Whether the frame table must be written before the rest (see the constant)."""
+    return a.frames.t_ns.size >= SEQUENTIAL_FROM_FRAMES
+
+
 def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
     """``events.csv``, ``errors.csv`` (with ground truth), ``frames.parquet``, ``report.md``,
     ``robot_identified.{urdf,params.csv,md}`` (with ``--identify``) and ``session.rrd`` in
@@ -37,6 +42,8 @@ def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
             # the frame table is encoded and compressed on another thread (pyarrow lets go
             # of the interpreter) while the rest, the rerun recording above all, is written
             table = pool.submit(write_columns_parquet, frame_table(a), out / "frames.parquet")
+            if _table_first(a):
+                table.result()
             written = _write_rest(a, out, rrd)
             table.result()
     written.insert(1, out / "frames.parquet")
@@ -67,8 +74,8 @@ def analyze_to(
 
         try:
             a = analyze(path, opts, progress, ready)
-            if a.frames.t_ns.size >= SEQUENTIAL_FROM_FRAMES:
-                for f in futs:  # the frame table first, then the rest (see the constant)
+            if _table_first(a):
+                for f in futs:
                     f.result()
             _write_rest(a, out, rrd)
         except BaseException:
