@@ -118,7 +118,7 @@ def detect(
     thresholds : Thresholds
     magnitude : (N,) smoothed |F|, 0 where not ok
     """
-    period = float(np.median(np.diff(t_ns))) * 1e-9 if len(t_ns) > 1 else 1e-3
+    period = median_period_s(t_ns)
     n_s = max(1, round(settings.smooth_s / period))
     f = np.where(ok[:, None], force, 0.0)
     fs = moving_average(f, n_s)
@@ -153,10 +153,19 @@ def detect(
     return events, Thresholds(on, off, noise, n_s), mag
 
 
+def median_period_s(t_ns: NDArray[np.int64], max_steps: int | None = None) -> float:
+    """The median frame period (s) of ``t_ns`` (N,); 1 ms for fewer than two frames. With
+    ``max_steps``, from the steps between every k-th frame (k chosen so that at most
+    ``max_steps`` remain), divided by k: no whole-length temporaries for a long session."""
+    if len(t_ns) < 2:
+        return 1e-3
+    k = max(1, len(t_ns) // max_steps) if max_steps else 1
+    return float(np.median(np.diff(t_ns[::k]))) / k * 1e-9
+
+
 def margin_frames(t_ns: NDArray[np.int64], margin_s: float) -> int:
     """``margin_s`` in frames of the median period of ``t_ns`` (N,)."""
-    period = float(np.median(np.diff(t_ns))) * 1e-9 if len(t_ns) > 1 else 1e-3
-    return round(margin_s / max(period, 1e-6))
+    return round(margin_s / max(median_period_s(t_ns), 1e-6))
 
 
 def near_events(events: list[Event], n: int, margin: int) -> NDArray[np.bool_]:

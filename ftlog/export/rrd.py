@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.contact.geometry import skeleton
+from ftlog.detect.events import median_period_s
 from ftlog.dynamics.rnea import link_poses
 from ftlog.export.atomic import atomic_path
 from ftlog.pipeline import Analysis, EventResult
@@ -175,10 +176,7 @@ def _log_analysis(a: Analysis, rec: Sink, pose_hz: float, max_points: int) -> No
                 rec.ellipsoid(ent, tr, np.full(3, g.size[0]))
             elif g.kind == "cylinder":
                 rec.cylinder(ent, g.size[1], g.size[0], tr, quat)
-    # the frame period from at most 100 000 steps (no whole-length temporaries)
-    stride = max(1, fr.t_ns.size // 100_000)
-    dt_s = float(np.median(np.diff(fr.t_ns[::stride]))) / stride * 1e-9
-    step = max(1, round(1.0 / (pose_hz * dt_s)))
+    step = max(1, round(1.0 / (pose_hz * median_period_s(fr.t_ns, max_steps=100_000))))
     sel = np.flatnonzero(fr.valid)[::step]
     for s0 in range(0, sel.size, POSE_BLOCK):  # a block of poses at a time: bounded memory
         blk = sel[s0 : s0 + POSE_BLOCK]
