@@ -20,7 +20,8 @@ from ftlog import __version__
 from ftlog.errors import FtlogError
 from ftlog.export.atomic import write_text
 from ftlog.metrics.errors import accuracy_factor
-from ftlog.pipeline import Analysis, AnalyzeOptions, analyze
+from ftlog.options import AnalyzeOptions
+from ftlog.pipeline import Analysis, analyze
 
 TOLERANCES = {
     "n_events": 0,

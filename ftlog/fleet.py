@@ -177,7 +177,7 @@ def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str
     session: the error is in the summary)."""
     from ftlog.detect.events import DetectionSettings
     from ftlog.export.session import analyze_to
-    from ftlog.pipeline import AnalyzeOptions
+    from ftlog.options import AnalyzeOptions
 
     t0 = time.perf_counter()
     base: dict[str, Any] = {"session": session, "out": out_dir}

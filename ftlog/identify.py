@@ -4,7 +4,7 @@ For one or more sessions of the same robot: read and align them as :func:`ftlog.
 does, then alternate detection and identification. The first fit uses every valid frame
 (contacts fall to the fit's outlier rejection); each following one drops the frames near the
 contacts detected on the residual of the previous model, until the collision-free frames no
-longer change. Each fit gives base parameters, bias and drift (:mod:`ftlog.dynamics.identify`)
+longer change. Each fit gives base parameters, bias and drift (:mod:`ftlog.dynamics.parameter_fit`)
 and then the physically consistent parameters nearest the nominal that reproduce them
 (:mod:`ftlog.dynamics.consistency`).
 """
@@ -14,25 +14,31 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.detect.compensate import BiasEstimate
 from ftlog.detect.events import DetectionSettings, detect, margin_frames, near_events
+from ftlog.detect.residual import residual_stats
 from ftlog.dynamics.consistency import is_consistent, nearest_consistent
-from ftlog.dynamics.identify import Fit, SessionData, Structure, base_structure, prior_scale, solve
 from ftlog.dynamics.model import RobotModel
+from ftlog.dynamics.parameter_fit import (
+    Fit,
+    SessionData,
+    Structure,
+    base_structure,
+    prior_scale,
+    solve,
+)
 from ftlog.dynamics.regressor import N_PARAMS, model_params, with_params
 from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.errors import AnalysisError
 from ftlog.io.frames import Frames, build_frames
 from ftlog.io.recording import Recording
-from ftlog.io.session import read_session
-
-if TYPE_CHECKING:
-    from ftlog.pipeline import AnalyzeOptions
+from ftlog.io.session import read_session, session_files
+from ftlog.options import AnalyzeOptions
+from ftlog.robot import load_model, wrench_chooser
 
 F64 = NDArray[np.float64]
 Progress = Callable[[str], None]
@@ -233,8 +239,6 @@ def _line_fit(t_ns: NDArray[np.int64], res: F64, use: NDArray[np.bool_]) -> F64:
 
 
 def _rms(ext: F64, use: NDArray[np.bool_]) -> tuple[float, float]:
-    from ftlog.pipeline import residual_stats
-
     st = residual_stats(ext, use)
     return st.force_rms_n, st.moment_rms_nm
 
@@ -272,7 +276,11 @@ def identified_bias(ident: Identification, t_ns: NDArray[np.int64]) -> BiasEstim
 
 
 def identification_frames(
-    rec: Recording, model: RobotModel, gap_periods: float, settings: IdentifySettings
+    rec: Recording,
+    model: RobotModel,
+    gap_periods: float,
+    settings: IdentifySettings,
+    fixed: dict[str, float] | None = None,
 ) -> Frames:
     """A session's frames as identification wants them (its own acceleration filter)."""
     return build_frames(
@@ -283,6 +291,7 @@ def identification_frames(
         settings.accel_window_s,
         [],
         accel_order=settings.accel_order,
+        fixed=fixed,
     )
 
 
@@ -297,8 +306,6 @@ def identify_sessions(
     The robot model comes from ``opts.urdf`` or the first session's ``/robot_description``.
     Returns the identification and the reading's warnings.
     """
-    from ftlog.pipeline import load_model
-
     st = settings or IdentifySettings()
     say = progress or (lambda _m: None)
     warnings: list[str] = []
@@ -306,9 +313,11 @@ def identify_sessions(
     frames = []
     for path in paths:
         say(f"reading {path}")
-        rec = read_session(path, opts.wrench_topic, opts.joints_topic, say)
-        warnings.extend(f"{path.name}: {w}" for w in rec.warnings)
+        rec = read_session(
+            session_files(path), opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts)
+        )
         m, _ = load_model(rec, opts)
+        warnings.extend(f"{path.name}: {w}" for w in rec.warnings)
         if model is None:
             model = m
         elif m.sensor != model.sensor or m.joint_names != model.joint_names:
@@ -316,7 +325,7 @@ def identify_sessions(
                 f"{path}: another robot or sensor ({m.sensor}, {len(m.joint_names)} joints) "
                 f"than the first session's ({model.sensor}, {len(model.joint_names)} joints)"
             )
-        frames.append(identification_frames(rec, model, opts.gap_periods, st))
+        frames.append(identification_frames(rec, model, opts.gap_periods, st, opts.fixed_joints))
     if model is None:
         raise AnalysisError("no session to identify from")
     ident = identify_frames(model, frames, session_names(paths), st, say)

@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -14,7 +13,6 @@ from numpy.typing import NDArray
 
 from ftlog.contact.localize import (
     Localization,
-    LocalizeSettings,
     assign_link,
     body_poses,
     candidate_bodies,
@@ -23,7 +21,6 @@ from ftlog.contact.localize import (
 from ftlog.contact.paper import localize_paper
 from ftlog.detect.compensate import BiasEstimate, estimate_bias, rest_windows, split_windows
 from ftlog.detect.events import (
-    DetectionSettings,
     Event,
     Thresholds,
     detect,
@@ -32,44 +29,22 @@ from ftlog.detect.events import (
     robust_sigma,
     thin,
 )
-from ftlog.dynamics.model import RobotModel, build_model
-from ftlog.dynamics.rnea import link_poses, sensor_wrench
-from ftlog.dynamics.urdf import load_urdf, parse_urdf
-from ftlog.errors import AnalysisError, ModelError
+from ftlog.detect.residual import ResidualStats, residual_stats
+from ftlog.dynamics.model import RobotModel
+from ftlog.dynamics.rnea import accel_sensitivity, link_poses, sensor_wrench
+from ftlog.errors import AnalysisError
 from ftlog.io.frames import WRENCH_COLS, Frames, build_frames
 from ftlog.io.recording import Recording
-from ftlog.io.session import read_session
+from ftlog.io.session import Paths, read_session, session_paths
 from ftlog.metrics.score import Score, load_truth, score
+from ftlog.options import METHODS, AnalyzeOptions
+from ftlog.robot import load_model, wrench_chooser
 
 if TYPE_CHECKING:
     from ftlog.identify import Identification
 
 F64 = NDArray[np.float64]
 Progress = Callable[[str], None]
-
-
-@dataclass
-class AnalyzeOptions:
-    """Options of ``ftlog analyze`` (see its ``--help``)."""
-
-    urdf: Path | None = None
-    wrench_topic: str | None = None
-    joints_topic: str | None = None
-    sensor_frame: str | None = None
-    bias_mode: str = "interpolated"
-    bias_window_s: tuple[float, float] | None = None
-    accel_window_s: float = 0.06
-    gap_periods: float = 5.0
-    detection: DetectionSettings = field(default_factory=DetectionSettings)
-    localize: LocalizeSettings = field(default_factory=LocalizeSettings)
-    free_margin_s: float = 0.1
-    method: str = "ftlog"  # or "paper" (Eqs. 5–13)
-    payload: tuple[float, float, float, float] | None = None  # mass, centre of mass (sensor)
-    paper_stride: int = 1  # frames between the two frames of a pair (the paper: adjacent)
-    identify: bool = False  # identify inertial parameters, bias and drift on the session first
-
-
-METHODS = ("ftlog", "paper")
 
 
 @dataclass
@@ -89,17 +64,6 @@ class EventResult:
     @property
     def peak_force_n(self) -> float:
         return float(np.linalg.norm(self.force))
-
-
-@dataclass
-class ResidualStats:
-    """The external wrench where no contact was detected (the compensation's error)."""
-
-    n_frames: int
-    force_rms_n: float  # RMS of |F_ext|
-    moment_rms_nm: float  # RMS of |M_ext|
-    force_axis_rms_n: F64  # (3,)
-    moment_axis_rms_nm: F64  # (3,)
 
 
 @dataclass
@@ -123,6 +87,8 @@ class Analysis:
     score: Score | None
     timings_s: dict[str, float]
     identification: Identification | None = None
+    #: RMS |F| (N) and |M| (N·m) the acceleration estimates' predicted errors cause
+    predicted_noise: tuple[float, float] | None = None
 
     def point_at(self, ev: EventResult, t_ns: int) -> F64:
         """The event's contact point in the sensor frame at time ``t_ns`` (its link moves)."""
@@ -136,43 +102,21 @@ class Analysis:
         return r[0] @ ev.loc.p_link + t[0]  # type: ignore[no-any-return]
 
 
-def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
-    """The robot model of a session: ``opts.urdf`` or the recorded ``/robot_description``,
-    cut at ``opts.sensor_frame`` or the wrench's ``frame_id``; and where it came from."""
-    if opts.urdf is not None:
-        urdf, source = load_urdf(opts.urdf), str(opts.urdf)
-    elif rec.robot_description:
-        urdf, source = parse_urdf(rec.robot_description, "/robot_description"), "/robot_description"
-    elif rec.format == "ros1-bag":
-        raise ModelError(
-            "no robot model: ROS 1 bags do not record /robot_description (it is a parameter, "
-            "not a topic); give the URDF with --urdf"
-        )
-    else:
-        raise ModelError(
-            "no robot model: the recording has no /robot_description; give the URDF with --urdf"
-        )
-    sensor = opts.sensor_frame or rec.wrench.frame_id
-    if not sensor:
-        raise ModelError(
-            "the wrench has an empty frame_id; name the sensor link with --sensor-frame"
-        )
-    return build_model(urdf, sensor, payload=opts.payload), source
-
-
-def residual_stats(ext: F64, free: NDArray[np.bool_]) -> ResidualStats:
-    e = ext[free]  # the other frames may hold NaN
-    if len(e) == 0:
-        nan3 = np.full(3, np.nan)
-        return ResidualStats(0, float("nan"), float("nan"), nan3, nan3)
-    ms = np.einsum("ij,ij->j", e, e) / len(e)  # per-axis mean squares, one pass
-    return ResidualStats(
-        len(e),
-        float(np.sqrt(ms[:3].sum())),
-        float(np.sqrt(ms[3:].sum())),
-        np.sqrt(ms[:3]),
-        np.sqrt(ms[3:]),
+def predicted_accel_noise(model: RobotModel, frames: Frames) -> tuple[float, float] | None:
+    """RMS |F| and |M| of the wrench error that each joint's predicted acceleration error
+    (:class:`~ftlog.io.accel.JointFilter`) causes, over up to 200 evenly spread frames."""
+    err = np.array(
+        [
+            frames.accel.joints[j].accel_error if j in frames.accel.joints else 0.0
+            for j in model.joint_names
+        ]
     )
+    idx = thin(np.flatnonzero(frames.valid), 200)
+    if not len(idx) or not np.isfinite(err).all():
+        return None
+    sens = accel_sensitivity(model, frames.q[idx], frames.dq[idx], frames.ddq[idx])
+    var = np.einsum("njc,j->nc", sens**2, err**2)  # independent errors per joint
+    return float(np.sqrt(var[:, :3].sum(1).mean())), float(np.sqrt(var[:, 3:].sum(1).mean()))
 
 
 def _unit_checks(model: RobotModel, frames: Frames, pred: F64) -> list[str]:
@@ -276,7 +220,7 @@ def frame_columns(
 
 
 def analyze(
-    path: str | Path,
+    path: Paths,
     opts: AnalyzeOptions | None = None,
     progress: Progress | None = None,
     table_ready: Callable[[dict[str, NDArray[np.generic]]], None] | None = None,
@@ -302,9 +246,9 @@ def analyze(
     t0 = time.perf_counter()
 
     say(f"reading {path}")
-    rec = read_session(path, opts.wrench_topic, opts.joints_topic, say)
-    warnings = list(rec.warnings)
+    rec = read_session(path, opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts))
     model, urdf_source = load_model(rec, opts)
+    warnings = list(rec.warnings)
     if sum(b.mass for b in model.bodies) <= 0:
         warnings.append(
             f"the URDF gives no mass to anything the sensor {model.sensor} carries; "
@@ -316,7 +260,13 @@ def analyze(
             f"{rec.joints.topic}: joints not in the URDF are ignored: {', '.join(extra[:6])}"
         )
     frames = build_frames(
-        rec.wrench, rec.joints, model.joint_names, opts.gap_periods, opts.accel_window_s, warnings
+        rec.wrench,
+        rec.joints,
+        model.joint_names,
+        opts.gap_periods,
+        opts.accel_window_s,
+        warnings,
+        fixed=opts.fixed_joints,
     )
     timings["read"] = time.perf_counter() - t0
     ident = None
@@ -326,8 +276,8 @@ def analyze(
         t_id = time.perf_counter()
         say("identifying the robot on the session itself")
         settings = IdentifySettings(detection=opts.detection, free_margin_s=opts.free_margin_s)
-        id_frames = identification_frames(rec, model, opts.gap_periods, settings)
-        ident = identify_frames(model, [id_frames], [Path(path).stem], settings, say)
+        id_frames = identification_frames(rec, model, opts.gap_periods, settings, opts.fixed_joints)
+        ident = identify_frames(model, [id_frames], [session_paths(path)[0].stem], settings, say)
         model = ident.model
         warnings.extend(ident.warnings)
         timings["identify"] = time.perf_counter() - t_id
@@ -462,6 +412,7 @@ def analyze(
         None,
         timings,
         ident,
+        predicted_accel_noise(model, frames),
     )
     if truth is not None:
         rows = [

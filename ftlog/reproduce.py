@@ -21,7 +21,8 @@ from ftlog.export.atomic import atomic_path, write_text
 from ftlog.export.markdown import md_table
 from ftlog.metrics.errors import accuracy_factor, contact_errors
 from ftlog.metrics.paper_tables import TABLE2, TABLE3, TABLE4, PaperRow
-from ftlog.pipeline import AnalyzeOptions, analyze
+from ftlog.options import AnalyzeOptions
+from ftlog.pipeline import analyze
 from ftlog.sim.paper import simulate_paper
 from ftlog.sim.session import SensorNoise
 

@@ -167,7 +167,7 @@ def test_wrong_topic_names_what_exists(tmp_path: Path, capsys: pytest.CaptureFix
     rc = main(["analyze", str(MOVING), "--wrench-topic", "/nope", "--out", str(tmp_path), "-q"])
     assert rc == 1
     assert capsys.readouterr().err.strip() == (
-        "ftlog: error: --wrench-topic /nope: no such WrenchStamped topic (found: /ft_sensor/wrench)"
+        "ftlog: error: --wrench-topic /nope: no such wrench topic (found: /ft_sensor/wrench)"
     )
 
 

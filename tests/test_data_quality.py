@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftlog.pipeline import AnalyzeOptions, analyze
+from ftlog.options import AnalyzeOptions
+from ftlog.pipeline import analyze
 
 from . import formats
 from .conftest import ROOT, run_json_script

@@ -10,7 +10,8 @@ import pytest
 from mcap.writer import CompressionType
 
 from ftlog.cli.main import main
-from ftlog.pipeline import AnalyzeOptions, analyze
+from ftlog.options import AnalyzeOptions
+from ftlog.pipeline import analyze
 
 from . import formats
 from .conftest import ROOT

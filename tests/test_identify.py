@@ -18,8 +18,8 @@ from ftlog.dynamics.consistency import (
     nearest_consistent,
     pseudo_inertia,
 )
-from ftlog.dynamics.identify import base_structure
 from ftlog.dynamics.model import G0, build_model
+from ftlog.dynamics.parameter_fit import base_structure
 from ftlog.dynamics.regressor import (
     N_PARAMS,
     model_params,
@@ -33,7 +33,8 @@ from ftlog.export.urdf import identified_urdf
 from ftlog.identify import IdentifySettings, identify_sessions
 from ftlog.io.session import read_session
 from ftlog.metrics.score import load_truth
-from ftlog.pipeline import AnalyzeOptions, analyze
+from ftlog.options import AnalyzeOptions
+from ftlog.pipeline import analyze
 from ftlog.sim.scenarios import bundled_urdf
 
 from .conftest import DATA, ROOT, random_states, with_base_sensor

@@ -160,9 +160,9 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--accel-window",
         type=_positive,
-        default=0.06,
         metavar="S",
-        help="Savitzky–Golay window for accelerations, s (default 0.06)",
+        help="a fixed Savitzky–Golay window for accelerations, s (default: each joint's "
+        "order and window chosen from its own noise and motion)",
     )
     p.add_argument(
         "--payload",
@@ -440,7 +440,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
 def cmd_analyze(args: argparse.Namespace) -> int:
     from ftlog.detect.events import DetectionSettings
     from ftlog.export.session import analyze_to
-    from ftlog.pipeline import AnalyzeOptions
+    from ftlog.options import AnalyzeOptions
 
     o = _options(args)
     det = DetectionSettings(**o.pop("detection"))
@@ -472,7 +472,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 def cmd_identify(args: argparse.Namespace) -> int:
     from ftlog.export.identified import write_identification
     from ftlog.identify import IdentifySettings, identify_sessions
-    from ftlog.pipeline import AnalyzeOptions
+    from ftlog.options import AnalyzeOptions
 
     opts = AnalyzeOptions(
         urdf=args.urdf,

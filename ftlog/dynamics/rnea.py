@@ -263,3 +263,16 @@ def link_poses(
         p = (ps[bi] + np.einsum("ijn,j->in", rs[bi], b_T_l.translation)).T
         out[ln] = (np.ascontiguousarray(r), np.ascontiguousarray(p))
     return out
+
+
+def accel_sensitivity(model: RobotModel, q: F64, dq: F64, ddq: F64) -> F64:
+    """∂(sensor wrench)/∂ddq at each of a few states: shape (n, J, 6) for ``q``, ``dq``,
+    ``ddq`` (n, J). The reading is affine in the accelerations, so one unit step per joint
+    gives the exact column."""
+    base = sensor_wrench(model, q, dq, ddq)
+    out = np.empty((len(q), model.n_joints, 6))
+    for j in range(model.n_joints):
+        step = ddq.copy()
+        step[:, j] += 1.0
+        out[:, j] = sensor_wrench(model, q, dq, step) - base
+    return out

@@ -12,7 +12,7 @@ import numpy as np
 import polars as pl
 
 from ftlog import __version__
-from ftlog.dynamics.identify import CHANNELS, body_names
+from ftlog.dynamics.parameter_fit import CHANNELS, body_names
 from ftlog.dynamics.regressor import N_PARAMS, params_to_inertial
 from ftlog.export.atomic import write_text
 from ftlog.export.markdown import md_table

@@ -59,13 +59,49 @@ def render(a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None) -> st
         f"- {len(fr.t_ns)} wrench frames, {int(fr.valid.sum())} with a known joint state; "
         f"joint period {fr.joint_period_s * 1e3:.3f} ms; {fr.n_gaps} joint-state gaps",
         f"- velocities: {fr.velocity_source}",
-        f"- accelerations: centred Savitzky–Golay, 2nd derivative, order {acc.polyorder}, "
-        f"{acc.window} samples ({acc.window * acc.period_s * 1e3:.1f} ms) on positions; "
-        f"delay {acc.delay_s:g} s (zero-phase, offline); noise gain {acc.noise_gain:.4g} "
-        "rad/s² per rad of white position noise (at 2^-20 rev quantization, σ ≈ "
-        f"{acc.noise_gain * 2 * np.pi / 2**20 / np.sqrt(12):.2g} rad/s²)",
+    ]
+    out += [f"- joint time line: {src}" for src in fr.sources]
+    how = (
+        "chosen per joint to minimize the predicted error (noise through the filter "
+        "against bias at the motion's own spectrum)"
+        if acc.mode == "auto"
+        else "fixed by --accel-window"
+    )
+    out += [
+        f"- accelerations: centred Savitzky–Golay on positions, {how}; zero-phase "
+        f"(offline); {acc.still_s:.2f} s still (every joint's derivatives within the "
+        "filter's noise: inertial terms zero there)",
         "",
     ]
+    frows = [
+        (
+            j,
+            f.order,
+            f.window,
+            f"{f.window_s * 1e3:.1f}",
+            f"{f.noise:.3g}",
+            f"{f.accel_noise:.3g}",
+            f"{f.accel_error:.3g}",
+        )
+        for j, f in acc.joints.items()
+    ]
+    fcols = (
+        "joint",
+        "order",
+        "window",
+        "window (ms)",
+        "position noise σ",
+        "ddq noise (rad/s²)",
+        "predicted ddq error (rad/s²)",
+    )
+    out += [md_table(fcols, frows), ""]
+    if a.predicted_noise is not None:
+        pf, pm = a.predicted_noise
+        out += [
+            f"- predicted wrench error from the acceleration estimates: {pf:.3g} N (RMS |F|), "
+            f"{pm:.3g} N·m (RMS |M|)",
+            "",
+        ]
     b = a.bias
     out += [
         "## Compensation (Eq. 33)",

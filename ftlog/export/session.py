@@ -15,8 +15,9 @@ from ftlog.export.tables import (
     write_columns_parquet,
     write_csv,
 )
+from ftlog.options import AnalyzeOptions
 from ftlog.parallel import threads
-from ftlog.pipeline import Analysis, AnalyzeOptions, Progress, analyze
+from ftlog.pipeline import Analysis, Progress, analyze
 
 # From this many frames (17 minutes at 1 kHz) the frame table's encoding, which holds a few
 # hundred MB of Arrow buffers, is waited for before the rerun recording, which holds as many:

@@ -128,6 +128,21 @@ def wrench_layout_ros1(data: bytes) -> Layout:
     return Layout(len(data), "<", stamp, [arr], [(0, 4), (stamp, 8), (arr[0], 48)], frame)
 
 
+def wrench_raw_layout_cdr(data: bytes) -> Layout:
+    """``geometry_msgs/Wrench``: no header, so no stamp (``stamp_off`` -1: the log time)."""
+    r = _cdr(data)
+    arr = r.f64_array(6)
+    _finish(r)
+    return Layout(len(data), r.pre, -1, [arr], [(arr[0], 48)])
+
+
+def wrench_raw_layout_ros1(data: bytes) -> Layout:
+    r = _Reader(data, 0, "<", None)
+    arr = r.f64_array(6)
+    _finish(r)
+    return Layout(len(data), "<", -1, [arr], [(arr[0], 48)])
+
+
 def _joint_body(r: _Reader, lay: Layout) -> Layout:
     n = r.count(4)
     names = tuple(r.string() for _ in range(n))
@@ -167,6 +182,8 @@ def decode_string(data: bytes, encoding: str) -> str:
 LAYOUTS: dict[tuple[str, str], Callable[[bytes], Layout]] = {
     ("wrench", "cdr"): wrench_layout_cdr,
     ("wrench", "ros1"): wrench_layout_ros1,
+    ("wrench_raw", "cdr"): wrench_raw_layout_cdr,
+    ("wrench_raw", "ros1"): wrench_raw_layout_ros1,
     ("joints", "cdr"): joint_layout_cdr,
     ("joints", "ros1"): joint_layout_ros1,
 }
@@ -200,7 +217,9 @@ def _word_mask(lay: Layout, length: int, width: int) -> tuple[NDArray[np.uint64]
 
 
 def _stamp_one(data: bytes, lay: Layout, ros1: bool) -> int:
-    """The stamp of one message (the per-message path), ns."""
+    """The stamp of one message (the per-message path), ns; 0 for an unstamped type."""
+    if lay.stamp_off < 0:
+        return 0
     sec, nsec = struct.unpack_from(lay.endian + ("II" if ros1 else "iI"), data, lay.stamp_off)
     return int(sec) * 1_000_000_000 + int(nsec)
 
@@ -285,9 +304,10 @@ def decode_batch(batch: Batch | list[Batch], kind: str, encoding: str) -> Decode
                 dt = np.dtype(lay.endian + dtype)  # noqa: B023
                 return np.ndarray((n_rows, cols), dt, block, off, (W, dt.itemsize))  # noqa: B023
 
-            sec = strided(lay.stamp_off, "u4" if ros1 else "i4", 1)[:, 0].astype(np.int64)
-            nsec = strided(lay.stamp_off + 4, "u4", 1)[:, 0].astype(np.int64)
-            stamp[out] = sec * 1_000_000_000 + nsec
+            if lay.stamp_off >= 0:
+                sec = strided(lay.stamp_off, "u4" if ros1 else "i4", 1)[:, 0].astype(np.int64)
+                nsec = strided(lay.stamp_off + 4, "u4", 1)[:, 0].astype(np.int64)
+                stamp[out] = sec * 1_000_000_000 + nsec
             for a, (off, cnt) in enumerate(lay.arrays):
                 if cnt:
                     vals[li][a][out] = strided(off, "f8", cnt)

@@ -17,7 +17,7 @@ Velocities missing from the messages come from the same filter's first derivativ
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import partial
 
 import numpy as np
@@ -25,6 +25,7 @@ import polars as pl
 from numpy.typing import NDArray
 
 from ftlog.errors import ReaderError
+from ftlog.io.accel import JointFilter, choose_filter, fixed_filter, min_window, quantum
 from ftlog.io.recording import JointStream, WrenchStream
 from ftlog.io.savgol import savgol_coeffs, savgol_filter
 from ftlog.parallel import block_size, run_blocks
@@ -34,14 +35,29 @@ WRENCH_COLS = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 
 @dataclass(frozen=True)
 class AccelFilter:
-    """The acceleration estimator's settings and its figures of merit."""
+    """The acceleration estimator: one Savitzky–Golay filter per joint (:mod:`ftlog.io.accel`).
 
-    window_s: float = 0.1
-    polyorder: int = 3
-    window: int = 0  # samples, set from the joint period
-    period_s: float = 0.0
-    noise_gain: float = 0.0  # std of ddq per unit std of white position noise, 1/s²
-    delay_s: float = 0.0
+    Attributes
+    ----------
+    mode : str
+        ``auto`` (each joint's order and window chosen from its own noise and motion) or
+        ``fixed`` (``--accel-window``).
+    joints : dict of str to JointFilter
+        Per model joint (fixed joints, ``--fixed-joint``, have none).
+    still_s : float
+        Seconds of frames where every joint was still (acceleration and filtered velocity
+        insignificant), where the inertial terms are set to zero instead of filter noise.
+    """
+
+    mode: str
+    joints: dict[str, JointFilter]
+    still_s: float = 0.0
+    delay_s: float = 0.0  # centred filters: zero-phase (the analysis is offline)
+
+    @property
+    def window(self) -> int:
+        """The longest window, samples (a summary for one-line reports)."""
+        return max((f.window for f in self.joints.values()), default=0)
 
 
 @dataclass
@@ -70,6 +86,7 @@ class Frames:
     velocity_source: str
     joint_period_s: float
     n_gaps: int
+    sources: list[str] = field(default_factory=list)  # one line per joint time line
 
     def to_polars(self, extra: dict[str, NDArray[np.generic]] | None = None) -> pl.DataFrame:
         """The frame table as a polars DataFrame (SI units in every column)."""
@@ -189,16 +206,114 @@ class _Segment:
                 dq[s0:s1] = self.vel_u[0]
 
 
-def _odd_window(window_s: float, period_s: float, polyorder: int) -> int:
-    n = round(window_s / period_s)
-    n += 1 - n % 2
-    return max(n, polyorder + 2 + (polyorder % 2))
-
-
 def _segments(t: NDArray[np.int64], max_gap_ns: float) -> list[tuple[int, int]]:
     cuts = np.flatnonzero(np.diff(t) > max_gap_ns) + 1
     bounds = np.concatenate(([0], cuts, [len(t)]))
     return [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+
+
+@dataclass
+class _Group:
+    """Joints sampled on one time line (one publisher): model columns, stamps, states."""
+
+    cols: list[int]
+    t: NDArray[np.int64]
+    q: NDArray[np.float64]  # (M, len(cols))
+    dq: NDArray[np.float64]
+    message_velocity: bool
+
+
+def _groups(
+    t: NDArray[np.int64], q_j: NDArray[np.float64], dq_j: NDArray[np.float64]
+) -> list[_Group]:
+    """Split the model's joints by the messages that carry them: joints published together
+    share a time line, each other set has its own (several drivers on one topic)."""
+    avail = np.isfinite(q_j)
+    if avail.all():
+        cols = list(range(q_j.shape[1]))
+        return [_Group(cols, t, q_j, dq_j, bool(np.isfinite(dq_j).all()))]
+    patterns: dict[bytes, list[int]] = {}
+    for c in range(q_j.shape[1]):
+        patterns.setdefault(np.packbits(avail[:, c]).tobytes(), []).append(c)
+    out = []
+    for cols in patterns.values():
+        rows = np.flatnonzero(avail[:, cols[0]])
+        ci = np.asarray(cols, np.intp)
+        qg, dqg = q_j[np.ix_(rows, ci)], dq_j[np.ix_(rows, ci)]
+        out.append(_Group(cols, t[rows], qg, dqg, bool(np.isfinite(dqg).all())))
+    return out
+
+
+def _choose(
+    qu: NDArray[np.float64],
+    raw: NDArray[np.float64],
+    p_s: float,
+    window_s: float | None,
+    order: int | None,
+) -> list[JointFilter]:
+    """Each column's filter: chosen from the data ``qu`` (on the uniform grid; ``raw``, the
+    message values, give the encoder's quantum), or the fixed window (``--accel-window``)."""
+    steps = [quantum(raw[: 1 << 20, c]) for c in range(qu.shape[1])]
+    if window_s is None:
+        return [choose_filter(qu[:, c], p_s, step=steps[c]) for c in range(qu.shape[1])]
+    return [fixed_filter(qu[:, c], p_s, window_s, order or 3, steps[c]) for c in range(qu.shape[1])]
+
+
+def _run_lengths_at_least(mask: NDArray[np.bool_], n_min: int) -> NDArray[np.bool_]:
+    """``mask`` (n,) kept only in runs of at least ``n_min`` True samples."""
+    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    out = np.zeros(len(mask) + 1, np.int32)
+    keep = ends - starts >= n_min
+    np.add.at(out, starts[keep], 1)
+    np.add.at(out, ends[keep], -1)
+    res: NDArray[np.bool_] = np.cumsum(out[:-1]) > 0
+    return res
+
+
+def _filter_segment(
+    qu: NDArray[np.float64], p_s: float, filters: list[JointFilter], want_velocity: bool
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.bool_]]:
+    """Accelerations (and velocities) of one gap-free segment ``qu`` (n, J) on its uniform
+    grid, each column with its own filter; zero where the joint is still (acceleration and
+    velocity within three standard deviations of the filter's noise over a whole window).
+    Returns (ddq, dq or None, still (n,): every joint still)."""
+    n_u = qu.shape[0]
+    acc = np.zeros_like(qu)
+    vel = np.zeros_like(qu) if want_velocity else None
+    still_all = np.ones(n_u, bool)
+    by_filter: dict[tuple[int, int], list[int]] = {}
+    for c, jf in enumerate(filters):
+        w = min(jf.window, n_u - (1 - n_u % 2))
+        order = jf.order
+        while order > 3 and w < min_window(order):
+            order -= 2
+        by_filter.setdefault((order, w), []).append(c)
+    for (order, w), cols in by_filter.items():
+        sub = qu[:, cols]
+        if w < min_window(order):  # too short to filter: no acceleration, plain differences
+            still_all[:] = False
+            if vel is not None:
+                vel[:, cols] = np.gradient(sub, p_s, axis=0) if n_u > 1 else 0.0
+            continue
+        a = savgol_filter(sub, w, order, deriv=2, delta=p_s)
+        v = savgol_filter(sub, w, order, deriv=1, delta=p_s)
+        sig = np.array([filters[c].noise for c in cols])
+        g2 = float(np.linalg.norm(savgol_coeffs(w, order, 2, p_s)))
+        g1 = float(np.linalg.norm(savgol_coeffs(w, order, 1, p_s)))
+        # a still joint: nothing but noise in the filtered derivatives (a quantum of the
+        # encoder over the window is the floor when no noise was measured)
+        quantum = np.maximum(sig, 1e-9)
+        quiet = (np.abs(a) <= 3 * g2 * quantum) & (np.abs(v) <= 3 * g1 * quantum)
+        for k in range(len(cols)):
+            quiet[:, k] = _run_lengths_at_least(quiet[:, k], w)
+        a[quiet] = 0.0
+        v[quiet] = 0.0
+        acc[:, cols] = a
+        if vel is not None:
+            vel[:, cols] = v
+        still_all &= quiet.all(axis=1)
+    return acc, vel, still_all
 
 
 def build_frames(
@@ -206,9 +321,10 @@ def build_frames(
     joints: JointStream,
     joint_names: list[str],
     gap_periods: float = 5.0,
-    accel_window_s: float = 0.1,
+    accel_window_s: float | None = None,
     warnings: list[str] | None = None,
-    accel_order: int = 3,
+    accel_order: int | None = None,
+    fixed: dict[str, float] | None = None,
 ) -> Frames:
     """Align the joint stream to the wrench clock and estimate accelerations.
 
@@ -218,98 +334,117 @@ def build_frames(
     joint_names : list of str
         The model's joints, in column order.
     gap_periods : float
-        A joint-sample interval longer than this many median periods is a gap.
-    accel_window_s : float
-        Savitzky–Golay window, seconds.
+        A joint-sample interval longer than this many median periods (of that joint's own
+        time line) is a gap.
+    accel_window_s : float, optional
+        A fixed Savitzky–Golay window, seconds (``--accel-window``); by default each joint's
+        order and window are chosen from its own noise and motion (:mod:`ftlog.io.accel`).
     warnings : list of str, optional
         Appended to with one line per data problem.
-    accel_order : int
-        The filter's polynomial order (3, or 5 for less bias on fast motion at the price of
-        a longer window for the same noise).
+    accel_order : int, optional
+        The fixed filter's polynomial order (default 3).
+    fixed : dict of str to float, optional
+        Joints the recording does not carry, held at a value (``--fixed-joint``).
     """
     warn = warnings if warnings is not None else []
-    q_j, dq_j, has_v = joints.matrices(joint_names)
-    good = np.isfinite(q_j).all(1)
-    if not good.all():
-        warn.append(
-            f"{joints.topic}: {int((~good).sum())} messages lack a joint or have bad "
-            "arrays; dropped"
-        )
-    use_msg_v = bool(has_v[good].all())  # has_v: every velocity of the message is finite
-    tj = joints.t_ns
-    if not good.all():
-        tj, q_j, dq_j = tj[good], q_j[good], dq_j[good]
-    if tj.size < 4:
-        raise ReaderError(f"{joints.topic}: fewer than four usable JointState messages")
-    period_ns = float(np.median(np.diff(tj)))
-    max_gap = gap_periods * period_ns
-    segs = _segments(tj, max_gap)
-    n_gaps = len(segs) - 1
-    if n_gaps:
-        warn.append(
-            f"{joints.topic}: {n_gaps} gaps longer than {gap_periods:g} periods; "
-            "frames inside them are not interpolated"
-        )
-
+    fixed = fixed or {}
+    moving = [j for j in joint_names if j not in fixed]
     tw = wrench.t_ns
     n, nj = len(tw), len(joint_names)
     q = np.empty((n, nj))
     dq = np.empty((n, nj))
     ddq = np.empty((n, nj))
-    valid = np.zeros(n, bool)
-    p_s = period_ns * 1e-9
-    window = _odd_window(accel_window_s, p_s, accel_order)
-    for a, b in segs:
-        ts = tj[a:b]
-        if b - a < 2:
-            continue
-        lo = int(np.searchsorted(tw, ts[0], side="left"))
-        hi = int(np.searchsorted(tw, ts[-1], side="right"))
-        if hi <= lo:
-            continue
-        sel = slice(lo, hi)
-        # the filter works on a uniform grid at the median period
-        n_u = int((ts[-1] - ts[0]) // period_ns) + 1
-        tu = ts[0] + np.arange(n_u) * period_ns
-        seg = _Segment(q_j[a:b], dq_j[a:b], ts, tu, period_ns)
-        run_blocks(seg.to_grid, range(0, n_u, seg.block))
-        qu = seg.qu
-        win = min(window, n_u - (1 - n_u % 2))
-        if win > accel_order + 1:
-            acc = savgol_filter(qu, win, accel_order, deriv=2, delta=p_s)
-        else:
-            acc = np.zeros_like(qu)
-        vel_u: NDArray[np.float64] | None = None
-        if not use_msg_v:
-            vel_u = np.asarray(
-                savgol_filter(qu, win, accel_order, deriv=1, delta=p_s)
-                if win > accel_order + 1
-                else np.gradient(qu, p_s, axis=0)
-                if n_u > 1
-                else qu * 0
+    valid = np.ones(n, bool)
+    for c, j in enumerate(joint_names):
+        if j in fixed:
+            q[:, c], dq[:, c], ddq[:, c] = fixed[j], 0.0, 0.0
+    col_of = [joint_names.index(j) for j in moving]
+    filters: dict[str, JointFilter] = {}
+    sources: list[str] = []
+    msg_v_all = True
+    n_gaps = 0
+    periods: list[float] = []
+    still_ns = 0
+    first, last = int(tw[0]), int(tw[-1])
+    groups = _groups(joints.t_ns, *joints.matrices(moving)[:2]) if moving else []
+    for g in groups:
+        names = [moving[c] for c in g.cols]
+        cols = [col_of[c] for c in g.cols]
+        tj, q_j, dq_j = g.t, g.q, g.dq
+        label = ", ".join(names[:4]) + ("…" if len(names) > 4 else "")
+        if tj.size < 4:
+            raise ReaderError(
+                f"{joints.topic}: fewer than four usable JointState messages for {label}"
             )
-        # onto the wrench clock, a block of frames at a time (bounded temporaries)
-        seg.filtered(acc, vel_u)
-        run_blocks(partial(seg.onto, tw, hi, q, dq, ddq), range(lo, hi, seg.block))
-        valid[sel] = True
+        period_ns = float(np.median(np.diff(tj)))
+        periods.append(period_ns * 1e-9)
+        segs = _segments(tj, gap_periods * period_ns)
+        if len(segs) > 1:
+            warn.append(
+                f"{joints.topic}: {len(segs) - 1} gaps longer than {gap_periods:g} periods "
+                f"({label}); frames inside them are not interpolated"
+            )
+        n_gaps += len(segs) - 1
+        msg_v_all &= g.message_velocity
+        sources.append(
+            f"{label}: {len(tj)} messages, {1e9 / period_ns:.4g} Hz, velocities "
+            + ("from the messages" if g.message_velocity else "differentiated")
+        )
+        one = len(groups) == 1 and cols == list(range(nj))
+        qo, dqo, ddqo = (q, dq, ddq) if one else (np.empty((n, len(cols))) for _ in range(3))
+        vg = np.zeros(n, bool)
+        p_s = period_ns * 1e-9
+        chosen: list[JointFilter] | None = None
+        # the filter is chosen on the longest gap-free segment
+        for a, b in sorted(segs, key=lambda ab: ab[0] - ab[1]):
+            ts = tj[a:b]
+            if b - a < 2:
+                continue
+            lo = int(np.searchsorted(tw, ts[0], side="left"))
+            hi = int(np.searchsorted(tw, ts[-1], side="right"))
+            if hi <= lo:
+                continue
+            # the filter works on a uniform grid at the median period
+            n_u = int((ts[-1] - ts[0]) // period_ns) + 1
+            tu = ts[0] + np.arange(n_u) * period_ns
+            seg = _Segment(q_j[a:b], dq_j[a:b], ts, tu, period_ns)
+            run_blocks(seg.to_grid, range(0, n_u, seg.block))
+            if chosen is None:
+                chosen = _choose(seg.qu, q_j[a:b], p_s, accel_window_s, accel_order)
+            acc, vel_u, still = _filter_segment(seg.qu, p_s, chosen, not g.message_velocity)
+            still_ns += int(still.sum() * period_ns)
+            # onto the wrench clock, a block of frames at a time (bounded temporaries)
+            seg.filtered(acc, vel_u)
+            run_blocks(partial(seg.onto, tw, hi, qo, dqo, ddqo), range(lo, hi, seg.block))
+            vg[lo:hi] = True
+        for c, jn in enumerate(names):
+            if chosen is not None:
+                filters[jn] = chosen[c]
+        if not one:
+            q[:, cols], dq[:, cols], ddq[:, cols] = qo, dqo, ddqo
+        valid &= vg
+        first, last = max(first, int(tj[0])), min(last, int(tj[-1]))
+    if not groups:
+        periods.append(0.0)
     q[~valid] = np.nan
     dq[~valid] = np.nan
     ddq[~valid] = np.nan
     if not valid.any():
-        raise ReaderError("no wrench sample falls inside the joint states' time range")
+        raise ReaderError(
+            "no wrench sample falls inside the joint states' time range (wrench "
+            f"{_span(tw)}, joints {_span(joints.t_ns)}): do the recordings overlap in time?"
+        )
     # samples before the first or after the last joint state by less than a period are the
     # normal start-up offset of two streams; anything more is data the analysis cannot use
-    edge = (tw < tj[0] - period_ns) | (tw > tj[-1] + period_ns)
-    n_out = int((~valid & (edge | (tw >= tj[0]) & (tw <= tj[-1]))).sum())
+    tol = max(periods) * 1e9
+    edge = (tw < first - tol) | (tw > last + tol)
+    n_out = int((~valid & (edge | (tw >= first) & (tw <= last))).sum())
     if n_out:
         warn.append(
             f"{n_out} wrench samples lie outside the joint states (before the first, "
             "after the last, or in a gap) and are not analyzed"
         )
-    coeffs = savgol_coeffs(window, accel_order, deriv=2, delta=p_s)
-    accel = AccelFilter(
-        accel_window_s, accel_order, window, p_s, float(np.linalg.norm(coeffs)), 0.0
-    )
+    mode = "auto" if accel_window_s is None else "fixed"
     return Frames(
         list(joint_names),
         tw,
@@ -318,8 +453,13 @@ def build_frames(
         dq,
         ddq,
         valid,
-        accel,
-        "message" if use_msg_v else "savitzky-golay",
-        p_s,
+        AccelFilter(mode, filters, still_ns * 1e-9),
+        "message" if msg_v_all else "savitzky-golay",
+        max(periods),
         n_gaps,
+        sources,
     )
+
+
+def _span(t: NDArray[np.int64]) -> str:
+    return f"{int(t[0])}…{int(t[-1])} ns" if len(t) else "empty"

@@ -10,6 +10,11 @@ from numpy.typing import NDArray
 from ftlog.errors import ModelError
 
 WRENCH_TYPES = ("geometry_msgs/msg/WrenchStamped", "geometry_msgs/WrenchStamped")
+#: an unstamped wrench: its log time is its stamp, its frame is ``--sensor-frame``
+UNSTAMPED_WRENCH_TYPES = ("geometry_msgs/msg/Wrench", "geometry_msgs/Wrench")
+ANY_WRENCH_TYPES = WRENCH_TYPES + UNSTAMPED_WRENCH_TYPES
+#: prefix of the joint columns of messages whose ``name`` array is empty
+UNNAMED = "#"
 JOINT_TYPES = ("sensor_msgs/msg/JointState", "sensor_msgs/JointState")
 STRING_TYPES = ("std_msgs/msg/String", "std_msgs/String")
 
@@ -67,6 +72,48 @@ class JointStream:
         """Every joint name any message carries."""
         return set(self.names)
 
+    def map_unnamed(self, movable: list[str]) -> str | None:
+        """Give the columns of messages without names (``#0``, ``#1``…) the URDF's movable
+        joints ``movable``, in order, when their counts match; returns the warning to show.
+
+        Raises
+        ------
+        ModelError
+            When the counts differ: the positions cannot be mapped.
+        """
+        unnamed = [n for n in self.names if n.startswith(UNNAMED)]
+        if not unnamed:
+            return None
+        if len(unnamed) != len(movable):
+            raise ModelError(
+                f"{self.topic}: messages carry {len(unnamed)} positions and no joint names, "
+                f"and the URDF has {len(movable)} movable joints ({', '.join(movable[:8])}); "
+                "they cannot be mapped: record the names, or give the matching URDF with --urdf"
+            )
+        order = sorted(unnamed, key=lambda n: int(n[len(UNNAMED) :]))
+        target = dict(zip(order, movable, strict=True))
+        keep = list(range(len(self.names)))
+        for k, n in enumerate(self.names):
+            if n not in target:
+                continue
+            new = target[n]
+            if new in self.names:  # named messages carry it too: one column, both sources
+                c = self.names.index(new)
+                fill = ~np.isfinite(self.position[:, c])
+                self.position[fill, c] = self.position[fill, k]
+                self.velocity[fill, c] = self.velocity[fill, k]
+                keep.remove(k)
+            else:
+                self.names[k] = new
+        if len(keep) < len(self.names):
+            self.names = [self.names[k] for k in keep]
+            self.position = self.position[:, keep]
+            self.velocity = self.velocity[:, keep]
+        return (
+            f"{self.topic}: {len(unnamed)} joint positions arrive without names; mapped in the "
+            f"URDF's movable-joint order ({', '.join(movable[:8])})"
+        )
+
     def matrices(
         self, joints: list[str]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
@@ -83,7 +130,8 @@ class JointStream:
         if missing:
             raise ModelError(
                 f"the JointState topic {self.topic} has no state for URDF joints "
-                f"{', '.join(missing)}; give the matching URDF with --urdf"
+                f"{', '.join(missing)}; give the matching URDF with --urdf, or hold them with "
+                "--fixed-joint NAME=VALUE"
             )
         cols = [self.names.index(j) for j in joints]
         if cols == list(range(self.position.shape[1])):

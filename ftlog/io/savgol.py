@@ -18,6 +18,26 @@ from ftlog.parallel import run_blocks
 
 F64 = NDArray[np.float64]
 _BLOCK = 16384
+_FFT_FROM = 48  # taps from which overlap-save FFT filtering beats one axpy per tap
+
+
+def _correlate_fft(x: F64, c: F64, out: F64) -> None:
+    """``out[i] = Σ_k c[k] x[i + k]`` for ``x`` (n, …) and taps ``c`` (w,): overlap-save with
+    FFT blocks of a power of two ≥ 8 w, into ``out`` (n − w + 1, …)."""
+    w = len(c)
+    m = x.shape[0] - w + 1
+    size = 1 << max(12, int(np.ceil(np.log2(8 * w))))
+    step = size - w + 1
+    spec = np.fft.rfft(c[::-1], size)
+    spec = spec.reshape((-1,) + (1,) * (x.ndim - 1))
+
+    def block(s: int) -> None:
+        e = min(m, s + step)
+        seg = x[s : e + w - 1]
+        y = np.fft.irfft(np.fft.rfft(seg, size, axis=0) * spec, size, axis=0)
+        out[s:e] = y[w - 1 : w - 1 + (e - s)]
+
+    run_blocks(block, range(0, m, step))
 
 
 def _eval_rows(window: int, order: int, deriv: int, delta: float, at: F64) -> F64:
@@ -57,14 +77,18 @@ def savgol_filter(x: F64, window: int, order: int, deriv: int = 0, delta: float 
     out = np.empty_like(x)
     m = n - 2 * half  # centred outputs
 
-    def rows(s: int) -> None:  # one axpy per tap, a cache-sized block of rows at a time
-        e = min(m, s + _BLOCK)
-        acc = out[half + s : half + e]
-        np.multiply(x[s:e], c[0], out=acc)
-        for k in range(1, window):
-            acc += c[k] * x[s + k : e + k]
+    if window > _FFT_FROM:
+        _correlate_fft(x, c, out[half : n - half])
+    else:
 
-    run_blocks(rows, range(0, m, _BLOCK))
+        def rows(s: int) -> None:  # one axpy per tap, a cache-sized block of rows at a time
+            e = min(m, s + _BLOCK)
+            acc = out[half + s : half + e]
+            np.multiply(x[s:e], c[0], out=acc)
+            for k in range(1, window):
+                acc += c[k] * x[s + k : e + k]
+
+        run_blocks(rows, range(0, m, _BLOCK))
     edge = _eval_rows(window, order, deriv, delta, np.arange(-half, 0, dtype=np.float64))
     out[:half] = np.tensordot(edge, x[:window], axes=(1, 0))
     tail = _eval_rows(window, order, deriv, delta, np.arange(1, half + 1, dtype=np.float64))

@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,11 +20,14 @@ from numpy.typing import NDArray
 
 from ftlog.errors import ReaderError
 from ftlog.io.batch import Batch
-from ftlog.io.decode import Decoded, DecodeError, combine, decode_batch, decode_string
+from ftlog.io.decode import LAYOUTS, Decoded, DecodeError, combine, decode_batch, decode_string
 from ftlog.io.mcap_container import ChannelInfo, scan_mcap
 from ftlog.io.recording import (
+    ANY_WRENCH_TYPES,
     JOINT_TYPES,
     STRING_TYPES,
+    UNNAMED,
+    UNSTAMPED_WRENCH_TYPES,
     WRENCH_TYPES,
     JointStream,
     Recording,
@@ -73,12 +76,18 @@ def _encoding(message_encoding: str) -> str:
     return "ros1" if message_encoding.startswith("ros1") else "cdr"
 
 
+def kind_of(msgtype: str) -> str | None:
+    """The decoder a message type goes to: ``wrench``, ``wrench_raw`` (unstamped),
+    ``joints``, or None."""
+    if msgtype in WRENCH_TYPES:
+        return "wrench"
+    if msgtype in UNSTAMPED_WRENCH_TYPES:
+        return "wrench_raw"
+    return "joints" if msgtype in JOINT_TYPES else None
+
+
 def _wanted(topic: str, msgtype: str) -> bool:
-    return (
-        msgtype in WRENCH_TYPES
-        or msgtype in JOINT_TYPES
-        or (topic == ROBOT_DESCRIPTION and msgtype in STRING_TYPES)
-    )
+    return kind_of(msgtype) is not None or (topic == ROBOT_DESCRIPTION and msgtype in STRING_TYPES)
 
 
 def _read_mcap(p: Path, say: Progress) -> RawSession:
@@ -88,11 +97,7 @@ def _read_mcap(p: Path, say: Progress) -> RawSession:
     decoded: dict[int, list[Decoded]] = {}
 
     def predecode(ch: ChannelInfo, batch: Batch) -> Decoded | None:
-        kind = (
-            "wrench"
-            if ch.schema_name in WRENCH_TYPES
-            else ("joints" if ch.schema_name in JOINT_TYPES else None)
-        )
+        kind = kind_of(ch.schema_name)
         return None if kind is None else decode_batch(batch, kind, _encoding(ch.message_encoding))
 
     def sink(ch: ChannelInfo, batch: Batch, pre: Decoded | None) -> bool:
@@ -268,7 +273,7 @@ def _decode_topic(
 
 
 def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
-    d, log = _decode_topic(rt, "wrench", warnings)
+    d, log = _decode_topic(rt, kind_of(rt.type) or "wrench", warnings)
     frames = sorted({lay.frame_id for lay in d.layouts})
     if len(frames) > 1:
         raise ReaderError(f"{rt.topic}: the wrench changes frame_id ({', '.join(frames)})")
@@ -295,16 +300,51 @@ def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
     return WrenchStream(rt.topic, frames[0] if frames else "", t, w)
 
 
+def _layout_names(lay: object) -> tuple[str, ...]:
+    """A layout's joint names; ``#0``, ``#1``… for a message with positions and no names
+    (mapped onto the URDF's joints later, when the model is known)."""
+    names: tuple[str, ...] = lay.names  # type: ignore[attr-defined]
+    npos = lay.arrays[0][1]  # type: ignore[attr-defined]
+    if not names and npos:
+        return tuple(f"{UNNAMED}{i}" for i in range(npos))
+    return names
+
+
+def _merge_stamps(
+    t: NDArray[np.int64], pos: NDArray[np.float64], vel: NDArray[np.float64]
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], int]:
+    """Rows sorted by stamp (``t`` must be sorted) with rows of one stamp merged: per joint
+    the first message that carries it (several publishers stamping the same instant).
+    Returns the merged arrays and how many per-joint samples were true duplicates."""
+    new = np.ones(len(t), bool)
+    new[1:] = t[1:] != t[:-1]
+    if new.all():
+        return t, pos, vel, 0
+    gid = np.cumsum(new) - 1
+    n_g = int(gid[-1]) + 1
+    p_out = np.full((n_g, pos.shape[1]), np.nan)
+    v_out = np.full((n_g, pos.shape[1]), np.nan)
+    dups = 0
+    for c in range(pos.shape[1]):
+        rows = np.flatnonzero(np.isfinite(pos[:, c]))
+        g, first = np.unique(gid[rows], return_index=True)
+        dups += len(rows) - len(g)
+        p_out[g, c] = pos[rows[first], c]
+        v_out[g, c] = vel[rows[first], c]
+    return t[new], p_out, v_out, dups
+
+
 def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
     d, log = _decode_topic(rt, "joints", warnings)
+    lay_names = [_layout_names(lay) for lay in d.layouts]
     names: list[str] = []
-    for lay in d.layouts:
-        names += [n for n in lay.names if n not in names]
+    for ln in lay_names:
+        names += [n for n in ln if n not in names]
     m = len(log)
     keep = d.ok.copy()
     bad_len = 0
     no_vel = 0
-    one = len(d.layouts) == 1 and list(d.layouts[0].names) == names
+    one = len(d.layouts) == 1 and list(lay_names[0]) == names
     if one and d.layouts[0].arrays[0][1] == len(names):
         # the usual recording: one layout, names in order (rows not decoded are NaN)
         pos = d.values[0][0]
@@ -319,14 +359,14 @@ def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
         vel = np.full((m, len(names)), np.nan)
     for li, lay in enumerate([] if one and d.layouts[0].arrays[0][1] == len(names) else d.layouts):
         rows = np.flatnonzero(d.layout_id == li)
-        cols = np.array([names.index(n) for n in lay.names], np.int64)
+        cols = np.array([names.index(n) for n in lay_names[li]], np.int64)
         (_, npos), (_, nvel), _ = lay.arrays
-        if npos != len(lay.names):
+        if npos != len(lay_names[li]) or npos == 0:
             keep[rows] = False
             bad_len += rows.size
             continue
         pos[np.ix_(rows, cols)] = d.values[li][0][rows]
-        if nvel == len(lay.names):
+        if nvel == npos:
             vel[np.ix_(rows, cols)] = d.values[li][1][rows]
         else:
             no_vel += rows.size
@@ -336,17 +376,39 @@ def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
         )
     if no_vel and no_vel < int(keep.sum()):
         warnings.append(f"{rt.topic}: {no_vel} messages carry no velocities")
-    if len(d.layouts) > 1 and len({lay.names for lay in d.layouts}) > 1:
+    name_sets = {frozenset(ln) for ln in lay_names if ln}
+    if len(name_sets) == 1 and len({ln for ln in lay_names if ln}) > 1:
         warnings.append(
             f"{rt.topic}: the joint names or their order change "
-            f"({len({lay.names for lay in d.layouts})} orders); mapped by name"
+            f"({len({ln for ln in lay_names if ln})} orders); mapped by name"
         )
-    t = _stamps(d, log)
+    t, lid = _stamps(d, log), d.layout_id
     if not keep.all():
-        t, pos, vel = t[keep], pos[keep], vel[keep]
-    order = _order(t, rt.topic, warnings)
-    if order is not None:
+        t, pos, vel, lid = t[keep], pos[keep], vel[keep], lid[keep]
+    declared = np.zeros(pos.shape, bool)  # the message names the joint
+    for li, ln in enumerate(lay_names):
+        if ln:
+            rows = np.flatnonzero(lid == li)
+            declared[np.ix_(rows, np.array([names.index(n) for n in ln], np.intp))] = True
+    n_bad = int((declared & ~np.isfinite(pos)).any(axis=1).sum())
+    if n_bad:
+        warnings.append(
+            f"{rt.topic}: {n_bad} messages carry NaN/inf positions; those joints are "
+            "interpolated from their other samples"
+        )
+    # each joint's own samples must go forwards: several publishers interleave their stamps
+    n_back = max(
+        (int(np.sum(np.diff(t[np.isfinite(pos[:, c])]) < 0)) for c in range(pos.shape[1])),
+        default=0,
+    )
+    if n_back:
+        warnings.append(f"{rt.topic}: {n_back} stamps go backwards; samples sorted by stamp")
+    if len(t) > 1 and not bool((np.diff(t) > 0).all()):
+        order = np.argsort(t, kind="stable")
         t, pos, vel = t[order], pos[order], vel[order]
+        t, pos, vel, n_dup = _merge_stamps(t, pos, vel)
+        if n_dup:
+            warnings.append(f"{rt.topic}: {n_dup} duplicate stamps dropped")
     if len(t) < 2:
         raise ReaderError(f"the JointState topic {rt.topic} has fewer than two usable messages")
     return JointStream(rt.topic, t, names, pos, vel)
@@ -363,23 +425,102 @@ def topic_infos(raw: RawSession) -> list[TopicInfo]:
     return out
 
 
+Paths = str | Path | Sequence[str | Path]
+#: picks one of several wrench topics: given [(topic, frame_id)] and the recorded robot
+#: description, the topic to use, or None to leave the choice to the user
+WrenchChooser = Callable[[list[tuple[str, str]], str | None], str | None]
+
+
+def session_paths(path: Paths) -> list[Path]:
+    """One path or several, as a list (a session may be recorded into several files)."""
+    if isinstance(path, str | Path):
+        return [Path(path)]
+    out = [Path(p) for p in path]
+    if not out:
+        raise ReaderError("no recording given")
+    return out
+
+
+def session_files(path: Path) -> Paths:
+    """A session given as one path: a recording, or a folder holding the several files of
+    one session (a folder that is not a ROS 2 bag: split ROS 1 bags, or joints and wrench
+    recorded apart), whose recordings are read together."""
+    if not path.is_dir() or (path / "metadata.yaml").exists():
+        return path
+    files = sorted(
+        p for p in path.iterdir() if p.is_file() and p.suffix in (".mcap", ".bag")
+    ) + sorted(p for p in path.iterdir() if p.is_dir() and (p / "metadata.yaml").exists())
+    if not files:
+        raise ReaderError(f"{path}: a folder with no recording (.mcap, .bag, ROS 2 bag folder)")
+    return files
+
+
+def merge_raw(raws: list[RawSession]) -> RawSession:
+    """Several files of one session as one: topics of the same name joined (their messages
+    decoded file by file, so the files may differ in encoding), metadata and problems
+    pooled. Time order is restored when the streams are built."""
+    if len(raws) == 1:
+        return raws[0]
+    topics: dict[str, RawTopic] = {}
+    for raw in raws:
+        for name, rt in raw.topics.items():
+            kind = kind_of(rt.type)
+            have = topics.get(name)
+            if have is not None and have.type != rt.type:
+                raise ReaderError(
+                    f"{name}: type {have.type} in one file, {rt.type} in {raw.path}: "
+                    "not one session"
+                )
+            if have is None:
+                have = topics[name] = RawTopic(name, rt.type, rt.encoding)
+            if kind is not None and (rt.batches or rt.decoded):
+                have.decoded.append(decoded(rt, kind))
+                have.log_ns.append(_log(rt))
+            else:
+                have.log_ns += rt.log_ns
+                if not have.batches:
+                    have.batches = rt.batches
+    metadata: dict[str, dict[str, str]] = {}
+    for raw in raws:
+        metadata.update(raw.metadata)
+    problems = [f"{r.path}: {p}" for r in raws for p in r.problems]
+    partial = "; ".join(f"{r.path}: {r.partial}" for r in raws if r.partial) or None
+    fmts = sorted({r.format for r in raws})
+    return RawSession(
+        " + ".join(r.path for r in raws), "+".join(fmts), topics, metadata, problems, partial
+    )
+
+
 def read_session(
-    path: str | Path,
+    path: Paths,
     wrench_topic: str | None = None,
     joints_topic: str | None = None,
     progress: Progress | None = None,
+    choose_wrench: WrenchChooser | None = None,
 ) -> Recording:
-    """Read the wrench and joint streams, the robot description and the metadata.
+    """Read the wrench and joint streams, the robot description and the metadata of a
+    recording, or of one session recorded into several files (merged by time).
+
+    Parameters
+    ----------
+    path : a recording, or several files of one session
+    wrench_topic, joints_topic : str, optional
+        The topics to use (default: the only one of its type).
+    choose_wrench : callable, optional
+        Picks among several wrench topics when ``wrench_topic`` is not given.
 
     Raises
     ------
     ReaderError
         One line naming the file and what is wrong with it.
     """
-    p = Path(path)
+    paths = session_paths(path)
+    p = paths[0]
     try:
-        raw = read_raw(p, progress)
-        return _to_recording(raw, wrench_topic, joints_topic)
+        raws = []
+        for p in paths:
+            raws.append(read_raw(p, progress))
+        return _to_recording(merge_raw(raws), wrench_topic, joints_topic, choose_wrench)
     except ReaderError:
         raise
     except MemoryError:
@@ -390,16 +531,54 @@ def read_session(
         raise ReaderError(f"{p}: damaged recording ({type(exc).__name__}: {exc})") from None
 
 
-def _to_recording(raw: RawSession, wrench_topic: str | None, joints_topic: str | None) -> Recording:
+def _frame_id(rt: RawTopic) -> str:
+    """The ``frame_id`` of a wrench topic's first message ("" when unstamped)."""
+    kind = kind_of(rt.type)
+    if kind != "wrench":
+        return ""
+    for d in rt.decoded:
+        if d.layouts:
+            return d.layouts[0].frame_id
+    for b in rt.batches:
+        if len(b):
+            try:
+                return LAYOUTS[(kind, rt.encoding)](b.payload(0)).frame_id
+            except DecodeError:
+                return ""
+    return ""
+
+
+def _description(raw: RawSession, warnings: list[str]) -> str | None:
+    rd = raw.topics.get(ROBOT_DESCRIPTION)
+    if rd is None or rd.type not in STRING_TYPES or not rd.batches:
+        return None
+    b = rd.merged()
+    try:
+        return decode_string(b.payload(len(b) - 1), rd.encoding)
+    except DecodeError:
+        warnings.append(f"{ROBOT_DESCRIPTION}: the message did not decode")
+        return None
+
+
+def _to_recording(
+    raw: RawSession,
+    wrench_topic: str | None,
+    joints_topic: str | None,
+    choose_wrench: WrenchChooser | None = None,
+) -> Recording:
     warnings = list(raw.problems)
     if raw.partial:
         warnings.insert(0, raw.partial)
-    wt = _pick(
-        "WrenchStamped",
-        [t for t, r in raw.topics.items() if r.type in WRENCH_TYPES],
-        wrench_topic,
-        "--wrench-topic",
-    )
+    desc = _description(raw, warnings)
+    found = [t for t, r in raw.topics.items() if r.type in ANY_WRENCH_TYPES]
+    if wrench_topic is None and len(found) > 1:
+        cands = [(t, _frame_id(raw.topics[t])) for t in found]
+        pick = choose_wrench(cands, desc) if choose_wrench is not None else None
+        if pick is None:
+            listed = ", ".join(f"{t} (frame {f or 'none'})" for t, f in cands)
+            raise ReaderError(f"several wrench topics ({listed}); choose one with --wrench-topic")
+        wrench_topic = pick
+    wt = _pick("wrench", found, wrench_topic, "--wrench-topic")
     jt = _pick(
         "JointState",
         [t for t, r in raw.topics.items() if r.type in JOINT_TYPES],
@@ -408,17 +587,9 @@ def _to_recording(raw: RawSession, wrench_topic: str | None, joints_topic: str |
     )
     wstream = _wrench(raw.topics[wt], warnings)
     jstream = _joints(raw.topics[jt], warnings)
-    desc = None
-    rd = raw.topics.get(ROBOT_DESCRIPTION)
-    if rd is not None and rd.type in STRING_TYPES and rd.batches:
-        b = rd.merged()
-        try:
-            desc = decode_string(b.payload(len(b) - 1), rd.encoding)
-        except DecodeError:
-            warnings.append(f"{ROBOT_DESCRIPTION}: the message did not decode")
     return Recording(
         raw.path, raw.format, topic_infos(raw), wstream, jstream, desc, raw.metadata, warnings
     )
 
 
-__all__ = ["ChannelInfo", "RawSession", "RawTopic", "read_raw", "read_session"]
+__all__ = ["ChannelInfo", "RawSession", "RawTopic", "merge_raw", "read_raw", "read_session"]

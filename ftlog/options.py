@@ -1,0 +1,35 @@
+"""The options of one session's analysis (``ftlog analyze``, ``batch``, the Python API)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ftlog.contact.localize import LocalizeSettings
+from ftlog.detect.events import DetectionSettings
+
+
+@dataclass
+class AnalyzeOptions:
+    """Options of ``ftlog analyze`` (see its ``--help``)."""
+
+    urdf: Path | None = None
+    wrench_topic: str | None = None
+    joints_topic: str | None = None
+    sensor_frame: str | None = None
+    bias_mode: str = "interpolated"
+    bias_window_s: tuple[float, float] | None = None
+    accel_window_s: float | None = None  # None: chosen per joint from the data
+    gap_periods: float = 5.0
+    detection: DetectionSettings = field(default_factory=DetectionSettings)
+    localize: LocalizeSettings = field(default_factory=LocalizeSettings)
+    free_margin_s: float = 0.1
+    method: str = "ftlog"  # or "paper" (Eqs. 5–13)
+    payload: tuple[float, float, float, float] | None = None  # mass, centre of mass (sensor)
+    paper_stride: int = 1  # frames between the two frames of a pair (the paper: adjacent)
+    identify: bool = False  # identify inertial parameters, bias and drift on the session first
+    #: joints the recording does not carry, held at a value (``--fixed-joint NAME=VALUE``)
+    fixed_joints: dict[str, float] = field(default_factory=dict)
+
+
+METHODS = ("ftlog", "paper")

@@ -1,0 +1,65 @@
+"""The robot of a session: its URDF (a file or the recorded ``/robot_description``), the
+sensor link it is cut at, and what the recording's layout needs mapped onto it (joints
+published without names, a choice among several wrench topics)."""
+
+from __future__ import annotations
+
+from ftlog.dynamics.model import RobotModel, build_model
+from ftlog.dynamics.urdf import Urdf, load_urdf, parse_urdf
+from ftlog.errors import ModelError
+from ftlog.io.recording import Recording
+from ftlog.io.session import WrenchChooser
+from ftlog.options import AnalyzeOptions
+
+
+def session_urdf(description: str | None, fmt: str, opts: AnalyzeOptions) -> tuple[Urdf, str]:
+    """``opts.urdf`` or the recorded description, and where it came from."""
+    if opts.urdf is not None:
+        return load_urdf(opts.urdf), str(opts.urdf)
+    if description:
+        return parse_urdf(description, "/robot_description"), "/robot_description"
+    if fmt.startswith("ros1-bag"):
+        raise ModelError(
+            "no robot model: ROS 1 bags do not record /robot_description (it is a parameter, "
+            "not a topic); give the URDF with --urdf"
+        )
+    raise ModelError(
+        "no robot model: the recording has no /robot_description; give the URDF with --urdf"
+    )
+
+
+def wrench_chooser(opts: AnalyzeOptions) -> WrenchChooser:
+    """Among several wrench topics, the one whose ``frame_id`` is the sensor: the
+    ``--sensor-frame``, else the only one naming a link of the URDF."""
+
+    def choose(cands: list[tuple[str, str]], description: str | None) -> str | None:
+        if opts.sensor_frame:
+            hit = [t for t, f in cands if f == opts.sensor_frame]
+            return hit[0] if len(hit) == 1 else None
+        try:
+            urdf, _ = session_urdf(description, "", opts)
+        except ModelError:
+            return None
+        hit = [t for t, f in cands if f in urdf.links]
+        return hit[0] if len(hit) == 1 else None
+
+    return choose
+
+
+def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
+    """The robot model of a session: ``opts.urdf`` or the recorded ``/robot_description``,
+    cut at ``opts.sensor_frame`` or the wrench's ``frame_id``; and where it came from.
+    Joint positions recorded without names are mapped onto the URDF's movable joints here
+    (a warning in ``rec.warnings``)."""
+    urdf, source = session_urdf(rec.robot_description, rec.format, opts)
+    sensor = opts.sensor_frame or rec.wrench.frame_id
+    if not sensor:
+        links = ", ".join(list(urdf.links)[:12])
+        raise ModelError(
+            f"the wrench on {rec.wrench.topic} names no frame (empty frame_id); name the "
+            f"sensor link with --sensor-frame (the URDF's links: {links})"
+        )
+    note = rec.joints.map_unnamed(urdf.moving_joints())
+    if note:
+        rec.warnings.append(note)
+    return build_model(urdf, sensor, payload=opts.payload), source
