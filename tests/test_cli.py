@@ -159,7 +159,7 @@ def test_urdf_without_the_recorded_joints(
     assert rc == 1
     assert capsys.readouterr().err.strip() == (
         "ftlog: error: the JointState topic /joint_states has no state for URDF joints other; "
-        "give the matching URDF with --urdf"
+        "give the matching URDF with --urdf, or hold them with --fixed-joint NAME=VALUE"
     )
 
 
