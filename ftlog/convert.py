@@ -10,11 +10,11 @@ from ftlog.dynamics.urdf import load_urdf, parse_urdf
 from ftlog.errors import FtlogError
 from ftlog.export.tables import write_columns_parquet
 from ftlog.io.frames import build_frames
-from ftlog.io.session import read_session
+from ftlog.io.session import Paths, read_session
 
 
 def convert(
-    session: Path,
+    session: Paths,
     out: Path,
     urdf: Path | None = None,
     wrench_topic: str | None = None,

@@ -44,7 +44,9 @@ class BatchError(FtlogError):
 
 
 def find_sessions(inputs: Iterable[str | Path]) -> list[Path]:
-    """Sessions named, or found in named folders (``*.mcap``, ``*.bag``, ROS 2 bag folders)."""
+    """Sessions named, or found in named folders: ``*.mcap``, ``*.bag``, ROS 2 bag folders,
+    and folders holding the several files of one session (split bags, or joints and wrench
+    recorded apart: read together, see :func:`ftlog.io.session.session_files`)."""
     out: list[Path] = []
     for item in inputs:
         p = Path(item)
@@ -54,6 +56,7 @@ def find_sessions(inputs: Iterable[str | Path]) -> list[Path]:
                 for q in p.iterdir()
                 if (q.is_file() and q.suffix in SESSION_SUFFIXES)
                 or (q.is_dir() and (q / "metadata.yaml").exists())
+                or (q.is_dir() and _holds_recordings(q))
             )
         elif p.exists():
             out.append(p)
@@ -62,6 +65,15 @@ def find_sessions(inputs: Iterable[str | Path]) -> list[Path]:
     if not out:
         raise BatchError("no session to analyze (looked for *.mcap, *.bag and ROS 2 bag folders)")
     return out
+
+
+def _holds_recordings(folder: Path) -> bool:
+    """A plain folder with recordings in it: the files of one session."""
+    return any(
+        (q.is_file() and q.suffix in SESSION_SUFFIXES)
+        or (q.is_dir() and (q / "metadata.yaml").exists())
+        for q in folder.iterdir()
+    )
 
 
 def content_hash(p: Path) -> str:

@@ -45,6 +45,17 @@ def _payload(text: str) -> tuple[float, float, float, float]:
     return m, cx, cy, cz
 
 
+def _fixed_joint(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    try:
+        v = float(value)
+    except ValueError:
+        v = float("nan")
+    if not sep or not name or not v == v:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE (rad or m), got {text!r}")
+    return name, v
+
+
 def _urdf_out(text: str) -> Path:
     if not text.lower().endswith(".urdf"):
         raise argparse.ArgumentTypeError(f"give the identified model a .urdf name, got {text!r}")
@@ -79,6 +90,9 @@ example:
 SIMULATE_EXAMPLE = """\
 example:
   ftlog simulate moving-6dof --out session.mcap --seed 3
+  ftlog simulate moving-6dof --out s100.mcap --wrench-hz 100 --joint-hz 79 --no-velocities
+  ftlog simulate wrist-probe --out tool.mcap --tool-mass 0.4 --urdf-tool-mass 0
+  ftlog simulate moving-6dof --out split --layout split-files   # a folder of two files
   ftlog simulate paper-exp2 --out exp2.mcap          # exp2_p01.mcap … exp2_p10.mcap
 """
 
@@ -119,6 +133,14 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints-topic", help="JointState topic (default: the only one)")
     p.add_argument("--sensor-frame", help="URDF link of the sensor (default: header.frame_id)")
     p.add_argument(
+        "--fixed-joint",
+        type=_fixed_joint,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a URDF joint the recording does not carry, held at VALUE (rad or m); repeatable",
+    )
+    p.add_argument(
         "--bias",
         choices=("interpolated", "first"),
         default="interpolated",
@@ -153,9 +175,9 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--merge-gap",
         type=_positive,
-        default=0.03,
+        default=0.2,
         metavar="S",
-        help="events closer than this merge, s (default 0.03)",
+        help="events closer than this merge into one contact, s (default 0.2)",
     )
     p.add_argument(
         "--accel-window",
@@ -202,8 +224,14 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=ANALYZE_EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    a.add_argument("session", type=Path, help="the recording (.mcap, .bag, ROS 2 bag folder)")
-    a.add_argument("--out", type=Path, help="output folder (default reports/<session stem>/)")
+    a.add_argument(
+        "session",
+        type=Path,
+        nargs="+",
+        help="the recording (.mcap, .bag, ROS 2 bag folder), or several files of one session "
+        "(split bags, joints and wrench recorded apart: merged by time), or a folder of them",
+    )
+    a.add_argument("--out", type=Path, help="output folder (default reports/<first stem>/)")
     _analysis_args(a)
     a.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
@@ -239,7 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "scenario",
-        help="moving-6dof, free-6dof, wrist-probe, paper-exp1 or paper-exp2 (ten sessions "
+        help="moving-6dof, free-6dof, wrist-probe, light-push, paper-exp1 or paper-exp2 (ten "
+        "sessions "
         "OUT_p01.mcap … OUT_p10.mcap, or one with --point)",
     )
     s.add_argument("--out", type=Path, required=True, help="the .mcap to write")
@@ -294,6 +323,44 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--jitter", type=float, metavar="S", help="stamp jitter σ, s (default 50e-6)")
     s.add_argument(
+        "--joint-noise",
+        type=float,
+        metavar="RAD",
+        help="white noise σ on the recorded joint positions, rad (default 0: quantization only)",
+    )
+    s.add_argument(
+        "--encoder-bits", type=int, metavar="B", help="encoder quantum 2^-B rev (default 20)"
+    )
+    s.add_argument("--no-velocities", action="store_true", help="JointState carries positions only")
+    s.add_argument(
+        "--clock-offset",
+        type=float,
+        metavar="S",
+        help="the joint states' clock runs this far ahead of the wrench's, s (default 0)",
+    )
+    s.add_argument(
+        "--motion",
+        choices=("sine", "continuous", "still"),
+        help="UR5 scenarios: rest at both ends (sine, default), rest at the start only "
+        "(continuous), or no motion (still)",
+    )
+    s.add_argument(
+        "--tool-mass", type=_positive, metavar="KG", help="wrist-probe: the real probe's mass"
+    )
+    s.add_argument(
+        "--urdf-tool-mass",
+        type=float,
+        metavar="KG",
+        help="wrist-probe: the mass the recorded URDF gives the probe (0: none)",
+    )
+    s.add_argument(
+        "--layout",
+        default="plain",
+        help="how the recording is laid out: plain, split-publishers, shuffled-names, "
+        "extra-joints, empty-names, tf-frame, unstamped-wrench, two-wrench-topics, "
+        "split-files (OUT is then a folder)",
+    )
+    s.add_argument(
         "--point",
         type=int,
         choices=range(1, 11),
@@ -326,7 +393,12 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=INFO_EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    i.add_argument("session", type=Path, help="an MCAP file, ROS 1 bag or ROS 2 bag folder")
+    i.add_argument(
+        "session",
+        type=Path,
+        nargs="+",
+        help="an MCAP file, ROS 1 bag or ROS 2 bag folder (several: each is described)",
+    )
     i.add_argument("--json", action="store_true", help="print one JSON object")
 
     v = sub.add_parser(
@@ -337,7 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=CONVERT_EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    v.add_argument("session", type=Path)
+    v.add_argument("session", type=Path, nargs="+", help="the recording, or one session's files")
     v.add_argument("--out", type=Path, required=True, help="the .parquet to write")
     v.add_argument("--urdf", type=Path, help="robot model (to order the joints; optional)")
     v.add_argument("--wrench-topic")
@@ -356,12 +428,25 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=IDENTIFY_EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    d.add_argument("sessions", nargs="+", type=Path, help="recordings of one robot and sensor")
+    d.add_argument(
+        "sessions",
+        nargs="+",
+        type=Path,
+        help="recordings of one robot and sensor (a folder of files: one session in parts)",
+    )
     d.add_argument("--out", type=_urdf_out, required=True, help="the identified .urdf to write")
     d.add_argument("--urdf", type=Path, help="nominal model (default: the first session's)")
     d.add_argument("--wrench-topic", help="WrenchStamped topic (default: the only one)")
     d.add_argument("--joints-topic", help="JointState topic (default: the only one)")
     d.add_argument("--sensor-frame", help="URDF link of the sensor (default: header.frame_id)")
+    d.add_argument(
+        "--fixed-joint",
+        type=_fixed_joint,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a URDF joint the recordings do not carry, held at VALUE; repeatable",
+    )
     d.add_argument(
         "--payload",
         type=_payload,
@@ -422,6 +507,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         "wrench_topic": args.wrench_topic,
         "joints_topic": args.joints_topic,
         "sensor_frame": args.sensor_frame,
+        "fixed_joints": dict(args.fixed_joint),
         "bias_mode": args.bias,
         "bias_window_s": args.bias_window,
         "accel_window_s": args.accel_window,
@@ -446,14 +532,17 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     det = DetectionSettings(**o.pop("detection"))
     o["urdf"] = args.urdf
     opts = AnalyzeOptions(detection=det, **o)
-    out = args.out or Path("reports") / args.session.stem
-    result = analyze_to(args.session, out, opts, _progress(args.quiet), rrd=not args.no_rrd)
+    session = args.session[0] if len(args.session) == 1 else args.session
+    first = args.session[0]
+    out = args.out or Path("reports") / (first.stem if first.is_file() else first.name)
+    result = analyze_to(session, out, opts, _progress(args.quiet), rrd=not args.no_rrd)
     for w in result.warnings:
         print(f"ftlog: warning: {w}", file=sys.stderr)
     n_loc = sum(e.loc.localized for e in result.events)
     r = result.residual
     line = (
-        f"ftlog: {args.session.name}: {len(result.events)} events ({n_loc} localized), "
+        f"ftlog: {' + '.join(p.name for p in args.session)}: {len(result.events)} events "
+        f"({n_loc} localized), "
         f"residual RMS {r.force_rms_n:.3g} N / {r.moment_rms_nm:.3g} N·m"
     )
     if result.score is not None and not result.score.contacts:
@@ -480,6 +569,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         joints_topic=args.joints_topic,
         sensor_frame=args.sensor_frame,
         payload=args.payload,
+        fixed_joints=dict(args.fixed_joint),
     )
     settings = IdentifySettings(
         max_frames=args.max_frames, prior_mass=args.prior_mass, prior_com_m=args.prior_com
@@ -537,6 +627,8 @@ def _noise(args: argparse.Namespace) -> Any:
         changes["drift_per_s"] = tuple(d * args.drift_scale for d in base.drift_per_s)
     if args.jitter is not None:
         changes["stamp_jitter_s"] = args.jitter
+    if args.encoder_bits is not None:
+        changes["encoder_bits"] = args.encoder_bits
     return replace(base, **changes) if changes else None
 
 
@@ -567,9 +659,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         opts["com_error_m"] = args.com_error
     if args.robot_seed:
         opts["robot_seed"] = args.robot_seed
-    for key in ("wrench_hz", "joint_hz"):
+    for key in ("wrench_hz", "joint_hz", "motion", "tool_mass", "urdf_tool_mass"):
         if getattr(args, key) is not None:
             opts[key] = getattr(args, key)
+    if args.joint_noise:
+        opts["joint_noise_rad"] = args.joint_noise
+    if args.clock_offset:
+        opts["clock_offset_s"] = args.clock_offset
+    if args.no_velocities:
+        opts["joint_velocities"] = False
+    if args.layout != "plain":
+        opts["layout"] = args.layout
     noise = _noise(args)
     if noise is not None:
         opts["noise"] = noise
@@ -617,7 +717,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
     from ftlog.io.info import render_info, session_info
 
-    info = session_info(args.session)
+    info = session_info(args.session)  # several files: one session, merged
     print(json.dumps(info) if args.json else render_info(info))
     for line in ([info["partial"]] if info["partial"] else []) + info["problems"]:
         print(f"ftlog: warning: {line}", file=sys.stderr)
@@ -660,8 +760,11 @@ def _tune_heap(args: argparse.Namespace) -> None:
 
     if args.command == "batch":
         return
-    paths = getattr(args, "sessions", None) or [getattr(args, "session", None)]
-    tune_heap(session_bytes(p for p in paths if p is not None))
+    one = getattr(args, "session", None)  # one session, maybe in several files: their sum
+    if one is not None:
+        tune_heap(sum(session_bytes([p]) for p in one))
+        return
+    tune_heap(session_bytes(getattr(args, "sessions", None) or []))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

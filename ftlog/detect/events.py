@@ -8,7 +8,10 @@ they barely move a median); the on level is ``max(on_sigma · noise_n, on_min_n)
 level half of it. An event starts where |F| rises above the off level on its way to the on
 level and ends where it falls back below the off level (the vectorized equivalent of a
 hysteresis state machine: runs above *off* that contain a sample above *on*). Events closer
-than ``merge_s`` are merged, then events shorter than ``min_duration_s`` dropped.
+than ``merge_s`` (0.2 s) are merged — one physical contact whose force bounces or sticks and
+slips around the levels is one event — then events shorter than ``min_duration_s`` dropped.
+Every duration is in seconds and becomes samples of the session's own frame period (at
+least one), so the same settings hold from 50 Hz to 10 kHz.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ class DetectionSettings:
     on_sigma: float = 6.0
     on_min_n: float = 1.5
     min_duration_s: float = 0.02
-    merge_s: float = 0.03
+    merge_s: float = 0.2  # one physical contact: a push that bounces or sticks and slips
     smooth_s: float = 0.005
 
 

@@ -9,14 +9,22 @@ row on one axis).
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ftlog.io.recording import JOINT_TYPES, WRENCH_TYPES
-from ftlog.io.session import RawTopic, _log, decoded, read_raw
+from ftlog.io.recording import ANY_WRENCH_TYPES, JOINT_TYPES
+from ftlog.io.session import (
+    Paths,
+    RawTopic,
+    _log,
+    decoded,
+    kind_of,
+    merge_raw,
+    read_raw,
+    session_paths,
+)
 
 GAP_PERIODS = 5.0
 CONSTANT_RUN = 20
@@ -48,7 +56,7 @@ def _runs(x: NDArray[np.float64]) -> tuple[int, int]:
 
 
 def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
-    kind = "wrench" if rt.type in WRENCH_TYPES else "joints"
+    kind = kind_of(rt.type) or "joints"
     d = decoded(rt, kind)
     log_all = _log(rt)
     out: dict[str, Any] = {"undecodable": int((~d.ok).sum())}
@@ -96,9 +104,9 @@ def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
     return out
 
 
-def session_info(path: str | Path) -> dict[str, Any]:
-    """The ``ftlog info --json`` object of a recording."""
-    raw = read_raw(path)
+def session_info(path: Paths) -> dict[str, Any]:
+    """The ``ftlog info --json`` object of a recording (or of one session's files, merged)."""
+    raw = merge_raw([read_raw(p) for p in session_paths(path)])
     topics = []
     starts, ends = [], []
     for rt in raw.topics.values():
@@ -115,11 +123,11 @@ def session_info(path: str | Path) -> dict[str, Any]:
             starts.append(row["first_ns"])
             ends.append(row["last_ns"])
         row.update(_gaps(t))
-        if (rt.batches or rt.decoded) and (rt.type in WRENCH_TYPES or rt.type in JOINT_TYPES):
+        if (rt.batches or rt.decoded) and (rt.type in ANY_WRENCH_TYPES or rt.type in JOINT_TYPES):
             row.update(_stamp_stats(rt))
         topics.append(row)
     return {
-        "path": str(path),
+        "path": raw.path,
         "format": raw.format,
         "start_ns": min(starts) if starts else None,
         "end_ns": max(ends) if ends else None,

@@ -105,7 +105,8 @@ class SineTrajectory:
 class ContactSpec:
     """One simulated contact: a force applied at a point fixed on a link.
 
-    The magnitude follows ``peak_n · sin²(π u)``, ``u = (t - t_start_s) / duration_s``;
+    The magnitude follows ``peak_n · sin²(π u)``, ``u = (t - t_start_s) / duration_s`` (or a
+    plateau with 0.2 s ramps), modulated at ``osc_hz`` between ``1 − osc_depth`` and 1;
     the direction turns by ``turn_rad`` about ``turn_axis`` (both in the world frame, the
     URDF root's: an object pushing on the robot) and equals ``direction`` at the peak
     (u = 0.5).
@@ -119,6 +120,9 @@ class ContactSpec:
     direction: F64
     turn_axis: F64
     turn_rad: float
+    osc_hz: float = 0.0  # the magnitude oscillates at this rate (stick-slip)…
+    osc_depth: float = 0.0  # …between (1 − depth) and 1 of its envelope
+    plateau: bool = False  # the envelope rises and falls over 0.2 s, flat between
 
     @property
     def t_peak_s(self) -> float:
@@ -127,9 +131,18 @@ class ContactSpec:
     def force(self, t: F64) -> F64:
         """Force on the robot (N, world frame) at times ``t`` (N,): shape (N, 3), zero
         outside the contact."""
-        u = (np.asarray(t, dtype=float) - self.t_start_s) / self.duration_s
+        t = np.asarray(t, dtype=float)
+        u = (t - self.t_start_s) / self.duration_s
         inside = (u > 0) & (u < 1)
-        mag = np.where(inside, self.peak_n * np.sin(np.pi * u) ** 2, 0.0)
+        if self.plateau:
+            ramp = min(0.2 / self.duration_s, 0.5)
+            env = np.sin(0.5 * np.pi * np.clip(np.minimum(u, 1 - u) / ramp, 0, 1)) ** 2
+        else:
+            env = np.sin(np.pi * u) ** 2
+        if self.osc_hz:
+            phase = 2 * np.pi * self.osc_hz * (t - self.t_start_s)
+            env = env * (1.0 - self.osc_depth * (0.5 - 0.5 * np.cos(phase)))
+        mag = np.where(inside, self.peak_n * env, 0.0)
         ang = (np.clip(u, 0, 1) - 0.5) * self.turn_rad
         k = self.turn_axis
         d = self.direction

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -76,12 +78,40 @@ def _push(
     )
 
 
-def _ur5_trajectory(duration_s: float, rng: np.random.Generator) -> SineTrajectory:
+MOTIONS = ("sine", "continuous", "still")
+
+
+def _ur5_trajectory(
+    duration_s: float, rng: np.random.Generator, motion: str = "sine"
+) -> SineTrajectory:
+    """Sums of sines with a rest at both ends (``sine``), after a rest at the start only
+    (``continuous``: the motion never stops), or none at all (``still``: the robot rests)."""
+    if motion not in MOTIONS:
+        raise SimulationError(f"unknown motion {motion!r}; choose from {', '.join(MOTIONS)}")
     q0 = np.array([0.2, -1.3, 1.5, -1.4, -1.5, 0.3])
     amp = rng.uniform(0.25, 0.5, (6, 2))
     freq = rng.uniform(0.08, 0.25, (6, 2))
     phase = rng.uniform(0, 2 * np.pi, (6, 2))
-    return SineTrajectory(q0, amp, freq, phase, duration_s)
+    if motion == "still":
+        amp = amp * 0.0
+    # continuous: the envelope's fall would start past the session's end
+    rest_end = -1.0 if motion == "continuous" else 1.5
+    return SineTrajectory(q0, amp, freq, phase, duration_s, rest_end_s=rest_end)
+
+
+def _probe_mass(text: str, mass: float) -> str:
+    """``ur5_wrist_probe.urdf`` with the probe's mass (and inertia, scaled) set to ``mass``."""
+    m0 = 0.35
+    out, n = re.subn(r'<mass value="0\.35"/>', f'<mass value="{mass:.9g}"/>', text)
+    if n != 1:
+        raise SimulationError("the probe's mass is not where the bundled URDF keeps it")
+    k = mass / m0
+    return re.sub(
+        r'<inertia ixx="0.00066885" ixy="0" ixz="0" iyy="0.00066885" iyz="0" izz="2.52e-05"/>',
+        f'<inertia ixx="{0.00066885 * k:.9g}" ixy="0" ixz="0" iyy="{0.00066885 * k:.9g}" '
+        f'iyz="0" izz="{2.52e-05 * k:.9g}"/>',
+        out,
+    )
 
 
 def _contacts(
@@ -110,13 +140,13 @@ def _contacts(
 
 
 def moving_6dof(
-    seed: int = 1, duration_s: float = 30.0, **kw: Any
+    seed: int = 1, duration_s: float = 30.0, motion: str = "sine", **kw: Any
 ) -> tuple[SessionSpec, list[str]]:
     """UR5 on a base sensor, moving through eight contacts of 30–150 N, 150–400 ms,
     turning 8–30°, on links past the first, 3–6 cm off the link axes."""
     rng = np.random.default_rng(seed)
     text = bundled_urdf("ur5_ft.urdf")
-    traj = _ur5_trajectory(duration_s, rng)
+    traj = _ur5_trajectory(duration_s, rng, motion)
     spec = SessionSpec("moving-6dof", text, "ft_sensor", traj, seed=seed, **kw)
     n = max(1, int((duration_s - 6.0) // 3.0) + 1)
     times = [3.5 + 3.0 * i for i in range(n)]
@@ -126,24 +156,46 @@ def moving_6dof(
     return spec, UR5_JOINTS
 
 
-def free_6dof(seed: int = 2, duration_s: float = 60.0, **kw: Any) -> tuple[SessionSpec, list[str]]:
+def free_6dof(
+    seed: int = 2, duration_s: float = 60.0, motion: str = "sine", **kw: Any
+) -> tuple[SessionSpec, list[str]]:
     """UR5 on a base sensor, moving with no contact at all (false-alarm check)."""
     rng = np.random.default_rng(seed)
-    traj = _ur5_trajectory(duration_s, rng)
+    traj = _ur5_trajectory(duration_s, rng, motion)
     return SessionSpec(
         "free-6dof", bundled_urdf("ur5_ft.urdf"), "ft_sensor", traj, seed=seed, **kw
     ), UR5_JOINTS
 
 
 def wrist_probe(
-    seed: int = 3, duration_s: float = 30.0, **kw: Any
+    seed: int = 3,
+    duration_s: float = 30.0,
+    motion: str = "sine",
+    tool_mass: float | None = None,
+    urdf_tool_mass: float | None = None,
+    light: bool = False,
+    **kw: Any,
 ) -> tuple[SessionSpec, list[str]]:
     """UR5 with a six-axis sensor at the wrist carrying a 150 mm probe, moving; nine contacts
-    of 10–40 N, 150–400 ms, turning 8–30°, at points on the probe's surface."""
+    of 10–40 N, 150–400 ms, turning 8–30°, at points on the probe's surface.
+
+    ``tool_mass``: the real probe's mass (kg; default the URDF's 0.35); ``urdf_tool_mass``:
+    the mass the recorded URDF gives it (0: a tool the URDF gives no mass). ``light``:
+    pushes of 1–2 N lasting 3 s whose force oscillates at 10 Hz (stick-slip), one every 8 s.
+    """
     rng = np.random.default_rng(seed)
     text = bundled_urdf("ur5_wrist_probe.urdf")
-    traj = _ur5_trajectory(duration_s, rng)
-    spec = SessionSpec("wrist-probe", text, "ft_wrist", traj, seed=seed, **kw)
+    recorded = None
+    if urdf_tool_mass is not None:
+        recorded = _probe_mass(text, urdf_tool_mass)
+    if tool_mass is not None:
+        text = _probe_mass(text, tool_mass)
+    traj = _ur5_trajectory(duration_s, rng, motion)
+    name = "light-push" if light else "wrist-probe"
+    spec = SessionSpec(name, text, "ft_wrist", traj, seed=seed, recorded_urdf=recorded, **kw)
+    if light:
+        spec.contacts = _light_pushes(traj, duration_s, rng, spec)
+        return spec, UR5_JOINTS
     phys = _Physics(spec, np.random.default_rng(seed + 1000))
     n = max(1, int((duration_s - 6.0) // 3.0) + 1)
     contacts = []
@@ -160,10 +212,34 @@ def wrist_probe(
     return spec, UR5_JOINTS
 
 
+def _light_pushes(
+    traj: SineTrajectory, duration_s: float, rng: np.random.Generator, spec: SessionSpec
+) -> list[ContactSpec]:
+    """Pushes of 1–2 N on the probe, 3 s long, oscillating at 10 Hz between half and all of
+    their peak (a finger or a soft object sticking and slipping), one every 8 s."""
+    phys = _Physics(spec, np.random.default_rng(spec.seed + 1000))
+    out = []
+    for t0 in np.arange(3.5, duration_s - 4.0, 8.0):
+        ang = rng.uniform(0, 2 * np.pi)
+        radial = np.array([np.cos(ang), np.sin(ang), 0.0])
+        p_link = radial * 0.012 + np.array([0.0, 0.0, rng.uniform(0.06, 0.15)])
+        qp, _, _ = traj.state(np.array([t0 + 1.5]))
+        r, _ = phys.link_pose(UR5_JOINTS, qp[0], "probe")
+        c = _push("probe", p_link, float(t0), 3.0, r, radial, (2.0, 2.0), rng)
+        out.append(replace(c, osc_hz=10.0, osc_depth=0.5, plateau=True))
+    return out
+
+
+def light_push(seed: int = 4, duration_s: float = 20.0, **kw: Any) -> tuple[SessionSpec, list[str]]:
+    """The wrist probe pushed lightly (1–2 N, 3 s, oscillating at 10 Hz)."""
+    return wrist_probe(seed, duration_s, light=True, **kw)
+
+
 SCENARIOS: dict[str, Callable[..., tuple[SessionSpec, list[str]]]] = {
     "moving-6dof": moving_6dof,
     "free-6dof": free_6dof,
     "wrist-probe": wrist_probe,
+    "light-push": light_push,
 }
 
 

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from ftlog.dynamics.urdf import parse_urdf
 from ftlog.errors import SimulationError
-from ftlog.export.atomic import atomic_path
+from ftlog.sim.layout import Streams, write_recording
 from ftlog.sim.motion import ContactSpec, Trajectory
 
 F64 = NDArray[np.float64]
@@ -61,6 +61,11 @@ class SessionSpec:
     robot_seed: int = 0  # draws the model error: one generating robot per value
     wrench_topic: str = "/ft_sensor/wrench"
     joints_topic: str = "/joint_states"
+    joint_noise_rad: float = 0.0  # white noise on the recorded joint positions (σ, rad or m)
+    joint_velocities: bool = True  # False: JointState carries positions only
+    clock_offset_s: float = 0.0  # the joints' clock runs this far ahead of the wrench's
+    recorded_urdf: str | None = None  # the description written (default: urdf_text)
+    layout: str = "plain"  # how the recording is laid out (ftlog.sim.layout.LAYOUTS)
 
 
 def _pin() -> Any:
@@ -196,10 +201,6 @@ class _Physics:
         return np.array(o.rotation), np.array(o.translation)
 
 
-def _ros_time(t_ns: int) -> dict[str, int]:
-    return {"sec": int(t_ns // 1_000_000_000), "nanosec": int(t_ns % 1_000_000_000)}
-
-
 def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, Any]:
     """Simulate ``spec`` and write a ROS 2 MCAP session to ``out`` (atomically).
 
@@ -207,9 +208,7 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
     ``ftlog.ground_truth`` (see ``schemas/ground_truth.json``).
     """
     try:
-        from mcap.writer import CompressionType
-        from mcap_ros2.writer import Writer
-        from rosbags.typesys import Stores, get_typestore
+        import mcap_ros2.writer  # noqa: F401
     except ImportError:
         raise SimulationError(
             "the simulator needs mcap-ros2-support: pip install 'ftlog[sim]'"
@@ -230,6 +229,8 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
 
     qj, dqj, _ = spec.trajectory.state(t_j)
     step = 2 * math.pi / 2**nz.encoder_bits
+    if spec.joint_noise_rad:
+        qj = qj + rng.normal(0.0, spec.joint_noise_rad, qj.shape)
     qj_meas = np.round(qj / step) * step
     dqj_meas = dqj + rng.normal(0.0, nz.velocity_sigma, dqj.shape)
 
@@ -243,6 +244,12 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
         "mass_error": spec.mass_error,
         "com_error_m": spec.com_error_m,
         "seed": spec.seed,
+        "wrench_hz": spec.wrench_hz,
+        "joint_hz": spec.joint_hz,
+        "joint_noise_rad": spec.joint_noise_rad,
+        "joint_velocities": spec.joint_velocities,
+        "clock_offset_s": spec.clock_offset_s,
+        "layout": spec.layout,
         "contacts": [],
     }
     if spec.mass_error or spec.com_error_m:
@@ -269,65 +276,20 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
             }
         )
 
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    defs = {
-        n: ts.generate_msgdef(n, ros_version=2)[0]
-        for n in (
-            "sensor_msgs/msg/JointState",
-            "geometry_msgs/msg/WrenchStamped",
-            "std_msgs/msg/String",
-        )
-    }
     w_ns = T0_NS + np.round(t_w * 1e9).astype(np.int64)
-    j_ns = T0_NS + np.round(t_j * 1e9).astype(np.int64)
-    with atomic_path(out) as tmp, open(tmp, "wb") as fh:
-        wr = Writer(fh, compression=CompressionType.ZSTD)
-        sch = {n: wr.register_msgdef(n, d) for n, d in defs.items()}
-        wr.write_message(
-            "/robot_description",
-            sch["std_msgs/msg/String"],
-            {"data": spec.urdf_text},
-            log_time=T0_NS,
-            publish_time=T0_NS,
-        )
-        # interleave both streams in log-time order (transport delay ~0.3 ms)
-        events = [(int(x) + 300_000, 0, k) for k, x in enumerate(w_ns)]
-        events += [(int(x) + 300_000, 1, k) for k, x in enumerate(j_ns)]
-        events.sort()
-        for seq, (log_ns, kind, k) in enumerate(events):
-            if kind == 0:
-                m = measured[k]
-                msg = {
-                    "header": {"stamp": _ros_time(int(w_ns[k])), "frame_id": spec.sensor_frame},
-                    "wrench": {
-                        "force": {"x": m[0], "y": m[1], "z": m[2]},
-                        "torque": {"x": m[3], "y": m[4], "z": m[5]},
-                    },
-                }
-                wr.write_message(
-                    spec.wrench_topic,
-                    sch["geometry_msgs/msg/WrenchStamped"],
-                    msg,
-                    log_time=log_ns,
-                    publish_time=log_ns,
-                    sequence=seq,
-                )
-            else:
-                msg = {
-                    "header": {"stamp": _ros_time(int(j_ns[k])), "frame_id": ""},
-                    "name": list(joint_names),
-                    "position": [float(x) for x in qj_meas[k]],
-                    "velocity": [float(x) for x in dqj_meas[k]],
-                    "effort": [],
-                }
-                wr.write_message(
-                    spec.joints_topic,
-                    sch["sensor_msgs/msg/JointState"],
-                    msg,
-                    log_time=log_ns,
-                    publish_time=log_ns,
-                    sequence=seq,
-                )
-        wr.add_metadata(GROUND_TRUTH_METADATA, {"json": json.dumps(truth)})
-        wr.finish()  # type: ignore[no-untyped-call]
+    # the joint states are stamped by their own clock, which runs clock_offset_s ahead
+    j_ns = T0_NS + np.round((t_j + spec.clock_offset_s) * 1e9).astype(np.int64)
+    streams = Streams(
+        spec.sensor_frame,
+        list(joint_names),
+        w_ns,
+        measured,
+        j_ns,
+        qj_meas,
+        dqj_meas if spec.joint_velocities else None,
+        spec.recorded_urdf or spec.urdf_text,
+        T0_NS,
+        {GROUND_TRUTH_METADATA: {"json": json.dumps(truth)}},
+    )
+    write_recording(out, streams, spec.layout, spec.wrench_topic, spec.joints_topic)
     return truth
