@@ -30,6 +30,12 @@ class AnalyzeOptions:
     identify: bool = False  # identify inertial parameters, bias and drift on the session first
     #: joints the recording does not carry, held at a value (``--fixed-joint NAME=VALUE``)
     fixed_joints: dict[str, float] = field(default_factory=dict)
+    #: the tool's mass and centre of mass from the session when the sensor carries a tool
+    #: only and no ``payload`` is given (``--payload none`` turns it off)
+    tool_estimate: bool = True
+    #: how far the joints' clock runs ahead of the wrench's, s; None: estimated (and
+    #: corrected when significant) from the free motion (``--time-offset auto``)
+    time_offset_s: float | None = None
 
 
 METHODS = ("ftlog", "paper")

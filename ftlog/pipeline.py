@@ -20,7 +20,14 @@ from ftlog.contact.localize import (
     localize,
 )
 from ftlog.contact.paper import localize_paper
-from ftlog.detect.compensate import BiasEstimate, estimate_bias, rest_windows, split_windows
+from ftlog.detect.clock import ClockOffset, estimate_offset, significant
+from ftlog.detect.compensate import (
+    KNOT_S,
+    BiasEstimate,
+    estimate_bias,
+    rest_windows,
+    split_windows,
+)
 from ftlog.detect.events import (
     Event,
     Thresholds,
@@ -32,6 +39,7 @@ from ftlog.detect.events import (
 )
 from ftlog.detect.residual import ResidualStats, residual_stats
 from ftlog.dynamics.model import RobotModel
+from ftlog.dynamics.payload import PayloadEstimate, estimate_payload, tool_only, with_payload
 from ftlog.dynamics.rnea import accel_sensitivity, link_poses, sensor_wrench
 from ftlog.errors import AnalysisError
 from ftlog.io.frames import WRENCH_COLS, Frames, build_frames
@@ -90,6 +98,8 @@ class Analysis:
     identification: Identification | None = None
     #: RMS |F| (N) and |M| (N·m) the acceleration estimates' predicted errors cause
     predicted_noise: tuple[float, float] | None = None
+    tool: PayloadEstimate | None = None  # the tool's mass from the session
+    clock: ClockOffset | None = None  # the joints' clock against the wrench's
 
     def point_at(self, ev: EventResult, t_ns: int) -> F64:
         """The event's contact point in the sensor frame at time ``t_ns`` (its link moves)."""
@@ -220,6 +230,65 @@ def frame_columns(
     return frames.columns(extra)
 
 
+@dataclass
+class _Compensated:
+    """External wrench, tare and detection of one pass."""
+
+    ext: F64
+    bias: BiasEstimate
+    events: list[Event]
+    thr: Thresholds
+    mag: F64
+    ok: NDArray[np.bool_]
+    free: NDArray[np.bool_]  # ok and away from every event
+    margin: int
+
+
+def _compensate(
+    frames: Frames, pred: F64, opts: AnalyzeOptions, ident: Identification | None
+) -> _Compensated:
+    """Tare the residual ``measured − predicted`` and detect contacts on it: a first pass on
+    every frame, and a second that tares on collision-free frames only when a contact
+    touches what the tare used."""
+    t, v, n = frames.t_ns, frames.valid, len(frames.t_ns)
+    wins: list[tuple[int, int]] = []
+    ext = frames.wrench - pred  # the residual; the bias is then taken off in place
+    if opts.bias_window_s is not None:
+        a_s, b_s = opts.bias_window_s
+        t_rel = (t - t[0]) * 1e-9
+        idx = np.flatnonzero((t_rel >= a_s) & (t_rel < b_s) & v)
+        if idx.size < 10:
+            raise AnalysisError(
+                f"--bias-window {a_s:g}:{b_s:g} holds {idx.size} valid frames; need at least 10"
+            )
+        bias = estimate_bias(t, ext, [(int(idx[0]), int(idx[-1]) + 1)], "given")
+    else:
+        wins = split_windows(rest_windows(t, frames.dq, frames.ddq, v), t)
+        short = (t[-1] - t[0]) * 1e-9 < 1.5 * KNOT_S
+        if ident is not None and not wins and short:
+            from ftlog.identify import identified_bias
+
+            bias = identified_bias(ident, t)
+        else:
+            bias = estimate_bias(t, ext, wins, opts.bias_mode, v)
+    bias.subtract_from(ext, t, out=ext)
+    ok = v & np.isfinite(ext).all(1)
+    events, thr, mag = detect(t, ext[:, :3], ok, opts.detection)
+    margin = margin_frames(t, opts.free_margin_s)
+    free = ~near_events(events, n, margin) if events else np.ones(n, bool)
+    touched = any(not free[a:b].all() for a, b in wins) or (bias.mode == "tracked" and events)
+    if touched and bias.mode not in ("identified", "given"):
+        # second pass: tare only where the robot is *free* of the detected contacts
+        bias.subtract_from(ext, t, out=ext, sign=-1.0)  # back to the residual
+        bias = estimate_bias(t, ext, wins, opts.bias_mode, v, free)
+        bias.subtract_from(ext, t, out=ext)
+        ok = v & np.isfinite(ext).all(1)
+        events, thr, mag = detect(t, ext[:, :3], ok, opts.detection)
+    return _Compensated(
+        ext, bias, events, thr, mag, ok, ok & ~near_events(events, n, margin), margin
+    )
+
+
 def analyze(
     path: Paths,
     opts: AnalyzeOptions | None = None,
@@ -253,23 +322,21 @@ def analyze(
     rec = read_session(path, opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts))
     model, urdf_source = load_model(rec, opts)
     warnings = list(rec.warnings)
-    if sum(b.mass for b in model.bodies) <= 0:
-        warnings.append(
-            f"the URDF gives no mass to anything the sensor {model.sensor} carries; "
-            "give the tool's with --payload MASS,CX,CY,CZ"
-        )
     extra = sorted(rec.joints.name_set() - set(model.joint_names))
     if extra:
         warnings.append(
             f"{rec.joints.topic}: joints not in the URDF are ignored: {', '.join(extra[:6])}"
         )
+    if opts.time_offset_s is not None:  # the user's: the joints' clock runs this far ahead
+        rec.joints.t_ns = rec.joints.t_ns - round(opts.time_offset_s * 1e9)
+    frame_warnings: list[str] = []  # the frame table's: replaced when the clock is corrected
     frames = build_frames(
         rec.wrench,
         rec.joints,
         model.joint_names,
         opts.gap_periods,
         opts.accel_window_s,
-        warnings,
+        frame_warnings,
         fixed=opts.fixed_joints,
     )
     timings["read"] = time.perf_counter() - t0
@@ -285,50 +352,79 @@ def analyze(
         model = ident.model
         warnings.extend(ident.warnings)
         timings["identify"] = time.perf_counter() - t_id
-    # the joint samples now live on the wrench clock; their per-message arrays are not needed
-    rec.joints.position = rec.joints.position[:0]
-    rec.joints.velocity = rec.joints.velocity[:0]
-
     say(f"dynamics on {len(frames.t_ns)} frames")
     t1 = time.perf_counter()
     n = len(frames.t_ns)
-    v = frames.valid
     pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)  # NaN where not valid
     timings["dynamics"] = time.perf_counter() - t1
 
     t2 = time.perf_counter()
-    wins: list[tuple[int, int]] = []
-    ext = frames.wrench - pred  # the residual; the bias is then taken off in place
-    if opts.bias_window_s is not None:
-        a_s, b_s = opts.bias_window_s
-        t_rel = (frames.t_ns - frames.t_ns[0]) * 1e-9
-        idx = np.flatnonzero((t_rel >= a_s) & (t_rel < b_s) & v)
-        if idx.size < 10:
-            raise AnalysisError(
-                f"--bias-window {a_s:g}:{b_s:g} holds {idx.size} valid frames; need at least 10"
+    comp = _compensate(frames, pred, opts, ident)
+    tool = None
+    if opts.payload is None and opts.tool_estimate and ident is None and tool_only(model):
+        # the tool's weight from the poses the session visits (a URDF without the tool's mass)
+        nominal, raw = model, frames.wrench - pred
+        for _ in range(3):  # the contacts found change once the tool is known: refit
+            sig = _robust_sigma(comp.ext, comp.free)
+            est_tool = estimate_payload(
+                nominal, frames.t_ns, frames.q, frames.dq, frames.ddq, raw, comp.free, sig
             )
-        bias = estimate_bias(frames.t_ns, ext, [(int(idx[0]), int(idx[-1]) + 1)], "given")
+            if est_tool is None or not est_tool.applied:
+                tool = tool or est_tool
+                break
+            done = tool is not None and abs(est_tool.mass_kg - tool.mass_kg) < 0.2 * (
+                est_tool.mass_sigma_kg
+            )
+            tool = est_tool
+            model = with_payload(nominal, tool)
+            pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)
+            comp = _compensate(frames, pred, opts, ident)
+            if done:
+                break
+    clock = ClockOffset(0.0, 0.0, False, "none")
+    if opts.time_offset_s is not None:
+        clock = ClockOffset(opts.time_offset_s, 0.0, True, "given")
     else:
-        wins = split_windows(rest_windows(frames.t_ns, frames.dq, frames.ddq, v), frames.t_ns)
-        if ident is not None and not wins:
-            from ftlog.identify import identified_bias
-
-            bias = identified_bias(ident, frames.t_ns)
-        else:
-            bias = estimate_bias(frames.t_ns, ext, wins, opts.bias_mode, v)
-    bias.subtract_from(ext, frames.t_ns, out=ext)
-    ok = v & np.isfinite(ext).all(1)
-    events, thr, mag = detect(frames.t_ns, ext[:, :3], ok, opts.detection)
-    margin = margin_frames(frames.t_ns, opts.free_margin_s)
-    free = ~near_events(events, n, margin) if events else np.ones(n, bool)
-    touched = any(not free[a:b].all() for a, b in wins)
-    if touched and bias.mode != "identified":
-        # second pass: tare only where the robot is at rest *and free* of the detected contacts
-        bias.subtract_from(ext, frames.t_ns, out=ext, sign=-1.0)  # back to the residual
-        bias = estimate_bias(frames.t_ns, ext, wins, opts.bias_mode, v, free)
-        bias.subtract_from(ext, frames.t_ns, out=ext)
-        ok = v & np.isfinite(ext).all(1)
-        events, thr, mag = detect(frames.t_ns, ext[:, :3], ok, opts.detection)
+        total = 0.0
+        for _ in range(3):  # first-order estimates: a few rounds converge on a large offset
+            est = estimate_offset(
+                frames.t_ns, pred, comp.ext, comp.free, _robust_sigma(comp.ext, comp.free)
+            )
+            if est is None:
+                break
+            delta, sd = est
+            if not significant(delta, sd):
+                clock = ClockOffset(total + delta, sd, total != 0.0, "estimated")
+                break
+            total += delta
+            clock = ClockOffset(total, sd, True, "estimated")
+            say(f"correcting a clock offset of {total * 1e3:.2f} ms")
+            rec.joints.t_ns = rec.joints.t_ns - round(delta * 1e9)
+            frame_warnings = []
+            frames = build_frames(
+                rec.wrench,
+                rec.joints,
+                model.joint_names,
+                opts.gap_periods,
+                opts.accel_window_s,
+                frame_warnings,
+                fixed=opts.fixed_joints,
+            )
+            pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)
+            comp = _compensate(frames, pred, opts, ident)
+            if abs(delta) < 0.05 * abs(total):
+                break
+    warnings.extend(frame_warnings)
+    # the joint samples now live on the wrench clock; their per-message arrays are not needed
+    rec.joints.position = rec.joints.position[:0]
+    rec.joints.velocity = rec.joints.velocity[:0]
+    ext, bias, events, thr, mag, ok = comp.ext, comp.bias, comp.events, comp.thr, comp.mag, comp.ok
+    margin = comp.margin
+    if (tool is None or not tool.applied) and sum(b.mass for b in model.bodies) <= 0:
+        warnings.append(
+            f"the URDF gives no mass to anything the sensor {model.sensor} carries; "
+            "give the tool's with --payload MASS,CX,CY,CZ"
+        )
     warnings.extend(bias.notes)
     warnings.extend(_unit_checks(model, frames, pred))
     timings["detect"] = time.perf_counter() - t2
@@ -391,7 +487,7 @@ def analyze(
                 f_pk,
                 m_pk,
                 loc,
-                bool((~v[lo:hi]).any()),
+                bool((~frames.valid[lo:hi]).any()),
             )
         )
     timings["localize"] = time.perf_counter() - t3
@@ -417,6 +513,8 @@ def analyze(
         timings,
         ident,
         predicted_accel_noise(model, frames),
+        tool,
+        clock,
     )
     if truth is not None:
         rows = [

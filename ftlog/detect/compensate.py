@@ -4,6 +4,14 @@ The bias (tare) is estimated where the robot is at rest and free. By default eve
 window of the session is used and the bias is interpolated linearly in time between them
 (constant before the first and after the last), which follows a slow drift; with one window
 (or ``mode="first"``, the paper's single tare) it is constant. A window can also be given.
+
+Rest windows are the strongest evidence but not the only one: where the session moves for
+longer than ``KNOT_S`` without resting (or never rests), the bias is also taken in the
+collision-free frames of the motion, as the median residual of every ``KNOT_S`` stretch
+(robust to what contacts the detection missed), so that a strain gauge's thermal drift is
+followed through a long session of continuous motion. Those knots carry the model's error
+averaged over the stretch as well: with an exact model they are the bias, with an inexact
+one they take out the error's mean too.
 """
 
 from __future__ import annotations
@@ -32,14 +40,18 @@ class BiasEstimate:
         Median of measured − predicted in each window.
     mode : str
         ``interpolated`` (several windows), ``single`` (one), ``given`` (the user's window)
-        ``median`` (no rest window: whole-session median, a fallback) or ``identified`` (the
-        bias and linear drift identified with the robot, see :mod:`ftlog.identify`).
+        ``median`` (no rest window: whole-session median, a fallback), ``tracked`` (rest
+        windows and knots in long stretches of motion, see :func:`motion_knots`) or
+        ``identified`` (the bias and linear drift identified with the robot, see
+        :mod:`ftlog.identify`).
     """
 
     windows_ns: list[tuple[int, int]]
     values: F64
     mode: str
     notes: list[str] = field(default_factory=list)
+    n_rest: int = -1  # ``tracked``: how many of the windows are rest windows (the others: motion)
+    drift_n_per_min: float = float("nan")  # ``tracked``: |ΔF| first to last knot, per minute
 
     def at(self, t_ns: NDArray[np.int64]) -> F64:
         """Bias at times ``t_ns`` (N,): shape (N, 6)."""
@@ -102,6 +114,39 @@ def split_windows(
     return out
 
 
+KNOT_S = 15.0  # a knot of the tracked bias at least every this many seconds of motion
+MIN_KNOT_FRAMES = 100
+
+
+def motion_knots(
+    t_ns: NDArray[np.int64],
+    windows: list[tuple[int, int]],
+    ok: NDArray[np.bool_],
+    knot_s: float = KNOT_S,
+) -> list[tuple[int, int]]:
+    """Index windows ``[i, j)`` of about ``knot_s`` covering the stretches longer than
+    1.5 ``knot_s`` that hold no rest window (the session's start and end included), each
+    with at least ``MIN_KNOT_FRAMES`` usable (``ok``) frames."""
+    if len(t_ns) < 2:
+        return []
+    bounds = [(0, 0), *sorted(windows), (len(t_ns), len(t_ns))]
+    out: list[tuple[int, int]] = []
+    step = int(knot_s * 1e9)
+    for (_, a), (b, _) in itertools.pairwise(bounds):
+        if b <= a:
+            continue
+        span = int(t_ns[b - 1] - t_ns[a])
+        if span < 1.5 * step:
+            continue
+        k = max(1, round(span / step))
+        edges = np.searchsorted(t_ns, t_ns[a] + np.linspace(0, span, k + 1).astype(np.int64))
+        edges[-1] = b
+        for x, y in itertools.pairwise(edges):
+            if int(ok[x:y].sum()) >= MIN_KNOT_FRAMES:
+                out.append((int(x), int(y)))
+    return out
+
+
 def estimate_bias(
     t_ns: NDArray[np.int64],
     residual: F64,
@@ -110,15 +155,27 @@ def estimate_bias(
     valid: NDArray[np.bool_] | None = None,
     free: NDArray[np.bool_] | None = None,
     min_free: int = 50,
+    knot_s: float | None = KNOT_S,
 ) -> BiasEstimate:
     """Bias from ``residual = measured − predicted`` (N, 6) over index ``windows``.
 
     ``free`` (N,) marks the frames known to be free of contact: a window's bias is the median
     over its free frames, and a window with fewer than ``min_free`` of them is not used.
+    In ``interpolated`` mode, stretches of motion longer than 1.5 ``knot_s`` without a rest
+    window get knots of their own from their free frames (:func:`motion_knots`; ``None``:
+    rest windows only).
     """
     if mode not in ("interpolated", "first", "given"):
         raise AnalysisError(f"unknown bias mode {mode!r}")
     notes: list[str] = []
+    ok_all = valid if valid is not None else np.ones(len(t_ns), bool)
+    if free is not None:
+        ok_all = ok_all & free
+    if mode == "interpolated" and knot_s is not None:
+        usable = [(a, b) for a, b in windows if int(ok_all[a:b].sum()) >= min_free]
+        knots = motion_knots(t_ns, usable or windows, ok_all, knot_s)
+        if knots:
+            return _tracked(t_ns, residual, usable, knots, ok_all, notes)
     if not windows:
         ok = valid if valid is not None else np.ones(len(t_ns), bool)
         if not ok.any():
@@ -151,3 +208,37 @@ def estimate_bias(
     wins = [(int(t_ns[a]), int(t_ns[b - 1]) + 1) for a, b in use]
     used = "interpolated" if len(use) > 1 else ("given" if mode == "given" else "single")
     return BiasEstimate(wins, vals, used, notes)
+
+
+def _tracked(
+    t_ns: NDArray[np.int64],
+    residual: F64,
+    rest: list[tuple[int, int]],
+    knots: list[tuple[int, int]],
+    ok: NDArray[np.bool_],
+    notes: list[str],
+) -> BiasEstimate:
+    """The bias at every rest window and at every knot of motion, sorted in time."""
+    parts = sorted([(a, b, True) for a, b in rest] + [(a, b, False) for a, b in knots])
+    vals = []
+    for a, b, _ in parts:
+        sel = ok[a:b]
+        rows = residual[a:b][sel] if int(sel.sum()) >= MIN_KNOT_FRAMES // 2 else residual[a:b]
+        vals.append(np.nanmedian(thin(rows, 20_000), axis=0))
+    values = np.stack(vals)
+    wins = [(int(t_ns[a]), int(t_ns[b - 1]) + 1) for a, b, _ in parts]
+    span_min = max((t_ns[-1] - t_ns[0]) * 1e-9 / 60.0, 1e-9)
+    drift = (values[-1, :3] - values[0, :3]) / span_min if len(values) > 1 else np.zeros(3)
+    notes_out = list(notes)
+    if not rest:
+        notes_out.append(
+            "no rest window: the bias is tracked through the motion's collision-free frames"
+        )
+    return BiasEstimate(
+        wins,
+        values,
+        "tracked",
+        notes_out,
+        n_rest=len(rest),
+        drift_n_per_min=float(np.linalg.norm(drift)),
+    )

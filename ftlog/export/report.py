@@ -103,11 +103,24 @@ def render(a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None) -> st
             "",
         ]
     b = a.bias
-    out += [
-        "## Compensation (Eq. 33)",
-        "",
-        f"- bias: {b.mode}, from {len(b.windows_ns)} rest window(s)",
-    ]
+    if b.mode == "tracked":
+        how = (
+            f"tracked: {b.n_rest} rest window(s) and {len(b.windows_ns) - b.n_rest} stretch(es) "
+            f"of collision-free motion, interpolated in time; drift {b.drift_n_per_min:.3g} "
+            "N/min (|ΔF| first to last)"
+        )
+    else:
+        how = f"{b.mode}, from {len(b.windows_ns)} rest window(s)"
+    out += ["## Compensation (Eq. 33)", ""]
+    if a.clock is not None:
+        out.append(f"- {a.clock.describe()}")
+    if a.tool is not None:
+        line = f"- tool: {a.tool.note}"
+        pay = a.tool.payload_option(a.tool.mass_kg - a.tool.delta_mass_kg)
+        if a.tool.applied and pay:
+            line += f" (as `--payload {pay}`)"
+        out.append(line)
+    out += [f"- bias: {how}"]
     for (w0, w1), v in zip(b.windows_ns, b.values, strict=True):
         out.append(
             f"  - [{(w0 - rec.start_ns) * 1e-9:.3f}, {(w1 - rec.start_ns) * 1e-9:.3f}) s: "

@@ -57,6 +57,7 @@ class JointFilter:
     noise: float
     accel_noise: float
     accel_error: float
+    adaptive: bool = False  # the window is the longest of an ICI ladder (see ``ladder``)
 
     @property
     def window_s(self) -> float:
@@ -103,33 +104,41 @@ def _spectrum(
     return f, s_q, L
 
 
-def position_noise(x: F64, dt: float) -> float:
+def position_noise(x: F64, dt: float, beta: float = 0.0) -> float:
     """White position noise σ of ``x`` (n,) from the plateau of its spectrum above 60 % of
     the Nyquist frequency (0 for a signal too short to tell)."""
     spec = _spectrum(x, dt)
     if spec is None:
         return 0.0
     f, s_q, _ = spec
-    top = f >= 0.6 * f[-1]
-    return float(np.sqrt(max(float(np.median(s_q[top])), 0.0) / dt))
+    return float(np.sqrt(_split(f, s_q, dt, 0.0, beta)[2] / dt))
 
 
-def _split(f: F64, s_q: F64, floor: float = 0.0) -> tuple[F64, F64, float]:
+def _split(
+    f: F64, s_q: F64, dt: float, floor: float = 0.0, beta: float = 0.0
+) -> tuple[F64, F64, float]:
     """The spectrum ``s_q`` at ``f`` split into motion and noise: (S_m, S_n, white level).
 
-    The noise level is the median of the top 40 % of the band; the motion is what stands
-    above it, up to the first frequency where the spectrum falls within 3× of it (``floor``:
-    the least level, an encoder's quantum² / 12 · dt). Above that
-    frequency everything is noise, at its measured (not assumed white) level, so that a
-    noise floor shaped by resampling or the controller's own filtering is counted as it is.
+    White position noise of level ``σ² dt`` reaches the uniform grid through the linear
+    interpolation onto it, which attenuates it by ``A(f) = 1 − 2β (1 − cos 2πf dt)``
+    (``β`` the mean of ``u (1 − u)`` over the interpolation weights ``u``: 0 when the samples
+    are already on the grid, 1/6 for offsets spread evenly), so the noise level is read from
+    the top 40 % of the band divided by ``A``, and is at least ``floor`` (an encoder's
+    quantum² / 12 · dt). The motion is what stands above the noise, up to the first
+    frequency where the spectrum falls within 3× of it; above that frequency everything is
+    noise, at its measured level, so that a floor shaped by the controller's own filtering
+    is counted as it is.
     """
-    white = max(float(np.median(s_q[f >= 0.6 * f[-1]])), floor)
-    low = np.flatnonzero(s_q < 3.0 * white)
+    atten = 1.0 - 2.0 * beta * (1.0 - np.cos(2 * np.pi * f * dt))
+    top = f >= 0.6 * f[-1]
+    white = max(float(np.median(s_q[top] / np.maximum(atten[top], 1e-3))), floor)
+    noise = white * atten
+    low = np.flatnonzero(s_q < 3.0 * noise)
     cut = int(low[0]) if low.size else len(f)
     s_m = np.zeros_like(s_q)
-    s_m[:cut] = np.clip(s_q[:cut] - white, 0.0, None)
+    s_m[:cut] = np.clip(s_q[:cut] - noise[:cut], 0.0, None)
     s_n = s_q.copy()
-    s_n[:cut] = white
+    s_n[:cut] = noise[:cut]
     return s_m, s_n, white
 
 
@@ -158,16 +167,18 @@ def choose_filter(
     orders: tuple[int, ...] = ORDERS,
     max_window_s: float = MAX_WINDOW_S,
     step: float = 0.0,
+    beta: float = 0.0,
 ) -> JointFilter:
     """The Savitzky–Golay filter (order, window) whose predicted acceleration error on the
     positions ``x`` (n,), sampled every ``dt`` s on a uniform grid, is smallest; ``step``
-    is the raw samples' quantum (:func:`quantum`), whose noise is a floor."""
+    is the raw samples' quantum (:func:`quantum`), whose noise is a floor; ``beta`` says how
+    the interpolation onto the grid shaped the noise (see :func:`_split`)."""
     spec = _spectrum(x, dt)
     if spec is None:  # too short to say: the shortest cubic that fits
         w = min(min_window(3), len(x) - (1 - len(x) % 2))
         return JointFilter(3, max(w, 1), dt, 0.0, 0.0, float("nan"))
     f, s_q, L = spec
-    s_m, s_n, white = _split(f, s_q, step**2 / 12.0 * dt)
+    s_m, s_n, white = _split(f, s_q, dt, step**2 / 12.0 * dt, beta)
     sigma2 = white / dt
     target = -((2 * np.pi * f) ** 2)
     df = 1.0 / (L * dt)
@@ -188,12 +199,71 @@ def choose_filter(
         w = min_window(3)
         return JointFilter(3, w, dt, math.sqrt(sigma2), float("nan"), float("nan"))
     err, p, w, an = best
-    return JointFilter(p, w, dt, math.sqrt(sigma2), an, math.sqrt(err))
+    return JointFilter(p, w, dt, math.sqrt(sigma2), an, math.sqrt(err), adaptive=True)
 
 
-def fixed_filter(x: F64, dt: float, window_s: float, order: int, step: float = 0.0) -> JointFilter:
+ICI_GAMMA = 3.0
+LADDER_STEPS = 5
+
+
+def ladder(jf: JointFilter, n: int) -> list[int]:
+    """The windows (odd, ascending) among which each sample's is chosen: from twice the
+    session's best window (at most ``MAX_WINDOW_S``) down by factors of √2."""
+    top = min(2 * jf.window, round(MAX_WINDOW_S / jf.period_s), n - (1 - n % 2))
+    top -= 1 - top % 2
+    lo = min_window(jf.order)
+    out = {jf.window} | {max(lo, round(top / 2 ** (k / 2)) | 1) for k in range(LADDER_STEPS)}
+    return sorted(w for w in out if lo <= w <= max(top, lo))
+
+
+def ici_derivatives(
+    x: F64, dt: float, order: int, windows: list[int], sigma: float, velocity: bool, base: int
+) -> tuple[F64, F64 | None]:
+    """Acceleration (and velocity) of ``x`` (n,) with a window chosen per sample by the
+    intersection of confidence intervals (Katkovnik's ICI rule): from the shortest window
+    up, the longest whose ±Γσ intervals still all intersect. Where the motion is smooth the
+    longest window wins (least noise); at a transient (a motion's start, a jerk) the longer
+    windows' bias moves their estimates out of the shorter ones' intervals, and a short
+    window is kept there. Within half the longest window of either end, where the longer
+    windows are not centred, the session's best window ``base`` (one of ``windows``) gives
+    the estimate on its own.
+    """
+    from ftlog.io.savgol import savgol_filter
+
+    def est(w: int, deriv: int) -> F64:
+        return savgol_filter(x, w, order, deriv=deriv, delta=dt)
+
+    a_best = est(windows[0], 2)
+    v_best = est(windows[0], 1) if velocity else None
+    s = sigma * float(np.linalg.norm(savgol_coeffs(windows[0], order, 2, dt)))
+    lo, hi = a_best - ICI_GAMMA * s, a_best + ICI_GAMMA * s
+    alive = np.ones(len(x), bool)
+    edge_a, edge_v = (a_best, v_best) if base == windows[0] else (None, None)
+    for w in windows[1:]:
+        a = est(w, 2)
+        v = est(w, 1) if v_best is not None else None
+        if w == base:
+            edge_a, edge_v = a, v
+        s = sigma * float(np.linalg.norm(savgol_coeffs(w, order, 2, dt)))
+        np.maximum(lo, a - ICI_GAMMA * s, out=lo)
+        np.minimum(hi, a + ICI_GAMMA * s, out=hi)
+        alive &= lo <= hi
+        a_best = np.where(alive, a, a_best)
+        if v_best is not None and v is not None:
+            v_best = np.where(alive, v, v_best)
+    h = min(windows[-1] // 2, len(x) // 2)
+    if edge_a is not None and h:
+        a_best[:h], a_best[-h:] = edge_a[:h], edge_a[-h:]
+        if v_best is not None and edge_v is not None:
+            v_best[:h], v_best[-h:] = edge_v[:h], edge_v[-h:]
+    return a_best, v_best
+
+
+def fixed_filter(
+    x: F64, dt: float, window_s: float, order: int, step: float = 0.0, beta: float = 0.0
+) -> JointFilter:
     """The filter the user fixed (``--accel-window``), with its noise figures from ``x``."""
     w = odd_window(window_s, dt, order)
-    sigma = max(position_noise(x, dt), step / math.sqrt(12.0))
+    sigma = max(position_noise(x, dt, beta), step / math.sqrt(12.0))
     c = savgol_coeffs(w, order, deriv=2, delta=dt)
     return JointFilter(order, w, dt, sigma, sigma * float(np.linalg.norm(c)), float("nan"))

@@ -25,7 +25,15 @@ import polars as pl
 from numpy.typing import NDArray
 
 from ftlog.errors import ReaderError
-from ftlog.io.accel import JointFilter, choose_filter, fixed_filter, min_window, quantum
+from ftlog.io.accel import (
+    JointFilter,
+    choose_filter,
+    fixed_filter,
+    ici_derivatives,
+    ladder,
+    min_window,
+    quantum,
+)
 from ftlog.io.recording import JointStream, WrenchStream
 from ftlog.io.savgol import savgol_coeffs, savgol_filter
 from ftlog.parallel import block_size, run_blocks
@@ -245,18 +253,26 @@ def _groups(
 
 
 def _choose(
-    qu: NDArray[np.float64],
+    seg: _Segment,
     raw: NDArray[np.float64],
     p_s: float,
     window_s: float | None,
     order: int | None,
 ) -> list[JointFilter]:
-    """Each column's filter: chosen from the data ``qu`` (on the uniform grid; ``raw``, the
-    message values, give the encoder's quantum), or the fixed window (``--accel-window``)."""
+    """Each column's filter: chosen from the data on the segment's uniform grid (``raw``, the
+    message values, give the encoder's quantum; the grid's interpolation weights, how the
+    noise was shaped), or the fixed window (``--accel-window``)."""
+    qu = seg.qu
     steps = [quantum(raw[: 1 << 20, c]) for c in range(qu.shape[1])]
+    grid = np.round(seg.tu[: 1 << 18]).astype(np.int64)
+    _, u = _weights(seg.ts, grid)
+    beta = float(np.mean(u * (1.0 - u))) if len(u) else 0.0
     if window_s is None:
-        return [choose_filter(qu[:, c], p_s, step=steps[c]) for c in range(qu.shape[1])]
-    return [fixed_filter(qu[:, c], p_s, window_s, order or 3, steps[c]) for c in range(qu.shape[1])]
+        return [choose_filter(qu[:, c], p_s, step=steps[c], beta=beta) for c in range(qu.shape[1])]
+    return [
+        fixed_filter(qu[:, c], p_s, window_s, order or 3, steps[c], beta)
+        for c in range(qu.shape[1])
+    ]
 
 
 def _run_lengths_at_least(mask: NDArray[np.bool_], n_min: int) -> NDArray[np.bool_]:
@@ -296,23 +312,32 @@ def _filter_segment(
             if vel is not None:
                 vel[:, cols] = np.gradient(sub, p_s, axis=0) if n_u > 1 else 0.0
             continue
-        a = savgol_filter(sub, w, order, deriv=2, delta=p_s)
-        v = savgol_filter(sub, w, order, deriv=1, delta=p_s)
-        sig = np.array([filters[c].noise for c in cols])
         g2 = float(np.linalg.norm(savgol_coeffs(w, order, 2, p_s)))
         g1 = float(np.linalg.norm(savgol_coeffs(w, order, 1, p_s)))
-        # a still joint: nothing but noise in the filtered derivatives (a quantum of the
-        # encoder over the window is the floor when no noise was measured)
-        quantum = np.maximum(sig, 1e-9)
-        quiet = (np.abs(a) <= 3 * g2 * quantum) & (np.abs(v) <= 3 * g1 * quantum)
-        for k in range(len(cols)):
-            quiet[:, k] = _run_lengths_at_least(quiet[:, k], w)
-        a[quiet] = 0.0
-        v[quiet] = 0.0
-        acc[:, cols] = a
-        if vel is not None:
-            vel[:, cols] = v
-        still_all &= quiet.all(axis=1)
+        for k, c in enumerate(cols):
+            jf = filters[c]
+            if jf.adaptive:
+                ws = [x for x in ladder(jf, n_u) if x >= min_window(order)] or [w]
+                a, v = ici_derivatives(
+                    sub[:, k], p_s, order, ws, jf.noise, vel is not None, w if w in ws else ws[0]
+                )
+            else:
+                a = savgol_filter(sub[:, k], w, order, deriv=2, delta=p_s)
+                v = (
+                    savgol_filter(sub[:, k], w, order, deriv=1, delta=p_s)
+                    if vel is not None
+                    else None
+                )
+            # a joint whose acceleration is nothing but noise for a whole window: no inertial
+            # term from it there (a quantum of 1e-9 is the floor when no noise was measured)
+            sig = max(jf.noise, 1e-9)
+            quiet = _run_lengths_at_least(np.abs(a) <= 3 * g2 * sig, w)
+            a[quiet] = 0.0
+            acc[:, c] = a
+            if vel is not None and v is not None:
+                v[quiet & (np.abs(v) <= 3 * g1 * sig)] = 0.0
+                vel[:, c] = v
+            still_all &= quiet
     return acc, vel, still_all
 
 
@@ -410,7 +435,7 @@ def build_frames(
             seg = _Segment(q_j[a:b], dq_j[a:b], ts, tu, period_ns)
             run_blocks(seg.to_grid, range(0, n_u, seg.block))
             if chosen is None:
-                chosen = _choose(seg.qu, q_j[a:b], p_s, accel_window_s, accel_order)
+                chosen = _choose(seg, q_j[a:b], p_s, accel_window_s, accel_order)
             acc, vel_u, still = _filter_segment(seg.qu, p_s, chosen, not g.message_velocity)
             still_ns += int(still.sum() * period_ns)
             # onto the wrench clock, a block of frames at a time (bounded temporaries)
