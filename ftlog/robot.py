@@ -9,6 +9,7 @@ from ftlog.dynamics.urdf import Urdf, load_urdf, parse_urdf
 from ftlog.errors import ModelError
 from ftlog.io.recording import Recording
 from ftlog.io.session import WrenchChooser
+from ftlog.io.tf import resolve, wrench_in
 from ftlog.options import AnalyzeOptions
 
 
@@ -59,7 +60,33 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
             f"the wrench on {rec.wrench.topic} names no frame (empty frame_id); name the "
             f"sensor link with --sensor-frame (the URDF's links: {links})"
         )
+    if sensor not in urdf.links:
+        sensor = _through_tf(rec, urdf, sensor)
     note = rec.joints.map_unnamed(urdf.moving_joints())
     if note:
         rec.warnings.append(note)
     return build_model(urdf, sensor, payload=opts.payload), source
+
+
+def _through_tf(rec: Recording, urdf: Urdf, frame: str) -> str:
+    """The URDF link a sensor frame hangs from in the recording's TF tree; the wrench is
+    then expressed in that link (``rec.wrench`` changed, ``rec.frame_note`` set)."""
+    found = resolve(frame, set(urdf.links), rec.tf)
+    if found is None:
+        tf_frames = sorted({e.child for e in rec.tf} | {e.parent for e in rec.tf})
+        listed = ", ".join(tf_frames[:10]) if tf_frames else "none recorded"
+        links = ", ".join(list(urdf.links)[:8])
+        raise ModelError(
+            f"the wrench's frame {frame!r} is not a URDF link and no fixed /tf_static or /tf "
+            f"transform joins it to one (TF frames: {listed}; links: {links}…); name the "
+            "sensor link with --sensor-frame"
+        )
+    link, link_T_frame, hops = found
+    rec.wrench.wrench = wrench_in(link_T_frame, rec.wrench.wrench)
+    xyz = ", ".join(f"{v:.4g}" for v in link_T_frame.translation)
+    rec.frame_note = (
+        f"the wrench's frame `{frame}` is not a URDF link: resolved through TF ({hops} "
+        f"transform(s)) to link `{link}`, offset ({xyz}) m; the wrench is expressed in "
+        f"`{link}` (moments about its origin)"
+    )
+    return link

@@ -104,7 +104,7 @@ def test_free_session_residual_and_no_false_event(tmp_path: Path) -> None:
         ),
         (
             lambda d: d,
-            "ftlog: error: {d}: is a folder, not a recording",
+            "ftlog: error: {d}: a folder with no recording (.mcap, .bag, ROS 2 bag folder)",
         ),
     ],
 )
@@ -141,8 +141,9 @@ def test_urdf_without_sensor_frame(tmp_path: Path, capsys: pytest.CaptureFixture
     rc = main(["analyze", str(MOVING), "--urdf", str(urdf), "--out", str(tmp_path), "-q"])
     assert rc == 1
     assert capsys.readouterr().err.strip() == (
-        "ftlog: error: the URDF has no link 'ft_sensor' for the sensor frame (links: a…); "
-        "give the sensor link with --sensor-frame"
+        "ftlog: error: the wrench's frame 'ft_sensor' is not a URDF link and no fixed "
+        "/tf_static or /tf transform joins it to one (TF frames: none recorded; links: a…); "
+        "name the sensor link with --sensor-frame"
     )
 
 

@@ -59,8 +59,31 @@ def test_payload_option_and_no_mass_warning(
             r'(<link name="probe">)\s*<inertial>.*?</inertial>', r"\1", URDF.read_text(), flags=re.S
         )
     )
+    # the tool's mass from the session itself (the probe is 0.35 kg, its centre 95 mm out)
     rc = main(
-        ["analyze", str(WRIST), "--urdf", str(bare), "--out", str(tmp_path / "a"), "-q", "--no-rrd"]
+        ["analyze", str(WRIST), "--urdf", str(bare), "--out", str(tmp_path / "t"), "-q", "--no-rrd"]
+    )
+    assert rc == 0
+    report = (tmp_path / "t" / "report.md").read_text()
+    mass = float(re.search(r"the tool's mass from the session: ([0-9.]+) ±", report)[1])  # type: ignore[index]
+    assert abs(mass - 0.35) <= 0.05 * 0.35
+    assert "(as `--payload " in report
+    err = pl.read_csv(tmp_path / "t" / "errors.csv")
+    assert err["detected"].all() and err["pos_err_m"].median() <= 0.003
+    # without the estimate, the warning
+    rc = main(
+        [
+            "analyze",
+            str(WRIST),
+            "--urdf",
+            str(bare),
+            "--payload",
+            "none",
+            "--out",
+            str(tmp_path / "a"),
+            "-q",
+            "--no-rrd",
+        ]
     )
     assert rc == 3
     assert (

@@ -35,7 +35,9 @@ def _window(text: str) -> tuple[float, float]:
     return a, b
 
 
-def _payload(text: str) -> tuple[float, float, float, float]:
+def _payload(text: str) -> tuple[float, float, float, float] | str:
+    if text in ("auto", "none"):
+        return text
     try:
         m, cx, cy, cz = (float(x) for x in text.split(","))
     except ValueError:
@@ -54,6 +56,18 @@ def _fixed_joint(text: str) -> tuple[str, float]:
     if not sep or not name or not v == v:
         raise argparse.ArgumentTypeError(f"expected NAME=VALUE (rad or m), got {text!r}")
     return name, v
+
+
+def _time_offset(text: str) -> float | None:
+    if text == "auto":
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected auto or seconds, got {text!r}") from None
+    if not abs(v) < 3600:
+        raise argparse.ArgumentTypeError(f"an offset of {text!r} s is not a clock offset")
+    return v
 
 
 def _urdf_out(text: str) -> Path:
@@ -191,7 +205,8 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
         type=_payload,
         metavar="MASS,CX,CY,CZ",
         help="a tool the URDF does not describe, fixed to the sensor: kg, and its centre of "
-        "mass in the sensor frame, m",
+        "mass in the sensor frame, m; auto (default): estimated from the session when the "
+        "sensor carries a tool only; none: the URDF's as it is",
     )
     p.add_argument(
         "--method",
@@ -205,6 +220,14 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="identify the robot's inertial parameters, bias and drift on the session "
         "itself before compensating (see ftlog identify)",
+    )
+    p.add_argument(
+        "--time-offset",
+        type=_time_offset,
+        default=None,
+        metavar="auto|S",
+        help="how far the joint states' clock runs ahead of the wrench's, s; auto (default): "
+        "estimated from the free motion and corrected when significant",
     )
     p.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
 
@@ -512,7 +535,9 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         "bias_window_s": args.bias_window,
         "accel_window_s": args.accel_window,
         "method": args.method,
-        "payload": args.payload,
+        "payload": args.payload if isinstance(args.payload, tuple) else None,
+        "tool_estimate": args.payload != "none",
+        "time_offset_s": args.time_offset,
         "identify": args.identify,
         "detection": {
             "on_n": args.on_threshold,
@@ -568,7 +593,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         wrench_topic=args.wrench_topic,
         joints_topic=args.joints_topic,
         sensor_frame=args.sensor_frame,
-        payload=args.payload,
+        payload=args.payload if isinstance(args.payload, tuple) else None,
         fixed_joints=dict(args.fixed_joint),
     )
     settings = IdentifySettings(

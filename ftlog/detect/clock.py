@@ -79,7 +79,8 @@ def estimate_offset(
     dt = (t_ns[idx + 1] - t_ns[idx - 1]) * 1e-9
     dp = (predicted[idx + 1] - predicted[idx - 1]) / dt[:, None]
     r = residual[idx]
-    w = np.array([1 / sigma[0] ** 2] * 3 + [1 / sigma[1] ** 2] * 3)[None]
+    sf, sm = max(sigma[0], 1e-6), max(sigma[1], 1e-7)  # an ideal sensor: equal weights
+    w = np.array([1 / sf**2] * 3 + [1 / sm**2] * 3)[None]
     # the slope of the residual on ṗ, with each channel's mean taken out (the bias' error)
     dp_c = dp - dp.mean(axis=0)
     r_c = r - r.mean(axis=0)

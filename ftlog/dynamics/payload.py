@@ -147,7 +147,7 @@ def estimate_payload(
     x[:, :, :4] = y
     x[:, :, 4:10] = np.eye(6)[None]
     x[:, :, 10:16] = np.eye(6)[None] * tau[:, None, None]
-    w = 1.0 / np.array([sigma[0]] * 3 + [sigma[1]] * 3)
+    w = 1.0 / np.array([max(sigma[0], 1e-6)] * 3 + [max(sigma[1], 1e-7)] * 3)
     a = (x * w[None, :, None]).reshape(n * 6, 16)
     b = (residual[idx] * w[None]).reshape(n * 6)
     keep = np.ones(n * 6, bool)

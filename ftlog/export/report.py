@@ -32,7 +32,8 @@ def render(a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None) -> st
         "",
         f"- file: `{rec.path}` ({rec.format})",
         f"- time: {rec.start_ns} … {rec.end_ns} ns ({dur:.3f} s)",
-        f"- wrench: `{rec.wrench.topic}` in frame `{rec.wrench.frame_id}`",
+        f"- wrench: `{rec.wrench.topic}` in frame `{rec.wrench.frame_id or '(none)'}`"
+        + (f"; {rec.frame_note}" if rec.frame_note else ""),
         f"- joints: `{rec.joints.topic}`",
         "",
     ]

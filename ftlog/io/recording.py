@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.errors import ModelError
+from ftlog.io.tf import TfEdge
 
 WRENCH_TYPES = ("geometry_msgs/msg/WrenchStamped", "geometry_msgs/WrenchStamped")
 #: an unstamped wrench: its log time is its stamp, its frame is ``--sensor-frame``
@@ -156,6 +157,9 @@ class Recording:
     robot_description: str | None = None
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    tf: list[TfEdge] = field(default_factory=list)  # /tf_static, and the start of /tf
+    #: how the wrench's frame was found on the robot (set with the model)
+    frame_note: str | None = None
 
     @property
     def start_ns(self) -> int:

@@ -35,6 +35,7 @@ from ftlog.io.recording import (
     WrenchStream,
 )
 from ftlog.io.sniff import sniff
+from ftlog.io.tf import MAX_TF_MESSAGES, TF_TOPICS, TF_TYPES, TfEdge, decode_tf
 
 ROBOT_DESCRIPTION = "/robot_description"
 Progress = Callable[[str], None]
@@ -87,7 +88,11 @@ def kind_of(msgtype: str) -> str | None:
 
 
 def _wanted(topic: str, msgtype: str) -> bool:
-    return kind_of(msgtype) is not None or (topic == ROBOT_DESCRIPTION and msgtype in STRING_TYPES)
+    return (
+        kind_of(msgtype) is not None
+        or (topic in TF_TOPICS and msgtype in TF_TYPES)
+        or (topic == ROBOT_DESCRIPTION and msgtype in STRING_TYPES)
+    )
 
 
 def _read_mcap(p: Path, say: Progress) -> RawSession:
@@ -560,6 +565,29 @@ def _description(raw: RawSession, warnings: list[str]) -> str | None:
         return None
 
 
+def _tf_edges(raw: RawSession, warnings: list[str]) -> list[TfEdge]:
+    """Every transform of ``/tf_static`` and the first ``MAX_TF_MESSAGES`` of ``/tf``."""
+    edges: list[TfEdge] = []
+    bad = 0
+    for topic in TF_TOPICS:
+        rt = raw.topics.get(topic)
+        if rt is None or rt.type not in TF_TYPES:
+            continue
+        n = 0
+        for b in rt.batches:
+            for k in range(len(b)):
+                if n >= MAX_TF_MESSAGES:
+                    break
+                n += 1
+                try:
+                    edges += decode_tf(b.payload(k), rt.encoding, topic == "/tf_static")
+                except DecodeError:
+                    bad += 1
+    if bad:
+        warnings.append(f"{bad} TF messages did not decode and were skipped")
+    return edges
+
+
 def _to_recording(
     raw: RawSession,
     wrench_topic: str | None,
@@ -588,7 +616,15 @@ def _to_recording(
     wstream = _wrench(raw.topics[wt], warnings)
     jstream = _joints(raw.topics[jt], warnings)
     return Recording(
-        raw.path, raw.format, topic_infos(raw), wstream, jstream, desc, raw.metadata, warnings
+        raw.path,
+        raw.format,
+        topic_infos(raw),
+        wstream,
+        jstream,
+        desc,
+        raw.metadata,
+        warnings,
+        _tf_edges(raw, warnings),
     )
 
 
