@@ -204,6 +204,7 @@ def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str
         det = DetectionSettings(**opts.pop("detection", {}))
         if opts.get("urdf"):
             opts["urdf"] = Path(opts["urdf"])
+        opts["package_paths"] = [Path(p) for p in opts.get("package_paths", [])]
         a = analyze_to(session, Path(out_dir), AnalyzeOptions(detection=det, **opts), rrd=rrd)
     except FtlogError as exc:
         return {**base, "status": "error", "error": str(exc), "seconds": time.perf_counter() - t0}

@@ -36,6 +36,10 @@ class AnalyzeOptions:
     #: how far the joints' clock runs ahead of the wrench's, s; None: estimated (and
     #: corrected when significant) from the free motion (``--time-offset auto``)
     time_offset_s: float | None = None
+    #: ``NAME:=VALUE`` arguments of a xacro description (``--xacro-arg``)
+    xacro_args: dict[str, str] = field(default_factory=dict)
+    #: folders holding ROS packages, for ``package://`` and ``$(find)`` (``--package-path``)
+    package_paths: list[Path] = field(default_factory=list)
 
 
 METHODS = ("ftlog", "paper")

@@ -5,7 +5,9 @@ published without names, a choice among several wrench topics)."""
 from __future__ import annotations
 
 from ftlog.dynamics.model import RobotModel, build_model
+from ftlog.dynamics.resources import mesh_report, package_paths
 from ftlog.dynamics.urdf import Urdf, load_urdf, parse_urdf
+from ftlog.dynamics.xacro_run import expand, is_xacro
 from ftlog.errors import ModelError
 from ftlog.io.recording import Recording
 from ftlog.io.session import WrenchChooser
@@ -14,8 +16,12 @@ from ftlog.options import AnalyzeOptions
 
 
 def session_urdf(description: str | None, fmt: str, opts: AnalyzeOptions) -> tuple[Urdf, str]:
-    """``opts.urdf`` or the recorded description, and where it came from."""
+    """``opts.urdf`` (a URDF, or xacro expanded with ``opts.xacro_args``) or the recorded
+    description, and where it came from."""
     if opts.urdf is not None:
+        if is_xacro(opts.urdf):
+            text = expand(opts.urdf, opts.xacro_args, package_paths(opts.package_paths))
+            return parse_urdf(text, str(opts.urdf)), f"{opts.urdf} (xacro)"
         return load_urdf(opts.urdf), str(opts.urdf)
     if description:
         return parse_urdf(description, "/robot_description"), "/robot_description"
@@ -65,6 +71,8 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
     note = rec.joints.map_unnamed(urdf.moving_joints())
     if note:
         rec.warnings.append(note)
+    base = opts.urdf.parent if opts.urdf is not None else None
+    rec.mesh_note = mesh_report(urdf, package_paths(opts.package_paths), base)
     return build_model(urdf, sensor, payload=opts.payload), source
 
 

@@ -58,6 +58,13 @@ def _fixed_joint(text: str) -> tuple[str, float]:
     return name, v
 
 
+def _xacro_arg(text: str) -> tuple[str, str]:
+    name, sep, value = text.partition(":=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"expected NAME:=VALUE, got {text!r}")
+    return name, value
+
+
 def _time_offset(text: str) -> float | None:
     if text == "auto":
         return None
@@ -142,7 +149,28 @@ example:
 
 def _analysis_args(p: argparse.ArgumentParser) -> None:
     """The options shared by ``analyze`` and ``batch``."""
-    p.add_argument("--urdf", type=Path, help="robot model (wins over /robot_description)")
+    p.add_argument(
+        "--urdf",
+        type=Path,
+        help="robot model, URDF or xacro (.urdf.xacro, .xacro; wins over /robot_description)",
+    )
+    p.add_argument(
+        "--xacro-arg",
+        type=_xacro_arg,
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="an argument of a xacro --urdf; repeatable",
+    )
+    p.add_argument(
+        "--package-path",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a folder holding ROS packages, for package:// and $(find); repeatable, before "
+        "ROS_PACKAGE_PATH",
+    )
     p.add_argument("--wrench-topic", help="WrenchStamped topic (default: the only one)")
     p.add_argument("--joints-topic", help="JointState topic (default: the only one)")
     p.add_argument("--sensor-frame", help="URDF link of the sensor (default: header.frame_id)")
@@ -531,6 +559,8 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         "joints_topic": args.joints_topic,
         "sensor_frame": args.sensor_frame,
         "fixed_joints": dict(args.fixed_joint),
+        "xacro_args": dict(args.xacro_arg),
+        "package_paths": [str(p) for p in args.package_path],
         "bias_mode": args.bias,
         "bias_window_s": args.bias_window,
         "accel_window_s": args.accel_window,
@@ -556,6 +586,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     o = _options(args)
     det = DetectionSettings(**o.pop("detection"))
     o["urdf"] = args.urdf
+    o["package_paths"] = list(args.package_path)
     opts = AnalyzeOptions(detection=det, **o)
     session = args.session[0] if len(args.session) == 1 else args.session
     first = args.session[0]
@@ -563,6 +594,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     result = analyze_to(session, out, opts, _progress(args.quiet), rrd=not args.no_rrd)
     for w in result.warnings:
         print(f"ftlog: warning: {w}", file=sys.stderr)
+    if result.recording.mesh_note and args.package_path:
+        print(f"ftlog: note: {result.recording.mesh_note}", file=sys.stderr)
     n_loc = sum(e.loc.localized for e in result.events)
     r = result.residual
     line = (

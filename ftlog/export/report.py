@@ -51,6 +51,8 @@ def render(a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None) -> st
         f"- sensor link: `{m.sensor}`; carried mass {carried:.3f} kg in {len(m.bodies)} "
         f"rigid bodies ({m.bodies[0].mass:.3f} kg fixed below the sensor)",
         f"- joints ({m.n_joints}): " + ", ".join(f"`{j}`" for j in m.joint_names),
+        "- meshes: "
+        + (rec.mesh_note or "every mesh the description names was found (or none named)"),
         "",
     ]
     acc = fr.accel

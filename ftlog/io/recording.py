@@ -160,6 +160,8 @@ class Recording:
     tf: list[TfEdge] = field(default_factory=list)  # /tf_static, and the start of /tf
     #: how the wrench's frame was found on the robot (set with the model)
     frame_note: str | None = None
+    #: which meshes of the robot description are missing here (None: all found)
+    mesh_note: str | None = None
 
     @property
     def start_ns(self) -> int:
