@@ -1,0 +1,414 @@
+"""Recordings laid out the way real robots publish them (#14): every layout of one simulated
+session analyzes, from the CLI, to the plain twin's events; the bad inputs that come with
+them end in one line and an exit code."""
+
+from __future__ import annotations
+
+import re
+import struct
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+import pytest
+
+from ftlog.cli.main import main
+from ftlog.sim.layout import LAYOUTS
+from ftlog.sim.scenarios import bundled_urdf, run_scenario
+
+SEED, DURATION = 5, 10.0
+
+
+@pytest.fixture(scope="module")
+def sessions(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The same session in every layout (a folder for ``split-files``)."""
+    root = tmp_path_factory.mktemp("layouts")
+    for layout in LAYOUTS:
+        out = root / (layout if layout == "split-files" else f"{layout}.mcap")
+        run_scenario("moving-6dof", out, seed=SEED, duration_s=DURATION, layout=layout)
+    return root
+
+
+def _path(root: Path, layout: str) -> Path:
+    return root / (layout if layout == "split-files" else f"{layout}.mcap")
+
+
+def _events(root: Path, tmp: Path, layout: str, *extra: str) -> pl.DataFrame:
+    out = tmp / layout
+    rc = main(["analyze", str(_path(root, layout)), "--out", str(out), "--no-rrd", "-q", *extra])
+    assert rc in (0, 3)
+    return pl.read_csv(out / "events.csv")
+
+
+@pytest.fixture(scope="module")
+def plain(sessions: Path, tmp_path_factory: pytest.TempPathFactory) -> pl.DataFrame:
+    ev = _events(sessions, tmp_path_factory.mktemp("plain"), "plain")
+    assert len(ev) >= 2 and ev["localized"].all()
+    return ev
+
+
+def _same(a: pl.DataFrame, b: pl.DataFrame) -> None:
+    assert len(a) == len(b)
+    assert a["link"].to_list() == b["link"].to_list()
+    assert a["t_start_ns"].to_list() == b["t_start_ns"].to_list()
+    for c in ("link_px_m", "link_py_m", "link_pz_m", "px_m", "py_m", "pz_m"):
+        np.testing.assert_allclose(a[c].to_numpy(), b[c].to_numpy(), atol=1e-6, rtol=0)
+    np.testing.assert_allclose(
+        a["peak_force_n"].to_numpy(), b["peak_force_n"].to_numpy(), atol=1e-6
+    )
+
+
+@pytest.mark.parametrize(
+    ("layout", "extra"),
+    [
+        ("split-publishers", ()),
+        ("shuffled-names", ()),
+        ("extra-joints", ()),
+        ("empty-names", ()),
+        ("tf-frame", ()),
+        ("unstamped-wrench", ("--sensor-frame", "ft_sensor")),
+        ("two-wrench-topics", ("--wrench-topic", "/ft_sensor/wrench")),
+        ("split-files", ()),
+    ],
+)
+def test_layout_analyzes_to_the_plain_twin(
+    sessions: Path, plain: pl.DataFrame, tmp_path: Path, layout: str, extra: tuple[str, ...]
+) -> None:
+    _same(_events(sessions, tmp_path, layout, *extra), plain)
+
+
+def test_split_files_named_one_by_one(sessions: Path, plain: pl.DataFrame, tmp_path: Path) -> None:
+    folder = sessions / "split-files"
+    files = [str(folder / "joints.mcap"), str(folder / "wrench.mcap")]  # any order
+    rc = main(["analyze", *files, "--out", str(tmp_path / "o"), "--no-rrd", "-q"])
+    assert rc == 0
+    _same(pl.read_csv(tmp_path / "o" / "events.csv"), plain)
+
+
+def test_layout_warnings_are_one_line_each(
+    sessions: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rc = main(
+        ["analyze", str(_path(sessions, "extra-joints")), "--out", str(tmp_path), "--no-rrd", "-q"]
+    )
+    assert rc == 3
+    err = capsys.readouterr().err
+    assert (
+        "ftlog: warning: /joint_states: joints not in the URDF are ignored: conveyor_joint, "
+        "gripper_finger_joint\n"
+    ) in err
+    rc = main(
+        ["analyze", str(_path(sessions, "empty-names")), "--out", str(tmp_path), "--no-rrd", "-q"]
+    )
+    assert rc == 3
+    assert (
+        "ftlog: warning: /joint_states: 6 joint positions arrive without names; mapped in the "
+        "URDF's movable-joint order (shoulder_pan_joint, shoulder_lift_joint, elbow_joint, "
+        "wrist_1_joint, wrist_2_joint, wrist_3_joint)"
+    ) in capsys.readouterr().err
+    main(["analyze", str(_path(sessions, "tf-frame")), "--out", str(tmp_path / "tf"), "-q"])
+    report = (tmp_path / "tf" / "report.md").read_text()
+    assert "resolved through TF (1 transform(s)) to link `ft_sensor`" in report
+
+
+@pytest.mark.parametrize(
+    ("layout", "args", "message"),
+    [
+        (
+            "unstamped-wrench",
+            (),
+            "ftlog: error: the wrench on /ft_sensor/wrench names no frame (empty frame_id); name "
+            "the sensor link with --sensor-frame (the URDF's links: base_link, shoulder_link, "
+            "upper_arm_link, forearm_link, wrist_1_link, wrist_2_link, wrist_3_link, ee_link, "
+            "base, tool0, world, ft_sensor)",
+        ),
+        (
+            "two-wrench-topics",
+            (),
+            "ftlog: error: several wrench topics (/ft_sensor/wrench (frame ft_sensor), "
+            "/ft_sensor/wrench_filtered (frame ft_sensor)); choose one with --wrench-topic",
+        ),
+        (
+            "plain",
+            ("--urdf", "{no_wrist}"),
+            "ftlog: error: the JointState topic /joint_states has no state for URDF joints "
+            "gripper_joint; give the matching URDF with --urdf, or hold them with --fixed-joint "
+            "NAME=VALUE",
+        ),
+    ],
+)
+def test_layout_errors_are_one_line(
+    sessions: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    layout: str,
+    args: tuple[str, ...],
+    message: str,
+) -> None:
+    extra = _gripper_urdf(tmp_path)
+    argv = [a.replace("{no_wrist}", str(extra)) for a in args]
+    rc = main(["analyze", str(_path(sessions, layout)), "--out", str(tmp_path), "-q", *argv])
+    assert rc == 1
+    assert capsys.readouterr().err.strip() == message
+
+
+def _gripper_urdf(tmp: Path) -> Path:
+    """The UR5 with a gripper joint the recording does not carry."""
+    text = bundled_urdf("ur5_ft.urdf")
+    extra = (
+        '<link name="finger"><inertial><mass value="0.1"/><origin xyz="0 0 0.02"/>'
+        '<inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial></link>'
+        '<joint name="gripper_joint" type="prismatic"><parent link="tool0"/>'
+        '<child link="finger"/><axis xyz="1 0 0"/>'
+        '<limit lower="0" upper="0.04" effort="10" velocity="0.1"/></joint>'
+    )
+    p = tmp / "ur5_gripper.urdf"
+    p.write_text(text.replace("</robot>", extra + "</robot>"))
+    return p
+
+
+def test_fixed_joint_holds_a_joint_the_recording_lacks(
+    sessions: Path, plain: pl.DataFrame, tmp_path: Path
+) -> None:
+    urdf = _gripper_urdf(tmp_path)
+    out = tmp_path / "o"
+    rc = main(
+        [
+            "analyze",
+            str(_path(sessions, "plain")),
+            "--urdf",
+            str(urdf),
+            "--fixed-joint",
+            "gripper_joint=0.02",
+            "--out",
+            str(out),
+            "--no-rrd",
+            "-q",
+        ]
+    )
+    assert rc in (0, 3)
+    ev = pl.read_csv(out / "events.csv")
+    assert len(ev) == len(plain) and ev["localized"].all()
+
+
+def _xacro_package(tmp: Path) -> Path:
+    """The bundled UR5 as a xacro package: a macro file included through $(find), meshes as
+    package://, an argument and an expression."""
+    pkg = tmp / "ws" / "src" / "ur5_ftlog"
+    (pkg / "urdf").mkdir(parents=True)
+    (pkg / "meshes" / "collision").mkdir(parents=True)
+    (pkg / "package.xml").write_text(
+        '<?xml version="1.0"?><package format="3"><name>ur5_ftlog</name><version>0.0.0'
+        "</version><description>t</description><maintainer email='a@b.c'>a</maintainer>"
+        "<license>BSD</license></package>"
+    )
+    text = bundled_urdf("ur5_ft.urdf")
+    body = text[text.index(">", text.index("<robot")) + 1 : text.rindex("</robot>")]
+    body = body.replace(
+        "package://example-robot-data/robots/ur_description/meshes/ur5/",
+        "package://ur5_ftlog/meshes/",
+    )
+    # one mass written as an expression of an argument
+    body = body.replace('<mass value="2.275"/>', '<mass value="${2.0 * scale + 0.275}"/>', 1)
+    (pkg / "urdf" / "body.xacro").write_text(
+        '<?xml version="1.0"?><robot xmlns:xacro="http://www.ros.org/wiki/xacro">'
+        '<xacro:macro name="ur5_body" params="scale">' + body + "</xacro:macro></robot>"
+    )
+    (pkg / "urdf" / "ur5.urdf.xacro").write_text(
+        '<?xml version="1.0"?><robot name="ur5" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+        '<xacro:arg name="scale" default="7"/>'
+        '<xacro:include filename="$(find ur5_ftlog)/urdf/body.xacro"/>'
+        '<xacro:ur5_body scale="$(arg scale)"/></robot>'
+    )
+    (pkg / "meshes" / "collision" / "base.stl").write_bytes(b"solid x\nendsolid x\n")
+    return pkg
+
+
+def test_xacro_description_with_package_meshes(
+    sessions: Path, plain: pl.DataFrame, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pkg = _xacro_package(tmp_path)
+    assert '<mass value="2.275"/>' in bundled_urdf("ur5_ft.urdf")
+    out = tmp_path / "o"
+    argv = [
+        "analyze",
+        str(_path(sessions, "plain")),
+        "--urdf",
+        str(pkg / "urdf" / "ur5.urdf.xacro"),
+        "--xacro-arg",
+        "scale:=1",
+        "--package-path",
+        str(tmp_path / "ws"),
+        "--out",
+        str(out),
+        "--no-rrd",
+        "-q",
+    ]
+    assert main(argv) == 0
+    _same(pl.read_csv(out / "events.csv"), plain)
+    err = capsys.readouterr().err
+    assert "ftlog: note: 13 of 14 meshes the robot description names are not found" in err
+    report = (out / "report.md").read_text()
+    assert "ur5.urdf.xacro (xacro)" in report
+    # the default argument (scale 7) gives another robot: the expression was evaluated
+    argv[argv.index("--xacro-arg") : argv.index("--xacro-arg") + 2] = []
+    out2 = tmp_path / "o2"
+    argv[argv.index(str(out))] = str(out2)
+    main(argv)
+    ev = pl.read_csv(out2 / "events.csv")
+    force = ev["peak_force_n"].to_numpy()
+    assert len(ev) != len(plain) or not np.allclose(force, plain["peak_force_n"], atol=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (
+            '<?xml version="1.0"?><!DOCTYPE r [<!ENTITY a "aaaa">]>'
+            '<robot name="r" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+            '<link name="&a;"/></robot>',
+            "a DOCTYPE or ENTITY declaration",
+        ),
+        (
+            '<robot name="r" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+            '<link name="${10**10**10}"/></robot>',
+            "xacro",
+        ),
+        (
+            '<robot name="r" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+            '<link name="$(env HOME)"/></robot>',
+            "$(env HOME) is not allowed",
+        ),
+        (
+            '<robot name="r" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+            '<xacro:include filename="$(find nowhere_pkg)/x.xacro"/></robot>',
+            "$(find nowhere_pkg): no such package",
+        ),
+        (
+            '<robot name="r" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+            "<link name=\"${__import__('os').system('true')}\"/></robot>",
+            "xacro failed",
+        ),
+    ],
+)
+def test_hostile_xacro_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: str, message: str
+) -> None:
+    from ftlog.dynamics import xacro_run
+
+    x = tmp_path / "r.urdf.xacro"
+    x.write_text(content)
+    old = xacro_run.TIMEOUT_S
+    xacro_run.TIMEOUT_S = 10.0
+    try:
+        rc = main(
+            [
+                "analyze",
+                str(ROOT_FIX / "moving_6dof.mcap"),
+                "--urdf",
+                str(x),
+                "--out",
+                str(tmp_path),
+            ]
+        )
+    finally:
+        xacro_run.TIMEOUT_S = old
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1
+    last = err[-1]
+    assert last.startswith("ftlog: error: ") and message in last
+    assert "Traceback" not in "\n".join(err)
+
+
+ROOT_FIX = Path(__file__).parent.parent / "fixtures"
+
+
+def test_tf_tree_with_a_cycle_is_one_line(
+    sessions: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from ftlog.dynamics.urdf import Pose
+    from ftlog.io.tf import TfEdge, resolve
+
+    # a cycle a -> b -> c -> a that never reaches the robot: the walk ends, no link found
+    edges = [TfEdge(p, c, Pose(), True) for p, c in (("a", "b"), ("b", "c"), ("c", "a"))]
+    assert resolve("a", {"ft_sensor", "base_link"}, edges) is None
+    edges.append(TfEdge("ft_sensor", "c", Pose(), True))
+    found = resolve("a", {"ft_sensor", "base_link"}, edges)
+    assert found is not None and found[0] == "ft_sensor" and found[2] == 2
+    # from the CLI: the tf-frame session with its TF tree cut off
+    cut = tmp_path / "cut.mcap"
+    _copy_without(_path(sessions, "tf-frame"), cut, "/tf_static")
+    rc = main(["analyze", str(cut), "--out", str(tmp_path / "o"), "-q"])
+    assert rc == 1
+    assert (
+        capsys.readouterr()
+        .err.strip()
+        .startswith(
+            "ftlog: error: the wrench's frame 'ft_sensor_driver' is not a URDF link and no fixed "
+            "/tf_static or /tf transform joins it to one (TF frames: none recorded;"
+        )
+    )
+
+
+def _copy_without(src: Path, dst: Path, topic: str) -> None:
+    """``src`` rewritten by mcap's own writer without ``topic``."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with open(src, "rb") as fi, open(dst, "wb") as fo:
+        reader = make_reader(fi)
+        w = Writer(fo)
+        w.start()
+        schemas: dict[int, int] = {}
+        channels: dict[int, int] = {}
+        for schema, channel, msg in reader.iter_messages():
+            if channel.topic == topic:
+                continue
+            if schema is not None and schema.id not in schemas:
+                schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = w.register_channel(
+                    channel.topic,
+                    channel.message_encoding,
+                    schemas.get(schema.id, 0) if schema is not None else 0,
+                )
+            w.add_message(channels[channel.id], msg.log_time, msg.data, msg.publish_time)
+        w.finish()
+
+
+def test_files_that_do_not_overlap_in_time_are_one_line(
+    sessions: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    folder = sessions / "split-files"
+    late = tmp_path / "late_joints.mcap"
+    _shift(folder / "joints.mcap", late, 3600 * 10**9)
+    rc = main(["analyze", str(folder / "wrench.mcap"), str(late), "--out", str(tmp_path), "-q"])
+    assert rc == 1
+    err = capsys.readouterr().err.strip()
+    assert re.fullmatch(
+        r"ftlog: error: no wrench sample falls inside the joint states' time range \(wrench "
+        r"\d+…\d+ ns, joints \d+…\d+ ns\): do the recordings overlap in time\?",
+        err,
+    ), err
+
+
+def _shift(src: Path, dst: Path, dt_ns: int) -> None:
+    """``src`` with every log time and header stamp moved by ``dt_ns`` (JointState CDR)."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with open(src, "rb") as fi, open(dst, "wb") as fo:
+        reader = make_reader(fi)
+        w = Writer(fo)
+        w.start()
+        ids: dict[int, int] = {}
+        for schema, channel, msg in reader.iter_messages():
+            if channel.id not in ids:
+                sid = w.register_schema(schema.name, schema.encoding, schema.data) if schema else 0
+                ids[channel.id] = w.register_channel(channel.topic, channel.message_encoding, sid)
+            data = bytearray(msg.data)
+            sec, nsec = struct.unpack_from("<iI", data, 4)
+            t = sec * 10**9 + nsec + dt_ns
+            struct.pack_into("<iI", data, 4, t // 10**9, t % 10**9)
+            w.add_message(ids[channel.id], msg.log_time + dt_ns, bytes(data), msg.publish_time)
+        w.finish()
