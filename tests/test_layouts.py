@@ -299,7 +299,7 @@ def test_hostile_xacro_is_one_line(
     x = tmp_path / "r.urdf.xacro"
     x.write_text(content)
     old = xacro_run.TIMEOUT_S
-    xacro_run.TIMEOUT_S = 10.0
+    xacro_run.TIMEOUT_S = 3.0
     try:
         rc = main(
             [
