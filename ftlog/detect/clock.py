@@ -5,9 +5,8 @@ robot controller). If the joints' clock runs ``δ`` ahead, the prediction at wre
 the robot's state at ``t − δ``: ``predicted(t) ≈ p(t) − δ ṗ(t)``, so the collision-free
 residual carries ``δ ṗ(t)``. ``δ`` is the least-squares slope of the residual on the
 prediction's time derivative over moving, collision-free frames (channels weighted by their
-noise); its uncertainty is the spread of the same slope over contiguous blocks of the
-session (the residual's model error is correlated in time, white-noise formulas would
-flatter it).
+noise); its uncertainty is cluster-robust over blocks of ``BLOCK_S`` (the residual's model
+error is correlated in time, white-noise formulas would flatter it).
 """
 
 from __future__ import annotations
@@ -20,7 +19,7 @@ from numpy.typing import NDArray
 F64 = NDArray[np.float64]
 
 MAX_FRAMES = 100_000
-N_BLOCKS = 16
+BLOCK_S = 0.5
 #: corrected when this many standard deviations from zero and at least MIN_S
 SIGNIFICANT_Z = 4.0
 MIN_S = 2e-4
@@ -87,11 +86,14 @@ def estimate_offset(
     if float(np.sum(dp_c**2 * w)) <= 0:
         return None
     delta = _slope(dp_c, r_c, w)
-    parts = [
-        _slope(dp_c[b] - dp_c[b].mean(0), r_c[b] - r_c[b].mean(0), w)
-        for b in np.array_split(np.arange(idx.size), N_BLOCKS)
-    ]
-    sd = float(np.std(parts, ddof=1) / np.sqrt(N_BLOCKS))
+    # cluster-robust (sandwich) variance over blocks of BLOCK_S: the residual's model error
+    # is correlated within a block, independent between blocks; a block without motion adds
+    # nothing (its ṗ is zero)
+    score = np.sum(dp_c * (r_c - delta * dp_c) * w, axis=1)
+    block = ((t_ns[idx] - t_ns[idx[0]]) // int(BLOCK_S * 1e9)).astype(np.int64)
+    sums = np.bincount(block, weights=score)
+    den = float(np.sum(dp_c * dp_c * w))
+    sd = float(np.sqrt(np.sum(sums**2)) / den)
     return delta, sd
 
 

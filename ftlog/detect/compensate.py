@@ -51,7 +51,7 @@ class BiasEstimate:
     mode: str
     notes: list[str] = field(default_factory=list)
     n_rest: int = -1  # ``tracked``: how many of the windows are rest windows (the others: motion)
-    drift_n_per_min: float = float("nan")  # ``tracked``: |ΔF| first to last knot, per minute
+    drift_n_per_min: float = float("nan")  # ``tracked``: |ΔF| first to last knot per minute
 
     def at(self, t_ns: NDArray[np.int64]) -> F64:
         """Bias at times ``t_ns`` (N,): shape (N, 6)."""
@@ -227,7 +227,8 @@ def _tracked(
         vals.append(np.nanmedian(thin(rows, 20_000), axis=0))
     values = np.stack(vals)
     wins = [(int(t_ns[a]), int(t_ns[b - 1]) + 1) for a, b, _ in parts]
-    span_min = max((t_ns[-1] - t_ns[0]) * 1e-9 / 60.0, 1e-9)
+    centres = [(a + b) / 2 for a, b in wins]
+    span_min = max((centres[-1] - centres[0]) * 1e-9 / 60.0, 1e-9)
     drift = (values[-1, :3] - values[0, :3]) / span_min if len(values) > 1 else np.zeros(3)
     notes_out = list(notes)
     if not rest:

@@ -1,0 +1,175 @@
+"""The analysis adapts to the session (#13): a matrix of simulated sessions (Pinocchio
+physics) at other rates, without velocities, with joint noise, an unmodelled tool, a clock
+offset between the streams, light oscillating pushes and drift through continuous motion,
+each analyzed from the CLI: no internal error, every contact one event."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import polars as pl
+import pytest
+
+from ftlog.cli.main import main
+from ftlog.sim.scenarios import run_scenario
+from ftlog.sim.session import SensorNoise
+
+NOISE_FLOOR_F = 0.2 * 3**0.5  # RMS |F| of the simulated sensor's white noise, N
+NOISE_FLOOR_M = 0.01 * 3**0.5  # N·m
+
+
+def _analyze(
+    tmp: Path, name: str, scenario: str, *args: str, **sim: Any
+) -> tuple[int, pl.DataFrame, pl.DataFrame | None, str, str]:
+    session = tmp / f"{name}.mcap"
+    run_scenario(scenario, session, **sim)
+    out = tmp / name
+    rc = main(["analyze", str(session), "--out", str(out), "--no-rrd", "-q", *args])
+    events = pl.read_csv(out / "events.csv")
+    errs = out / "errors.csv"
+    report = (out / "report.md").read_text()
+    return rc, events, pl.read_csv(errs) if errs.exists() else None, report, str(out)
+
+
+def _residual(report: str) -> tuple[float, float]:
+    m = re.search(r"RMS \|F\| ([0-9.]+) N, RMS \|M\| ([0-9.]+) N·m", report)
+    assert m is not None
+    return float(m[1]), float(m[2])
+
+
+def _every_contact_once(events: pl.DataFrame, errors: pl.DataFrame | None) -> None:
+    assert errors is not None
+    assert errors["detected"].all(), errors
+    assert len(events) == len(errors), "a contact split in several events, or a false one"
+
+
+MATRIX = [
+    ("w100_j79_novel", {"wrench_hz": 100.0, "joint_hz": 79.0, "joint_velocities": False}),
+    ("w125", {"wrench_hz": 125.0, "joint_hz": 125.0, "joint_velocities": False}),
+    ("w50_j20", {"wrench_hz": 50.0, "joint_hz": 20.0, "joint_velocities": False}),
+    ("w10k_j1k", {"wrench_hz": 10_000.0, "joint_hz": 1000.0, "duration_s": 7.0}),
+    ("j_faster", {"wrench_hz": 200.0, "joint_hz": 1000.0}),
+    ("jnoise", {"joint_noise_rad": 2e-5}),
+    ("bits16", {"noise": SensorNoise(encoder_bits=16)}),
+]
+
+
+@pytest.mark.parametrize(("name", "sim"), MATRIX, ids=[m[0] for m in MATRIX])
+def test_matrix_every_contact_is_one_event(tmp_path: Path, name: str, sim: dict[str, Any]) -> None:
+    sim = {"seed": 11, "duration_s": 13.0, **sim}
+    rc, events, errors, _, _ = _analyze(tmp_path, name, "moving-6dof", **sim)
+    assert rc in (0, 3)
+    _every_contact_once(events, errors)
+    assert errors is not None
+    if sim.get("wrench_hz", 1000.0) >= 100:
+        assert events["localized"].sum() >= len(events) - 1
+        assert errors["pos_err_m"].median() <= 0.006
+
+
+def test_joint_noise_on_a_still_robot_adds_nothing(tmp_path: Path) -> None:
+    rc, _, _, report, _ = _analyze(
+        tmp_path,
+        "still",
+        "free-6dof",
+        seed=3,
+        duration_s=12.0,
+        joint_noise_rad=2e-5,
+        motion="still",
+    )
+    assert rc == 0
+    f, m = _residual(report)
+    assert m <= 1.5 * NOISE_FLOOR_M and f <= 1.1 * NOISE_FLOOR_F
+
+
+def test_an_unmodelled_tool_is_weighed_from_the_session(tmp_path: Path) -> None:
+    rc, events, errors, report, _ = _analyze(
+        tmp_path,
+        "tool",
+        "wrist-probe",
+        seed=4,
+        duration_s=16.0,
+        tool_mass=0.47,
+        urdf_tool_mass=0.0,
+    )
+    assert rc == 0
+    _every_contact_once(events, errors)
+    m = re.search(
+        r"the tool's mass from the session: ([0-9.]+) ± [0-9.e-]+ kg \(URDF 0 kg\), centre of "
+        r"mass \(([-0-9.e]+), ([-0-9.e]+), ([-0-9.e]+)\) m",
+        report,
+    )
+    assert m is not None, report
+    assert abs(float(m[1]) - 0.47) <= 0.05 * 0.47
+    # the probe's centre of mass: 20 mm past the sensor plus 75 mm along the rod
+    com = [float(m[k]) for k in (2, 3, 4)]
+    assert max(abs(com[0]), abs(com[1]), abs(com[2] - 0.095)) <= 0.005
+    assert "(as `--payload 0.4" in report
+    f, _ = _residual(report)
+    assert f <= 1.2 * NOISE_FLOOR_F
+
+
+def test_a_clock_offset_is_found_and_corrected(tmp_path: Path) -> None:
+    _, ev0, err0, _, _ = _analyze(tmp_path, "plain", "moving-6dof", seed=12, duration_s=13.0)
+    rc, events, errors, report, _ = _analyze(
+        tmp_path, "offset", "moving-6dof", seed=12, duration_s=13.0, clock_offset_s=0.008
+    )
+    assert rc == 0
+    m = re.search(r"clock offset \(joints ahead of the wrench\) ([-0-9.]+) ± ([0-9.]+) ms", report)
+    assert m is not None and abs(float(m[1]) - 8.0) <= 1.0 and "corrected" in report
+    _every_contact_once(events, errors)
+    assert errors is not None and err0 is not None
+    assert errors["pos_err_m"].median() <= err0["pos_err_m"].median() + 0.0005
+    # and no offset, none found
+    assert "not significant, not corrected" in (tmp_path / "plain" / "report.md").read_text()
+    del ev0
+
+
+def test_given_time_offset(tmp_path: Path) -> None:
+    rc, _, errors, report, _ = _analyze(
+        tmp_path,
+        "given",
+        "moving-6dof",
+        "--time-offset",
+        "0.008",
+        seed=12,
+        duration_s=13.0,
+        clock_offset_s=0.008,
+    )
+    assert rc == 0 and "clock offset 8.000 ms given (--time-offset)" in report
+    assert errors is not None and errors["detected"].all()
+
+
+def test_a_light_oscillating_push_at_100_hz_is_one_localized_event(tmp_path: Path) -> None:
+    rc, events, errors, _, _ = _analyze(
+        tmp_path,
+        "light",
+        "light-push",
+        seed=4,
+        duration_s=20.0,
+        wrench_hz=100.0,
+        joint_hz=79.0,
+        joint_velocities=False,
+        noise=SensorNoise(force_sigma_n=0.05, moment_sigma_nm=0.003),
+    )
+    assert rc == 0
+    _every_contact_once(events, errors)
+    assert events["localized"].all()
+
+
+def test_drift_through_continuous_motion(tmp_path: Path) -> None:
+    """A minute of motion after one rest window, the bias drifting 1.8 N/min (six times the
+    issue's 0.3 N/min, so that a short session shows it)."""
+    base = SensorNoise()
+    noise = SensorNoise(drift_per_s=tuple(6 * 0.3 * d for d in base.drift_per_s))
+    rc, events, errors, report, _ = _analyze(
+        tmp_path, "drift", "moving-6dof", seed=13, duration_s=60.0, motion="continuous", noise=noise
+    )
+    assert rc == 0
+    _every_contact_once(events, errors)
+    assert events["localized"].all()
+    f, _ = _residual(report)
+    assert f <= 1.3 * NOISE_FLOOR_F
+    m = re.search(r"drift ([0-9.]+) N/min", report)
+    assert m is not None and abs(float(m[1]) - 1.8) <= 0.2
