@@ -1,1 +1,1 @@
-"""Readers: normalize recordings (MCAP) into one columnar frame table."""
+"""Readers: normalize recordings (MCAP, ROS bags; one file or several) into one frame table."""
