@@ -224,7 +224,9 @@ def _tracked(
     for a, b, _ in parts:
         sel = ok[a:b]
         rows = residual[a:b][sel] if int(sel.sum()) >= MIN_KNOT_FRAMES // 2 else residual[a:b]
-        vals.append(np.nanmedian(thin(rows, 20_000), axis=0))
+        rows = thin(rows, 20_000)
+        fin = np.isfinite(rows).all(axis=1)
+        vals.append(np.median(rows if fin.all() else rows[fin], axis=0))
     values = np.stack(vals)
     wins = [(int(t_ns[a]), int(t_ns[b - 1]) + 1) for a, b, _ in parts]
     centres = [(a + b) / 2 for a, b in wins]

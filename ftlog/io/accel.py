@@ -78,7 +78,7 @@ def odd_window(window_s: float, period_s: float, order: int) -> int:
 
 
 def _spectrum(
-    x: F64, dt: float, seg_s: float = 4.0, max_segments: int = 256
+    x: F64, dt: float, seg_s: float = 4.0, max_segments: int = 96
 ) -> tuple[F64, F64, int] | None:
     """Welch estimate of the two-sided position spectrum ``S_q`` (rad²/Hz) at the positive
     frequencies ``f`` of a segment length ``L``: (f, S_q, L); None when too short.
@@ -228,31 +228,29 @@ def ici_derivatives(
     windows are not centred, the session's best window ``base`` (one of ``windows``) gives
     the estimate on its own.
     """
-    from ftlog.io.savgol import savgol_filter
+    from ftlog.io.savgol import savgol_many
 
-    def est(w: int, deriv: int) -> F64:
-        return savgol_filter(x, w, order, deriv=deriv, delta=dt)
-
-    a_best = est(windows[0], 2)
-    v_best = est(windows[0], 1) if velocity else None
+    accs = savgol_many(x, windows, order, 2, dt)  # one FFT per block for every window
+    vels = savgol_many(x, windows, order, 1, dt) if velocity else None
+    a_best = accs[0]
+    v_best = vels[0] if vels is not None else None
     s = sigma * float(np.linalg.norm(savgol_coeffs(windows[0], order, 2, dt)))
     lo, hi = a_best - ICI_GAMMA * s, a_best + ICI_GAMMA * s
     alive = np.ones(len(x), bool)
-    edge_a, edge_v = (a_best, v_best) if base == windows[0] else (None, None)
-    for w in windows[1:]:
-        a = est(w, 2)
-        v = est(w, 1) if v_best is not None else None
-        if w == base:
-            edge_a, edge_v = a, v
-        s = sigma * float(np.linalg.norm(savgol_coeffs(w, order, 2, dt)))
+    k_base = windows.index(base) if base in windows else 0
+    for k in range(1, len(windows)):
+        a = accs[k]
+        s = sigma * float(np.linalg.norm(savgol_coeffs(windows[k], order, 2, dt)))
         np.maximum(lo, a - ICI_GAMMA * s, out=lo)
         np.minimum(hi, a + ICI_GAMMA * s, out=hi)
         alive &= lo <= hi
         a_best = np.where(alive, a, a_best)
-        if v_best is not None and v is not None:
-            v_best = np.where(alive, v, v_best)
+        if v_best is not None and vels is not None:
+            v_best = np.where(alive, vels[k], v_best)
+    edge_a = accs[k_base]
+    edge_v = vels[k_base] if vels is not None else None
     h = min(windows[-1] // 2, len(x) // 2)
-    if edge_a is not None and h:
+    if h:
         a_best[:h], a_best[-h:] = edge_a[:h], edge_a[-h:]
         if v_best is not None and edge_v is not None:
             v_best[:h], v_best[-h:] = edge_v[:h], edge_v[-h:]

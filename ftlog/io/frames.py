@@ -263,8 +263,8 @@ def _choose(
     message values, give the encoder's quantum; the grid's interpolation weights, how the
     noise was shaped), or the fixed window (``--accel-window``)."""
     qu = seg.qu
-    steps = [quantum(raw[: 1 << 20, c]) for c in range(qu.shape[1])]
-    grid = np.round(seg.tu[: 1 << 18]).astype(np.int64)
+    steps = [quantum(raw[: 1 << 16, c]) for c in range(qu.shape[1])]
+    grid = np.round(seg.tu[: 1 << 15]).astype(np.int64)
     _, u = _weights(seg.ts, grid)
     beta = float(np.mean(u * (1.0 - u))) if len(u) else 0.0
     if window_s is None:
@@ -279,11 +279,11 @@ def _run_lengths_at_least(mask: NDArray[np.bool_], n_min: int) -> NDArray[np.boo
     """``mask`` (n,) kept only in runs of at least ``n_min`` True samples."""
     edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    out = np.zeros(len(mask) + 1, np.int32)
     keep = ends - starts >= n_min
-    np.add.at(out, starts[keep], 1)
-    np.add.at(out, ends[keep], -1)
-    res: NDArray[np.bool_] = np.cumsum(out[:-1]) > 0
+    marks = np.zeros(len(mask) + 1, np.int8)  # runs are disjoint: no index is marked twice
+    marks[starts[keep]] = 1
+    marks[ends[keep]] = -1
+    res: NDArray[np.bool_] = np.cumsum(marks[:-1], dtype=np.int8) > 0
     return res
 
 
@@ -291,54 +291,50 @@ def _filter_segment(
     qu: NDArray[np.float64], p_s: float, filters: list[JointFilter], want_velocity: bool
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.bool_]]:
     """Accelerations (and velocities) of one gap-free segment ``qu`` (n, J) on its uniform
-    grid, each column with its own filter; zero where the joint is still (acceleration and
-    velocity within three standard deviations of the filter's noise over a whole window).
+    grid, each column with its own filter (columns on threads: the FFTs let go of the
+    interpreter); zero where the joint is still (acceleration and velocity within three
+    standard deviations of the filter's noise over a whole window).
     Returns (ddq, dq or None, still (n,): every joint still)."""
     n_u = qu.shape[0]
     acc = np.zeros_like(qu)
     vel = np.zeros_like(qu) if want_velocity else None
-    still_all = np.ones(n_u, bool)
-    by_filter: dict[tuple[int, int], list[int]] = {}
-    for c, jf in enumerate(filters):
+    quiet_all = np.zeros(qu.shape, bool)
+
+    def column(c: int) -> None:
+        jf = filters[c]
         w = min(jf.window, n_u - (1 - n_u % 2))
         order = jf.order
         while order > 3 and w < min_window(order):
             order -= 2
-        by_filter.setdefault((order, w), []).append(c)
-    for (order, w), cols in by_filter.items():
-        sub = qu[:, cols]
+        x = np.ascontiguousarray(qu[:, c])
         if w < min_window(order):  # too short to filter: no acceleration, plain differences
-            still_all[:] = False
             if vel is not None:
-                vel[:, cols] = np.gradient(sub, p_s, axis=0) if n_u > 1 else 0.0
-            continue
+                vel[:, c] = np.gradient(x, p_s) if n_u > 1 else 0.0
+            return
+        if jf.adaptive:
+            ws = [k for k in ladder(jf, n_u) if k >= min_window(order)] or [w]
+            a, v = ici_derivatives(
+                x, p_s, order, ws, jf.noise, vel is not None, w if w in ws else ws[0]
+            )
+        else:
+            a = savgol_filter(x, w, order, deriv=2, delta=p_s)
+            v = savgol_filter(x, w, order, deriv=1, delta=p_s) if vel is not None else None
+        # a joint whose acceleration is nothing but noise for a whole window: no inertial
+        # term from it there (a quantum of 1e-9 is the floor when no noise was measured)
+        sig = max(jf.noise, 1e-9)
         g2 = float(np.linalg.norm(savgol_coeffs(w, order, 2, p_s)))
-        g1 = float(np.linalg.norm(savgol_coeffs(w, order, 1, p_s)))
-        for k, c in enumerate(cols):
-            jf = filters[c]
-            if jf.adaptive:
-                ws = [x for x in ladder(jf, n_u) if x >= min_window(order)] or [w]
-                a, v = ici_derivatives(
-                    sub[:, k], p_s, order, ws, jf.noise, vel is not None, w if w in ws else ws[0]
-                )
-            else:
-                a = savgol_filter(sub[:, k], w, order, deriv=2, delta=p_s)
-                v = (
-                    savgol_filter(sub[:, k], w, order, deriv=1, delta=p_s)
-                    if vel is not None
-                    else None
-                )
-            # a joint whose acceleration is nothing but noise for a whole window: no inertial
-            # term from it there (a quantum of 1e-9 is the floor when no noise was measured)
-            sig = max(jf.noise, 1e-9)
-            quiet = _run_lengths_at_least(np.abs(a) <= 3 * g2 * sig, w)
-            a[quiet] = 0.0
-            acc[:, c] = a
-            if vel is not None and v is not None:
-                v[quiet & (np.abs(v) <= 3 * g1 * sig)] = 0.0
-                vel[:, c] = v
-            still_all &= quiet
-    return acc, vel, still_all
+        quiet = _run_lengths_at_least(np.abs(a) <= 3 * g2 * sig, w)
+        a[quiet] = 0.0
+        acc[:, c] = a
+        if vel is not None and v is not None:
+            g1 = float(np.linalg.norm(savgol_coeffs(w, order, 1, p_s)))
+            v[quiet & (np.abs(v) <= 3 * g1 * sig)] = 0.0
+            vel[:, c] = v
+        quiet_all[:, c] = quiet
+
+    run_blocks(column, range(qu.shape[1]))
+    still: NDArray[np.bool_] = np.asarray(quiet_all.all(axis=1))
+    return acc, vel, still
 
 
 def build_frames(

@@ -10,6 +10,7 @@ window at their own position.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,13 +32,11 @@ def _correlate_fft(x: F64, c: F64, out: F64) -> None:
     spec = np.fft.rfft(c[::-1], size)
     spec = spec.reshape((-1,) + (1,) * (x.ndim - 1))
 
-    def block(s: int) -> None:
+    for s in range(0, m, step):  # a plain loop: threads only contend for numpy's FFT here
         e = min(m, s + step)
         seg = x[s : e + w - 1]
         y = np.fft.irfft(np.fft.rfft(seg, size, axis=0) * spec, size, axis=0)
         out[s:e] = y[w - 1 : w - 1 + (e - s)]
-
-    run_blocks(block, range(0, m, step))
 
 
 def _eval_rows(window: int, order: int, deriv: int, delta: float, at: F64) -> F64:
@@ -54,10 +53,12 @@ def _eval_rows(window: int, order: int, deriv: int, delta: float, at: F64) -> F6
     return out / (scale * delta) ** deriv
 
 
+@lru_cache(maxsize=1024)
 def savgol_coeffs(window: int, order: int, deriv: int = 0, delta: float = 1.0) -> F64:
     """The centred filter's weights (window,), in sample order (not reversed for
-    convolution)."""
+    convolution); read-only (the same taps are asked for again and again)."""
     out: F64 = _eval_rows(window, order, deriv, delta, np.zeros(1))[0]
+    out.setflags(write=False)
     return out
 
 
@@ -94,3 +95,51 @@ def savgol_filter(x: F64, window: int, order: int, deriv: int = 0, delta: float 
     tail = _eval_rows(window, order, deriv, delta, np.arange(1, half + 1, dtype=np.float64))
     out[n - half :] = np.tensordot(tail, x[n - window :], axes=(1, 0))
     return out
+
+
+def savgol_many(
+    x: F64, windows: list[int], order: int, deriv: int = 0, delta: float = 1.0
+) -> list[F64]:
+    """:func:`savgol_filter` of a signal ``x`` (n,) with several odd ``windows`` (each
+    ``<= n``) at once: the centred outputs by overlap-save with each block's FFT shared by
+    every window, the edges as :func:`savgol_filter` computes them. Returns one (n,) array
+    per window, equal to ``savgol_filter(x, w, order, deriv, delta)``."""
+    x = np.asarray(x, dtype=np.float64)
+    n = len(x)
+    if not windows:
+        return []
+    big = max(windows)
+    if any(w % 2 != 1 or order >= w for w in windows) or n < big:
+        raise ValueError(f"savgol: windows {windows}, order {order}, {n} samples")
+    H = big // 2
+    size = 1 << max(12, int(np.ceil(np.log2(8 * big))))
+    step = size - 2 * H
+    taps = [savgol_coeffs(w, order, deriv, delta) for w in windows]
+    specs = []
+    for c in taps:
+        h = len(c) // 2
+        g = np.zeros(size)
+        g[: h + 1] = c[h::-1]  # g[t] = c[h - t], t = 0…h
+        if h:
+            g[-h:] = c[2 * h : h : -1]  # g[size - u] = g[-u] = c[h + u], u = h…1
+        specs.append(np.fft.rfft(g))
+    outs = [np.empty(n) for _ in windows]
+    for s in range(0, max(n - 2 * H, 0), step):
+        e = min(n - 2 * H, s + step)  # centres s + H … e + H
+        spec = np.fft.rfft(x[s : e + 2 * H], size)
+        for out, g_spec in zip(outs, specs, strict=True):
+            y = np.fft.irfft(spec * g_spec, size)
+            out[s + H : e + H] = y[H : H + e - s]
+    for w, c, out in zip(windows, taps, outs, strict=True):
+        h = w // 2
+        if h < H:  # centred outputs the shared blocks do not reach, directly
+            from numpy.lib.stride_tricks import sliding_window_view
+
+            for a, b in ((h, H), (n - H, n - h)):
+                if b > a:
+                    out[a:b] = sliding_window_view(x[a - h : b + h], w) @ c
+        edge = _eval_rows(w, order, deriv, delta, np.arange(-h, 0, dtype=np.float64))
+        out[:h] = edge @ x[:w]
+        tail = _eval_rows(w, order, deriv, delta, np.arange(1, h + 1, dtype=np.float64))
+        out[n - h :] = tail @ x[n - w :]
+    return outs
