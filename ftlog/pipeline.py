@@ -244,6 +244,14 @@ class _Compensated:
     margin: int
 
 
+def _same_tare(a: BiasEstimate, b: BiasEstimate, noise_n: float) -> bool:
+    """Two tares at the same knots whose forces differ by less than 1 % of the noise: the
+    detection on either is the same (a second detection pass would change nothing)."""
+    if a.windows_ns != b.windows_ns or a.values.shape != b.values.shape:
+        return False
+    return float(np.abs(a.values[:, :3] - b.values[:, :3]).max()) < 0.01 * noise_n
+
+
 def _compensate(
     frames: Frames, pred: F64, opts: AnalyzeOptions, ident: Identification | None
 ) -> _Compensated:
@@ -280,10 +288,12 @@ def _compensate(
     if touched and bias.mode not in ("identified", "given"):
         # second pass: tare only where the robot is *free* of the detected contacts
         bias.subtract_from(ext, t, out=ext, sign=-1.0)  # back to the residual
+        first = bias
         bias = estimate_bias(t, ext, wins, opts.bias_mode, v, free)
         bias.subtract_from(ext, t, out=ext)
         ok = v & np.isfinite(ext).all(1)
-        events, thr, mag = detect(t, ext[:, :3], ok, opts.detection)
+        if not _same_tare(first, bias, thr.noise_n):
+            events, thr, mag = detect(t, ext[:, :3], ok, opts.detection)
     return _Compensated(
         ext, bias, events, thr, mag, ok, ok & ~near_events(events, n, margin), margin
     )

@@ -224,7 +224,7 @@ def _tracked(
     for a, b, _ in parts:
         sel = ok[a:b]
         rows = residual[a:b][sel] if int(sel.sum()) >= MIN_KNOT_FRAMES // 2 else residual[a:b]
-        rows = thin(rows, 20_000)
+        rows = thin(rows, 4_000)  # a median of 4000 frames: σ/50 of the noise
         fin = np.isfinite(rows).all(axis=1)
         vals.append(np.median(rows if fin.all() else rows[fin], axis=0))
     values = np.stack(vals)

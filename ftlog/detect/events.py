@@ -98,9 +98,10 @@ def robust_sigma(x: F64, max_samples: int = 100_000) -> F64:
 
 def noise_level(force: F64, ok: NDArray[np.bool_]) -> float:
     """RMS norm of the noise of ``force`` (N, 3) from each axis' MAD over ``ok`` frames."""
-    f = force[ok]
-    if len(f) == 0:
+    idx = np.flatnonzero(ok)
+    if len(idx) == 0:
         return 0.0
+    f = force[thin(idx, 100_000)]  # no full copy: the median needs no more rows
     return float(np.sqrt(np.sum(robust_sigma(f) ** 2)))
 
 
@@ -123,7 +124,7 @@ def detect(
     """
     period = median_period_s(t_ns)
     n_s = max(1, round(settings.smooth_s / period))
-    f = np.where(ok[:, None], force, 0.0)
+    f = force if bool(ok.all()) else np.where(ok[:, None], force, 0.0)
     fs = moving_average(f, n_s)
     mag = np.where(ok, np.linalg.norm(fs, axis=1), 0.0)
     noise = noise_level(fs, ok)

@@ -232,8 +232,8 @@ def ici_derivatives(
 
     accs = savgol_many(x, windows, order, 2, dt)  # one FFT per block for every window
     vels = savgol_many(x, windows, order, 1, dt) if velocity else None
-    a_best = accs[0]
-    v_best = vels[0] if vels is not None else None
+    a_best = accs[0].copy()
+    v_best = vels[0].copy() if vels is not None else None
     s = sigma * float(np.linalg.norm(savgol_coeffs(windows[0], order, 2, dt)))
     lo, hi = a_best - ICI_GAMMA * s, a_best + ICI_GAMMA * s
     alive = np.ones(len(x), bool)
@@ -244,9 +244,9 @@ def ici_derivatives(
         np.maximum(lo, a - ICI_GAMMA * s, out=lo)
         np.minimum(hi, a + ICI_GAMMA * s, out=hi)
         alive &= lo <= hi
-        a_best = np.where(alive, a, a_best)
+        np.copyto(a_best, a, where=alive)
         if v_best is not None and vels is not None:
-            v_best = np.where(alive, vels[k], v_best)
+            np.copyto(v_best, vels[k], where=alive)
     edge_a = accs[k_base]
     edge_v = vels[k_base] if vels is not None else None
     h = min(windows[-1] // 2, len(x) // 2)
