@@ -340,15 +340,20 @@ def analyze(
     if opts.time_offset_s is not None:  # the user's: the joints' clock runs this far ahead
         rec.joints.t_ns = rec.joints.t_ns - round(opts.time_offset_s * 1e9)
     frame_warnings: list[str] = []  # the frame table's: replaced when the clock is corrected
-    frames = build_frames(
-        rec.wrench,
-        rec.joints,
-        model.joint_names,
-        opts.gap_periods,
-        opts.accel_window_s,
-        frame_warnings,
-        fixed=opts.fixed_joints,
-    )
+
+    def frame_table() -> Frames:
+        frame_warnings.clear()
+        return build_frames(
+            rec.wrench,
+            rec.joints,
+            model.joint_names,
+            opts.gap_periods,
+            opts.accel_window_s,
+            frame_warnings,
+            fixed=opts.fixed_joints,
+        )
+
+    frames = frame_table()
     timings["read"] = time.perf_counter() - t0
     ident = None
     if opts.identify:
@@ -410,16 +415,7 @@ def analyze(
             clock = ClockOffset(total, sd, True, "estimated")
             say(f"correcting a clock offset of {total * 1e3:.2f} ms")
             rec.joints.t_ns = rec.joints.t_ns - round(delta * 1e9)
-            frame_warnings = []
-            frames = build_frames(
-                rec.wrench,
-                rec.joints,
-                model.joint_names,
-                opts.gap_periods,
-                opts.accel_window_s,
-                frame_warnings,
-                fixed=opts.fixed_joints,
-            )
+            frames = frame_table()
             pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)
             comp = _compensate(frames, pred, opts, ident)
             if abs(delta) < 0.05 * abs(total):

@@ -337,7 +337,7 @@ def test_tf_tree_with_a_cycle_is_one_line(
     assert found is not None and found[0] == "ft_sensor" and found[2] == 2
     # from the CLI: the tf-frame session with its TF tree cut off
     cut = tmp_path / "cut.mcap"
-    _copy_without(_path(sessions, "tf-frame"), cut, "/tf_static")
+    _rewrite(_path(sessions, "tf-frame"), cut, drop="/tf_static")
     rc = main(["analyze", str(cut), "--out", str(tmp_path / "o"), "-q"])
     assert rc == 1
     assert (
@@ -350,50 +350,9 @@ def test_tf_tree_with_a_cycle_is_one_line(
     )
 
 
-def _copy_without(src: Path, dst: Path, topic: str) -> None:
-    """``src`` rewritten by mcap's own writer without ``topic``."""
-    from mcap.reader import make_reader
-    from mcap.writer import Writer
-
-    with open(src, "rb") as fi, open(dst, "wb") as fo:
-        reader = make_reader(fi)
-        w = Writer(fo)
-        w.start()
-        schemas: dict[int, int] = {}
-        channels: dict[int, int] = {}
-        for schema, channel, msg in reader.iter_messages():
-            if channel.topic == topic:
-                continue
-            if schema is not None and schema.id not in schemas:
-                schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
-            if channel.id not in channels:
-                channels[channel.id] = w.register_channel(
-                    channel.topic,
-                    channel.message_encoding,
-                    schemas.get(schema.id, 0) if schema is not None else 0,
-                )
-            w.add_message(channels[channel.id], msg.log_time, msg.data, msg.publish_time)
-        w.finish()
-
-
-def test_files_that_do_not_overlap_in_time_are_one_line(
-    sessions: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    folder = sessions / "split-files"
-    late = tmp_path / "late_joints.mcap"
-    _shift(folder / "joints.mcap", late, 3600 * 10**9)
-    rc = main(["analyze", str(folder / "wrench.mcap"), str(late), "--out", str(tmp_path), "-q"])
-    assert rc == 1
-    err = capsys.readouterr().err.strip()
-    assert re.fullmatch(
-        r"ftlog: error: no wrench sample falls inside the joint states' time range \(wrench "
-        r"\d+…\d+ ns, joints \d+…\d+ ns\): do the recordings overlap in time\?",
-        err,
-    ), err
-
-
-def _shift(src: Path, dst: Path, dt_ns: int) -> None:
-    """``src`` with every log time and header stamp moved by ``dt_ns`` (JointState CDR)."""
+def _rewrite(src: Path, dst: Path, drop: str = "", shift_ns: int = 0) -> None:
+    """``src`` rewritten by mcap's own writer: without topic ``drop``, every log time and
+    header stamp moved by ``shift_ns`` (a header right after the CDR encapsulation)."""
     from mcap.reader import make_reader
     from mcap.writer import Writer
 
@@ -403,12 +362,31 @@ def _shift(src: Path, dst: Path, dt_ns: int) -> None:
         w.start()
         ids: dict[int, int] = {}
         for schema, channel, msg in reader.iter_messages():
+            if channel.topic == drop:
+                continue
             if channel.id not in ids:
                 sid = w.register_schema(schema.name, schema.encoding, schema.data) if schema else 0
                 ids[channel.id] = w.register_channel(channel.topic, channel.message_encoding, sid)
             data = bytearray(msg.data)
-            sec, nsec = struct.unpack_from("<iI", data, 4)
-            t = sec * 10**9 + nsec + dt_ns
-            struct.pack_into("<iI", data, 4, t // 10**9, t % 10**9)
-            w.add_message(ids[channel.id], msg.log_time + dt_ns, bytes(data), msg.publish_time)
+            if shift_ns:
+                sec, nsec = struct.unpack_from("<iI", data, 4)
+                t = sec * 10**9 + nsec + shift_ns
+                struct.pack_into("<iI", data, 4, t // 10**9, t % 10**9)
+            w.add_message(ids[channel.id], msg.log_time + shift_ns, bytes(data), msg.publish_time)
         w.finish()
+
+
+def test_files_that_do_not_overlap_in_time_are_one_line(
+    sessions: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    folder = sessions / "split-files"
+    late = tmp_path / "late_joints.mcap"
+    _rewrite(folder / "joints.mcap", late, shift_ns=3600 * 10**9)
+    rc = main(["analyze", str(folder / "wrench.mcap"), str(late), "--out", str(tmp_path), "-q"])
+    assert rc == 1
+    err = capsys.readouterr().err.strip()
+    assert re.fullmatch(
+        r"ftlog: error: no wrench sample falls inside the joint states' time range \(wrench "
+        r"\d+…\d+ ns, joints \d+…\d+ ns\): do the recordings overlap in time\?",
+        err,
+    ), err
