@@ -36,7 +36,7 @@ from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.errors import AnalysisError
 from ftlog.io.frames import Frames, build_frames
 from ftlog.io.recording import Recording
-from ftlog.io.session import read_session, session_files
+from ftlog.io.session import read_session
 from ftlog.options import AnalyzeOptions
 from ftlog.robot import load_model, wrench_chooser
 
@@ -313,9 +313,7 @@ def identify_sessions(
     frames = []
     for path in paths:
         say(f"reading {path}")
-        rec = read_session(
-            session_files(path), opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts)
-        )
+        rec = read_session(path, opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts))
         m, _ = load_model(rec, opts)
         warnings.extend(f"{path.name}: {w}" for w in rec.warnings)
         if model is None:

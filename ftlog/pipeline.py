@@ -6,7 +6,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -44,7 +43,7 @@ from ftlog.dynamics.rnea import accel_sensitivity, link_poses, sensor_wrench
 from ftlog.errors import AnalysisError
 from ftlog.io.frames import WRENCH_COLS, Frames, build_frames
 from ftlog.io.recording import Recording
-from ftlog.io.session import Paths, read_session, session_files, session_paths
+from ftlog.io.session import Paths, read_session, session_paths
 from ftlog.metrics.score import Score, load_truth, score
 from ftlog.options import METHODS, AnalyzeOptions
 from ftlog.robot import load_model, wrench_chooser
@@ -327,8 +326,6 @@ def analyze(
     t0 = time.perf_counter()
 
     say(f"reading {path}")
-    if isinstance(path, str | Path):
-        path = session_files(Path(path))  # a folder of one session's files reads as one
     rec = read_session(path, opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts))
     model, urdf_source = load_model(rec, opts)
     warnings = list(rec.warnings)

@@ -390,3 +390,21 @@ def test_files_that_do_not_overlap_in_time_are_one_line(
         r"\d+…\d+ ns, joints \d+…\d+ ns\): do the recordings overlap in time\?",
         err,
     ), err
+
+
+def test_info_convert_identify_take_one_session_in_several_files(
+    sessions: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+
+    folder = sessions / "split-files"
+    assert main(["info", str(folder / "wrench.mcap"), str(folder / "joints.mcap"), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    counts = {t["topic"]: t["count"] for t in info["topics"]}
+    assert counts["/joint_states"] == round(DURATION * 500)
+    assert counts["/ft_sensor/wrench"] == round(DURATION * 1000)
+    assert main(["convert", str(folder), "--out", str(tmp_path / "f.parquet"), "-q"]) == 0
+    table = pl.read_parquet(tmp_path / "f.parquet")
+    assert len(table) == counts["/ft_sensor/wrench"] and table["valid"].mean() > 0.99
+    rc = main(["identify", str(folder), "--out", str(tmp_path / "r.urdf"), "-q"])
+    assert rc in (0, 3) and (tmp_path / "r.urdf").exists()

@@ -437,16 +437,20 @@ WrenchChooser = Callable[[list[tuple[str, str]], str | None], str | None]
 
 
 def session_paths(path: Paths) -> list[Path]:
-    """One path or several, as a list (a session may be recorded into several files)."""
+    """One path or several, as a list of recordings (a session may be recorded into several
+    files; one path that is a folder of them stands for them, see :func:`session_files`)."""
     if isinstance(path, str | Path):
-        return [Path(path)]
+        found = session_files(Path(path))
+        return found if isinstance(found, list) else [found]
     out = [Path(p) for p in path]
+    if len(out) == 1:
+        return session_paths(out[0])
     if not out:
         raise ReaderError("no recording given")
     return out
 
 
-def session_files(path: Path) -> Paths:
+def session_files(path: Path) -> Path | list[Path]:
     """A session given as one path: a recording, or a folder holding the several files of
     one session (a folder that is not a ROS 2 bag: split ROS 1 bags, or joints and wrench
     recorded apart), whose recordings are read together."""
