@@ -201,11 +201,14 @@ def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str
         base["sha256"] = content_hash(Path(session))
         opts = dict(options)
         rrd = bool(opts.pop("rrd", True))
+        figs = bool(opts.pop("figures", False))
         det = DetectionSettings(**opts.pop("detection", {}))
         if opts.get("urdf"):
             opts["urdf"] = Path(opts["urdf"])
         opts["package_paths"] = [Path(p) for p in opts.get("package_paths", [])]
-        a = analyze_to(session, Path(out_dir), AnalyzeOptions(detection=det, **opts), rrd=rrd)
+        a = analyze_to(
+            session, Path(out_dir), AnalyzeOptions(detection=det, **opts), rrd=rrd, figures=figs
+        )
     except FtlogError as exc:
         return {**base, "status": "error", "error": str(exc), "seconds": time.perf_counter() - t0}
     except Exception as exc:  # a bug: still a row of the report, not a dead batch

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -258,6 +259,11 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
         "estimated from the free motion and corrected when significant",
     )
     p.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
+    p.add_argument(
+        "--figures",
+        action="store_true",
+        help="draw the report's figures (PNG beside report.md; pip install 'ftlog[plot]')",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -545,10 +551,59 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class _Bar:
+    """Progress on a terminal: one tqdm bar, fed from the progress lines (``read X of Y
+    MiB``, ``[k/N] session: …``); other lines become its description."""
+
+    _READ = re.compile(r"read (\d+) of (\d+) MiB")
+    _BATCH = re.compile(r"\[(\d+)/(\d+)\] (.*)")
+
+    def __init__(self) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=0, file=sys.stderr, leave=False, dynamic_ncols=True)
+
+    def __call__(self, msg: str) -> None:
+        m = self._READ.match(msg) or self._BATCH.match(msg)
+        if m:
+            done, total = int(m[1]), int(m[2])
+            self.bar.unit = "MiB" if m.re is self._READ else " sessions"
+            self.bar.total = total
+            self.bar.n = done
+            if m.re is self._BATCH:
+                self.bar.set_description(m[3][:40], refresh=False)
+            self.bar.refresh()
+        else:  # a new stage: what was counted is done
+            if self.bar.total:
+                self.bar.n = self.bar.total
+            self.bar.set_description(msg[:60])
+
+    def close(self) -> None:
+        self.bar.close()
+
+
 def _progress(quiet: bool):  # type: ignore[no-untyped-def]
+    """None with ``-q``; a progress bar when stderr is a terminal; plain lines otherwise."""
     if quiet:
         return None
+    if sys.stderr.isatty() and not os.environ.get("CI"):
+        try:
+            bar = _Bar()
+        except ImportError:
+            pass
+        else:
+            _BARS.append(bar)
+            return bar
     return lambda msg: print(f"ftlog: {msg}", file=sys.stderr, flush=True)
+
+
+_BARS: list[_Bar] = []
+
+
+def _close_bars() -> None:
+    """End the progress bars (before the summary and warnings are printed)."""
+    while _BARS:
+        _BARS.pop().close()
 
 
 def _options(args: argparse.Namespace) -> dict[str, Any]:
@@ -591,7 +646,10 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     session = args.session[0] if len(args.session) == 1 else args.session
     first = args.session[0]
     out = args.out or Path("reports") / (first.stem if first.is_file() else first.name)
-    result = analyze_to(session, out, opts, _progress(args.quiet), rrd=not args.no_rrd)
+    result = analyze_to(
+        session, out, opts, _progress(args.quiet), rrd=not args.no_rrd, figures=args.figures
+    )
+    _close_bars()
     for w in result.warnings:
         print(f"ftlog: warning: {w}", file=sys.stderr)
     if result.recording.mesh_note and args.package_path:
@@ -633,6 +691,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         max_frames=args.max_frames, prior_mass=args.prior_mass, prior_com_m=args.prior_com
     )
     ident, warnings = identify_sessions(args.sessions, opts, settings, _progress(args.quiet))
+    _close_bars()
     paths, notes = write_identification(ident, args.out)
     for w in [*warnings, *ident.warnings, *notes]:
         print(f"ftlog: warning: {w}", file=sys.stderr)
@@ -653,9 +712,11 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
     opts = _options(args)
     opts["rrd"] = not args.no_rrd
+    opts["figures"] = args.figures
     res = run_batch(
         args.sessions, args.out, opts, args.jobs, args.scheduler, progress=_progress(args.quiet)
     )
+    _close_bars()
     for s in res.failed:
         print(f"ftlog: warning: {s['session']}: {s['error']}", file=sys.stderr)
     ok = len(res.summaries) - len(res.failed)
@@ -793,6 +854,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
         args.joints_topic,
         _progress(args.quiet),
     )
+    _close_bars()
     for w in warnings:
         print(f"ftlog: warning: {w}", file=sys.stderr)
     print(f"ftlog: wrote {args.out}", file=sys.stderr)
@@ -830,7 +892,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     _tune_heap(args)
     try:
-        return COMMANDS[args.command](args)
+        try:
+            return COMMANDS[args.command](args)
+        finally:
+            _close_bars()  # also before an error line
     except FtlogError as exc:
         print(f"ftlog: error: {exc}", file=sys.stderr)
         return EXIT_ERROR

@@ -17,8 +17,22 @@ def _vec(v: np.ndarray, fmt: str = "{:.4g}") -> str:
     return "(" + ", ".join(fmt.format(float(x)) for x in v) + ")"
 
 
-def render(a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None) -> str:
-    """The report's Markdown text."""
+CAPTIONS = {
+    "force.png": "|F_ext| over the session, the on/off levels and the events",
+    "events.png": "the force profile of each event",
+    "points.png": "each contact point and its lines of action in the link's frame",
+    "residual.png": "the collision-free residual against the noise model",
+    "errors.png": "position error against distance and force",
+}
+
+
+def render(
+    a: Analysis,
+    events: pl.DataFrame,
+    errors: pl.DataFrame | None,
+    pictures: list[str] | None = None,
+) -> str:
+    """The report's Markdown text (``pictures``: the figures written beside it)."""
     rec, fr, m = a.recording, a.frames, a.model
     dur = (rec.end_ns - rec.start_ns) * 1e-9
     out = [
@@ -202,6 +216,10 @@ def render(a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None) -> st
             f"- bias at mid-session {_vec(sf.bias_mid)}, drift {_vec(sf.drift)} per s",
             "",
         ]
+    if pictures:
+        out += ["## Figures", ""]
+        for name in pictures:
+            out += [f"![{CAPTIONS.get(name, name)}]({name})", ""]
     if a.warnings:
         out += ["## Warnings", ""] + [f"- {w}" for w in a.warnings] + [""]
     timing = ", ".join(f"{k} {v:.3f} s" for k, v in a.timings_s.items())
@@ -210,7 +228,11 @@ def render(a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None) -> st
 
 
 def write_report(
-    a: Analysis, events: pl.DataFrame, errors: pl.DataFrame | None, path: Path
+    a: Analysis,
+    events: pl.DataFrame,
+    errors: pl.DataFrame | None,
+    path: Path,
+    pictures: list[str] | None = None,
 ) -> None:
     """Write ``report.md`` atomically."""
-    write_text(path, render(a, events, errors))
+    write_text(path, render(a, events, errors, pictures))

@@ -15,6 +15,7 @@ from ftlog.export.tables import (
     write_columns_parquet,
     write_csv,
 )
+from ftlog.io.session import Paths
 from ftlog.options import AnalyzeOptions
 from ftlog.parallel import threads
 from ftlog.pipeline import Analysis, Progress, analyze
@@ -30,14 +31,14 @@ def _table_first(a: Analysis) -> bool:
     return a.frames.t_ns.size >= SEQUENTIAL_FROM_FRAMES
 
 
-def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
+def write_outputs(a: Analysis, out: Path, rrd: bool = True, figures: bool = False) -> list[Path]:
     """``events.csv``, ``errors.csv`` (with ground truth), ``frames.parquet``, ``report.md``,
-    ``robot_identified.{urdf,params.csv,md}`` (with ``--identify``) and ``session.rrd`` in
-    ``out``; returns the paths written."""
+    ``robot_identified.{urdf,params.csv,md}`` (with ``--identify``), ``session.rrd`` and,
+    with ``figures``, the report's PNG figures in ``out``; returns the paths written."""
     out.mkdir(parents=True, exist_ok=True)
     if threads() < 2:
         write_columns_parquet(frame_table(a), out / "frames.parquet")
-        written = _write_rest(a, out, rrd)
+        written = _write_rest(a, out, rrd, figures)
     else:
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftlog-parquet") as pool:
             # the frame table is encoded and compressed on another thread (pyarrow lets go
@@ -45,25 +46,26 @@ def write_outputs(a: Analysis, out: Path, rrd: bool = True) -> list[Path]:
             table = pool.submit(write_columns_parquet, frame_table(a), out / "frames.parquet")
             if _table_first(a):
                 table.result()
-            written = _write_rest(a, out, rrd)
+            written = _write_rest(a, out, rrd, figures)
             table.result()
     written.insert(1, out / "frames.parquet")
     return written
 
 
 def analyze_to(
-    path: str | Path,
+    path: Paths,
     out: Path,
     opts: AnalyzeOptions | None = None,
     progress: Progress | None = None,
     rrd: bool = True,
+    figures: bool = False,
 ) -> Analysis:
     """``ftlog analyze``: :func:`ftlog.pipeline.analyze` and :func:`write_outputs`, with the
     frame table written on another thread from the moment it is final (localization and the
     other outputs go on meanwhile). The same files as ``write_outputs(analyze(path), out)``."""
     if threads() < 2:
         a = analyze(path, opts, progress)
-        write_outputs(a, out, rrd)
+        write_outputs(a, out, rrd, figures)
         return a
     out.mkdir(parents=True, exist_ok=True)
     table = out / "frames.parquet"
@@ -78,7 +80,7 @@ def analyze_to(
             if _table_first(a):
                 for f in futs:
                     f.result()
-            _write_rest(a, out, rrd)
+            _write_rest(a, out, rrd, figures)
         except BaseException:
             for f in futs:  # no frame table of an analysis that failed
                 f.exception()
@@ -89,8 +91,16 @@ def analyze_to(
     return a
 
 
-def _write_rest(a: Analysis, out: Path, rrd: bool) -> list[Path]:
+def _write_rest(a: Analysis, out: Path, rrd: bool, figures: bool = False) -> list[Path]:
     written = []
+    pictures: list[str] = []
+    if figures:
+        from ftlog.export.figures import NAMES
+        from ftlog.export.figures import figures as draw
+
+        draw(a, out)
+        pictures = [n for n in NAMES if (out / n).exists()]
+        written += [out / n for n in pictures]
     ev = events_frame(a)
     write_csv(ev, out / "events.csv")
     written.append(out / "events.csv")
@@ -104,7 +114,7 @@ def _write_rest(a: Analysis, out: Path, rrd: bool) -> list[Path]:
         paths, notes = write_identification(a.identification, out / "robot_identified.urdf")
         written += paths
         a.warnings.extend(notes)
-    write_report(a, ev, err, out / "report.md")
+    write_report(a, ev, err, out / "report.md", pictures)
     written.append(out / "report.md")
     if rrd:
         write_rrd(a, out / "session.rrd")
