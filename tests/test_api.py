@@ -67,7 +67,7 @@ def _readme_example() -> str:
 def test_the_readme_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(ROOT)
     code = _readme_example().replace("reports/moving_6dof_api", str(tmp_path / "out"))
-    exec(compile(code, "README.md", "exec"), {})  # noqa: S102 - our own README
+    exec(compile(code, "README.md", "exec"), {})  # our own README
     assert (tmp_path / "out" / "events.csv").exists()
     assert (tmp_path / "out" / "force.png").exists()
 
