@@ -244,7 +244,15 @@ class Analysis:
 
     def plot(self, out_dir: str | Path | None = None) -> list[Any]:
         """The report's figures as matplotlib figures (written as PNG into ``out_dir``
-        when given): see :func:`ftlog.export.figures.figures`."""
+        when given): see :func:`ftlog.export.figures.figures`.
+
+        Examples
+        --------
+        >>> import ftlog
+        >>> figs = ftlog.analyze("fixtures/paper_exp1.mcap").plot()
+        >>> len(figs), figs[0].axes[0].get_ylabel()
+        (5, '|F_ext| (N)')
+        """
         from ftlog.export.figures import figures
 
         figs: list[Any] = figures(self.engine, None if out_dir is None else Path(out_dir))
@@ -378,6 +386,17 @@ def batch(
     -------
     ftlog.fleet.BatchResult
         ``.summaries`` (one dict per session), ``.ran``, ``.skipped``, ``.failed``.
+
+    Examples
+    --------
+    >>> import tempfile, ftlog
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     res = ftlog.batch(
+    ...         ["fixtures/paper_exp2_p01.mcap", "fixtures/paper_exp2_p02.mcap"], d, jobs=1,
+    ...         rrd=False,
+    ...     )
+    >>> sorted(res.ran), len(res.failed)
+    (['paper_exp2_p01', 'paper_exp2_p02'], 0)
     """
     from ftlog.fleet import run_batch
 

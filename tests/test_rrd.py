@@ -147,7 +147,9 @@ def test_native_recording_equals_rerun_sdk(
     sdk = list(capture)
     capture.clear()
     write_rrd(a, tmp_path / "native.rrd")
-    native = list(capture)
+    # the default blueprint's calls (a stream of their own) are checked against the SDK's
+    # in test_blueprint_is_the_sdks
+    native = [c for c in capture if not str(c[1]).startswith(("view/", "container/", "viewport"))]
     assert len(native) == len(sdk) > 10
     for x, y in zip(native, sdk, strict=True):
         _equal(x, y)
@@ -204,3 +206,92 @@ def test_every_archetype_field_equals_rerun_sdk() -> None:
             d = b.component_descriptor()
             assert d.component_type == f"rerun.components.{rn.COMPONENT_TYPES[arch, f]}"
             assert b.as_arrow_array().type == arr.type and b.as_arrow_array().equals(arr), f
+
+
+def _sdk_blueprint_calls() -> list[tuple[str, dict[tuple[str, str, str], list[object]]]]:
+    """What rerun's SDK logs for ftlog's layout, built with rerun.blueprint."""
+    import rerun.blueprint as rrb
+    import rerun_bindings
+
+    from ftlog.export.rerun_native import VIEWS
+
+    calls: list[tuple[str, dict[tuple[str, str, str], list[object]]]] = []
+    orig = rerun_bindings.log_arrow_msg
+
+    def spy(entity, components, static_, recording=None):  # type: ignore[no-untyped-def]
+        calls.append(
+            (
+                entity,
+                {
+                    (str(k), k.archetype, k.component_type): (v.type, v.to_pylist())
+                    for k, v in components.items()
+                },
+            )
+        )
+
+    kinds = {"3D": rrb.Spatial3DView, "TimeSeries": rrb.TimeSeriesView, "TextLog": rrb.TextLogView}
+    views = [kinds[c](name=n, origin=o, contents=list(q)) for n, c, o, q in VIEWS]
+    bp = rrb.Blueprint(rrb.Horizontal(views[0], rrb.Vertical(*views[1:]), column_shares=[3, 2]))
+    rerun_bindings.log_arrow_msg = spy
+    try:
+        rrb.api.create_in_memory_blueprint(application_id="ftlog", blueprint=bp)
+    finally:
+        rerun_bindings.log_arrow_msg = orig
+    return calls  # type: ignore[return-value]
+
+
+def _canonical(calls: list[tuple[str, dict[tuple[str, str, str], object]]]) -> list[object]:
+    """The calls with every uuid replaced by the order it first appears in."""
+    import re as _re
+
+    ids: dict[str, str] = {}
+
+    def sub(text: str) -> str:
+        return _re.sub(
+            r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}",
+            lambda m: ids.setdefault(m.group(0), f"#{len(ids)}"),
+            text,
+        )
+
+    out: list[object] = []
+    for entity, fields in calls:
+        row = [sub(entity)]
+        for key in sorted(fields):
+            typ, values = fields[key]  # type: ignore[misc]
+            if key[0] == "ViewportBlueprint:root_container":
+                import uuid as _uuid
+
+                values = [sub(str(_uuid.UUID(bytes=bytes(v)))) for v in values]
+            else:
+                values = [sub(v) if isinstance(v, str) else v for v in values]
+            row.append((key, str(typ), values))
+        out.append(row)
+    return out
+
+
+def test_blueprint_is_the_sdks() -> None:
+    """ftlog's default blueprint, logged through rerun's native module, is call for call
+    what rerun.blueprint logs for the same layout (uuids aside)."""
+    from ftlog.export.rerun_native import blueprint_calls
+
+    ours = [
+        (e, {k: (v.type, v.to_pylist()) for k, v in fields.items()})
+        for e, fields in blueprint_calls()
+    ]
+    assert _canonical(ours) == _canonical(_sdk_blueprint_calls())  # type: ignore[arg-type]
+
+
+def test_the_recording_opens_with_its_blueprint(tmp_path: Path) -> None:
+    from rerun_bindings import RrdReaderInternal
+
+    from ftlog.cli.main import main
+
+    fixture = Path(__file__).parent.parent / "fixtures" / "wrist_probe.mcap"
+    assert main(["analyze", str(fixture), "--out", str(tmp_path), "-q"]) == 0
+    reader = RrdReaderInternal(str(tmp_path / "session.rrd"))
+    kinds = {e.kind: e for e in reader.store_entries()}
+    assert set(kinds) == {"recording", "blueprint"}
+    assert kinds["blueprint"].application_id == kinds["recording"].application_id == "ftlog"
+    summary = reader.store(kinds["blueprint"]).summary()
+    assert summary.count("ViewBlueprint:class_identifier") == 6
+    assert "ViewportBlueprint:root_container" in summary

@@ -15,6 +15,7 @@ are (rerun's SDK rounds seconds given as floats to about 0.2 µs at today's epoc
 
 from __future__ import annotations
 
+import uuid
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -83,6 +84,122 @@ def column(values: pa.Array, per_row: int = 1) -> pa.Array:
     return pa.ListArray.from_arrays(offsets, values)
 
 
+#: The recording's default layout: the 3D view of the robot with the contacts beside the
+#: |F| series with its levels, the external, measured and predicted wrench and the event
+#: log. (view name, class, origin, contents); uuids fixed so that every recording is alike.
+VIEWS = (
+    ("robot and contacts", "3D", "/", ("/robot/**", "/contact/**")),
+    ("|F_ext| and levels", "TimeSeries", "/", ("/wrench/external/norm", "/wrench/threshold/**")),
+    ("external wrench", "TimeSeries", "/", ("/wrench/external",)),
+    ("measured wrench", "TimeSeries", "/", ("/wrench/measured",)),
+    ("predicted wrench", "TimeSeries", "/", ("/wrench/predicted",)),
+    ("events", "TextLog", "/events", ("/events",)),
+)
+HORIZONTAL, VERTICAL = 2, 3  # rerun.blueprint.components.ContainerKind
+
+
+def _uuid(k: int) -> str:
+    return str(uuid.UUID(int=(0xF71 << 112) | k))
+
+
+def blueprint_calls() -> list[tuple[str, dict[tuple[str, str, str], pa.Array]]]:
+    """The blueprint as (entity, {(component, archetype, component type): array}) calls,
+    as rerun's ``create_in_memory_blueprint`` logs them (checked in ``tests/test_rrd.py``)."""
+    bp = "rerun.blueprint"
+    out: list[tuple[str, dict[tuple[str, str, str], pa.Array]]] = []
+    view_ids = [_uuid(k) for k in range(len(VIEWS))]
+    for vid, (name, cls, origin, contents) in zip(view_ids, VIEWS, strict=True):
+        out.append(
+            (
+                f"view/{vid}/ViewContents",
+                {
+                    (
+                        "ViewContents:query",
+                        f"{bp}.archetypes.ViewContents",
+                        f"{bp}.components.QueryExpression",
+                    ): pa.array(list(contents), pa.string())
+                },
+            )
+        )
+        out.append(
+            (
+                f"view/{vid}",
+                {
+                    (
+                        "ViewBlueprint:class_identifier",
+                        f"{bp}.archetypes.ViewBlueprint",
+                        f"{bp}.components.ViewClass",
+                    ): pa.array([cls], pa.string()),
+                    (
+                        "ViewBlueprint:display_name",
+                        f"{bp}.archetypes.ViewBlueprint",
+                        "rerun.components.Name",
+                    ): pa.array([name], pa.string()),
+                    (
+                        "ViewBlueprint:space_origin",
+                        f"{bp}.archetypes.ViewBlueprint",
+                        f"{bp}.components.ViewOrigin",
+                    ): pa.array([origin], pa.string()),
+                },
+            )
+        )
+    right, root = _uuid(100), _uuid(101)
+
+    def container(cid: str, kind: int, items: list[str], shares: list[float] | None) -> None:
+        arch = f"{bp}.archetypes.ContainerBlueprint"
+        fields: dict[tuple[str, str, str], pa.Array] = {
+            ("ContainerBlueprint:container_kind", arch, f"{bp}.components.ContainerKind"): pa.array(
+                [kind], pa.uint8()
+            ),
+            ("ContainerBlueprint:contents", arch, f"{bp}.components.IncludedContent"): pa.array(
+                items, pa.string()
+            ),
+        }
+        if shares is not None:
+            fields[("ContainerBlueprint:col_shares", arch, f"{bp}.components.ColumnShare")] = (
+                pa.array(shares, pa.float32())
+            )
+        out.append((f"container/{cid}", fields))
+
+    container(right, VERTICAL, [f"view/{v}" for v in view_ids[1:]], None)
+    container(root, HORIZONTAL, [f"view/{view_ids[0]}", f"container/{right}"], [3.0, 2.0])
+    root_bytes = pa.array(
+        [list(uuid.UUID(root).bytes)], pa.list_(pa.field("item", pa.uint8(), nullable=False), 16)
+    )
+    out.append(
+        (
+            "viewport",
+            {
+                (
+                    "ViewportBlueprint:root_container",
+                    f"{bp}.archetypes.ViewportBlueprint",
+                    f"{bp}.components.RootContainer",
+                ): root_bytes
+            },
+        )
+    )
+    return out
+
+
+def blueprint_storage(bindings: Any, application_id: str = "ftlog") -> Any:
+    """The default blueprint as a native memory storage (for ``save``'s
+    ``default_blueprint``), logged as rerun's SDK logs a blueprint."""
+    stream = bindings.new_blueprint(
+        application_id=application_id,
+        make_default=False,
+        make_thread_default=False,
+        default_enabled=True,
+    )
+    bindings.set_time_sequence("blueprint", 0, recording=stream)
+    for entity, fields in blueprint_calls():
+        comps = {
+            bindings.ComponentDescriptor(c, archetype=a, component_type=t): arr
+            for (c, a, t), arr in fields.items()
+        }
+        bindings.log_arrow_msg(entity, components=comps, static_=False, recording=stream)
+    return bindings.memory_recording(recording=stream)
+
+
 class NativeSink:
     """A recording ``recording_id`` of application ``ftlog`` saved to ``path``, logged by
     meaning (one method per kind of thing ftlog shows); see the module doc.
@@ -104,7 +221,12 @@ class NativeSink:
             send_properties=True,
             batcher_config=None,
         )
-        self._b.save(path=str(path), default_blueprint=None, recording=self._rec, write_footer=True)
+        self._b.save(
+            path=str(path),
+            default_blueprint=blueprint_storage(rerun_bindings, application_id),
+            recording=self._rec,
+            write_footer=True,
+        )
         self._pending = 0  # bytes sent since the last flush
 
     # the native calls
