@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -46,6 +45,8 @@ def expand(path: Path, args: dict[str, str], packages: Sequence[Path]) -> str:
     ModelError
         One line: what xacro said, or that it ran out of time or memory.
     """
+    import subprocess  # only when a xacro is expanded
+
     job = json.dumps({"file": str(path), "args": args, "packages": [str(p) for p in packages]})
     try:
         proc = subprocess.run(

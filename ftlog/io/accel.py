@@ -183,18 +183,28 @@ def choose_filter(
     target = -((2 * np.pi * f) ** 2)
     df = 1.0 / (L * dt)
     w_max = min(len(x), L, round(max_window_s / dt))
-    best: tuple[float, int, int, float] | None = None
+    cands: list[tuple[int, int]] = []
     for p in orders:
         w_lo = min_window(p)
         if w_lo > w_max:
             continue
-        cands = np.unique(np.geomspace(w_lo, max(w_lo, w_max), 24).round().astype(np.int64) | 1)
-        for w in cands[cands <= max(w_lo, w_max)]:
-            h = _response(savgol_coeffs(int(w), p, deriv=2, delta=dt), L)
-            noise2 = 2.0 * float(np.sum(h**2 * s_n)) * df
-            err = 2.0 * float(np.sum((h - target) ** 2 * s_m)) * df + noise2
-            if best is None or err < best[0]:
-                best = (err, p, int(w), math.sqrt(noise2))
+        ws = np.unique(np.geomspace(w_lo, max(w_lo, w_max), 24).round().astype(np.int64) | 1)
+        cands += [(p, int(w)) for w in ws if w <= max(w_lo, w_max)]
+    best: tuple[float, int, int, float] | None = None
+    if cands:
+        # every candidate's frequency response in one FFT call
+        taps = np.zeros((len(cands), L))
+        for i, (p, w) in enumerate(cands):
+            c = savgol_coeffs(w, p, deriv=2, delta=dt)
+            h = w // 2
+            taps[i, : h + 1] = c[h:]
+            if h:
+                taps[i, -h:] = c[:h]
+        resp = np.fft.rfft(taps, axis=1).real[:, 1:]
+        noise = 2.0 * (resp**2 @ s_n) * df
+        total = 2.0 * ((resp - target) ** 2 @ s_m) * df + noise
+        k = int(np.argmin(total))
+        best = (float(total[k]), cands[k][0], cands[k][1], math.sqrt(float(noise[k])))
     if best is None:
         w = min_window(3)
         return JointFilter(3, w, dt, math.sqrt(sigma2), float("nan"), float("nan"))

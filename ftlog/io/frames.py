@@ -17,6 +17,7 @@ Velocities missing from the messages come from the same filter's first derivativ
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
 
@@ -275,6 +276,19 @@ def _choose(
     ]
 
 
+THREADED_FROM = 1 << 17  # samples per column from which columns go to threads
+
+
+def _per_column(fn: Callable[[int], None], qu: NDArray[np.float64]) -> None:
+    """``fn(c)`` for every column of ``qu``: on threads for long segments, where the FFTs
+    (which let go of the interpreter) outweigh a thread's start."""
+    if qu.shape[0] >= THREADED_FROM:
+        run_blocks(fn, range(qu.shape[1]))
+    else:
+        for c in range(qu.shape[1]):
+            fn(c)
+
+
 def _run_lengths_at_least(mask: NDArray[np.bool_], n_min: int) -> NDArray[np.bool_]:
     """``mask`` (n,) kept only in runs of at least ``n_min`` True samples."""
     edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
@@ -332,7 +346,7 @@ def _filter_segment(
             vel[:, c] = v
         quiet_all[:, c] = quiet
 
-    run_blocks(column, range(qu.shape[1]))
+    _per_column(column, qu)
     still: NDArray[np.bool_] = np.asarray(quiet_all.all(axis=1))
     return acc, vel, still
 

@@ -53,6 +53,17 @@ def _eval_rows(window: int, order: int, deriv: int, delta: float, at: F64) -> F6
     return out / (scale * delta) ** deriv
 
 
+@lru_cache(maxsize=256)
+def edge_rows(window: int, order: int, deriv: int, delta: float, tail: bool) -> F64:
+    """The rows :func:`savgol_filter` applies to the first (``tail`` False) or last window
+    for the first or last ``window // 2`` outputs; cached, read-only."""
+    h = window // 2
+    at = np.arange(1, h + 1, dtype=np.float64) if tail else np.arange(-h, 0, dtype=np.float64)
+    out = _eval_rows(window, order, deriv, delta, at)
+    out.setflags(write=False)
+    return out
+
+
 @lru_cache(maxsize=1024)
 def savgol_coeffs(window: int, order: int, deriv: int = 0, delta: float = 1.0) -> F64:
     """The centred filter's weights (window,), in sample order (not reversed for
@@ -90,9 +101,9 @@ def savgol_filter(x: F64, window: int, order: int, deriv: int = 0, delta: float 
                 acc += c[k] * x[s + k : e + k]
 
         run_blocks(rows, range(0, m, _BLOCK))
-    edge = _eval_rows(window, order, deriv, delta, np.arange(-half, 0, dtype=np.float64))
+    edge = edge_rows(window, order, deriv, delta, False)
     out[:half] = np.tensordot(edge, x[:window], axes=(1, 0))
-    tail = _eval_rows(window, order, deriv, delta, np.arange(1, half + 1, dtype=np.float64))
+    tail = edge_rows(window, order, deriv, delta, True)
     out[n - half :] = np.tensordot(tail, x[n - window :], axes=(1, 0))
     return out
 
@@ -138,8 +149,6 @@ def savgol_many(
             for a, b in ((h, H), (n - H, n - h)):
                 if b > a:
                     out[a:b] = sliding_window_view(x[a - h : b + h], w) @ c
-        edge = _eval_rows(w, order, deriv, delta, np.arange(-h, 0, dtype=np.float64))
-        out[:h] = edge @ x[:w]
-        tail = _eval_rows(w, order, deriv, delta, np.arange(1, h + 1, dtype=np.float64))
-        out[n - h :] = tail @ x[n - w :]
+        out[:h] = edge_rows(w, order, deriv, delta, False) @ x[:w]
+        out[n - h :] = edge_rows(w, order, deriv, delta, True) @ x[n - w :]
     return outs
