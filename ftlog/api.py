@@ -252,6 +252,7 @@ class Analysis:
         >>> figs = ftlog.analyze("fixtures/paper_exp1.mcap").plot()
         >>> len(figs), figs[0].axes[0].get_ylabel()
         (5, '|F_ext| (N)')
+        >>> import matplotlib.pyplot as plt; plt.close("all")
         """
         from ftlog.export.figures import figures
 
@@ -344,7 +345,7 @@ def identify(
 
     Returns
     -------
-    ftlog.identify.Identification
+    ftlog.identification.Identification
         ``.model`` the identified model, ``.fit`` the base parameters and their covariance.
 
     Examples
@@ -354,7 +355,7 @@ def identify(
     >>> len(ident.fit.beta)
     40
     """
-    from ftlog.identify import identify_sessions
+    from ftlog.identification import identify_sessions
 
     opts = _options(
         urdf=urdf,

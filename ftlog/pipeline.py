@@ -49,7 +49,7 @@ from ftlog.options import METHODS, AnalyzeOptions
 from ftlog.robot import load_model, wrench_chooser
 
 if TYPE_CHECKING:
-    from ftlog.identify import Identification
+    from ftlog.identification import Identification
 
 F64 = NDArray[np.float64]
 Progress = Callable[[str], None]
@@ -273,7 +273,7 @@ def _compensate(
         wins = split_windows(rest_windows(t, frames.dq, frames.ddq, v), t)
         short = (t[-1] - t[0]) * 1e-9 < 1.5 * KNOT_S
         if ident is not None and not wins and short:
-            from ftlog.identify import identified_bias
+            from ftlog.identification import identified_bias
 
             bias = identified_bias(ident, t)
         else:
@@ -354,7 +354,7 @@ def analyze(
     timings["read"] = time.perf_counter() - t0
     ident = None
     if opts.identify:
-        from ftlog.identify import IdentifySettings, identification_frames, identify_frames
+        from ftlog.identification import IdentifySettings, identification_frames, identify_frames
 
         t_id = time.perf_counter()
         say("identifying the robot on the session itself")

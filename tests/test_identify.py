@@ -30,7 +30,7 @@ from ftlog.dynamics.regressor import (
 from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.dynamics.urdf import load_urdf, parse_urdf
 from ftlog.export.urdf import identified_urdf
-from ftlog.identify import IdentifySettings, identify_sessions
+from ftlog.identification import IdentifySettings, identify_sessions
 from ftlog.io.session import read_session
 from ftlog.metrics.score import load_truth
 from ftlog.options import AnalyzeOptions

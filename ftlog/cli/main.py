@@ -676,7 +676,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 def cmd_identify(args: argparse.Namespace) -> int:
     from ftlog.export.identified import write_identification
-    from ftlog.identify import IdentifySettings, identify_sessions
+    from ftlog.identification import IdentifySettings, identify_sessions
     from ftlog.options import AnalyzeOptions
 
     opts = AnalyzeOptions(
@@ -712,7 +712,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
     opts = _options(args)
     opts["rrd"] = not args.no_rrd
-    opts["figures"] = args.figures
+    if args.figures:  # only then: the options' key (the manifest's) stays as it was
+        opts["figures"] = True
     res = run_batch(
         args.sessions, args.out, opts, args.jobs, args.scheduler, progress=_progress(args.quiet)
     )

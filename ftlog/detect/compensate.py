@@ -43,7 +43,7 @@ class BiasEstimate:
         ``median`` (no rest window: whole-session median, a fallback), ``tracked`` (rest
         windows and knots in long stretches of motion, see :func:`motion_knots`) or
         ``identified`` (the bias and linear drift identified with the robot, see
-        :mod:`ftlog.identify`).
+        :mod:`ftlog.identification`).
     """
 
     windows_ns: list[tuple[int, int]]

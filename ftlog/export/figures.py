@@ -188,9 +188,10 @@ def _errors(a: Analysis, plt: Any) -> Any | None:
     return fig
 
 
-def figures(a: Analysis, out_dir: Path | None = None) -> list[Any]:
+def figures(a: Analysis, out_dir: Path | None = None, close: bool = False) -> list[Any]:
     """The report's figures; with ``out_dir``, each written there as PNG (atomically) under
-    the names of :data:`NAMES`. Returns the matplotlib figures."""
+    the names of :data:`NAMES`. Returns the matplotlib figures (none with ``close``: each
+    is closed once written, as the CLI wants)."""
     plt = _plt()
     made = {
         "force.png": _force(a, plt),
@@ -207,7 +208,10 @@ def figures(a: Analysis, out_dir: Path | None = None) -> list[Any]:
             out_dir.mkdir(parents=True, exist_ok=True)
             with atomic_path(out_dir / name) as tmp:
                 fig.savefig(tmp, dpi=110, format="png")
-        out.append(fig)
+        if close:
+            plt.close(fig)
+        else:
+            out.append(fig)
     return out
 
 

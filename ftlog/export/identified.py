@@ -18,7 +18,7 @@ from ftlog.export.atomic import write_text
 from ftlog.export.markdown import md_table
 from ftlog.export.tables import write_csv
 from ftlog.export.urdf import identified_urdf
-from ftlog.identify import Identification
+from ftlog.identification import Identification
 
 
 def params_frame(ident: Identification) -> pl.DataFrame:

@@ -98,7 +98,7 @@ def _write_rest(a: Analysis, out: Path, rrd: bool, figures: bool = False) -> lis
         from ftlog.export.figures import NAMES
         from ftlog.export.figures import figures as draw
 
-        draw(a, out)
+        draw(a, out, close=True)
         pictures = [n for n in NAMES if (out / n).exists()]
         written += [out / n for n in pictures]
     ev = events_frame(a)
