@@ -399,7 +399,7 @@ def build_frames(
     msg_v_all = True
     n_gaps = 0
     periods: list[float] = []
-    still_ns = 0
+    still_s: list[float] = []  # per time line: seconds where every joint of it is still
     first, last = int(tw[0]), int(tw[-1])
     groups = _groups(joints.t_ns, *joints.matrices(moving)[:2]) if moving else []
     for g in groups:
@@ -430,6 +430,7 @@ def build_frames(
         vg = np.zeros(n, bool)
         p_s = period_ns * 1e-9
         chosen: list[JointFilter] | None = None
+        still_ns = 0
         # the filter is chosen on the longest gap-free segment
         for a, b in sorted(segs, key=lambda ab: ab[0] - ab[1]):
             ts = tj[a:b]
@@ -458,6 +459,7 @@ def build_frames(
         if not one:
             q[:, cols], dq[:, cols], ddq[:, cols] = qo, dqo, ddqo
         valid &= vg
+        still_s.append(still_ns * 1e-9)
         first, last = max(first, int(tj[0])), min(last, int(tj[-1]))
     if not groups:
         periods.append(0.0)
@@ -488,7 +490,7 @@ def build_frames(
         dq,
         ddq,
         valid,
-        AccelFilter(mode, filters, still_ns * 1e-9),
+        AccelFilter(mode, filters, min(still_s, default=0.0)),
         "message" if msg_v_all else "savitzky-golay",
         max(periods),
         n_gaps,
