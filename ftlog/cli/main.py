@@ -106,8 +106,9 @@ def _positive(text: str) -> float:
 
 ANALYZE_EXAMPLE = """\
 example:
-  ftlog analyze fixtures/moving_6dof.mcap --out reports/moving_6dof
+  ftlog analyze fixtures/moving_6dof.mcap --out reports/moving_6dof --figures
   rerun reports/moving_6dof/session.rrd
+  ftlog analyze arm.bag ft.bag --urdf robot.urdf.xacro --package-path ~/ws/src
 """
 SIMULATE_EXAMPLE = """\
 example:
@@ -274,7 +275,8 @@ def build_parser() -> argparse.ArgumentParser:
     a = sub.add_parser(
         "analyze",
         help="compensate, detect, localize and report one session",
-        description="Analyze a ROS 2 MCAP session: compensate the F/T sensor for the robot's "
+        description="Analyze a session (MCAP, ROS 1 bag, ROS 2 bag folder; one file, several "
+        "files of one session, or a folder of them): compensate the F/T sensor for the robot's "
         "gravity and motion, detect collisions, localize them on the robot body, score them "
         "against ground truth when the session carries it, and write events.csv, errors.csv, "
         "frames.parquet, report.md and session.rrd.",
