@@ -8,10 +8,14 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 TS2 = get_typestore(Stores.ROS2_HUMBLE)
 TS1 = get_typestore(Stores.ROS1_NOETIC)
+# tf2_msgs is not among rosbags' bundled ROS 1 types: its one-line definition
+TS1.register(
+    get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage")
+)
 TYPES = ("geometry_msgs/msg/WrenchStamped", "sensor_msgs/msg/JointState", "std_msgs/msg/String")
 
 
@@ -29,15 +33,41 @@ def load(src: Path, until_ns: int | None = None) -> list[tuple[str, str, int, by
 def _to_ros1(typename: str, cdr: bytes, seq: int) -> bytes:
     m = TS2.deserialize_cdr(cdr, typename)
     t1 = TS1.types
+    v3 = t1["geometry_msgs/msg/Vector3"]
     if typename == "std_msgs/msg/String":
         return bytes(TS1.serialize_ros1(t1[typename](m.data), typename))
+    if typename == "geometry_msgs/msg/Wrench":
+        msg = t1[typename](
+            v3(m.force.x, m.force.y, m.force.z), v3(m.torque.x, m.torque.y, m.torque.z)
+        )
+        return bytes(TS1.serialize_ros1(msg, typename))
+    if typename == "tf2_msgs/msg/TFMessage":
+        tfs = []
+        for k, ts in enumerate(m.transforms):
+            tr, rot = ts.transform.translation, ts.transform.rotation
+            tfs.append(
+                t1["geometry_msgs/msg/TransformStamped"](
+                    t1["std_msgs/msg/Header"](
+                        seq + k,
+                        t1["builtin_interfaces/msg/Time"](
+                            ts.header.stamp.sec, ts.header.stamp.nanosec
+                        ),
+                        ts.header.frame_id,
+                    ),
+                    ts.child_frame_id,
+                    t1["geometry_msgs/msg/Transform"](
+                        v3(tr.x, tr.y, tr.z),
+                        t1["geometry_msgs/msg/Quaternion"](rot.x, rot.y, rot.z, rot.w),
+                    ),
+                )
+            )
+        return bytes(TS1.serialize_ros1(t1[typename](tfs), typename))
     hdr = t1["std_msgs/msg/Header"](
         seq,
         t1["builtin_interfaces/msg/Time"](m.header.stamp.sec, m.header.stamp.nanosec),
         m.header.frame_id,
     )
     if typename == "geometry_msgs/msg/WrenchStamped":
-        v3 = t1["geometry_msgs/msg/Vector3"]
         w = m.wrench
         msg = t1[typename](
             hdr,

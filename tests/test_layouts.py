@@ -408,3 +408,34 @@ def test_info_convert_identify_take_one_session_in_several_files(
     assert len(table) == counts["/ft_sensor/wrench"] and table["valid"].mean() > 0.99
     rc = main(["identify", str(folder), "--out", str(tmp_path / "r.urdf"), "-q"])
     assert rc in (0, 3) and (tmp_path / "r.urdf").exists()
+
+
+@pytest.mark.parametrize(
+    "layout", ["tf-frame", "unstamped-wrench", "split-publishers", "empty-names"]
+)
+def test_layouts_in_a_ros1_bag(
+    sessions: Path, plain: pl.DataFrame, tmp_path: Path, layout: str
+) -> None:
+    """The same layouts in a ROS 1 bag written by rosbags' own writer (ROS 1 encoding of
+    TFMessage, Wrench and JointState, read through rosbags)."""
+    from .formats import load, write_rosbag1
+
+    bag = write_rosbag1(load(_path(sessions, layout)), tmp_path / f"{layout}.bag", "")
+    extra = ("--sensor-frame", "ft_sensor") if layout == "unstamped-wrench" else ()
+    out = tmp_path / "o"
+    rc = main(["analyze", str(bag), "--out", str(out), "--no-rrd", "-q", *extra])
+    assert rc in (0, 3)
+    _same(pl.read_csv(out / "events.csv"), plain)
+
+
+@pytest.mark.parametrize("layout", ["tf-frame", "split-publishers"])
+def test_layouts_in_a_ros2_bag(
+    sessions: Path, plain: pl.DataFrame, tmp_path: Path, layout: str
+) -> None:
+    """The same in a ROS 2 bag folder (sqlite3) written by rosbags' own writer."""
+    from .formats import load, write_rosbag2
+
+    bag = write_rosbag2(load(_path(sessions, layout)), tmp_path / layout, "sqlite3")
+    out = tmp_path / "o"
+    assert main(["analyze", str(bag), "--out", str(out), "--no-rrd", "-q"]) in (0, 3)
+    _same(pl.read_csv(out / "events.csv"), plain)
