@@ -173,3 +173,26 @@ def test_drift_through_continuous_motion(tmp_path: Path) -> None:
     assert f <= 1.3 * NOISE_FLOOR_F
     m = re.search(r"drift ([0-9.]+) N/min", report)
     assert m is not None and abs(float(m[1]) - 1.8) <= 0.2
+
+
+def test_a_push_that_never_turns_is_on_the_surface_or_flagged(tmp_path: Path) -> None:
+    """A steady push (its direction never turns) has parallel lines of action that meet
+    nowhere: on the probe (a collision cylinder) the point is where the line enters it; on
+    the UR5's links (meshes only, not used) it is flagged, never a confident wrong point."""
+    rc, events, errors, _, _ = _analyze(
+        tmp_path, "probe", "wrist-probe", seed=6, duration_s=13.0, motion="still", turn=False
+    )
+    assert rc in (0, 3)
+    _every_contact_once(events, errors)
+    assert errors is not None and events["localized"].all()
+    assert errors["pos_err_m"].max() <= 0.005
+    assert events["note"].str.starts_with("on the surface").all()
+    _, events, errors, _, _ = _analyze(
+        tmp_path, "ur5", "moving-6dof", seed=6, duration_s=13.0, motion="still", turn=False
+    )
+    assert errors is not None
+    err = pl.col("pos_err_m").cast(pl.Float64)  # an all-empty column reads as text
+    wrong = errors.filter(err.is_not_null() & (err > 0.02))
+    assert wrong.is_empty(), wrong
+    flagged = events.filter(~pl.col("localized"))["note"].to_list()
+    assert all("never turns" in n or "near-parallel" in n for n in flagged)

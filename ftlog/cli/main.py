@@ -407,6 +407,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--tool-mass", type=_positive, metavar="KG", help="wrist-probe: the real probe's mass"
     )
     s.add_argument(
+        "--no-turn",
+        action="store_true",
+        help="moving-6dof, wrist-probe: pushes whose direction never turns (a steady obstacle)",
+    )
+    s.add_argument(
         "--urdf-tool-mass",
         type=float,
         metavar="KG",
@@ -790,6 +795,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         opts["clock_offset_s"] = args.clock_offset
     if args.no_velocities:
         opts["joint_velocities"] = False
+    if args.no_turn:
+        opts["turn"] = False
     if args.layout != "plain":
         opts["layout"] = args.layout
     noise = _noise(args)

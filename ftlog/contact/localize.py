@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.contact.geometry import distance_to_link
+from ftlog.contact.surface import first_entry
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import Urdf
@@ -298,6 +299,85 @@ def assign_link(model: RobotModel, q: F64, p_sensor: F64) -> tuple[str, F64, flo
     return best
 
 
+TURN_Z = 1.5  # a turn counts when its spread is this many times what noise alone gives
+
+
+def _turns(r: F64, force: F64, sigma_f: float) -> bool:
+    """Whether the force's direction, in the body's frame (``r`` (K, 3, 3) its rotations),
+    turns by more than its noise: the RMS angle of the unit directions from their mean
+    against ``TURN_Z`` times the angle that the force noise ``sigma_f`` (per axis) alone
+    would give. A push that never turns has lines of action that meet nowhere: their
+    least-squares point is noise, however small its formal σ."""
+    f_body = np.einsum("kji,kj->ki", r, force)
+    fn = np.linalg.norm(f_body, axis=1)
+    u = f_body / fn[:, None]
+    mean = u.sum(axis=0)
+    mean /= np.linalg.norm(mean)
+    spread = float(np.sqrt(np.mean(np.sum(np.cross(u, mean) ** 2, axis=1))))
+    noise = float(np.sqrt(np.mean(2.0 * sigma_f**2 / fn**2)))
+    return spread > TURN_Z * noise
+
+
+def _on_surface(
+    model: RobotModel,
+    tied: list[Candidate],
+    poses: dict[int, tuple[F64, F64]],
+    force: F64,
+    chosen: Candidate,
+    n_frames: int,
+    settings: LocalizeSettings,
+) -> Localization | None:
+    """The contact where the mean line of action of the candidates' fits, followed along
+    the force, first enters a link's surface (:mod:`ftlog.contact.surface`); None when no
+    line enters a shape at a usable angle, or its point is too uncertain."""
+    best: tuple[float, Candidate, str, F64, float] | None = None
+    ref: tuple[F64, F64] | None = None
+    for c in tied:
+        r, t = poses[c.body]
+        f_body = np.einsum("kji,kj->ki", r[:-1], force)  # R^T f: the force in the body
+        d_body = f_body.sum(axis=0)
+        if not float(np.linalg.norm(d_body)) > 0:
+            continue
+        d_body = d_body / np.linalg.norm(d_body)
+        pose_c = model.bodies[c.body].body_T_link[c.link]
+        o_body = pose_c.rotation @ c.p_body + pose_c.translation  # on the fit's line
+        o_s, d_s = r[-1] @ o_body + t[-1], r[-1] @ d_body  # the sensor frame at the peak
+        if ref is None:
+            ref = (o_s, d_s)
+        for link, pose in model.bodies[c.body].body_T_link.items():
+            o_l = pose.rotation.T @ (o_body - pose.translation)
+            d_l = pose.rotation.T @ d_body
+            hit = first_entry(model.urdf, link, o_l, d_l)
+            if hit is None or hit[2] < 0.05:  # a grazing line says nothing
+                continue
+            lam, p_l, cos_in = hit
+            lam_s = float((o_s + lam * d_s - ref[0]) @ ref[1])  # along one common line
+            if best is None or lam_s < best[0]:
+                best = (lam_s, c, link, p_l, cos_in)
+    if best is None:
+        return None
+    _, c, link, p_l, cos_in = best
+    sigma = c.residual_m / cos_in
+    if sigma > settings.max_sigma_m:
+        return None
+    r, t = poses[c.body]
+    pose = model.bodies[c.body].body_T_link[link]
+    p_sensor = r[-1] @ (pose.rotation @ p_l + pose.translation) + t[-1]
+    return Localization(
+        link,
+        p_l,
+        p_sensor,
+        c.residual_m,
+        chosen.cond,
+        sigma,
+        n_frames,
+        True,
+        f"on the surface: lines near-parallel (cond {chosen.cond:.3g}), where they enter "
+        f"{link}'s collision shape (incidence cos {cos_in:.2f})",
+        [c],
+    )
+
+
 def localize(
     model: RobotModel,
     q: F64,
@@ -365,12 +445,21 @@ def localize(
     pose = model.bodies[chosen.body].body_T_link[chosen.link]
     p_body = pose.rotation @ chosen.p_body + pose.translation
     p_sensor = r[-1] @ p_body + t[-1]
-    ok = chosen.cond >= settings.min_cond and chosen.sigma_m <= settings.max_sigma_m
+    turns = _turns(poses[chosen.body][0][:-1], force[use], sigma_f)
+    ok = turns and chosen.cond >= settings.min_cond and chosen.sigma_m <= settings.max_sigma_m
+    if not ok:
+        # the lines do not meet (a push that never turns): where they enter the surface
+        surf = _on_surface(model, tied, poses, force[use], chosen, int(use.size), settings)
+        if surf is not None:
+            return surf
     reason = (
         ""
         if ok
         else (
             f"lines of action near-parallel (cond {chosen.cond:.3g}, sigma {chosen.sigma_m:.3g} m)"
+            if turns
+            else "the force's direction never turns beyond its noise (the point is unknown "
+            "along the line, and no collision shape of the link says where it enters)"
         )
     )
     return Localization(

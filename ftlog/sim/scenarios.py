@@ -140,7 +140,7 @@ def _contacts(
 
 
 def moving_6dof(
-    seed: int = 1, duration_s: float = 30.0, motion: str = "sine", **kw: Any
+    seed: int = 1, duration_s: float = 30.0, motion: str = "sine", turn: bool = True, **kw: Any
 ) -> tuple[SessionSpec, list[str]]:
     """UR5 on a base sensor, moving through eight contacts of 30–150 N, 150–400 ms,
     turning 8–30°, on links past the first, 3–6 cm off the link axes."""
@@ -153,6 +153,8 @@ def moving_6dof(
     links = [UR5_CONTACT_LINKS[i % len(UR5_CONTACT_LINKS)] for i in range(n)]
     phys = _Physics(spec, np.random.default_rng(seed + 1000))
     spec.contacts = _contacts(text, traj, links, times, rng, phys, UR5_JOINTS)
+    if not turn:
+        spec.contacts = [replace(c, turn_rad=0.0) for c in spec.contacts]
     return spec, UR5_JOINTS
 
 
@@ -174,6 +176,7 @@ def wrist_probe(
     tool_mass: float | None = None,
     urdf_tool_mass: float | None = None,
     light: bool = False,
+    turn: bool = True,
     **kw: Any,
 ) -> tuple[SessionSpec, list[str]]:
     """UR5 with a six-axis sensor at the wrist carrying a 150 mm probe, moving; nine contacts
@@ -182,6 +185,7 @@ def wrist_probe(
     ``tool_mass``: the real probe's mass (kg; default the URDF's 0.35); ``urdf_tool_mass``:
     the mass the recorded URDF gives it (0: a tool the URDF gives no mass). ``light``:
     pushes of 1–2 N lasting 3 s whose force oscillates at 10 Hz (stick-slip), one every 8 s.
+    ``turn`` False: pushes whose direction never turns (an obstacle pushing steadily).
     """
     rng = np.random.default_rng(seed)
     text = bundled_urdf("ur5_wrist_probe.urdf")
@@ -207,7 +211,8 @@ def wrist_probe(
         p_link = radial * 0.012 + np.array([0.0, 0.0, rng.uniform(0.04, 0.15)])
         qp, _, _ = traj.state(np.array([t0 + dur / 2]))
         r, _ = phys.link_pose(UR5_JOINTS, qp[0], "probe")
-        contacts.append(_push("probe", p_link, t0, dur, r, radial, (10.0, 40.0), rng))
+        c = _push("probe", p_link, t0, dur, r, radial, (10.0, 40.0), rng)
+        contacts.append(c if turn else replace(c, turn_rad=0.0))
     spec.contacts = contacts
     return spec, UR5_JOINTS
 
