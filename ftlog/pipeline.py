@@ -19,6 +19,7 @@ from ftlog.contact.localize import (
     localize,
 )
 from ftlog.contact.paper import localize_paper
+from ftlog.contact.surface import Surfaces
 from ftlog.detect.clock import ClockOffset, estimate_offset, significant
 from ftlog.detect.compensate import (
     KNOT_S,
@@ -39,6 +40,7 @@ from ftlog.detect.events import (
 from ftlog.detect.residual import ResidualStats, residual_stats
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.payload import PayloadEstimate, estimate_payload, tool_only, with_payload
+from ftlog.dynamics.resources import package_paths
 from ftlog.dynamics.rnea import accel_sensitivity, link_poses, sensor_wrench
 from ftlog.errors import AnalysisError
 from ftlog.io.frames import WRENCH_COLS, Frames, build_frames
@@ -451,6 +453,12 @@ def analyze(
         # every event's link poses in one batch call, sliced per event below
         bodies = candidate_bodies(model)
         all_poses = body_poses(model, frames.q[np.concatenate(ev_idx)], bodies)
+    # the links' shapes for contacts whose force never turns (meshes read on first use)
+    surfaces = Surfaces(
+        model.urdf,
+        package_paths(opts.package_paths),
+        opts.urdf.parent if opts.urdf is not None else None,
+    )
     first = 0
     for i, e in enumerate(events):
         idx = ev_idx[i]
@@ -478,6 +486,7 @@ def analyze(
                 None
                 if all_poses is None
                 else {b: (r[sl], t[sl]) for b, (r, t) in all_poses.items()},
+                surfaces,
             )
         lo, hi = max(0, e.start - 1), min(n, e.end + 1)
         results.append(

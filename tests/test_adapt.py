@@ -196,3 +196,32 @@ def test_a_push_that_never_turns_is_on_the_surface_or_flagged(tmp_path: Path) ->
     assert wrong.is_empty(), wrong
     flagged = events.filter(~pl.col("localized"))["note"].to_list()
     assert all("never turns" in n or "near-parallel" in n for n in flagged)
+
+
+def test_a_steady_push_on_the_ur5_meshes(tmp_path: Path) -> None:
+    """The UR5's collision meshes (tests/data, found through --package-path): steady pushes
+    on a still robot, at points of the meshes an obstacle can reach, are localized where the
+    line enters the surface; without the meshes they are flagged."""
+    data = Path(__file__).parent / "data"
+    sim = {"seed": 7, "duration_s": 13.0, "motion": "still", "turn": False}
+    rc, events, errors, _, out = _analyze(
+        tmp_path,
+        "meshes",
+        "moving-6dof",
+        "--package-path",
+        str(data),
+        package_paths=[data],
+        **sim,
+    )
+    assert rc in (0, 3)
+    _every_contact_once(events, errors)
+    assert errors is not None and events["localized"].all()
+    assert errors["link_ok"].all() and errors["pos_err_m"].max() <= 0.005
+    session = tmp_path / "meshes.mcap"
+    assert main(["analyze", str(session), "--out", str(tmp_path / "bare"), "--no-rrd", "-q"]) in (
+        0,
+        3,
+    )
+    bare = pl.read_csv(tmp_path / "bare" / "events.csv", infer_schema_length=0)
+    assert (bare["localized"] == "false").all()
+    del out

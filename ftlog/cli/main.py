@@ -407,6 +407,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--tool-mass", type=_positive, metavar="KG", help="wrist-probe: the real probe's mass"
     )
     s.add_argument(
+        "--package-path",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="moving-6dof: contacts on the links' collision meshes found under DIR "
+        "(e.g. tests/data), pushing against the surface's normal",
+    )
+    s.add_argument(
         "--no-turn",
         action="store_true",
         help="moving-6dof, wrist-probe: pushes whose direction never turns (a steady obstacle)",
@@ -797,6 +806,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         opts["joint_velocities"] = False
     if args.no_turn:
         opts["turn"] = False
+    if args.package_path:
+        opts["package_paths"] = list(args.package_path)
     if args.layout != "plain":
         opts["layout"] = args.layout
     noise = _noise(args)

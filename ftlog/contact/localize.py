@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.contact.geometry import distance_to_link
-from ftlog.contact.surface import first_entry
+from ftlog.contact.surface import Surfaces, first_entry
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import Urdf
@@ -326,6 +326,7 @@ def _on_surface(
     chosen: Candidate,
     n_frames: int,
     settings: LocalizeSettings,
+    surfaces: Surfaces,
 ) -> Localization | None:
     """The contact where the mean line of action of the candidates' fits, followed along
     the force, first enters a link's surface (:mod:`ftlog.contact.surface`); None when no
@@ -347,7 +348,7 @@ def _on_surface(
         for link, pose in model.bodies[c.body].body_T_link.items():
             o_l = pose.rotation.T @ (o_body - pose.translation)
             d_l = pose.rotation.T @ d_body
-            hit = first_entry(model.urdf, link, o_l, d_l)
+            hit = first_entry(surfaces, link, o_l, d_l)
             if hit is None or hit[2] < 0.05:  # a grazing line says nothing
                 continue
             lam, p_l, cos_in = hit
@@ -388,6 +389,7 @@ def localize(
     sigma_f: float = 0.2,
     sigma_m: float = 0.01,
     poses: dict[int, tuple[F64, F64]] | None = None,
+    surfaces: Surfaces | None = None,
 ) -> Localization:
     """Localize one contact from its frames.
 
@@ -404,6 +406,9 @@ def localize(
     poses : dict, optional
         ``body_poses(model, q, candidate_bodies(model))`` when the caller has it (one call for
         many events is cheaper than one each).
+    surfaces : Surfaces, optional
+        The links' shapes, meshes included when their files are found (default: the URDF's
+        primitives only).
     """
     fn = np.linalg.norm(force, axis=1)
     use = np.flatnonzero(fn >= settings.min_fraction * fn[peak])
@@ -449,7 +454,16 @@ def localize(
     ok = turns and chosen.cond >= settings.min_cond and chosen.sigma_m <= settings.max_sigma_m
     if not ok:
         # the lines do not meet (a push that never turns): where they enter the surface
-        surf = _on_surface(model, tied, poses, force[use], chosen, int(use.size), settings)
+        surf = _on_surface(
+            model,
+            tied,
+            poses,
+            force[use],
+            chosen,
+            int(use.size),
+            settings,
+            surfaces or Surfaces(model.urdf),
+        )
         if surf is not None:
             return surf
     reason = (

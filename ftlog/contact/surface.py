@@ -5,22 +5,108 @@ the body's surface does: the obstacle pushes into the body, so the contact is wh
 line, followed along the force, first enters the body. This is what localizes a push whose
 direction never turns (its lines of action are parallel and meet nowhere).
 
-Shapes are the link's collision primitives — box, cylinder, sphere — (its visual ones when
-it has no collision shape); meshes are not used here. Each intersection is solved in the
-shape's own frame: a sphere and the side of a cylinder by the quadratic, a box and a
-cylinder's caps by slabs.
+Shapes are the link's collision shapes (its visual ones when it has none): boxes, cylinders
+and spheres, each intersection solved in the shape's own frame (a sphere and the side of a
+cylinder by the quadratic, a box and a cylinder's caps by slabs), and meshes (STL, OBJ, DAE)
+when their files are found (``package://`` through the package paths), loaded with trimesh
+within bounds (``MAX_MESH_BYTES``, ``MAX_FACES``) and intersected triangle by triangle
+(Möller–Trumbore, all triangles at once). A mesh that cannot be had is left out.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.dynamics.resources import resolve_uri
 from ftlog.dynamics.urdf import Geometry, Urdf
 
 F64 = NDArray[np.float64]
+MAX_MESH_BYTES = 64 << 20
+MAX_FACES = 2_000_000
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """A triangle mesh in its link's frame: ``tri`` (T, 3, 3) vertices of each face."""
+
+    tri: F64
+
+
+def load_mesh(path: Path, g: Geometry) -> Mesh | None:
+    """The mesh file ``path`` scaled and placed as ``g`` says; None when it cannot be read
+    (missing, too large, not a mesh trimesh reads)."""
+    try:
+        if path.stat().st_size > MAX_MESH_BYTES:
+            return None
+        import trimesh
+
+        m = trimesh.load(str(path), force="mesh", process=False)
+    except Exception:  # an unreadable or hostile file is a mesh left out, never an error
+        return None
+    faces = np.asarray(getattr(m, "faces", np.zeros((0, 3))), dtype=np.int64)
+    verts = np.asarray(getattr(m, "vertices", np.zeros((0, 3))), dtype=float)
+    if not len(faces) or len(faces) > MAX_FACES or not np.isfinite(verts).all():
+        return None
+    verts = verts * np.asarray(g.size, dtype=float)[None]
+    r, t = g.link_T_geom.rotation, g.link_T_geom.translation
+    return Mesh((verts @ r.T + t)[faces])
+
+
+def mesh_entry(mesh: Mesh, o: F64, d: F64) -> tuple[float, F64] | None:
+    """Where ``o + λ d`` first crosses the mesh into it going along ``+d`` (a face whose
+    outward normal faces the line): (λ, that normal); None when it misses."""
+    a, b, c = mesh.tri[:, 0], mesh.tri[:, 1], mesh.tri[:, 2]
+    e1, e2 = b - a, c - a
+    p = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    n = np.cross(e1, e2)
+    facing = np.einsum("ij,j->i", n, d) < 0  # entering: against the face's outward normal
+    ok = (np.abs(det) > 1e-15) & facing
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = o - a
+    u = np.einsum("ij,ij->i", s, p) * inv
+    qv = np.cross(s, e1)
+    v = (qv @ d) * inv
+    lam = np.einsum("ij,ij->i", e2, qv) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1)
+    if not hit.any():
+        return None
+    k = np.flatnonzero(hit)[np.argmin(lam[hit])]
+    return float(lam[k]), n[k] / np.linalg.norm(n[k])
+
+
+class Surfaces:
+    """Every link's shapes for :func:`first_entry`: primitives, and meshes once loaded
+    (each file read once, on first use)."""
+
+    def __init__(
+        self, urdf: Urdf, package_paths: Sequence[Path] = (), base: Path | None = None
+    ) -> None:
+        self.urdf, self.paths, self.base = urdf, list(package_paths), base
+        self._meshes: dict[tuple[str, int], Mesh | None] = {}
+
+    def shapes(self, link: str) -> list[Geometry | Mesh]:
+        ln = self.urdf.links[link]
+        geoms = list(ln.collisions) or list(ln.visuals)
+        out: list[Geometry | Mesh] = []
+        for i, g in enumerate(geoms):
+            if g.kind != "mesh":
+                out.append(g)
+                continue
+            key = (link, i)
+            if key not in self._meshes:
+                path = resolve_uri(g.mesh, self.paths, self.base)
+                self._meshes[key] = None if path is None else load_mesh(path, g)
+            mesh = self._meshes[key]
+            if mesh is not None:
+                out.append(mesh)
+        return out
 
 
 def _slab(x0: float, u: float, lo: float, hi: float) -> tuple[float, float]:
@@ -83,19 +169,12 @@ def entry(g: Geometry, o: F64, d: F64) -> tuple[float, F64] | None:
     return None
 
 
-def shapes(urdf: Urdf, link: str) -> list[Geometry]:
-    """The link's primitive shapes: collision ones, else visual ones."""
-    ln = urdf.links[link]
-    prim = [g for g in ln.collisions if g.kind != "mesh"]
-    return prim or [g for g in ln.visuals if g.kind != "mesh"]
-
-
-def first_entry(urdf: Urdf, link: str, o: F64, d: F64) -> tuple[float, F64, float] | None:
+def first_entry(surfaces: Surfaces, link: str, o: F64, d: F64) -> tuple[float, F64, float] | None:
     """The first of the link's shapes that the line ``o + λ d`` (link frame) enters along
     ``+d``: (λ, the point, the cosine between the force and the inward normal)."""
     best: tuple[float, F64, float] | None = None
-    for g in shapes(urdf, link):
-        hit = entry(g, o, d)
+    for g in surfaces.shapes(link):
+        hit = mesh_entry(g, o, d) if isinstance(g, Mesh) else entry(g, o, d)
         if hit is None:
             continue
         lam, n = hit

@@ -114,6 +114,54 @@ def _probe_mass(text: str, mass: float) -> str:
     )
 
 
+def _on_mesh(
+    surfaces: Any, link: str, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """A point on the link's collision mesh (area-weighted) and the outward normal there."""
+    from ftlog.contact.surface import Mesh
+
+    meshes = [m for m in surfaces.shapes(link) if isinstance(m, Mesh)]
+    if not meshes:
+        return None
+    tri = meshes[0].tri
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = np.linalg.norm(n, axis=1)
+    k = int(rng.choice(len(tri), p=area / area.sum()))
+    u, v = rng.uniform(size=2)
+    if u + v > 1:
+        u, v = 1 - u, 1 - v
+    p = tri[k, 0] + u * (tri[k, 1] - tri[k, 0]) + v * (tri[k, 2] - tri[k, 0])
+    return p, n[k] / area[k]
+
+
+def _reachable(
+    surfaces: Any,
+    physics: _Physics,
+    names: list[str],
+    q: np.ndarray,
+    link: str,
+    p_link: np.ndarray,
+    n_link: np.ndarray,
+) -> bool:
+    """No link's mesh lies on the outward normal's ray from the point (an obstacle coming
+    from outside along it meets this point first)."""
+    from ftlog.contact.surface import Mesh, mesh_entry
+
+    r, t = physics.link_pose(names, q, link)
+    p_w, n_w = r @ p_link + t, r @ n_link
+    for other in surfaces.urdf.links:
+        meshes = [m for m in surfaces.shapes(other) if isinstance(m, Mesh)]
+        if not meshes:
+            continue
+        ro, to = physics.link_pose(names, q, other)
+        o, d = ro.T @ (p_w - to), ro.T @ (-n_w)  # the ray from outside towards the point
+        for m in meshes:
+            hit = mesh_entry(m, o - 2.0 * d, d)  # from 2 m out, along the inward direction
+            if hit is not None and hit[0] < 2.0 - 1e-6:
+                return False
+    return True
+
+
 def _contacts(
     urdf_text: str,
     traj: SineTrajectory,
@@ -122,8 +170,11 @@ def _contacts(
     rng: np.random.Generator,
     physics: _Physics,
     names: list[str],
+    surfaces: Any = None,
 ) -> list[ContactSpec]:
-    """Contacts at points a few cm off each link's axis, pushing into the link."""
+    """Contacts at points a few cm off each link's axis, pushing into the link; with
+    ``surfaces`` (the links' meshes found), at points on each link's collision mesh, pushing
+    against its outward normal."""
     urdf = parse_urdf(urdf_text)
     out = []
     for link, t0 in zip(links, times, strict=True):
@@ -132,6 +183,15 @@ def _contacts(
         axis = _unit(end) if np.linalg.norm(end) > 1e-6 else np.array([0.0, 0.0, 1.0])
         off_dir = _perp(axis, rng)
         p_link = end * rng.uniform(0.3, 0.9) + off_dir * rng.uniform(0.03, 0.06)
+        on = None
+        if surfaces is not None:  # a point an obstacle can reach: nothing behind it
+            qp, _, _ = traj.state(np.array([t0 + 0.2]))
+            for _ in range(50):
+                on = _on_mesh(surfaces, link, rng)
+                if on is None or _reachable(surfaces, physics, names, qp[0], link, *on):
+                    break
+        if on is not None:
+            p_link, off_dir = on
         dur = rng.uniform(0.15, 0.40)
         qp, _, _ = traj.state(np.array([t0 + dur / 2]))
         r, _ = physics.link_pose(names, qp[0], link)
@@ -140,7 +200,12 @@ def _contacts(
 
 
 def moving_6dof(
-    seed: int = 1, duration_s: float = 30.0, motion: str = "sine", turn: bool = True, **kw: Any
+    seed: int = 1,
+    duration_s: float = 30.0,
+    motion: str = "sine",
+    turn: bool = True,
+    package_paths: list[Path] | None = None,
+    **kw: Any,
 ) -> tuple[SessionSpec, list[str]]:
     """UR5 on a base sensor, moving through eight contacts of 30–150 N, 150–400 ms,
     turning 8–30°, on links past the first, 3–6 cm off the link axes."""
@@ -152,7 +217,12 @@ def moving_6dof(
     times = [3.5 + 3.0 * i for i in range(n)]
     links = [UR5_CONTACT_LINKS[i % len(UR5_CONTACT_LINKS)] for i in range(n)]
     phys = _Physics(spec, np.random.default_rng(seed + 1000))
-    spec.contacts = _contacts(text, traj, links, times, rng, phys, UR5_JOINTS)
+    surfaces = None
+    if package_paths:  # contacts on the collision meshes, where they are found
+        from ftlog.contact.surface import Surfaces
+
+        surfaces = Surfaces(parse_urdf(text), package_paths)
+    spec.contacts = _contacts(text, traj, links, times, rng, phys, UR5_JOINTS, surfaces)
     if not turn:
         spec.contacts = [replace(c, turn_rad=0.0) for c in spec.contacts]
     return spec, UR5_JOINTS
