@@ -248,14 +248,17 @@ def _substantial(urdf: Urdf, link: str) -> bool:
     )
 
 
-def _nearest_link(model: RobotModel, body: int, p_body: F64) -> tuple[str, float]:
+def _nearest_link(
+    model: RobotModel, body: int, p_body: F64, surfaces: Surfaces | None = None
+) -> tuple[str, float]:
     links = model.bodies[body].body_T_link
     best = (next(iter(links)), float("inf"))
     for ln, pose in links.items():
         if not _substantial(model.urdf, ln):
             continue
         p_l = pose.rotation.T @ (p_body - pose.translation)
-        d, _ = distance_to_link(model.urdf, ln, p_l)
+        mesh_d = surfaces.distance(ln, p_l) if surfaces is not None else None
+        d = mesh_d if mesh_d is not None else distance_to_link(model.urdf, ln, p_l)[0]
         if d < best[1]:
             best = (ln, d)
     return best
@@ -439,7 +442,7 @@ def localize(
     ps, resids, conds, sigmas = fit_points(force[use], moment[use], rs, ts, sigma_f, sigma_m)
     for i, b in enumerate(bodies):
         p, resid, cond, sigma = ps[i], float(resids[i]), float(conds[i]), float(sigmas[i])
-        link, dist = _nearest_link(model, b, p)
+        link, dist = _nearest_link(model, b, p, surfaces)
         pose = model.bodies[b].body_T_link[link]
         p_l = pose.rotation.T @ (p - pose.translation)
         cands.append(Candidate(link, b, p_l, resid, cond, sigma, dist))

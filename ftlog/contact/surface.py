@@ -81,6 +81,41 @@ def mesh_entry(mesh: Mesh, o: F64, d: F64) -> tuple[float, F64] | None:
     return float(lam[k]), n[k] / np.linalg.norm(n[k])
 
 
+def mesh_distance(mesh: Mesh, p: F64) -> float:
+    """Distance from ``p`` (3,) to the mesh's surface: the nearest point of every triangle
+    (Ericson's regions of a triangle, all triangles at once), the least of them."""
+    a, b, c = mesh.tri[:, 0], mesh.tri[:, 1], mesh.tri[:, 2]
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    bp, cp = p - b, p - c
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    den = va + vb + vc
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = np.where(den != 0, vb / den, 0.0)
+        w = np.where(den != 0, vc / den, 0.0)
+        q = a + ab * v[:, None] + ac * w[:, None]  # inside the face
+        # edges and vertices where the projection falls outside
+        t_ab = np.clip(d1 / np.where(d1 - d3 != 0, d1 - d3, 1.0), 0, 1)
+        t_ac = np.clip(d2 / np.where(d2 - d6 != 0, d2 - d6, 1.0), 0, 1)
+        t_bc = np.clip(
+            (d4 - d3) / np.where((d4 - d3) + (d5 - d6) != 0, (d4 - d3) + (d5 - d6), 1.0), 0, 1
+        )
+    cands = np.stack(
+        [
+            q,
+            a + ab * t_ab[:, None],
+            a + ac * t_ac[:, None],
+            b + (c - b) * t_bc[:, None],
+        ]
+    )
+    inside = (va >= 0) & (vb >= 0) & (vc >= 0)
+    dist = np.linalg.norm(cands - p, axis=2)
+    dist[0, ~inside] = np.inf
+    return float(dist.min())
+
+
 class Surfaces:
     """Every link's shapes for :func:`first_entry`: primitives, and meshes once loaded
     (each file read once, on first use)."""
@@ -90,6 +125,14 @@ class Surfaces:
     ) -> None:
         self.urdf, self.paths, self.base = urdf, list(package_paths), base
         self._meshes: dict[tuple[str, int], Mesh | None] = {}
+
+    def distance(self, link: str, p: F64) -> float | None:
+        """Distance from ``p`` (link frame) to the link's mesh surfaces; None when the link
+        has no mesh that could be read."""
+        meshes = [m for m in self.shapes(link) if isinstance(m, Mesh)]
+        if not meshes:
+            return None
+        return min(mesh_distance(m, p) for m in meshes)
 
     def shapes(self, link: str) -> list[Geometry | Mesh]:
         ln = self.urdf.links[link]
