@@ -97,7 +97,11 @@ def _omega(results: dict[str, dict[str, Any]]) -> float | None:
 
 def _run(folder: Path, spec: dict[str, Any]) -> tuple[dict[str, dict[str, Any]], float | None]:
     o = spec.get("options", {})
-    opts = AnalyzeOptions(method=o.get("method", "ftlog"), identify=bool(o.get("identify", False)))
+    opts = AnalyzeOptions(
+        method=o.get("method", "ftlog"),
+        identify=bool(o.get("identify", False)),
+        paper_pairs=o.get("paper_pairs", "spread"),
+    )
     results = {s: _summary(analyze(folder / s, opts)) for s in spec["sessions"]}
     return results, _omega(results)
 

@@ -26,7 +26,9 @@ class AnalyzeOptions:
     free_margin_s: float = 0.1
     method: str = "ftlog"  # or "paper" (Eqs. 5–13)
     payload: tuple[float, float, float, float] | None = None  # mass, centre of mass (sensor)
-    paper_stride: int = 1  # frames between the two frames of a pair (the paper: adjacent)
+    #: the paper method's pairs: ``spread`` (across the contact, where their lines are well
+    #: conditioned) or ``adjacent`` (neighbouring frames, as the reproduction's ideal sensor)
+    paper_pairs: str = "spread"
     identify: bool = False  # identify inertial parameters, bias and drift on the session first
     #: joints the recording does not carry, held at a value (``--fixed-joint NAME=VALUE``)
     fixed_joints: dict[str, float] = field(default_factory=dict)

@@ -18,7 +18,7 @@ from ftlog.contact.localize import (
     candidate_bodies,
     localize,
 )
-from ftlog.contact.paper import localize_paper
+from ftlog.contact.paper import PAIRS, localize_paper, spread_stride
 from ftlog.contact.surface import Surfaces
 from ftlog.detect.clock import ClockOffset, estimate_offset, significant
 from ftlog.detect.compensate import (
@@ -172,7 +172,8 @@ def _localize_paper(
     sensor frame; the link is the one nearest the point (at the chosen pair's pose)."""
     fn = np.linalg.norm(ext[:, :3], axis=1)
     use = np.flatnonzero(fn >= opts.localize.min_fraction * fn[peak])
-    res = localize_paper(ext[use, :3], ext[use, 3:], opts.paper_stride)
+    stride = 1 if opts.paper_pairs == "adjacent" else spread_stride(ext[use, :3])
+    res = localize_paper(ext[use, :3], ext[use, 3:], stride)
     nan3 = np.full(3, np.nan)
     if not np.isfinite(res.p_sensor).all():
         return Localization(
@@ -323,6 +324,10 @@ def analyze(
     opts = opts or AnalyzeOptions()
     if opts.method not in METHODS:
         raise AnalysisError(f"unknown method {opts.method!r}; choose from {', '.join(METHODS)}")
+    if opts.paper_pairs not in PAIRS:
+        raise AnalysisError(
+            f"unknown paper pairs {opts.paper_pairs!r}; choose from {', '.join(PAIRS)}"
+        )
     say = progress or (lambda _msg: None)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()

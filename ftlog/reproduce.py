@@ -28,11 +28,11 @@ from ftlog.sim.session import SensorNoise
 
 Progress = Callable[[str], None]
 
-#: (column key, label, session noise, method)
+#: (column key, label, session noise, method, the paper method's pairs)
 RUNS = [
-    ("ftlog", "ftlog (noisy)", True, "ftlog"),
-    ("paper_noisy", "paper method (noisy)", True, "paper"),
-    ("paper_ideal", "paper method (ideal sensor)", False, "paper"),
+    ("ftlog", "ftlog (noisy)", True, "ftlog", "spread"),
+    ("paper_noisy", "paper method (noisy)", True, "paper", "spread"),
+    ("paper_ideal", "paper method (ideal sensor)", False, "paper", "adjacent"),
 ]
 
 
@@ -45,11 +45,13 @@ class Estimate:
     link: str | None
 
 
-def _estimates(paths: list[Path], method: str, n_rows: int) -> list[Estimate | None]:
+def _estimates(
+    paths: list[Path], method: str, n_rows: int, pairs: str = "spread"
+) -> list[Estimate | None]:
     """Analyze sessions; the k-th contact of the sessions, in order, is row k + 1."""
     out: list[Estimate | None] = []
     for p in paths:
-        a = analyze(p, AnalyzeOptions(method=method))
+        a = analyze(p, AnalyzeOptions(method=method, paper_pairs=pairs))
         assert a.score is not None
         for c in a.score.contacts:
             if c.event_id is None:
@@ -130,7 +132,7 @@ def _long_table(
             "link": None,
         }
         recs.append({**base, **paper})
-        for key, label, _, _ in RUNS:
+        for key, label, _, _, _ in RUNS:
             est = ests[key][i]
             err = _row_errors(row, est)
             fd = est.f_d if est is not None else np.full(3, np.nan)
@@ -178,7 +180,7 @@ def _fmt(x: float | None, digits: int = 4) -> str:
 
 
 def _table_md(df: pl.DataFrame, title: str, what: str) -> str:
-    methods = ["paper (reported)"] + [label for _, label, _, _ in RUNS]
+    methods = ["paper (reported)"] + [label for _, label, _, _, _ in RUNS]
     out = [f"## {title}", "", what, ""]
     # positions, per axis like the paper
     head = ["No.", "F (N)", "axis", "F_C (N)", "P_C (mm)"]
@@ -235,7 +237,7 @@ def _table_md(df: pl.DataFrame, title: str, what: str) -> str:
 
 def _omega(df: pl.DataFrame) -> dict[str, dict[str, float]]:
     out: dict[str, dict[str, float]] = {}
-    for m in ["paper (reported)"] + [label for _, label, _, _ in RUNS]:
+    for m in ["paper (reported)"] + [label for _, label, _, _, _ in RUNS]:
         sub = df.filter(pl.col("method") == m)
         out[m] = {
             ax: accuracy_factor(sub[col].to_numpy().astype(float))
@@ -389,10 +391,10 @@ def reproduce_paper(
                 1: simulate_paper("paper-exp1", work / f"exp1_{tag}.mcap", noisy=noisy),
                 2: simulate_paper("paper-exp2", work / f"exp2_{tag}.mcap", noisy=noisy),
             }
-        for key, label, noisy, method in RUNS:
+        for key, label, noisy, method, pairs in RUNS:
             say(f"analyzing with {label}")
-            ests[1][key] = _estimates(made[noisy][1], method, len(TABLE2))
-            ests[2][key] = _estimates(made[noisy][2], method, len(TABLE3))
+            ests[1][key] = _estimates(made[noisy][1], method, len(TABLE2), pairs)
+            ests[2][key] = _estimates(made[noisy][2], method, len(TABLE3), pairs)
     finally:
         if sessions is None:
             tmp_ctx.cleanup()
@@ -404,7 +406,7 @@ def reproduce_paper(
     with atomic_path(out / "table3.csv") as tmp:
         t3.write_csv(tmp, float_precision=6)
     om1, om2 = _omega(t2), _omega(t3)
-    methods = ["paper (reported)"] + [label for _, label, _, _ in RUNS]
+    methods = ["paper (reported)"] + [label for _, label, _, _, _ in RUNS]
     t4 = pl.DataFrame(
         [
             {

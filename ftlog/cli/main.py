@@ -246,6 +246,13 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
         "paper's projection method with least-error search (Eqs. 5-13)",
     )
     p.add_argument(
+        "--paper-pairs",
+        choices=("spread", "adjacent"),
+        default="spread",
+        help="--method paper: its least-error search over pairs across the contact, where "
+        "their lines are well conditioned (default), or over adjacent frames",
+    )
+    p.add_argument(
         "--identify",
         action="store_true",
         help="identify the robot's inertial parameters, bias and drift on the session "
@@ -636,6 +643,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         "bias_window_s": args.bias_window,
         "accel_window_s": args.accel_window,
         "method": args.method,
+        "paper_pairs": args.paper_pairs,
         "payload": args.payload if isinstance(args.payload, tuple) else None,
         "tool_estimate": args.payload != "none",
         "time_offset_s": args.time_offset,

@@ -146,8 +146,31 @@ def zeta(p: F64, f: F64, m: F64) -> F64:
     return out
 
 
+PAIRS = ("spread", "adjacent")
+
+
+def spread_stride(force: F64, fraction: float = 0.5) -> int:
+    """The frame spacing at which a contact's lines are well conditioned: the least stride
+    whose median angle between the paired forces reaches ``fraction`` of the angle the force
+    turns over the whole contact (first against last tenth of its frames). Adjacent frames
+    of a 1 kHz recording are nearly parallel; their intersection is noise."""
+    k = len(force)
+    if k < 4:
+        return 1
+    u = force / np.linalg.norm(force, axis=1, keepdims=True)
+    tenth = max(1, k // 10)
+    a, b = u[:tenth].mean(axis=0), u[-tenth:].mean(axis=0)
+    total = float(np.arccos(np.clip(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)), -1, 1)))
+    for s in np.unique(np.geomspace(1, k - 1, 24).round().astype(int)):
+        cos = np.clip(np.einsum("ij,ij->i", u[:-s], u[s:]), -1, 1)
+        if float(np.median(np.arccos(cos))) >= fraction * total:
+            return int(s)
+    return k - 1
+
+
 def localize_paper(force: F64, moment: F64, stride: int = 1) -> PaperResult:
-    """The least-error search (Eqs. 12–13) over pairs of frames ``stride`` apart.
+    """The least-error search (Eqs. 12–13) over pairs of frames ``stride`` apart (the paper:
+    adjacent frames; :func:`spread_stride` for pairs across the contact).
 
     Parameters
     ----------
