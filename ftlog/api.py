@@ -228,8 +228,9 @@ class Analysis:
         """Seconds per stage."""
         return self.engine.timings_s
 
-    def save(self, out_dir: str | Path, rrd: bool = True) -> list[Path]:
-        """Write what ``ftlog analyze --out out_dir`` writes; returns the paths.
+    def save(self, out_dir: str | Path, rrd: bool = True, figures: bool = False) -> list[Path]:
+        """Write what ``ftlog analyze --out out_dir`` writes (``figures``: with
+        ``--figures``); returns the paths.
 
         Examples
         --------
@@ -240,7 +241,7 @@ class Analysis:
         """
         from ftlog.export.session import write_outputs
 
-        return write_outputs(self.engine, Path(out_dir), rrd)
+        return write_outputs(self.engine, Path(out_dir), rrd, figures)
 
     def plot(self, out_dir: str | Path | None = None) -> list[Any]:
         """The report's figures as matplotlib figures (written as PNG into ``out_dir``
@@ -278,6 +279,7 @@ def analyze(
     merge_gap: float | None = None,
     accel_window_s: float | None = None,
     method: str = "ftlog",
+    paper_pairs: str = "spread",
     payload: str | tuple[float, float, float, float] = "auto",
     time_offset_s: float | None = None,
     identify: bool = False,
@@ -323,6 +325,7 @@ def analyze(
         merge_gap=merge_gap,
         accel_window_s=accel_window_s,
         method=method,
+        paper_pairs=paper_pairs,
         payload=payload,
         time_offset_s=time_offset_s,
         identify=identify,
