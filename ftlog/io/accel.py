@@ -29,7 +29,6 @@ F64 = NDArray[np.float64]
 
 ORDERS = (3, 5, 7)
 MAX_WINDOW_S = 0.6
-MIN_WINDOW_S = 0.0  # no floor in seconds: the order sets the shortest window
 
 
 @dataclass(frozen=True)
