@@ -485,10 +485,9 @@ def merge_raw(raws: list[RawSession]) -> RawSession:
             if kind is not None and (rt.batches or rt.decoded):
                 have.decoded.append(decoded(rt, kind))
                 have.log_ns.append(_log(rt))
-            else:
+            else:  # /tf_static, /robot_description: every file's messages (the last wins)
                 have.log_ns += rt.log_ns
-                if not have.batches:
-                    have.batches = rt.batches
+                have.batches = have.batches + rt.batches
     metadata: dict[str, dict[str, str]] = {}
     for raw in raws:
         metadata.update(raw.metadata)
