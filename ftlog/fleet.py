@@ -34,9 +34,9 @@ from typing import Any
 from ftlog import __version__
 from ftlog.errors import FtlogError
 from ftlog.export.atomic import write_text
+from ftlog.io.paths import is_recording, recordings_in
 
 Progress = Callable[[str], None]
-SESSION_SUFFIXES = (".mcap", ".bag")
 
 
 class BatchError(FtlogError):
@@ -52,11 +52,7 @@ def find_sessions(inputs: Iterable[str | Path]) -> list[Path]:
         p = Path(item)
         if p.is_dir() and not (p / "metadata.yaml").exists():
             out += sorted(
-                q
-                for q in p.iterdir()
-                if (q.is_file() and q.suffix in SESSION_SUFFIXES)
-                or (q.is_dir() and (q / "metadata.yaml").exists())
-                or (q.is_dir() and _holds_recordings(q))
+                q for q in p.iterdir() if is_recording(q) or (q.is_dir() and recordings_in(q))
             )
         elif p.exists():
             out.append(p)
@@ -65,15 +61,6 @@ def find_sessions(inputs: Iterable[str | Path]) -> list[Path]:
     if not out:
         raise BatchError("no session to analyze (looked for *.mcap, *.bag and ROS 2 bag folders)")
     return out
-
-
-def _holds_recordings(folder: Path) -> bool:
-    """A plain folder with recordings in it: the files of one session."""
-    return any(
-        (q.is_file() and q.suffix in SESSION_SUFFIXES)
-        or (q.is_dir() and (q / "metadata.yaml").exists())
-        for q in folder.iterdir()
-    )
 
 
 def content_hash(p: Path) -> str:

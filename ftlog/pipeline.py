@@ -242,8 +242,7 @@ class _Compensated:
     thr: Thresholds
     mag: F64
     ok: NDArray[np.bool_]
-    free: NDArray[np.bool_]  # ok and away from every event
-    margin: int
+    free: NDArray[np.bool_]  # ok and farther than the margin from every event
 
 
 def _same_tare(a: BiasEstimate, b: BiasEstimate, noise_n: float) -> bool:
@@ -296,9 +295,7 @@ def _compensate(
         ok = v & np.isfinite(ext).all(1)
         if not _same_tare(first, bias, thr.noise_n):
             events, thr, mag = detect(t, ext[:, :3], ok, opts.detection)
-    return _Compensated(
-        ext, bias, events, thr, mag, ok, ok & ~near_events(events, n, margin), margin
-    )
+    return _Compensated(ext, bias, events, thr, mag, ok, ok & ~near_events(events, n, margin))
 
 
 def analyze(
@@ -429,8 +426,7 @@ def analyze(
     rec.joints.position = rec.joints.position[:0]
     rec.joints.velocity = rec.joints.velocity[:0]
     ext, bias, events, thr, mag, ok = comp.ext, comp.bias, comp.events, comp.thr, comp.mag, comp.ok
-    margin = comp.margin
-    if (tool is None or not tool.applied) and sum(b.mass for b in model.bodies) <= 0:
+    if sum(b.mass for b in model.bodies) <= 0:  # (an applied tool estimate has a mass)
         warnings.append(
             f"the URDF gives no mass to anything the sensor {model.sensor} carries; "
             "give the tool's with --payload MASS,CX,CY,CZ"
@@ -444,8 +440,7 @@ def analyze(
         in_contact[e.start : e.end] = True
     if table_ready is not None:
         table_ready(frame_columns(frames, pred, ext, in_contact))
-    # collision-free: valid, and farther than a margin from every event
-    free = ok & ~near_events(events, n, margin)
+    free = comp.free  # collision-free: valid, and farther than a margin from every event
     stats = residual_stats(ext, free)
     sigma_f, sigma_m = _robust_sigma(ext, free)
 

@@ -219,29 +219,28 @@ def _tracked(
     notes: list[str],
 ) -> BiasEstimate:
     """The bias at every rest window and at every knot of motion, sorted in time."""
-    parts = sorted([(a, b, True) for a, b in rest] + [(a, b, False) for a, b in knots])
+    parts = sorted(rest + knots)
     vals = []
-    for a, b, _ in parts:
+    for a, b in parts:
         sel = ok[a:b]
         rows = residual[a:b][sel] if int(sel.sum()) >= MIN_KNOT_FRAMES // 2 else residual[a:b]
         rows = thin(rows, 4_000)  # a median of 4000 frames: σ/50 of the noise
         fin = np.isfinite(rows).all(axis=1)
         vals.append(np.median(rows if fin.all() else rows[fin], axis=0))
     values = np.stack(vals)
-    wins = [(int(t_ns[a]), int(t_ns[b - 1]) + 1) for a, b, _ in parts]
+    wins = [(int(t_ns[a]), int(t_ns[b - 1]) + 1) for a, b in parts]
     centres = [(a + b) / 2 for a, b in wins]
     span_min = max((centres[-1] - centres[0]) * 1e-9 / 60.0, 1e-9)
     drift = (values[-1, :3] - values[0, :3]) / span_min if len(values) > 1 else np.zeros(3)
-    notes_out = list(notes)
     if not rest:
-        notes_out.append(
+        notes.append(
             "no rest window: the bias is tracked through the motion's collision-free frames"
         )
     return BiasEstimate(
         wins,
         values,
         "tracked",
-        notes_out,
+        notes,
         n_rest=len(rest),
         drift_n_per_min=float(np.linalg.norm(drift)),
     )

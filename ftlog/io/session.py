@@ -20,8 +20,17 @@ from numpy.typing import NDArray
 
 from ftlog.errors import ReaderError
 from ftlog.io.batch import Batch
-from ftlog.io.decode import LAYOUTS, Decoded, DecodeError, combine, decode_batch, decode_string
+from ftlog.io.decode import (
+    LAYOUTS,
+    Decoded,
+    DecodeError,
+    Layout,
+    combine,
+    decode_batch,
+    decode_string,
+)
 from ftlog.io.mcap_container import ChannelInfo, scan_mcap
+from ftlog.io.paths import recordings_in
 from ftlog.io.recording import (
     ANY_WRENCH_TYPES,
     JOINT_TYPES,
@@ -305,11 +314,10 @@ def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
     return WrenchStream(rt.topic, frames[0] if frames else "", t, w)
 
 
-def _layout_names(lay: object) -> tuple[str, ...]:
+def _layout_names(lay: Layout) -> tuple[str, ...]:
     """A layout's joint names; ``#0``, ``#1``… for a message with positions and no names
     (mapped onto the URDF's joints later, when the model is known)."""
-    names: tuple[str, ...] = lay.names  # type: ignore[attr-defined]
-    npos = lay.arrays[0][1]  # type: ignore[attr-defined]
+    names, npos = lay.names, lay.arrays[0][1]
     if not names and npos:
         return tuple(f"{UNNAMED}{i}" for i in range(npos))
     return names
@@ -456,9 +464,7 @@ def session_files(path: Path) -> Path | list[Path]:
     recorded apart), whose recordings are read together."""
     if not path.is_dir() or (path / "metadata.yaml").exists():
         return path
-    files = sorted(
-        p for p in path.iterdir() if p.is_file() and p.suffix in (".mcap", ".bag")
-    ) + sorted(p for p in path.iterdir() if p.is_dir() and (p / "metadata.yaml").exists())
+    files = recordings_in(path)
     if not files:
         raise ReaderError(f"{path}: a folder with no recording (.mcap, .bag, ROS 2 bag folder)")
     return files
