@@ -34,7 +34,7 @@ from ftlog.errors import AnalysisError
 from ftlog.io.frames import build_frames
 from ftlog.io.recording import Recording
 from ftlog.io.session import Paths, read_session
-from ftlog.options import AnalyzeOptions
+from ftlog.options import AnalyzeOptions, parse_payload
 from ftlog.pipeline import Analysis as _Engine
 from ftlog.pipeline import Progress
 from ftlog.pipeline import analyze as _analyze
@@ -48,17 +48,15 @@ def _options(**kw: Any) -> AnalyzeOptions:
     det = {k: kw.pop(k) for k in list(kw) if k in _DETECTION}
     detection = DetectionSettings(**{_DETECTION[k]: v for k, v in det.items() if v is not None})
     loc = kw.pop("localize", None)
-    for key in ("urdf",):
-        if kw.get(key) is not None:
-            kw[key] = Path(kw[key])
+    if kw.get("urdf") is not None:
+        kw["urdf"] = Path(kw["urdf"])
     kw["package_paths"] = [Path(p) for p in kw.get("package_paths") or []]
     kw["fixed_joints"] = dict(kw.get("fixed_joints") or {})
     kw["xacro_args"] = dict(kw.get("xacro_args") or {})
-    payload = kw.pop("payload", "auto")
-    if payload == "none":
-        kw["tool_estimate"] = False
-    elif payload != "auto" and payload is not None:
-        kw["payload"] = tuple(float(x) for x in payload)
+    try:
+        kw["payload"], kw["tool_estimate"] = parse_payload(kw.pop("payload", "auto"))
+    except ValueError as exc:
+        raise AnalysisError(str(exc)) from None
     unknown = sorted(set(kw) - set(AnalyzeOptions.__dataclass_fields__))
     if unknown:
         raise AnalysisError(f"unknown option(s): {', '.join(unknown)}")

@@ -45,3 +45,18 @@ class AnalyzeOptions:
 
 
 METHODS = ("ftlog", "paper")
+Payload = str | tuple[float, float, float, float] | None
+
+
+def parse_payload(payload: Payload) -> tuple[tuple[float, float, float, float] | None, bool]:
+    """What ``--payload`` stands for, as (``payload``, ``tool_estimate``): ``auto`` (or None)
+    estimates the tool from the session, ``none`` keeps the URDF's as it is, a
+    (mass, cx, cy, cz) adds that point mass."""
+    if payload is None or payload == "auto":
+        return None, True
+    if payload == "none":
+        return None, False
+    if isinstance(payload, str):
+        raise ValueError(f"payload {payload!r}: auto, none or (mass, cx, cy, cz)")
+    m, cx, cy, cz = (float(x) for x in payload)
+    return (m, cx, cy, cz), True

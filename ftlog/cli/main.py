@@ -630,7 +630,12 @@ def _close_bars() -> None:
 
 
 def _options(args: argparse.Namespace) -> dict[str, Any]:
-    """The analysis options of ``analyze``/``batch`` as plain data (JSON, picklable)."""
+    """The analysis options of ``analyze``/``batch`` as plain data (JSON, picklable).
+
+    ``--payload`` is read here as :func:`ftlog.options.parse_payload` reads it, without
+    importing it: the batch process must not load the analysis (numpy)."""
+    payload = args.payload if isinstance(args.payload, tuple) else None
+    tool_estimate = args.payload != "none"
     return {
         "urdf": str(args.urdf) if args.urdf else None,
         "wrench_topic": args.wrench_topic,
@@ -644,8 +649,8 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         "accel_window_s": args.accel_window,
         "method": args.method,
         "paper_pairs": args.paper_pairs,
-        "payload": args.payload if isinstance(args.payload, tuple) else None,
-        "tool_estimate": args.payload != "none",
+        "payload": payload,
+        "tool_estimate": tool_estimate,
         "time_offset_s": args.time_offset,
         "identify": args.identify,
         "detection": {
@@ -701,14 +706,14 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 def cmd_identify(args: argparse.Namespace) -> int:
     from ftlog.export.identified import write_identification
     from ftlog.identification import IdentifySettings, identify_sessions
-    from ftlog.options import AnalyzeOptions
+    from ftlog.options import AnalyzeOptions, parse_payload
 
     opts = AnalyzeOptions(
         urdf=args.urdf,
         wrench_topic=args.wrench_topic,
         joints_topic=args.joints_topic,
         sensor_frame=args.sensor_frame,
-        payload=args.payload if isinstance(args.payload, tuple) else None,
+        payload=parse_payload(args.payload)[0],
         fixed_joints=dict(args.fixed_joint),
     )
     settings = IdentifySettings(

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ftlog.io.savgol import savgol_coeffs
+from ftlog.io.savgol import savgol_coeffs, savgol_many
 
 F64 = NDArray[np.float64]
 
@@ -237,8 +237,6 @@ def ici_derivatives(
     windows are not centred, the session's best window ``base`` (one of ``windows``) gives
     the estimate on its own.
     """
-    from ftlog.io.savgol import savgol_many
-
     accs = savgol_many(x, windows, order, 2, dt)  # one FFT per block for every window
     vels = savgol_many(x, windows, order, 1, dt) if velocity else None
     a_best = accs[0].copy()

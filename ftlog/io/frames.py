@@ -254,17 +254,13 @@ def _groups(
 
 
 def _choose(
-    seg: _Segment,
-    raw: NDArray[np.float64],
-    p_s: float,
-    window_s: float | None,
-    order: int | None,
+    seg: _Segment, p_s: float, window_s: float | None, order: int | None
 ) -> list[JointFilter]:
-    """Each column's filter: chosen from the data on the segment's uniform grid (``raw``, the
-    message values, give the encoder's quantum; the grid's interpolation weights, how the
-    noise was shaped), or the fixed window (``--accel-window``)."""
+    """Each column's filter: chosen from the data on the segment's uniform grid (the message
+    values give the encoder's quantum; the grid's interpolation weights, how the noise was
+    shaped), or the fixed window (``--accel-window``)."""
     qu = seg.qu
-    steps = [quantum(raw[: 1 << 16, c]) for c in range(qu.shape[1])]
+    steps = [quantum(seg.q_j[: 1 << 16, c]) for c in range(qu.shape[1])]
     grid = np.round(seg.tu[: 1 << 15]).astype(np.int64)
     _, u = _weights(seg.ts, grid)
     beta = float(np.mean(u * (1.0 - u))) if len(u) else 0.0
@@ -446,7 +442,7 @@ def build_frames(
             seg = _Segment(q_j[a:b], dq_j[a:b], ts, tu, period_ns)
             run_blocks(seg.to_grid, range(0, n_u, seg.block))
             if chosen is None:
-                chosen = _choose(seg, q_j[a:b], p_s, accel_window_s, accel_order)
+                chosen = _choose(seg, p_s, accel_window_s, accel_order)
             acc, vel_u, still = _filter_segment(seg.qu, p_s, chosen, not g.message_velocity)
             still_ns += int(still.sum() * period_ns)
             # onto the wrench clock, a block of frames at a time (bounded temporaries)
