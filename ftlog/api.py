@@ -280,7 +280,8 @@ def analyze(
     paper_pairs: str = "spread",
     payload: str | tuple[float, float, float, float] = "auto",
     time_offset_s: float | None = None,
-    identify: bool = False,
+    identify: bool | None = None,
+    shape_tolerance_m: float = 0.01,
     progress: Progress | None = None,
 ) -> Analysis:
     """Analyze one session, as ``ftlog analyze`` does (every option a keyword of the CLI's
@@ -327,6 +328,7 @@ def analyze(
         payload=payload,
         time_offset_s=time_offset_s,
         identify=identify,
+        shape_tolerance_m=shape_tolerance_m,
     )
     return Analysis(_analyze(path, opts, progress))
 

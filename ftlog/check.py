@@ -99,7 +99,7 @@ def _run(folder: Path, spec: dict[str, Any]) -> tuple[dict[str, dict[str, Any]],
     o = spec.get("options", {})
     opts = AnalyzeOptions(
         method=o.get("method", "ftlog"),
-        identify=bool(o.get("identify", False)),
+        identify=o.get("identify"),
         paper_pairs=o.get("paper_pairs", "spread"),
     )
     results = {s: _summary(analyze(folder / s, opts)) for s in spec["sessions"]}

@@ -29,7 +29,13 @@ class AnalyzeOptions:
     #: the paper method's pairs: ``spread`` (across the contact, where their lines are well
     #: conditioned) or ``adjacent`` (neighbouring frames, as the reproduction's ideal sensor)
     paper_pairs: str = "spread"
-    identify: bool = False  # identify inertial parameters, bias and drift on the session first
+    #: identify inertial parameters, bias and drift on the session first: True, False, or
+    #: None (auto: when the nominal model leaves a residual over ``pipeline.IDENTIFY_EXCESS`` × the
+    #: sensor's noise, and identification lowers it)
+    identify: bool | None = None
+    #: how closely the URDF's boxes, cylinders and spheres follow the real surface, m
+    #: (``--shape-tolerance``; meshes are taken to follow it within 1.5 mm)
+    shape_tolerance_m: float = 0.01
     #: joints the recording does not carry, held at a value (``--fixed-joint NAME=VALUE``)
     fixed_joints: dict[str, float] = field(default_factory=dict)
     #: the tool's mass and centre of mass from the session when the sensor carries a tool

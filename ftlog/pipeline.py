@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -37,12 +37,12 @@ from ftlog.detect.events import (
     robust_sigma,
     thin,
 )
-from ftlog.detect.residual import ResidualStats, residual_stats
+from ftlog.detect.residual import ResidualStats, model_excess, offset_sigma, residual_stats
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.payload import PayloadEstimate, estimate_payload, tool_only, with_payload
 from ftlog.dynamics.resources import package_paths
 from ftlog.dynamics.rnea import accel_sensitivity, link_poses, sensor_wrench
-from ftlog.errors import AnalysisError
+from ftlog.errors import AnalysisError, FtlogError
 from ftlog.io.frames import WRENCH_COLS, Frames, build_frames
 from ftlog.io.recording import Recording
 from ftlog.io.session import Paths, read_session, session_paths
@@ -55,6 +55,18 @@ if TYPE_CHECKING:
 
 F64 = NDArray[np.float64]
 Progress = Callable[[str], None]
+
+
+#: the default identifies the robot when the collision-free residual is this many times the
+#: sensor's white noise, and keeps the identified model when it brings that excess (the
+#: larger of force's and moment's) below ``IDENTIFY_GAIN`` of the nominal's
+IDENTIFY_EXCESS = 3.0
+IDENTIFY_GAIN = 0.8
+#: frames the default's identification uses (evenly spread; ``--identify``: 60 000)
+AUTO_IDENTIFY_FRAMES = 20_000
+#: the least noise floor (N, N·m) the excess is measured against: an ideal sensor's residual
+#: is all model error, but too small to matter
+FLOOR_MIN = (0.005, 0.0005)
 
 
 @dataclass
@@ -101,6 +113,10 @@ class Analysis:
     predicted_noise: tuple[float, float] | None = None
     tool: PayloadEstimate | None = None  # the tool's mass from the session
     clock: ClockOffset | None = None  # the joints' clock against the wrench's
+    #: what the default analysis did about the model (identified it or not, and why)
+    model_note: str | None = None
+    #: the links' shapes the localization used (meshes read through the package paths)
+    surfaces: Surfaces | None = None
 
     def point_at(self, ev: EventResult, t_ns: int) -> F64:
         """The event's contact point in the sensor frame at time ``t_ns`` (its link moves)."""
@@ -357,17 +373,24 @@ def analyze(
     frames = frame_table()
     timings["read"] = time.perf_counter() - t0
     ident = None
-    if opts.identify:
+
+    def identify_here(base: RobotModel, max_frames: int | None = None) -> Identification:
         from ftlog.identification import IdentifySettings, identification_frames, identify_frames
 
         t_id = time.perf_counter()
         say("identifying the robot on the session itself")
         settings = IdentifySettings(detection=opts.detection, free_margin_s=opts.free_margin_s)
-        id_frames = identification_frames(rec, model, opts.gap_periods, settings, opts.fixed_joints)
-        ident = identify_frames(model, [id_frames], [session_paths(path)[0].stem], settings, say)
+        if max_frames is not None:
+            settings = replace(settings, max_frames=max_frames)
+        id_frames = identification_frames(rec, base, opts.gap_periods, settings, opts.fixed_joints)
+        out = identify_frames(base, [id_frames], [session_paths(path)[0].stem], settings, say)
+        timings["identify"] = time.perf_counter() - t_id
+        return out
+
+    if opts.identify:
+        ident = identify_here(model)
         model = ident.model
         warnings.extend(ident.warnings)
-        timings["identify"] = time.perf_counter() - t_id
     say(f"dynamics on {len(frames.t_ns)} frames")
     t1 = time.perf_counter()
     n = len(frames.t_ns)
@@ -421,6 +444,41 @@ def analyze(
             comp = _compensate(frames, pred, opts, ident)
             if abs(delta) < 0.05 * abs(total):
                 break
+    model_note = None
+    if opts.identify is None and ident is None:
+        # the default: identify when the nominal model leaves more than the sensor's noise
+        f_rms, f_floor, m_rms, m_floor = model_excess(comp.ext, comp.free)
+        f_floor, m_floor = max(f_floor, FLOOR_MIN[0]), max(m_floor, FLOOR_MIN[1])
+        excess = max(f_rms / f_floor, m_rms / m_floor)
+        trial = None
+        if excess > IDENTIFY_EXCESS:
+            try:
+                trial = identify_here(model, AUTO_IDENTIFY_FRAMES)
+            except (FtlogError, np.linalg.LinAlgError) as exc:  # optional: keep the URDF's
+                model_note = f"identification on the session failed ({exc}); the URDF's kept"
+        if trial is not None:
+            t_pred = sensor_wrench(trial.model, frames.q, frames.dq, frames.ddq)
+            t_comp = _compensate(frames, t_pred, opts, trial)
+            f2, _, m2, _ = model_excess(t_comp.ext, t_comp.free)
+            before = f"{f_rms:.3g} N / {m_rms:.3g} N·m"
+            after = max(f2 / f_floor, m2 / m_floor)
+            if after < IDENTIFY_GAIN * excess:
+                ident, model, pred, comp = trial, trial.model, t_pred, t_comp
+                warnings.extend(ident.warnings)
+                model_note = (
+                    f"the URDF's model left a collision-free residual of {before} "
+                    f"({excess:.1f}× the sensor's noise): identified the robot on the session, "
+                    f"residual now {f2:.3g} N / {m2:.3g} N·m ({after:.1f}×; --no-identify to "
+                    "keep the URDF's)"
+                )
+            else:
+                model_note = (
+                    f"the URDF's model leaves a collision-free residual of {before} "
+                    f"({excess:.1f}× the sensor's noise); identification on the session did not "
+                    f"lower it ({f2:.3g} N / {m2:.3g} N·m: the motion does not excite the "
+                    "parameters, or the error is not the model's), so the URDF's is kept and "
+                    "the points are less sure by about that residual over the contact force"
+                )
     warnings.extend(frame_warnings)
     # the joint samples now live on the wrench clock; their per-message arrays are not needed
     rec.joints.position = rec.joints.position[:0]
@@ -459,6 +517,8 @@ def analyze(
         package_paths(opts.package_paths),
         opts.urdf.parent if opts.urdf is not None else None,
     )
+    ev_settings = replace(opts.localize.evidence, primitive_sigma_m=opts.shape_tolerance_m)
+    loc_settings = replace(opts.localize, evidence=ev_settings)
     first = 0
     for i, e in enumerate(events):
         idx = ev_idx[i]
@@ -480,13 +540,14 @@ def analyze(
                 ext[idx, :3],
                 ext[idx, 3:],
                 min(peak_local, idx.size - 1),
-                opts.localize,
+                loc_settings,
                 sigma_f,
                 sigma_m,
                 None
                 if all_poses is None
                 else {b: (r[sl], t[sl]) for b, (r, t) in all_poses.items()},
                 surfaces,
+                offset_sigma(ext, free, frames.t_ns, e.start, e.end),
             )
         lo, hi = max(0, e.start - 1), min(n, e.end + 1)
         results.append(
@@ -527,6 +588,8 @@ def analyze(
         predicted_accel_noise(model, frames),
         tool,
         clock,
+        model_note,
+        surfaces,
     )
     if truth is not None:
         rows = [

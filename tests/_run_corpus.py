@@ -5,13 +5,16 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import resource
 import signal
 import sys
 import tempfile
 import time
+from pathlib import Path
 
+if __name__ == "__main__":  # run as a script: the repository, for tests._peak
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from ftlog.cli.main import main
+from tests._peak import peak_rss
 
 
 class AlarmError(Exception):
@@ -53,5 +56,5 @@ if __name__ == "__main__":
         for p in paths:
             results.append(run(["info", p]))
             results.append(run(["analyze", p, "--urdf", urdf, "--out", out, "-q", "--no-rrd"]))
-    maxrss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    maxrss = peak_rss()
     print(json.dumps({"results": results, "maxrss": maxrss}))

@@ -14,9 +14,12 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+if __name__ == "__main__":  # run as a script: the repository, for tests._peak
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from ftlog.errors import FtlogError
 from ftlog.io.info import session_info
 from ftlog.io.session import read_session
+from tests._peak import peak_rss
 
 
 class AlarmError(Exception):
@@ -72,7 +75,7 @@ def main(seed_file: str, examples: int) -> None:
             {
                 "examples": count[0],
                 "failures": failures[:10],
-                "maxrss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+                "maxrss": peak_rss(),
             }
         )
     )

@@ -16,6 +16,7 @@ from ftlog.cli.main import main
 from ftlog.sim.scenarios import run_scenario
 from ftlog.sim.session import SensorNoise
 
+DATA = Path(__file__).parent / "data"
 NOISE_FLOOR_F = 0.2 * 3**0.5  # RMS |F| of the simulated sensor's white noise, N
 NOISE_FLOOR_M = 0.01 * 3**0.5  # N·m
 
@@ -58,14 +59,20 @@ MATRIX = [
 
 @pytest.mark.parametrize(("name", "sim"), MATRIX, ids=[m[0] for m in MATRIX])
 def test_matrix_every_contact_is_one_event(tmp_path: Path, name: str, sim: dict[str, Any]) -> None:
-    sim = {"seed": 11, "duration_s": 13.0, **sim}
-    rc, events, errors, _, _ = _analyze(tmp_path, name, "moving-6dof", **sim)
+    """Contacts on the UR5's collision meshes, analyzed with them (as a robot's description
+    comes): every contact one event, and at 100 Hz and up localized within its r95."""
+    sim = {"seed": 11, "duration_s": 13.0, "package_paths": [DATA], **sim}
+    rc, events, errors, _, _ = _analyze(
+        tmp_path, name, "moving-6dof", "--package-path", str(DATA), **sim
+    )
     assert rc in (0, 3)
     _every_contact_once(events, errors)
     assert errors is not None
     if sim.get("wrench_hz", 1000.0) >= 100:
         assert events["localized"].sum() >= len(events) - 1
         assert errors["pos_err_m"].median() <= 0.006
+        both = errors.join(events, on="event_id").filter(pl.col("localized"))
+        assert (both["pos_err_m"] <= 3 * both["r95_m"]).all()
 
 
 def test_joint_noise_on_a_still_robot_adds_nothing(tmp_path: Path) -> None:
@@ -178,15 +185,25 @@ def test_drift_through_continuous_motion(tmp_path: Path) -> None:
 def test_a_push_that_never_turns_is_on_the_surface_or_flagged(tmp_path: Path) -> None:
     """A steady push (its direction never turns) has parallel lines of action that meet
     nowhere: on the probe (a collision cylinder) the point is where the line enters it; on
-    the UR5's links (meshes only, not used) it is flagged, never a confident wrong point."""
+    the UR5's links (meshes only, not used) it is flagged, never a confident wrong point.
+    The probe is modelled exactly (--shape-tolerance 0.001); taken as a stand-in (the
+    default 1 cm) its points are flagged as uncertain along the line."""
     rc, events, errors, _, _ = _analyze(
-        tmp_path, "probe", "wrist-probe", seed=6, duration_s=13.0, motion="still", turn=False
+        tmp_path,
+        "probe",
+        "wrist-probe",
+        "--shape-tolerance",
+        "0.001",
+        seed=6,
+        duration_s=13.0,
+        motion="still",
+        turn=False,
     )
     assert rc in (0, 3)
     _every_contact_once(events, errors)
     assert errors is not None and events["localized"].all()
     assert errors["pos_err_m"].max() <= 0.005
-    assert events["note"].str.starts_with("on the surface").all()
+    assert events["on_surface"].all()
     _, events, errors, _, _ = _analyze(
         tmp_path, "ur5", "moving-6dof", seed=6, duration_s=13.0, motion="still", turn=False
     )
@@ -195,13 +212,14 @@ def test_a_push_that_never_turns_is_on_the_surface_or_flagged(tmp_path: Path) ->
     wrong = errors.filter(err.is_not_null() & (err > 0.02))
     assert wrong.is_empty(), wrong
     flagged = events.filter(~pl.col("localized"))["note"].to_list()
-    assert all("never turns" in n or "near-parallel" in n for n in flagged)
+    assert all("never turns" in n or "near-parallel" in n or "surface" in n for n in flagged)
 
 
 def test_a_steady_push_on_the_ur5_meshes(tmp_path: Path) -> None:
     """The UR5's collision meshes (tests/data, found through --package-path): steady pushes
     on a still robot, at points of the meshes an obstacle can reach, are localized where the
-    line enters the surface; without the meshes they are flagged."""
+    line enters the surface, or flagged where it enters more than one place an obstacle
+    could touch; without the meshes they are flagged."""
     data = Path(__file__).parent / "data"
     sim = {"seed": 7, "duration_s": 13.0, "motion": "still", "turn": False}
     rc, events, errors, _, out = _analyze(
@@ -215,8 +233,11 @@ def test_a_steady_push_on_the_ur5_meshes(tmp_path: Path) -> None:
     )
     assert rc in (0, 3)
     _every_contact_once(events, errors)
-    assert errors is not None and events["localized"].all()
-    assert errors["link_ok"].all() and errors["pos_err_m"].max() <= 0.005
+    assert errors is not None and events["localized"].any()
+    both = errors.join(events, on="event_id").filter(pl.col("localized"))
+    assert both["link_ok"].all() and both["pos_err_m"].max() <= 0.005
+    flagged = events.filter(~pl.col("localized"))["note"].to_list()
+    assert all(n.startswith("uncertain: r95") for n in flagged)
     session = tmp_path / "meshes.mcap"
     assert main(["analyze", str(session), "--out", str(tmp_path / "bare"), "--no-rrd", "-q"]) in (
         0,

@@ -73,9 +73,7 @@ def test_the_readme_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 
 
 def test_figures_are_written_and_referenced(tmp_path: Path) -> None:
-    rc = main(
-        ["analyze", str(MOVING), "--out", str(tmp_path), "--no-rrd", "--figures", "-q"]
-    )
+    rc = main(["analyze", str(MOVING), "--out", str(tmp_path), "--no-rrd", "--figures", "-q"])
     assert rc == 0
     report = (tmp_path / "report.md").read_text()
     refs = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)

@@ -219,21 +219,41 @@ def test_calibrate_on_one_session_analyze_another(tmp_path: Path) -> None:
     0.1 N·m; contacts on the model-error session localized within 5 mm."""
     out = tmp_path / "cal.urdf"
     assert main(["identify", str(CALIB), "--out", str(out), "-q"]) == 0
-    nominal = analyze(MOVING_ERR)
-    calibrated = analyze(MOVING_ERR, AnalyzeOptions(urdf=out))
+    nominal = analyze(MOVING_ERR, AnalyzeOptions(identify=False))
+    calibrated = analyze(MOVING_ERR, AnalyzeOptions(urdf=out, identify=False))
     r0, r1 = nominal.residual.moment_rms_nm, calibrated.residual.moment_rms_nm
     assert r0 / r1 >= 4.0 and r1 <= 0.1, (r0, r1)
     assert nominal.score is not None and calibrated.score is not None
     assert calibrated.score.n_found == 9 and not calibrated.score.false_events
     assert calibrated.score.medians()["pos_err_m"] <= 0.005
-    assert nominal.score.medians()["pos_err_m"] > 0.005  # the model error does matter
+    # the model error does matter: fewer contacts localized, and less well
+    n_nominal = sum(e.loc.localized for e in nominal.events)
+    assert n_nominal < 9
+    assert nominal.score.medians()["pos_err_m"] > 2 * calibrated.score.medians()["pos_err_m"]
 
 
 def test_analyze_identify_on_the_session_itself(tmp_path: Path) -> None:
     assert main(["analyze", str(MOVING_ERR), "--identify", "--out", str(tmp_path), "-q",
                  "--no-rrd"]) == 0  # fmt: skip
     assert (tmp_path / "robot_identified.urdf").exists()
-    assert "## Identification (--identify)" in (tmp_path / "report.md").read_text()
+    assert "## Identification" in (tmp_path / "report.md").read_text()
+
+
+def test_the_default_identifies_when_the_model_leaves_a_residual(tmp_path: Path) -> None:
+    """#15: default options identify the robot on a session whose URDF's model leaves more
+    than the sensor's noise (3 %/3 mm of model error), and say so; --no-identify keeps the
+    URDF's; a session the nominal model explains is not identified."""
+    a = analyze(MOVING_ERR)
+    assert a.identification is not None and a.model_note is not None
+    assert a.model_note.startswith("the URDF's model left a collision-free residual")
+    assert a.residual.moment_rms_nm < 0.03
+    assert a.score is not None and a.score.medians()["pos_err_m"] <= 0.003
+    assert analyze(MOVING_ERR, AnalyzeOptions(identify=False)).identification is None
+    exact = analyze(Path(__file__).parents[1] / "fixtures" / "moving_6dof.mcap")
+    assert exact.identification is None and exact.model_note is None
+    rc = main(["analyze", str(MOVING_ERR), "--out", str(tmp_path / "d"), "-q", "--no-rrd"])
+    assert rc == 0
+    assert "## The robot's model" in (tmp_path / "d" / "report.md").read_text()
     a = analyze(MOVING_ERR, AnalyzeOptions(identify=True))
     assert a.identification is not None
     assert a.identification.sessions[0].n_events == 9  # the contacts were left out

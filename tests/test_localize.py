@@ -90,7 +90,7 @@ def test_localize_reports_unlocalized_for_one_direction() -> None:
     loc = localize(model, q, force, moment, k // 2, LocalizeSettings())
     assert not loc.localized and loc.link is None
     assert np.isnan(loc.p_sensor).all()
-    assert loc.reason.startswith("the force's direction never turns beyond its noise")
+    assert "the force's direction never turns beyond its noise" in loc.reason
 
 
 @pytest.mark.parametrize("frac", [0.1, 0.5])

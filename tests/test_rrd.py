@@ -89,6 +89,15 @@ class SdkSink:
         )
         rr.log(entity, arch, static=True, recording=self.rec)
 
+    def mesh(self, entity: str, vertices: Any, index: Any, normals: Any, color: Any) -> None:
+        arch = rr.Mesh3D(
+            vertex_positions=vertices,
+            triangle_indices=index,
+            vertex_normals=normals,
+            albedo_factor=list(color),
+        )
+        rr.log(entity, arch, static=True, recording=self.rec)
+
     def arrow(self, entity: str, t_ns: int, origin: Any, vector: Any, label: str) -> None:
         self._at(t_ns)
         arch = rr.Arrows3D(origins=[origin], vectors=[vector], labels=[label])
@@ -137,11 +146,19 @@ def _equal(a: tuple[Any, ...], b: tuple[Any, ...]) -> None:
             assert da[k].equals(db[k]), (a[1], k)
 
 
-@pytest.mark.parametrize("fixture", ["moving_6dof", "wrist_probe", "paper_exp2_p01"])
+@pytest.mark.parametrize("fixture", ["moving_6dof", "wrist_probe", "paper_exp2_p01", "meshes"])
 def test_native_recording_equals_rerun_sdk(
     fixture: str, tmp_path: Path, capture: list[tuple[Any, ...]]
 ) -> None:
-    a = analyze(ROOT / "fixtures" / f"{fixture}.mcap")
+    if fixture == "meshes":  # the UR5 with its collision meshes, and runner-up arrows
+        from ftlog.options import AnalyzeOptions
+
+        a = analyze(
+            ROOT / "fixtures" / "moving_6dof.mcap",
+            AnalyzeOptions(package_paths=[ROOT / "tests" / "data"]),
+        )
+    else:
+        a = analyze(ROOT / "fixtures" / f"{fixture}.mcap")
     assert a.events
     write_rrd(a, tmp_path / "sdk.rrd", sink=SdkSink)
     sdk = list(capture)
@@ -156,6 +173,8 @@ def test_native_recording_equals_rerun_sdk(
     # what the fixture exercises: every kind of entity write_rrd logs
     kinds = {(c[0], next(iter(c[4]))[1]) for c in native if c[0] != CAPTURED[2]}
     assert len(kinds) >= 6
+    if fixture == "meshes":
+        assert ("log_arrow_msg", "rerun.archetypes.Mesh3D") in kinds
     assert (tmp_path / "native.rrd").stat().st_size > 1000
 
 
@@ -196,6 +215,20 @@ def test_every_archetype_field_equals_rerun_sdk() -> None:
         "LineStrips3D": (
             rr.LineStrips3D(segs, radii=0.002),
             {"strips": rn.strips(segs), "radii": rn.floats([0.002])},
+        ),
+        "Mesh3D": (
+            rr.Mesh3D(
+                vertex_positions=segs[1][:3],
+                triangle_indices=[[0, 1, 2]],
+                vertex_normals=segs[1][2:5],
+                albedo_factor=[170, 176, 186, 255],
+            ),
+            {
+                "vertex_positions": rn.vec(segs[1][:3]),
+                "triangle_indices": rn.triangles(np.array([[0, 1, 2]])),
+                "vertex_normals": rn.vec(segs[1][2:5]),
+                "albedo_factor": rn.rgba((170, 176, 186, 255)),
+            },
         ),
     }
     for arch, (sdk, ours) in cases.items():

@@ -79,6 +79,7 @@ def test_payload_option_and_no_mass_warning(
             str(bare),
             "--payload",
             "none",
+            "--no-identify",
             "--out",
             str(tmp_path / "a"),
             "-q",

@@ -252,11 +252,32 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
         help="--method paper: its least-error search over pairs across the contact, where "
         "their lines are well conditioned (default), or over adjacent frames",
     )
-    p.add_argument(
+    ident = p.add_mutually_exclusive_group()
+    ident.add_argument(
         "--identify",
-        action="store_true",
+        action="store_const",
+        const=True,
+        default=None,
         help="identify the robot's inertial parameters, bias and drift on the session "
-        "itself before compensating (see ftlog identify)",
+        "itself before compensating (see ftlog identify); by default this is done when the "
+        "nominal model leaves a residual over 3× the sensor's noise and identification "
+        "lowers it",
+    )
+    ident.add_argument(
+        "--no-identify",
+        dest="identify",
+        action="store_const",
+        const=False,
+        help="compensate with the URDF's model as it is",
+    )
+    p.add_argument(
+        "--shape-tolerance",
+        type=_positive,
+        default=0.01,
+        metavar="M",
+        help="how closely the URDF's boxes, cylinders and spheres follow the real surface, "
+        "m (default 0.01: stand-ins; a tool modelled exactly: 0.001); meshes are taken to "
+        "within 1.5 mm",
     )
     p.add_argument(
         "--time-offset",
@@ -653,6 +674,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         "tool_estimate": tool_estimate,
         "time_offset_s": args.time_offset,
         "identify": args.identify,
+        "shape_tolerance_m": args.shape_tolerance,
         "detection": {
             "on_n": args.on_threshold,
             "off_n": args.off_threshold,
@@ -681,6 +703,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     _close_bars()
     for w in result.warnings:
         print(f"ftlog: warning: {w}", file=sys.stderr)
+    if result.model_note:
+        print(f"ftlog: note: {result.model_note}", file=sys.stderr)
     if result.recording.mesh_note and args.package_path:
         print(f"ftlog: note: {result.recording.mesh_note}", file=sys.stderr)
     n_loc = sum(e.loc.localized for e in result.events)

@@ -12,23 +12,38 @@ knows: the moment residual's noise (sensor moment noise plus lever arm times for
 the same in every frame, while the constraint a frame puts on ``p`` grows with |F_k|. The
 distance of line k from the point is its moment residual divided by |F_k|.
 
-The link is chosen from the residuals (on a moving robot only the true body — and bodies
-that did not move relative to it during the contact — make the lines meet) and then from
-geometry: among the bodies whose residual is within ``tie_factor`` of the best, the one
-whose links (collision shapes, else skeleton) come closest to the point. A contact whose
-lines are near-parallel in the chosen frame (the point is unknown along them) is reported
+The link and the point are then weighed against the robot's surface
+(:mod:`ftlog.contact.evidence`): every candidate body's fit (on a moving robot only the
+true body — and bodies that did not move relative to it — make the lines meet) is projected
+onto each of its links' surfaces in the fit's own metric, a push whose direction never
+turns giving a line, whose entries into the surface are the hypotheses. The best
+hypothesis is reported with its share of the evidence, the runner-up on another link, and
+``r95_m``, the radius that holds 95 % of all hypotheses' probability. A contact with no
+surface point consistent with its lines, or whose radius is over ``max_r95_m``, is reported
 unlocalized instead of as a wrong point.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.contact.evidence import (
+    EvidenceSettings,
+    Hypothesis,
+    distance_penalty,
+    incidence_penalty,
+    radius95,
+    room_penalty,
+    surface_hypotheses,
+    weigh,
+)
 from ftlog.contact.geometry import distance_to_link
-from ftlog.contact.surface import Surfaces, first_entry
+from ftlog.contact.surface import Mesh, Surfaces, mesh_entry
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import Urdf
@@ -42,10 +57,9 @@ class LocalizeSettings:
 
     min_fraction: float = 0.3  # frames whose |F| is at least this fraction of the peak's
     max_frames: int = 600
-    tie_factor: float = 1.5
-    tie_abs_m: float = 5e-4
-    min_cond: float = 0.005  # ≈ 0.3° of spread between the lines
-    max_sigma_m: float = 0.02
+    max_r95_m: float = 0.02  # a point less sure than this is reported unlocalized
+    prior_m: float = 2.0  # the point is within about this of its body's origin
+    evidence: EvidenceSettings = field(default_factory=EvidenceSettings)
 
 
 @dataclass
@@ -59,6 +73,16 @@ class Candidate:
     cond: float
     sigma_m: float
     distance_m: float
+
+
+@dataclass(frozen=True)
+class RunnerUp:
+    """The best hypothesis on another link than the chosen one."""
+
+    link: str
+    p_link: F64  # (3,), its link's frame, m
+    p_sensor: F64  # (3,), sensor frame at the peak, m
+    share: float  # its link's share of the evidence
 
 
 @dataclass
@@ -79,7 +103,16 @@ class Localization:
         Smallest over largest singular value of the line-direction matrix (≈ the angular
         spread of the lines, rad); near 0 for near-parallel lines.
     sigma_m : float
-        Largest standard deviation of the point from the fit's residuals.
+        Largest standard deviation of the chosen point (its covariance's largest axis).
+    r95_m : float
+        Radius about ``p_sensor`` that holds 95 % of the probability of all hypotheses (NaN
+        when not computed: the paper's method).
+    share : float
+        The chosen link's share of the evidence (NaN when not computed).
+    runner_up : RunnerUp or None
+        The best hypothesis on another link.
+    on_surface : bool
+        Whether the point lies on the link's surface (its shapes or meshes).
     """
 
     link: str | None
@@ -92,6 +125,11 @@ class Localization:
     localized: bool
     reason: str = ""
     candidates: list[Candidate] = field(default_factory=list)
+    r95_m: float = float("nan")
+    share: float = float("nan")
+    runner_up: RunnerUp | None = None
+    on_surface: bool = False
+    hypotheses: list[Hypothesis] = field(default_factory=list)
 
 
 def skew(v: F64) -> F64:
@@ -161,6 +199,39 @@ def _solve3(ata: F64, atb: F64) -> F64:
     return out
 
 
+class Fit(NamedTuple):
+    """:func:`fit_points_full`'s results for B candidate frames.
+
+    Attributes
+    ----------
+    p : ndarray, shape (B, 3)
+        The point in each frame, m.
+    residual_m, cond, sigma_m : ndarray, shape (B,)
+        As :func:`fit_point` gives them.
+    cov : ndarray, shape (B, 3, 3)
+        The point's covariance, m²: the weighted fit's, with a weak prior (``prior_m``
+        about the frame's origin, so lines that never turn give a long but finite axis),
+        scaled by the excess residual and by the frames' correlation (``vif``).
+    chi2 : ndarray, shape (B,)
+        Weighted residual sum of squares.
+
+    dof : int
+        Its degrees of freedom (two per frame, less three).
+    vif : ndarray, shape (B,)
+        Variance inflation from the residuals' lag-one correlation between frames,
+        ``(1 + ρ) / (1 − ρ)``: correlated frames know less than their count says.
+    """
+
+    p: F64
+    residual_m: F64
+    cond: F64
+    sigma_m: F64
+    cov: F64
+    chi2: F64
+    dof: int
+    vif: F64
+
+
 def fit_points(
     force: F64,
     moment: F64,
@@ -183,6 +254,26 @@ def fit_points(
     p : ndarray, shape (B, 3)
     residual_m, cond, sigma_m : ndarray, shape (B,)
     """
+    fit = fit_points_full(force, moment, rot, trans, sigma_f, sigma_m, iterations)
+    return fit.p, fit.residual_m, fit.cond, fit.sigma_m
+
+
+def fit_points_full(
+    force: F64,
+    moment: F64,
+    rot: F64,
+    trans: F64,
+    sigma_f: float,
+    sigma_m: float,
+    iterations: int = 3,
+    prior_m: float = 2.0,
+    offset: tuple[float, float] | None = None,
+) -> Fit:
+    """:func:`fit_points` with the covariance, χ² and frame correlation of each fit
+    (:class:`Fit`); shapes as there. ``offset``: the σ per axis (N, N·m) of a wrench offset
+    all frames share (the compensation's slow error, :func:`ftlog.detect.residual.
+    offset_sigma`), whose effect on the point joins the covariance: near-parallel lines
+    make it large along them, however many frames there are."""
     nb, k = rot.shape[0], len(force)
     fn = np.linalg.norm(force, axis=1)
     a = np.einsum("kij,bkjl->bkil", -skew(force), rot)  # (B, K, 3, 3)
@@ -199,7 +290,16 @@ def fit_points(
         p = _solve3(ata_n, atb)
     except np.linalg.LinAlgError:
         nan = np.full(nb, np.nan)
-        return np.full((nb, 3), np.nan), np.full(nb, np.inf), np.zeros(nb), nan
+        return Fit(
+            np.full((nb, 3), np.nan),
+            np.full(nb, np.inf),
+            np.zeros(nb),
+            nan,
+            np.full((nb, 3, 3), np.nan),
+            nan,
+            max(1, 2 * k - 3),
+            np.ones(nb),
+        )
     sm = max(sigma_m, 1e-9)
     aw, bw, ata = a_n, b_n, ata_n
     for _ in range(iterations):
@@ -230,10 +330,98 @@ def fit_points(
     )
     rw = np.einsum("bkij,bj->bki", aw, p) - bw
     dof = max(1, 2 * k - 3)
-    scale = np.maximum(1.0, np.sum(rw**2, axis=(1, 2)) / dof)
-    cov = np.linalg.pinv(ata) * scale[:, None, None]
+    chi2 = np.sum(rw**2, axis=(1, 2))
+    scale = np.maximum(1.0, chi2 / dof)
+    if k > 2:
+        rho = np.sum(rw[:, 1:] * rw[:, :-1], axis=(1, 2)) / np.maximum(chi2, 1e-300)
+    else:
+        rho = np.zeros(nb)
+    rho = np.clip(rho, 0.0, 0.98)
+    vif = (1.0 + rho) / (1.0 - rho)
+    reg_inv = np.asarray(np.linalg.inv(ata + np.eye(3)[None] / prior_m**2), dtype=np.float64)
+    cov = np.asarray(reg_inv * (scale * vif)[:, None, None], dtype=np.float64)
+    if offset is not None:  # a wrench offset the frames share moves the point too
+        cov = cov + _offset_cov(p, rot, trans, a, aw, reg_inv, sigma_f, sm, offset)
     sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(cov).max(axis=1), 0.0))
-    return p, resid, cond, sigma
+    return Fit(p, resid, cond, sigma, cov, chi2, dof, vif)
+
+
+def _offset_cov(
+    p: F64,
+    rot: F64,
+    trans: F64,
+    a: F64,
+    aw: F64,
+    reg_inv: F64,
+    sigma_f: float,
+    sigma_m: float,
+    offset: tuple[float, float],
+) -> F64:
+    """Covariance (B, 3, 3) of the point from a shared offset (δF, δM) of σ ``offset``:
+    the residual ``P_k × F_k − M_k`` moves by ``[P_k]× δF − δM`` in every frame, and the
+    weighted fit by ``−(AᵀWA)⁻¹ AᵀW J δ``."""
+    nb, k = a.shape[0], a.shape[1]
+    pk = np.einsum("bkij,bj->bki", rot, p) + trans
+    n2 = np.sum(pk * pk, axis=2)
+    u = pk / np.sqrt(np.maximum(n2, 1e-18))[..., None]
+    w_par = 1.0 / sigma_m
+    w_perp = 1.0 / np.sqrt(sigma_m**2 + sigma_f**2 * n2)
+    jac = np.empty((nb, k, 3, 6))
+    jac[..., :3] = skew(pk.reshape(-1, 3)).reshape(nb, k, 3, 3)
+    jac[..., 3:] = -np.eye(3)
+    gu = (w_par - w_perp)[..., None] * u
+    jw = (
+        w_perp[..., None, None] * jac
+        + gu[..., :, None] * np.einsum("bki,bkij->bkj", u, jac)[..., None, :]
+    )
+    g: F64 = -reg_inv @ np.einsum("bkji,bkjl->bil", aw, jw)  # (B, 3, 6)
+    var = np.array([offset[0] ** 2] * 3 + [offset[1] ** 2] * 3)
+    out: F64 = np.einsum("bij,j,bkj->bik", g, var, g)
+    return out
+
+
+JACKKNIFE_BLOCKS = 6
+
+
+def _with_jackknife(
+    cov: F64, force: F64, moment: F64, rot: F64, trans: F64, sigma_f: float, sigma_m: float
+) -> tuple[F64, F64]:
+    """The fits' covariances (B, 3, 3) widened to their delete-a-block jackknife's where
+    that is larger (in the covariance's own metric, axis by axis): errors that persist from
+    frame to frame — the slow part of the compensation's error, a timing offset on a moving
+    robot — move the point along near-parallel lines more than white noise says, and
+    leaving out contiguous blocks of frames shows it. Fewer than ``3 × JACKKNIFE_BLOCKS``
+    frames: unchanged. Also returns by how much (B,): the largest growth of a variance,
+    ≥ 1 — how much less the frames know than white noise says."""
+    k = len(force)
+    nb = JACKKNIFE_BLOCKS
+    growth = np.ones(len(cov))
+    if k < 3 * nb:
+        return cov, growth
+    edges = np.linspace(0, k, nb + 1).round().astype(int)
+    ps = []
+    for j in range(nb):
+        keep = np.r_[0 : edges[j], edges[j + 1] : k]
+        p, _, _, _ = fit_points(
+            force[keep], moment[keep], rot[:, keep], trans[:, keep], sigma_f, sigma_m
+        )
+        ps.append(p)
+    pj = np.stack(ps, axis=1)  # (B, nb, 3)
+    dev = pj - pj.mean(axis=1, keepdims=True)
+    jack = (nb - 1) / nb * np.einsum("bji,bjk->bik", dev, dev)
+    out = np.empty_like(cov)
+    for i in range(len(cov)):
+        lam, vec = np.linalg.eigh(0.5 * (cov[i] + cov[i].T))
+        if not (np.isfinite(jack[i]).all() and lam[0] > 0):
+            out[i] = cov[i]
+            continue
+        root = vec * np.sqrt(lam)  # cov = root rootᵀ
+        inv_root = (vec / np.sqrt(lam)).T
+        mu, v = np.linalg.eigh(inv_root @ jack[i] @ inv_root.T)
+        grown = (v * np.maximum(mu, 1.0)) @ v.T
+        out[i] = root @ grown @ root.T
+        growth[i] = max(1.0, float(mu[-1]))
+    return out, growth
 
 
 def _substantial(urdf: Urdf, link: str) -> bool:
@@ -321,65 +509,132 @@ def _turns(r: F64, force: F64, sigma_f: float) -> bool:
     return spread > TURN_Z * noise
 
 
-def _on_surface(
+def _mean_direction(r: F64, force: F64) -> F64:
+    """Unit mean of the force in a moving frame (``r`` (K, 3, 3) its rotations): (3,)."""
+    f_body = np.einsum("kji,kj->ki", r, force)
+    u = f_body / np.linalg.norm(f_body, axis=1, keepdims=True)
+    m = u.sum(axis=0)
+    out: F64 = m / np.linalg.norm(m)
+    return out
+
+
+def common_chi2(
+    p: F64, rot: F64, trans: F64, force: F64, moment: F64, sigma_f: float, sigma_m: float
+) -> F64:
+    """χ² of every candidate's point (B, 3) under one weighting for all (B,): each frame's
+    moment residual ``P_k × F_k − M_k`` over the lever noise of the candidates' median
+    distance from the sensor at that frame. The fits' own χ² weigh each candidate by its
+    own point's lever, which favours points far from the sensor (larger noise, smaller
+    χ²); compared under one weighting, bodies differ only in how well their lines meet."""
+    pk = np.einsum("bkij,bj->bki", rot, p) + trans  # (B, K, 3)
+    r = np.cross(pk, force[None]) - moment[None]
+    n2 = np.nanmedian(np.sum(pk * pk, axis=2), axis=0)  # (K,)
+    lever = sigma_m**2 + sigma_f**2 * n2
+    out: F64 = np.sum(np.sum(r * r, axis=2) / lever[None], axis=1)
+    return out
+
+
+def _hypotheses(
     model: RobotModel,
-    tied: list[Candidate],
-    poses: dict[int, tuple[F64, F64]],
-    force: F64,
-    chosen: Candidate,
-    n_frames: int,
-    settings: LocalizeSettings,
+    bodies: list[int],
+    fit: Fit,
+    common: F64,
+    turning: list[bool],
+    directions: list[F64],
     surfaces: Surfaces,
-) -> Localization | None:
-    """The contact where the mean line of action of the candidates' fits, followed along
-    the force, first enters a link's surface (:mod:`ftlog.contact.surface`); None when no
-    line enters a shape at a usable angle, or its point is too uncertain."""
-    best: tuple[float, Candidate, str, F64, float] | None = None
-    ref: tuple[F64, F64] | None = None
-    for c in tied:
-        r, t = poses[c.body]
-        f_body = np.einsum("kji,kj->ki", r[:-1], force)  # R^T f: the force in the body
-        d_body = f_body.sum(axis=0)
-        if not float(np.linalg.norm(d_body)) > 0:
+    settings: LocalizeSettings,
+) -> list[Hypothesis]:
+    """Every (link, surface point) hypothesis of every candidate body, scored."""
+    es = settings.evidence
+    finite = np.isfinite(fit.chi2)
+    if not finite.any():
+        return []
+    # how much worse each body's lines meet than the best's, under its own weighting and
+    # under the common one: a difference only one of them shows is the weighting's, not
+    # the data's, so a body pays the lesser of the two
+    terms = []
+    for chi2 in (fit.chi2, common):
+        c = np.where(finite, chi2, np.inf)
+        best = int(np.argmin(c))
+        unit = max(1.0, float(c[best]) / fit.dof) * float(fit.vif[best])
+        terms.append((c - c[best]) / unit)
+    fit_terms = np.minimum(*terms)
+    out: list[Hypothesis] = []
+    for i, b in enumerate(bodies):
+        if not finite[i]:
             continue
-        d_body = d_body / np.linalg.norm(d_body)
-        pose_c = model.bodies[c.body].body_T_link[c.link]
-        o_body = pose_c.rotation @ c.p_body + pose_c.translation  # on the fit's line
-        o_s, d_s = r[-1] @ o_body + t[-1], r[-1] @ d_body  # the sensor frame at the peak
-        if ref is None:
-            ref = (o_s, d_s)
-        for link, pose in model.bodies[c.body].body_T_link.items():
-            o_l = pose.rotation.T @ (o_body - pose.translation)
-            d_l = pose.rotation.T @ d_body
-            hit = first_entry(surfaces, link, o_l, d_l)
-            if hit is None or hit[2] < 0.05:  # a grazing line says nothing
+        fit_term = float(fit_terms[i])
+        cov = fit.cov[i]
+        if not turning[i]:  # lines that never turn: the point is anywhere along them
+            cov = cov + settings.prior_m**2 * np.outer(directions[i], directions[i])
+        for ln, pose in model.bodies[b].body_T_link.items():
+            if not _substantial(model.urdf, ln):
                 continue
-            lam, p_l, cos_in = hit
-            lam_s = float((o_s + lam * d_s - ref[0]) @ ref[1])  # along one common line
-            if best is None or lam_s < best[0]:
-                best = (lam_s, c, link, p_l, cos_in)
-    if best is None:
-        return None
-    _, c, link, p_l, cos_in = best
-    sigma = c.residual_m / cos_in
-    if sigma > settings.max_sigma_m:
-        return None
-    r, t = poses[c.body]
-    pose = model.bodies[c.body].body_T_link[link]
-    p_sensor = r[-1] @ (pose.rotation @ p_l + pose.translation) + t[-1]
-    return Localization(
-        link,
-        p_l,
-        p_sensor,
-        c.residual_m,
-        chosen.cond,
-        sigma,
-        n_frames,
-        True,
-        f"on the surface: lines near-parallel (cond {chosen.cond:.3g}), where they enter "
-        f"{link}'s collision shape (incidence cos {cos_in:.2f})",
-        [c],
-    )
+            rot = pose.rotation
+            p_l = rot.T @ (fit.p[i] - pose.translation)
+            c_l = rot.T @ cov @ rot
+            d_l = rot.T @ directions[i]
+            tri = surfaces.triangles(ln)
+            # off the modelled surface: near the link's skeleton (no shapes), within the
+            # tolerance of its primitives (stand-ins), near its meshes (a hull around it)
+            mesh_d = surfaces.distance(ln, p_l)
+            if tri is None:
+                off, d = 0.0, distance_to_link(model.urdf, ln, p_l)[0] / es.skeleton_sigma_m
+            elif mesh_d is None:
+                d = distance_to_link(model.urdf, ln, p_l)[0] / es.primitive_sigma_m
+                off = es.off_primitive_penalty
+            else:
+                off, d = es.off_mesh_penalty, mesh_d / es.skeleton_sigma_m
+            out.append(Hypothesis(ln, b, p_l, c_l, fit_term + off + d * d, d * d, math.nan, False))
+            if tri is None:
+                continue
+            sg = es.primitive_sigma_m if mesh_d is None else es.surface_sigma_m
+            for p_s, c_s, d2, cos_in, n in surface_hypotheses(tri, p_l, c_l, d_l, es, sg):
+                score = fit_term + distance_penalty(d2, es) + incidence_penalty(cos_in, es)
+                out.append(Hypothesis(ln, b, p_s, c_s, score, d2, cos_in, True, 0.0, n))
+    weigh(out)
+    return out
+
+
+def _room(
+    model: RobotModel,
+    h: Hypothesis,
+    at_peak: dict[int, tuple[F64, F64]],
+    surfaces: Surfaces,
+    reach_m: float,
+) -> float:
+    """How far the outward normal from a surface hypothesis' point runs before it meets
+    the robot again (any link's shapes, posed at the peak), up to ``reach_m``; 0 when the
+    first face it meets is one it leaves through: the point lies inside another shape (a
+    mesh of overlapping shells, or a neighbouring link), where no obstacle can touch it."""
+    assert h.normal_link is not None
+    r, t = at_peak[h.body]
+    pose = model.bodies[h.body].body_T_link[h.link]
+    m = r @ pose.rotation
+    o_s = m @ h.p_link + r @ pose.translation + t
+    n_s = m @ h.normal_link
+    o_s = o_s + 1e-3 * n_s  # off the surface it starts on
+    best = reach_m
+    for b, (rb, tb) in at_peak.items():
+        for ln, lp in model.bodies[b].body_T_link.items():
+            tri = surfaces.triangles(ln)
+            if tri is None:
+                continue
+            ml = rb @ lp.rotation
+            tl = rb @ lp.translation + tb
+            d_l = ml.T @ n_s
+            hit = mesh_entry(Mesh(tri), ml.T @ (o_s - tl), d_l, exits=True)
+            if hit is not None and hit[0] < best:
+                best = hit[0] if float(hit[1] @ d_l) < 0 else 0.0  # entering, or leaving
+    return best + 1e-3 if best > 0 else 0.0
+
+
+def _in_sensor(model: RobotModel, h: Hypothesis, r: F64, t: F64) -> tuple[F64, F64]:
+    """A hypothesis' point and covariance in the sensor frame at the pose ``(r, t)``
+    (``sensor_T_body``, shapes (3, 3) and (3,))."""
+    pose = model.bodies[h.body].body_T_link[h.link]
+    m = r @ pose.rotation
+    return m @ h.p_link + r @ pose.translation + t, m @ h.cov_link @ m.T
 
 
 def localize(
@@ -393,6 +648,7 @@ def localize(
     sigma_m: float = 0.01,
     poses: dict[int, tuple[F64, F64]] | None = None,
     surfaces: Surfaces | None = None,
+    offset: tuple[float, float] | None = None,
 ) -> Localization:
     """Localize one contact from its frames.
 
@@ -412,6 +668,9 @@ def localize(
     surfaces : Surfaces, optional
         The links' shapes, meshes included when their files are found (default: the URDF's
         primitives only).
+    offset : (float, float), optional
+        σ per axis of the wrench offset the contact's frames share (N, N·m), from
+        :func:`ftlog.detect.residual.offset_sigma`.
     """
     fn = np.linalg.norm(force, axis=1)
     use = np.flatnonzero(fn >= settings.min_fraction * fn[peak])
@@ -436,58 +695,116 @@ def localize(
         poses = body_poses(model, q[rows], bodies)
     else:
         poses = {b: (poses[b][0][rows], poses[b][1][rows]) for b in bodies}
-    cands: list[Candidate] = []
     rs = np.stack([np.broadcast_to(poses[b][0][:-1], (use.size, 3, 3)) for b in bodies])
     ts = np.stack([poses[b][1][:-1] for b in bodies])
-    ps, resids, conds, sigmas = fit_points(force[use], moment[use], rs, ts, sigma_f, sigma_m)
-    for i, b in enumerate(bodies):
-        p, resid, cond, sigma = ps[i], float(resids[i]), float(conds[i]), float(sigmas[i])
-        link, dist = _nearest_link(model, b, p, surfaces)
-        pose = model.bodies[b].body_T_link[link]
-        p_l = pose.rotation.T @ (p - pose.translation)
-        cands.append(Candidate(link, b, p_l, resid, cond, sigma, dist))
-    best_res = min(c.residual_m for c in cands)
-    tied = [c for c in cands if c.residual_m <= best_res * settings.tie_factor + settings.tie_abs_m]
-    chosen = min(tied, key=lambda c: (c.distance_m, c.residual_m))
-    r, t = poses[chosen.body]
-    pose = model.bodies[chosen.body].body_T_link[chosen.link]
-    p_body = pose.rotation @ chosen.p_body + pose.translation
-    p_sensor = r[-1] @ p_body + t[-1]
-    turns = _turns(poses[chosen.body][0][:-1], force[use], sigma_f)
-    ok = turns and chosen.cond >= settings.min_cond and chosen.sigma_m <= settings.max_sigma_m
-    if not ok:
-        # the lines do not meet (a push that never turns): where they enter the surface
-        surf = _on_surface(
-            model,
-            tied,
-            poses,
-            force[use],
-            chosen,
-            int(use.size),
-            settings,
-            surfaces or Surfaces(model.urdf),
-        )
-        if surf is not None:
-            return surf
-    reason = (
-        ""
-        if ok
-        else (
-            f"lines of action near-parallel (cond {chosen.cond:.3g}, sigma {chosen.sigma_m:.3g} m)"
-            if turns
-            else "the force's direction never turns beyond its noise (the point is unknown "
-            "along the line, and no collision shape of the link says where it enters)"
-        )
+    fit = fit_points_full(
+        force[use], moment[use], rs, ts, sigma_f, sigma_m, prior_m=settings.prior_m, offset=offset
     )
+    cov, growth = _with_jackknife(fit.cov, force[use], moment[use], rs, ts, sigma_f, sigma_m)
+    fit = fit._replace(cov=cov, vif=fit.vif * growth)
+    cands: list[Candidate] = []
+    for i, b in enumerate(bodies):
+        link, dist = _nearest_link(model, b, fit.p[i], surfaces)
+        pose = model.bodies[b].body_T_link[link]
+        p_l = pose.rotation.T @ (fit.p[i] - pose.translation)
+        cands.append(
+            Candidate(
+                link,
+                b,
+                p_l,
+                float(fit.residual_m[i]),
+                float(fit.cond[i]),
+                float(fit.sigma_m[i]),
+                dist,
+            )
+        )
+    turning = [_turns(poses[b][0][:-1], force[use], sigma_f) for b in bodies]
+    directions = [_mean_direction(poses[b][0][:-1], force[use]) for b in bodies]
+    surf = surfaces or Surfaces(model.urdf)
+    common = common_chi2(fit.p, rs, ts, force[use], moment[use], sigma_f, max(sigma_m, 1e-9))
+    hyps = _hypotheses(
+        model,
+        bodies,
+        fit,
+        common,
+        turning,
+        directions,
+        surf,
+        settings,
+    )
+    if not hyps:
+        return Localization(
+            None,
+            nan3,
+            nan3,
+            float(np.nanmin(fit.residual_m)),
+            float(np.nanmax(fit.cond)),
+            float("inf"),
+            int(use.size),
+            False,
+            "no link surface the force pushes into",
+            cands,
+        )
+    at_peak = {b: (poses[b][0][-1], poses[b][1][-1]) for b in bodies}
+    es = settings.evidence
+    for h in hyps:  # room for an obstacle in front of the likelier surface points
+        if h.on_surface and h.share > 1e-4:
+            h.score += room_penalty(_room(model, h, at_peak, surf, es.obstacle_m), es)
+    weigh(hyps)
+    k_best = min(range(len(hyps)), key=lambda j: hyps[j].score)
+    chosen = hyps[k_best]
+    ci = bodies.index(chosen.body)
+    in_s = [_in_sensor(model, h, *at_peak[h.body]) for h in hyps]
+    p_sensor = in_s[k_best][0]
+    r95 = radius95(
+        np.array([x[0] for x in in_s]),
+        np.array([x[1] for x in in_s]),
+        np.array([h.share for h in hyps]),
+        p_sensor,
+    )
+    link_share: dict[str, float] = {}
+    for h in hyps:
+        link_share[h.link] = link_share.get(h.link, 0.0) + h.share
+    others = [j for j, h in enumerate(hyps) if h.link != chosen.link]
+    runner = None
+    if others:
+        o = min(others, key=lambda j: hyps[j].score)
+        runner = RunnerUp(hyps[o].link, hyps[o].p_link, in_s[o][0], link_share[hyps[o].link])
+    sigma = float(np.sqrt(max(float(np.linalg.eigvalsh(chosen.cov_link).max()), 0.0)))
+    reason = ""
+    if chosen.on_surface and chosen.d2 > es.consistent_d2:
+        reason = (
+            f"no surface point consistent with the lines of action (the nearest, on "
+            f"{chosen.link}, is {math.sqrt(chosen.d2):.1f}σ off)"
+        )
+    elif r95 > settings.max_r95_m:
+        what = (
+            "the force's direction never turns beyond its noise"
+            if not turning[ci]
+            else f"lines of action near-parallel (cond {float(fit.cond[ci]):.3g})"
+        )
+        alt = (
+            f"; {chosen.link} {link_share[chosen.link]:.0%} against {runner.link} "
+            f"{runner.share:.0%}"
+            if runner is not None and runner.share > 0.01
+            else ""
+        )
+        reason = f"uncertain: r95 {r95 * 1e3:.0f} mm ({what}{alt})"
+    ok = not reason
     return Localization(
         chosen.link if ok else None,
-        chosen.p_body if ok else nan3,
+        chosen.p_link if ok else nan3,
         p_sensor if ok else nan3,
-        chosen.residual_m,
-        chosen.cond,
-        chosen.sigma_m,
+        float(fit.residual_m[ci]),
+        float(fit.cond[ci]),
+        sigma,
         int(use.size),
         ok,
         reason,
         cands,
+        r95,
+        link_share[chosen.link],
+        runner,
+        chosen.on_surface,
+        hyps,
     )

@@ -6,16 +6,17 @@ line, followed along the force, first enters the body. This is what localizes a 
 direction never turns (its lines of action are parallel and meet nowhere).
 
 Shapes are the link's collision shapes (its visual ones when it has none): boxes, cylinders
-and spheres, each intersection solved in the shape's own frame (a sphere and the side of a
-cylinder by the quadratic, a box and a cylinder's caps by slabs), and meshes (STL, OBJ, DAE)
-when their files are found (``package://`` through the package paths), loaded with trimesh
-within bounds (``MAX_MESH_BYTES``, ``MAX_FACES``) and intersected triangle by triangle
-(Möller–Trumbore, all triangles at once). A mesh that cannot be had is left out.
+and spheres tessellated by trimesh (a cylinder in ``SECTIONS`` sections, a sphere as an
+icosphere: each within 0.12 % of its radius), and meshes (STL, OBJ, DAE) when their files
+are found (``package://`` through the package paths), loaded with trimesh within bounds
+(``MAX_MESH_BYTES``, ``MAX_FACES``). Every shape is then triangles in its link's frame,
+intersected (Möller–Trumbore) and projected onto (Ericson's closest point; in the fit's own
+metric, :func:`closest_in_metric`) all triangles at once. A mesh that cannot be had is left
+out.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +30,8 @@ from ftlog.dynamics.urdf import Geometry, Urdf
 F64 = NDArray[np.float64]
 MAX_MESH_BYTES = 64 << 20
 MAX_FACES = 2_000_000
+SECTIONS = 64
+ICO_SUBDIVISIONS = 4
 
 
 @dataclass(frozen=True)
@@ -58,33 +61,35 @@ def load_mesh(path: Path, g: Geometry) -> Mesh | None:
     return Mesh((verts @ r.T + t)[faces])
 
 
-def mesh_entry(mesh: Mesh, o: F64, d: F64) -> tuple[float, F64] | None:
-    """Where ``o + λ d`` first crosses the mesh into it going along ``+d`` (a face whose
-    outward normal faces the line): (λ, that normal); None when it misses."""
+def mesh_entry(mesh: Mesh, o: F64, d: F64, exits: bool = False) -> tuple[float, F64] | None:
+    """Where ``o + λ d`` (λ ≥ 0) first crosses the mesh into it going along ``+d`` (a face
+    whose outward normal faces the line): (λ, that normal); None when it misses. With
+    ``exits``, the first crossing of any face, into the mesh or out of it (the normal then
+    says which)."""
     a, b, c = mesh.tri[:, 0], mesh.tri[:, 1], mesh.tri[:, 2]
     e1, e2 = b - a, c - a
     p = np.cross(d, e2)
     det = np.einsum("ij,ij->i", e1, p)
     n = np.cross(e1, e2)
     facing = np.einsum("ij,j->i", n, d) < 0  # entering: against the face's outward normal
-    ok = (np.abs(det) > 1e-15) & facing
+    ok = (np.abs(det) > 1e-15) & (facing | exits)
     inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
     s = o - a
     u = np.einsum("ij,ij->i", s, p) * inv
     qv = np.cross(s, e1)
     v = (qv @ d) * inv
     lam = np.einsum("ij,ij->i", e2, qv) * inv
-    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1)
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (lam >= 0)
     if not hit.any():
         return None
     k = np.flatnonzero(hit)[np.argmin(lam[hit])]
     return float(lam[k]), n[k] / np.linalg.norm(n[k])
 
 
-def mesh_distance(mesh: Mesh, p: F64) -> float:
-    """Distance from ``p`` (3,) to the mesh's surface: the nearest point of every triangle
-    (Ericson's regions of a triangle, all triangles at once), the least of them."""
-    a, b, c = mesh.tri[:, 0], mesh.tri[:, 1], mesh.tri[:, 2]
+def closest_points(tri: F64, p: F64) -> F64:
+    """The nearest point to ``p`` (3,) of every triangle ``tri`` (T, 3, 3): shape (T, 3)
+    (Ericson's regions of a triangle, all triangles at once)."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
     ab, ac, ap = b - a, c - a, p - a
     d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
     bp, cp = p - b, p - c
@@ -109,22 +114,90 @@ def mesh_distance(mesh: Mesh, p: F64) -> float:
             a + ac * t_ac[:, None],
             b + (c - b) * t_bc[:, None],
         ]
-    )
+    )  # (4, T, 3)
     inside = (va >= 0) & (vb >= 0) & (vc >= 0)
     dist = np.linalg.norm(cands - p, axis=2)
     dist[0, ~inside] = np.inf
-    return float(dist.min())
+    pick = np.argmin(dist, axis=0)
+    out: F64 = cands[pick, np.arange(len(tri))]
+    return out
+
+
+def mesh_distance(mesh: Mesh, p: F64) -> float:
+    """Distance from ``p`` (3,) to the mesh's surface."""
+    return float(np.linalg.norm(closest_points(mesh.tri, p) - p, axis=1).min())
+
+
+def closest_in_metric(tri: F64, p: F64, cov: F64) -> tuple[F64, F64]:
+    """The nearest point to ``p`` (3,) of every triangle (T, 3, 3) in the Mahalanobis
+    metric of ``cov`` (3, 3): the triangles are whitened (``cov^{-1/2}``, a linear map keeps
+    them triangles), projected on Euclidean-ly, and mapped back.
+
+    Returns
+    -------
+    points : ndarray, shape (T, 3)
+        The nearest point of each triangle, in the triangles' frame.
+    d2 : ndarray, shape (T,)
+        Its squared Mahalanobis distance from ``p``.
+    """
+    lam, vec = np.linalg.eigh(0.5 * (cov + cov.T))
+    lam = np.maximum(lam, lam[-1] * 1e-14 + 1e-30)
+    white = (vec / np.sqrt(lam)) @ vec.T  # cov^{-1/2}
+    unwhite = (vec * np.sqrt(lam)) @ vec.T
+    y = (tri - p) @ white.T
+    near = closest_points(y, np.zeros(3))
+    d2 = np.sum(near * near, axis=1)
+    out: F64 = p + near @ unwhite.T
+    return out, d2
+
+
+def tessellate(g: Geometry) -> Mesh | None:
+    """A box, cylinder or sphere as trimesh tessellates it, placed in the link frame."""
+    import trimesh
+
+    if g.kind == "box":
+        m = trimesh.creation.box(extents=g.size)
+    elif g.kind == "cylinder":
+        m = trimesh.creation.cylinder(radius=g.size[0], height=g.size[1], sections=SECTIONS)
+    elif g.kind == "sphere":
+        m = trimesh.creation.icosphere(subdivisions=ICO_SUBDIVISIONS, radius=g.size[0])
+    else:
+        return None
+    verts = np.asarray(m.vertices, dtype=float)
+    r, t = g.link_T_geom.rotation, g.link_T_geom.translation
+    return Mesh((verts @ r.T + t)[np.asarray(m.faces)])
+
+
+def normals(tri: F64) -> F64:
+    """Outward unit normals (T, 3) of triangles (T, 3, 3) wound counter-clockwise."""
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    out: F64 = n / np.where(ln > 0, ln, 1.0)
+    return out
 
 
 class Surfaces:
-    """Every link's shapes for :func:`first_entry`: primitives, and meshes once loaded
-    (each file read once, on first use)."""
+    """Every link's shapes as triangles (primitives tessellated, meshes read once, on first
+    use)."""
 
     def __init__(
         self, urdf: Urdf, package_paths: Sequence[Path] = (), base: Path | None = None
     ) -> None:
         self.urdf, self.paths, self.base = urdf, list(package_paths), base
         self._meshes: dict[tuple[str, int], Mesh | None] = {}
+        self._tri: dict[str, F64 | None] = {}
+
+    def triangles(self, link: str) -> F64 | None:
+        """All of the link's shapes as triangles (T, 3, 3), link frame; None when it has
+        none that can be had."""
+        if link not in self._tri:
+            parts = [
+                m.tri
+                for m in (g if isinstance(g, Mesh) else tessellate(g) for g in self.shapes(link))
+                if m is not None
+            ]
+            self._tri[link] = np.concatenate(parts) if parts else None
+        return self._tri[link]
 
     def distance(self, link: str, p: F64) -> float | None:
         """Distance from ``p`` (link frame) to the link's mesh surfaces; None when the link
@@ -150,77 +223,3 @@ class Surfaces:
             if mesh is not None:
                 out.append(mesh)
         return out
-
-
-def _slab(x0: float, u: float, lo: float, hi: float) -> tuple[float, float]:
-    if abs(u) < 1e-12:
-        return (-math.inf, math.inf) if lo <= x0 <= hi else (math.inf, -math.inf)
-    a, b = (lo - x0) / u, (hi - x0) / u
-    return (a, b) if a <= b else (b, a)
-
-
-def entry(g: Geometry, o: F64, d: F64) -> tuple[float, F64] | None:
-    """Where the line ``o + λ d`` (link frame, ``d`` unit) enters shape ``g`` going along
-    ``+d``: (λ, the outward normal there, link frame); None when it misses."""
-    r, t = g.link_T_geom.rotation, g.link_T_geom.translation
-    x0, u = r.T @ (o - t), r.T @ d
-    if g.kind == "sphere":
-        rad = g.size[0]
-        b = float(x0 @ u)
-        c = float(x0 @ x0) - rad * rad
-        disc = b * b - c
-        if disc < 0:
-            return None
-        lam = -b - math.sqrt(disc)
-        return lam, r @ ((x0 + lam * u) / rad)
-    if g.kind == "box":
-        half = np.asarray(g.size, dtype=float) / 2
-        spans = [_slab(float(x0[i]), float(u[i]), -half[i], half[i]) for i in range(3)]
-        lo = max(s[0] for s in spans)
-        hi = min(s[1] for s in spans)
-        if lo > hi or not math.isfinite(lo):
-            return None
-        axis = int(np.argmax([s[0] for s in spans]))
-        n = np.zeros(3)
-        n[axis] = -math.copysign(1.0, float(u[axis]))
-        return lo, r @ n
-    if g.kind == "cylinder":
-        rad, length = g.size
-        a = float(u[0] ** 2 + u[1] ** 2)
-        if a < 1e-12:  # along the axis: only the caps
-            if math.hypot(float(x0[0]), float(x0[1])) > rad:
-                return None
-            side: tuple[float, float] = (-math.inf, math.inf)
-        else:
-            b = float(x0[0] * u[0] + x0[1] * u[1])
-            c = float(x0[0] ** 2 + x0[1] ** 2) - rad * rad
-            disc = b * b - a * c
-            if disc < 0:
-                return None
-            sq = math.sqrt(disc)
-            side = ((-b - sq) / a, (-b + sq) / a)
-        caps = _slab(float(x0[2]), float(u[2]), -length / 2, length / 2)
-        lo, hi = max(side[0], caps[0]), min(side[1], caps[1])
-        if lo > hi or not math.isfinite(lo):
-            return None
-        p = x0 + lo * u
-        if caps[0] >= side[0]:  # enters through a cap
-            n = np.array([0.0, 0.0, -math.copysign(1.0, float(u[2]))])
-        else:
-            n = np.array([p[0], p[1], 0.0]) / rad
-        return lo, r @ n
-    return None
-
-
-def first_entry(surfaces: Surfaces, link: str, o: F64, d: F64) -> tuple[float, F64, float] | None:
-    """The first of the link's shapes that the line ``o + λ d`` (link frame) enters along
-    ``+d``: (λ, the point, the cosine between the force and the inward normal)."""
-    best: tuple[float, F64, float] | None = None
-    for g in surfaces.shapes(link):
-        hit = mesh_entry(g, o, d) if isinstance(g, Mesh) else entry(g, o, d)
-        if hit is None:
-            continue
-        lam, n = hit
-        if best is None or lam < best[0]:
-            best = (lam, o + lam * d, float(-(d @ n)))
-    return best

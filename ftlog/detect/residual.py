@@ -35,3 +35,59 @@ def residual_stats(ext: F64, free: NDArray[np.bool_]) -> ResidualStats:
         np.sqrt(ms[:3]),
         np.sqrt(ms[3:]),
     )
+
+
+def offset_sigma(
+    ext: F64,
+    free: NDArray[np.bool_],
+    t_ns: NDArray[np.int64],
+    start: int,
+    end: int,
+    margin_s: float = 2.0,
+) -> tuple[float, float] | None:
+    """How far the compensation's error wanders on the time scale of one event: per axis,
+    the RMS of the collision-free external wrench averaged over windows as long as the
+    event ``[start, end)``, within ``margin_s`` seconds of it (frames ``t_ns`` (N,)).
+
+    This is the constant wrench offset a contact's frames share (bias, model and filter
+    error do not average out over the contact as noise does). Returns (force σ, N; moment σ,
+    N·m), the mean of the axes' variances, or None when no window of free frames that long
+    lies near the event.
+    """
+    n = end - start
+    lo = int(np.searchsorted(t_ns, t_ns[start] - int(margin_s * 1e9)))
+    hi = int(np.searchsorted(t_ns, t_ns[end - 1] + int(margin_s * 1e9), side="right"))
+    ok = free[lo:hi]
+    if n < 1 or int(ok.sum()) < n:
+        return None
+    x = np.where(ok[:, None], ext[lo:hi], 0.0)
+    c = np.concatenate((np.zeros((1, 6)), np.cumsum(x, axis=0)))
+    k = np.concatenate(([0], np.cumsum(ok)))
+    full = (k[n:] - k[:-n]) == n  # windows of free frames only
+    if not full.any():
+        return None
+    avg = (c[n:] - c[:-n])[full] / n
+    ms = np.mean(avg * avg, axis=0)
+    return float(np.sqrt(ms[:3].mean())), float(np.sqrt(ms[3:].mean()))
+
+
+def model_excess(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float, float, float]:
+    """How far the collision-free residual is above the sensor's own noise: (force RMS,
+    force floor, moment RMS, moment floor), each the mean over the three axes of ``ext``
+    (N, 6). The floor is the white part, from the first differences between neighbouring
+    free frames (``1.4826 · MAD / √2``): a model error is slow and cancels there, noise
+    does not. NaN without free frames."""
+    idx = np.flatnonzero(free)
+    if idx.size < 10:
+        return (float("nan"),) * 4
+    e = ext[idx]
+    pair = np.flatnonzero(np.diff(idx) == 1)
+    d = e[pair + 1] - e[pair]
+    floor = 1.4826 * np.median(np.abs(d - np.median(d, axis=0)), axis=0) / np.sqrt(2.0)
+    rms = np.sqrt(np.mean(e * e, axis=0))
+    return (
+        float(np.sqrt(np.mean(rms[:3] ** 2))),
+        float(np.sqrt(np.mean(floor[:3] ** 2))),
+        float(np.sqrt(np.mean(rms[3:] ** 2))),
+        float(np.sqrt(np.mean(floor[3:] ** 2))),
+    )

@@ -170,10 +170,20 @@ def render(
             "py_m",
             "pz_m",
             "residual_m",
-            "sigma_m",
+            "r95_m",
+            "link_share",
+            "runner_up_link",
+            "runner_up_share",
             "note",
         )
-        out += [md_table(cols, events.select(cols).rows()), ""]
+        out += [
+            md_table(cols, events.select(cols).rows()),
+            "",
+            "r95_m holds 95 % of the probability of every link and surface point the lines "
+            "allow; link_share is the chosen link's share of the evidence, runner_up the best "
+            "other link (schemas/events.json).",
+            "",
+        ]
     else:
         out += ["No event.", ""]
     if a.score is not None and errors is not None:
@@ -205,7 +215,7 @@ def render(
         idf = a.identification
         sf = idf.sessions[0]
         out += [
-            "## Identification (--identify)",
+            "## Identification",
             "",
             f"- {len(idf.fit.beta)} base parameters, {int(idf.fit.excited.sum())} excited by the "
             f"data, on {idf.fit.n_frames} collision-free frames ({idf.rounds} rounds); details "
@@ -216,6 +226,8 @@ def render(
             f"- bias at mid-session {_vec(sf.bias_mid)}, drift {_vec(sf.drift)} per s",
             "",
         ]
+    if a.model_note:
+        out += ["## The robot's model", "", a.model_note, ""]
     if pictures:
         out += ["## Figures", ""]
         for name in pictures:

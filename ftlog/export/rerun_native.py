@@ -48,6 +48,10 @@ COMPONENT_TYPES = {
     ("Ellipsoids3D", "centers"): "Translation3D",
     ("Ellipsoids3D", "half_sizes"): "HalfSize3D",
     ("LineStrips3D", "radii"): "Radius",
+    ("Mesh3D", "albedo_factor"): "AlbedoFactor",
+    ("Mesh3D", "triangle_indices"): "TriangleIndices",
+    ("Mesh3D", "vertex_normals"): "Vector3D",
+    ("Mesh3D", "vertex_positions"): "Position3D",
     ("LineStrips3D", "strips"): "LineStrip3D",
     ("Scalars", "scalars"): "Scalar",
     ("SeriesLines", "names"): "Name",
@@ -75,6 +79,19 @@ def strips(segments: Sequence[NDArray[np.floating[Any]]]) -> pa.Array:
     offsets = np.concatenate(([0], np.cumsum([len(p) for p in pts]))).astype(np.int32)
     values = vec(np.concatenate(pts) if pts else np.zeros((0, 3)))
     return pa.ListArray.from_arrays(pa.array(offsets), values, type=STRIP)
+
+
+def triangles(index: NDArray[np.integer[Any]]) -> pa.Array:
+    """Triangle vertex indices (T, 3) as rerun's ``TriangleIndices``."""
+    flat = np.ascontiguousarray(np.asarray(index).reshape(-1, 3), np.uint32).ravel()
+    item = pa.field("item", pa.uint32(), nullable=False)
+    return pa.FixedSizeListArray.from_arrays(pa.array(flat), type=pa.list_(item, 3))
+
+
+def rgba(color: Sequence[int]) -> pa.Array:
+    """One 8-bit RGBA colour as rerun packs it (``0xRRGGBBAA``)."""
+    r, g, b, a = (int(c) & 0xFF for c in color)
+    return pa.array([(r << 24) | (g << 16) | (b << 8) | a], pa.uint32())
 
 
 def column(values: pa.Array, per_row: int = 1) -> pa.Array:
@@ -352,6 +369,24 @@ class NativeSink:
             "quaternions": vec(quat_xyzw, 4),
         }
         self._log(entity, "Cylinders3D", fields, None)
+
+    def mesh(
+        self,
+        entity: str,
+        vertices: NDArray[np.float64],
+        index: NDArray[np.integer[Any]],
+        normals: NDArray[np.float64],
+        color: Sequence[int],
+    ) -> None:
+        """A static triangle mesh: ``vertices`` (V, 3), ``index`` (T, 3), ``normals`` (V, 3),
+        one 8-bit RGBA ``color``."""
+        fields = {
+            "vertex_positions": vec(vertices),
+            "triangle_indices": triangles(index),
+            "vertex_normals": vec(normals),
+            "albedo_factor": rgba(color),
+        }
+        self._log(entity, "Mesh3D", fields, None)
 
     def arrow(
         self,

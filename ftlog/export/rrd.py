@@ -6,26 +6,30 @@ chunk per entity, never one call per sample), on the timeline ``time`` in exact 
 Entities:
 
 - ``robot/<link>``: each link's pose in the sensor frame over time (decimated to
-  ``pose_hz``), with its skeleton (segments to its child joints) and its collision
-  primitives as static geometry.
+  ``pose_hz``), with its skeleton (segments to its child joints), its collision
+  primitives and its meshes (those the analysis read: ``--package-path``) as static
+  geometry.
 - ``wrench/{measured,predicted,external}``: the six components as six named series of one
   entity (``fx_n`` … ``mz_nm``), SI units (decimated outside the events for long sessions,
   see :func:`write_rrd`).
 - ``wrench/external/norm`` with ``wrench/threshold/{on,off}``: the detection signal.
 - ``events``: one text log entry per event; ``contact/<id>``: at each event's peak the
-  force arrow at the estimated point (0.002 m per N) and its lines of action.
+  force arrow at the estimated point on the surface (0.002 m per N), the runner-up's
+  arrow (another link's best point, labelled with its share of the evidence) and the
+  contact's lines of action.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.contact.geometry import skeleton
+from ftlog.contact.surface import Mesh, normals
 from ftlog.detect.events import median_period_s
 from ftlog.dynamics.rnea import link_poses
 from ftlog.export.atomic import atomic_path
@@ -34,6 +38,8 @@ from ftlog.pipeline import Analysis, EventResult
 AXES = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 ARROW_M_PER_N = 0.002
 POSE_BLOCK = 32_768  # link poses computed and sent this many frames at a time
+MAX_VIEW_FACES = 400_000  # a link's mesh larger than this is left out of the viewer
+MESH_RGBA = (170, 176, 186, 255)
 F64 = NDArray[np.float64]
 
 
@@ -108,6 +114,9 @@ class Sink(Protocol):
     def cylinder(
         self, entity: str, length: float, radius: float, center: F64, quat_xyzw: F64
     ) -> None: ...
+    def mesh(
+        self, entity: str, vertices: F64, index: NDArray[np.int64], normals: F64, color: Any
+    ) -> None: ...
     def arrow(self, entity: str, t_ns: int, origin: F64, vector: F64, label: str) -> None: ...
     def close(self) -> None: ...
 
@@ -176,6 +185,13 @@ def _log_analysis(a: Analysis, rec: Sink, pose_hz: float, max_points: int) -> No
                 rec.ellipsoid(ent, tr, np.full(3, g.size[0]))
             elif g.kind == "cylinder":
                 rec.cylinder(ent, g.size[1], g.size[0], tr, quat)
+        meshes = [] if a.surfaces is None else a.surfaces.shapes(ln)
+        for k, m in enumerate(x for x in meshes if isinstance(x, Mesh)):
+            if len(m.tri) > MAX_VIEW_FACES:
+                continue  # too large for the viewer; the analysis used it all the same
+            n = np.repeat(normals(m.tri), 3, axis=0)  # flat shading: a normal per corner
+            idx = np.arange(3 * len(m.tri), dtype=np.int64).reshape(-1, 3)
+            rec.mesh(f"robot/{ln}/mesh_{k}", m.tri.reshape(-1, 3), idx, n, MESH_RGBA)
     step = max(1, round(1.0 / (pose_hz * median_period_s(fr.t_ns, max_steps=100_000))))
     sel = np.flatnonzero(fr.valid)[::step]
     for s0 in range(0, sel.size, POSE_BLOCK):  # a block of poses at a time: bounded memory
@@ -209,6 +225,15 @@ def _log_analysis(a: Analysis, rec: Sink, pose_hz: float, max_points: int) -> No
                     p - ev.force * ARROW_M_PER_N,
                     ev.force * ARROW_M_PER_N,
                     f"{ev.peak_force_n:.0f} N",
+                )
+            ru = ev.loc.runner_up
+            if ev.loc.localized and ru is not None and ru.share >= 0.01:
+                rec.arrow(
+                    f"contact/{ev.event_id}/runner_up",
+                    ev.t_peak_ns,
+                    ru.p_sensor - ev.force * ARROW_M_PER_N,
+                    ev.force * ARROW_M_PER_N,
+                    f"runner-up: {ru.link} {ru.share:.0%}",
                 )
             lines = _lines_of_action(a, ev)
             if lines:

@@ -28,6 +28,7 @@ def events_frame(a: Analysis) -> pl.DataFrame:
     rows: list[dict[str, Any]] = []
     for ev in a.events:
         loc = ev.loc
+        ru = loc.runner_up
         row: dict[str, Any] = {
             "event_id": ev.event_id,
             "t_start_ns": ev.t_start_ns,
@@ -48,6 +49,14 @@ def events_frame(a: Analysis) -> pl.DataFrame:
                 "residual_m": _f(loc.residual_m),
                 "cond": _f(loc.cond),
                 "sigma_m": _f(loc.sigma_m),
+                "r95_m": _f(loc.r95_m),
+                "link_share": _f(loc.share),
+                "on_surface": loc.on_surface,
+                "runner_up_link": ru.link if ru is not None else None,
+                "runner_up_px_m": _f(ru.p_link[0]) if ru is not None else None,
+                "runner_up_py_m": _f(ru.p_link[1]) if ru is not None else None,
+                "runner_up_pz_m": _f(ru.p_link[2]) if ru is not None else None,
+                "runner_up_share": _f(ru.share) if ru is not None else None,
                 "n_frames": loc.n_frames,
                 "localized": loc.localized,
                 "touches_gap": ev.touches_gap,
@@ -73,6 +82,14 @@ def events_frame(a: Analysis) -> pl.DataFrame:
         "residual_m": pl.Float64,
         "cond": pl.Float64,
         "sigma_m": pl.Float64,
+        "r95_m": pl.Float64,
+        "link_share": pl.Float64,
+        "on_surface": pl.Boolean,
+        "runner_up_link": pl.String,
+        "runner_up_px_m": pl.Float64,
+        "runner_up_py_m": pl.Float64,
+        "runner_up_pz_m": pl.Float64,
+        "runner_up_share": pl.Float64,
         "n_frames": pl.Int64,
         "localized": pl.Boolean,
         "touches_gap": pl.Boolean,
