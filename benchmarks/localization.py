@@ -36,6 +36,9 @@ ROWS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
         {},
     ),
     "moving-125hz": ("moving-6dof", {"wrench_hz": 125, "joint_hz": 125}, {}),
+    # contacts 3-6 cm off the link axes, not on the meshes the analysis is given (shapes
+    # that do not follow the contacts: the analysis must notice, not pull points onto them)
+    "off-mesh": ("moving-6dof", {"on_mesh": False}, {}),
     "moving-noisy": (
         "moving-6dof",
         {"noise": SensorNoise(force_sigma_n=0.5, moment_sigma_nm=0.03), "joint_noise_rad": 2e-5},
@@ -51,7 +54,9 @@ def _one(job: tuple[str, int, Path]) -> dict[str, Any]:
     scenario, sim, opts = ROWS[row]
     path = out / f"{row}_{seed}.mcap"
     if not path.exists():
-        ftlog.simulate(scenario, path, seed=seed, package_paths=[DATA], **sim)
+        sim = dict(sim)
+        meshes = [DATA] if sim.pop("on_mesh", True) else None
+        ftlog.simulate(scenario, path, seed=seed, package_paths=meshes, **sim)
     a = ftlog.analyze(path, package_paths=[DATA], **opts)
     err = a.errors
     if err is None:

@@ -13,10 +13,12 @@ from numpy.typing import NDArray
 
 from ftlog.contact.localize import (
     Localization,
+    LocalizeSettings,
     assign_link,
     body_poses,
     candidate_bodies,
     localize,
+    shape_misfit,
 )
 from ftlog.contact.paper import PAIRS, localize_paper, spread_stride
 from ftlog.contact.surface import Surfaces
@@ -62,6 +64,9 @@ Progress = Callable[[str], None]
 #: larger of force's and moment's) below ``IDENTIFY_GAIN`` of the nominal's
 IDENTIFY_EXCESS = 3.0
 IDENTIFY_GAIN = 0.8
+#: the shapes are taken as this many times farther from the contacts than their tolerance
+#: says when the contacts' own points show it (:func:`ftlog.contact.localize.shape_misfit`)
+SHAPE_MISFIT = 3.0
 #: frames the default's identification uses (evenly spread; ``--identify``: 60 000)
 AUTO_IDENTIFY_FRAMES = 20_000
 #: the least noise floor (N, N·m) the excess is measured against: an ideal sensor's residual
@@ -504,7 +509,6 @@ def analyze(
 
     say(f"localizing {len(events)} events")
     t3 = time.perf_counter()
-    results = []
     ev_idx = [np.flatnonzero(ok[e.start : e.end]) + e.start for e in events]
     all_poses = None
     if opts.method != "paper" and events:
@@ -518,51 +522,74 @@ def analyze(
         opts.urdf.parent if opts.urdf is not None else None,
     )
     ev_settings = replace(opts.localize.evidence, primitive_sigma_m=opts.shape_tolerance_m)
-    loc_settings = replace(opts.localize, evidence=ev_settings)
-    first = 0
-    for i, e in enumerate(events):
-        idx = ev_idx[i]
-        sl = slice(first, first + len(idx))
-        first += len(idx)
-        peak_local = int(np.searchsorted(idx, e.peak))
-        h = max(1, thr.smooth_samples // 2)
-        pk = slice(max(e.start, e.peak - h), min(e.end, e.peak + h + 1))
-        f_pk = np.mean(ext[pk, :3][ok[pk]], axis=0)
-        m_pk = np.mean(ext[pk, 3:][ok[pk]], axis=0)
-        if opts.method == "paper":
-            loc = _localize_paper(
-                model, frames.q[idx], ext[idx], min(peak_local, idx.size - 1), opts
+
+    def localize_events(settings: LocalizeSettings) -> list[EventResult]:
+        out = []
+        first = 0
+        for i, e in enumerate(events):
+            idx = ev_idx[i]
+            sl = slice(first, first + len(idx))
+            first += len(idx)
+            peak_local = int(np.searchsorted(idx, e.peak))
+            h = max(1, thr.smooth_samples // 2)
+            pk = slice(max(e.start, e.peak - h), min(e.end, e.peak + h + 1))
+            f_pk = np.mean(ext[pk, :3][ok[pk]], axis=0)
+            m_pk = np.mean(ext[pk, 3:][ok[pk]], axis=0)
+            if opts.method == "paper":
+                loc = _localize_paper(
+                    model, frames.q[idx], ext[idx], min(peak_local, idx.size - 1), opts
+                )
+            else:
+                loc = localize(
+                    model,
+                    frames.q[idx],
+                    ext[idx, :3],
+                    ext[idx, 3:],
+                    min(peak_local, idx.size - 1),
+                    settings,
+                    sigma_f,
+                    sigma_m,
+                    None
+                    if all_poses is None
+                    else {b: (r[sl], t[sl]) for b, (r, t) in all_poses.items()},
+                    surfaces,
+                    offset_sigma(ext, free, frames.t_ns, e.start, e.end),
+                )
+            lo, hi = max(0, e.start - 1), min(n, e.end + 1)
+            out.append(
+                EventResult(
+                    i,
+                    e,
+                    int(frames.t_ns[e.start]),
+                    int(frames.t_ns[e.end - 1]) + 1,
+                    int(frames.t_ns[e.peak]),
+                    f_pk,
+                    m_pk,
+                    loc,
+                    bool((~frames.valid[lo:hi]).any()),
+                )
             )
-        else:
-            loc = localize(
-                model,
-                frames.q[idx],
-                ext[idx, :3],
-                ext[idx, 3:],
-                min(peak_local, idx.size - 1),
-                loc_settings,
-                sigma_f,
-                sigma_m,
-                None
-                if all_poses is None
-                else {b: (r[sl], t[sl]) for b, (r, t) in all_poses.items()},
-                surfaces,
-                offset_sigma(ext, free, frames.t_ns, e.start, e.end),
+        return out
+
+    results = localize_events(replace(opts.localize, evidence=ev_settings))
+    if opts.method != "paper":
+        # do the shapes follow this session's contacts? where the lines alone pin a point,
+        # its distance from the chosen link's shapes says how closely they do
+        misfit = shape_misfit(model, [r.loc for r in results], surfaces)
+        meshed = any(surfaces.meshed(ln) for ln in model.link_body())
+        tol = ev_settings.surface_sigma_m if meshed else ev_settings.primitive_sigma_m
+        if misfit is not None and misfit > SHAPE_MISFIT * tol:
+            ev_settings = replace(
+                ev_settings,
+                surface_sigma_m=max(ev_settings.surface_sigma_m, misfit),
+                primitive_sigma_m=max(ev_settings.primitive_sigma_m, misfit),
             )
-        lo, hi = max(0, e.start - 1), min(n, e.end + 1)
-        results.append(
-            EventResult(
-                i,
-                e,
-                int(frames.t_ns[e.start]),
-                int(frames.t_ns[e.end - 1]) + 1,
-                int(frames.t_ns[e.peak]),
-                f_pk,
-                m_pk,
-                loc,
-                bool((~frames.valid[lo:hi]).any()),
+            results = localize_events(replace(opts.localize, evidence=ev_settings))
+            warnings.append(
+                f"the contacts whose lines pin their point lie {misfit * 1e3:.1f} mm (median) "
+                "from the links' shapes: localized taking the shapes as that far from the real "
+                "surface (give the real geometry with --package-path, or --shape-tolerance)"
             )
-        )
     timings["localize"] = time.perf_counter() - t3
 
     truth = load_truth(rec.metadata)

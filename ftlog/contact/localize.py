@@ -220,6 +220,10 @@ class Fit(NamedTuple):
     vif : ndarray, shape (B,)
         Variance inflation from the residuals' lag-one correlation between frames,
         ``(1 + ρ) / (1 − ρ)``: correlated frames know less than their count says.
+    jack : ndarray, shape (B, 3, 3), or None
+        The delete-a-block jackknife's covariance of ``p`` (``jackknife`` contiguous blocks
+        of frames, each left out in turn and the fit made again); None when not asked for,
+        or with fewer than three frames a block.
     """
 
     p: F64
@@ -230,6 +234,7 @@ class Fit(NamedTuple):
     chi2: F64
     dof: int
     vif: F64
+    jack: F64 | None = None
 
 
 def fit_points(
@@ -268,16 +273,22 @@ def fit_points_full(
     iterations: int = 3,
     prior_m: float = 2.0,
     offset: tuple[float, float] | None = None,
+    jackknife: int = 0,
+    mask: NDArray[np.bool_] | None = None,
 ) -> Fit:
     """:func:`fit_points` with the covariance, χ² and frame correlation of each fit
     (:class:`Fit`); shapes as there. ``offset``: the σ per axis (N, N·m) of a wrench offset
     all frames share (the compensation's slow error, :func:`ftlog.detect.residual.
     offset_sigma`), whose effect on the point joins the covariance: near-parallel lines
-    make it large along them, however many frames there are."""
+    make it large along them, however many frames there are. ``jackknife``: blocks for
+    :attr:`Fit.jack`. ``mask`` (B, K): the frames each candidate uses (the jackknife's)."""
     nb, k = rot.shape[0], len(force)
     fn = np.linalg.norm(force, axis=1)
     a = np.einsum("kij,bkjl->bkil", -skew(force), rot)  # (B, K, 3, 3)
     b = moment[None] - np.cross(trans, force[None])  # (B, K, 3)
+    if mask is not None:  # (B, K): frames each candidate leaves out weigh nothing
+        a = a * mask[:, :, None, None]
+        b = b * mask[:, :, None]
     a_n = a / fn[None, :, None, None]
     b_n = b / fn[None, :, None]
 
@@ -343,7 +354,27 @@ def fit_points_full(
     if offset is not None:  # a wrench offset the frames share moves the point too
         cov = cov + _offset_cov(p, rot, trans, a, aw, reg_inv, sigma_f, sm, offset)
     sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(cov).max(axis=1), 0.0))
-    return Fit(p, resid, cond, sigma, cov, chi2, dof, vif)
+    jack = None
+    if jackknife and k >= 3 * jackknife and mask is None:
+        # each block of frames left out in turn: every (candidate, block) its own fit, from
+        # least squares and one reweighting, as the whole fit is made (all in one call)
+        edges = np.linspace(0, k, jackknife + 1).round().astype(int)
+        block = np.searchsorted(edges, np.arange(k), side="right") - 1  # (K,)
+        keep = block[None, :] != np.arange(jackknife)[:, None]  # (nb, K)
+        pj = fit_points_full(
+            force,
+            moment,
+            np.repeat(rot, jackknife, axis=0),
+            np.repeat(trans, jackknife, axis=0),
+            sigma_f,
+            sigma_m,
+            1,
+            prior_m,
+            mask=np.tile(keep, (nb, 1)),
+        ).p.reshape(nb, jackknife, 3)
+        dev = pj - pj.mean(axis=1, keepdims=True)
+        jack = (jackknife - 1) / jackknife * np.einsum("bji,bjk->bik", dev, dev)
+    return Fit(p, resid, cond, sigma, cov, chi2, dof, vif, jack)
 
 
 def _offset_cov(
@@ -383,32 +414,17 @@ def _offset_cov(
 JACKKNIFE_BLOCKS = 6
 
 
-def _with_jackknife(
-    cov: F64, force: F64, moment: F64, rot: F64, trans: F64, sigma_f: float, sigma_m: float
-) -> tuple[F64, F64]:
-    """The fits' covariances (B, 3, 3) widened to their delete-a-block jackknife's where
-    that is larger (in the covariance's own metric, axis by axis): errors that persist from
-    frame to frame — the slow part of the compensation's error, a timing offset on a moving
-    robot — move the point along near-parallel lines more than white noise says, and
-    leaving out contiguous blocks of frames shows it. Fewer than ``3 × JACKKNIFE_BLOCKS``
-    frames: unchanged. Also returns by how much (B,): the largest growth of a variance,
-    ≥ 1 — how much less the frames know than white noise says."""
-    k = len(force)
-    nb = JACKKNIFE_BLOCKS
+def _with_jackknife(cov: F64, jack: F64 | None) -> tuple[F64, F64]:
+    """The fits' covariances (B, 3, 3) widened to their delete-a-block jackknife's ``jack``
+    where that is larger (in the covariance's own metric, axis by axis): errors that
+    persist from frame to frame — the slow part of the compensation's error, a timing
+    offset on a moving robot — move the point along near-parallel lines more than white
+    noise says, and leaving out contiguous blocks of frames shows it. Also returns by how
+    much (B,): the largest growth of a variance, ≥ 1 — how much less the frames know than
+    white noise says."""
     growth = np.ones(len(cov))
-    if k < 3 * nb:
+    if jack is None:
         return cov, growth
-    edges = np.linspace(0, k, nb + 1).round().astype(int)
-    ps = []
-    for j in range(nb):
-        keep = np.r_[0 : edges[j], edges[j + 1] : k]
-        p, _, _, _ = fit_points(
-            force[keep], moment[keep], rot[:, keep], trans[:, keep], sigma_f, sigma_m
-        )
-        ps.append(p)
-    pj = np.stack(ps, axis=1)  # (B, nb, 3)
-    dev = pj - pj.mean(axis=1, keepdims=True)
-    jack = (nb - 1) / nb * np.einsum("bji,bjk->bik", dev, dev)
     out = np.empty_like(cov)
     for i in range(len(cov)):
         lam, vec = np.linalg.eigh(0.5 * (cov[i] + cov[i].T))
@@ -698,13 +714,21 @@ def localize(
     rs = np.stack([np.broadcast_to(poses[b][0][:-1], (use.size, 3, 3)) for b in bodies])
     ts = np.stack([poses[b][1][:-1] for b in bodies])
     fit = fit_points_full(
-        force[use], moment[use], rs, ts, sigma_f, sigma_m, prior_m=settings.prior_m, offset=offset
+        force[use],
+        moment[use],
+        rs,
+        ts,
+        sigma_f,
+        sigma_m,
+        prior_m=settings.prior_m,
+        offset=offset,
+        jackknife=JACKKNIFE_BLOCKS,
     )
-    cov, growth = _with_jackknife(fit.cov, force[use], moment[use], rs, ts, sigma_f, sigma_m)
+    cov, growth = _with_jackknife(fit.cov, fit.jack)
     fit = fit._replace(cov=cov, vif=fit.vif * growth)
     cands: list[Candidate] = []
-    for i, b in enumerate(bodies):
-        link, dist = _nearest_link(model, b, fit.p[i], surfaces)
+    for i, b in enumerate(bodies):  # each body's own fit, for the report (no meshes needed)
+        link, dist = _nearest_link(model, b, fit.p[i])
         pose = model.bodies[b].body_T_link[link]
         p_l = pose.rotation.T @ (fit.p[i] - pose.translation)
         cands.append(
@@ -808,3 +832,30 @@ def localize(
         chosen.on_surface,
         hyps,
     )
+
+
+def shape_misfit(
+    model: RobotModel, locs: list[Localization], surfaces: Surfaces | None, least: int = 3
+) -> float | None:
+    """How far this session's contacts lie from the shapes they are put on: the median,
+    over the localized contacts whose lines alone pin the point (its body's fit within
+    ``3 mm``, σ), of the fit's distance from the chosen link's meshes or primitives (m);
+    None with fewer than ``least`` such contacts."""
+    d = []
+    for loc in locs:
+        if not loc.localized or loc.link is None or surfaces is None:
+            continue
+        if surfaces.triangles(loc.link) is None:  # a skeleton is no surface to miss
+            continue
+        body = model.link_body()[loc.link][0]
+        fits = [c for c in loc.candidates if c.body == body and c.sigma_m < 0.003]
+        if not fits:
+            continue
+        c = fits[0]
+        pc = model.bodies[c.body].body_T_link[c.link]
+        pl = model.bodies[c.body].body_T_link[loc.link]
+        p_body = pc.rotation @ c.p_body + pc.translation
+        p = pl.rotation.T @ (p_body - pl.translation)
+        mesh_d = surfaces.distance(loc.link, p)
+        d.append(mesh_d if mesh_d is not None else distance_to_link(model.urdf, loc.link, p)[0])
+    return float(np.median(d)) if len(d) >= least else None

@@ -6,9 +6,10 @@ line, followed along the force, first enters the body. This is what localizes a 
 direction never turns (its lines of action are parallel and meet nowhere).
 
 Shapes are the link's collision shapes (its visual ones when it has none): boxes, cylinders
-and spheres tessellated by trimesh (a cylinder in ``SECTIONS`` sections, a sphere as an
-icosphere: each within 0.12 % of its radius), and meshes (STL, OBJ, DAE) when their files
-are found (``package://`` through the package paths), loaded with trimesh within bounds
+and spheres as triangles (a cylinder in ``SECTIONS`` sections, a sphere as an icosphere:
+each within 0.12 % of its radius; made here, so a robot of primitives never imports
+trimesh and its 0.6 s of scipy), and meshes (STL, OBJ, DAE) when their files are found
+(``package://`` through the package paths), loaded with trimesh within bounds
 (``MAX_MESH_BYTES``, ``MAX_FACES``). Every shape is then triangles in its link's frame,
 intersected (Möller–Trumbore) and projected onto (Ericson's closest point; in the fit's own
 metric, :func:`closest_in_metric`) all triangles at once. A mesh that cannot be had is left
@@ -151,21 +152,74 @@ def closest_in_metric(tri: F64, p: F64, cov: F64) -> tuple[F64, F64]:
     return out, d2
 
 
-def tessellate(g: Geometry) -> Mesh | None:
-    """A box, cylinder or sphere as trimesh tessellates it, placed in the link frame."""
-    import trimesh
+def _outward(tri: F64) -> F64:
+    """Triangles of a convex shape about its origin, each wound so its normal points out."""
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    inward = np.einsum("ij,ij->i", n, tri.mean(axis=1)) < 0
+    out: F64 = np.where(inward[:, None, None], tri[:, ::-1], tri)
+    return out
 
+
+def _box(size: tuple[float, ...]) -> F64:
+    half = np.asarray(size, dtype=float) / 2
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = [(a, b, c) for a, b, c, d in quads] + [(a, c, d) for a, b, c, d in quads]
+    out: F64 = corners[np.array(faces)]
+    return out
+
+
+def _cylinder(radius: float, length: float) -> F64:
+    a = np.linspace(0.0, 2 * np.pi, SECTIONS, endpoint=False)
+    ring = np.stack((radius * np.cos(a), radius * np.sin(a)), 1)
+    lo = np.column_stack((ring, np.full(SECTIONS, -length / 2)))
+    hi = np.column_stack((ring, np.full(SECTIONS, length / 2)))
+    nxt = np.roll(np.arange(SECTIONS), -1)
+    side1 = np.stack((lo, lo[nxt], hi[nxt]), 1)
+    side2 = np.stack((lo, hi[nxt], hi), 1)
+    c_lo = np.broadcast_to([0.0, 0.0, -length / 2], (SECTIONS, 3))
+    c_hi = np.broadcast_to([0.0, 0.0, length / 2], (SECTIONS, 3))
+    caps = [np.stack((c_lo, lo[nxt], lo), 1), np.stack((c_hi, hi, hi[nxt]), 1)]
+    return np.concatenate([side1, side2, *caps])
+
+
+def _sphere(radius: float) -> F64:
+    """An icosphere: the icosahedron's faces split ``ICO_SUBDIVISIONS`` times, every vertex
+    pushed out onto the sphere."""
+    t = (1 + 5**0.5) / 2
+    v = np.array(
+        [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t],
+         [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]],
+        dtype=float,
+    )  # fmt: skip
+    f = np.array(
+        [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
+         [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
+         [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]]
+    )  # fmt: skip
+    tri = v[f]
+    for _ in range(ICO_SUBDIVISIONS):
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+        tri = np.concatenate(
+            [np.stack(x, 1) for x in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))]
+        )
+    out: F64 = radius * tri / np.linalg.norm(tri, axis=2, keepdims=True)
+    return out
+
+
+def tessellate(g: Geometry) -> Mesh | None:
+    """A box, cylinder (along its z) or sphere as triangles, placed in the link frame."""
     if g.kind == "box":
-        m = trimesh.creation.box(extents=g.size)
+        tri = _box(g.size)
     elif g.kind == "cylinder":
-        m = trimesh.creation.cylinder(radius=g.size[0], height=g.size[1], sections=SECTIONS)
+        tri = _cylinder(g.size[0], g.size[1])
     elif g.kind == "sphere":
-        m = trimesh.creation.icosphere(subdivisions=ICO_SUBDIVISIONS, radius=g.size[0])
+        tri = _sphere(g.size[0])
     else:
         return None
-    verts = np.asarray(m.vertices, dtype=float)
     r, t = g.link_T_geom.rotation, g.link_T_geom.translation
-    return Mesh((verts @ r.T + t)[np.asarray(m.faces)])
+    return Mesh(_outward(tri) @ r.T + t)
 
 
 def normals(tri: F64) -> F64:
@@ -203,9 +257,13 @@ class Surfaces:
         """Distance from ``p`` (link frame) to the link's mesh surfaces; None when the link
         has no mesh that could be read."""
         meshes = [m for m in self.shapes(link) if isinstance(m, Mesh)]
-        if not meshes:
+        if not meshes:  # (see meshed)
             return None
         return min(mesh_distance(m, p) for m in meshes)
+
+    def meshed(self, link: str) -> bool:
+        """Whether the link has a mesh that could be read."""
+        return any(isinstance(m, Mesh) for m in self.shapes(link))
 
     def shapes(self, link: str) -> list[Geometry | Mesh]:
         ln = self.urdf.links[link]
