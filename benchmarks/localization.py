@@ -26,6 +26,7 @@ DATA = Path(__file__).resolve().parents[1] / "tests" / "data"
 ROWS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
     "moving-exact": ("moving-6dof", {}, {}),
     "moving-no-turn": ("moving-6dof", {"turn": False}, {}),
+    "moving-mixed": ("moving-6dof", {"no_turn_share": 0.4, "duration_s": 45.0}, {}),
     "still-no-turn": ("moving-6dof", {"motion": "still", "turn": False}, {}),
     "still-turning": ("moving-6dof", {"motion": "still"}, {}),
     "still-turning-paper": ("moving-6dof", {"motion": "still"}, {"method": "paper"}),

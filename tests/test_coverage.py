@@ -102,3 +102,26 @@ def test_events_carry_the_evidence(tmp_path: Path) -> None:
     assert ((ev["link_share"] > 0.5) & (ev["link_share"] <= 1.0)).all()
     assert (ev["r95_m"] >= ev["sigma_m"]).all()
     assert "runner_up" in (out / "report.md").read_text()
+
+
+def test_a_share_of_steady_pushes(tmp_path: Path) -> None:
+    """``ftlog simulate --no-turn SHARE``: that share of the contacts never turns, the others
+    are the session without the option."""
+    import json
+
+    from mcap.reader import make_reader
+
+    def turns(path: Path) -> list[float]:
+        with path.open("rb") as f:
+            meta = next(m for m in make_reader(f).iter_metadata() if m.name == "ftlog.ground_truth")
+        return [c["turn_deg"] for c in json.loads(meta.metadata["json"])["contacts"]]
+
+    for name, extra in (("all", []), ("half", ["--no-turn", "0.5"])):
+        rc = main(["simulate", "moving-6dof", "--out", str(tmp_path / f"{name}.mcap"),
+                   "--seed", "8", "--duration", "30", *extra])  # fmt: skip
+        assert rc == 0
+    a, b = turns(tmp_path / "all.mcap"), turns(tmp_path / "half.mcap")
+    assert all(t > 0 for t in a)
+    steady = [y == 0.0 for y in b]
+    assert 0 < sum(steady) < len(b)
+    assert all(x == y for x, y, s in zip(a, b, steady, strict=True) if not s)

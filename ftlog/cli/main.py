@@ -445,8 +445,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--no-turn",
-        action="store_true",
-        help="moving-6dof, wrist-probe: pushes whose direction never turns (a steady obstacle)",
+        nargs="?",
+        const=1.0,
+        default=0.0,
+        type=float,
+        metavar="SHARE",
+        help="moving-6dof, wrist-probe: pushes whose direction never turns (a steady "
+        "obstacle): all of them, or that share of them (0-1, drawn at random)",
     )
     s.add_argument(
         "--urdf-tool-mass",
@@ -841,8 +846,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         opts["clock_offset_s"] = args.clock_offset
     if args.no_velocities:
         opts["joint_velocities"] = False
-    if args.no_turn:
+    if args.no_turn >= 1.0:
         opts["turn"] = False
+    elif args.no_turn > 0.0:
+        opts["no_turn_share"] = args.no_turn
     if args.package_path:
         opts["package_paths"] = list(args.package_path)
     if args.layout != "plain":

@@ -205,6 +205,7 @@ def moving_6dof(
     motion: str = "sine",
     turn: bool = True,
     package_paths: list[Path] | None = None,
+    no_turn_share: float = 0.0,
     **kw: Any,
 ) -> tuple[SessionSpec, list[str]]:
     """UR5 on a base sensor, moving through eight contacts of 30–150 N, 150–400 ms,
@@ -225,7 +226,17 @@ def moving_6dof(
     spec.contacts = _contacts(text, traj, links, times, rng, phys, UR5_JOINTS, surfaces)
     if not turn:
         spec.contacts = [replace(c, turn_rad=0.0) for c in spec.contacts]
+    spec.contacts = _steady_share(spec.contacts, no_turn_share, seed)
     return spec, UR5_JOINTS
+
+
+def _steady_share(contacts: list[ContactSpec], share: float, seed: int) -> list[ContactSpec]:
+    """That share of the contacts (drawn with their own generator, so the rest of the
+    session is the one without) made pushes whose direction never turns."""
+    if share <= 0.0:
+        return contacts
+    steady = np.random.default_rng(seed + 2000).random(len(contacts)) < share
+    return [replace(c, turn_rad=0.0) if s else c for c, s in zip(contacts, steady, strict=True)]
 
 
 def free_6dof(
@@ -247,6 +258,7 @@ def wrist_probe(
     urdf_tool_mass: float | None = None,
     light: bool = False,
     turn: bool = True,
+    no_turn_share: float = 0.0,
     **kw: Any,
 ) -> tuple[SessionSpec, list[str]]:
     """UR5 with a six-axis sensor at the wrist carrying a 150 mm probe, moving; nine contacts
@@ -283,6 +295,7 @@ def wrist_probe(
         r, _ = phys.link_pose(UR5_JOINTS, qp[0], "probe")
         c = _push("probe", p_link, t0, dur, r, radial, (10.0, 40.0), rng)
         contacts.append(c if turn else replace(c, turn_rad=0.0))
+    contacts = _steady_share(contacts, no_turn_share, seed)
     spec.contacts = contacts
     return spec, UR5_JOINTS
 
