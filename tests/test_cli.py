@@ -182,6 +182,23 @@ def test_usage_error_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     )
 
 
+def test_identify_options_exclude_each_other(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as ex:
+        main(["analyze", str(MOVING), "--identify", "--no-identify"])
+    assert ex.value.code == 2
+    assert (
+        "ftlog: error: argument --no-identify: not allowed with argument --identify"
+        in capsys.readouterr().err
+    )
+    with pytest.raises(SystemExit) as ex:
+        main(["analyze", str(MOVING), "--shape-tolerance", "-0.01"])
+    assert ex.value.code == 2
+    assert (
+        "ftlog: error: argument --shape-tolerance: must be positive: '-0.01'"
+        in capsys.readouterr().err
+    )
+
+
 def test_every_command_help_has_an_example(capsys: pytest.CaptureFixture[str]) -> None:
     for cmd in ("analyze", "simulate"):
         with pytest.raises(SystemExit):
