@@ -412,6 +412,7 @@ def _offset_cov(
 
 
 JACKKNIFE_BLOCKS = 6
+JACKKNIFE_TERM = 100.0  # bodies whose fit term is within this of the best get a jackknife
 
 
 def _with_jackknife(cov: F64, jack: F64 | None) -> tuple[F64, F64]:
@@ -550,6 +551,22 @@ def common_chi2(
     return out
 
 
+def _fit_terms(fit: Fit, common: F64) -> F64:
+    """How much worse each body's lines meet than the best's (B,), in units of the best
+    fit's residual variance and frame correlation, under its own weighting and under the
+    common one: a difference only one of them shows is the weighting's, not the data's, so
+    a body pays the lesser of the two (∞ for a fit that failed)."""
+    finite = np.isfinite(fit.chi2)
+    terms = []
+    for chi2 in (fit.chi2, common):
+        c = np.where(finite, chi2, np.inf)
+        best = int(np.argmin(c))
+        unit = max(1.0, float(c[best]) / fit.dof) * float(fit.vif[best])
+        terms.append((c - c[best]) / unit)
+    out: F64 = np.minimum(*terms)
+    return out
+
+
 def _hypotheses(
     model: RobotModel,
     bodies: list[int],
@@ -565,16 +582,7 @@ def _hypotheses(
     finite = np.isfinite(fit.chi2)
     if not finite.any():
         return []
-    # how much worse each body's lines meet than the best's, under its own weighting and
-    # under the common one: a difference only one of them shows is the weighting's, not
-    # the data's, so a body pays the lesser of the two
-    terms = []
-    for chi2 in (fit.chi2, common):
-        c = np.where(finite, chi2, np.inf)
-        best = int(np.argmin(c))
-        unit = max(1.0, float(c[best]) / fit.dof) * float(fit.vif[best])
-        terms.append((c - c[best]) / unit)
-    fit_terms = np.minimum(*terms)
+    fit_terms = _fit_terms(fit, common)
     out: list[Hypothesis] = []
     for i, b in enumerate(bodies):
         if not finite[i]:
@@ -722,9 +730,27 @@ def localize(
         sigma_m,
         prior_m=settings.prior_m,
         offset=offset,
-        jackknife=JACKKNIFE_BLOCKS,
     )
-    cov, growth = _with_jackknife(fit.cov, fit.jack)
+    surf = surfaces or Surfaces(model.urdf)
+    common = common_chi2(fit.p, rs, ts, force[use], moment[use], sigma_f, max(sigma_m, 1e-9))
+    # the jackknife for the bodies whose lines meet nearly as well as the best's (the others'
+    # hypotheses weigh nothing): one call for them all
+    near = np.flatnonzero(_fit_terms(fit, common) <= JACKKNIFE_TERM)
+    jack = np.zeros_like(fit.cov)
+    if near.size:
+        jfit = fit_points_full(
+            force[use],
+            moment[use],
+            rs[near],
+            ts[near],
+            sigma_f,
+            sigma_m,
+            prior_m=settings.prior_m,
+            jackknife=JACKKNIFE_BLOCKS,
+        )
+        if jfit.jack is not None:
+            jack[near] = jfit.jack
+    cov, growth = _with_jackknife(fit.cov, jack)
     fit = fit._replace(cov=cov, vif=fit.vif * growth)
     cands: list[Candidate] = []
     for i, b in enumerate(bodies):  # each body's own fit, for the report (no meshes needed)
@@ -744,8 +770,6 @@ def localize(
         )
     turning = [_turns(poses[b][0][:-1], force[use], sigma_f) for b in bodies]
     directions = [_mean_direction(poses[b][0][:-1], force[use]) for b in bodies]
-    surf = surfaces or Surfaces(model.urdf)
-    common = common_chi2(fit.p, rs, ts, force[use], moment[use], sigma_f, max(sigma_m, 1e-9))
     hyps = _hypotheses(
         model,
         bodies,
