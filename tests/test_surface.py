@@ -228,6 +228,26 @@ def test_radius95_holds_95_percent() -> None:
     assert r3 < 0.004
 
 
+def test_a_collada_mesh_reads_as_written(tmp_path: Path) -> None:
+    """A .dae written by trimesh's own COLLADA exporter (pycollada) reads back as the same
+    triangles, scaled and placed as the URDF says."""
+    from ftlog.contact.surface import load_mesh
+
+    tm = trimesh.load(str(FOREARM), force="mesh")
+    path = tmp_path / "forearm.dae"
+    path.write_bytes(trimesh.exchange.dae.export_collada(tm))
+    pose = _pose()
+    g = Geometry("mesh", pose, (1.0, 2.0, 0.5), mesh=str(path))
+    mesh = load_mesh(path, g)
+    assert mesh is not None and len(mesh.tri) == len(tm.faces)
+    ref = (np.asarray(tm.vertices) * [1.0, 2.0, 0.5]) @ pose.rotation.T + pose.translation
+    assert np.allclose(
+        np.sort(mesh.tri.reshape(-1, 3), axis=0),
+        np.sort(ref[tm.faces].reshape(-1, 3), axis=0),
+        atol=1e-6,
+    )
+
+
 def test_a_bad_mesh_is_left_out(tmp_path: Path) -> None:
     from ftlog.contact.surface import load_mesh
 
