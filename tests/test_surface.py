@@ -185,17 +185,18 @@ def test_a_line_that_never_turns_finds_each_entry_into_a_link() -> None:
     """A fit that is a line (long along the force) through a box finds where it enters the
     box, pushing in; a line that would pull out of every face it meets finds nothing."""
     g = Geometry("box", Pose(), (0.1, 0.1, 0.1))
-    tri = tessellate(g).tri  # type: ignore[union-attr]
+    mesh = tessellate(g)
+    assert mesh is not None
     d = np.array([0.0, 0.0, -1.0])  # pushing down, into the top face
     cov = 1e-8 * np.eye(3) + 4.0 * np.outer(d, d)
-    hyps = surface_hypotheses(tri, np.array([0.01, 0.02, 0.5]), cov, d, EvidenceSettings(), 1e-3)
+    hyps = surface_hypotheses(mesh, np.array([0.01, 0.02, 0.5]), cov, d, EvidenceSettings(), 1e-3)
     assert len(hyps) == 1
     p, c, d2, cos_in, normal = hyps[0]
     assert np.allclose(p, [0.01, 0.02, 0.05], atol=2e-3)
     assert d2 == pytest.approx(0.45**2 / 4, rel=1e-3)  # only the prior along the line
     assert cos_in == pytest.approx(1.0) and np.allclose(normal, [0, 0, 1])
     assert math.sqrt(max(np.linalg.eigvalsh(c))) < 2e-3  # the surface pins it along the line
-    off = surface_hypotheses(tri, np.array([0.3, 0.3, 0.5]), cov, d, EvidenceSettings(), 1e-3)
+    off = surface_hypotheses(mesh, np.array([0.3, 0.3, 0.5]), cov, d, EvidenceSettings(), 1e-3)
     assert all(h[2] > 100 for h in off)  # the line misses the box: no consistent entry
 
 

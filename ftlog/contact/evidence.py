@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ftlog.contact.surface import closest_in_metric, normals
+from ftlog.contact.surface import Mesh, closest_in_metric
 
 F64 = NDArray[np.float64]
 
@@ -119,7 +119,7 @@ def plane_update(p: F64, cov: F64, ps: F64, n: F64, sigma: float) -> tuple[F64, 
 
 
 def surface_hypotheses(
-    tri: F64,
+    mesh: Mesh,
     p: F64,
     cov: F64,
     force_dir: F64,
@@ -130,8 +130,8 @@ def surface_hypotheses(
 
     Parameters
     ----------
-    tri : ndarray, shape (T, 3, 3)
-        The link's triangles, link frame.
+    mesh : Mesh
+        The link's surface (its triangles and their normals), link frame.
     p, cov : ndarray, shapes (3,) and (3, 3)
         The fit and its covariance, link frame.
     force_dir : ndarray, shape (3,)
@@ -147,11 +147,10 @@ def surface_hypotheses(
         normal there (link frame); best first, at most ``max_per_link``, at least
         ``separation_m`` apart.
     """
-    nrm = normals(tri)
-    facing = nrm @ force_dir < 0.0  # the force pushes into this face
+    facing = mesh.normal @ force_dir < 0.0  # the force pushes into this face
     if not facing.any():
         return []
-    tri, nrm = tri[facing], nrm[facing]
+    tri, nrm = mesh.tri[facing], mesh.normal[facing]
     slack = cov + sigma_m**2 * np.eye(3)
     pts, d2 = closest_in_metric(tri, p, slack)
     out: list[tuple[F64, F64, float, float, F64]] = []

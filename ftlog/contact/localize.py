@@ -43,7 +43,7 @@ from ftlog.contact.evidence import (
     weigh,
 )
 from ftlog.contact.geometry import distance_to_link
-from ftlog.contact.surface import Mesh, Surfaces, mesh_entry
+from ftlog.contact.surface import Surfaces, mesh_entry
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import Urdf
@@ -598,7 +598,7 @@ def _hypotheses(
             p_l = rot.T @ (fit.p[i] - pose.translation)
             c_l = rot.T @ cov @ rot
             d_l = rot.T @ directions[i]
-            tri = surfaces.triangles(ln)
+            tri = surfaces.surface(ln)
             # off the modelled surface: near the link's skeleton (no shapes), within the
             # tolerance of its primitives (stand-ins), near its meshes (a hull around it)
             mesh_d = surfaces.distance(ln, p_l)
@@ -641,13 +641,13 @@ def _room(
     best = reach_m
     for b, (rb, tb) in at_peak.items():
         for ln, lp in model.bodies[b].body_T_link.items():
-            tri = surfaces.triangles(ln)
-            if tri is None:
+            surf = surfaces.surface(ln)
+            if surf is None:
                 continue
             ml = rb @ lp.rotation
             tl = rb @ lp.translation + tb
             d_l = ml.T @ n_s
-            hit = mesh_entry(Mesh(tri), ml.T @ (o_s - tl), d_l, exits=True)
+            hit = mesh_entry(surf, ml.T @ (o_s - tl), d_l, exits=True, reach=best)
             if hit is not None and hit[0] < best:
                 best = hit[0] if float(hit[1] @ d_l) < 0 else 0.0  # entering, or leaving
     return best + 1e-3 if best > 0 else 0.0

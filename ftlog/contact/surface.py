@@ -19,7 +19,7 @@ out.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -37,9 +37,19 @@ ICO_SUBDIVISIONS = 4
 
 @dataclass(frozen=True)
 class Mesh:
-    """A triangle mesh in its link's frame: ``tri`` (T, 3, 3) vertices of each face."""
+    """A triangle mesh in its link's frame: ``tri`` (T, 3, 3) vertices of each face, and
+    each face's bounding sphere (``centre`` (T, 3), ``radius`` (T,)) to cull with."""
 
     tri: F64
+    centre: F64 = field(init=False, repr=False)
+    radius: F64 = field(init=False, repr=False)
+    normal: F64 = field(init=False, repr=False)  # (T, 3) outward unit normals
+
+    def __post_init__(self) -> None:
+        c = self.tri.mean(axis=1)
+        object.__setattr__(self, "centre", c)
+        object.__setattr__(self, "radius", np.linalg.norm(self.tri - c[:, None], axis=2).max(1))
+        object.__setattr__(self, "normal", normals(self.tri))
 
 
 def load_mesh(path: Path, g: Geometry) -> Mesh | None:
@@ -62,12 +72,20 @@ def load_mesh(path: Path, g: Geometry) -> Mesh | None:
     return Mesh((verts @ r.T + t)[faces])
 
 
-def mesh_entry(mesh: Mesh, o: F64, d: F64, exits: bool = False) -> tuple[float, F64] | None:
+def mesh_entry(
+    mesh: Mesh, o: F64, d: F64, exits: bool = False, reach: float | None = None
+) -> tuple[float, F64] | None:
     """Where ``o + λ d`` (λ ≥ 0) first crosses the mesh into it going along ``+d`` (a face
     whose outward normal faces the line): (λ, that normal); None when it misses. With
     ``exits``, the first crossing of any face, into the mesh or out of it (the normal then
-    says which)."""
-    a, b, c = mesh.tri[:, 0], mesh.tri[:, 1], mesh.tri[:, 2]
+    says which). With ``reach``, only crossings within that λ of a unit ``d`` (faces
+    farther are culled by their bounding spheres)."""
+    tri = mesh.tri
+    if reach is not None:
+        tri = tri[np.linalg.norm(mesh.centre - o, axis=1) - mesh.radius <= reach]
+        if not len(tri):
+            return None
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
     e1, e2 = b - a, c - a
     p = np.cross(d, e2)
     det = np.einsum("ij,ij->i", e1, p)
@@ -125,8 +143,13 @@ def closest_points(tri: F64, p: F64) -> F64:
 
 
 def mesh_distance(mesh: Mesh, p: F64) -> float:
-    """Distance from ``p`` (3,) to the mesh's surface."""
-    return float(np.linalg.norm(closest_points(mesh.tri, p) - p, axis=1).min())
+    """Distance from ``p`` (3,) to the mesh's surface: exactly, on the faces whose bounding
+    sphere comes nearer than the nearest face centre's farthest corner (no other face can
+    hold the nearest point)."""
+    gap = np.linalg.norm(mesh.centre - p, axis=1)
+    bound = float((gap + mesh.radius).min())  # some face lies wholly within this
+    near = gap - mesh.radius <= bound
+    return float(np.linalg.norm(closest_points(mesh.tri[near], p) - p, axis=1).min())
 
 
 def closest_in_metric(tri: F64, p: F64, cov: F64) -> tuple[F64, F64]:
@@ -239,19 +262,24 @@ class Surfaces:
     ) -> None:
         self.urdf, self.paths, self.base = urdf, list(package_paths), base
         self._meshes: dict[tuple[str, int], Mesh | None] = {}
-        self._tri: dict[str, F64 | None] = {}
+        self._all: dict[str, Mesh | None] = {}
 
-    def triangles(self, link: str) -> F64 | None:
-        """All of the link's shapes as triangles (T, 3, 3), link frame; None when it has
-        none that can be had."""
-        if link not in self._tri:
+    def surface(self, link: str) -> Mesh | None:
+        """All of the link's shapes as one mesh, link frame; None when it has none that can
+        be had."""
+        if link not in self._all:
             parts = [
                 m.tri
                 for m in (g if isinstance(g, Mesh) else tessellate(g) for g in self.shapes(link))
                 if m is not None
             ]
-            self._tri[link] = np.concatenate(parts) if parts else None
-        return self._tri[link]
+            self._all[link] = Mesh(np.concatenate(parts)) if parts else None
+        return self._all[link]
+
+    def triangles(self, link: str) -> F64 | None:
+        """:meth:`surface`'s triangles (T, 3, 3)."""
+        m = self.surface(link)
+        return None if m is None else m.tri
 
     def distance(self, link: str, p: F64) -> float | None:
         """Distance from ``p`` (link frame) to the link's mesh surfaces; None when the link
