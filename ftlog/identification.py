@@ -12,7 +12,7 @@ and then the physically consistent parameters nearest the nominal that reproduce
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -281,10 +281,19 @@ def identification_frames(
     gap_periods: float,
     settings: IdentifySettings,
     fixed: dict[str, float] | None = None,
+    max_frames: int | None = None,
 ) -> Frames:
-    """A session's frames as identification wants them (its own acceleration filter)."""
+    """A session's frames as identification wants them (its own acceleration filter). With
+    ``max_frames``, on every k-th wrench sample only, k such that about twice that many
+    remain: the joints are filtered as before (windows are in seconds), and the fit takes
+    at most ``max_frames`` of them anyway — an hour at 1 kHz then costs no second
+    full-rate frame table."""
+    wrench = rec.wrench
+    if max_frames is not None and len(wrench.t_ns) > 2 * max_frames:
+        k = len(wrench.t_ns) // (2 * max_frames)
+        wrench = replace(wrench, t_ns=wrench.t_ns[::k], wrench=wrench.wrench[::k])
     return build_frames(
-        rec.wrench,
+        wrench,
         rec.joints,
         model.joint_names,
         gap_periods,

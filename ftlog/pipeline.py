@@ -387,7 +387,9 @@ def analyze(
         settings = IdentifySettings(detection=opts.detection, free_margin_s=opts.free_margin_s)
         if max_frames is not None:
             settings = replace(settings, max_frames=max_frames)
-        id_frames = identification_frames(rec, base, opts.gap_periods, settings, opts.fixed_joints)
+        id_frames = identification_frames(
+            rec, base, opts.gap_periods, settings, opts.fixed_joints, max_frames
+        )
         out = identify_frames(base, [id_frames], [session_paths(path)[0].stem], settings, say)
         timings["identify"] = time.perf_counter() - t_id
         return out

@@ -79,9 +79,10 @@ class SdkSink:
         arch = rr.Boxes3D(centers=[center], half_sizes=[half_size], quaternions=[quat_xyzw])
         rr.log(entity, arch, static=True, recording=self.rec)
 
-    def ellipsoid(self, entity: str, center: Any, half_sizes: Any) -> None:
+    def ellipsoid(self, entity: str, center: Any, half_sizes: Any, t_ns: int | None = None) -> None:
+        static = self._at(t_ns)
         arch = rr.Ellipsoids3D(centers=[center], half_sizes=[half_sizes])
-        rr.log(entity, arch, static=True, recording=self.rec)
+        rr.log(entity, arch, static=static, recording=self.rec)
 
     def cylinder(self, entity: str, length: float, radius: float, center: Any, quat: Any) -> None:
         arch = rr.Cylinders3D(

@@ -346,11 +346,15 @@ class NativeSink:
         self._log(entity, "Boxes3D", fields, None)
 
     def ellipsoid(
-        self, entity: str, center: NDArray[np.float64], half_sizes: NDArray[np.float64]
+        self,
+        entity: str,
+        center: NDArray[np.float64],
+        half_sizes: NDArray[np.float64],
+        t_ns: int | None = None,
     ) -> None:
-        """A static ellipsoid (a sphere: three equal half sizes)."""
+        """An ellipsoid (a sphere: three equal half sizes), static or at time ``t_ns``."""
         self._log(
-            entity, "Ellipsoids3D", {"half_sizes": vec(half_sizes), "centers": vec(center)}, None
+            entity, "Ellipsoids3D", {"half_sizes": vec(half_sizes), "centers": vec(center)}, t_ns
         )
 
     def cylinder(

@@ -14,7 +14,8 @@ Entities:
   see :func:`write_rrd`).
 - ``wrench/external/norm`` with ``wrench/threshold/{on,off}``: the detection signal.
 - ``events``: one text log entry per event; ``contact/<id>``: at each event's peak the
-  force arrow at the estimated point on the surface (0.002 m per N), the runner-up's
+  force arrow at the estimated point on the surface (0.002 m per N), a sphere of radius
+  ``r95_m`` about it, the runner-up's
   arrow (another link's best point, labelled with its share of the evidence) and the
   contact's lines of action.
 """
@@ -110,7 +111,9 @@ class Sink(Protocol):
         self, entity: str, segments: Sequence[F64], radius: float, t_ns: int | None = None
     ) -> None: ...
     def box(self, entity: str, center: F64, half_size: F64, quat_xyzw: F64) -> None: ...
-    def ellipsoid(self, entity: str, center: F64, half_sizes: F64) -> None: ...
+    def ellipsoid(
+        self, entity: str, center: F64, half_sizes: F64, t_ns: int | None = None
+    ) -> None: ...
     def cylinder(
         self, entity: str, length: float, radius: float, center: F64, quat_xyzw: F64
     ) -> None: ...
@@ -225,6 +228,13 @@ def _log_analysis(a: Analysis, rec: Sink, pose_hz: float, max_points: int) -> No
                     p - ev.force * ARROW_M_PER_N,
                     ev.force * ARROW_M_PER_N,
                     f"{ev.peak_force_n:.0f} N",
+                )
+            if ev.loc.localized and np.isfinite(ev.loc.r95_m):  # where the point is, 95 %
+                rec.ellipsoid(
+                    f"contact/{ev.event_id}/r95",
+                    ev.loc.p_sensor,
+                    np.full(3, ev.loc.r95_m),
+                    ev.t_peak_ns,
                 )
             ru = ev.loc.runner_up
             if ev.loc.localized and ru is not None and ru.share >= 0.01:
