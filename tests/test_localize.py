@@ -101,3 +101,20 @@ def test_min_fraction_selects_frames(frac: float) -> None:
     force = np.column_stack([np.zeros(k), np.zeros(k), np.linspace(1, 100, k)])
     loc = localize(model, q, force, np.zeros((k, 3)), k - 1, LocalizeSettings(min_fraction=frac))
     assert loc.n_frames == int(np.sum(force[:, 2] >= frac * 100))
+
+
+def test_forces_that_cancel_are_unlocalized_without_a_warning() -> None:
+    """A contact whose force flips sign (mean direction nil) is flagged, never a numpy
+    warning on stderr (every line a user sees starts with ``ftlog:``)."""
+    import warnings
+
+    model = build_model(parse_urdf(bundled_urdf("ur5_ft.urdf")), "ft_sensor")
+    k = 40
+    q = np.tile([0.2, -1.3, 1.5, -1.4, -1.5, 0.3], (k, 1))
+    force = np.zeros((k, 3))
+    force[:20, 2], force[20:, 2] = 30.0, -30.0
+    moment = np.random.default_rng(0).normal(0.0, 0.01, (k, 3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        loc = localize(model, q, force, moment, 5, LocalizeSettings())
+    assert not loc.localized and loc.reason.startswith("uncertain")

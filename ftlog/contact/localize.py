@@ -520,7 +520,10 @@ def _turns(r: F64, force: F64, sigma_f: float) -> bool:
     fn = np.linalg.norm(f_body, axis=1)
     u = f_body / fn[:, None]
     mean = u.sum(axis=0)
-    mean /= np.linalg.norm(mean)
+    norm = float(np.linalg.norm(mean))
+    if not norm > 0:  # forces that cancel: no direction to turn from
+        return True
+    mean /= norm
     spread = float(np.sqrt(np.mean(np.sum(np.cross(u, mean) ** 2, axis=1))))
     noise = float(np.sqrt(np.mean(2.0 * sigma_f**2 / fn**2)))
     return spread > TURN_Z * noise
@@ -531,7 +534,8 @@ def _mean_direction(r: F64, force: F64) -> F64:
     f_body = np.einsum("kji,kj->ki", r, force)
     u = f_body / np.linalg.norm(f_body, axis=1, keepdims=True)
     m = u.sum(axis=0)
-    out: F64 = m / np.linalg.norm(m)
+    n = float(np.linalg.norm(m))
+    out: F64 = m / n if n > 0 else np.full(3, np.nan)
     return out
 
 
@@ -589,7 +593,8 @@ def _hypotheses(
             continue
         fit_term = float(fit_terms[i])
         cov = fit.cov[i]
-        if not turning[i]:  # lines that never turn: the point is anywhere along them
+        pushes = bool(np.isfinite(directions[i]).all())  # (forces that cancel have none)
+        if not turning[i] and pushes:  # lines that never turn: the point is anywhere on them
             cov = cov + settings.prior_m**2 * np.outer(directions[i], directions[i])
         for ln, pose in model.bodies[b].body_T_link.items():
             if not _substantial(model.urdf, ln):
@@ -610,7 +615,7 @@ def _hypotheses(
             else:
                 off, d = es.off_mesh_penalty, mesh_d / es.skeleton_sigma_m
             out.append(Hypothesis(ln, b, p_l, c_l, fit_term + off + d * d, d * d, math.nan, False))
-            if tri is None:
+            if tri is None or not pushes:
                 continue
             sg = es.primitive_sigma_m if mesh_d is None else es.surface_sigma_m
             for p_s, c_s, d2, cos_in, n in surface_hypotheses(tri, p_l, c_l, d_l, es, sg):
