@@ -220,10 +220,6 @@ class Fit(NamedTuple):
     vif : ndarray, shape (B,)
         Variance inflation from the residuals' lag-one correlation between frames,
         ``(1 + ρ) / (1 − ρ)``: correlated frames know less than their count says.
-    jack : ndarray, shape (B, 3, 3), or None
-        The delete-a-block jackknife's covariance of ``p`` (``jackknife`` contiguous blocks
-        of frames, each left out in turn and the fit made again); None when not asked for,
-        or with fewer than three frames a block.
     """
 
     p: F64
@@ -234,7 +230,6 @@ class Fit(NamedTuple):
     chi2: F64
     dof: int
     vif: F64
-    jack: F64 | None = None
 
 
 def fit_points(
@@ -273,15 +268,14 @@ def fit_points_full(
     iterations: int = 3,
     prior_m: float = 2.0,
     offset: tuple[float, float] | None = None,
-    jackknife: int = 0,
     mask: NDArray[np.bool_] | None = None,
 ) -> Fit:
     """:func:`fit_points` with the covariance, χ² and frame correlation of each fit
     (:class:`Fit`); shapes as there. ``offset``: the σ per axis (N, N·m) of a wrench offset
     all frames share (the compensation's slow error, :func:`ftlog.detect.residual.
     offset_sigma`), whose effect on the point joins the covariance: near-parallel lines
-    make it large along them, however many frames there are. ``jackknife``: blocks for
-    :attr:`Fit.jack`. ``mask`` (B, K): the frames each candidate uses (the jackknife's)."""
+    make it large along them, however many frames there are. ``mask`` (B, K): the frames
+    each candidate uses (:func:`block_jackknife`'s)."""
     nb, k = rot.shape[0], len(force)
     fn = np.linalg.norm(force, axis=1)
     a = np.einsum("kij,bkjl->bkil", -skew(force), rot)  # (B, K, 3, 3)
@@ -354,27 +348,7 @@ def fit_points_full(
     if offset is not None:  # a wrench offset the frames share moves the point too
         cov = cov + _offset_cov(p, rot, trans, a, aw, reg_inv, sigma_f, sm, offset)
     sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(cov).max(axis=1), 0.0))
-    jack = None
-    if jackknife and k >= 3 * jackknife and mask is None:
-        # each block of frames left out in turn: every (candidate, block) its own fit, from
-        # least squares and one reweighting, as the whole fit is made (all in one call)
-        edges = np.linspace(0, k, jackknife + 1).round().astype(int)
-        block = np.searchsorted(edges, np.arange(k), side="right") - 1  # (K,)
-        keep = block[None, :] != np.arange(jackknife)[:, None]  # (nb, K)
-        pj = fit_points_full(
-            force,
-            moment,
-            np.repeat(rot, jackknife, axis=0),
-            np.repeat(trans, jackknife, axis=0),
-            sigma_f,
-            sigma_m,
-            1,
-            prior_m,
-            mask=np.tile(keep, (nb, 1)),
-        ).p.reshape(nb, jackknife, 3)
-        dev = pj - pj.mean(axis=1, keepdims=True)
-        jack = (jackknife - 1) / jackknife * np.einsum("bji,bjk->bik", dev, dev)
-    return Fit(p, resid, cond, sigma, cov, chi2, dof, vif, jack)
+    return Fit(p, resid, cond, sigma, cov, chi2, dof, vif)
 
 
 def _offset_cov(
@@ -415,7 +389,43 @@ JACKKNIFE_BLOCKS = 6
 JACKKNIFE_TERM = 100.0  # bodies whose fit term is within this of the best get a jackknife
 
 
-def _with_jackknife(cov: F64, jack: F64 | None) -> tuple[F64, F64]:
+def block_jackknife(
+    force: F64,
+    moment: F64,
+    rot: F64,
+    trans: F64,
+    sigma_f: float,
+    sigma_m: float,
+    prior_m: float,
+    blocks: int = JACKKNIFE_BLOCKS,
+) -> F64 | None:
+    """The delete-a-block jackknife's covariance (B, 3, 3) of :func:`fit_points_full`'s
+    points: ``blocks`` contiguous blocks of frames, each left out in turn and the fit made
+    again (from least squares and one reweighting; every candidate and block in one masked
+    call). None with fewer than three frames a block. Shapes as :func:`fit_points`."""
+    nb, k = rot.shape[0], len(force)
+    if k < 3 * blocks:
+        return None
+    edges = np.linspace(0, k, blocks + 1).round().astype(int)
+    block = np.searchsorted(edges, np.arange(k), side="right") - 1  # (K,)
+    keep = block[None, :] != np.arange(blocks)[:, None]  # (blocks, K)
+    pj = fit_points_full(
+        force,
+        moment,
+        np.repeat(rot, blocks, axis=0),
+        np.repeat(trans, blocks, axis=0),
+        sigma_f,
+        sigma_m,
+        1,
+        prior_m,
+        mask=np.tile(keep, (nb, 1)),
+    ).p.reshape(nb, blocks, 3)
+    dev = pj - pj.mean(axis=1, keepdims=True)
+    out: F64 = (blocks - 1) / blocks * np.einsum("bji,bjk->bik", dev, dev)
+    return out
+
+
+def _with_jackknife(cov: F64, jack: F64) -> tuple[F64, F64]:
     """The fits' covariances (B, 3, 3) widened to their delete-a-block jackknife's ``jack``
     where that is larger (in the covariance's own metric, axis by axis): errors that
     persist from frame to frame — the slow part of the compensation's error, a timing
@@ -424,8 +434,6 @@ def _with_jackknife(cov: F64, jack: F64 | None) -> tuple[F64, F64]:
     much (B,): the largest growth of a variance, ≥ 1 — how much less the frames know than
     white noise says."""
     growth = np.ones(len(cov))
-    if jack is None:
-        return cov, growth
     out = np.empty_like(cov)
     for i in range(len(cov)):
         lam, vec = np.linalg.eigh(0.5 * (cov[i] + cov[i].T))
@@ -453,17 +461,14 @@ def _substantial(urdf: Urdf, link: str) -> bool:
     )
 
 
-def _nearest_link(
-    model: RobotModel, body: int, p_body: F64, surfaces: Surfaces | None = None
-) -> tuple[str, float]:
+def _nearest_link(model: RobotModel, body: int, p_body: F64) -> tuple[str, float]:
     links = model.bodies[body].body_T_link
     best = (next(iter(links)), float("inf"))
     for ln, pose in links.items():
         if not _substantial(model.urdf, ln):
             continue
         p_l = pose.rotation.T @ (p_body - pose.translation)
-        mesh_d = surfaces.distance(ln, p_l) if surfaces is not None else None
-        d = mesh_d if mesh_d is not None else distance_to_link(model.urdf, ln, p_l)[0]
+        d = distance_to_link(model.urdf, ln, p_l)[0]
         if d < best[1]:
             best = (ln, d)
     return best
@@ -743,18 +748,11 @@ def localize(
     near = np.flatnonzero(_fit_terms(fit, common) <= JACKKNIFE_TERM)
     jack = np.zeros_like(fit.cov)
     if near.size:
-        jfit = fit_points_full(
-            force[use],
-            moment[use],
-            rs[near],
-            ts[near],
-            sigma_f,
-            sigma_m,
-            prior_m=settings.prior_m,
-            jackknife=JACKKNIFE_BLOCKS,
+        jn = block_jackknife(
+            force[use], moment[use], rs[near], ts[near], sigma_f, sigma_m, settings.prior_m
         )
-        if jfit.jack is not None:
-            jack[near] = jfit.jack
+        if jn is not None:
+            jack[near] = jn
     cov, growth = _with_jackknife(fit.cov, jack)
     fit = fit._replace(cov=cov, vif=fit.vif * growth)
     cands: list[Candidate] = []
