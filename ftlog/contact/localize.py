@@ -872,7 +872,7 @@ def shape_misfit(
     for loc in locs:
         if not loc.localized or loc.link is None or surfaces is None:
             continue
-        if surfaces.triangles(loc.link) is None:  # a skeleton is no surface to miss
+        if surfaces.surface(loc.link) is None:  # a skeleton is no surface to miss
             continue
         body = model.link_body()[loc.link][0]
         fits = [c for c in loc.candidates if c.body == body and c.sigma_m < 0.003]

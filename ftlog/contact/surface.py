@@ -276,16 +276,11 @@ class Surfaces:
             self._all[link] = Mesh(np.concatenate(parts)) if parts else None
         return self._all[link]
 
-    def triangles(self, link: str) -> F64 | None:
-        """:meth:`surface`'s triangles (T, 3, 3)."""
-        m = self.surface(link)
-        return None if m is None else m.tri
-
     def distance(self, link: str, p: F64) -> float | None:
         """Distance from ``p`` (link frame) to the link's mesh surfaces; None when the link
         has no mesh that could be read."""
         meshes = [m for m in self.shapes(link) if isinstance(m, Mesh)]
-        if not meshes:  # (see meshed)
+        if not meshes:
             return None
         return min(mesh_distance(m, p) for m in meshes)
 
