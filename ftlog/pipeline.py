@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.contact.evidence import EvidenceSettings
 from ftlog.contact.localize import (
     Localization,
     LocalizeSettings,
@@ -122,6 +123,18 @@ class Analysis:
     model_note: str | None = None
     #: the links' shapes the localization used (meshes read through the package paths)
     surfaces: Surfaces | None = None
+    #: how far the joint stamps were moved back onto the wrench clock, ns
+    joint_shift_ns: int = 0
+    #: the evidence the localization used in the end (shape tolerances after the check)
+    evidence: EvidenceSettings | None = None
+    #: frames in the session and with a joint state (a long session's ``frames`` holds a
+    #: subset: the rows the viewer shows, see :mod:`ftlog.engine`)
+    n_frames: int = -1
+    n_valid: int = -1
+    #: the blocks' length, s, when analyzed in blocks (:mod:`ftlog.engine`)
+    block_s: float | None = None
+    #: and the head, s, the model, the clock offset and the filters were chosen on
+    head_s: float | None = None
 
     def point_at(self, ev: EventResult, t_ns: int) -> F64:
         """The event's contact point in the sensor frame at time ``t_ns`` (its link moves)."""
@@ -229,6 +242,109 @@ def _localize_paper(
         True,
         f"paper method: plane {res.plane}, |ζ| {res.zeta:.3g} N·m",
     )
+
+
+@dataclass
+class EventWindow:
+    """The frames around events, for :func:`event_result`: rows ``base …`` of the session
+    (the whole session, or a window of a long one read back from disk).
+
+    Attributes
+    ----------
+    t_ns : (n,) ; q : (n, J) ; ext : (n, 6), sensor frame ; ok, free, valid : (n,)
+    """
+
+    base: int
+    t_ns: NDArray[np.int64]
+    q: F64
+    ext: F64
+    ok: NDArray[np.bool_]
+    free: NDArray[np.bool_]
+    valid: NDArray[np.bool_]
+
+
+def event_result(
+    i: int,
+    e: Event,
+    w: EventWindow,
+    model: RobotModel,
+    opts: AnalyzeOptions,
+    settings: LocalizeSettings,
+    sigma: tuple[float, float],
+    surfaces: Surfaces,
+    thr: Thresholds,
+    poses: dict[int, tuple[F64, F64]] | None = None,
+) -> EventResult:
+    """Event ``i`` (session rows ``e``) with its peak wrench and its localization."""
+    s, end, peak = e.start - w.base, e.end - w.base, e.peak - w.base
+    idx = np.flatnonzero(w.ok[s:end]) + s
+    peak_local = min(int(np.searchsorted(idx, peak)), idx.size - 1)
+    h = max(1, thr.smooth_samples // 2)
+    pk = slice(max(s, peak - h), min(end, peak + h + 1))
+    f_pk = np.mean(w.ext[pk, :3][w.ok[pk]], axis=0)
+    m_pk = np.mean(w.ext[pk, 3:][w.ok[pk]], axis=0)
+    if opts.method == "paper":
+        loc = _localize_paper(model, w.q[idx], w.ext[idx], peak_local, opts)
+    else:
+        loc = localize(
+            model,
+            w.q[idx],
+            w.ext[idx, :3],
+            w.ext[idx, 3:],
+            peak_local,
+            settings,
+            sigma[0],
+            sigma[1],
+            poses,
+            surfaces,
+            offset_sigma(w.ext, w.free, w.t_ns, s, end),
+        )
+    lo, hi = max(0, s - 1), min(len(w.t_ns), end + 1)
+    return EventResult(
+        i,
+        e,
+        int(w.t_ns[s]),
+        int(w.t_ns[end - 1]) + 1,
+        int(w.t_ns[peak]),
+        f_pk,
+        m_pk,
+        loc,
+        bool((~w.valid[lo:hi]).any()),
+    )
+
+
+def localize_checked(
+    localize_events: Callable[[LocalizeSettings], list[EventResult]],
+    model: RobotModel,
+    opts: AnalyzeOptions,
+    ev_settings: EvidenceSettings,
+    surfaces: Surfaces,
+    warnings: list[str],
+) -> tuple[list[EventResult], EvidenceSettings]:
+    """``localize_events`` with ``ev_settings``, and once more with the shapes' tolerance
+    widened when this session's contacts show them farther off than it says (a warning);
+    returns the results and the evidence settings used."""
+    results = localize_events(replace(opts.localize, evidence=ev_settings))
+    if opts.method == "paper":
+        return results, ev_settings
+    # do the shapes follow this session's contacts? where the lines alone pin a point,
+    # its distance from the chosen link's shapes says how closely they do
+    misfit = shape_misfit(model, [r.loc for r in results], surfaces)
+    meshed = any(surfaces.meshed(ln) for ln in model.link_body())
+    tol = ev_settings.surface_sigma_m if meshed else ev_settings.primitive_sigma_m
+    if misfit is not None and misfit > SHAPE_MISFIT * tol:
+        ev_settings = replace(
+            ev_settings,
+            surface_sigma_m=max(ev_settings.surface_sigma_m, misfit),
+            primitive_sigma_m=max(ev_settings.primitive_sigma_m, misfit),
+        )
+        results = localize_events(replace(opts.localize, evidence=ev_settings))
+        warnings.append(
+            f"the contacts whose lines pin their point lie {misfit * 1e3:.1f} mm (median) "
+            "from the links' shapes: localized taking the shapes as that far from the real "
+            "surface (give the real geometry with --package-path, or --shape-tolerance)"
+        )
+    return results, ev_settings
 
 
 def _robust_sigma(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float]:
@@ -340,18 +456,40 @@ def analyze(
         the analysis goes on.
     """
     opts = opts or AnalyzeOptions()
+    check_options(opts)
+    say = progress or (lambda _msg: None)
+    say(f"reading {path}")
+    t0 = time.perf_counter()
+    rec = read_session(path, opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts))
+    return analyze_recording(
+        rec, session_paths(path)[0].stem, opts, progress, table_ready, time.perf_counter() - t0
+    )
+
+
+def check_options(opts: AnalyzeOptions) -> None:
+    """Refuse an unknown method or pair choice (one line each)."""
     if opts.method not in METHODS:
         raise AnalysisError(f"unknown method {opts.method!r}; choose from {', '.join(METHODS)}")
     if opts.paper_pairs not in PAIRS:
         raise AnalysisError(
             f"unknown paper pairs {opts.paper_pairs!r}; choose from {', '.join(PAIRS)}"
         )
+
+
+def analyze_recording(
+    rec: Recording,
+    name: str,
+    opts: AnalyzeOptions | None = None,
+    progress: Progress | None = None,
+    table_ready: Callable[[dict[str, NDArray[np.generic]]], None] | None = None,
+    read_s: float = 0.0,
+) -> Analysis:
+    """:func:`analyze` on a recording already read (``name``: the session's, for reports)."""
+    opts = opts or AnalyzeOptions()
+    check_options(opts)
     say = progress or (lambda _msg: None)
     timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-
-    say(f"reading {path}")
-    rec = read_session(path, opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts))
+    t0 = time.perf_counter() - read_s
     model, urdf_source = load_model(rec, opts)
     warnings = list(rec.warnings)
     extra = sorted(rec.joints.name_set() - set(model.joint_names))
@@ -359,8 +497,10 @@ def analyze(
         warnings.append(
             f"{rec.joints.topic}: joints not in the URDF are ignored: {', '.join(extra[:6])}"
         )
+    shift_ns = 0
     if opts.time_offset_s is not None:  # the user's: the joints' clock runs this far ahead
-        rec.joints.t_ns = rec.joints.t_ns - round(opts.time_offset_s * 1e9)
+        shift_ns = round(opts.time_offset_s * 1e9)
+        rec.joints.t_ns = rec.joints.t_ns - shift_ns
     frame_warnings: list[str] = []  # the frame table's: replaced when the clock is corrected
 
     def frame_table() -> Frames:
@@ -390,7 +530,7 @@ def analyze(
         id_frames = identification_frames(
             rec, base, opts.gap_periods, settings, opts.fixed_joints, max_frames
         )
-        out = identify_frames(base, [id_frames], [session_paths(path)[0].stem], settings, say)
+        out = identify_frames(base, [id_frames], [name], settings, say)
         timings["identify"] = time.perf_counter() - t_id
         return out
 
@@ -446,6 +586,7 @@ def analyze(
             clock = ClockOffset(total, sd, True, "estimated")
             say(f"correcting a clock offset of {total * 1e3:.2f} ms")
             rec.joints.t_ns = rec.joints.t_ns - round(delta * 1e9)
+            shift_ns += round(delta * 1e9)
             frames = frame_table()
             pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)
             comp = _compensate(frames, pred, opts, ident)
@@ -525,73 +666,29 @@ def analyze(
     )
     ev_settings = replace(opts.localize.evidence, primitive_sigma_m=opts.shape_tolerance_m)
 
+    whole = EventWindow(0, frames.t_ns, frames.q, ext, ok, free, frames.valid)
+
     def localize_events(settings: LocalizeSettings) -> list[EventResult]:
         out = []
         first = 0
         for i, e in enumerate(events):
-            idx = ev_idx[i]
-            sl = slice(first, first + len(idx))
-            first += len(idx)
-            peak_local = int(np.searchsorted(idx, e.peak))
-            h = max(1, thr.smooth_samples // 2)
-            pk = slice(max(e.start, e.peak - h), min(e.end, e.peak + h + 1))
-            f_pk = np.mean(ext[pk, :3][ok[pk]], axis=0)
-            m_pk = np.mean(ext[pk, 3:][ok[pk]], axis=0)
-            if opts.method == "paper":
-                loc = _localize_paper(
-                    model, frames.q[idx], ext[idx], min(peak_local, idx.size - 1), opts
-                )
-            else:
-                loc = localize(
-                    model,
-                    frames.q[idx],
-                    ext[idx, :3],
-                    ext[idx, 3:],
-                    min(peak_local, idx.size - 1),
-                    settings,
-                    sigma_f,
-                    sigma_m,
-                    None
-                    if all_poses is None
-                    else {b: (r[sl], t[sl]) for b, (r, t) in all_poses.items()},
-                    surfaces,
-                    offset_sigma(ext, free, frames.t_ns, e.start, e.end),
-                )
-            lo, hi = max(0, e.start - 1), min(n, e.end + 1)
+            sl = slice(first, first + len(ev_idx[i]))
+            first += len(ev_idx[i])
+            poses = (
+                None
+                if all_poses is None
+                else {b: (r[sl], t[sl]) for b, (r, t) in all_poses.items()}
+            )
             out.append(
-                EventResult(
-                    i,
-                    e,
-                    int(frames.t_ns[e.start]),
-                    int(frames.t_ns[e.end - 1]) + 1,
-                    int(frames.t_ns[e.peak]),
-                    f_pk,
-                    m_pk,
-                    loc,
-                    bool((~frames.valid[lo:hi]).any()),
+                event_result(
+                    i, e, whole, model, opts, settings, (sigma_f, sigma_m), surfaces, thr, poses
                 )
             )
         return out
 
-    results = localize_events(replace(opts.localize, evidence=ev_settings))
-    if opts.method != "paper":
-        # do the shapes follow this session's contacts? where the lines alone pin a point,
-        # its distance from the chosen link's shapes says how closely they do
-        misfit = shape_misfit(model, [r.loc for r in results], surfaces)
-        meshed = any(surfaces.meshed(ln) for ln in model.link_body())
-        tol = ev_settings.surface_sigma_m if meshed else ev_settings.primitive_sigma_m
-        if misfit is not None and misfit > SHAPE_MISFIT * tol:
-            ev_settings = replace(
-                ev_settings,
-                surface_sigma_m=max(ev_settings.surface_sigma_m, misfit),
-                primitive_sigma_m=max(ev_settings.primitive_sigma_m, misfit),
-            )
-            results = localize_events(replace(opts.localize, evidence=ev_settings))
-            warnings.append(
-                f"the contacts whose lines pin their point lie {misfit * 1e3:.1f} mm (median) "
-                "from the links' shapes: localized taking the shapes as that far from the real "
-                "surface (give the real geometry with --package-path, or --shape-tolerance)"
-            )
+    results, ev_settings = localize_checked(
+        localize_events, model, opts, ev_settings, surfaces, warnings
+    )
     timings["localize"] = time.perf_counter() - t3
 
     truth = load_truth(rec.metadata)
@@ -619,6 +716,10 @@ def analyze(
         clock,
         model_note,
         surfaces,
+        shift_ns,
+        ev_settings,
+        n,
+        int(frames.valid.sum()),
     )
     if truth is not None:
         rows = [

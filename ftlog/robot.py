@@ -66,14 +66,22 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
             f"the wrench on {rec.wrench.topic} names no frame (empty frame_id); name the "
             f"sensor link with --sensor-frame (the URDF's links: {links})"
         )
+    sensor = apply_layout(rec, urdf, sensor)
+    base = opts.urdf.parent if opts.urdf is not None else None
+    rec.mesh_note = mesh_report(urdf, package_paths(opts.package_paths), base)
+    return build_model(urdf, sensor, payload=opts.payload), source
+
+
+def apply_layout(rec: Recording, urdf: Urdf, sensor: str) -> str:
+    """Put ``rec`` in the URDF's terms: the wrench in the link its frame hangs from (through
+    TF) and joint positions recorded without names mapped onto the movable joints (notes in
+    ``rec.warnings``). Returns the sensor link."""
     if sensor not in urdf.links:
         sensor = _through_tf(rec, urdf, sensor)
     note = rec.joints.map_unnamed(urdf.moving_joints())
     if note:
         rec.warnings.append(note)
-    base = opts.urdf.parent if opts.urdf is not None else None
-    rec.mesh_note = mesh_report(urdf, package_paths(opts.package_paths), base)
-    return build_model(urdf, sensor, payload=opts.payload), source
+    return sensor
 
 
 def _through_tf(rec: Recording, urdf: Urdf, frame: str) -> str:

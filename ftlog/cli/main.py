@@ -104,11 +104,30 @@ def _positive(text: str) -> float:
     return v
 
 
+SIZE_UNITS = {"": 1, "k": 1 << 10, "m": 1 << 20, "g": 1 << 30, "t": 1 << 40}
+
+
+def memory_size(text: str) -> int:
+    """``--memory-limit``: bytes from ``2G``, ``512M``, ``1.5g``, ``800MiB`` or a number."""
+    t = text.strip().lower().removesuffix("ib").removesuffix("b")
+    unit = t[-1:] if t[-1:] in SIZE_UNITS and t[-1:] else ""
+    try:
+        v = float(t[: len(t) - len(unit)]) * SIZE_UNITS[unit]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"not a size: {text!r} (e.g. 1G, 512M, 2000000000)"
+        ) from None
+    if not v >= 64 << 20:
+        raise argparse.ArgumentTypeError(f"{text!r} is below the least limit, 64M")
+    return int(v)
+
+
 ANALYZE_EXAMPLE = """\
 example:
   ftlog analyze fixtures/moving_6dof.mcap --out reports/moving_6dof --figures
   rerun reports/moving_6dof/session.rrd
   ftlog analyze arm.bag ft.bag --urdf robot.urdf.xacro --package-path ~/ws/src
+  ftlog analyze shift_8h.mcap --memory-limit 1G
 """
 SIMULATE_EXAMPLE = """\
 example:
@@ -320,6 +339,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     a.add_argument("--out", type=Path, help="output folder (default reports/<first stem>/)")
     _analysis_args(a)
+    a.add_argument(
+        "--memory-limit",
+        type=memory_size,
+        metavar="SIZE",
+        help="memory the analysis may take (e.g. 2G; default 1G, or a quarter of the "
+        "machine's when less): a recording whose whole analysis would take more is analyzed "
+        "in blocks, its frame table on disk meanwhile",
+    )
+    a.add_argument(
+        "--block-seconds",
+        type=_positive,
+        metavar="S",
+        help="analyze in blocks of S seconds of frames whatever the recording's size "
+        "(default: whole when it fits --memory-limit, else blocks sized from it)",
+    )
     a.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
     bt = sub.add_parser(
@@ -702,14 +736,32 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     session = args.session[0] if len(args.session) == 1 else args.session
     first = args.session[0]
     out = args.out or Path("reports") / (first.stem if first.is_file() else first.name)
+    from ftlog.engine.run import EngineSettings
+    from ftlog.export.session import default_memory_limit
+
+    engine = EngineSettings(
+        block_s=args.block_seconds, memory_limit=args.memory_limit or default_memory_limit()
+    )
     result = analyze_to(
-        session, out, opts, _progress(args.quiet), rrd=not args.no_rrd, figures=args.figures
+        session,
+        out,
+        opts,
+        _progress(args.quiet),
+        rrd=not args.no_rrd,
+        figures=args.figures,
+        engine=engine,
     )
     _close_bars()
     for w in result.warnings:
         print(f"ftlog: warning: {w}", file=sys.stderr)
     if result.model_note:
         print(f"ftlog: note: {result.model_note}", file=sys.stderr)
+    if result.block_s:
+        print(
+            f"ftlog: note: analyzed in blocks of {result.block_s:g} s; the model, the clock "
+            f"offset and the filters come from the first {result.head_s or 0:g} s",
+            file=sys.stderr,
+        )
     if result.recording.mesh_note and args.package_path:
         print(f"ftlog: note: {result.recording.mesh_note}", file=sys.stderr)
     n_loc = sum(e.loc.localized for e in result.events)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -58,17 +59,24 @@ class BiasEstimate:
         return self.subtract_from(np.zeros((len(t_ns), 6)), t_ns, sign=-1.0)
 
     def subtract_from(
-        self, residual: F64, t_ns: NDArray[np.int64], out: F64 | None = None, sign: float = 1.0
+        self,
+        residual: F64,
+        t_ns: NDArray[np.int64],
+        out: F64 | None = None,
+        sign: float = 1.0,
+        origin_ns: int | None = None,
     ) -> F64:
         """``residual − sign · bias(t)`` for ``residual`` (N, 6), column by column (no (N, 6)
-        temporary); into ``out`` (may be ``residual`` itself)."""
+        temporary); into ``out`` (may be ``residual`` itself). Times are taken from
+        ``origin_ns`` (default ``t_ns[0]``; a block of a session passes the session's)."""
         out = np.empty_like(residual) if out is None else out
         if len(self.values) == 1:
             np.subtract(residual, sign * self.values[0], out=out)
             return out
         centers = np.array([(a + b) / 2 for a, b in self.windows_ns], dtype=np.float64)
-        x = (t_ns - t_ns[0]).astype(np.float64)
-        c = centers - float(t_ns[0])
+        t0 = int(t_ns[0]) if origin_ns is None else origin_ns
+        x = (t_ns - t0).astype(np.float64)
+        c = centers - float(t0)
         for i in range(6):
             np.subtract(residual[:, i], sign * np.interp(x, c, self.values[:, i]), out=out[:, i])
         return out
@@ -90,10 +98,26 @@ def rest_windows(
     t_ns : (N,) ; dq, ddq : (N, J) ; valid : (N,)
     v_max, a_max : rest thresholds, rad/s (m/s) and rad/s² (m/s²)
     """
-    with np.errstate(invalid="ignore"):
-        still = valid & (np.abs(dq) < v_max).all(1) & (np.abs(ddq) < a_max).all(1)
+    still = at_rest(dq, ddq, valid, v_max, a_max)
     edges = np.diff(np.concatenate(([0], still.astype(np.int8), [0])))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return windows_of_runs(t_ns, starts, ends, min_s)
+
+
+def at_rest(
+    dq: F64, ddq: F64, valid: NDArray[np.bool_], v_max: float = 0.02, a_max: float = 0.1
+) -> NDArray[np.bool_]:
+    """Frames (N,) where every joint is at rest (``dq``, ``ddq`` (N, J))."""
+    with np.errstate(invalid="ignore"):
+        out: NDArray[np.bool_] = valid & (np.abs(dq) < v_max).all(1) & (np.abs(ddq) < a_max).all(1)
+    return out
+
+
+def windows_of_runs(
+    t_ns: Any, starts: NDArray[np.intp], ends: NDArray[np.intp], min_s: float = 0.5
+) -> list[tuple[int, int]]:
+    """The runs ``[starts, ends)`` of rest frames that are rest windows: two frames or more
+    and ``min_s`` long (``t_ns``: the stamps, an array or a column read on demand)."""
     keep = ends - starts >= 2  # runs are many where the velocity noise crosses v_max
     starts, ends = starts[keep], ends[keep]
     keep = (t_ns[ends - 1] - t_ns[starts]) >= min_s * 1e9
@@ -139,7 +163,7 @@ def motion_knots(
         if span < 1.5 * step:
             continue
         k = max(1, round(span / step))
-        edges = np.searchsorted(t_ns, t_ns[a] + np.linspace(0, span, k + 1).astype(np.int64))
+        edges = t_ns.searchsorted(t_ns[a] + np.linspace(0, span, k + 1).astype(np.int64))
         edges[-1] = b
         for x, y in itertools.pairwise(edges):
             if int(ok[x:y].sum()) >= MIN_KNOT_FRAMES:

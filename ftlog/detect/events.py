@@ -122,39 +122,73 @@ def detect(
     thresholds : Thresholds
     magnitude : (N,) smoothed |F|, 0 where not ok
     """
-    period = median_period_s(t_ns)
-    n_s = max(1, round(settings.smooth_s / period))
+    n_s = smooth_samples(median_period_s(t_ns), settings)
     f = force if bool(ok.all()) else np.where(ok[:, None], force, 0.0)
     fs = moving_average(f, n_s)
     mag = np.where(ok, np.linalg.norm(fs, axis=1), 0.0)
     noise = noise_level(fs, ok)
+    on, off = levels(noise, settings)
+    above_off = mag > off
+    edges = np.diff(np.concatenate(([0], above_off.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    peaks = np.zeros(0, np.intp)
+    if starts.size:
+        # runs above off that reach on
+        cmax = np.maximum.reduceat(mag, starts) if len(mag) else np.array([])
+        keep = cmax > on
+        starts, ends, cmax = starts[keep], ends[keep], cmax[keep]
+        peaks = np.array([a + np.argmax(mag[a:b]) for a, b in zip(starts, ends, strict=True)])
+        events = events_of_runs(t_ns, starts, ends, cmax, peaks, settings)
+    else:
+        events = []
+    return events, Thresholds(on, off, noise, n_s), mag
+
+
+def smooth_samples(period_s: float, settings: DetectionSettings) -> int:
+    """The smoothing window in frames of ``period_s`` (at least one)."""
+    return max(1, round(settings.smooth_s / period_s))
+
+
+def levels(noise: float, settings: DetectionSettings) -> tuple[float, float]:
+    """The on and off levels (N) for a smoothed force noise ``noise`` (N)."""
     on = (
         settings.on_n
         if settings.on_n is not None
         else max(settings.on_sigma * noise, settings.on_min_n)
     )
-    off = settings.off_n if settings.off_n is not None else 0.5 * on
-    above_off = mag > off
-    edges = np.diff(np.concatenate(([0], above_off.astype(np.int8), [0])))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    if starts.size:
-        # runs above off that reach on
-        cmax = np.maximum.reduceat(mag, starts) if len(mag) else np.array([])
-        keep = cmax > on
-        starts, ends = starts[keep], ends[keep]
-    # merge close events
+    return on, (settings.off_n if settings.off_n is not None else 0.5 * on)
+
+
+def events_of_runs(
+    t_ns: Any,
+    starts: NDArray[np.intp],
+    ends: NDArray[np.intp],
+    cmax: F64,
+    peaks: NDArray[np.intp],
+    settings: DetectionSettings,
+) -> list[Event]:
+    """Events from the runs ``[starts, ends)`` above the off level that reach the on level
+    (their maxima ``cmax`` at ``peaks``): runs closer than ``merge_s`` merged, then events
+    shorter than ``min_duration_s`` dropped. ``t_ns``: the stamps, an array or a column
+    read on demand (indexing by arrays and integers)."""
+    n = len(t_ns)
     if starts.size > 1:
-        gap = (t_ns[np.minimum(starts[1:], len(t_ns) - 1)] - t_ns[ends[:-1] - 1]) * 1e-9
+        gap = (t_ns[np.minimum(starts[1:], n - 1)] - t_ns[ends[:-1] - 1]) * 1e-9
         join = gap < settings.merge_s
         first = np.concatenate(([True], ~join))
         last = np.concatenate((~join, [True]))
-        starts, ends = starts[first], ends[last]
+        group = np.cumsum(first) - 1
+        best = np.full(int(group[-1]) + 1, -1)
+        for i, g in enumerate(group):  # the first run holding the merged event's maximum
+            if best[g] < 0 or cmax[i] > cmax[best[g]]:
+                best[g] = i
+        starts, ends, peaks = starts[first], ends[last], peaks[best]
     events = []
-    for a, b in zip(starts, ends, strict=True):
-        if (t_ns[b - 1] - t_ns[a]) * 1e-9 < settings.min_duration_s:
+    for a, b, p in zip(starts, ends, peaks, strict=True):
+        if (int(t_ns[int(b) - 1]) - int(t_ns[int(a)])) * 1e-9 < settings.min_duration_s:
             continue
-        events.append(Event(int(a), int(b), int(a + np.argmax(mag[a:b]))))
-    return events, Thresholds(on, off, noise, n_s), mag
+        events.append(Event(int(a), int(b), int(p)))
+    return events
 
 
 def median_period_s(t_ns: NDArray[np.int64], max_steps: int | None = None) -> float:

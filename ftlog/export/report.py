@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -70,10 +71,12 @@ def render(
         "",
     ]
     acc = fr.accel
+    n_frames = a.n_frames if a.n_frames >= 0 else len(fr.t_ns)
+    n_valid = a.n_valid if a.n_valid >= 0 else int(fr.valid.sum())
     out += [
         "## Frame table",
         "",
-        f"- {len(fr.t_ns)} wrench frames, {int(fr.valid.sum())} with a known joint state; "
+        f"- {n_frames} wrench frames, {n_valid} with a known joint state; "
         f"joint period {fr.joint_period_s * 1e3:.3f} ms; {fr.n_gaps} joint-state gaps",
         f"- velocities: {fr.velocity_source}",
     ]
@@ -235,8 +238,32 @@ def render(
     if a.warnings:
         out += ["## Warnings", ""] + [f"- {w}" for w in a.warnings] + [""]
     timing = ", ".join(f"{k} {v:.3f} s" for k, v in a.timings_s.items())
-    out += ["## Timing", "", timing, ""]
+    how = (
+        f"in blocks of {a.block_s:g} s (the frame table on disk meanwhile); the model, the "
+        f"clock offset and the filters come from the first {a.head_s or 0:g} s"
+        if a.block_s
+        else "whole (the session held in memory)"
+    )
+    out += [
+        "## Timing",
+        "",
+        timing,
+        "",
+        f"- analyzed {how}; peak memory (RSS) so far {peak_rss_mib():.0f} MiB",
+        "",
+    ]
     return "\n".join(out)
+
+
+def peak_rss_mib() -> float:
+    """This process' peak resident memory so far, MiB (0 where the system does not say)."""
+    try:
+        import resource
+
+        kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    except (ImportError, OSError):
+        return 0.0
+    return kib / 1024 if sys.platform != "darwin" else kib / 2**20
 
 
 def write_report(

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import os
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from ftlog.engine.run import EngineSettings
 from ftlog.export.report import write_report
 from ftlog.export.rrd import write_rrd
 from ftlog.export.tables import (
@@ -14,6 +16,7 @@ from ftlog.export.tables import (
     frame_table,
     write_columns_parquet,
     write_csv,
+    write_parquet_batches,
 )
 from ftlog.io.session import Paths
 from ftlog.options import AnalyzeOptions
@@ -52,6 +55,37 @@ def write_outputs(a: Analysis, out: Path, rrd: bool = True, figures: bool = Fals
     return written
 
 
+def default_memory_limit() -> int:
+    """The memory an analysis may take by default: 1 GiB, or a quarter of the machine's
+    memory when that is less."""
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        total = 4 << 30
+    return int(min(1 << 30, total // 4))
+
+
+#: the whole-session analysis' peak memory per byte of recording, with the interpreter's
+#: own (measured: 1.9 GiB for a 454 MiB hour-long zstd MCAP; bags are larger per frame)
+WHOLE_BYTES_PER_FILE_BYTE = 4.0
+BASE_BYTES = 300 << 20
+
+
+def in_blocks(path: Paths, engine: EngineSettings) -> bool:
+    """Whether a session goes to the block engine: one recording (MCAP file or bag) that the
+    whole-session analysis would hold in more than ``engine.memory_limit``, or any one when
+    the blocks' length is given."""
+    from ftlog.engine.source import can_stream
+
+    if not isinstance(path, (str, Path)) or not can_stream(Path(path)):
+        return False
+    if engine.block_s is not None:
+        return True
+    p = Path(path)
+    size = p.stat().st_size if p.is_file() else sum(f.stat().st_size for f in p.rglob("*"))
+    return BASE_BYTES + WHOLE_BYTES_PER_FILE_BYTE * size > engine.memory_limit
+
+
 def analyze_to(
     path: Paths,
     out: Path,
@@ -59,10 +93,26 @@ def analyze_to(
     progress: Progress | None = None,
     rrd: bool = True,
     figures: bool = False,
+    engine: EngineSettings | None = None,
 ) -> Analysis:
     """``ftlog analyze``: :func:`ftlog.pipeline.analyze` and :func:`write_outputs`, with the
     frame table written on another thread from the moment it is final (localization and the
-    other outputs go on meanwhile). The same files as ``write_outputs(analyze(path), out)``."""
+    other outputs go on meanwhile). The same files as ``write_outputs(analyze(path), out)``.
+
+    A recording whose whole-session analysis would not fit ``engine.memory_limit`` is
+    analyzed in blocks (:mod:`ftlog.engine`), its frame table written a block at a time."""
+    engine = engine or EngineSettings(memory_limit=default_memory_limit())
+    if in_blocks(path, engine):
+        from ftlog.engine.run import analyze_blocks, table_batches
+
+        a, blocks = analyze_blocks(Path(path), opts, engine, progress)  # type: ignore[arg-type]
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            write_parquet_batches(table_batches(a, blocks), out / "frames.parquet")
+            _write_rest(a, out, rrd, figures)
+        finally:
+            blocks.store.close()
+        return a
     if threads() < 2:
         a = analyze(path, opts, progress)
         write_outputs(a, out, rrd, figures)
@@ -114,9 +164,10 @@ def _write_rest(a: Analysis, out: Path, rrd: bool, figures: bool = False) -> lis
         paths, notes = write_identification(a.identification, out / "robot_identified.urdf")
         written += paths
         a.warnings.extend(notes)
+    if rrd:  # before the report, which states the peak memory
+        write_rrd(a, out / "session.rrd")
     write_report(a, ev, err, out / "report.md", pictures)
     written.append(out / "report.md")
     if rrd:
-        write_rrd(a, out / "session.rrd")
         written.append(out / "session.rrd")
     return written

@@ -7,6 +7,8 @@ empty cells, never NaN.
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -164,10 +166,21 @@ def frame_table(a: Analysis) -> dict[str, Any]:
 def write_columns_parquet(cols: dict[str, Any], path: Path, rows: int = 131_072) -> None:
     """Write columns of equal length as LZ4 parquet, atomically, one row group of ``rows``
     at a time (memory stays at one row group, whatever the session's length)."""
+    n = len(next(iter(cols.values())))
+    write_parquet_batches(
+        ({k: v[s : s + rows] for k, v in cols.items()} for s in range(0, max(n, 1), rows)), path
+    )
+
+
+def write_parquet_batches(batches: Iterable[dict[str, Any]], path: Path) -> None:
+    """Write batches of columns (the same names and types in each) as LZ4 parquet,
+    atomically, a row group a batch: memory holds one batch at a time."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    n = len(next(iter(cols.values())))
+    it = iter(batches)
+    first = next(it)
+    cols = first
     schema = pa.schema([(k, pa.from_numpy_dtype(np.asarray(v).dtype)) for k, v in cols.items()])
     # no dictionaries (measured values are all distinct: trying one costs 6× the write) and
     # byte-stream-split numbers (the compressor then finds the slowly changing high bytes: 20 %
@@ -180,10 +193,9 @@ def write_columns_parquet(cols: dict[str, Any], path: Path, rows: int = 131_072)
             tmp, schema, compression="lz4", use_dictionary=False, use_byte_stream_split=split
         ) as w,
     ):
-        for s in range(0, max(n, 1), rows):
+        for cols in itertools.chain([first], it):
             batch = pa.record_batch(
-                [pa.array(np.ascontiguousarray(v[s : s + rows])) for v in cols.values()],
-                schema=schema,
+                [pa.array(np.ascontiguousarray(v)) for v in cols.values()], schema=schema
             )
             w.write_batch(batch)
 

@@ -96,6 +96,8 @@ class Frames:
     joint_period_s: float
     n_gaps: int
     sources: list[str] = field(default_factory=list)  # one line per joint time line
+    #: each time line's (its joints' names) median period, ns
+    periods_ns: dict[tuple[str, ...], float] = field(default_factory=dict)
 
     def to_polars(self, extra: dict[str, NDArray[np.generic]] | None = None) -> pl.DataFrame:
         """The frame table as a polars DataFrame (SI units in every column)."""
@@ -115,6 +117,34 @@ class Frames:
         if extra:
             cols.update(extra)
         return cols
+
+
+@dataclass
+class FramePlan:
+    """What a block of a long session takes from the whole session instead of its own data
+    (:mod:`ftlog.engine`): each joint's filter, each time line's period, and the start of
+    the gap-free segment each time line is in, so that a block's uniform grid is the
+    session's own.
+
+    Attributes
+    ----------
+    filters : dict of str to JointFilter
+        Per moving joint (chosen on the session's head).
+    period_ns : dict of tuple of str to float
+        Per time line (its joints' names), the median joint period.
+    anchor_ns : dict of tuple of str to int
+        Per time line, the first sample of the segment the next block starts in; updated by
+        :func:`build_frames` for the block after (``next_from_ns``).
+    next_from_ns : int
+        The next block's first joint stamps are at or after this.
+    """
+
+    filters: dict[str, JointFilter]
+    period_ns: dict[tuple[str, ...], float]
+    anchor_ns: dict[tuple[str, ...], int] = field(default_factory=dict)
+    #: per time line, the last sample before ``next_from_ns`` (a gap after it starts a segment)
+    last_ns: dict[tuple[str, ...], int] = field(default_factory=dict)
+    next_from_ns: int = 0
 
 
 INTERP_BLOCKS = (8192, 32_768)  # rows per block on one thread (cache-sized), on several
@@ -356,6 +386,7 @@ def build_frames(
     warnings: list[str] | None = None,
     accel_order: int | None = None,
     fixed: dict[str, float] | None = None,
+    plan: FramePlan | None = None,
 ) -> Frames:
     """Align the joint stream to the wrench clock and estimate accelerations.
 
@@ -376,6 +407,9 @@ def build_frames(
         The fixed filter's polynomial order (default 3).
     fixed : dict of str to float, optional
         Joints the recording does not carry, held at a value (``--fixed-joint``).
+    plan : FramePlan, optional
+        The session's filters, periods and segment starts, for one block of a long
+        session (its anchors are moved on for the next block).
     """
     warn = warnings if warnings is not None else []
     fixed = fixed or {}
@@ -395,6 +429,7 @@ def build_frames(
     msg_v_all = True
     n_gaps = 0
     periods: list[float] = []
+    periods_ns: dict[tuple[str, ...], float] = {}
     still_s: list[float] = []  # per time line: seconds where every joint of it is still
     first, last = int(tw[0]), int(tw[-1])
     groups = _groups(joints.t_ns, *joints.matrices(moving)[:2]) if moving else []
@@ -407,9 +442,24 @@ def build_frames(
             raise ReaderError(
                 f"{joints.topic}: fewer than four usable JointState messages for {label}"
             )
-        period_ns = float(np.median(np.diff(tj)))
+        key = tuple(names)
+        period_ns = (
+            float(np.median(np.diff(tj))) if plan is None else plan.period_ns.get(key, 0.0)
+        ) or float(np.median(np.diff(tj)))
         periods.append(period_ns * 1e-9)
+        periods_ns[key] = period_ns
         segs = _segments(tj, gap_periods * period_ns)
+        starts = [int(tj[a]) for a, _ in segs]  # the segments' first samples (grid anchors)
+        if plan is not None:
+            prev = plan.last_ns.get(key)
+            if prev is not None and tj[0] - prev <= gap_periods * period_ns:
+                starts[0] = min(plan.anchor_ns.get(key, starts[0]), starts[0])
+            nxt = int(np.searchsorted(tj, plan.next_from_ns))
+            if nxt > 0:
+                plan.last_ns[key] = int(tj[nxt - 1])
+            plan.anchor_ns[key] = max(
+                (s for s in starts if s <= int(tj[min(nxt, len(tj) - 1)])), default=starts[0]
+            )
         if len(segs) > 1:
             warn.append(
                 f"{joints.topic}: {len(segs) - 1} gaps longer than {gap_periods:g} periods "
@@ -428,6 +478,8 @@ def build_frames(
         chosen: list[JointFilter] | None = None
         still_ns = 0
         # the filter is chosen on the longest gap-free segment
+        if plan is not None:
+            chosen = [plan.filters[jn] for jn in names]
         for a, b in sorted(segs, key=lambda ab: ab[0] - ab[1]):
             ts = tj[a:b]
             if b - a < 2:
@@ -436,9 +488,18 @@ def build_frames(
             hi = int(np.searchsorted(tw, ts[-1], side="right"))
             if hi <= lo:
                 continue
-            # the filter works on a uniform grid at the median period
-            n_u = int((ts[-1] - ts[0]) // period_ns) + 1
-            tu = ts[0] + np.arange(n_u) * period_ns
+            # the filter works on a uniform grid at the median period, from the segment's
+            # first sample (in a block of a long session: from the session's segment's)
+            anchor = starts[segs.index((a, b))]
+            k0 = -(-int(ts[0] - anchor) // round(period_ns)) if anchor < ts[0] else 0
+            while k0 > 0 and anchor + (k0 - 1) * period_ns >= ts[0]:
+                k0 -= 1
+            while anchor + k0 * period_ns < ts[0]:
+                k0 += 1
+            n_u = int((ts[-1] - anchor) // period_ns) + 1 - k0
+            if n_u < 1:
+                continue
+            tu = np.asarray(anchor + (k0 + np.arange(n_u)) * period_ns, np.float64)
             seg = _Segment(q_j[a:b], dq_j[a:b], ts, tu, period_ns)
             run_blocks(seg.to_grid, range(0, n_u, seg.block))
             if chosen is None:
@@ -491,6 +552,7 @@ def build_frames(
         max(periods),
         n_gaps,
         sources,
+        periods_ns,
     )
 
 

@@ -263,6 +263,9 @@ class _Scanner:
         self.pool: ThreadPoolExecutor | None = None  # set by run() for the read-ahead
         self.ahead: dict[int, Future[_Opened]] = {}  # chunk body offset: being opened
         self.scan = 0  # where the look-ahead has reached
+        #: keep the log times of the batches the sink consumes (False: a stream, whose
+        #: consumer counts them itself, holds nothing per message)
+        self.keep_log = True
 
     # -- records shared by the data section and chunks
     def schema(self, c: _Cur) -> None:
@@ -287,11 +290,13 @@ class _Scanner:
     def _add(self, cid: int, batch: Batch, pre: Any = None) -> None:
         if cid not in self.res.channels:
             return
-        self.res.log_ns[cid].append(batch.log_ns)
         if cid in self.res.batches:
             if self.sink is not None and self.sink(self.res.channels[cid], batch, pre):
+                if self.keep_log:
+                    self.res.log_ns[cid].append(batch.log_ns)
                 return  # consumed: the chunk's buffer is not kept
             self.res.batches[cid].append(batch)
+        self.res.log_ns[cid].append(batch.log_ns)
 
     # -- chunks
     def walk_records(self, buf: Any, start: int, end: int, nbuf: NDArray[np.uint8]) -> None:
@@ -538,6 +543,7 @@ def scan_mcap(
     progress: Callable[[int, int], None] | None = None,
     sink: Callable[[ChannelInfo, Batch, Any], bool] | None = None,
     predecode: Callable[[ChannelInfo, Batch], Any] | None = None,
+    keep_log: bool = True,
 ) -> ScanResult:
     """Scan an MCAP file; keep the payloads of the channels ``want`` accepts.
 
@@ -546,7 +552,8 @@ def scan_mcap(
     bounded by a few chunks (and the mapping's pages already read are released).
     ``predecode``, when given, is a pure function that the helper threads call on the batches
     of chunks ahead (of channels already declared); its result is the sink's third argument
-    (None where it did not run).
+    (None where it did not run). ``keep_log=False``: the log times of the batches the sink
+    consumes are not kept in the result either.
 
     The file is opened read-only and memory-mapped; the payload buffers of the result may
     point into the mapping, which stays open as long as they live.
@@ -563,6 +570,8 @@ def scan_mcap(
     except OSError as exc:
         raise ReaderError(f"{p}: cannot open: {exc.strerror or exc}") from None
     try:
-        return _Scanner(buf, size, want, progress, sink, predecode).run()
+        sc = _Scanner(buf, size, want, progress, sink, predecode)
+        sc.keep_log = keep_log
+        return sc.run()
     except McapFormatError as exc:
         raise ReaderError(f"{p}: {exc}") from None

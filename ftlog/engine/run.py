@@ -1,0 +1,718 @@
+"""A long session analyzed in blocks: read once, frames and dynamics a block at a time onto
+disk, then tare, detection, localization and statistics in passes over those blocks.
+
+What the whole-session analysis (:func:`ftlog.pipeline.analyze`) decides from all of the
+session, the engine decides on its head (the first ``head_s`` seconds, analyzed whole): the
+robot model (the tool's mass, identification), the clock offset, each joint's acceleration
+filter and the frame period. Everything after that is the whole-session analysis' own
+arithmetic, block by block, with what crosses a block's edges carried: the filters'
+margins (each block is read ``margin_s`` beyond its edges), each joint time line's uniform
+grid (anchored at its segment's first sample), the rest windows, the tare's knots and its
+interpolation (the session's time origin), the smoothing's halo, the hysteresis runs, the
+evenly spread samples the noise figures come from (every k-th frame of the session), and the
+contacts that span blocks (localized from all their frames, read back from disk). Per frame,
+memory holds a byte for each of four masks; every other per-frame column lives on disk.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftlog.contact.surface import Surfaces
+from ftlog.detect.compensate import (
+    BiasEstimate,
+    at_rest,
+    estimate_bias,
+    split_windows,
+    windows_of_runs,
+)
+from ftlog.detect.events import (
+    Event,
+    Thresholds,
+    events_of_runs,
+    levels,
+    median_period_s,
+    moving_average,
+    near_events,
+    robust_sigma,
+    smooth_samples,
+    thin,
+)
+from ftlog.detect.residual import ResidualStats
+from ftlog.dynamics.resources import package_paths
+from ftlog.dynamics.rnea import sensor_wrench
+from ftlog.engine.source import Buffer, End, Item, items
+from ftlog.engine.store import Store
+from ftlog.errors import AnalysisError, ReaderError
+from ftlog.io.frames import FramePlan, Frames, build_frames
+from ftlog.io.recording import JointStream, Recording, TopicInfo, WrenchStream
+from ftlog.io.session import RawSession, RawTopic, _to_recording, kind_of
+from ftlog.io.tf import MAX_TF_MESSAGES
+from ftlog.metrics.score import load_truth, score
+from ftlog.options import AnalyzeOptions
+from ftlog.pipeline import (
+    Analysis,
+    EventResult,
+    EventWindow,
+    _unit_checks,
+    analyze_recording,
+    event_result,
+    localize_checked,
+)
+from ftlog.robot import apply_layout, wrench_chooser
+
+F64 = NDArray[np.float64]
+Progress = Callable[[str], None]
+
+#: the head the session-level choices are made on, s
+HEAD_S = 300.0
+#: how far each block is read beyond its edges, s (the longest filter window is 0.6 s)
+MARGIN_S = 2.0
+#: extra log time waited for beyond a window's end (stamps lag log times), s
+SLACK_S = 2.0
+#: bytes of working memory per frame of a block (frames, dynamics, their temporaries)
+BLOCK_BYTES_PER_FRAME = 2048
+#: rows of the time series the viewer gets (every row within 0.5 s of an event besides)
+VIEW_POINTS = 200_000
+
+
+@dataclass(frozen=True)
+class EngineSettings:
+    """How a session is cut: block length (None: from ``memory_limit``), head and margin."""
+
+    block_s: float | None = None
+    head_s: float = HEAD_S
+    margin_s: float = MARGIN_S
+    memory_limit: int = 1 << 30
+
+
+class Column:
+    """A column of the store as far as indexing goes: ``c[i]``, ``c[a:b]``, ``c[idx]``,
+    ``len(c)`` and ``c.searchsorted(x)``, each read from disk."""
+
+    def __init__(self, store: Store, read: Callable[[int, int], NDArray[Any]]) -> None:
+        self.store, self._read = store, read
+
+    def __len__(self) -> int:
+        return self.store.n
+
+    def __getitem__(self, key: Any) -> Any:
+        n = self.store.n
+        if isinstance(key, slice):
+            a, b, step = key.indices(n)
+            return self._read(a, b)[::step]
+        if isinstance(key, (int, np.integer)):
+            k = int(key) + (n if int(key) < 0 else 0)
+            return self._read(k, k + 1)[0]
+        idx = np.asarray(key, np.intp)
+        idx = np.where(idx < 0, idx + n, idx)
+        if idx.size == 0:
+            return self._read(0, 0)
+        out = None
+        for a, b in self.store.blocks():
+            sel = np.flatnonzero((idx >= a) & (idx < b))
+            if not sel.size:
+                continue
+            lo, hi = int(idx[sel].min()), int(idx[sel].max()) + 1
+            part = self._read(lo, hi)[idx[sel] - lo]
+            if out is None:
+                out = np.empty((idx.size, *part.shape[1:]), part.dtype)
+            out[sel] = part
+        return out
+
+    def searchsorted(self, x: Any, side: Literal["left", "right"] = "left") -> NDArray[np.intp]:
+        return self.store.rows_at(np.atleast_1d(np.asarray(x, np.int64)), side)
+
+
+@dataclass
+class Blocks:
+    """A session's frames on disk, with the masks held in memory (one byte a frame)."""
+
+    store: Store
+    valid: NDArray[np.bool_]
+    finite: NDArray[np.bool_]  # measured − predicted is finite
+    rest: NDArray[np.bool_]
+    origin_ns: int
+
+    def t(self) -> Column:
+        return Column(self.store, lambda a, b: self.store.read("t_ns", a, b))
+
+    def residual(self, a: int, b: int) -> F64:
+        """measured − predicted, rows ``[a, b)`` (N, 6)."""
+        out: F64 = self.store.read("wrench", a, b) - self.store.read("pred", a, b)
+        return out
+
+    def external(self, bias: BiasEstimate, a: int, b: int) -> F64:
+        """The external wrench (residual less the tare), rows ``[a, b)``."""
+        r = self.residual(a, b)
+        return bias.subtract_from(r, self.store.read("t_ns", a, b), out=r, origin_ns=self.origin_ns)
+
+
+def _blockwise_sample(mask: NDArray[np.bool_], max_rows: int) -> Callable[[int, int], Any]:
+    """The rows of ``mask`` that :func:`~ftlog.detect.events.thin` of its indices keeps
+    (every k-th), asked for a block ``[a, b)`` at a time and in order."""
+    total = int(np.count_nonzero(mask))
+    k = max(1, -(-total // max_rows))
+    state = {"seen": 0}
+
+    def rows(a: int, b: int) -> NDArray[np.intp]:
+        local = np.flatnonzero(mask[a:b])
+        rank = state["seen"] + np.arange(local.size)
+        state["seen"] += local.size
+        return local[rank % k == 0] + a  # type: ignore[no-any-return]
+
+    return rows
+
+
+def _runs(
+    blocks: Blocks, mask_of: Callable[[int, int], NDArray[np.bool_]]
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Starts and ends of the runs of True of a per-frame mask given a block at a time."""
+    starts: list[NDArray[np.intp]] = []
+    ends: list[NDArray[np.intp]] = []
+    prev = 0
+    for a, b in blocks.store.blocks():
+        m = mask_of(a, b).astype(np.int8)
+        d = np.diff(np.concatenate(([prev], m)))
+        starts.append(np.flatnonzero(d == 1) + a)
+        ends.append(np.flatnonzero(d == -1) + a)
+        prev = int(m[-1]) if m.size else prev
+    if prev:
+        ends.append(np.array([blocks.store.n]))
+    s = np.concatenate(starts) if starts else np.zeros(0, np.intp)
+    e = np.concatenate(ends) if ends else np.zeros(0, np.intp)
+    return s.astype(np.intp), e.astype(np.intp)
+
+
+def _detect(
+    blocks: Blocks, bias: BiasEstimate, ok: NDArray[np.bool_], period_s: float, opts: AnalyzeOptions
+) -> tuple[list[Event], Thresholds]:
+    """:func:`ftlog.detect.events.detect` a block at a time (the smoothing read with a halo;
+    the noise from the same evenly spread frames; runs carried across the blocks)."""
+    st = opts.detection
+    n_s = smooth_samples(period_s, st)
+    h = n_s // 2
+    n = blocks.store.n
+    pick = _blockwise_sample(ok, 100_000)
+    sample = []
+    for i, (a, b) in enumerate(blocks.store.blocks()):
+        lo, hi = max(0, a - h), min(n, b + h)
+        f = blocks.external(bias, lo, hi)[:, :3]
+        okb = ok[lo:hi]
+        if not okb.all():
+            f = np.where(okb[:, None], f, 0.0)
+        fs = moving_average(f, n_s)[a - lo : a - lo + (b - a)]
+        blocks.store.put("mag", np.where(ok[a:b], np.linalg.norm(fs, axis=1), 0.0), i == 0)
+        sample.append(fs[pick(a, b) - a])
+    fs_s = np.concatenate(sample) if sample else np.zeros((0, 3))
+    noise = float(np.sqrt(np.sum(robust_sigma(fs_s) ** 2))) if len(fs_s) else 0.0
+    on, off = levels(noise, st)
+    starts, ends = _runs(blocks, lambda a, b: blocks.store.read("mag", a, b) > off)
+    runs = [blocks.store.read("mag", a, b) for a, b in zip(starts, ends, strict=True)]
+    cmax = np.array([r.max() for r in runs])
+    keep = cmax > on if starts.size else np.zeros(0, bool)
+    peaks = np.array([a + int(np.argmax(r)) for a, r in zip(starts, runs, strict=True)], np.intp)
+    starts, ends, cmax, peaks = starts[keep], ends[keep], cmax[keep], peaks[keep]
+    events = events_of_runs(blocks.t(), starts, ends, cmax, peaks, st)
+    return events, Thresholds(on, off, noise, n_s)
+
+
+def _same_tare(a: BiasEstimate, b: BiasEstimate, noise_n: float) -> bool:
+    if a.windows_ns != b.windows_ns or a.values.shape != b.values.shape:
+        return False
+    return float(np.abs(a.values[:, :3] - b.values[:, :3]).max()) < 0.01 * noise_n
+
+
+class _Residual:
+    """measured − predicted as an indexable column (for :func:`estimate_bias`)."""
+
+    def __init__(self, blocks: Blocks) -> None:
+        self.col = Column(blocks.store, blocks.residual)
+
+    def __len__(self) -> int:
+        return len(self.col)
+
+    def __getitem__(self, key: Any) -> Any:
+        return self.col[key]
+
+
+def _compensate(
+    blocks: Blocks, period_s: float, opts: AnalyzeOptions
+) -> tuple[BiasEstimate, list[Event], Thresholds, NDArray[np.bool_], NDArray[np.bool_]]:
+    """The whole-session :func:`ftlog.pipeline._compensate` over the blocks: the tare, the
+    events, the thresholds, ``ok`` and ``free``."""
+    t, v = blocks.t(), blocks.valid
+    n = blocks.store.n
+    rs, re = _runs(blocks, lambda a, b: blocks.rest[a:b])
+    wins = split_windows(windows_of_runs(t, rs, re), t)  # type: ignore[arg-type]
+    resid: Any = _Residual(blocks)
+    bias = estimate_bias(t, resid, wins, opts.bias_mode, v)  # type: ignore[arg-type]
+    ok = v & blocks.finite
+    events, thr = _detect(blocks, bias, ok, period_s, opts)
+    margin = round(opts.free_margin_s / max(period_s, 1e-6))
+    free = ~near_events(events, n, margin) if events else np.ones(n, bool)
+    touched = any(not free[a:b].all() for a, b in wins) or (bias.mode == "tracked" and events)
+    if touched:
+        first = bias
+        bias = estimate_bias(t, resid, wins, opts.bias_mode, v, free)  # type: ignore[arg-type]
+        if not _same_tare(first, bias, thr.noise_n):
+            events, thr = _detect(blocks, bias, ok, period_s, opts)
+    return bias, events, thr, ok, ok & ~near_events(events, n, margin)
+
+
+def _stats(
+    blocks: Blocks, bias: BiasEstimate, free: NDArray[np.bool_]
+) -> tuple[ResidualStats, tuple[float, float]]:
+    """:func:`~ftlog.detect.residual.residual_stats` and the pipeline's per-axis noise over
+    the free frames, a block at a time."""
+    ms = np.zeros(6)
+    count = 0
+    pick = _blockwise_sample(free, 200_000)
+    sample = []
+    for a, b in blocks.store.blocks():
+        e = blocks.external(bias, a, b)
+        fr = free[a:b]
+        ef = e[fr]
+        ms += np.einsum("ij,ij->j", ef, ef)
+        count += len(ef)
+        sample.append(e[pick(a, b) - a])
+    if count == 0:
+        nan3 = np.full(3, np.nan)
+        stats = ResidualStats(0, float("nan"), float("nan"), nan3, nan3)
+    else:
+        ms /= count
+        stats = ResidualStats(
+            count,
+            float(np.sqrt(ms[:3].sum())),
+            float(np.sqrt(ms[3:].sum())),
+            np.sqrt(ms[:3]),
+            np.sqrt(ms[3:]),
+        )
+    if count < 10:
+        return stats, (0.2, 0.01)
+    mad = robust_sigma(np.concatenate(sample))
+    return stats, (float(np.mean(mad[:3])), float(np.mean(mad[3:])))
+
+
+def _window(
+    blocks: Blocks,
+    bias: BiasEstimate,
+    ok: NDArray[np.bool_],
+    free: NDArray[np.bool_],
+    e: Event,
+    reach_s: float,
+) -> EventWindow:
+    """The frames within ``reach_s`` of an event (and one more each side), read back."""
+    t = blocks.t()
+    n = blocks.store.n
+    lo = int(t.searchsorted(int(t[e.start]) - int(reach_s * 1e9))[0])
+    hi = int(t.searchsorted(int(t[e.end - 1]) + int(reach_s * 1e9), "right")[0])
+    lo, hi = max(0, min(lo, e.start - 1)), min(n, max(hi, e.end + 1))
+    return EventWindow(
+        lo,
+        blocks.store.read("t_ns", lo, hi),
+        blocks.store.read("q", lo, hi),
+        blocks.external(bias, lo, hi),
+        ok[lo:hi],
+        free[lo:hi],
+        blocks.valid[lo:hi],
+    )
+
+
+def block_frames(limit: int, rate_hz: float) -> float:
+    """A block's length (s) for a memory limit (bytes) at a wrench rate: an eighth of the
+    limit for the block's working memory, at least 5 s and at most 10 minutes."""
+    frames = limit / 8 / BLOCK_BYTES_PER_FRAME
+    return float(min(600.0, max(5.0, frames / max(rate_hz, 1.0))))
+
+
+@dataclass
+class _Reading:
+    """The reading's state between blocks."""
+
+    buffer: Buffer
+    stream: Any
+    raw_items: list[Item]
+    counts: dict[str, TopicInfo]
+    end: End | None = None
+
+    def pull(self) -> bool:
+        """Take one more item; False at the end."""
+        if self.end is not None:
+            return False
+        x = next(self.stream)
+        if isinstance(x, End):
+            self.end = x
+            return False
+        ti = self.counts.setdefault(x.topic, TopicInfo(x.topic, x.type, 0, 0, 0))
+        if len(x.log_ns):
+            lo, hi = int(x.log_ns.min()), int(x.log_ns.max())
+            ti.first_ns = lo if ti.count == 0 else min(ti.first_ns, lo)
+            ti.last_ns = max(ti.last_ns, hi)
+            ti.count += len(x.log_ns)
+        if x.decoded is not None:
+            self.buffer.add(x)
+        elif x.topic != "/tf" or sum(len(i.log_ns) for i in self.raw_items) < MAX_TF_MESSAGES:
+            self.raw_items.append(x)
+        return True
+
+    def until(self, t_ns: int, topics: list[str]) -> None:
+        """Read until every one of ``topics`` has reached log time ``t_ns`` (or the end)."""
+        while min((self.buffer.frontier.get(tp, -1) for tp in topics), default=-1) < t_ns:
+            if not self.pull():
+                return
+
+
+def _slice_streams(rec: Recording, lo: int, hi: int) -> None:
+    w = rec.wrench
+    a, b = np.searchsorted(w.t_ns, [lo, hi])
+    rec.wrench = replace(w, t_ns=w.t_ns[a:b], wrench=w.wrench[a:b])
+    j = rec.joints
+    a, b = np.searchsorted(j.t_ns, [lo, hi])
+    rec.joints = replace(j, t_ns=j.t_ns[a:b], position=j.position[a:b], velocity=j.velocity[a:b])
+
+
+def analyze_blocks(
+    path: Path,
+    opts: AnalyzeOptions | None = None,
+    settings: EngineSettings | None = None,
+    progress: Progress | None = None,
+) -> tuple[Analysis, Blocks]:
+    """Analyze one recording (an MCAP file or a bag) in blocks.
+
+    Returns the analysis, whose ``frames`` hold the rows the viewer gets (every k-th row
+    and all within 0.5 s of an event: :data:`VIEW_POINTS`), and the blocks on disk (the
+    whole frame table; :meth:`Store.close` them when written).
+    """
+    opts = opts or AnalyzeOptions()
+    st = settings or EngineSettings()
+    say = progress or (lambda _m: None)
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+    reading = _Reading(Buffer(), iter(items(path)), [], {})
+
+    def decoded_topics() -> list[str]:
+        return list(reading.buffer.items)
+
+    def kinds() -> set[str | None]:
+        return {kind_of(lst[0].type) for lst in reading.buffer.items.values()}
+
+    while not ({"joints"} <= kinds() and kinds() & {"wrench", "wrench_raw"}) and reading.pull():
+        pass
+    first = min((it.lo_ns for lst in reading.buffer.items.values() for it in lst), default=0)
+    head_end = first + int(st.head_s * 1e9)
+    reading.until(head_end + int((st.margin_s + SLACK_S) * 1e9), decoded_topics())
+    fmt = "mcap" if path.is_file() and path.suffix != ".bag" else "bag"
+    enc = {it.encoding for lst in reading.buffer.items.values() for it in lst}
+    fmt = {
+        ("mcap", True): "mcap-ros1",
+        ("mcap", False): "mcap-ros2",
+        ("bag", True): "ros1-bag",
+        ("bag", False): "ros2-bag",
+    }[(fmt, "ros1" in enc)]
+
+    def raw(topics: list[str] | None, lo: int, hi: int) -> RawSession:
+        rs = reading.buffer.raw(str(path), fmt, topics or list(reading.buffer.items), lo, hi)
+        if topics is None:  # the head: the description and TF too
+            for it in reading.raw_items:
+                rt = rs.topics.setdefault(it.topic, RawTopic(it.topic, it.type, it.encoding))
+                if it.batch is not None:
+                    rt.batches.append(it.batch)
+                rt.log_ns.append(it.log_ns)
+        return rs
+
+    say(f"reading {path} in blocks; the first {st.head_s:g} s decide the model and filters")
+    head_rec = _to_recording(
+        raw(None, first, head_end), opts.wrench_topic, opts.joints_topic, wrench_chooser(opts)
+    )
+    wt, jt = head_rec.wrench.topic, head_rec.joints.topic
+    sensor_name = opts.sensor_frame or head_rec.wrench.frame_id
+    tf, description = head_rec.tf, head_rec.robot_description
+    _slice_streams(head_rec, first, head_end)
+    head = analyze_recording(head_rec, path.stem, opts, say)
+    model = head.model
+    shift = head.joint_shift_ns
+    period_s = median_period_s(head.frames.t_ns)
+    block_s = st.block_s or block_frames(st.memory_limit, 1.0 / period_s)
+    plan = FramePlan(dict(head.frames.accel.joints), dict(head.frames.periods_ns))
+    timings["head"] = time.perf_counter() - t0
+
+    store = Store.create()
+    valid: list[NDArray[np.bool_]] = []
+    finite: list[NDArray[np.bool_]] = []
+    rest: list[NDArray[np.bool_]] = []
+    notes: set[str] = set()
+    m_ns, b_ns = int(st.margin_s * 1e9), int(block_s * 1e9)
+    pad = abs(shift) + int(SLACK_S * 1e9)
+    a = int(head.frames.t_ns[0])
+    origin = a
+    t_read = t_dyn = 0.0
+    say(f"frames and dynamics in blocks of {block_s:g} s")
+    try:
+        while True:
+            t1 = time.perf_counter()
+            b = a + b_ns
+            reading.until(b + m_ns + pad, [wt, jt])
+            last = reading.end is not None and all(
+                reading.buffer.frontier.get(tp, -1) < b + m_ns + pad for tp in (wt, jt)
+            )
+            lo, hi = a - m_ns, (b + m_ns if not last else np.iinfo(np.int64).max)
+            rs = reading.buffer.raw(str(path), fmt, [wt, jt], lo - pad, hi)
+            fr = None
+            if wt in rs.topics and jt in rs.topics:
+                try:
+                    blk = _to_recording(rs, wt, jt)
+                    blk.tf, blk.robot_description = tf, description
+                    apply_layout(blk, model.urdf, sensor_name)
+                    blk.joints.t_ns = blk.joints.t_ns - shift
+                    _slice_streams(blk, lo, hi)
+                    plan.next_from_ns = b - m_ns
+                    warns: list[str] = []
+                    fr = build_frames(
+                        blk.wrench,
+                        blk.joints,
+                        model.joint_names,
+                        opts.gap_periods,
+                        opts.accel_window_s,
+                        warns,
+                        fixed=opts.fixed_joints,
+                        plan=plan,
+                    )
+                    notes.update(blk.warnings)
+                except ReaderError as exc:
+                    notes.add(str(exc))
+                    fr = None
+            t_read += time.perf_counter() - t1
+            if fr is not None:
+                ca, cb = np.searchsorted(fr.t_ns, [a, b if not last else hi])
+                core = slice(int(ca), int(cb))
+                t2 = time.perf_counter()
+                q, dq, ddq = fr.q[core], fr.dq[core], fr.ddq[core]
+                pred = sensor_wrench(model, q, dq, ddq)
+                t_dyn += time.perf_counter() - t2
+                w = fr.wrench[core]
+                store.append(
+                    fr.t_ns[core], {"wrench": w, "q": q, "dq": dq, "ddq": ddq, "pred": pred}
+                )
+                valid.append(fr.valid[core])
+                finite.append(np.asarray(np.isfinite(w - pred).all(axis=1)))
+                rest.append(at_rest(dq, ddq, fr.valid[core]))
+            if last:
+                break
+            a = b
+            reading.buffer.drop_before(a - m_ns - pad)
+            say(f"block to {(b - origin) * 1e-9:.0f} s: {store.n} frames")
+        while reading.pull():  # the metadata at the file's end
+            pass
+    except BaseException:
+        store.close()
+        raise
+    timings["read"], timings["dynamics"] = t_read, t_dyn
+    if store.n == 0:
+        store.close()
+        raise AnalysisError("no frame of the session could be analyzed")
+    blocks = Blocks(
+        store, np.concatenate(valid), np.concatenate(finite), np.concatenate(rest), origin
+    )
+    del valid, finite, rest
+
+    t3 = time.perf_counter()
+    bias, events, thr, ok, free = _compensate(blocks, period_s, opts)
+    stats, sigma = _stats(blocks, bias, free)
+    timings["detect"] = time.perf_counter() - t3
+
+    say(f"localizing {len(events)} events")
+    t4 = time.perf_counter()
+    surfaces = head.surfaces or Surfaces(
+        model.urdf,
+        package_paths(opts.package_paths),
+        opts.urdf.parent if opts.urdf is not None else None,
+    )
+    warnings = list(head.warnings)
+
+    def localize_events(ls: Any) -> list[EventResult]:
+        # each event's frames read back when it comes (a window at a time in memory)
+        return [
+            event_result(
+                i, e, _window(blocks, bias, ok, free, e, 2.0), model, opts, ls, sigma, surfaces, thr
+            )
+            for i, e in enumerate(events)
+        ]
+
+    base_ev = replace(opts.localize.evidence, primitive_sigma_m=opts.shape_tolerance_m)
+    results, ev_settings = localize_checked(
+        localize_events, model, opts, base_ev, surfaces, warnings
+    )
+    timings["localize"] = time.perf_counter() - t4
+
+    end = reading.end or End(fmt)
+    warnings = [w for w in warnings if not w.startswith("partial:")]
+    warnings += sorted(notes - set(warnings))[:20] + end.problems
+    if end.partial:
+        warnings.insert(0, end.partial)
+    view = _view(blocks, bias, thr, ok, results, model.joint_names, head.frames)
+    frames, pred, ext, mag, in_contact, local = view
+    warnings.extend(w for w in _unit_checks(model, frames, pred) if w not in warnings)
+    rec = Recording(
+        str(path),
+        fmt,
+        list(reading.counts.values()),
+        WrenchStream(wt, head.recording.wrench.frame_id, frames.t_ns, frames.wrench),
+        JointStream(jt, frames.t_ns[[0, -1]], [], np.zeros((2, 0)), np.zeros((2, 0))),
+        description,
+        end.metadata,
+        [],
+        tf,
+        head.recording.frame_note,
+        head.recording.mesh_note,
+    )
+    analysis = Analysis(
+        rec,
+        model,
+        head.urdf_source,
+        frames,
+        pred,
+        ext,
+        bias,
+        thr,
+        mag,
+        in_contact,
+        local,
+        stats,
+        warnings,
+        load_truth(end.metadata),
+        None,
+        timings,
+        head.identification,
+        head.predicted_noise,
+        head.tool,
+        head.clock,
+        head.model_note,
+        surfaces,
+        shift,
+        ev_settings,
+        store.n,
+        int(blocks.valid.sum()),
+        block_s,
+        min(st.head_s, (store.last_ns[-1] - origin) * 1e-9),
+    )
+    if analysis.truth is not None:
+        rows = [
+            {
+                "event_id": r.event_id,
+                "t_start_ns": r.t_start_ns,
+                "t_end_ns": r.t_end_ns,
+                "link": r.loc.link,
+                "force": r.force,
+                "p_at": (lambda t, r=r: analysis.point_at(r, t)),
+            }
+            for r in local
+        ]
+        analysis.score = score(analysis.truth, rows)
+    timings["total"] = time.perf_counter() - t0
+    blocks.events = results  # type: ignore[attr-defined]
+    blocks.bias = bias  # type: ignore[attr-defined]
+    return analysis, blocks
+
+
+def _view(
+    blocks: Blocks,
+    bias: BiasEstimate,
+    thr: Thresholds,
+    ok: NDArray[np.bool_],
+    results: list[EventResult],
+    joint_names: list[str],
+    head: Frames,
+) -> tuple[Frames, F64, F64, F64, NDArray[np.bool_], list[EventResult]]:
+    """The rows the viewer and the report get: every k-th (at most :data:`VIEW_POINTS`) and
+    every one within 0.5 s of an event; the events renumbered onto them."""
+    n = blocks.store.n
+    step = max(1, math.ceil(n / VIEW_POINTS))
+    keep = np.zeros(n, bool)
+    keep[::step] = True
+    t = blocks.t()
+    near = np.zeros(n, bool)
+    for r in results:
+        lo, hi = t.searchsorted([r.t_start_ns - 500_000_000, r.t_end_ns + 500_000_000])
+        near[int(lo) : int(hi)] = True
+        keep[r.event.start : r.event.end] = True
+    # every row near the events, or as many of them as the background has
+    k = max(1, math.ceil(int(near.sum()) / VIEW_POINTS))
+    keep[np.flatnonzero(near)[::k]] = True
+    del near
+    rows = np.flatnonzero(keep)
+    parts: dict[str, list[NDArray[Any]]] = {k: [] for k in ("t", "w", "q", "dq", "ddq", "p", "e")}
+    for a, b in blocks.store.blocks():
+        sel = rows[(rows >= a) & (rows < b)] - a
+        if not sel.size:
+            continue
+        for key, name in (("t", "t_ns"), ("w", "wrench"), ("q", "q"), ("dq", "dq"), ("ddq", "ddq")):
+            parts[key].append(blocks.store.read(name, a, b)[sel])
+        parts["p"].append(blocks.store.read("pred", a, b)[sel])
+        parts["e"].append(blocks.external(bias, a, b)[sel])
+    cat = {k: np.concatenate(v) for k, v in parts.items()}
+    mag = Column(blocks.store, lambda a, b: blocks.store.read("mag", a, b))[rows]
+    in_contact = np.zeros(n, bool)
+    for r in results:
+        in_contact[r.event.start : r.event.end] = True
+    frames = Frames(
+        list(joint_names),
+        cat["t"],
+        cat["w"],
+        cat["q"],
+        cat["dq"],
+        cat["ddq"],
+        blocks.valid[rows],
+        head.accel,
+        head.velocity_source,
+        head.joint_period_s,
+        head.n_gaps,
+        head.sources,
+        head.periods_ns,
+    )
+    local = []
+    for r in results:
+        e = r.event
+        s, en, pk = np.searchsorted(rows, [e.start, e.end, e.peak])
+        local.append(replace(r, event=Event(int(s), int(en), int(pk))))
+    return frames, cat["p"], cat["e"], mag, in_contact[rows], local
+
+
+__all__ = ["Blocks", "EngineSettings", "analyze_blocks", "block_frames", "thin"]
+
+
+def table_batches(a: Analysis, blocks: Blocks) -> Any:
+    """The whole frame table (``schemas/frame_table.json``), a block at a time, as
+    :func:`ftlog.pipeline.frame_columns` names its columns."""
+    from ftlog.pipeline import frame_columns
+
+    results = blocks.events  # type: ignore[attr-defined]
+    bias = blocks.bias  # type: ignore[attr-defined]
+    for a0, b0 in blocks.store.blocks():
+        st = blocks.store
+        fr = Frames(
+            a.frames.joint_names,
+            st.read("t_ns", a0, b0),
+            st.read("wrench", a0, b0),
+            st.read("q", a0, b0),
+            st.read("dq", a0, b0),
+            st.read("ddq", a0, b0),
+            blocks.valid[a0:b0],
+            a.frames.accel,
+            a.frames.velocity_source,
+            a.frames.joint_period_s,
+            a.frames.n_gaps,
+        )
+        contact = np.zeros(b0 - a0, bool)
+        for r in results:
+            e = r.event
+            contact[max(e.start, a0) - a0 : max(min(e.end, b0) - a0, 0)] = True
+        yield frame_columns(fr, st.read("pred", a0, b0), blocks.external(bias, a0, b0), contact)

@@ -1,0 +1,242 @@
+"""A recording read once, front to back, as decoded batches in file order, and cut into
+time windows of the two streams the analysis uses.
+
+The file is walked on a helper thread (MCAP: ftlog's own scanner, whose chunks are inflated
+and decoded ahead; bags: rosbags, a batch of messages at a time) that hands decoded batches
+over a bounded queue, so memory holds a few chunks ahead plus the windows still wanted.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import queue
+import threading
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftlog.errors import ReaderError
+from ftlog.io.batch import Batch
+from ftlog.io.decode import Decoded, decode_batch
+from ftlog.io.mcap_container import ChannelInfo, scan_mcap
+from ftlog.io.session import (
+    RawSession,
+    RawTopic,
+    _encoding,
+    _stamps,
+    _wanted,
+    kind_of,
+)
+from ftlog.io.sniff import sniff
+
+#: decoded batches the reading thread may be ahead by
+QUEUE_ITEMS = 16
+#: messages of a topic per batch read from a bag
+BAG_BATCH = 16_384
+
+
+@dataclass
+class Item:
+    """One batch of one topic: decoded (the streams) or raw (TF, the robot description)."""
+
+    topic: str
+    type: str
+    encoding: str
+    log_ns: NDArray[np.int64]
+    decoded: Decoded | None = None
+    batch: Batch | None = None
+    lo_ns: int = 0  # the batch's least and greatest stamp (decoded batches)
+    hi_ns: int = 0
+
+
+@dataclass
+class End:
+    """The reading's end: the file's metadata and what went wrong."""
+
+    fmt: str
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+    partial: str | None = None
+
+
+def _item(topic: str, typ: str, enc: str, log: NDArray[np.int64], batch: Batch) -> Item:
+    kind = kind_of(typ)
+    if kind is None:
+        return Item(topic, typ, enc, log, None, batch)
+    d = decode_batch(batch, kind, enc)
+    return _decoded_item(topic, typ, enc, log, d)
+
+
+def _decoded_item(topic: str, typ: str, enc: str, log: NDArray[np.int64], d: Decoded) -> Item:
+    st = _stamps(d, log)[d.ok] if len(log) else log
+    lo, hi = (int(st.min()), int(st.max())) if len(st) else (0, -1)
+    return Item(topic, typ, enc, log, d, None, lo, hi)
+
+
+def _mcap(path: Path, put: Any) -> End:
+    def predecode(ch: ChannelInfo, batch: Batch) -> Decoded | None:
+        kind = kind_of(ch.schema_name)
+        return None if kind is None else decode_batch(batch, kind, _encoding(ch.message_encoding))
+
+    def sink(ch: ChannelInfo, batch: Batch, pre: Decoded | None) -> bool:
+        enc = _encoding(ch.message_encoding)
+        if pre is not None:
+            put(_decoded_item(ch.topic, ch.schema_name, enc, batch.log_ns, pre))
+        else:
+            put(_item(ch.topic, ch.schema_name, enc, batch.log_ns, batch))
+        return True
+
+    res = scan_mcap(
+        path, lambda c: _wanted(c.topic, c.schema_name), None, sink, predecode, keep_log=False
+    )
+    fmt = "mcap-" + (
+        "ros1"
+        if any(c.message_encoding.startswith("ros1") for c in res.channels.values())
+        else "ros2"
+    )
+    problems = list(res.problems)
+    if res.bad_chunks:
+        problems.append(f"{res.bad_chunks} damaged chunks skipped")
+    partial = (
+        f"partial: file cut at byte {res.truncated_at} of {res.file_size}"
+        if res.truncated_at is not None
+        else None
+    )
+    return End(fmt, res.metadata, problems, partial)
+
+
+def _bag(path: Path, kind: str, put: Any) -> End:
+    try:
+        if kind == "rosbag1":
+            from rosbags.rosbag1 import Reader as Reader1
+
+            reader: Any = Reader1(path)
+        else:
+            from rosbags.rosbag2 import Reader as Reader2
+
+            reader = Reader2(path)
+    except Exception as exc:
+        raise ReaderError(f"{path}: cannot open the bag ({type(exc).__name__}: {exc})") from None
+    enc = "ros1" if kind == "rosbag1" else "cdr"
+    problems: list[str] = []
+    pending: dict[int, tuple[Any, list[bytes], list[int]]] = {}
+
+    def flush(cid: int) -> None:
+        conn, pays, logs = pending.pop(cid)
+        if pays:
+            log = np.asarray(logs, np.int64)
+            put(_item(conn.topic, conn.msgtype, enc, log, Batch.from_payloads(pays, logs)))
+
+    try:
+        with reader:
+            want = {c.id for c in reader.connections if _wanted(c.topic, c.msgtype)}
+            for c, ts, raw in reader.messages():
+                if c.id not in want:
+                    continue
+                entry = pending.setdefault(c.id, (c, [], []))
+                entry[1].append(bytes(raw))
+                entry[2].append(int(ts))
+                if len(entry[1]) >= BAG_BATCH:
+                    flush(c.id)
+    except ReaderError:
+        raise
+    except Exception as exc:
+        problems.append(f"the bag could not be read to its end ({type(exc).__name__}: {exc})")
+    for cid in list(pending):
+        flush(cid)
+    return End("ros1-bag" if kind == "rosbag1" else "ros2-bag", {}, problems)
+
+
+def can_stream(path: Path) -> bool:
+    """Whether :func:`items` reads this recording (one MCAP file or one bag)."""
+    try:
+        return sniff(path) in ("mcap", "a ROS 1 bag", "a ROS 2 bag folder") and not any(
+            path.glob("*-wal")
+        )
+    except (OSError, ReaderError):
+        return False
+
+
+def items(path: Path) -> Iterator[Item | End]:
+    """Every wanted batch of the recording in file order, then its :class:`End`.
+
+    The file is read on a helper thread; an error there is raised here."""
+    kind = sniff(path)
+    q: queue.Queue[Item | End | BaseException] = queue.Queue(QUEUE_ITEMS)
+    stop = threading.Event()
+
+    def put(x: Item) -> None:
+        while not stop.is_set():
+            try:
+                q.put(x, timeout=0.1)
+                return
+            except queue.Full:
+                continue
+        raise _StoppedError
+
+    def run() -> None:
+        try:
+            if kind == "mcap":
+                end = _mcap(path, put)
+            else:
+                end = _bag(path, "rosbag1" if kind == "a ROS 1 bag" else "rosbag2", put)
+            q.put(end)
+        except _StoppedError:
+            return
+        except BaseException as exc:  # handed over to the reading side
+            q.put(exc)
+
+    th = threading.Thread(target=run, name="ftlog-reader", daemon=True)
+    th.start()
+    try:
+        while True:
+            x = q.get()
+            if isinstance(x, BaseException):
+                raise x
+            yield x
+            if isinstance(x, End):
+                return
+    finally:
+        stop.set()
+        while th.is_alive():
+            with contextlib.suppress(queue.Empty):
+                q.get(timeout=0.05)
+
+
+class _StoppedError(Exception):
+    """The reading side went away."""
+
+
+@dataclass
+class Buffer:
+    """The decoded batches of the wrench and joint topics not yet behind every window."""
+
+    items: dict[str, list[Item]] = field(default_factory=dict)
+    frontier: dict[str, int] = field(default_factory=dict)  # greatest log time seen per topic
+
+    def add(self, it: Item) -> None:
+        self.items.setdefault(it.topic, []).append(it)
+        if len(it.log_ns):
+            self.frontier[it.topic] = max(self.frontier.get(it.topic, 0), int(it.log_ns.max()))
+
+    def drop_before(self, t_ns: int) -> None:
+        """Forget the batches whose every stamp is before ``t_ns``."""
+        for k, lst in self.items.items():
+            self.items[k] = [it for it in lst if it.hi_ns >= t_ns]
+
+    def raw(self, path: str, fmt: str, topics: list[str], lo_ns: int, hi_ns: int) -> RawSession:
+        """The batches of ``topics`` that reach into ``[lo_ns, hi_ns)``, as a session."""
+        out: dict[str, RawTopic] = {}
+        for tp in topics:
+            sel = [it for it in self.items.get(tp, []) if it.hi_ns >= lo_ns and it.lo_ns < hi_ns]
+            if not sel:
+                continue
+            rt = RawTopic(tp, sel[0].type, sel[0].encoding)
+            rt.log_ns = [it.log_ns for it in sel]
+            rt.decoded = [it.decoded for it in sel if it.decoded is not None]
+            out[tp] = rt
+        return RawSession(path, fmt, out)

@@ -1,0 +1,199 @@
+"""The block engine (:mod:`ftlog.engine`) against the whole-session analysis: the same events,
+points and frame table on every fixture and on sessions of other rates, cut at random block
+lengths; its store and columns against numpy; ``ftlog analyze --block-seconds`` end to end."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+import pytest
+
+from ftlog.cli.main import main, memory_size
+from ftlog.engine.run import Column, EngineSettings, analyze_blocks, block_frames, table_batches
+from ftlog.engine.store import Store
+from ftlog.options import AnalyzeOptions
+from ftlog.pipeline import Analysis, analyze, frame_columns
+
+FIXTURES = Path(__file__).parent.parent / "fixtures"
+RNG = np.random.default_rng(20261215)
+
+CASES = [
+    ("moving_6dof.mcap", {}),
+    ("moving_6dof_err.mcap", {}),  # identified by default, on the head (here: all of it)
+    ("moving_6dof_err.mcap", {"identify": False}),
+    ("free_6dof.mcap", {}),
+    ("calib_6dof_err.mcap", {}),
+    ("wrist_probe.mcap", {}),  # the tool's mass estimated
+    ("paper_exp1.mcap", {}),
+    ("paper_exp1.mcap", {"method": "paper"}),
+    ("paper_exp2_p01.mcap", {}),
+]
+
+
+def _same(whole: Analysis, blocked: Analysis, blocks: Any) -> None:
+    """Events, points, tare, levels and every column of the frame table alike (floats within
+    1e-9: the blocks' FFTs and running sums round differently in the last bits)."""
+    got = blocks.events
+    assert [r.event for r in got] == [r.event for r in whole.events]
+    for g, w in zip(got, whole.events, strict=True):
+        assert g.loc.link == w.loc.link and g.loc.localized == w.loc.localized
+        assert g.loc.reason == w.loc.reason or g.loc.localized
+        np.testing.assert_allclose(g.loc.p_sensor, w.loc.p_sensor, atol=1e-9, rtol=0)
+        np.testing.assert_allclose(g.force, w.force, atol=1e-9, rtol=0)
+        assert (g.t_start_ns, g.t_end_ns, g.t_peak_ns) == (w.t_start_ns, w.t_end_ns, w.t_peak_ns)
+    assert blocks.bias.windows_ns == whole.bias.windows_ns
+    np.testing.assert_allclose(blocks.bias.values, whole.bias.values, atol=1e-9, rtol=0)
+    assert blocked.thresholds.on_n == pytest.approx(whole.thresholds.on_n, abs=1e-9)
+    assert blocked.residual.force_rms_n == pytest.approx(whole.residual.force_rms_n, rel=1e-9)
+    cols: dict[str, list[Any]] = {}
+    for batch in table_batches(blocked, blocks):
+        for k, v in batch.items():
+            cols.setdefault(k, []).append(np.asarray(v))
+    ref = frame_columns(whole.frames, whole.predicted, whole.external, whole.in_contact)
+    assert list(cols) == list(ref)
+    for k, v in ref.items():
+        b = np.concatenate(cols[k])
+        if v.dtype.kind == "f":
+            np.testing.assert_allclose(b, v, atol=1e-9, rtol=1e-12, equal_nan=True, err_msg=k)
+        else:
+            np.testing.assert_array_equal(b, v, err_msg=k)
+
+
+@pytest.mark.parametrize(("name", "options"), CASES)
+def test_fixtures_alike_in_random_blocks(name: str, options: dict[str, Any]) -> None:
+    path = FIXTURES / name
+    opts = AnalyzeOptions(**options)
+    block_s = float(RNG.uniform(1.5, 9.0))
+    whole = analyze(path, opts)
+    blocked, blocks = analyze_blocks(path, opts, EngineSettings(block_s=block_s, head_s=1e4))
+    try:
+        _same(whole, blocked, blocks)
+        assert blocked.n_frames == len(whole.frames.t_ns)
+        assert blocked.block_s == block_s
+    finally:
+        blocks.store.close()
+
+
+@pytest.fixture(scope="module")
+def slow_joints(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """100 Hz wrench, 79 Hz joints without velocities, stamps with jitter."""
+    p = tmp_path_factory.mktemp("engine") / "s100.mcap"
+    assert (
+        main(
+            [
+                "simulate",
+                "moving-6dof",
+                "--out",
+                str(p),
+                "--seed",
+                "4",
+                "--duration",
+                "40",
+                "--wrench-hz",
+                "100",
+                "--joint-hz",
+                "79",
+                "--no-velocities",
+                "--jitter",
+                "0.0004",
+            ]
+        )
+        == 0
+    )
+    return p
+
+
+@pytest.mark.parametrize("block_s", [1.7, 4.3, 11.0])
+def test_other_rates_alike_in_blocks(slow_joints: Path, block_s: float) -> None:
+    whole = analyze(slow_joints)
+    blocked, blocks = analyze_blocks(slow_joints, None, EngineSettings(block_s=block_s, head_s=1e4))
+    try:
+        assert whole.events
+        _same(whole, blocked, blocks)
+    finally:
+        blocks.store.close()
+
+
+def test_head_shorter_than_the_session(slow_joints: Path) -> None:
+    """With the choices made on the first 15 s the same contacts are found and localized."""
+    whole = analyze(slow_joints)
+    blocked, blocks = analyze_blocks(slow_joints, None, EngineSettings(block_s=6.0, head_s=15.0))
+    try:
+        assert [r.event for r in blocks.events] == [r.event for r in whole.events]
+        for g, w in zip(blocks.events, whole.events, strict=True):
+            assert g.loc.link == w.loc.link
+            if w.loc.localized and g.loc.localized:
+                assert np.linalg.norm(g.loc.p_sensor - w.loc.p_sensor) < 2e-3
+        assert blocked.head_s == 15.0
+    finally:
+        blocks.store.close()
+
+
+def test_store_and_column_against_numpy(tmp_path: Path) -> None:
+    st = Store.create(tmp_path)
+    t = np.cumsum(RNG.integers(1, 5, 1000)).astype(np.int64)
+    x = RNG.normal(size=(1000, 3))
+    for a, b in [(0, 130), (130, 131), (131, 600), (600, 1000)]:
+        st.append(t[a:b], {"x": x[a:b]})
+    col = Column(st, lambda a, b: st.read("x", a, b))
+    idx = RNG.integers(-1000, 1000, 50)
+    np.testing.assert_array_equal(col[idx], x[idx])
+    np.testing.assert_array_equal(col[7:907:3], x[7:907:3])
+    assert col[-1].tolist() == x[-1].tolist() and len(col) == 1000
+    tc = Column(st, lambda a, b: st.read("t_ns", a, b))
+    probe = np.concatenate((t[[0, 5, 130, 999]], t[[3, 700]] + 1, [-5, t[-1] + 9]))
+    for side in ("left", "right"):
+        np.testing.assert_array_equal(tc.searchsorted(probe, side), np.searchsorted(t, probe, side))
+    st.close()
+    assert not st.folder.exists()
+
+
+def test_block_length_from_the_memory_limit() -> None:
+    assert block_frames(1 << 30, 1000.0) == pytest.approx(65.536)
+    assert block_frames(64 << 20, 10_000.0) == 5.0  # never under 5 s
+    assert block_frames(1 << 40, 50.0) == 600.0  # never over 10 minutes
+
+
+def test_memory_limit_parsing() -> None:
+    assert memory_size("1G") == 1 << 30
+    assert memory_size("512MiB") == 512 << 20
+    assert memory_size("1.5g") == 3 << 29
+    with pytest.raises(argparse.ArgumentTypeError, match=r"^not a size: 'lots' \(e\.g\. 1G"):
+        memory_size("lots")
+    with pytest.raises(argparse.ArgumentTypeError, match="below the least limit, 64M"):
+        memory_size("10M")
+
+
+def test_cli_in_blocks(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``ftlog analyze --block-seconds``: every output, the frame table whole and the same
+    as the whole analysis', the report saying how it ran."""
+    src = FIXTURES / "moving_6dof.mcap"
+    assert main(["analyze", str(src), "--out", str(tmp_path / "w"), "-q"]) == 0
+    code = main(["analyze", str(src), "--out", str(tmp_path / "b"), "-q", "--block-seconds", "3"])
+    assert code == 0
+    err = capsys.readouterr().err
+    assert "analyzed in blocks of 3 s" in err
+    for f in ("events.csv", "frames.parquet", "report.md", "session.rrd", "errors.csv"):
+        assert (tmp_path / "b" / f).stat().st_size > 0
+    fw = pl.read_parquet(tmp_path / "w" / "frames.parquet")
+    fb = pl.read_parquet(tmp_path / "b" / "frames.parquet")
+    assert fw.columns == fb.columns and fw.height == fb.height
+    assert (fw["t_ns"] == fb["t_ns"]).all() and (fw["in_contact"] == fb["in_contact"]).all()
+    ew = pl.read_csv(tmp_path / "w" / "events.csv")
+    eb = pl.read_csv(tmp_path / "b" / "events.csv")
+    assert ew["t_start_ns"].to_list() == eb["t_start_ns"].to_list()
+    assert ew["link"].to_list() == eb["link"].to_list()
+    report = (tmp_path / "b" / "report.md").read_text()
+    assert "analyzed in blocks of 3 s" in report and "peak memory (RSS)" in report
+    assert "analyzed whole" in (tmp_path / "w" / "report.md").read_text()
+
+
+def test_cli_refuses_a_bad_limit(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["analyze", str(FIXTURES / "moving_6dof.mcap"), "--memory-limit", "x"])
+    assert exc.value.code == 2
+    assert "not a size: 'x'" in capsys.readouterr().err
