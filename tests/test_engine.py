@@ -197,3 +197,22 @@ def test_cli_refuses_a_bad_limit(capsys: pytest.CaptureFixture[str]) -> None:
         main(["analyze", str(FIXTURES / "moving_6dof.mcap"), "--memory-limit", "x"])
     assert exc.value.code == 2
     assert "not a size: 'x'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind", ["ros1", "ros2"])
+def test_bags_alike_in_blocks(tmp_path: Path, kind: str) -> None:
+    """Bags written by rosbags' own writers stream through the engine as MCAP does."""
+    from tests.formats import load, write_rosbag1, write_rosbag2
+
+    msgs = load(FIXTURES / "moving_6dof.mcap")
+    p = (
+        write_rosbag1(msgs, tmp_path / "s.bag", "")
+        if kind == "ros1"
+        else write_rosbag2(msgs, tmp_path / "s2", "sqlite3")
+    )
+    whole = analyze(p)
+    blocked, blocks = analyze_blocks(p, None, EngineSettings(block_s=3.3, head_s=1e4))
+    try:
+        _same(whole, blocked, blocks)
+    finally:
+        blocks.store.close()

@@ -62,6 +62,7 @@ from ftlog.pipeline import (
     Analysis,
     EventResult,
     EventWindow,
+    Progress,
     _unit_checks,
     analyze_recording,
     event_result,
@@ -70,7 +71,6 @@ from ftlog.pipeline import (
 from ftlog.robot import apply_layout, wrench_chooser
 
 F64 = NDArray[np.float64]
-Progress = Callable[[str], None]
 
 #: the head the session-level choices are made on, s
 HEAD_S = 300.0

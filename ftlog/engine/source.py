@@ -30,6 +30,7 @@ from ftlog.io.session import (
     _stamps,
     _wanted,
     kind_of,
+    open_bag,
 )
 from ftlog.io.sniff import sniff
 
@@ -110,17 +111,7 @@ def _mcap(path: Path, put: Any) -> End:
 
 
 def _bag(path: Path, kind: str, put: Any) -> End:
-    try:
-        if kind == "rosbag1":
-            from rosbags.rosbag1 import Reader as Reader1
-
-            reader: Any = Reader1(path)
-        else:
-            from rosbags.rosbag2 import Reader as Reader2
-
-            reader = Reader2(path)
-    except Exception as exc:
-        raise ReaderError(f"{path}: cannot open the bag ({type(exc).__name__}: {exc})") from None
+    reader = open_bag(path, kind)
     enc = "ros1" if kind == "rosbag1" else "cdr"
     problems: list[str] = []
     pending: dict[int, tuple[Any, list[bytes], list[int]]] = {}

@@ -14,6 +14,7 @@ import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -145,6 +146,21 @@ def _read_mcap(p: Path, say: Progress) -> RawSession:
     return RawSession(str(p), fmt, topics, res.metadata, problems, partial)
 
 
+def open_bag(p: Path, kind: str) -> Any:
+    """rosbags' reader of a ``rosbag1`` or ``rosbag2`` (not yet opened), or one line why
+    not."""
+    try:
+        if kind == "rosbag1":
+            from rosbags.rosbag1 import Reader as Reader1
+
+            return Reader1(p)
+        from rosbags.rosbag2 import Reader as Reader2
+
+        return Reader2(p)
+    except Exception as exc:
+        raise ReaderError(f"{p}: cannot open the bag ({type(exc).__name__}: {exc})") from None
+
+
 def _read_rosbags(p: Path, kind: str, say: Progress) -> RawSession:
     if kind == "rosbag2" and any(p.glob("*-wal")):
         # an unfinished recording: SQLite would fold the WAL into the database on opening,
@@ -161,29 +177,19 @@ def _read_rosbags(p: Path, kind: str, say: Progress) -> RawSession:
         )
         return raw
     kind = "rosbag2" if kind == "rosbag2-copy" else kind
-    try:
-        if kind == "rosbag1":
-            from rosbags.rosbag1 import Reader as Reader1
-
-            reader: object = Reader1(p)
-        else:
-            from rosbags.rosbag2 import Reader as Reader2
-
-            reader = Reader2(p)
-    except Exception as exc:
-        raise ReaderError(f"{p}: cannot open the bag ({type(exc).__name__}: {exc})") from None
+    reader = open_bag(p, kind)
     topics: dict[str, RawTopic] = {}
     problems: list[str] = []
     enc = "ros1" if kind == "rosbag1" else "cdr"
     try:
-        with reader:  # type: ignore[attr-defined]
-            conns = list(reader.connections)  # type: ignore[attr-defined]
+        with reader:
+            conns = list(reader.connections)
             for c in conns:
                 topics.setdefault(c.topic, RawTopic(c.topic, c.msgtype, enc))
             want = {c.id for c in conns if _wanted(c.topic, c.msgtype)}
             payloads: dict[str, list[bytes]] = {c.topic: [] for c in conns}
             logs: dict[str, list[int]] = {c.topic: [] for c in conns}
-            for n, (c, ts, raw) in enumerate(reader.messages(), 1):  # type: ignore[attr-defined]
+            for n, (c, ts, raw) in enumerate(reader.messages(), 1):
                 logs[c.topic].append(int(ts))
                 if c.id in want:
                     payloads[c.topic].append(bytes(raw))
