@@ -347,6 +347,25 @@ def localize_checked(
     return results, ev_settings
 
 
+def score_events(analysis: Analysis) -> None:
+    """Score the analysis' events against its ground truth, when it has some (sets
+    ``analysis.score``)."""
+    if analysis.truth is None:
+        return
+    rows = [
+        {
+            "event_id": r.event_id,
+            "t_start_ns": r.t_start_ns,
+            "t_end_ns": r.t_end_ns,
+            "link": r.loc.link,
+            "force": r.force,
+            "p_at": (lambda t, r=r: analysis.point_at(r, t)),
+        }
+        for r in analysis.events
+    ]
+    analysis.score = score(analysis.truth, rows)
+
+
 def _robust_sigma(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float]:
     """Per-axis noise of the external force and moment (mean over axes of 1.4826·MAD)."""
     idx = np.flatnonzero(free)
@@ -692,7 +711,6 @@ def analyze_recording(
     timings["localize"] = time.perf_counter() - t3
 
     truth = load_truth(rec.metadata)
-    sc = None
     analysis = Analysis(
         rec,
         model,
@@ -721,19 +739,6 @@ def analyze_recording(
         n,
         int(frames.valid.sum()),
     )
-    if truth is not None:
-        rows = [
-            {
-                "event_id": r.event_id,
-                "t_start_ns": r.t_start_ns,
-                "t_end_ns": r.t_end_ns,
-                "link": r.loc.link,
-                "force": r.force,
-                "p_at": (lambda t, r=r: analysis.point_at(r, t)),
-            }
-            for r in results
-        ]
-        sc = score(truth, rows)
-        analysis.score = sc
+    score_events(analysis)
     timings["total"] = time.perf_counter() - t0
     return analysis

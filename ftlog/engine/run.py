@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -56,17 +56,19 @@ from ftlog.io.frames import FramePlan, Frames, build_frames
 from ftlog.io.recording import JointStream, Recording, TopicInfo, WrenchStream
 from ftlog.io.session import RawSession, RawTopic, _to_recording, kind_of
 from ftlog.io.tf import MAX_TF_MESSAGES
-from ftlog.metrics.score import load_truth, score
+from ftlog.metrics.score import load_truth
 from ftlog.options import AnalyzeOptions
 from ftlog.pipeline import (
     Analysis,
     EventResult,
     EventWindow,
     Progress,
+    _same_tare,
     _unit_checks,
     analyze_recording,
     event_result,
     localize_checked,
+    score_events,
 )
 from ftlog.robot import apply_layout, wrench_chooser
 
@@ -141,6 +143,9 @@ class Blocks:
     finite: NDArray[np.bool_]  # measured − predicted is finite
     rest: NDArray[np.bool_]
     origin_ns: int
+    #: once analyzed: the events (rows of the session) and the tare
+    events: list[EventResult] = field(default_factory=list)
+    bias: BiasEstimate | None = None
 
     def t(self) -> Column:
         return Column(self.store, lambda a, b: self.store.read("t_ns", a, b))
@@ -225,25 +230,6 @@ def _detect(
     return events, Thresholds(on, off, noise, n_s)
 
 
-def _same_tare(a: BiasEstimate, b: BiasEstimate, noise_n: float) -> bool:
-    if a.windows_ns != b.windows_ns or a.values.shape != b.values.shape:
-        return False
-    return float(np.abs(a.values[:, :3] - b.values[:, :3]).max()) < 0.01 * noise_n
-
-
-class _Residual:
-    """measured − predicted as an indexable column (for :func:`estimate_bias`)."""
-
-    def __init__(self, blocks: Blocks) -> None:
-        self.col = Column(blocks.store, blocks.residual)
-
-    def __len__(self) -> int:
-        return len(self.col)
-
-    def __getitem__(self, key: Any) -> Any:
-        return self.col[key]
-
-
 def _compensate(
     blocks: Blocks, period_s: float, opts: AnalyzeOptions
 ) -> tuple[BiasEstimate, list[Event], Thresholds, NDArray[np.bool_], NDArray[np.bool_]]:
@@ -253,7 +239,7 @@ def _compensate(
     n = blocks.store.n
     rs, re = _runs(blocks, lambda a, b: blocks.rest[a:b])
     wins = split_windows(windows_of_runs(t, rs, re), t)  # type: ignore[arg-type]
-    resid: Any = _Residual(blocks)
+    resid: Any = Column(blocks.store, blocks.residual)  # measured − predicted, read on demand
     bias = estimate_bias(t, resid, wins, opts.bias_mode, v)  # type: ignore[arg-type]
     ok = v & blocks.finite
     events, thr = _detect(blocks, bias, ok, period_s, opts)
@@ -604,22 +590,9 @@ def analyze_blocks(
         block_s,
         min(st.head_s, (store.last_ns[-1] - origin) * 1e-9),
     )
-    if analysis.truth is not None:
-        rows = [
-            {
-                "event_id": r.event_id,
-                "t_start_ns": r.t_start_ns,
-                "t_end_ns": r.t_end_ns,
-                "link": r.loc.link,
-                "force": r.force,
-                "p_at": (lambda t, r=r: analysis.point_at(r, t)),
-            }
-            for r in local
-        ]
-        analysis.score = score(analysis.truth, rows)
+    score_events(analysis)
     timings["total"] = time.perf_counter() - t0
-    blocks.events = results  # type: ignore[attr-defined]
-    blocks.bias = bias  # type: ignore[attr-defined]
+    blocks.events, blocks.bias = results, bias
     return analysis, blocks
 
 
@@ -694,8 +667,8 @@ def table_batches(a: Analysis, blocks: Blocks) -> Any:
     :func:`ftlog.pipeline.frame_columns` names its columns."""
     from ftlog.pipeline import frame_columns
 
-    results = blocks.events  # type: ignore[attr-defined]
-    bias = blocks.bias  # type: ignore[attr-defined]
+    results, bias = blocks.events, blocks.bias
+    assert bias is not None, "table_batches of blocks not yet analyzed"
     for a0, b0 in blocks.store.blocks():
         st = blocks.store
         fr = Frames(

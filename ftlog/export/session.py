@@ -7,7 +7,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from ftlog.engine.run import EngineSettings
+from ftlog.engine.run import EngineSettings, analyze_blocks, table_batches
 from ftlog.export.report import write_report
 from ftlog.export.rrd import write_rrd
 from ftlog.export.tables import (
@@ -103,8 +103,6 @@ def analyze_to(
     analyzed in blocks (:mod:`ftlog.engine`), its frame table written a block at a time."""
     engine = engine or EngineSettings(memory_limit=default_memory_limit())
     if in_blocks(path, engine):
-        from ftlog.engine.run import analyze_blocks, table_batches
-
         a, blocks = analyze_blocks(Path(path), opts, engine, progress)  # type: ignore[arg-type]
         try:
             out.mkdir(parents=True, exist_ok=True)
