@@ -216,3 +216,38 @@ def test_bags_alike_in_blocks(tmp_path: Path, kind: str) -> None:
         _same(whole, blocked, blocks)
     finally:
         blocks.store.close()
+
+
+@pytest.mark.parametrize(
+    ("extra", "options"),
+    [
+        (["--layout", "unstamped-wrench"], {"sensor_frame": "ft_sensor"}),
+        (["--layout", "two-wrench-topics"], {"wrench_topic": "/ft_sensor/wrench"}),
+    ]
+    + [
+        (x, {})
+        for x in [
+            ["--layout", "split-publishers"],  # two joint time lines, each its own grid anchor
+            ["--layout", "empty-names"],
+            ["--layout", "shuffled-names"],
+            ["--layout", "tf-frame"],  # the wrench's frame only in TF: re-expressed per block
+            ["--wrench-hz", "50", "--joint-hz", "20", "--no-velocities"],
+            ["--wrench-hz", "5000", "--joint-hz", "1000", "--joint-noise", "2e-5"],
+            ["--motion", "continuous", "--drift-scale", "30"],  # no rest after the start
+            ["--no-turn", "1"],
+        ]
+    ],
+    ids=lambda x: "_".join(x).strip("-") if isinstance(x, list) else "",
+)
+def test_variety_alike_in_blocks(tmp_path: Path, extra: list[str], options: dict[str, Any]) -> None:
+    p = tmp_path / "s.mcap"
+    args = ["simulate", "moving-6dof", "--out", str(p), "--seed", "6", "--duration", "25"]
+    assert main(args + extra) == 0
+    opts = AnalyzeOptions(**options)
+    whole = analyze(p, opts)
+    blocked, blocks = analyze_blocks(p, opts, EngineSettings(block_s=4.1, head_s=1e4))
+    try:
+        assert whole.events
+        _same(whole, blocked, blocks)
+    finally:
+        blocks.store.close()
