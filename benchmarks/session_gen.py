@@ -32,25 +32,30 @@ def write_session(path: Path, minutes: float, seed: int = 0) -> Path:
     text = bundled_urdf("ur5_ft.urdf")
     model = build_model(parse_urdf(text), "ft_sensor")
     n_w = int(minutes * 60 * 1000)
-    t_w = np.arange(n_w) * 1_000_000 + T0
-    t_j = t_w[::2]
-    s_w = (t_w - T0) * 1e-9
     q0 = np.array([0.2, -1.3, 1.5, -1.4, -1.5, 0.3])
     amp = rng.uniform(0.2, 0.4, 6)
     f = rng.uniform(0.05, 0.2, 6)
-    arg = 2 * np.pi * f * s_w[:, None]
-    q = q0 + amp * np.sin(arg)
-    dq = amp * 2 * np.pi * f * np.cos(arg)
-    ddq = -amp * (2 * np.pi * f) ** 2 * np.sin(arg)
-    w = sensor_wrench(model, q, dq, ddq) + np.array([2.0, -1.0, 3.0, 0.1, -0.05, 0.02])
-    w += rng.normal(0, 1, w.shape) * [0.2, 0.2, 0.2, 0.01, 0.01, 0.01]
-    for c0 in np.arange(5.0, s_w[-1] - 1, 10.0):  # a 60 N, 300 ms push every 10 s
-        m = (s_w >= c0) & (s_w < c0 + 0.3)
-        u = (s_w[m] - c0) / 0.3
-        fz = 60 * np.sin(np.pi * u) ** 2
-        w[m, 0] += fz * 0.3
-        w[m, 2] += fz
-        w[m, 3] += 0.4 * fz
+
+    def piece(k0: int, k1: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Stamps, positions, velocities and wrenches of wrench samples [k0, k1)."""
+        t_w = np.arange(k0, k1, dtype=np.int64) * 1_000_000 + T0
+        s_w = (t_w - T0) * 1e-9
+        arg = 2 * np.pi * f * s_w[:, None]
+        q = q0 + amp * np.sin(arg)
+        dq = amp * 2 * np.pi * f * np.cos(arg)
+        ddq = -amp * (2 * np.pi * f) ** 2 * np.sin(arg)
+        w = sensor_wrench(model, q, dq, ddq) + np.array([2.0, -1.0, 3.0, 0.1, -0.05, 0.02])
+        w += rng.normal(0, 1, w.shape) * [0.2, 0.2, 0.2, 0.01, 0.01, 0.01]
+        first = 5.0 + 10.0 * np.ceil((s_w[0] - 5.0) / 10.0)
+        for c0 in np.arange(first, min(s_w[-1], n_w * 1e-3 - 1.0), 10.0):
+            m = (s_w >= c0) & (s_w < c0 + 0.3)  # a 60 N, 300 ms push every 10 s
+            u = (s_w[m] - c0) / 0.3
+            fz = 60 * np.sin(np.pi * u) ** 2
+            w[m, 0] += fz * 0.3
+            w[m, 2] += fz
+            w[m, 3] += 0.4 * fz
+        return t_w, q, dq, w
+
     ts = get_typestore(Stores.ROS2_HUMBLE)
     ty = ts.types
     hdr = ty["std_msgs/msg/Header"](ty["builtin_interfaces/msg/Time"](0, 0), "ft_sensor")
@@ -98,36 +103,39 @@ def write_session(path: Path, minutes: float, seed: int = 0) -> Path:
             sequence=0,
             data=bytes(ts.serialize_cdr(ty["std_msgs/msg/String"](text), "std_msgs/msg/String")),
         )
-        qj, dqj = q[::2], dq[::2]
-        for k in range(n_w):
-            t = int(t_w[k])
-            stamp.pack_into(tmpl_w, 4, t // 1_000_000_000, t % 1_000_000_000)
-            six.pack_into(tmpl_w, w_off, *w[k])
-            wr.add_message(
-                ids["/ft_sensor/wrench"],
-                log_time=t + 300_000,
-                publish_time=t + 300_000,
-                sequence=k,
-                data=bytes(tmpl_w),
-            )
-            if k % 2 == 0:
-                j = k // 2
-                stamp.pack_into(tmpl_j, 4, t // 1_000_000_000, t % 1_000_000_000)
-                six.pack_into(tmpl_j, p_off, *qj[j])
-                six.pack_into(tmpl_j, v_off, *dqj[j])
+        step = 60_000  # a minute of samples at a time: memory stays bounded at any length
+        for k0 in range(0, n_w, step):
+            t_w, q, dq, w = piece(k0, min(k0 + step, n_w))
+            for i in range(len(t_w)):
+                k = k0 + i
+                t = int(t_w[i])
+                stamp.pack_into(tmpl_w, 4, t // 1_000_000_000, t % 1_000_000_000)
+                six.pack_into(tmpl_w, w_off, *w[i])
                 wr.add_message(
-                    ids["/joint_states"],
+                    ids["/ft_sensor/wrench"],
                     log_time=t + 300_000,
                     publish_time=t + 300_000,
                     sequence=k,
-                    data=bytes(tmpl_j),
+                    data=bytes(tmpl_w),
                 )
-            if k % 200_000 == 0 and k:
-                print(f"  wrote {k}/{n_w} wrench samples", file=sys.stderr)
+                if k % 2 == 0:
+                    stamp.pack_into(tmpl_j, 4, t // 1_000_000_000, t % 1_000_000_000)
+                    six.pack_into(tmpl_j, p_off, *q[i])
+                    six.pack_into(tmpl_j, v_off, *dq[i])
+                    wr.add_message(
+                        ids["/joint_states"],
+                        log_time=t + 300_000,
+                        publish_time=t + 300_000,
+                        sequence=k,
+                        data=bytes(tmpl_j),
+                    )
+            if (k0 // step) % 10 == 9:
+                print(f"  wrote {k0 + step}/{n_w} wrench samples", file=sys.stderr)
         wr.finish()
     probe = ts.deserialize_cdr(bytes(tmpl_j), "sensor_msgs/msg/JointState")
-    assert np.array_equal(probe.position, qj[-1]) and np.array_equal(probe.velocity, dqj[-1])
-    assert probe.header.stamp.sec == int(t_j[-1]) // 1_000_000_000
+    last = (n_w - 1) // 2 * 2 - k0  # the last joint sample, in the last piece
+    assert np.array_equal(probe.position, q[last]) and np.array_equal(probe.velocity, dq[last])
+    assert probe.header.stamp.sec == int(t_w[last]) // 1_000_000_000
     probe_w = ts.deserialize_cdr(bytes(tmpl_w), "geometry_msgs/msg/WrenchStamped")
     assert probe_w.wrench.torque.z == w[-1, 5]
     return path
