@@ -13,7 +13,14 @@ import polars as pl
 import pytest
 
 from ftlog.cli.main import main, memory_size
-from ftlog.engine.run import Column, EngineSettings, analyze_blocks, block_frames, table_batches
+from ftlog.engine.run import (
+    Column,
+    EngineSettings,
+    _spread,
+    analyze_blocks,
+    block_frames,
+    table_batches,
+)
 from ftlog.engine.store import Store
 from ftlog.options import AnalyzeOptions
 from ftlog.pipeline import Analysis, analyze, frame_columns
@@ -37,7 +44,7 @@ CASES = [
 def _same(whole: Analysis, blocked: Analysis, blocks: Any) -> None:
     """Events, points, tare, levels and every column of the frame table alike (floats within
     1e-9: the blocks' FFTs and running sums round differently in the last bits)."""
-    got = blocks.events
+    got = blocks.results
     assert [r.event for r in got] == [r.event for r in whole.events]
     for g, w in zip(got, whole.events, strict=True):
         assert g.loc.link == w.loc.link and g.loc.localized == w.loc.localized
@@ -50,7 +57,7 @@ def _same(whole: Analysis, blocked: Analysis, blocks: Any) -> None:
     assert blocked.thresholds.on_n == pytest.approx(whole.thresholds.on_n, abs=1e-9)
     assert blocked.residual.force_rms_n == pytest.approx(whole.residual.force_rms_n, rel=1e-9)
     cols: dict[str, list[Any]] = {}
-    for batch in table_batches(blocked, blocks):
+    for batch in table_batches(blocks, blocked.frames):
         for k, v in batch.items():
             cols.setdefault(k, []).append(np.asarray(v))
     ref = frame_columns(whole.frames, whole.predicted, whole.external, whole.in_contact)
@@ -118,13 +125,63 @@ def test_other_rates_alike_in_blocks(slow_joints: Path, block_s: float) -> None:
         blocks.store.close()
 
 
+def _without_joints(src: Path, dst: Path, lo_s: float, hi_s: float) -> None:
+    """Copy an MCAP with mcap's own reader and writer, leaving out the joint states logged
+    ``[lo_s, hi_s)`` after the first message (a joint publisher that stopped)."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    with open(src, "rb") as fi, open(dst, "wb") as fo:
+        reader = make_reader(fi)
+        out = Writer(fo, compression=CompressionType.ZSTD)
+        out.start(profile="ros2")
+        schemas: dict[int, int] = {}
+        channels: dict[int, int] = {}
+        t0 = None
+        for schema, channel, msg in reader.iter_messages(log_time_order=True):
+            t0 = msg.log_time if t0 is None else t0
+            if channel.topic == "/joint_states" and lo_s <= (msg.log_time - t0) * 1e-9 < hi_s:
+                continue
+            if schema is not None and schema.id not in schemas:
+                schemas[schema.id] = out.register_schema(schema.name, schema.encoding, schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = out.register_channel(
+                    channel.topic,
+                    channel.message_encoding,
+                    schemas.get(channel.schema_id, 0),
+                    dict(channel.metadata),
+                )
+            out.add_message(
+                channels[channel.id], msg.log_time, msg.data, msg.publish_time, msg.sequence
+            )
+        for md in reader.iter_metadata():
+            out.add_metadata(md.name, dict(md.metadata))
+        out.finish()
+
+
+def test_joint_gap_longer_than_a_block(tmp_path: Path) -> None:
+    """Joint states missing for 9 s, blocks of 2.5 s: blocks without a joint sample keep
+    their wrench rows (not valid), as the whole analysis does; everything else alike."""
+    src = tmp_path / "gap.mcap"
+    _without_joints(FIXTURES / "moving_6dof.mcap", src, 6.0, 15.0)
+    whole = analyze(src)
+    assert any("gaps longer than" in w for w in whole.warnings)
+    blocked, blocks = analyze_blocks(src, None, EngineSettings(block_s=2.5, head_s=1e4))
+    try:
+        assert blocks.store.n == len(whole.frames.t_ns)
+        assert not blocks.valid[whole.frames.valid == 0].any()
+        _same(whole, blocked, blocks)
+    finally:
+        blocks.store.close()
+
+
 def test_head_shorter_than_the_session(slow_joints: Path) -> None:
     """With the choices made on the first 15 s the same contacts are found and localized."""
     whole = analyze(slow_joints)
     blocked, blocks = analyze_blocks(slow_joints, None, EngineSettings(block_s=6.0, head_s=15.0))
     try:
-        assert [r.event for r in blocks.events] == [r.event for r in whole.events]
-        for g, w in zip(blocks.events, whole.events, strict=True):
+        assert [r.event for r in blocks.results] == [r.event for r in whole.events]
+        for g, w in zip(blocks.results, whole.events, strict=True):
             assert g.loc.link == w.loc.link
             if w.loc.localized and g.loc.localized:
                 assert np.linalg.norm(g.loc.p_sensor - w.loc.p_sensor) < 2e-3
@@ -137,7 +194,7 @@ def test_store_and_column_against_numpy(tmp_path: Path) -> None:
     st = Store.create(tmp_path)
     t = np.cumsum(RNG.integers(1, 5, 1000)).astype(np.int64)
     x = RNG.normal(size=(1000, 3))
-    for a, b in [(0, 130), (130, 131), (131, 600), (600, 1000)]:
+    for a, b in [(0, 130), (130, 131), (131, 600), (600, 600), (600, 1000)]:
         st.append(t[a:b], {"x": x[a:b]})
     col = Column(st, lambda a, b: st.read("x", a, b))
     idx = RNG.integers(-1000, 1000, 50)
@@ -150,6 +207,22 @@ def test_store_and_column_against_numpy(tmp_path: Path) -> None:
         np.testing.assert_array_equal(tc.searchsorted(probe, side), np.searchsorted(t, probe, side))
     st.close()
     assert not st.folder.exists()
+
+
+def test_spread_against_a_mask() -> None:
+    """The view's thinning of event neighbourhoods, range by range, against the per-frame
+    mask it replaces: overlapping, nested, touching and empty ranges, any budget."""
+    for _ in range(200):
+        m = int(RNG.integers(0, 12))
+        lo = RNG.integers(0, 5000, m)
+        hi = lo + RNG.integers(-3, 800, m)
+        most = int(RNG.integers(1, 3000))
+        mask = np.zeros(6000, bool)
+        for a, b in zip(lo, hi, strict=True):
+            mask[a:b] = True
+        every = np.flatnonzero(mask)
+        k = max(1, -(-every.size // most))
+        np.testing.assert_array_equal(_spread(lo, hi, most), every[::k])
 
 
 def test_block_length_from_the_memory_limit() -> None:
@@ -190,6 +263,30 @@ def test_cli_in_blocks(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     report = (tmp_path / "b" / "report.md").read_text()
     assert "analyzed in blocks of 3 s" in report and "peak memory (RSS)" in report
     assert "analyzed whole" in (tmp_path / "w" / "report.md").read_text()
+
+
+def test_failure_in_blocks_leaves_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """An analysis that fails while its frame table is being written (localization, here)
+    leaves no frame table and no blocks on disk."""
+    import tempfile
+
+    import ftlog.engine.run as engine_run
+    from ftlog.errors import AnalysisError
+    from ftlog.export.session import analyze_to
+
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+
+    def fail(*_a: Any, **_k: Any) -> Any:
+        raise AnalysisError("localization failed")
+
+    monkeypatch.setattr(engine_run, "localize_checked", fail)
+    out = tmp_path / "out"
+    with pytest.raises(AnalysisError, match="localization failed"):
+        analyze_to(FIXTURES / "moving_6dof.mcap", out, engine=EngineSettings(block_s=3.0))
+    assert list(out.iterdir()) == []  # nor a temporary file of it
+    assert list(scratch.iterdir()) == []
 
 
 def test_cli_refuses_a_bad_limit(capsys: pytest.CaptureFixture[str]) -> None:

@@ -208,9 +208,7 @@ def margin_frames(t_ns: NDArray[np.int64], margin_s: float) -> int:
 
 def near_events(events: list[Event], n: int, margin: int) -> NDArray[np.bool_]:
     """Frames (n,) inside an event or within ``margin`` frames of one."""
-    near = np.zeros(n + 1, np.int32)
+    out = np.zeros(n, bool)  # a byte a frame: no counter array beside it
     for e in events:
-        near[max(0, e.start - margin)] += 1
-        near[min(n, e.end + margin)] -= 1
-    out: NDArray[np.bool_] = np.cumsum(near[:n]) > 0
+        out[max(0, e.start - margin) : max(0, min(n, e.end + margin))] = True
     return out

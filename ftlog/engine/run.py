@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -54,7 +54,7 @@ from ftlog.engine.store import Store
 from ftlog.errors import AnalysisError, ReaderError
 from ftlog.io.frames import FramePlan, Frames, build_frames
 from ftlog.io.recording import JointStream, Recording, TopicInfo, WrenchStream
-from ftlog.io.session import RawSession, RawTopic, _to_recording, kind_of
+from ftlog.io.session import RawSession, RawTopic, _to_recording, _wrench, kind_of
 from ftlog.io.tf import MAX_TF_MESSAGES
 from ftlog.metrics.score import load_truth
 from ftlog.options import AnalyzeOptions
@@ -136,16 +136,18 @@ class Column:
 
 @dataclass
 class Blocks:
-    """A session's frames on disk, with the masks held in memory (one byte a frame)."""
+    """A session's frames on disk (whether the robot is at rest too: column ``rest``), with
+    two masks held in memory (a byte a frame each)."""
 
     store: Store
     valid: NDArray[np.bool_]
-    finite: NDArray[np.bool_]  # measured − predicted is finite
-    rest: NDArray[np.bool_]
+    ok: NDArray[np.bool_]  # valid, and measured − predicted finite
     origin_ns: int
-    #: once analyzed: the events (rows of the session) and the tare
-    events: list[EventResult] = field(default_factory=list)
+    #: once analyzed: the events detected (rows of the session), the tare, and the events
+    #: localized
+    events: list[Event] = field(default_factory=list)
     bias: BiasEstimate | None = None
+    results: list[EventResult] = field(default_factory=list)
 
     def t(self) -> Column:
         return Column(self.store, lambda a, b: self.store.read("t_ns", a, b))
@@ -232,16 +234,16 @@ def _detect(
 
 def _compensate(
     blocks: Blocks, period_s: float, opts: AnalyzeOptions
-) -> tuple[BiasEstimate, list[Event], Thresholds, NDArray[np.bool_], NDArray[np.bool_]]:
+) -> tuple[BiasEstimate, list[Event], Thresholds, NDArray[np.bool_]]:
     """The whole-session :func:`ftlog.pipeline._compensate` over the blocks: the tare, the
-    events, the thresholds, ``ok`` and ``free``."""
+    events, the thresholds and ``free``."""
     t, v = blocks.t(), blocks.valid
     n = blocks.store.n
-    rs, re = _runs(blocks, lambda a, b: blocks.rest[a:b])
+    rs, re = _runs(blocks, lambda a, b: blocks.store.read("rest", a, b))
     wins = split_windows(windows_of_runs(t, rs, re), t)  # type: ignore[arg-type]
     resid: Any = Column(blocks.store, blocks.residual)  # measured − predicted, read on demand
     bias = estimate_bias(t, resid, wins, opts.bias_mode, v)  # type: ignore[arg-type]
-    ok = v & blocks.finite
+    ok = blocks.ok
     events, thr = _detect(blocks, bias, ok, period_s, opts)
     margin = round(opts.free_margin_s / max(period_s, 1e-6))
     free = ~near_events(events, n, margin) if events else np.ones(n, bool)
@@ -251,7 +253,10 @@ def _compensate(
         bias = estimate_bias(t, resid, wins, opts.bias_mode, v, free)  # type: ignore[arg-type]
         if not _same_tare(first, bias, thr.noise_n):
             events, thr = _detect(blocks, bias, ok, period_s, opts)
-    return bias, events, thr, ok, ok & ~near_events(events, n, margin)
+    free = near_events(events, n, margin)
+    np.logical_not(free, out=free)
+    free &= ok
+    return bias, events, thr, free
 
 
 def _stats(
@@ -366,17 +371,59 @@ def _slice_streams(rec: Recording, lo: int, hi: int) -> None:
     rec.joints = replace(j, t_ns=j.t_ns[a:b], position=j.position[a:b], velocity=j.velocity[a:b])
 
 
+def _unjointed(
+    rs: RawSession,
+    wt: str,
+    like: Frames,
+    tf: list[Any],
+    urdf: Any,
+    sensor: str,
+    lo: int,
+    hi: int,
+    notes: set[str],
+) -> Frames | None:
+    """A block's wrench samples ``[lo, hi)`` when no joint state of it can be used (a gap
+    in the joint stream longer than the block): every frame invalid, joints NaN, as the
+    whole-session analysis keeps the wrench samples inside a gap. None when its wrench
+    cannot be read either."""
+    warns: list[str] = []
+    try:
+        w = _wrench(rs.topics[wt], warns)
+        empty = JointStream("", np.zeros(0, np.int64), [], np.zeros((0, 0)), np.zeros((0, 0)))
+        rec = Recording(rs.path, rs.format, [], w, empty, None, {}, warns, tf)
+        apply_layout(rec, urdf, sensor)  # the wrench into the sensor link, as in other blocks
+    except ReaderError as exc:
+        notes.add(str(exc))
+        return None
+    notes.update(warns)
+    _slice_streams(rec, lo, hi)
+    n, nj = len(rec.wrench.t_ns), len(like.joint_names)
+    nan = np.full((n, nj), np.nan)
+    return replace(
+        like,
+        t_ns=rec.wrench.t_ns,
+        wrench=rec.wrench.wrench,
+        q=nan,
+        dq=nan.copy(),
+        ddq=nan.copy(),
+        valid=np.zeros(n, bool),
+    )
+
+
 def analyze_blocks(
     path: Path,
     opts: AnalyzeOptions | None = None,
     settings: EngineSettings | None = None,
     progress: Progress | None = None,
+    table_ready: Callable[[Iterator[dict[str, NDArray[Any]]]], None] | None = None,
 ) -> tuple[Analysis, Blocks]:
     """Analyze one recording (an MCAP file or a bag) in blocks.
 
     Returns the analysis, whose ``frames`` hold the rows the viewer gets (every k-th row
     and all within 0.5 s of an event: :data:`VIEW_POINTS`), and the blocks on disk (the
-    whole frame table; :meth:`Store.close` them when written).
+    whole frame table; :meth:`Store.close` them when written). ``table_ready`` is given
+    the frame table's :func:`table_batches` as soon as they are final, before the events
+    are localized (they read the blocks, which stay open until closed).
     """
     opts = opts or AnalyzeOptions()
     st = settings or EngineSettings()
@@ -432,9 +479,8 @@ def analyze_blocks(
     timings["head"] = time.perf_counter() - t0
 
     store = Store.create()
-    valid: list[NDArray[np.bool_]] = []
-    finite: list[NDArray[np.bool_]] = []
-    rest: list[NDArray[np.bool_]] = []
+    valid_parts: list[NDArray[np.bool_]] = []
+    ok_parts: list[NDArray[np.bool_]] = []
     notes: set[str] = set()
     m_ns, b_ns = int(st.margin_s * 1e9), int(block_s * 1e9)
     pad = abs(shift) + int(SLACK_S * 1e9)
@@ -476,6 +522,8 @@ def analyze_blocks(
                 except ReaderError as exc:
                     notes.add(str(exc))
                     fr = None
+            if fr is None and wt in rs.topics:  # the wrench kept, as the whole analysis does
+                fr = _unjointed(rs, wt, head.frames, tf, model.urdf, sensor_name, lo, hi, notes)
             t_read += time.perf_counter() - t1
             if fr is not None:
                 ca, cb = np.searchsorted(fr.t_ns, [a, b if not last else hi])
@@ -484,13 +532,11 @@ def analyze_blocks(
                 q, dq, ddq = fr.q[core], fr.dq[core], fr.ddq[core]
                 pred = sensor_wrench(model, q, dq, ddq)
                 t_dyn += time.perf_counter() - t2
-                w = fr.wrench[core]
-                store.append(
-                    fr.t_ns[core], {"wrench": w, "q": q, "dq": dq, "ddq": ddq, "pred": pred}
-                )
-                valid.append(fr.valid[core])
-                finite.append(np.asarray(np.isfinite(w - pred).all(axis=1)))
-                rest.append(at_rest(dq, ddq, fr.valid[core]))
+                w, v = fr.wrench[core], fr.valid[core]
+                cols = {"wrench": w, "q": q, "dq": dq, "ddq": ddq, "pred": pred}
+                store.append(fr.t_ns[core], {**cols, "rest": at_rest(dq, ddq, v)})
+                valid_parts.append(v)
+                ok_parts.append(v & np.isfinite(w - pred).all(axis=1))
             if last:
                 break
             a = b
@@ -501,99 +547,130 @@ def analyze_blocks(
     except BaseException:
         store.close()
         raise
-    timings["read"], timings["dynamics"] = t_read, t_dyn
-    if store.n == 0:
+    try:  # the blocks are removed if the analysis fails from here on
+        timings["read"], timings["dynamics"] = t_read, t_dyn
+        if store.n == 0:
+            raise AnalysisError("no frame of the session could be analyzed")
+        blocks = Blocks(store, np.concatenate(valid_parts), np.concatenate(ok_parts), origin)
+        del valid_parts, ok_parts
+
+        t3 = time.perf_counter()
+        bias, events, thr, free = _compensate(blocks, period_s, opts)
+        ok = blocks.ok
+        blocks.events, blocks.bias = events, bias
+        if table_ready is not None:  # final from here: written while the events are localized
+            table_ready(table_batches(blocks, head.frames))
+        stats, sigma = _stats(blocks, bias, free)
+        timings["detect"] = time.perf_counter() - t3
+
+        say(f"localizing {len(events)} events")
+        t4 = time.perf_counter()
+        surfaces = head.surfaces or Surfaces(
+            model.urdf,
+            package_paths(opts.package_paths),
+            opts.urdf.parent if opts.urdf is not None else None,
+        )
+        warnings = list(head.warnings)
+
+        def localize_events(ls: Any) -> list[EventResult]:
+            # each event's frames read back when it comes (a window at a time in memory)
+            return [
+                event_result(
+                    i,
+                    e,
+                    _window(blocks, bias, ok, free, e, 2.0),
+                    model,
+                    opts,
+                    ls,
+                    sigma,
+                    surfaces,
+                    thr,
+                )
+                for i, e in enumerate(events)
+            ]
+
+        base_ev = replace(opts.localize.evidence, primitive_sigma_m=opts.shape_tolerance_m)
+        results, ev_settings = localize_checked(
+            localize_events, model, opts, base_ev, surfaces, warnings
+        )
+        timings["localize"] = time.perf_counter() - t4
+
+        end = reading.end or End(fmt)
+        warnings = [w for w in warnings if not w.startswith("partial:")]
+        warnings += sorted(notes - set(warnings))[:20] + end.problems
+        if end.partial:
+            warnings.insert(0, end.partial)
+        view = _view(blocks, bias, thr, ok, results, model.joint_names, head.frames)
+        frames, pred, ext, mag, in_contact, local = view
+        warnings.extend(w for w in _unit_checks(model, frames, pred) if w not in warnings)
+        rec = Recording(
+            str(path),
+            fmt,
+            list(reading.counts.values()),
+            WrenchStream(wt, head.recording.wrench.frame_id, frames.t_ns, frames.wrench),
+            JointStream(jt, frames.t_ns[[0, -1]], [], np.zeros((2, 0)), np.zeros((2, 0))),
+            description,
+            end.metadata,
+            [],
+            tf,
+            head.recording.frame_note,
+            head.recording.mesh_note,
+        )
+        analysis = Analysis(
+            rec,
+            model,
+            head.urdf_source,
+            frames,
+            pred,
+            ext,
+            bias,
+            thr,
+            mag,
+            in_contact,
+            local,
+            stats,
+            warnings,
+            load_truth(end.metadata),
+            None,
+            timings,
+            head.identification,
+            head.predicted_noise,
+            head.tool,
+            head.clock,
+            head.model_note,
+            surfaces,
+            shift,
+            ev_settings,
+            store.n,
+            int(blocks.valid.sum()),
+            block_s,
+            min(st.head_s, (store.last_ns[-1] - origin) * 1e-9),
+        )
+        score_events(analysis)
+        timings["total"] = time.perf_counter() - t0
+        blocks.results = results
+        return analysis, blocks
+    except BaseException:
         store.close()
-        raise AnalysisError("no frame of the session could be analyzed")
-    blocks = Blocks(
-        store, np.concatenate(valid), np.concatenate(finite), np.concatenate(rest), origin
-    )
-    del valid, finite, rest
+        raise
 
-    t3 = time.perf_counter()
-    bias, events, thr, ok, free = _compensate(blocks, period_s, opts)
-    stats, sigma = _stats(blocks, bias, free)
-    timings["detect"] = time.perf_counter() - t3
 
-    say(f"localizing {len(events)} events")
-    t4 = time.perf_counter()
-    surfaces = head.surfaces or Surfaces(
-        model.urdf,
-        package_paths(opts.package_paths),
-        opts.urdf.parent if opts.urdf is not None else None,
-    )
-    warnings = list(head.warnings)
-
-    def localize_events(ls: Any) -> list[EventResult]:
-        # each event's frames read back when it comes (a window at a time in memory)
-        return [
-            event_result(
-                i, e, _window(blocks, bias, ok, free, e, 2.0), model, opts, ls, sigma, surfaces, thr
-            )
-            for i, e in enumerate(events)
-        ]
-
-    base_ev = replace(opts.localize.evidence, primitive_sigma_m=opts.shape_tolerance_m)
-    results, ev_settings = localize_checked(
-        localize_events, model, opts, base_ev, surfaces, warnings
-    )
-    timings["localize"] = time.perf_counter() - t4
-
-    end = reading.end or End(fmt)
-    warnings = [w for w in warnings if not w.startswith("partial:")]
-    warnings += sorted(notes - set(warnings))[:20] + end.problems
-    if end.partial:
-        warnings.insert(0, end.partial)
-    view = _view(blocks, bias, thr, ok, results, model.joint_names, head.frames)
-    frames, pred, ext, mag, in_contact, local = view
-    warnings.extend(w for w in _unit_checks(model, frames, pred) if w not in warnings)
-    rec = Recording(
-        str(path),
-        fmt,
-        list(reading.counts.values()),
-        WrenchStream(wt, head.recording.wrench.frame_id, frames.t_ns, frames.wrench),
-        JointStream(jt, frames.t_ns[[0, -1]], [], np.zeros((2, 0)), np.zeros((2, 0))),
-        description,
-        end.metadata,
-        [],
-        tf,
-        head.recording.frame_note,
-        head.recording.mesh_note,
-    )
-    analysis = Analysis(
-        rec,
-        model,
-        head.urdf_source,
-        frames,
-        pred,
-        ext,
-        bias,
-        thr,
-        mag,
-        in_contact,
-        local,
-        stats,
-        warnings,
-        load_truth(end.metadata),
-        None,
-        timings,
-        head.identification,
-        head.predicted_noise,
-        head.tool,
-        head.clock,
-        head.model_note,
-        surfaces,
-        shift,
-        ev_settings,
-        store.n,
-        int(blocks.valid.sum()),
-        block_s,
-        min(st.head_s, (store.last_ns[-1] - origin) * 1e-9),
-    )
-    score_events(analysis)
-    timings["total"] = time.perf_counter() - t0
-    blocks.events, blocks.bias = results, bias
-    return analysis, blocks
+def _spread(lo: NDArray[np.intp], hi: NDArray[np.intp], most: int) -> NDArray[np.intp]:
+    """Every k-th row of the union of the row ranges ``[lo, hi)``, k the least that keeps at
+    most ``most`` of them (built range by range: no per-frame array)."""
+    if not lo.size:
+        return np.zeros(0, np.intp)
+    order = np.argsort(lo, kind="stable")
+    lo, hi = lo[order], hi[order]
+    ends = np.maximum.accumulate(hi)
+    new = np.concatenate(([True], lo[1:] > ends[:-1]))  # merged ranges start where a gap is
+    mlo = lo[new]
+    mhi = np.maximum.reduceat(ends, np.flatnonzero(new))
+    size = np.maximum(mhi - mlo, 0)
+    k = max(1, math.ceil(int(size.sum()) / max(most, 1)))
+    before = np.concatenate(([0], np.cumsum(size)[:-1]))
+    parts = [np.arange(a + (-int(c)) % k, b, k) for a, b, c in zip(mlo, mhi, before, strict=True)]
+    return np.concatenate(parts).astype(np.intp)
 
 
 def _view(
@@ -605,41 +682,54 @@ def _view(
     joint_names: list[str],
     head: Frames,
 ) -> tuple[Frames, F64, F64, F64, NDArray[np.bool_], list[EventResult]]:
-    """The rows the viewer and the report get: every k-th (at most :data:`VIEW_POINTS`) and
-    every one within 0.5 s of an event; the events renumbered onto them."""
+    """The rows the viewer and the report get, at most about three times
+    :data:`VIEW_POINTS` at any session length and number of events: every k-th row of the
+    session, every k'-th row within 0.5 s of an event (all of them when they are few), and
+    each event's first, last and peak rows; the events renumbered onto them."""
     n = blocks.store.n
     step = max(1, math.ceil(n / VIEW_POINTS))
-    keep = np.zeros(n, bool)
-    keep[::step] = True
     t = blocks.t()
-    near = np.zeros(n, bool)
-    for r in results:
-        lo, hi = t.searchsorted([r.t_start_ns - 500_000_000, r.t_end_ns + 500_000_000])
-        near[int(lo) : int(hi)] = True
-        keep[r.event.start : r.event.end] = True
-    # every row near the events, or as many of them as the background has
-    k = max(1, math.ceil(int(near.sum()) / VIEW_POINTS))
-    keep[np.flatnonzero(near)[::k]] = True
-    del near
-    rows = np.flatnonzero(keep)
-    parts: dict[str, list[NDArray[Any]]] = {k: [] for k in ("t", "w", "q", "dq", "ddq", "p", "e")}
+    if results:
+        edges = t.searchsorted(
+            np.array(
+                [[r.t_start_ns - 500_000_000, r.t_end_ns + 500_000_000] for r in results],
+                np.int64,
+            ).ravel()
+        ).reshape(-1, 2)
+        ev = np.array([(r.event.start, r.event.end, r.event.peak) for r in results], np.intp)
+        lo = np.minimum(edges[:, 0], ev[:, 0])
+        hi = np.maximum(edges[:, 1], ev[:, 1])
+        near = _spread(lo.astype(np.intp), hi.astype(np.intp), VIEW_POINTS)
+        marks = np.concatenate((ev[:, 0], ev[:, 1] - 1, ev[:, 2]))
+    else:
+        ev = np.zeros((0, 3), np.intp)
+        near = marks = np.zeros(0, np.intp)
+    rows = np.union1d(np.union1d(np.arange(0, n, step), near), marks).astype(np.intp)
+    nj = len(joint_names)
+    cat: dict[str, NDArray[Any]] = {  # filled a block at a time: no list of parts beside the result
+        "t_ns": np.empty(len(rows), np.int64),
+        **{k: np.empty((len(rows), 6)) for k in ("wrench", "pred", "e")},
+        **{k: np.empty((len(rows), nj)) for k in ("q", "dq", "ddq")},
+    }
     for a, b in blocks.store.blocks():
-        sel = rows[(rows >= a) & (rows < b)] - a
-        if not sel.size:
+        i, j = int(np.searchsorted(rows, a)), int(np.searchsorted(rows, b))
+        if i == j:
             continue
-        for key, name in (("t", "t_ns"), ("w", "wrench"), ("q", "q"), ("dq", "dq"), ("ddq", "ddq")):
-            parts[key].append(blocks.store.read(name, a, b)[sel])
-        parts["p"].append(blocks.store.read("pred", a, b)[sel])
-        parts["e"].append(blocks.external(bias, a, b)[sel])
-    cat = {k: np.concatenate(v) for k, v in parts.items()}
+        sel = rows[i:j] - a
+        for name in ("t_ns", "wrench", "q", "dq", "ddq", "pred"):
+            cat[name][i:j] = blocks.store.read(name, a, b)[sel]
+        cat["e"][i:j] = blocks.external(bias, a, b)[sel]
     mag = Column(blocks.store, lambda a, b: blocks.store.read("mag", a, b))[rows]
-    in_contact = np.zeros(n, bool)
-    for r in results:
-        in_contact[r.event.start : r.event.end] = True
+    # the view's rows inside each event, from the events' row ranges
+    span = np.searchsorted(rows, ev[:, :2]) if len(ev) else np.zeros((0, 2), np.intp)
+    cover = np.zeros(len(rows) + 1, np.int32)
+    np.add.at(cover, span[:, 0], 1)
+    np.add.at(cover, span[:, 1], -1)
+    in_contact = np.cumsum(cover[:-1]) > 0
     frames = Frames(
         list(joint_names),
-        cat["t"],
-        cat["w"],
+        cat["t_ns"],
+        cat["wrench"],
         cat["q"],
         cat["dq"],
         cat["ddq"],
@@ -656,36 +746,36 @@ def _view(
         e = r.event
         s, en, pk = np.searchsorted(rows, [e.start, e.end, e.peak])
         local.append(replace(r, event=Event(int(s), int(en), int(pk))))
-    return frames, cat["p"], cat["e"], mag, in_contact[rows], local
+    return frames, cat["pred"], cat["e"], mag, in_contact, local
 
 
 __all__ = ["Blocks", "EngineSettings", "analyze_blocks", "block_frames", "thin"]
 
 
-def table_batches(a: Analysis, blocks: Blocks) -> Any:
+def table_batches(blocks: Blocks, like: Frames) -> Iterator[dict[str, NDArray[Any]]]:
     """The whole frame table (``schemas/frame_table.json``), a block at a time, as
-    :func:`ftlog.pipeline.frame_columns` names its columns."""
+    :func:`ftlog.pipeline.frame_columns` names its columns (``like``: frames of the session,
+    for the joints' names): final once the blocks' events and tare are, before
+    localization."""
     from ftlog.pipeline import frame_columns
 
-    results, bias = blocks.events, blocks.bias
+    bias, st = blocks.bias, blocks.store
     assert bias is not None, "table_batches of blocks not yet analyzed"
-    for a0, b0 in blocks.store.blocks():
-        st = blocks.store
-        fr = Frames(
-            a.frames.joint_names,
-            st.read("t_ns", a0, b0),
-            st.read("wrench", a0, b0),
-            st.read("q", a0, b0),
-            st.read("dq", a0, b0),
-            st.read("ddq", a0, b0),
-            blocks.valid[a0:b0],
-            a.frames.accel,
-            a.frames.velocity_source,
-            a.frames.joint_period_s,
-            a.frames.n_gaps,
+    ev = np.array([(e.start, e.end) for e in blocks.events], np.intp).reshape(-1, 2)
+    last_end = np.maximum.accumulate(ev[:, 1]) if len(ev) else ev[:, 1]  # (events sorted)
+    for a0, b0 in st.blocks():
+        fr = replace(
+            like,
+            t_ns=st.read("t_ns", a0, b0),
+            wrench=st.read("wrench", a0, b0),
+            q=st.read("q", a0, b0),
+            dq=st.read("dq", a0, b0),
+            ddq=st.read("ddq", a0, b0),
+            valid=blocks.valid[a0:b0],
         )
         contact = np.zeros(b0 - a0, bool)
-        for r in results:
-            e = r.event
-            contact[max(e.start, a0) - a0 : max(min(e.end, b0) - a0, 0)] = True
+        # the events that reach into [a0, b0): started before b0, not all ended by a0
+        first = int(np.searchsorted(last_end, a0, side="right"))
+        for s0, e0 in ev[first : int(np.searchsorted(ev[:, 0], b0))]:
+            contact[max(s0, a0) - a0 : max(min(e0, b0) - a0, 0)] = True
         yield frame_columns(fr, st.read("pred", a0, b0), blocks.external(bias, a0, b0), contact)

@@ -32,14 +32,14 @@ class Store:
     ----------
     bounds : list of int
         Row where each appended block starts, and the total at the end.
-    first_ns, last_ns : list of int
-        Each block's first and last stamp (for searches by time).
+    last_ns : list of int
+        Each block's last stamp (for searches by time; an empty block repeats the one
+        before, so that the list stays sorted).
     """
 
     folder: Path
     columns: dict[str, Column] = field(default_factory=dict)
     bounds: list[int] = field(default_factory=lambda: [0])
-    first_ns: list[int] = field(default_factory=list)
     last_ns: list[int] = field(default_factory=list)
 
     @classmethod
@@ -63,12 +63,8 @@ class Store:
                 a.tofile(fh)
             c.rows += n
         self.bounds.append(self.bounds[-1] + n)
-        if n:
-            self.first_ns.append(int(t_ns[0]))
-            self.last_ns.append(int(t_ns[-1]))
-        else:
-            self.first_ns.append(0)
-            self.last_ns.append(-1)
+        before = self.last_ns[-1] if self.last_ns else np.iinfo(np.int64).min
+        self.last_ns.append(int(t_ns[-1]) if n else before)
 
     def put(self, name: str, arr: NDArray[Any], first: bool = False) -> None:
         """Append rows to a derived column written a block at a time, in order (``first``:
@@ -98,17 +94,15 @@ class Store:
         self, t_ns: NDArray[np.int64] | list[int], side: Literal["left", "right"] = "left"
     ) -> NDArray[np.intp]:
         """``np.searchsorted`` of the whole ``t_ns`` column, a block at a time."""
-        t = np.asarray(t_ns, np.int64)
-        out = np.empty(len(t), np.intp)
-        last = np.asarray(self.last_ns)
-        for i, x in enumerate(t):
-            k = int(np.searchsorted(last, x, side=side))  # the first block reaching x
-            if k >= len(last):
-                out[i] = self.n
-                continue
-            a = self.bounds[k]
-            col = self.read("t_ns", a, self.bounds[k + 1])
-            out[i] = a + int(np.searchsorted(col, x, side=side))
+        t = np.asarray(t_ns, np.int64).ravel()
+        out = np.full(len(t), self.n, np.intp)
+        last = np.asarray(self.last_ns, np.int64)
+        k = np.searchsorted(last, t, side=side)  # the first block reaching each x
+        for kb in np.unique(k[k < len(last)]):  # each block read once
+            sel = k == kb
+            a = self.bounds[kb]
+            col = self.read("t_ns", a, self.bounds[kb + 1])
+            out[sel] = a + np.searchsorted(col, t[sel], side=side)
         return out
 
     def blocks(self) -> list[tuple[int, int]]:

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from ftlog.engine.run import EngineSettings, analyze_blocks, table_batches
+from ftlog.engine.run import Blocks, EngineSettings, analyze_blocks
 from ftlog.export.report import write_report
 from ftlog.export.rrd import write_rrd
 from ftlog.export.tables import (
@@ -102,40 +103,44 @@ def analyze_to(
     A recording whose whole-session analysis would not fit ``engine.memory_limit`` is
     analyzed in blocks (:mod:`ftlog.engine`), its frame table written a block at a time."""
     engine = engine or EngineSettings(memory_limit=default_memory_limit())
-    if in_blocks(path, engine):
-        a, blocks = analyze_blocks(Path(path), opts, engine, progress)  # type: ignore[arg-type]
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-            write_parquet_batches(table_batches(a, blocks), out / "frames.parquet")
-            _write_rest(a, out, rrd, figures)
-        finally:
-            blocks.store.close()
-        return a
-    if threads() < 2:
+    blocked = in_blocks(path, engine)
+    if not blocked and threads() < 2:
         a = analyze(path, opts, progress)
         write_outputs(a, out, rrd, figures)
         return a
     out.mkdir(parents=True, exist_ok=True)
     table = out / "frames.parquet"
+    blocks: Blocks | None = None
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftlog-parquet") as pool:
         futs: list[Future[None]] = []
 
         def ready(cols: dict[str, Any]) -> None:
             futs.append(pool.submit(write_columns_parquet, cols, table))
 
+        def batches_ready(batches: Iterator[dict[str, Any]]) -> None:
+            futs.append(pool.submit(write_parquet_batches, batches, table))
+
         try:
-            a = analyze(path, opts, progress, ready)
-            if _table_first(a):
-                for f in futs:
-                    f.result()
+            if blocked:  # one row group a block, read back from the blocks on disk
+                a, blocks = analyze_blocks(Path(path), opts, engine, progress, batches_ready)  # type: ignore[arg-type]
+            else:
+                a = analyze(path, opts, progress, ready)
+                if _table_first(a):
+                    for f in futs:
+                        f.result()
             _write_rest(a, out, rrd, figures)
+            for f in futs:
+                f.result()
         except BaseException:
             for f in futs:  # no frame table of an analysis that failed
                 f.exception()
                 table.unlink(missing_ok=True)
             raise
-        for f in futs:
-            f.result()
+        finally:
+            for f in futs:
+                f.exception()  # the blocks are read until the table is written
+            if blocks is not None:
+                blocks.store.close()
     return a
 
 
