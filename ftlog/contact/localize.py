@@ -278,7 +278,7 @@ def fit_points_full(
     each candidate uses (:func:`block_jackknife`'s)."""
     nb, k = rot.shape[0], len(force)
     fn = np.linalg.norm(force, axis=1)
-    a = np.einsum("kij,bkjl->bkil", -skew(force), rot)  # (B, K, 3, 3)
+    a = -skew(force)[None] @ rot  # (B, K, 3, 3); matmul: einsum here is 5× slower
     b = moment[None] - np.cross(trans, force[None])  # (B, K, 3)
     if mask is not None:  # (B, K): frames each candidate leaves out weigh nothing
         a = a * mask[:, :, None, None]
@@ -288,7 +288,7 @@ def fit_points_full(
 
     def normal(aa: F64, bb: F64) -> tuple[F64, F64]:
         a2 = aa.reshape(nb, 3 * k, 3)
-        return a2.transpose(0, 2, 1) @ a2, np.einsum("bni,bn->bi", a2, bb.reshape(nb, 3 * k))
+        return a2.transpose(0, 2, 1) @ a2, (bb.reshape(nb, 1, 3 * k) @ a2)[:, 0]
 
     ata_n, atb = normal(a_n, b_n)
     try:
@@ -379,7 +379,7 @@ def _offset_cov(
         w_perp[..., None, None] * jac
         + gu[..., :, None] * np.einsum("bki,bkij->bkj", u, jac)[..., None, :]
     )
-    g: F64 = -reg_inv @ np.einsum("bkji,bkjl->bil", aw, jw)  # (B, 3, 6)
+    g: F64 = -reg_inv @ (aw.reshape(nb, 3 * k, 3).transpose(0, 2, 1) @ jw.reshape(nb, 3 * k, 6))
     var = np.array([offset[0] ** 2] * 3 + [offset[1] ** 2] * 3)
     out: F64 = np.einsum("bij,j,bkj->bik", g, var, g)
     return out

@@ -71,23 +71,29 @@ def offset_sigma(
     return float(np.sqrt(ms[:3].mean())), float(np.sqrt(ms[3:].mean()))
 
 
+#: the noise floor's differences come from at most this many pairs of neighbouring free
+#: frames, evenly spread over the session (its median's error: ~0.4 %)
+EXCESS_PAIRS = 100_000
+
+
 def model_excess(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float, float, float]:
     """How far the collision-free residual is above the sensor's own noise: (force RMS,
     force floor, moment RMS, moment floor), each the mean over the three axes of ``ext``
     (N, 6). The floor is the white part, from the first differences between neighbouring
-    free frames (``1.4826 · MAD / √2``): a model error is slow and cancels there, noise
-    does not. NaN without free frames."""
+    free frames (``1.4826 · MAD / √2``, over at most :data:`EXCESS_PAIRS` of them, evenly
+    spread): a model error is slow and cancels there, noise does not. NaN without free
+    frames."""
     idx = np.flatnonzero(free)
     if idx.size < 10:
         return (float("nan"),) * 4
-    e = ext[idx]
-    pair = np.flatnonzero(np.diff(idx) == 1)
-    d = e[pair + 1] - e[pair]
+    pair = idx[:-1][np.diff(idx) == 1]
+    pair = pair[:: max(1, -(-pair.size // EXCESS_PAIRS))]
+    d = ext[pair + 1] - ext[pair]
     floor = 1.4826 * np.median(np.abs(d - np.median(d, axis=0)), axis=0) / np.sqrt(2.0)
-    rms = np.sqrt(np.mean(e * e, axis=0))
+    rms = residual_stats(ext, free)
     return (
-        float(np.sqrt(np.mean(rms[:3] ** 2))),
+        rms.force_rms_n / np.sqrt(3.0),
         float(np.sqrt(np.mean(floor[:3] ** 2))),
-        float(np.sqrt(np.mean(rms[3:] ** 2))),
+        rms.moment_rms_nm / np.sqrt(3.0),
         float(np.sqrt(np.mean(floor[3:] ** 2))),
     )
