@@ -246,3 +246,19 @@ def test_a_steady_push_on_the_ur5_meshes(tmp_path: Path) -> None:
     bare = pl.read_csv(tmp_path / "bare" / "events.csv", infer_schema_length=0)
     assert (bare["localized"] == "false").all()
     del out
+
+
+def test_a_coarse_encoder_gives_few_false_events(tmp_path: Path) -> None:
+    """A 13-bit encoder (the joint crosses about one quantum a sample): every contact found,
+    at most one false event (six before the filter knew the quantum's sawtooth)."""
+    rc, events, errors, _, _ = _analyze(
+        tmp_path,
+        "bits13",
+        "moving-6dof",
+        seed=2,
+        duration_s=20.0,
+        noise=SensorNoise(encoder_bits=13),
+    )
+    assert rc in (0, 3)
+    assert errors is not None and errors["detected"].all()
+    assert len(events) - len(errors) <= 1

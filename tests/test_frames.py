@@ -84,3 +84,42 @@ def test_savgol_equals_scipy() -> None:
                 assert np.allclose(ours, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
                 ref_c = sc(window, order, deriv=deriv, delta=0.002)[::-1]
                 assert np.allclose(savgol_coeffs(window, order, deriv, 0.002), ref_c, rtol=1e-9)
+
+
+def _coarse_motion(bits: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """A joint sampled at 500 Hz by an encoder of ``bits``: slow sines with a start from rest
+    (positions, true accelerations, the quantum, the period)."""
+    dt = 0.002
+    t = np.arange(0.0, 20.0, dt)
+    ramp = 0.5 - 0.5 * np.cos(np.pi * np.clip((t - 2.0) / 1.5, 0.0, 1.0))
+    x = 0.3 * ramp * np.sin(2 * np.pi * 0.21 * t) + 0.2 * np.sin(2 * np.pi * 0.07 * t)
+    acc = np.gradient(np.gradient(x, dt), dt)  # of the unquantized positions
+    q = 2 * np.pi / 2**bits
+    return np.round(x / q) * q, acc, np.full(1, q), dt
+
+
+def test_ici_on_a_coarse_encoder_against_white_intervals() -> None:
+    """12- to 14-bit encoders at 500 Hz: the quantum's sawtooth error is slow where the joint
+    crosses few quanta a sample, and intervals sized for white noise take it for transients
+    (the shortest, noisiest window wins there); the quantum's hard bound keeps the error
+    near the session's best window's. A 20-bit one, whose joint crosses hundreds of quanta a
+    sample, is filtered exactly as before."""
+    from ftlog.io.accel import choose_filter, ici_derivatives, ladder, quantum
+
+    for bits, better in ((12, True), (13, True), (14, True), (20, False)):
+        xq, acc, _, dt = _coarse_motion(bits)
+        step = quantum(xq)
+        jf = choose_filter(xq, dt, step=step)
+        ws = ladder(jf, len(xq))
+        white, _ = ici_derivatives(xq, dt, jf.order, ws, jf.noise, False, jf.window)
+        assert (jf.coarse_quantum == step) == better
+        aware, _ = ici_derivatives(
+            xq, dt, jf.order, ws, jf.noise, False, jf.window, jf.coarse_quantum
+        )
+        inner = slice(len(xq) // 20, -len(xq) // 20)
+        err_w = float(np.sqrt(np.mean((white - acc)[inner] ** 2)))
+        err_a = float(np.sqrt(np.mean((aware - acc)[inner] ** 2)))
+        if better:
+            assert err_a < 0.8 * err_w, (bits, err_a, err_w)  # measured 0.33-0.71×
+        else:
+            np.testing.assert_array_equal(aware, white)

@@ -57,6 +57,9 @@ class JointFilter:
     accel_noise: float
     accel_error: float
     adaptive: bool = False  # the window is the longest of an ICI ladder (see ``ladder``)
+    #: a coarse encoder's quantum, rad or m (0 when the position's noise is not a coarse
+    #: quantum's: see :func:`coarse_quantum`)
+    coarse_quantum: float = 0.0
 
     @property
     def window_s(self) -> float:
@@ -208,10 +211,13 @@ def choose_filter(
         w = min_window(3)
         return JointFilter(3, w, dt, math.sqrt(sigma2), float("nan"), float("nan"))
     err, p, w, an = best
-    return JointFilter(p, w, dt, math.sqrt(sigma2), an, math.sqrt(err), adaptive=True)
+    coarse = coarse_quantum(x, dt, step, math.sqrt(sigma2))
+    return JointFilter(p, w, dt, math.sqrt(sigma2), an, math.sqrt(err), True, coarse)
 
 
 ICI_GAMMA = 3.0
+#: an encoder is coarse when the joint's median speed crosses fewer quanta a sample than this
+COARSE_QUANTA = 10.0
 LADDER_STEPS = 5
 
 
@@ -225,8 +231,26 @@ def ladder(jf: JointFilter, n: int) -> list[int]:
     return sorted(w for w in out if lo <= w <= max(top, lo))
 
 
+def coarse_quantum(x: F64, dt: float, step: float, sigma: float) -> float:
+    """``step`` when it is a coarse encoder's quantum, else 0: the quantum makes the
+    position's noise (``step/√12`` over 0.3 of the white ``sigma``) and the joint ``x`` (n,)
+    crosses fewer than :data:`COARSE_QUANTA` of it a sample at its median speed. Its error
+    is then a sawtooth, not white noise (see :func:`ici_derivatives`)."""
+    if step <= 0 or step / math.sqrt(12.0) <= 0.3 * sigma or len(x) < 2:
+        return 0.0
+    speed = float(np.median(np.abs(np.diff(x)))) / dt
+    return step if speed * dt / step < COARSE_QUANTA else 0.0
+
+
 def ici_derivatives(
-    x: F64, dt: float, order: int, windows: list[int], sigma: float, velocity: bool, base: int
+    x: F64,
+    dt: float,
+    order: int,
+    windows: list[int],
+    sigma: float,
+    velocity: bool,
+    base: int,
+    coarse: float = 0.0,
 ) -> tuple[F64, F64 | None]:
     """Acceleration (and velocity) of ``x`` (n,) with a window chosen per sample by the
     intersection of confidence intervals (Katkovnik's ICI rule): from the shortest window
@@ -236,20 +260,38 @@ def ici_derivatives(
     window is kept there. Within half the longest window of either end, where the longer
     windows are not centred, the session's best window ``base`` (one of ``windows``) gives
     the estimate on its own.
+
+    A coarse encoder's quantum ``q`` (``coarse``, from :func:`coarse_quantum`) leaves an
+    error that is not white: a sawtooth ``|e| ≤ q/2`` whose wraps are steps, slow wherever
+    the joint moves slowly or near a whole number of quanta a sample. The windows disagree
+    by it, which the rule would take for a transient and answer with the shortest, noisiest
+    window. Each window's interval is then its hard bound, ``q/2 · ‖c‖₁``, plus ``Γσ‖c‖₂``
+    for the noise beyond the quantum's; and since a transient is harder to tell from that,
+    the longest window is the session's best (``base``), not the ladder's top.
     """
+    quantum = coarse
+    quantized = quantum > 0
+    if quantized and base in windows:  # no window longer than the session's best: see above
+        windows = [w for w in windows if w <= base]
     accs = savgol_many(x, windows, order, 2, dt)  # one FFT per block for every window
     vels = savgol_many(x, windows, order, 1, dt) if velocity else None
+    k_base = windows.index(base) if base in windows else 0
+    extra = math.sqrt(max(sigma**2 - quantum**2 / 12.0, 0.0)) if quantized else sigma
+
+    def half_width(k: int) -> float:
+        c = savgol_coeffs(windows[k], order, 2, dt)
+        bound = 0.5 * quantum * float(np.abs(c).sum()) if quantized else 0.0
+        return ICI_GAMMA * extra * float(np.linalg.norm(c)) + bound
+
     a_best = accs[0].copy()
     v_best = vels[0].copy() if vels is not None else None
-    s = sigma * float(np.linalg.norm(savgol_coeffs(windows[0], order, 2, dt)))
-    lo, hi = a_best - ICI_GAMMA * s, a_best + ICI_GAMMA * s
+    lo, hi = a_best - half_width(0), a_best + half_width(0)
     alive = np.ones(len(x), bool)
-    k_base = windows.index(base) if base in windows else 0
     for k in range(1, len(windows)):
         a = accs[k]
-        s = sigma * float(np.linalg.norm(savgol_coeffs(windows[k], order, 2, dt)))
-        np.maximum(lo, a - ICI_GAMMA * s, out=lo)
-        np.minimum(hi, a + ICI_GAMMA * s, out=hi)
+        hw = half_width(k)
+        np.maximum(lo, a - hw, out=lo)
+        np.minimum(hi, a + hw, out=hi)
         alive &= lo <= hi
         np.copyto(a_best, a, where=alive)
         if v_best is not None and vels is not None:

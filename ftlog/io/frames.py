@@ -354,7 +354,14 @@ def _filter_segment(
         if jf.adaptive:
             ws = [k for k in ladder(jf, n_u) if k >= min_window(order)] or [w]
             a, v = ici_derivatives(
-                x, p_s, order, ws, jf.noise, vel is not None, w if w in ws else ws[0]
+                x,
+                p_s,
+                order,
+                ws,
+                jf.noise,
+                vel is not None,
+                w if w in ws else ws[0],
+                jf.coarse_quantum,
             )
         else:
             a = savgol_filter(x, w, order, deriv=2, delta=p_s)
