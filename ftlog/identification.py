@@ -19,7 +19,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.detect.compensate import BiasEstimate
-from ftlog.detect.events import DetectionSettings, detect, margin_frames, near_events
+from ftlog.detect.events import (
+    DetectionSettings,
+    detect,
+    margin_frames,
+    median_period_s,
+    near_events,
+)
 from ftlog.detect.residual import residual_stats
 from ftlog.dynamics.consistency import is_consistent, nearest_consistent
 from ftlog.dynamics.model import RobotModel
@@ -179,7 +185,9 @@ def identify_frames(
             ok = fr.valid & np.isfinite(ext).all(1)
             events, _, _ = detect(fr.t_ns, ext[:, :3], ok, st.detection)
             events_n[k] = len(events)
-            free = ok & ~near_events(events, len(ok), margin_frames(fr.t_ns, st.free_margin_s))
+            free = ok & ~near_events(
+                events, len(ok), margin_frames(median_period_s(fr.t_ns), st.free_margin_s)
+            )
             new_masks.append(free[sel])
             frees.append((free, ext))
         say(

@@ -36,6 +36,7 @@ from ftlog.detect.events import (
     Thresholds,
     detect,
     margin_frames,
+    median_period_s,
     near_events,
     robust_sigma,
     thin,
@@ -416,33 +417,19 @@ def _compensate(
     every frame, and a second that tares on collision-free frames only when a contact
     touches what the tare used."""
     t, v, n = frames.t_ns, frames.valid, len(frames.t_ns)
-    wins: list[tuple[int, int]] = []
     ext = frames.wrench - pred  # the residual; the bias is then taken off in place
-    if opts.bias_window_s is not None:
-        a_s, b_s = opts.bias_window_s
-        t_rel = (t - t[0]) * 1e-9
-        idx = np.flatnonzero((t_rel >= a_s) & (t_rel < b_s) & v)
-        if idx.size < 10:
-            raise AnalysisError(
-                f"--bias-window {a_s:g}:{b_s:g} holds {idx.size} valid frames; need at least 10"
-            )
-        bias = estimate_bias(t, ext, [(int(idx[0]), int(idx[-1]) + 1)], "given")
-    else:
-        wins = split_windows(rest_windows(t, frames.dq, frames.ddq, v), t)
-        short = (t[-1] - t[0]) * 1e-9 < 1.5 * KNOT_S
-        if ident is not None and not wins and short:
-            from ftlog.identification import identified_bias
-
-            bias = identified_bias(ident, t)
-        else:
-            bias = estimate_bias(t, ext, wins, opts.bias_mode, v)
+    wins = (
+        []
+        if opts.bias_window_s is not None
+        else split_windows(rest_windows(t, frames.dq, frames.ddq, v), t)
+    )
+    bias = first_tare(t, ext, v, wins, opts, ident)
     bias.subtract_from(ext, t, out=ext)
     ok = v & np.isfinite(ext).all(1)
     events, thr, mag = detect(t, ext[:, :3], ok, opts.detection)
-    margin = margin_frames(t, opts.free_margin_s)
-    free = ~near_events(events, n, margin) if events else np.ones(n, bool)
-    touched = any(not free[a:b].all() for a, b in wins) or (bias.mode == "tracked" and events)
-    if touched and bias.mode not in ("identified", "given"):
+    margin = margin_frames(median_period_s(t), opts.free_margin_s)
+    free = ~near_events(events, n, margin)
+    if retare(bias, events, wins, free):
         # second pass: tare only where the robot is *free* of the detected contacts
         bias.subtract_from(ext, t, out=ext, sign=-1.0)  # back to the residual
         first = bias
@@ -451,7 +438,52 @@ def _compensate(
         ok = v & np.isfinite(ext).all(1)
         if not _same_tare(first, bias, thr.noise_n):
             events, thr, mag = detect(t, ext[:, :3], ok, opts.detection)
-    return _Compensated(ext, bias, events, thr, mag, ok, ok & ~near_events(events, n, margin))
+            free = ~near_events(events, n, margin)
+    return _Compensated(ext, bias, events, thr, mag, ok, ok & free)
+
+
+def first_tare(
+    t: Any,
+    resid: Any,
+    valid: NDArray[np.bool_],
+    wins: list[tuple[int, int]],
+    opts: AnalyzeOptions,
+    ident: Identification | None,
+) -> BiasEstimate:
+    """The first pass's tare of ``resid`` (N, 6) at stamps ``t`` (N,): each an array, or
+    the block engine's column read on demand. Over ``--bias-window`` when given; the
+    identified bias and drift for a short session without rest windows; else from the rest
+    windows ``wins``."""
+    if opts.bias_window_s is not None:
+        a_s, b_s = opts.bias_window_s
+        t0 = int(t[0])
+        # the rows within a microsecond of the window, then the test on seconds, as given
+        edges = [t0 + int(a_s * 1e9) - 1000, t0 + int(b_s * 1e9) + 1000]
+        lo, hi = (int(x) for x in np.atleast_1d(t.searchsorted(edges)))
+        t_rel = (np.asarray(t[lo:hi]) - t0) * 1e-9
+        idx = np.flatnonzero((t_rel >= a_s) & (t_rel < b_s) & valid[lo:hi]) + lo
+        if idx.size < 10:
+            raise AnalysisError(
+                f"--bias-window {a_s:g}:{b_s:g} holds {idx.size} valid frames; need at least 10"
+            )
+        return estimate_bias(t, resid, [(int(idx[0]), int(idx[-1]) + 1)], "given")
+    short = (int(t[-1]) - int(t[0])) * 1e-9 < 1.5 * KNOT_S
+    if ident is not None and not wins and short:
+        from ftlog.identification import identified_bias
+
+        return identified_bias(ident, t)
+    return estimate_bias(t, resid, wins, opts.bias_mode, valid)
+
+
+def retare(
+    bias: BiasEstimate, events: list[Event], wins: list[tuple[int, int]], free: NDArray[np.bool_]
+) -> bool:
+    """Whether the tare is made again on collision-free frames only: a contact touches a
+    rest window it used, or it tracks the bias through the motion; never a tare given or
+    identified."""
+    if bias.mode in ("identified", "given"):
+        return False
+    return any(not free[a:b].all() for a, b in wins) or (bias.mode == "tracked" and bool(events))
 
 
 def analyze(

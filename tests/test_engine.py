@@ -32,6 +32,7 @@ CASES = [
     ("moving_6dof.mcap", {}),
     ("moving_6dof_err.mcap", {}),  # identified by default, on the head (here: all of it)
     ("moving_6dof_err.mcap", {"identify": False}),
+    ("moving_6dof.mcap", {"bias_window_s": (0.2, 1.4)}),  # --bias-window
     ("free_6dof.mcap", {}),
     ("calib_6dof_err.mcap", {}),
     ("wrist_probe.mcap", {}),  # the tool's mass estimated

@@ -201,9 +201,9 @@ def median_period_s(t_ns: NDArray[np.int64], max_steps: int | None = None) -> fl
     return float(np.median(np.diff(t_ns[::k]))) / k * 1e-9
 
 
-def margin_frames(t_ns: NDArray[np.int64], margin_s: float) -> int:
-    """``margin_s`` in frames of the median period of ``t_ns`` (N,)."""
-    return round(margin_s / max(median_period_s(t_ns), 1e-6))
+def margin_frames(period_s: float, margin_s: float) -> int:
+    """``margin_s`` in frames of ``period_s`` (a median frame period, s)."""
+    return round(margin_s / max(period_s, 1e-6))
 
 
 def near_events(events: list[Event], n: int, margin: int) -> NDArray[np.bool_]:

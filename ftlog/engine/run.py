@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,6 +39,7 @@ from ftlog.detect.events import (
     Thresholds,
     events_of_runs,
     levels,
+    margin_frames,
     median_period_s,
     moving_average,
     near_events,
@@ -67,10 +68,15 @@ from ftlog.pipeline import (
     _unit_checks,
     analyze_recording,
     event_result,
+    first_tare,
     localize_checked,
+    retare,
     score_events,
 )
 from ftlog.robot import apply_layout, wrench_chooser
+
+if TYPE_CHECKING:
+    from ftlog.identification import Identification
 
 F64 = NDArray[np.float64]
 
@@ -233,28 +239,28 @@ def _detect(
 
 
 def _compensate(
-    blocks: Blocks, period_s: float, opts: AnalyzeOptions
+    blocks: Blocks, period_s: float, opts: AnalyzeOptions, ident: Identification | None
 ) -> tuple[BiasEstimate, list[Event], Thresholds, NDArray[np.bool_]]:
     """The whole-session :func:`ftlog.pipeline._compensate` over the blocks: the tare, the
     events, the thresholds and ``free``."""
     t, v = blocks.t(), blocks.valid
     n = blocks.store.n
-    rs, re = _runs(blocks, lambda a, b: blocks.store.read("rest", a, b))
-    wins = split_windows(windows_of_runs(t, rs, re), t)  # type: ignore[arg-type]
+    wins: list[tuple[int, int]] = []
+    if opts.bias_window_s is None:
+        rs, re = _runs(blocks, lambda a, b: blocks.store.read("rest", a, b))
+        wins = split_windows(windows_of_runs(t, rs, re), t)  # type: ignore[arg-type]
     resid: Any = Column(blocks.store, blocks.residual)  # measured − predicted, read on demand
-    bias = estimate_bias(t, resid, wins, opts.bias_mode, v)  # type: ignore[arg-type]
+    bias = first_tare(t, resid, v, wins, opts, ident)
     ok = blocks.ok
     events, thr = _detect(blocks, bias, ok, period_s, opts)
-    margin = round(opts.free_margin_s / max(period_s, 1e-6))
-    free = ~near_events(events, n, margin) if events else np.ones(n, bool)
-    touched = any(not free[a:b].all() for a, b in wins) or (bias.mode == "tracked" and events)
-    if touched:
+    margin = margin_frames(period_s, opts.free_margin_s)
+    free = ~near_events(events, n, margin)
+    if retare(bias, events, wins, free):
         first = bias
         bias = estimate_bias(t, resid, wins, opts.bias_mode, v, free)  # type: ignore[arg-type]
         if not _same_tare(first, bias, thr.noise_n):
             events, thr = _detect(blocks, bias, ok, period_s, opts)
-    free = near_events(events, n, margin)
-    np.logical_not(free, out=free)
+            free = ~near_events(events, n, margin)
     free &= ok
     return bias, events, thr, free
 
@@ -555,7 +561,7 @@ def analyze_blocks(
         del valid_parts, ok_parts
 
         t3 = time.perf_counter()
-        bias, events, thr, free = _compensate(blocks, period_s, opts)
+        bias, events, thr, free = _compensate(blocks, period_s, opts, head.identification)
         ok = blocks.ok
         blocks.events, blocks.bias = events, bias
         if table_ready is not None:  # final from here: written while the events are localized
