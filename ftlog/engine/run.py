@@ -50,13 +50,14 @@ from ftlog.detect.events import (
 from ftlog.detect.residual import ResidualStats
 from ftlog.dynamics.resources import package_paths
 from ftlog.dynamics.rnea import sensor_wrench
+from ftlog.dynamics.urdf import Urdf
 from ftlog.engine.source import Buffer, End, Item, items
 from ftlog.engine.store import Store
 from ftlog.errors import AnalysisError, ReaderError
 from ftlog.io.frames import FramePlan, Frames, build_frames
 from ftlog.io.recording import JointStream, Recording, TopicInfo, WrenchStream
 from ftlog.io.session import RawSession, RawTopic, _to_recording, _wrench, kind_of
-from ftlog.io.tf import MAX_TF_MESSAGES
+from ftlog.io.tf import MAX_TF_MESSAGES, TfEdge
 from ftlog.metrics.score import load_truth
 from ftlog.options import AnalyzeOptions
 from ftlog.pipeline import (
@@ -381,8 +382,8 @@ def _unjointed(
     rs: RawSession,
     wt: str,
     like: Frames,
-    tf: list[Any],
-    urdf: Any,
+    tf: list[TfEdge],
+    urdf: Urdf,
     sensor: str,
     lo: int,
     hi: int,
@@ -714,6 +715,7 @@ def _view(
     nj = len(joint_names)
     cat: dict[str, NDArray[Any]] = {  # filled a block at a time: no list of parts beside the result
         "t_ns": np.empty(len(rows), np.int64),
+        "mag": np.empty(len(rows)),
         **{k: np.empty((len(rows), 6)) for k in ("wrench", "pred", "e")},
         **{k: np.empty((len(rows), nj)) for k in ("q", "dq", "ddq")},
     }
@@ -722,10 +724,9 @@ def _view(
         if i == j:
             continue
         sel = rows[i:j] - a
-        for name in ("t_ns", "wrench", "q", "dq", "ddq", "pred"):
+        for name in ("t_ns", "wrench", "q", "dq", "ddq", "pred", "mag"):
             cat[name][i:j] = blocks.store.read(name, a, b)[sel]
         cat["e"][i:j] = blocks.external(bias, a, b)[sel]
-    mag = Column(blocks.store, lambda a, b: blocks.store.read("mag", a, b))[rows]
     # the view's rows inside each event, from the events' row ranges
     span = np.searchsorted(rows, ev[:, :2]) if len(ev) else np.zeros((0, 2), np.intp)
     cover = np.zeros(len(rows) + 1, np.int32)
@@ -752,7 +753,7 @@ def _view(
         e = r.event
         s, en, pk = np.searchsorted(rows, [e.start, e.end, e.peak])
         local.append(replace(r, event=Event(int(s), int(en), int(pk))))
-    return frames, cat["pred"], cat["e"], mag, in_contact, local
+    return frames, cat["pred"], cat["e"], cat["mag"], in_contact, local
 
 
 __all__ = ["Blocks", "EngineSettings", "analyze_blocks", "block_frames", "thin"]
