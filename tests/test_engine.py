@@ -266,12 +266,16 @@ def test_cli_in_blocks(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert "analyzed whole" in (tmp_path / "w" / "report.md").read_text()
 
 
-def test_failure_in_blocks_leaves_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("block_s", [3.0, None], ids=["blocks", "whole"])
+def test_failure_leaves_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, block_s: float | None
+) -> None:
     """An analysis that fails while its frame table is being written (localization, here)
-    leaves no frame table and no blocks on disk."""
+    leaves no frame table and no blocks on disk, in blocks and whole."""
     import tempfile
 
     import ftlog.engine.run as engine_run
+    import ftlog.pipeline as pipeline
     from ftlog.errors import AnalysisError
     from ftlog.export.session import analyze_to
 
@@ -282,10 +286,10 @@ def test_failure_in_blocks_leaves_nothing(tmp_path: Path, monkeypatch: pytest.Mo
     def fail(*_a: Any, **_k: Any) -> Any:
         raise AnalysisError("localization failed")
 
-    monkeypatch.setattr(engine_run, "localize_checked", fail)
+    monkeypatch.setattr(engine_run if block_s else pipeline, "localize_checked", fail)
     out = tmp_path / "out"
     with pytest.raises(AnalysisError, match="localization failed"):
-        analyze_to(FIXTURES / "moving_6dof.mcap", out, engine=EngineSettings(block_s=3.0))
+        analyze_to(FIXTURES / "moving_6dof.mcap", out, engine=EngineSettings(block_s=block_s))
     assert list(out.iterdir()) == []  # nor a temporary file of it
     assert list(scratch.iterdir()) == []
 

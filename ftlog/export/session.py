@@ -120,6 +120,7 @@ def analyze_to(
         def batches_ready(batches: Iterator[dict[str, Any]]) -> None:
             futs.append(pool.submit(write_parquet_batches, batches, table))
 
+        failed = True
         try:
             if blocked:  # one row group a block, read back from the blocks on disk
                 a, blocks = analyze_blocks(Path(path), opts, engine, progress, batches_ready)  # type: ignore[arg-type]
@@ -131,16 +132,14 @@ def analyze_to(
             _write_rest(a, out, rrd, figures)
             for f in futs:
                 f.result()
-        except BaseException:
-            for f in futs:  # no frame table of an analysis that failed
-                f.exception()
-                table.unlink(missing_ok=True)
-            raise
+            failed = False
         finally:
-            for f in futs:
-                f.exception()  # the blocks are read until the table is written
+            for f in futs:  # the table is done with (the blocks are read until then)
+                f.exception()
             if blocks is not None:
                 blocks.store.close()
+            if failed:  # no frame table of an analysis that failed
+                table.unlink(missing_ok=True)
     return a
 
 
