@@ -325,6 +325,10 @@ def test_bags_alike_in_blocks(tmp_path: Path, kind: str) -> None:
     [
         (["--layout", "unstamped-wrench"], {"sensor_frame": "ft_sensor"}),
         (["--layout", "two-wrench-topics"], {"wrench_topic": "/ft_sensor/wrench"}),
+        (
+            ["--wrench-hz", "50", "--joint-hz", "20", "--no-velocities"],
+            {"bias_window_s": (0.2, 1.4)},
+        ),
     ]
     + [
         (x, {})
@@ -337,6 +341,7 @@ def test_bags_alike_in_blocks(tmp_path: Path, kind: str) -> None:
             ["--wrench-hz", "5000", "--joint-hz", "1000", "--joint-noise", "2e-5"],
             ["--motion", "continuous", "--drift-scale", "30"],  # no rest after the start
             ["--no-turn", "1"],
+            ["--encoder-bits", "13"],  # a coarse encoder: the head's filters say so
         ]
     ],
     ids=lambda x: "_".join(x).strip("-") if isinstance(x, list) else "",
