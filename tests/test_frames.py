@@ -123,3 +123,30 @@ def test_ici_on_a_coarse_encoder_against_white_intervals() -> None:
             assert err_a < 0.8 * err_w, (bits, err_a, err_w)  # measured 0.33-0.71×
         else:
             np.testing.assert_array_equal(aware, white)
+
+
+def test_a_still_joint_has_no_acceleration_up_to_the_segment_ends() -> None:
+    """A joint at rest for 2 s at both ends of a session, white position noise 2e-5 rad, ten
+    noise draws: no acceleration anywhere in either rest. Before, the first and last
+    half-window, where the filter's edge rows amplify the noise several times the centred
+    taps', were tested against the centred taps' bound and carried inertial noise; and one
+    sample beyond 3σ broke a still run, so a window of noise was kept (draws 7 and 11)."""
+    from ftlog.io.accel import choose_filter
+    from ftlog.io.frames import _filter_segment, noise_gain
+    from ftlog.io.savgol import edge_rows, savgol_coeffs
+
+    dt = 0.002
+    t = np.arange(0.0, 12.0, dt)
+    u = np.clip((t - 2.0) / 8.0, 0.0, 1.0)
+    rest, moving = (t < 1.7) | (t > 10.3), (t > 2.5) & (t < 9.5)
+    for draw in range(5, 15):
+        rng = np.random.default_rng(draw)
+        x = 0.4 * np.sin(np.pi * u) ** 3 + rng.normal(0.0, 2e-5, len(t))
+        jf = choose_filter(x, dt)
+        acc, _, still = _filter_segment(x[:, None], dt, [jf], False)
+        assert np.all(acc[rest, 0] == 0.0) and still[rest].all(), draw
+        assert np.all(acc[moving, 0] != 0.0) and not still[moving].any(), draw
+    g = noise_gain(101, 11, 3, 2, dt)
+    assert g[50] == pytest.approx(np.linalg.norm(savgol_coeffs(11, 3, 2, dt)))
+    np.testing.assert_allclose(g[:5], np.linalg.norm(edge_rows(11, 3, 2, dt, False), axis=1))
+    assert g[0] > 5 * g[50] and g[-1] == g[0]

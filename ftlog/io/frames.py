@@ -36,7 +36,7 @@ from ftlog.io.accel import (
     quantum,
 )
 from ftlog.io.recording import JointStream, WrenchStream
-from ftlog.io.savgol import savgol_coeffs, savgol_filter
+from ftlog.io.savgol import edge_rows, savgol_coeffs, savgol_filter
 from ftlog.parallel import block_size, run_blocks
 
 WRENCH_COLS = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
@@ -315,16 +315,36 @@ def _per_column(fn: Callable[[int], None], qu: NDArray[np.float64]) -> None:
             fn(c)
 
 
-def _run_lengths_at_least(mask: NDArray[np.bool_], n_min: int) -> NDArray[np.bool_]:
-    """``mask`` (n,) kept only in runs of at least ``n_min`` True samples."""
-    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    keep = ends - starts >= n_min
-    marks = np.zeros(len(mask) + 1, np.int8)  # runs are disjoint: no index is marked twice
-    marks[starts[keep]] = 1
-    marks[ends[keep]] = -1
-    res: NDArray[np.bool_] = np.cumsum(marks[:-1], dtype=np.int8) > 0
+#: a joint is still where its acceleration's RMS over a window is within this many of its
+#: noise's standard deviations (a χ² over the window's few degrees of freedom: a still
+#: joint passes but for about one window in 10⁵)
+STILL_RMS = 2.5
+
+
+def _within_noise(a: NDArray[np.float64], sd: NDArray[np.float64], w: int) -> NDArray[np.bool_]:
+    """Where ``a`` (n,) is noise of standard deviation ``sd`` (n,): its RMS in units of
+    ``sd`` over the centred ``w`` samples (fewer at the ends) is at most :data:`STILL_RMS`.
+    A test over the window, not of each sample: one sample beyond 3σ broke a run of still
+    samples before, and no single sample hides a motion from it."""
+    z2 = np.square(a / sd)
+    c = np.concatenate(([0.0], np.cumsum(z2)))
+    n, h = len(a), w // 2
+    i = np.arange(n)
+    lo, hi = np.maximum(i - h, 0), np.minimum(i + h + 1, n)
+    res: NDArray[np.bool_] = (c[hi] - c[lo]) <= STILL_RMS**2 * (hi - lo)
     return res
+
+
+def noise_gain(n: int, window: int, order: int, deriv: int, delta: float) -> NDArray[np.float64]:
+    """How :func:`savgol_filter`'s ``deriv``-th derivative of ``n`` samples amplifies white
+    noise at each output (n,): the centred taps' norm inside, each edge row's own (larger,
+    the fit is extrapolated there) within ``window // 2`` of either end."""
+    g = np.full(n, float(np.linalg.norm(savgol_coeffs(window, order, deriv, delta))))
+    h = window // 2
+    if h:
+        g[:h] = np.linalg.norm(edge_rows(window, order, deriv, delta, False), axis=1)
+        g[n - h :] = np.linalg.norm(edge_rows(window, order, deriv, delta, True), axis=1)
+    return g
 
 
 def _filter_segment(
@@ -369,12 +389,11 @@ def _filter_segment(
         # a joint whose acceleration is nothing but noise for a whole window: no inertial
         # term from it there (a quantum of 1e-9 is the floor when no noise was measured)
         sig = max(jf.noise, 1e-9)
-        g2 = float(np.linalg.norm(savgol_coeffs(w, order, 2, p_s)))
-        quiet = _run_lengths_at_least(np.abs(a) <= 3 * g2 * sig, w)
+        quiet = _within_noise(a, sig * noise_gain(n_u, w, order, 2, p_s), w)
         a[quiet] = 0.0
         acc[:, c] = a
         if vel is not None and v is not None:
-            g1 = float(np.linalg.norm(savgol_coeffs(w, order, 1, p_s)))
+            g1 = noise_gain(n_u, w, order, 1, p_s)
             v[quiet & (np.abs(v) <= 3 * g1 * sig)] = 0.0
             vel[:, c] = v
         quiet_all[:, c] = quiet
