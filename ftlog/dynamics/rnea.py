@@ -16,11 +16,15 @@ carried robot exerts on the sensor: minus the wrench the sensor must apply to it
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.dynamics import vec3 as v3
 from ftlog.dynamics.model import RobotModel, Step
+from ftlog.dynamics.tape import Tape
 from ftlog.dynamics.vec3 import V3
 from ftlog.parallel import block_size, run_blocks
 
@@ -132,6 +136,9 @@ def _to_parent(j: _Joint, f: V3, n: V3, q: F64, cs: tuple[F64, F64] | None) -> t
     return f, n
 
 
+Trig = Callable[[_Joint], "tuple[Any, Any] | None"]
+
+
 def _trig(j: _Joint, q: F64) -> tuple[F64, F64] | None:
     if j.prismatic:
         return None
@@ -139,45 +146,83 @@ def _trig(j: _Joint, q: F64) -> tuple[F64, F64] | None:
     return np.cos(qi), np.sin(qi)
 
 
-def _sensor_motion(cm: _Compiled, q: F64, dq: F64, ddq: F64) -> _Motion:
+def _sensor_motion(cm: _Compiled, q: Any, dq: Any, ddq: Any, trig: Trig) -> _Motion:
     """Motion of the sensor frame; q, dq, ddq are (n_joints, N)."""
     m = cm.root
     for j in cm.up:
-        m = _step_forward(m, j, q[j.q_index], dq[j.q_index], ddq[j.q_index], _trig(j, q))
+        m = _step_forward(m, j, q[j.q_index], dq[j.q_index], ddq[j.q_index], trig(j))
     return _const_transform(m, *cm.up_end)
 
 
 def _motions(
-    cm: _Compiled, q: F64, dq: F64, ddq: F64
+    cm: _Compiled, q: Any, dq: Any, ddq: Any, trig: Trig | None = None
 ) -> tuple[list[_Motion], list[tuple[F64, F64] | None]]:
-    """Outward pass: every body's motion (body frame) and every step's (cos q, sin q)."""
-    ms = [_sensor_motion(cm, q, dq, ddq)]
-    trig = [_trig(j, q) for j in cm.steps]
-    for j, cs in zip(cm.steps, trig, strict=True):
+    """Outward pass: every body's motion (body frame) and every step's (cos q, sin q);
+    ``trig`` gives a joint's (cos q, sin q) (default: from ``q``)."""
+    tr: Trig = trig or (lambda j: _trig(j, q))
+    ms = [_sensor_motion(cm, q, dq, ddq, tr)]
+    cs_steps = [tr(j) for j in cm.steps]
+    for j, cs in zip(cm.steps, cs_steps, strict=True):
         i = j.q_index
         ms.append(_step_forward(ms[j.parent], j, q[i], dq[i], ddq[i], cs))
-    return ms, trig
+    return ms, cs_steps
 
 
-def _block_wrench(cm: _Compiled, q: F64, dq: F64, ddq: F64) -> F64:
-    nb = q.shape[1]
-    ms, trig = _motions(cm, q, dq, ddq)
-    # body wrenches about each body origin, body frame
+def _wrench_components(cm: _Compiled, q: Any, dq: Any, ddq: Any, trig: Trig) -> list[Any]:
+    """The recursion on components: the sensor reading's six, each an (N,) array, a float
+    or (when traced, see :func:`_tape`) a :class:`~ftlog.dynamics.tape.Sym`."""
+    # each body's wrench (about its origin, body frame) right after its motion: traced, a
+    # body's motion is then dead once its children have theirs, and few values are live
     fs: list[V3] = []
     ns: list[V3] = []
-    for (mass, c, inertia), m in zip(cm.bodies, ms, strict=True):
+
+    def body(m: _Motion) -> None:
+        mass, c, inertia = cm.bodies[len(fs)]
         acc = v3.vadd(m.a, v3.vadd(v3.cross(m.dw, c), v3.cross(m.w, v3.cross(m.w, c))))
         f = v3.vscale(mass, acc)
         n = v3.vadd(v3.matvec(inertia, m.dw), v3.cross(m.w, v3.matvec(inertia, m.w)))
         fs.append(f)
         ns.append(v3.vadd(n, v3.cross(c, f)))
+
+    ms = [_sensor_motion(cm, q, dq, ddq, trig)]
+    body(ms[0])
+    trig_steps = [trig(j) for j in cm.steps]
+    for j, cs in zip(cm.steps, trig_steps, strict=True):
+        i = j.q_index
+        ms.append(_step_forward(ms[j.parent], j, q[i], dq[i], ddq[i], cs))
+        body(ms[-1])
     # inward pass: children before parents
     for k in range(len(cm.steps) - 1, -1, -1):
         j = cm.steps[k]
-        f, n = _to_parent(j, fs[k + 1], ns[k + 1], q[j.q_index], trig[k])
+        f, n = _to_parent(j, fs[k + 1], ns[k + 1], q[j.q_index], trig_steps[k])
         fs[j.parent] = v3.vadd(fs[j.parent], f)
         ns[j.parent] = v3.vadd(ns[j.parent], n)
-    return -np.concatenate((v3.full(fs[0], nb), v3.full(ns[0], nb)))
+    return [v3.mul(-1.0, x) for x in (*fs[0], *ns[0])]
+
+
+def _tape(model: RobotModel) -> Tape:
+    """The recursion for ``model`` recorded once on symbols (inputs: the rows of q, dq, ddq,
+    cos q and sin q), cached on the model."""
+    cached = _TAPES.get(id(model))
+    if cached is not None and cached[0] is model:
+        return cached[1]
+    cm = _Compiled(model)
+    nj = model.n_joints
+    tape = Tape(5 * nj)
+    x = tape.inputs
+    q, dq, ddq, cos, sin = (x[k * nj : (k + 1) * nj] for k in range(5))
+
+    def trig(j: _Joint) -> tuple[Any, Any] | None:
+        return None if j.prismatic else (cos[j.q_index], sin[j.q_index])
+
+    tape.finish(_wrench_components(cm, q, dq, ddq, trig))
+    if len(_TAPES) > 16:
+        _TAPES.clear()
+    _TAPES[id(model)] = (model, tape)
+    return tape
+
+
+_TAPES: dict[int, tuple[RobotModel, Tape]] = {}
 
 
 def sensor_wrench(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int | None = None) -> F64:
@@ -201,16 +246,22 @@ def sensor_wrench(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int | Non
         sensor origin.
     """
     q, dq, ddq = (np.asarray(x, dtype=np.float64) for x in (q, dq, ddq))
-    cm = _Compiled(model)
-    n = q.shape[0]
+    tape = _tape(model)
+    n, nj = q.shape[0], model.n_joints
     out = np.empty((n, 6))
     block = block or block_size(BLOCK_ONE, BLOCK_MANY)
 
     def one(s: int) -> None:
         e = min(n, s + block)
         # block by block, component-major: memory beyond the result stays at a block a thread
-        qb, dqb, ddqb = (np.ascontiguousarray(x[s:e].T) for x in (q, dq, ddq))
-        out[s:e] = _block_wrench(cm, qb, dqb, ddqb).T
+        rows = np.empty((5 * nj, e - s))
+        for k, x in enumerate((q, dq, ddq)):
+            rows[k * nj : (k + 1) * nj] = x[s:e].T
+        np.cos(rows[:nj], out=rows[3 * nj : 4 * nj])
+        np.sin(rows[:nj], out=rows[4 * nj :])
+        res = np.empty((6, e - s))
+        tape.run(rows, res)
+        out[s:e] = res.T
 
     run_blocks(one, range(0, n, block))
     return out
