@@ -13,6 +13,7 @@ import argparse
 import struct
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from mcap.writer import CompressionType, Writer
@@ -27,7 +28,10 @@ from ftlog.sim.scenarios import UR5_JOINTS, bundled_urdf
 T0 = 1_765_000_000_000_000_000
 
 
-def write_session(path: Path, minutes: float, seed: int = 0) -> Path:
+def write_session(path: Path, minutes: float, seed: int = 0, split_minutes: int = 0) -> Path:
+    """Write the session to ``path``; with ``split_minutes``, into the folder ``path`` as
+    files of that many minutes each (``part_000.mcap`` …), as a recorder that splits its
+    output by duration does (the robot description in the first)."""
     rng = np.random.default_rng(seed)
     text = bundled_urdf("ur5_ft.urdf")
     model = build_model(parse_urdf(text), "ft_sensor")
@@ -83,7 +87,9 @@ def write_session(path: Path, minutes: float, seed: int = 0) -> Path:
     (p_off, _), (v_off, _), _ = lay.arrays
     stamp = struct.Struct("<iI")
     six = struct.Struct("<6d")
-    with open(path, "wb") as fh:
+
+    def open_writer(file: Path) -> tuple[Any, Writer, dict[str, int]]:
+        fh = open(file, "wb")  # noqa: SIM115 - closed when the next part begins
         wr = Writer(fh, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
         wr.start(profile="ros2", library="ftlog-benchmark")
         ids = {}
@@ -96,42 +102,52 @@ def write_session(path: Path, minutes: float, seed: int = 0) -> Path:
                 typ, "ros2msg", ts.generate_msgdef(typ, ros_version=2)[0].encode()
             )
             ids[topic] = wr.register_channel(topic, "cdr", sid)
-        wr.add_message(
-            ids["/robot_description"],
-            log_time=T0,
-            publish_time=T0,
-            sequence=0,
-            data=bytes(ts.serialize_cdr(ty["std_msgs/msg/String"](text), "std_msgs/msg/String")),
-        )
-        step = 60_000  # a minute of samples at a time: memory stays bounded at any length
-        for k0 in range(0, n_w, step):
-            t_w, q, dq, w = piece(k0, min(k0 + step, n_w))
-            for i in range(len(t_w)):
-                k = k0 + i
-                t = int(t_w[i])
-                stamp.pack_into(tmpl_w, 4, t // 1_000_000_000, t % 1_000_000_000)
-                six.pack_into(tmpl_w, w_off, *w[i])
+        return fh, wr, ids
+
+    if split_minutes:
+        path.mkdir(parents=True, exist_ok=True)
+    fh, wr, ids = open_writer(path / "part_000.mcap" if split_minutes else path)
+    wr.add_message(
+        ids["/robot_description"],
+        log_time=T0,
+        publish_time=T0,
+        sequence=0,
+        data=bytes(ts.serialize_cdr(ty["std_msgs/msg/String"](text), "std_msgs/msg/String")),
+    )
+    step = 60_000  # a minute of samples at a time: memory stays bounded at any length
+    for k0 in range(0, n_w, step):
+        if split_minutes and k0 and (k0 // step) % split_minutes == 0:
+            wr.finish()
+            fh.close()
+            fh, wr, ids = open_writer(path / f"part_{k0 // step // split_minutes:03d}.mcap")
+        t_w, q, dq, w = piece(k0, min(k0 + step, n_w))
+        for i in range(len(t_w)):
+            k = k0 + i
+            t = int(t_w[i])
+            stamp.pack_into(tmpl_w, 4, t // 1_000_000_000, t % 1_000_000_000)
+            six.pack_into(tmpl_w, w_off, *w[i])
+            wr.add_message(
+                ids["/ft_sensor/wrench"],
+                log_time=t + 300_000,
+                publish_time=t + 300_000,
+                sequence=k,
+                data=bytes(tmpl_w),
+            )
+            if k % 2 == 0:
+                stamp.pack_into(tmpl_j, 4, t // 1_000_000_000, t % 1_000_000_000)
+                six.pack_into(tmpl_j, p_off, *q[i])
+                six.pack_into(tmpl_j, v_off, *dq[i])
                 wr.add_message(
-                    ids["/ft_sensor/wrench"],
+                    ids["/joint_states"],
                     log_time=t + 300_000,
                     publish_time=t + 300_000,
                     sequence=k,
-                    data=bytes(tmpl_w),
+                    data=bytes(tmpl_j),
                 )
-                if k % 2 == 0:
-                    stamp.pack_into(tmpl_j, 4, t // 1_000_000_000, t % 1_000_000_000)
-                    six.pack_into(tmpl_j, p_off, *q[i])
-                    six.pack_into(tmpl_j, v_off, *dq[i])
-                    wr.add_message(
-                        ids["/joint_states"],
-                        log_time=t + 300_000,
-                        publish_time=t + 300_000,
-                        sequence=k,
-                        data=bytes(tmpl_j),
-                    )
-            if (k0 // step) % 10 == 9:
-                print(f"  wrote {k0 + step}/{n_w} wrench samples", file=sys.stderr)
-        wr.finish()
+        if (k0 // step) % 10 == 9:
+            print(f"  wrote {k0 + step}/{n_w} wrench samples", file=sys.stderr)
+    wr.finish()
+    fh.close()
     probe = ts.deserialize_cdr(bytes(tmpl_j), "sensor_msgs/msg/JointState")
     last = (n_w - 1) // 2 * 2 - k0  # the last joint sample, in the last piece
     assert np.array_equal(probe.position, q[last]) and np.array_equal(probe.velocity, dq[last])
@@ -145,5 +161,8 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument(
+        "--split-minutes", type=int, default=0, help="a folder of files this many minutes each"
+    )
     a = ap.parse_args()
-    write_session(a.out, a.minutes)
+    write_session(a.out, a.minutes, split_minutes=a.split_minutes)

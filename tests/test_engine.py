@@ -5,6 +5,8 @@ lengths; its store and columns against numpy; ``ftlog analyze --block-seconds`` 
 from __future__ import annotations
 
 import argparse
+import contextlib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -126,23 +128,28 @@ def test_other_rates_alike_in_blocks(slow_joints: Path, block_s: float) -> None:
         blocks.store.close()
 
 
-def _without_joints(src: Path, dst: Path, lo_s: float, hi_s: float) -> None:
-    """Copy an MCAP with mcap's own reader and writer, leaving out the joint states logged
-    ``[lo_s, hi_s)`` after the first message (a joint publisher that stopped)."""
+def _copy_mcap(src: Path, dsts: list[Path], part: Callable[[str, float], int | None]) -> None:
+    """Copy an MCAP with mcap's own reader and writer into ``dsts``: each message into the
+    file ``part(topic, seconds after the first message)`` names (None: left out); the
+    metadata into the first."""
     from mcap.reader import make_reader
     from mcap.writer import CompressionType, Writer
 
-    with open(src, "rb") as fi, open(dst, "wb") as fo:
+    with contextlib.ExitStack() as stack:
+        fi = stack.enter_context(open(src, "rb"))
+        outs = []
+        for d in dsts:
+            w = Writer(stack.enter_context(open(d, "wb")), compression=CompressionType.ZSTD)
+            w.start(profile="ros2")
+            outs.append((w, {}, {}))
         reader = make_reader(fi)
-        out = Writer(fo, compression=CompressionType.ZSTD)
-        out.start(profile="ros2")
-        schemas: dict[int, int] = {}
-        channels: dict[int, int] = {}
         t0 = None
         for schema, channel, msg in reader.iter_messages(log_time_order=True):
             t0 = msg.log_time if t0 is None else t0
-            if channel.topic == "/joint_states" and lo_s <= (msg.log_time - t0) * 1e-9 < hi_s:
+            k = part(channel.topic, (msg.log_time - t0) * 1e-9)
+            if k is None:
                 continue
+            out, schemas, channels = outs[k]
             if schema is not None and schema.id not in schemas:
                 schemas[schema.id] = out.register_schema(schema.name, schema.encoding, schema.data)
             if channel.id not in channels:
@@ -156,8 +163,17 @@ def _without_joints(src: Path, dst: Path, lo_s: float, hi_s: float) -> None:
                 channels[channel.id], msg.log_time, msg.data, msg.publish_time, msg.sequence
             )
         for md in reader.iter_metadata():
-            out.add_metadata(md.name, dict(md.metadata))
-        out.finish()
+            outs[0][0].add_metadata(md.name, dict(md.metadata))
+        for w, _, _ in outs:
+            w.finish()
+
+
+def _without_joints(src: Path, dst: Path, lo_s: float, hi_s: float) -> None:
+    """A copy leaving out the joint states logged ``[lo_s, hi_s)`` after the first message
+    (a joint publisher that stopped)."""
+    _copy_mcap(
+        src, [dst], lambda topic, s: None if topic == "/joint_states" and lo_s <= s < hi_s else 0
+    )
 
 
 def test_joint_gap_longer_than_a_block(tmp_path: Path) -> None:
@@ -358,3 +374,113 @@ def test_variety_alike_in_blocks(tmp_path: Path, extra: list[str], options: dict
         _same(whole, blocked, blocks)
     finally:
         blocks.store.close()
+
+
+SPLITS: dict[str, Callable[[str, float], int | None]] = {
+    # a recorder splitting by duration: three files one after the other
+    "in-time": lambda _topic, s: min(int(s // 7.0), 2),
+    # two recorders side by side: the wrench in one file, the rest in another
+    "by-topic": lambda topic, _s: 0 if "wrench" in topic else 1,
+}
+
+
+@pytest.mark.parametrize("how", sorted(SPLITS))
+def test_a_session_in_several_files_alike_in_blocks(tmp_path: Path, how: str) -> None:
+    """A session recorded into several MCAP files (written by mcap's own writer), given as
+    their folder: the blocks read them merged by log time, and find what the whole analysis
+    of the files finds, which is what the unsplit recording gives."""
+    src = FIXTURES / "moving_6dof.mcap"
+    folder = tmp_path / how
+    folder.mkdir()
+    n = 3 if how == "in-time" else 2
+    _copy_mcap(src, [folder / f"part_{k}.mcap" for k in range(n)], SPLITS[how])
+    one = analyze(src)
+    whole = analyze(folder)
+    assert [r.event for r in whole.events] == [r.event for r in one.events]
+    blocked, blocks = analyze_blocks(folder, None, EngineSettings(block_s=2.5, head_s=1e4))
+    try:
+        _same(whole, blocked, blocks)
+        assert blocked.recording.path == whole.recording.path
+        assert blocked.recording.format == whole.recording.format == "mcap-ros2"
+        assert blocked.truth == whole.truth and blocked.score is not None
+    finally:
+        blocks.store.close()
+
+
+def test_split_files_are_opened_as_the_merge_reaches_them(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Six files one after the other: at most two are read at once (the one the merge is
+    in and the next, from its first log time); files side by side are read together."""
+    import ftlog.engine.source as source
+
+    src = FIXTURES / "moving_6dof.mcap"
+    files = [tmp_path / f"t{k}.mcap" for k in range(6)]
+    _copy_mcap(src, files, lambda _t, s: min(int(s // 3.5), 5))
+    side = [tmp_path / "w.mcap", tmp_path / "j.mcap"]
+    _copy_mcap(src, side, SPLITS["by-topic"])
+    real = source.items
+    open_now, most = [0], [0]
+
+    def counted(path: Path) -> Any:
+        open_now[0] += 1
+        most[0] = max(most[0], open_now[0])
+        try:
+            yield from real(path)
+        finally:
+            open_now[0] -= 1
+
+    monkeypatch.setattr(source, "items", counted)
+    got = list(source.session_items(files))
+    assert most[0] <= 2 and open_now[0] == 0
+    end = got[-1]
+    assert isinstance(end, source.End) and end.fmt == "mcap-ros2" and end.metadata
+    stamps = [int(x.log_ns.min()) for x in got[:-1] if len(x.log_ns)]  # type: ignore[union-attr]
+    assert stamps == sorted(stamps)
+    most[0] = 0
+    list(source.session_items(side))
+    assert most[0] == 2
+
+
+def test_first_log_time_against_the_readers(tmp_path: Path) -> None:
+    """:func:`first_log_ns` from a file's first records against mcap's and rosbags' own
+    readers; a file it cannot tell is opened with the first."""
+    from mcap.reader import make_reader
+
+    from ftlog.engine.source import first_log_ns
+    from tests.formats import load, write_rosbag1, write_rosbag2
+
+    src = FIXTURES / "moving_6dof.mcap"
+    with open(src, "rb") as fh:
+        want = min(m.log_time for _, _, m in make_reader(fh).iter_messages())
+    assert first_log_ns(src) == want
+    msgs = load(src, until_ns=want + 2_000_000_000)[5:]
+    bag1 = write_rosbag1(msgs, tmp_path / "s.bag", "")
+    bag2 = write_rosbag2(msgs, tmp_path / "s2", "sqlite3")
+    assert first_log_ns(bag1) == first_log_ns(bag2) == msgs[0][2]
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"\x89MCAP0\r\n" + b"\x00" * 40)
+    assert first_log_ns(junk) is None
+
+
+def test_cli_a_folder_of_files_in_blocks(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``ftlog analyze FOLDER`` of split files goes to the blocks when it would not fit the
+    memory limit (here: forced small), with every output."""
+    folder = tmp_path / "split"
+    folder.mkdir()
+    _copy_mcap(
+        FIXTURES / "moving_6dof.mcap",
+        [folder / f"p{k}.mcap" for k in range(3)],
+        SPLITS["in-time"],
+    )
+    out = tmp_path / "out"
+    assert main(["analyze", str(folder), "--out", str(out), "-q", "--memory-limit", "64M"]) in (
+        0,
+        3,
+    )
+    assert "analyzed in blocks of" in capsys.readouterr().err
+    ev = pl.read_csv(out / "events.csv")
+    assert len(ev) == len(analyze(FIXTURES / "moving_6dof.mcap").events)
+    assert pl.read_parquet(out / "frames.parquet").height > 0

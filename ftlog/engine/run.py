@@ -51,12 +51,20 @@ from ftlog.detect.residual import ResidualStats
 from ftlog.dynamics.resources import package_paths
 from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.dynamics.urdf import Urdf
-from ftlog.engine.source import Buffer, End, Item, items
+from ftlog.engine.source import Buffer, End, Item, session_items
 from ftlog.engine.store import Store
 from ftlog.errors import AnalysisError, ReaderError
 from ftlog.io.frames import FramePlan, Frames, build_frames
 from ftlog.io.recording import JointStream, Recording, TopicInfo, WrenchStream
-from ftlog.io.session import RawSession, RawTopic, _to_recording, _wrench, kind_of
+from ftlog.io.session import (
+    Paths,
+    RawSession,
+    RawTopic,
+    _to_recording,
+    _wrench,
+    kind_of,
+    session_paths,
+)
 from ftlog.io.tf import MAX_TF_MESSAGES, TfEdge
 from ftlog.metrics.score import load_truth
 from ftlog.options import AnalyzeOptions
@@ -417,14 +425,22 @@ def _unjointed(
     )
 
 
+def _format(path: Path, ros1: bool) -> str:
+    """A file's format as the whole analysis names it (``ros1``: ROS 1 messages)."""
+    if path.is_file() and path.suffix != ".bag":
+        return "mcap-ros1" if ros1 else "mcap-ros2"
+    return "ros1-bag" if ros1 else "ros2-bag"
+
+
 def analyze_blocks(
-    path: Path,
+    path: Paths,
     opts: AnalyzeOptions | None = None,
     settings: EngineSettings | None = None,
     progress: Progress | None = None,
     table_ready: Callable[[Iterator[dict[str, NDArray[Any]]]], None] | None = None,
 ) -> tuple[Analysis, Blocks]:
-    """Analyze one recording (an MCAP file or a bag) in blocks.
+    """Analyze one recording (an MCAP file or a bag), or the several files of one session
+    (merged by log time, :func:`~ftlog.engine.source.session_items`), in blocks.
 
     Returns the analysis, whose ``frames`` hold the rows the viewer gets (every k-th row
     and all within 0.5 s of an event: :data:`VIEW_POINTS`), and the blocks on disk (the
@@ -437,7 +453,9 @@ def analyze_blocks(
     say = progress or (lambda _m: None)
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
-    reading = _Reading(Buffer(), iter(items(path)), [], {})
+    paths = session_paths(path)
+    name = " + ".join(str(p) for p in paths)  # as the whole analysis names them
+    reading = _Reading(Buffer(), iter(session_items(paths)), [], {})
 
     def decoded_topics() -> list[str]:
         return list(reading.buffer.items)
@@ -450,17 +468,11 @@ def analyze_blocks(
     first = min((it.lo_ns for lst in reading.buffer.items.values() for it in lst), default=0)
     head_end = first + int(st.head_s * 1e9)
     reading.until(head_end + int((st.margin_s + SLACK_S) * 1e9), decoded_topics())
-    fmt = "mcap" if path.is_file() and path.suffix != ".bag" else "bag"
-    enc = {it.encoding for lst in reading.buffer.items.values() for it in lst}
-    fmt = {
-        ("mcap", True): "mcap-ros1",
-        ("mcap", False): "mcap-ros2",
-        ("bag", True): "ros1-bag",
-        ("bag", False): "ros2-bag",
-    }[(fmt, "ros1" in enc)]
+    ros1 = "ros1" in {it.encoding for lst in reading.buffer.items.values() for it in lst}
+    fmt = "+".join(sorted({_format(p, ros1) for p in paths}))
 
     def raw(topics: list[str] | None, lo: int, hi: int) -> RawSession:
-        rs = reading.buffer.raw(str(path), fmt, topics or list(reading.buffer.items), lo, hi)
+        rs = reading.buffer.raw(name, fmt, topics or list(reading.buffer.items), lo, hi)
         if topics is None:  # the head: the description and TF too
             for it in reading.raw_items:
                 rt = rs.topics.setdefault(it.topic, RawTopic(it.topic, it.type, it.encoding))
@@ -469,7 +481,7 @@ def analyze_blocks(
                 rt.log_ns.append(it.log_ns)
         return rs
 
-    say(f"reading {path} in blocks; the first {st.head_s:g} s decide the model and filters")
+    say(f"reading {name} in blocks; the first {st.head_s:g} s decide the model and filters")
     head_rec = _to_recording(
         raw(None, first, head_end), opts.wrench_topic, opts.joints_topic, wrench_chooser(opts)
     )
@@ -477,7 +489,7 @@ def analyze_blocks(
     sensor_name = opts.sensor_frame or head_rec.wrench.frame_id
     tf, description = head_rec.tf, head_rec.robot_description
     _slice_streams(head_rec, first, head_end)
-    head = analyze_recording(head_rec, path.stem, opts, say)
+    head = analyze_recording(head_rec, paths[0].stem, opts, say)
     model = head.model
     shift = head.joint_shift_ns
     period_s = median_period_s(head.frames.t_ns)
@@ -504,7 +516,7 @@ def analyze_blocks(
                 reading.buffer.frontier.get(tp, -1) < b + m_ns + pad for tp in (wt, jt)
             )
             lo, hi = a - m_ns, (b + m_ns if not last else np.iinfo(np.int64).max)
-            rs = reading.buffer.raw(str(path), fmt, [wt, jt], lo - pad, hi)
+            rs = reading.buffer.raw(name, fmt, [wt, jt], lo - pad, hi)
             fr = None
             if wt in rs.topics and jt in rs.topics:
                 try:
@@ -611,7 +623,7 @@ def analyze_blocks(
         frames, pred, ext, mag, in_contact, local = view
         warnings.extend(w for w in _unit_checks(model, frames, pred) if w not in warnings)
         rec = Recording(
-            str(path),
+            name,
             fmt,
             list(reading.counts.values()),
             WrenchStream(wt, head.recording.wrench.frame_id, frames.t_ns, frames.wrench),

@@ -9,7 +9,9 @@ over a bounded queue, so memory holds a few chunks ahead plus the windows still 
 from __future__ import annotations
 
 import contextlib
+import heapq
 import queue
+import struct
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -22,7 +24,7 @@ from numpy.typing import NDArray
 from ftlog.errors import ReaderError
 from ftlog.io.batch import Batch
 from ftlog.io.decode import Decoded, decode_batch
-from ftlog.io.mcap_container import ChannelInfo, scan_mcap
+from ftlog.io.mcap_container import OP_CHUNK, OP_MESSAGE, ChannelInfo, scan_mcap
 from ftlog.io.session import (
     RawSession,
     RawTopic,
@@ -200,6 +202,97 @@ def items(path: Path) -> Iterator[Item | End]:
 
 class _StoppedError(Exception):
     """The reading side went away."""
+
+
+def first_log_ns(path: Path) -> int | None:
+    """The earliest log time a recording holds, from its first records (MCAP: the first
+    chunk's or message's; a bag: its index or metadata), without reading it; None when that
+    cannot be told cheaply."""
+    try:
+        kind = sniff(path)
+        if kind == "mcap":
+            return _mcap_first_ns(path)
+        reader = open_bag(path, "rosbag1" if kind == "a ROS 1 bag" else "rosbag2")
+        with reader:
+            return int(reader.start_time) if reader.message_count else None
+    except Exception:  # any doubt: the file is opened with the first ones
+        return None
+
+
+#: how far into an MCAP :func:`first_log_ns` looks for its first chunk or message, bytes
+FIRST_RECORD_BYTES = 1 << 20
+
+
+def _mcap_first_ns(path: Path) -> int | None:
+    with open(path, "rb") as f:
+        head = f.read(FIRST_RECORD_BYTES)
+    pos = 8  # the magic
+    while pos + 9 <= len(head):
+        op = head[pos]
+        (length,) = struct.unpack_from("<Q", head, pos + 1)
+        body = pos + 9
+        if op == OP_CHUNK and body + 8 <= len(head):
+            return int(struct.unpack_from("<Q", head, body)[0])  # message_start_time
+        if op == OP_MESSAGE and body + 14 <= len(head):
+            return int(struct.unpack_from("<Q", head, body + 6)[0])  # after channel, sequence
+        pos = body + length
+    return None
+
+
+def session_items(paths: list[Path]) -> Iterator[Item | End]:
+    """:func:`items` of several files of one session, merged by log time, then one
+    :class:`End` for them all.
+
+    A file is opened (its reader thread started) once the merge reaches its first log time
+    (:func:`first_log_ns`), so a session split into many files in time holds one or two
+    open at once, and files recorded side by side (the wrench in one, the joints in
+    another) are read together. Of the open files, the batch with the earliest log time
+    goes first."""
+    if len(paths) == 1:
+        yield from items(paths[0])
+        return
+    starts = [first_log_ns(p) for p in paths]
+    pending = sorted(range(len(paths)), key=lambda i: (starts[i] is not None, starts[i] or 0))
+    streams: dict[int, Iterator[Item | End]] = {}
+    ends: dict[int, End] = {}
+    heap: list[tuple[int, int, int, Item]] = []
+    count = 0
+
+    def advance(i: int) -> None:
+        nonlocal count
+        x = next(streams[i])
+        if isinstance(x, End):
+            ends[i] = x
+            del streams[i]
+            return
+        count += 1
+        heapq.heappush(heap, (int(x.log_ns.min()) if len(x.log_ns) else -1, count, i, x))
+
+    try:
+        while pending or heap:
+            while pending and (not heap or (starts[pending[0]] or -1) <= heap[0][0]):
+                i = pending.pop(0)
+                streams[i] = items(paths[i])
+                advance(i)
+            if heap:
+                _, _, i, x = heapq.heappop(heap)
+                yield x
+                advance(i)
+        end = _merged_end([ends[i] for i in range(len(paths))], paths)
+    finally:
+        for st in streams.values():
+            st.close()  # type: ignore[attr-defined]  # their threads stop
+    yield end
+
+
+def _merged_end(ends: list[End], paths: list[Path]) -> End:
+    """The files' ends as the session's, as :func:`ftlog.io.session.merge_raw` pools them."""
+    metadata: dict[str, dict[str, str]] = {}
+    for e in ends:
+        metadata.update(e.metadata)
+    problems = [f"{p}: {x}" for e, p in zip(ends, paths, strict=True) for x in e.problems]
+    partial = "; ".join(f"{p}: {e.partial}" for e, p in zip(ends, paths, strict=True) if e.partial)
+    return End("+".join(sorted({e.fmt for e in ends})), metadata, problems, partial or None)
 
 
 @dataclass

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ftlog.engine.run import Blocks, EngineSettings, analyze_blocks
+from ftlog.errors import ReaderError
 from ftlog.export.report import write_report
 from ftlog.export.rrd import write_rrd
 from ftlog.export.tables import (
@@ -19,7 +20,7 @@ from ftlog.export.tables import (
     write_csv,
     write_parquet_batches,
 )
-from ftlog.io.session import Paths
+from ftlog.io.session import Paths, session_paths
 from ftlog.options import AnalyzeOptions
 from ftlog.parallel import threads
 from ftlog.pipeline import Analysis, Progress, analyze
@@ -73,18 +74,25 @@ BASE_BYTES = 300 << 20
 
 
 def in_blocks(path: Paths, engine: EngineSettings) -> bool:
-    """Whether a session goes to the block engine: one recording (MCAP file or bag) that the
-    whole-session analysis would hold in more than ``engine.memory_limit``, or any one when
-    the blocks' length is given."""
+    """Whether a session goes to the block engine: one recording (MCAP file or bag), or the
+    several files of one session, that the whole-session analysis would hold in more than
+    ``engine.memory_limit``, or any such when the blocks' length is given."""
     from ftlog.engine.source import can_stream
 
-    if not isinstance(path, (str, Path)) or not can_stream(Path(path)):
+    try:
+        paths = session_paths(path)
+    except ReaderError:  # the analysis says what is wrong
+        return False
+    if not all(can_stream(p) for p in paths):
         return False
     if engine.block_s is not None:
         return True
-    p = Path(path)
-    size = p.stat().st_size if p.is_file() else sum(f.stat().st_size for f in p.rglob("*"))
+    size = sum(p.stat().st_size if p.is_file() else _folder_bytes(p) for p in paths)
     return BASE_BYTES + WHOLE_BYTES_PER_FILE_BYTE * size > engine.memory_limit
+
+
+def _folder_bytes(p: Path) -> int:
+    return sum(f.stat().st_size for f in p.rglob("*") if f.is_file())
 
 
 def analyze_to(
@@ -123,7 +131,7 @@ def analyze_to(
         failed = True
         try:
             if blocked:  # one row group a block, read back from the blocks on disk
-                a, blocks = analyze_blocks(Path(path), opts, engine, progress, batches_ready)  # type: ignore[arg-type]
+                a, blocks = analyze_blocks(path, opts, engine, progress, batches_ready)
             else:
                 a = analyze(path, opts, progress, ready)
                 if _table_first(a):
