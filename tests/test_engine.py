@@ -484,3 +484,24 @@ def test_cli_a_folder_of_files_in_blocks(
     ev = pl.read_csv(out / "events.csv")
     assert len(ev) == len(analyze(FIXTURES / "moving_6dof.mcap").events)
     assert pl.read_parquet(out / "frames.parquet").height > 0
+
+
+def test_split_ros1_bags_alike_in_blocks(tmp_path: Path) -> None:
+    """A folder of ROS 1 bags split in time (rosbag's ``--split``), written by rosbags' own
+    writer: merged and streamed in blocks, alike to the whole analysis of the folder."""
+    from tests.formats import load, write_rosbag1
+
+    msgs = load(FIXTURES / "moving_6dof.mcap")
+    cut = msgs[0][2] + 8_000_000_000
+    folder = tmp_path / "bags"
+    folder.mkdir()
+    write_rosbag1([m for m in msgs if m[2] < cut], folder / "s_0.bag", "")
+    write_rosbag1([m for m in msgs if m[2] >= cut], folder / "s_1.bag", "lz4")
+    whole = analyze(folder)
+    assert whole.events and whole.recording.format == "ros1-bag"
+    blocked, blocks = analyze_blocks(folder, None, EngineSettings(block_s=3.1, head_s=1e4))
+    try:
+        _same(whole, blocked, blocks)
+        assert blocked.recording.format == "ros1-bag"
+    finally:
+        blocks.store.close()
