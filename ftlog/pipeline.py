@@ -136,6 +136,16 @@ class Analysis:
     block_s: float | None = None
     #: and the head, s, the model, the clock offset and the filters were chosen on
     head_s: float | None = None
+    #: where the head begins, s after the session's start (past a still start)
+    head_from_s: float = 0.0
+
+    def head_text(self) -> str:
+        """Where the session-level choices come from, for the report and the CLI."""
+        if self.head_from_s <= 0:
+            return f"the first {self.head_s or 0:g} s"
+        return (
+            f"{self.head_s or 0:g} s from {self.head_from_s:.1f} s on (the robot was still before)"
+        )
 
     def point_at(self, ev: EventResult, t_ns: int) -> F64:
         """The event's contact point in the sensor frame at time ``t_ns`` (its link moves)."""

@@ -505,3 +505,66 @@ def test_split_ros1_bags_alike_in_blocks(tmp_path: Path) -> None:
         assert blocked.recording.format == "ros1-bag"
     finally:
         blocks.store.close()
+
+
+@pytest.fixture(scope="module")
+def late_start(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A session whose robot rests for its first 15 s, contacts on the still robot and after."""
+    from ftlog.sim.scenarios import run_scenario
+
+    p = tmp_path_factory.mktemp("late") / "late.mcap"
+    run_scenario("moving-6dof", p, seed=5, duration_s=45.0, motion="late")
+    return p
+
+
+def test_a_still_start_moves_the_head(late_start: Path) -> None:
+    """A head inside the still start chose its filters on a still robot (the collision-free
+    moment residual was 25× the whole analysis', most points lost). The head is taken where
+    the robot moves: the analysis is the whole one's, and says where its head was."""
+    whole = analyze(late_start)
+    blocked, blocks = analyze_blocks(late_start, None, EngineSettings(block_s=4.0, head_s=8.0))
+    try:
+        assert 13.0 < blocked.head_from_s < 15.0
+        assert "8 s from 1" in blocked.head_text() and "still before" in blocked.head_text()
+        assert [r.event for r in blocks.results] == [r.event for r in whole.events]
+        assert sum(r.loc.localized for r in blocks.results) >= sum(
+            r.loc.localized for r in whole.events
+        )
+        assert blocked.residual.moment_rms_nm < 1.1 * whole.residual.moment_rms_nm
+        assert blocked.residual.force_rms_n < 1.02 * whole.residual.force_rms_n
+        assert not any("still robot" in w for w in blocked.warnings)
+    finally:
+        blocks.store.close()
+
+
+def test_a_head_with_no_motion_in_reach_is_said(late_start: Path) -> None:
+    """When the memory limit lets the reading look ahead less far than the motion starts,
+    the head stays at the start, and a warning says what it was chosen on."""
+    blocked, blocks = analyze_blocks(
+        late_start, None, EngineSettings(block_s=4.0, head_s=3.0, memory_limit=2 << 20)
+    )
+    try:
+        assert blocked.head_from_s == 0.0
+        assert any("chosen on a still robot" in w for w in blocked.warnings)
+    finally:
+        blocks.store.close()
+
+
+def test_moving_seconds_against_a_loop() -> None:
+    from ftlog.engine.run import MOTION_RANGE, moving_seconds
+
+    rng = np.random.default_rng(3)
+    t = np.sort(rng.integers(0, 20_000_000_000, 3000)).astype(np.int64)
+    q = rng.normal(0, 2e-5, (3000, 3))
+    q[(t > 7_300_000_000) & (t < 9_100_000_000), 1] += 0.01  # a step: seconds 7 and 9 move
+    q[5, 2] = np.nan
+    sec = (t - t[0]) // 1_000_000_000
+    want = [
+        k
+        for k in np.unique(sec)
+        if (np.nanmax(q[sec == k], axis=0) - np.nanmin(q[sec == k], axis=0) > MOTION_RANGE).any()
+    ]
+    got, at = moving_seconds(t, q)
+    assert got == len(want) == 2
+    assert at == t[0] + want[0] * 1_000_000_000
+    assert moving_seconds(t, q * 0.0) == (0.0, None)

@@ -461,9 +461,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--motion",
-        choices=("sine", "continuous", "still"),
+        choices=("sine", "continuous", "still", "late"),
         help="UR5 scenarios: rest at both ends (sine, default), rest at the start only "
-        "(continuous), or no motion (still)",
+        "(continuous), no motion (still), or rest for the first third (late)",
     )
     s.add_argument(
         "--tool-mass", type=_positive, metavar="KG", help="wrist-probe: the real probe's mass"
@@ -759,7 +759,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     if result.block_s:
         print(
             f"ftlog: note: analyzed in blocks of {result.block_s:g} s; the model, the clock "
-            f"offset and the filters come from the first {result.head_s or 0:g} s",
+            f"offset and the filters come from {result.head_text()}",
             file=sys.stderr,
         )
     if result.recording.mesh_note and args.package_path:

@@ -2,7 +2,8 @@
 disk, then tare, detection, localization and statistics in passes over those blocks.
 
 What the whole-session analysis (:func:`ftlog.pipeline.analyze`) decides from all of the
-session, the engine decides on its head (the first ``head_s`` seconds, analyzed whole): the
+session, the engine decides on its head (the first ``head_s`` seconds, analyzed whole; where
+the robot is still there, ``head_s`` seconds from where it starts to move): the
 robot model (the tool's mass, identification), the clock offset, each joint's acceleration
 filter and the frame period. Everything after that is the whole-session analysis' own
 arithmetic, block by block, with what crosses a block's edges carried: the filters'
@@ -425,6 +426,85 @@ def _unjointed(
     )
 
 
+#: a joint has moved in a second of the session when its range there is over this (rad, m)
+MOTION_RANGE = 1e-3
+#: the head must hold this much motion (s; at most a quarter of it) to choose the filters,
+#: the clock offset and the model on
+HEAD_MOTION_S = 30.0
+#: a head moved past a still start begins this long before the motion (at most a tenth of
+#: the head), s
+HEAD_LEAD_S = 10.0
+#: of the memory limit, the share the buffered recording may take while looking for motion
+LOOKAHEAD_SHARE = 0.25
+
+
+def moving_seconds(t_ns: NDArray[np.int64], q: F64) -> tuple[float, int | None]:
+    """Seconds (whole, from the first stamp) in which any joint's range is over
+    :data:`MOTION_RANGE`, and the first such second's start (None: never), for joint samples
+    ``q`` (n, J) stamped ``t_ns`` (n,), sorted."""
+    if len(t_ns) < 2 or q.shape[1] == 0:
+        return 0.0, None
+    sec = (t_ns - t_ns[0]) // 1_000_000_000
+    starts = np.flatnonzero(np.r_[True, np.diff(sec) > 0])
+    x = np.where(np.isfinite(q), q, np.nanmean(q, axis=0) if np.isfinite(q).any() else 0.0)
+    span = np.maximum.reduceat(x, starts, axis=0) - np.minimum.reduceat(x, starts, axis=0)
+    moving = (span > MOTION_RANGE).any(axis=1)
+    if not moving.any():
+        return 0.0, None
+    return float(moving.sum()), int(t_ns[0] + sec[starts[np.argmax(moving)]] * 1_000_000_000)
+
+
+def _head_with_motion(
+    reading: _Reading,
+    raw: Callable[[list[str] | None, int, int], RawSession],
+    head_rec: Recording,
+    wt: str,
+    jt: str,
+    first: int,
+    st: EngineSettings,
+) -> tuple[int, str | None]:
+    """Where the head begins: at the session's start, unless the robot is still there
+    (less than :data:`HEAD_MOTION_S` of motion, at most a quarter of the head): then
+    :data:`HEAD_LEAD_S` before the motion first found further on, read ahead for as long as
+    :data:`LOOKAHEAD_SHARE` of the memory limit holds the buffered recording. Returns the
+    head's start and, when no motion was found before the memory ran out (a session
+    still to its end needs none), a warning."""
+    js = head_rec.joints
+    need = min(HEAD_MOTION_S, 0.25 * st.head_s)
+    moved, _ = moving_seconds(js.t_ns, js.position)
+    if moved >= need or not len(js.t_ns):
+        return first, None
+    head_ns = int(st.head_s * 1e9)
+    span_s = max((int(js.t_ns[-1]) - first) * 1e-9, 1e-3)
+    per_s = (len(head_rec.wrench.t_ns) * 64 + js.position.size * 24 + len(js.t_ns) * 64) / span_s
+    ahead_ns = int(LOOKAHEAD_SHARE * st.memory_limit / max(per_s, 1.0) * 1e9)
+    lead = int(min(HEAD_LEAD_S, 0.1 * st.head_s) * 1e9)
+    lo = first
+    best: tuple[float, int | None] = (moved, None)
+    while lo < first + ahead_ns and reading.end is None:
+        lo += head_ns
+        reading.until(lo + head_ns, [wt, jt])
+        rs = raw([wt, jt], lo, lo + head_ns)
+        if jt not in rs.topics or wt not in rs.topics:
+            continue
+        win = _to_recording(rs, wt, jt).joints
+        here, at = moving_seconds(win.t_ns, win.position)
+        if at is not None and here >= need:
+            return max(first, at - lead), None
+        if at is not None and here > best[0]:
+            best = (here, at)
+    if best[1] is not None:  # the most motion found, though less than wanted
+        return max(first, best[1] - lead), None
+    if reading.end is not None or moved > 0:  # a still session: its own choices
+        return first, None
+    seen = (lo + head_ns - first) * 1e-9
+    return first, (
+        f"no joint moved over {MOTION_RANGE:g} rad in the first {seen:.0f} s (as far as "
+        "--memory-limit lets the recording be read ahead): the filters, the clock offset and "
+        "the model were chosen on a still robot"
+    )
+
+
 def _format(path: Path, ros1: bool) -> str:
     """A file's format as the whole analysis names it (``ros1``: ROS 1 messages)."""
     if path.is_file() and path.suffix != ".bag":
@@ -481,7 +561,7 @@ def analyze_blocks(
                 rt.log_ns.append(it.log_ns)
         return rs
 
-    say(f"reading {name} in blocks; the first {st.head_s:g} s decide the model and filters")
+    say(f"reading {name} in blocks; {st.head_s:g} s of it decide the model and filters")
     head_rec = _to_recording(
         raw(None, first, head_end), opts.wrench_topic, opts.joints_topic, wrench_chooser(opts)
     )
@@ -489,7 +569,16 @@ def analyze_blocks(
     sensor_name = opts.sensor_frame or head_rec.wrench.frame_id
     tf, description = head_rec.tf, head_rec.robot_description
     _slice_streams(head_rec, first, head_end)
+    start_ns = int(head_rec.wrench.t_ns[0]) if len(head_rec.wrench.t_ns) else first
+    head_lo, still_note = _head_with_motion(reading, raw, head_rec, wt, jt, first, st)
+    if head_lo != first:  # the robot was still: the head is where it moves
+        head_end = head_lo + int(st.head_s * 1e9)
+        reading.until(head_end + int((st.margin_s + SLACK_S) * 1e9), [wt, jt])
+        head_rec = _to_recording(raw(None, head_lo, head_end), wt, jt)
+        _slice_streams(head_rec, head_lo, head_end)
     head = analyze_recording(head_rec, paths[0].stem, opts, say)
+    if still_note:
+        head.warnings.append(still_note)
     model = head.model
     shift = head.joint_shift_ns
     period_s = median_period_s(head.frames.t_ns)
@@ -503,7 +592,7 @@ def analyze_blocks(
     notes: set[str] = set()
     m_ns, b_ns = int(st.margin_s * 1e9), int(block_s * 1e9)
     pad = abs(shift) + int(SLACK_S * 1e9)
-    a = int(head.frames.t_ns[0])
+    a = int(head.frames.t_ns[0]) if head_lo == first else start_ns
     origin = a
     t_read = t_dyn = 0.0
     say(f"frames and dynamics in blocks of {block_s:g} s")
@@ -663,7 +752,8 @@ def analyze_blocks(
             store.n,
             int(blocks.valid.sum()),
             block_s,
-            min(st.head_s, (store.last_ns[-1] - origin) * 1e-9),
+            min(st.head_s, (store.last_ns[-1] - max(origin, head_lo)) * 1e-9),
+            (head_lo - first) * 1e-9,
         )
         score_events(analysis)
         timings["total"] = time.perf_counter() - t0

@@ -240,7 +240,7 @@ def render(
     timing = ", ".join(f"{k} {v:.3f} s" for k, v in a.timings_s.items())
     how = (
         f"in blocks of {a.block_s:g} s (the frame table on disk meanwhile); the model, the "
-        f"clock offset and the filters come from the first {a.head_s or 0:g} s"
+        f"clock offset and the filters come from {a.head_text()}"
         if a.block_s
         else "whole (the session held in memory)"
     )

@@ -78,14 +78,16 @@ def _push(
     )
 
 
-MOTIONS = ("sine", "continuous", "still")
+MOTIONS = ("sine", "continuous", "still", "late")
 
 
 def _ur5_trajectory(
     duration_s: float, rng: np.random.Generator, motion: str = "sine"
 ) -> SineTrajectory:
     """Sums of sines with a rest at both ends (``sine``), after a rest at the start only
-    (``continuous``: the motion never stops), or none at all (``still``: the robot rests)."""
+    (``continuous``: the motion never stops), none at all (``still``: the robot rests), or
+    after resting for the session's first third (``late``: a shift whose robot starts
+    idle)."""
     if motion not in MOTIONS:
         raise SimulationError(f"unknown motion {motion!r}; choose from {', '.join(MOTIONS)}")
     q0 = np.array([0.2, -1.3, 1.5, -1.4, -1.5, 0.3])
@@ -96,7 +98,10 @@ def _ur5_trajectory(
         amp = amp * 0.0
     # continuous: the envelope's fall would start past the session's end
     rest_end = -1.0 if motion == "continuous" else 1.5
-    return SineTrajectory(q0, amp, freq, phase, duration_s, rest_end_s=rest_end)
+    rest_start = duration_s / 3.0 if motion == "late" else 1.5
+    return SineTrajectory(
+        q0, amp, freq, phase, duration_s, rest_start_s=rest_start, rest_end_s=rest_end
+    )
 
 
 def _probe_mass(text: str, mass: float) -> str:
