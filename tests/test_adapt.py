@@ -165,6 +165,27 @@ def test_a_light_oscillating_push_at_100_hz_is_one_localized_event(tmp_path: Pat
     assert events["localized"].all()
 
 
+def test_light_pushes_in_the_default_sensor_noise_are_found(tmp_path: Path) -> None:
+    """The same pushes (1–2 N) in four times that noise (0.2 N an axis, unsmoothed at
+    100 Hz): they fill 30 % of the session, which lifted the noise the levels come from
+    above them (no event at all), and their swings about the levels split them. Each is
+    one event now."""
+    rc, events, errors, report, _ = _analyze(
+        tmp_path,
+        "light_noisy",
+        "light-push",
+        seed=22,
+        duration_s=20.0,
+        wrench_hz=100.0,
+        joint_hz=79.0,
+        joint_velocities=False,
+    )
+    assert rc in (0, 3)
+    _every_contact_once(events, errors)
+    f, _ = _residual(report)
+    assert f <= 1.05 * NOISE_FLOOR_F
+
+
 def test_drift_through_continuous_motion(tmp_path: Path) -> None:
     """A minute of motion after one rest window, the bias drifting 1.8 N/min (six times the
     issue's 0.3 N/min, so that a short session shows it)."""

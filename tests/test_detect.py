@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from ftlog.detect.compensate import estimate_bias, rest_windows
 from ftlog.detect.events import DetectionSettings, detect, moving_average
@@ -68,3 +69,67 @@ def test_rest_windows_and_interpolated_bias() -> None:
     single = estimate_bias(t, resid, wins, mode="first")
     assert single.mode == "single"
     np.testing.assert_allclose(single.at(t)[:, 0], np.median(resid[:1000, 0]))
+
+
+def test_noise_level_leaves_contacts_out() -> None:
+    """The detection's noise from stretches of time: light pushes filling 30 % of a session
+    (1.5 N, 3 s each) leave it at the sensor's, where the plain median absolute deviation
+    rose 1.3×; a clean session gives what the plain one gives; a short one is the plain
+    one."""
+    from ftlog.detect.events import noise_level, robust_sigma
+
+    rng = np.random.default_rng(8)
+    t = np.arange(0, 30_000_000_000, 10_000_000, dtype=np.int64)  # 30 s at 100 Hz
+    f = rng.normal(0.0, 0.2, (len(t), 3))
+    ok = np.ones(len(t), bool)
+    floor = float(np.sqrt(3) * 0.2)
+    assert noise_level(f, ok, t) == pytest.approx(floor, rel=0.06)
+    pushed = f.copy()
+    s = t * 1e-9
+    for t0 in (3.0, 13.0, 23.0):
+        on = (s >= t0) & (s < t0 + 3.0)
+        pushed[on] += [1.2, -0.9, 0.0]
+    plain = float(np.linalg.norm(robust_sigma(pushed)))
+    assert plain > 1.25 * floor
+    assert noise_level(pushed, ok, t) == pytest.approx(floor, rel=0.08)
+    short = slice(0, 300)  # 3 s: too few stretches to take a median over
+    assert noise_level(pushed[short], ok[short], t[short]) == pytest.approx(
+        float(np.linalg.norm(robust_sigma(pushed[short])))
+    )
+
+
+def test_a_push_swinging_around_the_levels_is_one_event() -> None:
+    """A 3 s push at 100 Hz whose force swings at 10 Hz about the levels (on 2 N, off 1 N):
+    half-second stretches of swings from 0.7 to 2.3 N (down through off, up past on)
+    between stretches from 1.15 to 1.85 N (above off, never on), a 40 ms slip below off
+    between stretches. The quiet stretches belong to it, so it
+    is one event from its first run to its last; run by run they were dropped and the push
+    came out as three events. Two pushes farther apart than ``merge_s`` stay two; a lone
+    run above off that never passes on is none."""
+    from ftlog.detect.events import reaching
+
+    dt = 0.01
+    t = (np.arange(0, 12.0, dt) * 1e9).astype(np.int64)
+    s = t * 1e-9
+    f = np.zeros((len(t), 3))
+    for t0 in (2.0, 5.4):  # 0.4 s apart
+        on = (s >= t0) & (s < t0 + 3.0 if t0 == 2.0 else s < t0 + 1.0)
+        u = s[on] - t0
+        swing = np.where(np.sin(2 * np.pi * 1.0 * u) > 0, 0.8, 0.35)
+        f[on, 0] = 1.5 + swing * np.sin(2 * np.pi * 10.0 * s[on])
+        f[on, 0] = np.where((u % 0.5) < 0.04, 0.5, f[on, 0])  # a slip at each stretch's start
+    f[(s >= 9.0) & (s < 9.3), 1] = 1.5  # above off, never on
+    st = DetectionSettings(on_n=2.0, off_n=1.0, smooth_s=0.0)
+    events, _, _ = detect(t, f, np.ones(len(t), bool), st)
+    assert [(round(s[e.start], 2), round(s[e.end - 1], 2)) for e in events] == [
+        (2.04, 4.99),
+        (5.44, 6.39),
+    ]
+    # the rule alone: groups by gaps, kept whole when any run of them passes on
+    starts = np.array([0, 10, 30, 100])
+    ends = np.array([5, 20, 40, 110])
+    cmax = np.array([1.5, 2.5, 1.2, 1.8])
+    keep = reaching(t, starts, ends, cmax, 2.0, 0.15, len(t))
+    assert keep.tolist() == [True, True, True, False]
+    # runs over half the frames: the off level does not part contact from the rest
+    assert reaching(t, starts, ends, cmax, 2.0, 0.15, 60).tolist() == [False, True, False, False]

@@ -2,13 +2,15 @@
 
 The force is first smoothed by a centred moving average of ``smooth_s`` (5 ms: it takes the
 white sensor noise down by √5 and leaves a 150 ms contact untouched). Defaults come from the
-noise itself: ``noise_n`` is the RMS norm of the smoothed force's noise, from the per-axis
-median absolute deviation over the whole session (contacts are a small fraction of it, so
-they barely move a median); the on level is ``max(on_sigma · noise_n, on_min_n)`` and the off
+noise itself: ``noise_n`` is the RMS norm of the smoothed force's noise, per axis from the
+median over one-second stretches of each stretch's median deviation from the session's
+level (contacts fill a minority of the stretches, so they do not move it; see
+:func:`noise_of_sample`); the on level is ``max(on_sigma · noise_n, on_min_n)`` and the off
 level half of it. An event starts where |F| rises above the off level on its way to the on
 level and ends where it falls back below the off level (the vectorized equivalent of a
-hysteresis state machine: runs above *off* that contain a sample above *on*). Events closer
-than ``merge_s`` (0.2 s) are merged — one physical contact whose force bounces or sticks and
+hysteresis state machine: runs above *off* that contain a sample above *on*, where runs
+closer than ``merge_s`` count as one, see :func:`reaching`). Events closer than ``merge_s``
+(0.2 s) are merged — one physical contact whose force bounces or sticks and
 slips around the levels is one event — then events shorter than ``min_duration_s`` dropped.
 Every duration is in seconds and becomes samples of the session's own frame period (at
 least one), so the same settings hold from 50 Hz to 10 kHz.
@@ -96,13 +98,55 @@ def robust_sigma(x: F64, max_samples: int = 100_000) -> F64:
     return out
 
 
-def noise_level(force: F64, ok: NDArray[np.bool_]) -> float:
-    """RMS norm of the noise of ``force`` (N, 3) from each axis' MAD over ``ok`` frames."""
+#: noise is measured per stretch of at least this long (s) holding at least NOISE_BIN_ROWS
+NOISE_BIN_S = 1.0
+NOISE_BIN_ROWS = 25
+#: fewer stretches than this: the session's MAD as it is
+NOISE_MIN_BINS = 8
+
+
+def noise_level(force: F64, ok: NDArray[np.bool_], t_ns: NDArray[np.int64]) -> float:
+    """RMS norm of the noise of ``force`` (N, 3) over ``ok`` frames stamped ``t_ns`` (N,):
+    :func:`noise_of_sample` of at most 100 000 evenly spaced of them."""
     idx = np.flatnonzero(ok)
     if len(idx) == 0:
         return 0.0
-    f = force[thin(idx, 100_000)]  # no full copy: the median needs no more rows
-    return float(np.sqrt(np.sum(robust_sigma(f) ** 2)))
+    pick = thin(idx, 100_000)  # no full copy: the medians need no more rows
+    return noise_of_sample(force[pick], t_ns[pick])
+
+
+def noise_of_sample(f: F64, t_ns: NDArray[np.int64]) -> float:
+    """RMS norm of the noise of the force rows ``f`` (n, 3) stamped ``t_ns`` (n,, sorted):
+    per axis, 1.4826 × the median over stretches of time (at least :data:`NOISE_BIN_S` s
+    and :data:`NOISE_BIN_ROWS` rows) of each stretch's median deviation from the level the
+    stretches' medians agree on (their median). Contacts stay out of it while they fill
+    fewer than half the stretches, where the plain median absolute deviation rose with them
+    (two light pushes of 3 s in 20 s lifted it 1.3×, and the pushes went under the
+    threshold it set); slow compensation errors, which the threshold must clear, stay in
+    it."""
+    n = len(f)
+    if n == 0:
+        return 0.0
+    span_s = (int(t_ns[-1]) - int(t_ns[0])) * 1e-9
+    width = max(NOISE_BIN_S, NOISE_BIN_ROWS * span_s / n)
+    bins = ((t_ns - t_ns[0]) // max(1, round(width * 1e9))).astype(np.int64)
+    starts = np.flatnonzero(np.r_[True, np.diff(bins) > 0])
+    counts = np.diff(np.r_[starts, n])
+    full = counts >= NOISE_BIN_ROWS // 2
+    if int(full.sum()) < NOISE_MIN_BINS:
+        return float(np.linalg.norm(robust_sigma(f, n)))
+    lo, hi = starts + (counts - 1) // 2, starts + counts // 2
+
+    def stretch_medians(x: F64) -> F64:
+        xs = x[np.lexsort((x, bins))]  # sorted within each stretch
+        out: F64 = (0.5 * (xs[lo] + xs[hi]))[full]
+        return out
+
+    sig = np.empty(3)
+    for c in range(3):
+        level = float(np.median(stretch_medians(f[:, c])))  # the level the stretches agree on
+        sig[c] = 1.4826 * float(np.median(stretch_medians(np.abs(f[:, c] - level))))
+    return float(np.sqrt(np.sum(sig**2)))
 
 
 def detect(
@@ -126,7 +170,7 @@ def detect(
     f = force if bool(ok.all()) else np.where(ok[:, None], force, 0.0)
     fs = moving_average(f, n_s)
     mag = np.where(ok, np.linalg.norm(fs, axis=1), 0.0)
-    noise = noise_level(fs, ok)
+    noise = noise_level(fs, ok, t_ns)
     on, off = levels(noise, settings)
     above_off = mag > off
     edges = np.diff(np.concatenate(([0], above_off.astype(np.int8), [0])))
@@ -135,7 +179,7 @@ def detect(
     if starts.size:
         # runs above off that reach on
         cmax = np.maximum.reduceat(mag, starts) if len(mag) else np.array([])
-        keep = cmax > on
+        keep = reaching(t_ns, starts, ends, cmax, on, settings.merge_s, int(ok.sum()))
         starts, ends, cmax = starts[keep], ends[keep], cmax[keep]
         peaks = np.array([a + np.argmax(mag[a:b]) for a, b in zip(starts, ends, strict=True)])
         events = events_of_runs(t_ns, starts, ends, cmax, peaks, settings)
@@ -157,6 +201,44 @@ def levels(noise: float, settings: DetectionSettings) -> tuple[float, float]:
         else max(settings.on_sigma * noise, settings.on_min_n)
     )
     return on, (settings.off_n if settings.off_n is not None else 0.5 * on)
+
+
+#: runs above the off level filling more of the session than this are tested one by one
+MAX_ABOVE_SHARE = 0.5
+
+
+def reaching(
+    t_ns: Any,
+    starts: NDArray[np.intp],
+    ends: NDArray[np.intp],
+    cmax: F64,
+    on: float,
+    merge_s: float,
+    n_ok: int,
+) -> NDArray[np.bool_]:
+    """Which runs ``[starts, ends)`` above the off level (maxima ``cmax``) are contact: runs
+    closer than ``merge_s`` to the next form a group (one contact whose force dips below the
+    off level between them), and every run of a group whose maximum passes ``on`` is kept.
+    Tested run by run, a light push whose force swings around the levels lost the runs
+    that did not pass ``on``, and the rest, farther apart than ``merge_s``, came out as
+    several events. When the runs fill more than :data:`MAX_ABOVE_SHARE` of the ``n_ok``
+    frames, the off level does not part contact from the rest (a compensation not yet
+    right, as identification's first round sees it): groups would chain through the
+    session, so each run is tested on its own. ``t_ns``: an array or a column read on
+    demand."""
+    if starts.size == 0:
+        return np.zeros(0, bool)
+    if int(np.sum(ends - starts)) > MAX_ABOVE_SHARE * n_ok:
+        alone: NDArray[np.bool_] = cmax > on
+        return alone
+    n = len(t_ns)
+    first = np.ones(starts.size, bool)
+    if starts.size > 1:
+        gap = (t_ns[np.minimum(starts[1:], n - 1)] - t_ns[ends[:-1] - 1]) * 1e-9
+        first[1:] = gap >= merge_s
+    group = np.cumsum(first) - 1
+    out: NDArray[np.bool_] = np.maximum.reduceat(cmax, np.flatnonzero(first))[group] > on
+    return out
 
 
 def events_of_runs(

@@ -44,6 +44,8 @@ from ftlog.detect.events import (
     median_period_s,
     moving_average,
     near_events,
+    noise_of_sample,
+    reaching,
     robust_sigma,
     smooth_samples,
     thin,
@@ -225,7 +227,8 @@ def _detect(
     h = n_s // 2
     n = blocks.store.n
     pick = _blockwise_sample(ok, 100_000)
-    sample = []
+    sample: list[F64] = []
+    t_sample: list[NDArray[np.int64]] = []
     for i, (a, b) in enumerate(blocks.store.blocks()):
         lo, hi = max(0, a - h), min(n, b + h)
         f = blocks.external(bias, lo, hi)[:, :3]
@@ -234,14 +237,17 @@ def _detect(
             f = np.where(okb[:, None], f, 0.0)
         fs = moving_average(f, n_s)[a - lo : a - lo + (b - a)]
         blocks.store.put("mag", np.where(ok[a:b], np.linalg.norm(fs, axis=1), 0.0), i == 0)
-        sample.append(fs[pick(a, b) - a])
+        rows = pick(a, b)
+        sample.append(fs[rows - a])
+        t_sample.append(blocks.store.read("t_ns", a, b)[rows - a])
     fs_s = np.concatenate(sample) if sample else np.zeros((0, 3))
-    noise = float(np.sqrt(np.sum(robust_sigma(fs_s) ** 2))) if len(fs_s) else 0.0
+    t_s = np.concatenate(t_sample) if t_sample else np.zeros(0, np.int64)
+    noise = noise_of_sample(fs_s, t_s)
     on, off = levels(noise, st)
     starts, ends = _runs(blocks, lambda a, b: blocks.store.read("mag", a, b) > off)
     runs = [blocks.store.read("mag", a, b) for a, b in zip(starts, ends, strict=True)]
     cmax = np.array([r.max() for r in runs])
-    keep = cmax > on if starts.size else np.zeros(0, bool)
+    keep = reaching(blocks.t(), starts, ends, cmax, on, st.merge_s, int(ok.sum()))
     peaks = np.array([a + int(np.argmax(r)) for a, r in zip(starts, runs, strict=True)], np.intp)
     starts, ends, cmax, peaks = starts[keep], ends[keep], cmax[keep], peaks[keep]
     events = events_of_runs(blocks.t(), starts, ends, cmax, peaks, st)
