@@ -135,11 +135,15 @@ def noise_of_sample(f: F64, t_ns: NDArray[np.int64]) -> float:
     full = counts >= NOISE_BIN_ROWS // 2
     if int(full.sum()) < NOISE_MIN_BINS:
         return float(np.linalg.norm(robust_sigma(f, n)))
-    lo, hi = starts + (counts - 1) // 2, starts + counts // 2
+    row = np.repeat(np.arange(len(starts)), counts)  # each row's stretch, and place in it
+    col = np.arange(n) - starts[row]
+    grid = np.full((len(starts), int(counts.max())), np.inf)
+    lo, hi, rows = (counts - 1) // 2, counts // 2, np.arange(len(starts))
 
     def stretch_medians(x: F64) -> F64:
-        xs = x[np.lexsort((x, bins))]  # sorted within each stretch
-        out: F64 = (0.5 * (xs[lo] + xs[hi]))[full]
+        grid[row, col] = x
+        grid.sort(axis=1)  # each stretch sorted, its padding (inf) last
+        out: F64 = (0.5 * (grid[rows, lo] + grid[rows, hi]))[full]
         return out
 
     sig = np.empty(3)
