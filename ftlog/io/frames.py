@@ -316,8 +316,8 @@ def _per_column(fn: Callable[[int], None], qu: NDArray[np.float64]) -> None:
 
 
 #: a joint is still where its acceleration's RMS over a window is within this many of its
-#: noise's standard deviations (a χ² over the window's few degrees of freedom: a still
-#: joint passes but for about one window in 10⁵)
+#: noise's standard deviations (a χ² over the window's few degrees of freedom: 6.25 times
+#: its mean; no still window of ten 12 s draws in the tests is refused)
 STILL_RMS = 2.5
 
 
@@ -352,8 +352,9 @@ def _filter_segment(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.bool_]]:
     """Accelerations (and velocities) of one gap-free segment ``qu`` (n, J) on its uniform
     grid, each column with its own filter (columns on threads: the FFTs let go of the
-    interpreter); zero where the joint is still (acceleration and velocity within three
-    standard deviations of the filter's noise over a whole window).
+    interpreter); zero where the joint is still (the acceleration's RMS over the window
+    within :data:`STILL_RMS` of its noise, each output's own, see :func:`noise_gain`; the
+    velocity there within three standard deviations).
     Returns (ddq, dq or None, still (n,): every joint still)."""
     n_u = qu.shape[0]
     acc = np.zeros_like(qu)
