@@ -106,3 +106,21 @@ def test_constant_output_and_vec3_folding_on_symbols() -> None:
     tape.run(np.arange(5.0)[None], out)
     np.testing.assert_array_equal(out, [2 * np.arange(5.0), np.arange(5.0), np.zeros(5)])
     assert tape.n_ops == 1
+
+
+def test_a_thread_keeps_two_lengths_bound() -> None:
+    """A long session's blocks differ in length: a thread keeps the programs of two lengths
+    (its blocks' and the last one's), not one per length (70 rows each, for the UR5)."""
+    model = dict(_models())["ur5_ft"]
+    rng = np.random.default_rng(6)
+    q, dq, ddq = random_states(model, 3000, rng)
+    tape = _tape(model)
+    nj = model.n_joints
+    rows = np.concatenate([q.T, dq.T, ddq.T, np.cos(q.T), np.sin(q.T)])
+    want = sensor_wrench(model, q, dq, ddq)
+    for n in (3000, 2999, 1500, 1234, 3000):
+        out = np.empty((6, n))
+        tape.run(np.ascontiguousarray(rows[:, :n]), out)  # on this thread
+        assert len(tape._local.bound) <= 2
+        np.testing.assert_array_equal(out.T, want[:n])
+    assert rows.shape[0] == 5 * nj

@@ -64,8 +64,7 @@ class Tape:
         self._program: list[tuple[Callable[..., F64], tuple[int | float, ...], int]] = []
         self._outputs: list[int | float] = []
         self._n_regs = 0
-        self._bound: dict[tuple[int, int], tuple[list[F64], list[_Call]]] = {}
-        self._lock = threading.Lock()
+        self._local = threading.local()  # each thread's bound programs, gone with it
 
     def _negated(self, x: Operand) -> Sym | None:
         """What ``x`` is the negation of, if it is one."""
@@ -157,10 +156,13 @@ class Tape:
         self._ops = []
 
     def _bind(self, n: int) -> tuple[list[F64], list[_Call]]:
-        """This thread's registers for rows of ``n`` values, and the program bound to them."""
-        key = (threading.get_ident(), n)
-        with self._lock:
-            hit = self._bound.get(key)
+        """This thread's registers for rows of ``n`` values, and the program bound to them
+        (a thread keeps two lengths: its blocks' and the last block's; the registers of a
+        long session's every block length would add up to gigabytes)."""
+        bound: dict[int, tuple[list[F64], list[_Call]]] | None = getattr(self._local, "bound", None)
+        if bound is None:
+            bound = self._local.bound = {}
+        hit = bound.get(n)
         if hit is not None:
             return hit
         regs = [np.empty(n) for _ in range(self._n_regs)]
@@ -168,10 +170,9 @@ class Tape:
         for f, operands, r in self._program:
             args = tuple(regs[x] if isinstance(x, int) else x for x in operands)
             calls.append((f, args, regs[r]))
-        with self._lock:
-            if len(self._bound) > 64:
-                self._bound.clear()
-            self._bound[key] = (regs, calls)
+        if len(bound) >= 2:
+            bound.pop(next(iter(bound)))  # the oldest length
+        bound[n] = (regs, calls)
         return regs, calls
 
     def run(self, inputs: F64, out: F64) -> None:
