@@ -449,7 +449,24 @@ def _compensate(
         if not _same_tare(first, bias, thr.noise_n):
             events, thr, mag = detect(t, ext[:, :3], ok, opts.detection)
             free = ~near_events(events, n, margin)
+    if events:  # the noise again, away from the contacts found (see quieter)
+        again = detect(t, ext[:, :3], ok, opts.detection, ok & free)
+        if quieter(again[1], thr):
+            events, thr, mag = again
+            free = ~near_events(events, n, margin)
     return _Compensated(ext, bias, events, thr, mag, ok, ok & free)
+
+
+#: the noise measured away from the contacts found sets the levels when it is this much less
+QUIETER = 0.9
+
+
+def quieter(again: Thresholds, first: Thresholds) -> bool:
+    """Whether the levels from the noise away from the first pass's contacts are to be used:
+    their noise is under :data:`QUIETER` of the first's and the on level lower. Contacts
+    filling a large part of a session (up to half its stretches) lift the first estimate;
+    the second detects with what the sensor and the compensation leave alone."""
+    return again.noise_n < QUIETER * first.noise_n and again.on_n < first.on_n
 
 
 def first_tare(

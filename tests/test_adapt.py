@@ -165,17 +165,22 @@ def test_a_light_oscillating_push_at_100_hz_is_one_localized_event(tmp_path: Pat
     assert events["localized"].all()
 
 
-def test_light_pushes_in_the_default_sensor_noise_are_found(tmp_path: Path) -> None:
+@pytest.mark.parametrize(("seed", "duration_s"), [(22, 20.0), (40, 24.0)])
+def test_light_pushes_in_the_default_sensor_noise_are_found(
+    tmp_path: Path, seed: int, duration_s: float
+) -> None:
     """The same pushes (1–2 N) in four times that noise (0.2 N an axis, unsmoothed at
-    100 Hz): they fill 30 % of the session, which lifted the noise the levels come from
+    100 Hz): they fill 30–37 % of the session, which lifted the noise the levels come from
     above them (no event at all), and their swings about the levels split them. Each is
-    one event now."""
+    one event now: the noise from stretches of time, the runs of one push kept together,
+    and (the second session, where the pushes touch half the stretches) the noise measured
+    again away from the pushes a first pass found."""
     rc, events, errors, report, _ = _analyze(
         tmp_path,
         "light_noisy",
         "light-push",
-        seed=22,
-        duration_s=20.0,
+        seed=seed,
+        duration_s=duration_s,
         wrench_hz=100.0,
         joint_hz=79.0,
         joint_velocities=False,

@@ -154,7 +154,11 @@ def noise_of_sample(f: F64, t_ns: NDArray[np.int64]) -> float:
 
 
 def detect(
-    t_ns: NDArray[np.int64], force: F64, ok: NDArray[np.bool_], settings: DetectionSettings
+    t_ns: NDArray[np.int64],
+    force: F64,
+    ok: NDArray[np.bool_],
+    settings: DetectionSettings,
+    quiet: NDArray[np.bool_] | None = None,
 ) -> tuple[list[Event], Thresholds, F64]:
     """Find contacts.
 
@@ -163,6 +167,9 @@ def detect(
     t_ns : (N,) int64
     force : (N, 3), external force in the sensor frame
     ok : (N,) bool, frames that may be analyzed (NaN-free, joint state known)
+    quiet : (N,) bool, optional
+        The frames the noise is measured on (default ``ok``): those away from the
+        contacts a first pass found.
 
     Returns
     -------
@@ -174,7 +181,7 @@ def detect(
     f = force if bool(ok.all()) else np.where(ok[:, None], force, 0.0)
     fs = moving_average(f, n_s)
     mag = np.where(ok, np.linalg.norm(fs, axis=1), 0.0)
-    noise = noise_level(fs, ok, t_ns)
+    noise = noise_level(fs, ok if quiet is None else quiet, t_ns)
     on, off = levels(noise, settings)
     above_off = mag > off
     edges = np.diff(np.concatenate(([0], above_off.astype(np.int8), [0])))

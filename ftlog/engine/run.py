@@ -82,6 +82,7 @@ from ftlog.pipeline import (
     event_result,
     first_tare,
     localize_checked,
+    quieter,
     retare,
     score_events,
 )
@@ -218,15 +219,21 @@ def _runs(
 
 
 def _detect(
-    blocks: Blocks, bias: BiasEstimate, ok: NDArray[np.bool_], period_s: float, opts: AnalyzeOptions
+    blocks: Blocks,
+    bias: BiasEstimate,
+    ok: NDArray[np.bool_],
+    period_s: float,
+    opts: AnalyzeOptions,
+    quiet: NDArray[np.bool_] | None = None,
 ) -> tuple[list[Event], Thresholds]:
     """:func:`ftlog.detect.events.detect` a block at a time (the smoothing read with a halo;
-    the noise from the same evenly spread frames; runs carried across the blocks)."""
+    the noise from the same evenly spread frames of ``quiet``, default ``ok``; runs carried
+    across the blocks)."""
     st = opts.detection
     n_s = smooth_samples(period_s, st)
     h = n_s // 2
     n = blocks.store.n
-    pick = _blockwise_sample(ok, 100_000)
+    pick = _blockwise_sample(ok if quiet is None else quiet, 100_000)
     sample: list[F64] = []
     t_sample: list[NDArray[np.int64]] = []
     for i, (a, b) in enumerate(blocks.store.blocks()):
@@ -276,6 +283,11 @@ def _compensate(
         bias = estimate_bias(t, resid, wins, opts.bias_mode, v, free)  # type: ignore[arg-type]
         if not _same_tare(first, bias, thr.noise_n):
             events, thr = _detect(blocks, bias, ok, period_s, opts)
+            free = ~near_events(events, n, margin)
+    if events:  # the noise again, away from the contacts found
+        again = _detect(blocks, bias, ok, period_s, opts, ok & free)
+        if quieter(again[1], thr):  # (the magnitude it stored is the same either way)
+            events, thr = again
             free = ~near_events(events, n, margin)
     free &= ok
     return bias, events, thr, free
