@@ -39,6 +39,7 @@ from ftlog.detect.events import (
     median_period_s,
     near_events,
     robust_sigma,
+    smooth,
     thin,
 )
 from ftlog.detect.residual import ResidualStats, model_excess, offset_sigma, residual_stats
@@ -436,7 +437,8 @@ def _compensate(
     bias = first_tare(t, ext, v, wins, opts, ident)
     bias.subtract_from(ext, t, out=ext)
     ok = v & np.isfinite(ext).all(1)
-    events, thr, mag = detect(t, ext[:, :3], ok, opts.detection)
+    sm = smooth(t, ext[:, :3], ok, opts.detection)
+    events, thr, mag = detect(t, sm, ok, opts.detection)
     margin = margin_frames(median_period_s(t), opts.free_margin_s)
     free = ~near_events(events, n, margin)
     if retare(bias, events, wins, free):
@@ -447,10 +449,11 @@ def _compensate(
         bias.subtract_from(ext, t, out=ext)
         ok = v & np.isfinite(ext).all(1)
         if not _same_tare(first, bias, thr.noise_n):
-            events, thr, mag = detect(t, ext[:, :3], ok, opts.detection)
+            sm = smooth(t, ext[:, :3], ok, opts.detection)
+            events, thr, mag = detect(t, sm, ok, opts.detection)
             free = ~near_events(events, n, margin)
     if events:  # the noise again, away from the contacts found (see quieter)
-        again = detect(t, ext[:, :3], ok, opts.detection, ok & free)
+        again = detect(t, sm, ok, opts.detection, ok & free)
         if quieter(again[1], thr):
             events, thr, mag = again
             free = ~near_events(events, n, margin)

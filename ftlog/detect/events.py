@@ -19,7 +19,7 @@ least one), so the same settings hold from 50 Hz to 10 kHz.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -153,9 +153,27 @@ def noise_of_sample(f: F64, t_ns: NDArray[np.int64]) -> float:
     return float(np.sqrt(np.sum(sig**2)))
 
 
+class Smoothed(NamedTuple):
+    """The force detection looks at: smoothed (N, 3) and its magnitude (N,), 0 where not ok."""
+
+    force: F64
+    magnitude: F64
+    n_s: int
+
+
+def smooth(
+    t_ns: NDArray[np.int64], force: F64, ok: NDArray[np.bool_], settings: DetectionSettings
+) -> Smoothed:
+    """``force`` (N, 3) smoothed over ``smooth_s`` and its magnitude, for :func:`detect`."""
+    n_s = smooth_samples(median_period_s(t_ns), settings)
+    f = force if bool(ok.all()) else np.where(ok[:, None], force, 0.0)
+    fs = moving_average(f, n_s)
+    return Smoothed(fs, np.where(ok, np.linalg.norm(fs, axis=1), 0.0), n_s)
+
+
 def detect(
     t_ns: NDArray[np.int64],
-    force: F64,
+    force: F64 | Smoothed,
     ok: NDArray[np.bool_],
     settings: DetectionSettings,
     quiet: NDArray[np.bool_] | None = None,
@@ -165,7 +183,7 @@ def detect(
     Parameters
     ----------
     t_ns : (N,) int64
-    force : (N, 3), external force in the sensor frame
+    force : (N, 3), external force in the sensor frame, or it already :func:`smooth`-ed
     ok : (N,) bool, frames that may be analyzed (NaN-free, joint state known)
     quiet : (N,) bool, optional
         The frames the noise is measured on (default ``ok``): those away from the
@@ -177,10 +195,8 @@ def detect(
     thresholds : Thresholds
     magnitude : (N,) smoothed |F|, 0 where not ok
     """
-    n_s = smooth_samples(median_period_s(t_ns), settings)
-    f = force if bool(ok.all()) else np.where(ok[:, None], force, 0.0)
-    fs = moving_average(f, n_s)
-    mag = np.where(ok, np.linalg.norm(fs, axis=1), 0.0)
+    sm = force if isinstance(force, Smoothed) else smooth(t_ns, force, ok, settings)
+    fs, mag, n_s = sm
     noise = noise_level(fs, ok if quiet is None else quiet, t_ns)
     on, off = levels(noise, settings)
     above_off = mag > off
