@@ -3,7 +3,7 @@
 The force is first smoothed by a centred moving average of ``smooth_s`` (5 ms: it takes the
 white sensor noise down by √5 and leaves a 150 ms contact untouched). Defaults come from the
 noise itself: ``noise_n`` is the RMS norm of the smoothed force's noise, per axis from the
-median over one-second stretches of each stretch's median deviation from the session's
+median over half-second stretches of each stretch's median deviation from the session's
 level (contacts fill a minority of the stretches, so they do not move it; see
 :func:`noise_of_sample`); the on level is ``max(on_sigma · noise_n, on_min_n)`` and the off
 level half of it. An event starts where |F| rises above the off level on its way to the on
@@ -99,7 +99,9 @@ def robust_sigma(x: F64, max_samples: int = 100_000) -> F64:
 
 
 #: noise is measured per stretch of at least this long (s) holding at least NOISE_BIN_ROWS
-NOISE_BIN_S = 1.0
+#: (shorter than contacts, so that a contact fills whole stretches: with 1 s, pushes of 3 s
+#: filling 37 % of a session touched half the stretches)
+NOISE_BIN_S = 0.5
 NOISE_BIN_ROWS = 25
 #: fewer stretches than this: the session's MAD as it is
 NOISE_MIN_BINS = 8
