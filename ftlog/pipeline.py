@@ -329,13 +329,14 @@ def localize_checked(
     localize_events: Callable[[LocalizeSettings], list[EventResult]],
     model: RobotModel,
     opts: AnalyzeOptions,
-    ev_settings: EvidenceSettings,
     surfaces: Surfaces,
     warnings: list[str],
 ) -> tuple[list[EventResult], EvidenceSettings]:
-    """``localize_events`` with ``ev_settings``, and once more with the shapes' tolerance
-    widened when this session's contacts show them farther off than it says (a warning);
-    returns the results and the evidence settings used."""
+    """``localize_events`` with the options' evidence settings (the primitives' tolerance
+    ``--shape-tolerance``), and once more with the shapes' tolerance widened when this
+    session's contacts show them farther off than it says (a warning); returns the results
+    and the evidence settings used."""
+    ev_settings = replace(opts.localize.evidence, primitive_sigma_m=opts.shape_tolerance_m)
     results = localize_events(replace(opts.localize, evidence=ev_settings))
     if opts.method == "paper":
         return results, ev_settings
@@ -745,8 +746,6 @@ def analyze_recording(
         package_paths(opts.package_paths),
         opts.urdf.parent if opts.urdf is not None else None,
     )
-    ev_settings = replace(opts.localize.evidence, primitive_sigma_m=opts.shape_tolerance_m)
-
     whole = EventWindow(0, frames.t_ns, frames.q, ext, ok, free, frames.valid)
 
     def localize_events(settings: LocalizeSettings) -> list[EventResult]:
@@ -767,9 +766,7 @@ def analyze_recording(
             )
         return out
 
-    results, ev_settings = localize_checked(
-        localize_events, model, opts, ev_settings, surfaces, warnings
-    )
+    results, ev_settings = localize_checked(localize_events, model, opts, surfaces, warnings)
     timings["localize"] = time.perf_counter() - t3
 
     truth = load_truth(rec.metadata)

@@ -27,7 +27,6 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ftlog.contact.surface import Surfaces
 from ftlog.detect.compensate import (
     BiasEstimate,
     at_rest,
@@ -51,7 +50,6 @@ from ftlog.detect.events import (
     thin,
 )
 from ftlog.detect.residual import ResidualStats
-from ftlog.dynamics.resources import package_paths
 from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.dynamics.urdf import Urdf
 from ftlog.engine.source import Buffer, End, Item, session_items
@@ -691,11 +689,8 @@ def analyze_blocks(
 
         say(f"localizing {len(events)} events")
         t4 = time.perf_counter()
-        surfaces = head.surfaces or Surfaces(
-            model.urdf,
-            package_paths(opts.package_paths),
-            opts.urdf.parent if opts.urdf is not None else None,
-        )
+        surfaces = head.surfaces  # the links' shapes, its meshes read on first use
+        assert surfaces is not None  # analyze_recording always sets them
         warnings = list(head.warnings)
 
         def localize_events(ls: Any) -> list[EventResult]:
@@ -715,10 +710,7 @@ def analyze_blocks(
                 for i, e in enumerate(events)
             ]
 
-        base_ev = replace(opts.localize.evidence, primitive_sigma_m=opts.shape_tolerance_m)
-        results, ev_settings = localize_checked(
-            localize_events, model, opts, base_ev, surfaces, warnings
-        )
+        results, ev_settings = localize_checked(localize_events, model, opts, surfaces, warnings)
         timings["localize"] = time.perf_counter() - t4
 
         end = reading.end or End(fmt)
