@@ -226,7 +226,8 @@ def _detect(
 ) -> tuple[list[Event], Thresholds]:
     """:func:`ftlog.detect.events.detect` a block at a time (the smoothing read with a halo;
     the noise from the same evenly spread frames of ``quiet``, default ``ok``; runs carried
-    across the blocks)."""
+    across the blocks). With ``quiet``, the magnitude a pass without it stored (the same
+    tare and frames) is used as it is."""
     st = opts.detection
     n_s = smooth_samples(period_s, st)
     h = n_s // 2
@@ -241,7 +242,8 @@ def _detect(
         if not okb.all():
             f = np.where(okb[:, None], f, 0.0)
         fs = moving_average(f, n_s)[a - lo : a - lo + (b - a)]
-        blocks.store.put("mag", np.where(ok[a:b], np.linalg.norm(fs, axis=1), 0.0), i == 0)
+        if quiet is None:  # a pass for the noise alone finds the magnitude stored already
+            blocks.store.put("mag", np.where(ok[a:b], np.linalg.norm(fs, axis=1), 0.0), i == 0)
         rows = pick(a, b)
         sample.append(fs[rows - a])
         t_sample.append(blocks.store.read("t_ns", a, b)[rows - a])
@@ -274,6 +276,7 @@ def _compensate(
     bias = first_tare(t, resid, v, wins, opts, ident)
     ok = blocks.ok
     events, thr = _detect(blocks, bias, ok, period_s, opts)
+    detected_on = bias  # the tare the stored magnitude and the events were taken with
     margin = margin_frames(period_s, opts.free_margin_s)
     free = ~near_events(events, n, margin)
     if retare(bias, events, wins, free):
@@ -281,10 +284,11 @@ def _compensate(
         bias = estimate_bias(t, resid, wins, opts.bias_mode, v, free)  # type: ignore[arg-type]
         if not _same_tare(first, bias, thr.noise_n):
             events, thr = _detect(blocks, bias, ok, period_s, opts)
+            detected_on = bias
             free = ~near_events(events, n, margin)
-    if events:  # the noise again, away from the contacts found
-        again = _detect(blocks, bias, ok, period_s, opts, ok & free)
-        if quieter(again[1], thr):  # (the magnitude it stored is the same either way)
+    if events:  # the noise again, away from the contacts found, on the same smoothed force
+        again = _detect(blocks, detected_on, ok, period_s, opts, ok & free)
+        if quieter(again[1], thr):
             events, thr = again
             free = ~near_events(events, n, margin)
     free &= ok
