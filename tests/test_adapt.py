@@ -165,7 +165,7 @@ def test_a_light_oscillating_push_at_100_hz_is_one_localized_event(tmp_path: Pat
     assert events["localized"].all()
 
 
-@pytest.mark.parametrize(("seed", "duration_s"), [(22, 20.0), (40, 24.0)])
+@pytest.mark.parametrize(("seed", "duration_s"), [(22, 20.0), (40, 24.0), (41, 24.0), (44, 24.0)])
 def test_light_pushes_in_the_default_sensor_noise_are_found(
     tmp_path: Path, seed: int, duration_s: float
 ) -> None:
@@ -174,7 +174,9 @@ def test_light_pushes_in_the_default_sensor_noise_are_found(
     above them (no event at all), and their swings about the levels split them. Each is
     one event now: the noise from stretches of time, the runs of one push kept together,
     and (the second session, where the pushes touch half the stretches) the noise measured
-    again away from the pushes a first pass found."""
+    again away from the pushes a first pass found. In the last two, pushes whose peaks
+    stay under the on level (6 × the noise of single frames at 100 Hz) were missed; the
+    sustained scale (the force averaged over 0.1 s, √10 less noise) finds them."""
     rc, events, errors, report, _ = _analyze(
         tmp_path,
         "light_noisy",

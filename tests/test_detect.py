@@ -133,3 +133,41 @@ def test_a_push_swinging_around_the_levels_is_one_event() -> None:
     assert keep.tolist() == [True, True, True, False]
     # runs over half the frames: the off level does not part contact from the rest
     assert reaching(t, starts, ends, cmax, 2.0, 0.15, 60).tolist() == [False, True, False, False]
+
+
+def test_a_held_light_push_is_found_by_the_sustained_scale() -> None:
+    """At 100 Hz in 0.2 N of noise an axis, the short scale's on level is 6 × 0.35 N: a
+    3 s push swinging between 0.9 and 1.7 N at 10 Hz never passes it. The sustained scale
+    (0.1 s, √10 less noise) holds all of it: one event from the push's start to its end,
+    within the averaging's half window, its peak the short scale's."""
+    dt = 0.01
+    t = (np.arange(0, 30.0, dt) * 1e9).astype(np.int64)
+    s = t * 1e-9
+    f = np.random.default_rng(5).normal(0, 0.2, (len(t), 3))
+    d = np.array([0.6, -0.48, 0.64])  # a unit direction
+    for t0 in (5.0, 15.0):
+        on = (s >= t0) & (s < t0 + 3.0)
+        f[on] += np.outer(1.3 + 0.4 * np.sin(2 * np.pi * 10.0 * (s[on] - t0)), d)
+    ok = np.ones(len(t), bool)
+    events, thr, mag = detect(t, f, ok, DetectionSettings())
+    assert thr.on_n > 1.9 and thr.sustain_on_n < 1.0 and thr.sustain_samples == 10
+    short, _, _ = detect(t, f, ok, DetectionSettings(sustain_min_s=1e9))
+    assert short == []  # the short scale alone
+    assert len(events) == 2
+    for e, t0 in zip(events, (5.0, 15.0), strict=True):
+        assert abs(s[e.start] - t0) <= 0.05 and abs(s[e.end - 1] - (t0 + 3.0)) <= 0.06
+        assert mag[e.peak] == mag[e.start : e.end].max()
+
+
+def test_a_slow_error_under_a_newton_is_no_sustained_contact() -> None:
+    """A slow compensation error (a badly modelled robot's, 1 N for a second) passes the
+    sustained scale's levels in little noise, but its peak stays under ``on_min_n``: no
+    event. A held 1.6 N is one."""
+    t, f = _signal(20000, seed=2)
+    f *= 0.25  # 0.05 N an axis
+    s = t * 1e-9
+    f[:, 0] += 1.0 * np.exp(-0.5 * ((s - 5.0) / 0.3) ** 2)
+    f[(s >= 12.0) & (s < 13.0), 1] += 1.6
+    events, thr, _ = detect(t, f, np.ones(len(t), bool), DetectionSettings())
+    assert thr.sustain_on_n == pytest.approx(0.75)
+    assert [round(s[e.start]) for e in events] == [12]

@@ -58,6 +58,9 @@ def _same(whole: Analysis, blocked: Analysis, blocks: Any) -> None:
     assert blocks.bias.windows_ns == whole.bias.windows_ns
     np.testing.assert_allclose(blocks.bias.values, whole.bias.values, atol=1e-9, rtol=0)
     assert blocked.thresholds.on_n == pytest.approx(whole.thresholds.on_n, abs=1e-9)
+    assert blocked.thresholds.sustain_on_n == pytest.approx(
+        whole.thresholds.sustain_on_n, abs=1e-9
+    )
     assert blocked.residual.force_rms_n == pytest.approx(whole.residual.force_rms_n, rel=1e-9)
     cols: dict[str, list[Any]] = {}
     for batch in table_batches(blocks, blocked.frames):
@@ -371,6 +374,21 @@ def test_variety_alike_in_blocks(tmp_path: Path, extra: list[str], options: dict
     blocked, blocks = analyze_blocks(p, opts, EngineSettings(block_s=4.1, head_s=1e4))
     try:
         assert whole.events
+        _same(whole, blocked, blocks)
+    finally:
+        blocks.store.close()
+
+
+def test_light_pushes_alike_in_blocks(tmp_path: Path) -> None:
+    """Light pushes at 100 Hz that only the sustained scale finds whole (the force averaged
+    over 0.1 s, its runs carried across the blocks like the short scale's)."""
+    p = tmp_path / "s.mcap"
+    args = ["simulate", "light-push", "--out", str(p), "--seed", "41", "--duration", "24"]
+    assert main([*args, "--wrench-hz", "100", "--joint-hz", "79", "--no-velocities"]) == 0
+    whole = analyze(p)
+    blocked, blocks = analyze_blocks(p, None, EngineSettings(block_s=2.9, head_s=1e4))
+    try:
+        assert len(whole.events) == 3
         _same(whole, blocked, blocks)
     finally:
         blocks.store.close()

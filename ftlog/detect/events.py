@@ -18,7 +18,8 @@ least one), so the same settings hold from 50 Hz to 10 kHz.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -38,6 +39,11 @@ class DetectionSettings:
     min_duration_s: float = 0.02
     merge_s: float = 0.2  # one physical contact: a push that bounces or sticks and slips
     smooth_s: float = 0.005
+    #: the sustained scale: the force averaged over this long (s) finds a light push that
+    #: lasts (its noise is √(sustain_s / smooth_s) lower) ...
+    sustain_s: float = 0.1
+    #: ... when it lasts this long (s) at that scale
+    sustain_min_s: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -48,6 +54,15 @@ class Thresholds:
     off_n: float
     noise_n: float
     smooth_samples: int
+    #: the same for the sustained scale (the force averaged over ``sustain_s``)
+    sustain_on_n: float = float("nan")
+    sustain_off_n: float = float("nan")
+    sustain_noise_n: float = float("nan")
+    sustain_samples: int = 0
+    sustain_s: float = 0.0
+    sustain_min_s: float = 0.0
+    #: the least peak (N, short scale) of an event the sustained scale alone found
+    sustain_floor_n: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -156,21 +171,34 @@ def noise_of_sample(f: F64, t_ns: NDArray[np.int64]) -> float:
 
 
 class Smoothed(NamedTuple):
-    """The force detection looks at: smoothed (N, 3) and its magnitude (N,), 0 where not ok."""
+    """The force detection looks at: smoothed (N, 3) and its magnitude (N,), 0 where not ok;
+    the same averaged over the sustained scale (``sustain_s``, ``n_l`` frames)."""
 
     force: F64
     magnitude: F64
     n_s: int
+    sustained: F64
+    sustained_magnitude: F64
+    n_l: int
 
 
 def smooth(
     t_ns: NDArray[np.int64], force: F64, ok: NDArray[np.bool_], settings: DetectionSettings
 ) -> Smoothed:
-    """``force`` (N, 3) smoothed over ``smooth_s`` and its magnitude, for :func:`detect`."""
-    n_s = smooth_samples(median_period_s(t_ns), settings)
+    """``force`` (N, 3) smoothed over ``smooth_s`` and over ``sustain_s``, with their
+    magnitudes, for :func:`detect`."""
+    period_s = median_period_s(t_ns)
+    n_s, n_l = smooth_samples(period_s, settings), sustain_samples(period_s, settings)
     f = force if bool(ok.all()) else np.where(ok[:, None], force, 0.0)
-    fs = moving_average(f, n_s)
-    return Smoothed(fs, np.where(ok, np.linalg.norm(fs, axis=1), 0.0), n_s)
+    fs, fl = moving_average(f, n_s), moving_average(f, n_l)
+    return Smoothed(
+        fs,
+        np.where(ok, np.linalg.norm(fs, axis=1), 0.0),
+        n_s,
+        fl,
+        np.where(ok, np.linalg.norm(fl, axis=1), 0.0),
+        n_l,
+    )
 
 
 def detect(
@@ -198,23 +226,129 @@ def detect(
     magnitude : (N,) smoothed |F|, 0 where not ok
     """
     sm = force if isinstance(force, Smoothed) else smooth(t_ns, force, ok, settings)
-    fs, mag, n_s = sm
-    noise = noise_level(fs, ok if quiet is None else quiet, t_ns)
+    where = ok if quiet is None else quiet
+    noise = noise_level(sm.force, where, t_ns)
     on, off = levels(noise, settings)
+    n_ok = int(ok.sum())
+    events = _events_above(t_ns, sm.magnitude, on, off, n_ok, settings)
+    noise_l = noise_level(sm.sustained, where, t_ns)
+    on_l, off_l = sustained_levels(noise_l, settings)
+    held = _events_above(t_ns, sm.sustained_magnitude, on_l, off_l, n_ok, sustained(settings))
+    mag = sm.magnitude
+    floor = peak_floor(on, settings)
+    events = with_sustained(
+        t_ns, events, held, sm.n_l // 2, settings.merge_s, lambda a, b: mag[a:b], floor
+    )
+    thr = thresholds(settings, (on, off, noise, sm.n_s), (on_l, off_l, noise_l, sm.n_l))
+    return events, thr, mag
+
+
+def thresholds(
+    settings: DetectionSettings,
+    short: tuple[float, float, float, int],
+    held: tuple[float, float, float, int],
+) -> Thresholds:
+    """The :class:`Thresholds` of both scales: (on, off, noise, samples) of each."""
+    floor = peak_floor(short[0], settings)
+    return Thresholds(*short, *held, settings.sustain_s, settings.sustain_min_s, floor)
+
+
+def _events_above(
+    t_ns: NDArray[np.int64],
+    mag: F64,
+    on: float,
+    off: float,
+    n_ok: int,
+    settings: DetectionSettings,
+) -> list[Event]:
+    """The events of the magnitude ``mag`` (N,): runs above ``off`` that reach ``on``."""
     above_off = mag > off
     edges = np.diff(np.concatenate(([0], above_off.astype(np.int8), [0])))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    peaks = np.zeros(0, np.intp)
-    if starts.size:
-        # runs above off that reach on
-        cmax = np.maximum.reduceat(mag, starts) if len(mag) else np.array([])
-        keep = reaching(t_ns, starts, ends, cmax, on, settings.merge_s, int(ok.sum()))
-        starts, ends, cmax = starts[keep], ends[keep], cmax[keep]
-        peaks = np.array([a + np.argmax(mag[a:b]) for a, b in zip(starts, ends, strict=True)])
-        events = events_of_runs(t_ns, starts, ends, cmax, peaks, settings)
-    else:
-        events = []
-    return events, Thresholds(on, off, noise, n_s), mag
+    if not starts.size:
+        return []
+    cmax = np.maximum.reduceat(mag, starts)
+    keep = reaching(t_ns, starts, ends, cmax, on, settings.merge_s, n_ok)
+    starts, ends, cmax = starts[keep], ends[keep], cmax[keep]
+    peaks = np.array([a + np.argmax(mag[a:b]) for a, b in zip(starts, ends, strict=True)])
+    return events_of_runs(t_ns, starts, ends, cmax, peaks, settings)
+
+
+def sustain_samples(period_s: float, settings: DetectionSettings) -> int:
+    """The sustained scale's averaging window in frames of ``period_s`` (at least one)."""
+    return max(1, round(settings.sustain_s / period_s))
+
+
+def sustained(settings: DetectionSettings) -> DetectionSettings:
+    """The settings the sustained scale's events are cut with: its minimum duration."""
+    return replace(settings, min_duration_s=settings.sustain_min_s)
+
+
+def sustained_levels(noise: float, settings: DetectionSettings) -> tuple[float, float]:
+    """The sustained scale's on and off levels (N) for its force noise ``noise`` (N): as
+    :func:`levels`, with half the floor (a force held for ``sustain_min_s`` is seen over
+    many independent frames: 1 N held for a third of a second is a contact, a single
+    sample of 1 N is not)."""
+    return levels(noise, replace(settings, on_min_n=0.5 * settings.on_min_n))
+
+
+def peak_floor(on: float, settings: DetectionSettings) -> float:
+    """The least peak (N, on the short scale's magnitude) of an event the sustained scale
+    alone found: ``on_min_n``, or the on level when that is lower (set by the user)."""
+    return min(on, settings.on_min_n)
+
+
+def with_sustained(
+    t_ns: Any,
+    events: list[Event],
+    held: list[Event],
+    halo: int,
+    merge_s: float,
+    mag_of: Callable[[int, int], F64],
+    floor: float,
+) -> list[Event]:
+    """The events of both scales as one list: a sustained event ``held`` (averaged over
+    ``2 halo + 1`` frames, so its run is ``halo`` frames longer at either end than the
+    force it saw; these are cut) joins every event it overlaps or comes closer than
+    ``merge_s`` to (the parts of a light push the short scale saw are one contact), and
+    one that meets none is a contact the short scale missed, when the short scale's
+    magnitude (``mag_of(a, b)``, rows ``[a, b)``) peaks at ``floor`` or more inside it (a
+    slow compensation error of a badly modelled robot, below a newton, is no contact). A
+    joined event keeps the peak of its strongest part; one of the sustained scale alone
+    takes the short scale's peak inside it."""
+    if not held:
+        return events
+    cut = [Event(e.start + halo, e.end - halo, e.peak) for e in held if e.end - e.start > 2 * halo]
+    spans = sorted(
+        [(e.start, e.end, e, True) for e in events] + [(e.start, e.end, e, False) for e in cut],
+        key=lambda x: (x[0], x[1]),
+    )
+    out: list[Event] = []
+    group: list[tuple[int, int, Event, bool]] = []
+
+    def close() -> None:
+        a, b = group[0][0], max(g[1] for g in group)
+        short = [g[2] for g in group if g[3]]
+        if short:
+            strongest = max(short, key=lambda e: float(mag_of(e.peak, e.peak + 1)[0]))
+            out.append(Event(a, b, strongest.peak) if len(group) > 1 else short[0])
+            return
+        m = mag_of(a, b)
+        if float(m.max()) >= floor:
+            out.append(Event(a, b, a + int(np.argmax(m))))
+
+    n = len(t_ns)
+    for span in spans:
+        if group:
+            end = max(g[1] for g in group)
+            gap = (int(t_ns[min(span[0], n - 1)]) - int(t_ns[end - 1])) * 1e-9
+            if span[0] >= end and gap >= merge_s:
+                close()
+                group = []
+        group.append(span)
+    if group:
+        close()
+    return out
 
 
 def smooth_samples(period_s: float, settings: DetectionSettings) -> int:

@@ -35,6 +35,7 @@ from ftlog.detect.compensate import (
     windows_of_runs,
 )
 from ftlog.detect.events import (
+    DetectionSettings,
     Event,
     Thresholds,
     events_of_runs,
@@ -44,10 +45,16 @@ from ftlog.detect.events import (
     moving_average,
     near_events,
     noise_of_sample,
+    peak_floor,
     reaching,
     robust_sigma,
     smooth_samples,
+    sustain_samples,
+    sustained,
+    sustained_levels,
     thin,
+    thresholds,
+    with_sustained,
 )
 from ftlog.detect.residual import ResidualStats
 from ftlog.dynamics.rnea import sensor_wrench
@@ -226,14 +233,14 @@ def _detect(
 ) -> tuple[list[Event], Thresholds]:
     """:func:`ftlog.detect.events.detect` a block at a time (the smoothing read with a halo;
     the noise from the same evenly spread frames of ``quiet``, default ``ok``; runs carried
-    across the blocks). With ``quiet``, the magnitude a pass without it stored (the same
-    tare and frames) is used as it is."""
+    across the blocks), at both scales. With ``quiet``, the magnitudes a pass without it
+    stored (the same tare and frames) are used as they are."""
     st = opts.detection
-    n_s = smooth_samples(period_s, st)
-    h = n_s // 2
+    n_s, n_l = smooth_samples(period_s, st), sustain_samples(period_s, st)
+    h = max(n_s, n_l) // 2
     n = blocks.store.n
     pick = _blockwise_sample(ok if quiet is None else quiet, 100_000)
-    sample: list[F64] = []
+    sample: list[tuple[F64, F64]] = []
     t_sample: list[NDArray[np.int64]] = []
     for i, (a, b) in enumerate(blocks.store.blocks()):
         lo, hi = max(0, a - h), min(n, b + h)
@@ -242,23 +249,53 @@ def _detect(
         if not okb.all():
             f = np.where(okb[:, None], f, 0.0)
         fs = moving_average(f, n_s)[a - lo : a - lo + (b - a)]
-        if quiet is None:  # a pass for the noise alone finds the magnitude stored already
-            blocks.store.put("mag", np.where(ok[a:b], np.linalg.norm(fs, axis=1), 0.0), i == 0)
-        rows = pick(a, b)
-        sample.append(fs[rows - a])
-        t_sample.append(blocks.store.read("t_ns", a, b)[rows - a])
-    fs_s = np.concatenate(sample) if sample else np.zeros((0, 3))
+        fl = moving_average(f, n_l)[a - lo : a - lo + (b - a)]
+        if quiet is None:  # a pass for the noise alone finds the magnitudes stored already
+            for key, x in (("mag", fs), ("mag_l", fl)):
+                blocks.store.put(key, np.where(ok[a:b], np.linalg.norm(x, axis=1), 0.0), i == 0)
+        rows = pick(a, b) - a
+        sample.append((fs[rows], fl[rows]))
+        t_sample.append(blocks.store.read("t_ns", a, b)[rows])
     t_s = np.concatenate(t_sample) if t_sample else np.zeros(0, np.int64)
-    noise = noise_of_sample(fs_s, t_s)
-    on, off = levels(noise, st)
-    starts, ends = _runs(blocks, lambda a, b: blocks.store.read("mag", a, b) > off)
-    runs = [blocks.store.read("mag", a, b) for a, b in zip(starts, ends, strict=True)]
+
+    def scale(
+        k: int, key: str, settings: DetectionSettings
+    ) -> tuple[list[Event], float, float, float]:
+        f_s = np.concatenate([x[k] for x in sample]) if sample else np.zeros((0, 3))
+        noise = noise_of_sample(f_s, t_s)
+        on, off = (levels if k == 0 else sustained_levels)(noise, st)
+        return _events_of(blocks, key, ok, on, off, settings), noise, on, off
+
+    events, noise, on, off = scale(0, "mag", st)
+    held, noise_l, on_l, off_l = scale(1, "mag_l", sustained(st))
+    events = with_sustained(
+        blocks.t(),
+        events,
+        held,
+        n_l // 2,
+        st.merge_s,
+        lambda a, b: blocks.store.read("mag", a, b),
+        peak_floor(on, st),
+    )
+    return events, thresholds(st, (on, off, noise, n_s), (on_l, off_l, noise_l, n_l))
+
+
+def _events_of(
+    blocks: Blocks,
+    key: str,
+    ok: NDArray[np.bool_],
+    on: float,
+    off: float,
+    settings: DetectionSettings,
+) -> list[Event]:
+    """The events of the stored magnitude ``key``: runs above ``off`` that reach ``on``."""
+    starts, ends = _runs(blocks, lambda a, b: blocks.store.read(key, a, b) > off)
+    runs = [blocks.store.read(key, a, b) for a, b in zip(starts, ends, strict=True)]
     cmax = np.array([r.max() for r in runs])
-    keep = reaching(blocks.t(), starts, ends, cmax, on, st.merge_s, int(ok.sum()))
+    keep = reaching(blocks.t(), starts, ends, cmax, on, settings.merge_s, int(ok.sum()))
     peaks = np.array([a + int(np.argmax(r)) for a, r in zip(starts, runs, strict=True)], np.intp)
     starts, ends, cmax, peaks = starts[keep], ends[keep], cmax[keep], peaks[keep]
-    events = events_of_runs(blocks.t(), starts, ends, cmax, peaks, st)
-    return events, Thresholds(on, off, noise, n_s)
+    return events_of_runs(blocks.t(), starts, ends, cmax, peaks, settings)
 
 
 def _compensate(

@@ -159,8 +159,16 @@ def render(
         "",
         f"- on {th.on_n:.4g} N, off {th.off_n:.4g} N on |F_ext| smoothed over "
         f"{th.smooth_samples} samples; noise (RMS norm, from MAD) {th.noise_n:.4g} N",
-        "",
     ]
+    if th.sustain_samples:
+        out.append(
+            f"- held contacts: on {th.sustain_on_n:.4g} N, off {th.sustain_off_n:.4g} N on "
+            f"|F_ext| averaged over {th.sustain_samples} samples ({th.sustain_s:g} s; noise "
+            f"{th.sustain_noise_n:.4g} N) for at least {th.sustain_min_s:g} s, peaking at "
+            f"{th.sustain_floor_n:.4g} N or more: a light push that lasts, whose swings the "
+            "short scale sees in part or not at all"
+        )
+    out.append("")
     out += ["## Events", ""]
     if len(events):
         cols = (
