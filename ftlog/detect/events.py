@@ -77,27 +77,44 @@ class Event:
 def moving_average(x: F64, n: int) -> F64:
     """Centred moving average over ``2 (n // 2) + 1`` samples along axis 0 (edges: the part
     of the window inside the signal)."""
-    if n <= 1:
-        return x.copy()
-    h = n // 2
-    flat = x.ndim == 1
-    x2 = x[:, None] if flat else x
-    length = len(x2)
-    out = np.empty(x2.shape)
-    for j in range(x2.shape[1]):  # a column at a time: small temporaries
-        c = np.concatenate(([0.0], np.cumsum(x2[:, j])))
+    return moving_averages(x, [n])[0]
+
+
+def moving_averages(x: F64, ns: list[int]) -> list[F64]:
+    """:func:`moving_average` of ``x`` (N,) or (N, C) over each of ``ns``, from one running
+    sum (all columns at once)."""
+    length = len(x)
+    c = np.empty((length + 1, *x.shape[1:]))
+    c[0] = 0.0
+    np.cumsum(x, axis=0, out=c[1:])
+    outs = []
+    for n in ns:
+        if n <= 1:
+            outs.append(np.array(x, dtype=np.float64))
+            continue
+        h = n // 2
         w = 2 * h + 1
+        out = np.empty(x.shape)
         if length >= w:  # full windows by slices, no gathers
-            out[h : length - h, j] = (c[w:] - c[: length + 1 - w]) / w
-            lo_end, hi_start = h, length - h
+            core = out[h : length - h]
+            np.subtract(c[w:], c[: length + 1 - w], out=core)
+            core /= w
+            edge = np.concatenate((np.arange(h), np.arange(length - h, length)))
         else:
-            lo_end, hi_start = 0, 0
-        edge = np.concatenate((np.arange(lo_end), np.arange(max(hi_start, lo_end), length)))
+            edge = np.arange(length)
         if edge.size:
             lo = np.clip(edge - h, 0, length)
             hi = np.clip(edge + h + 1, 0, length)
-            out[edge, j] = (c[hi] - c[lo]) / (hi - lo)
-    return out[:, 0] if flat else out
+            k = (hi - lo).astype(np.float64)
+            out[edge] = (c[hi] - c[lo]) / (k[:, None] if x.ndim > 1 else k)
+        outs.append(out)
+    return outs
+
+
+def magnitude(f: F64) -> F64:
+    """Row norms of ``f`` (N, 3)."""
+    out: F64 = np.sqrt(np.einsum("ij,ij->i", f, f))
+    return out
 
 
 def thin(x: NDArray[Any], max_rows: int = 200_000) -> NDArray[Any]:
@@ -189,16 +206,14 @@ def smooth(
     magnitudes, for :func:`detect`."""
     period_s = median_period_s(t_ns)
     n_s, n_l = smooth_samples(period_s, settings), sustain_samples(period_s, settings)
-    f = force if bool(ok.all()) else np.where(ok[:, None], force, 0.0)
-    fs, fl = moving_average(f, n_s), moving_average(f, n_l)
-    return Smoothed(
-        fs,
-        np.where(ok, np.linalg.norm(fs, axis=1), 0.0),
-        n_s,
-        fl,
-        np.where(ok, np.linalg.norm(fl, axis=1), 0.0),
-        n_l,
-    )
+    every = bool(ok.all())
+    f = force if every else np.where(ok[:, None], force, 0.0)
+    fs, fl = moving_averages(f, [n_s, n_l])
+    ms, ml = magnitude(fs), magnitude(fl)
+    if not every:
+        ms[~ok] = 0.0
+        ml[~ok] = 0.0
+    return Smoothed(fs, ms, n_s, fl, ml, n_l)
 
 
 def detect(

@@ -40,9 +40,10 @@ from ftlog.detect.events import (
     Thresholds,
     events_of_runs,
     levels,
+    magnitude,
     margin_frames,
     median_period_s,
-    moving_average,
+    moving_averages,
     near_events,
     noise_of_sample,
     peak_floor,
@@ -248,11 +249,10 @@ def _detect(
         okb = ok[lo:hi]
         if not okb.all():
             f = np.where(okb[:, None], f, 0.0)
-        fs = moving_average(f, n_s)[a - lo : a - lo + (b - a)]
-        fl = moving_average(f, n_l)[a - lo : a - lo + (b - a)]
+        fs, fl = (x[a - lo : a - lo + (b - a)] for x in moving_averages(f, [n_s, n_l]))
         if quiet is None:  # a pass for the noise alone finds the magnitudes stored already
             for key, x in (("mag", fs), ("mag_l", fl)):
-                blocks.store.put(key, np.where(ok[a:b], np.linalg.norm(x, axis=1), 0.0), i == 0)
+                blocks.store.put(key, np.where(ok[a:b], magnitude(x), 0.0), i == 0)
         rows = pick(a, b) - a
         sample.append((fs[rows], fl[rows]))
         t_sample.append(blocks.store.read("t_ns", a, b)[rows])
