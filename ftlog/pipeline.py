@@ -70,6 +70,8 @@ IDENTIFY_GAIN = 0.8
 #: the shapes are taken as this many times farther from the contacts than their tolerance
 #: says when the contacts' own points show it (:func:`ftlog.contact.localize.shape_misfit`)
 SHAPE_MISFIT = 3.0
+#: a shape tolerance (m) that takes the URDF's primitives as exact (the hint's suggestion)
+EXACT_SHAPE_M = 0.001
 #: frames the default's identification uses (evenly spread; ``--identify``: 60 000)
 AUTO_IDENTIFY_FRAMES = 20_000
 #: the least noise floor (N, N·m) the excess is measured against: an ideal sensor's residual
@@ -139,6 +141,8 @@ class Analysis:
     head_s: float | None = None
     #: where the head begins, s after the session's start (past a still start)
     head_from_s: float = 0.0
+    #: advice on the localization (:func:`exact_shape_hint`), not a problem of the data
+    localize_note: str | None = None
 
     def head_text(self) -> str:
         """Where the session-level choices come from, for the report and the CLI."""
@@ -358,6 +362,35 @@ def localize_checked(
             "surface (give the real geometry with --package-path, or --shape-tolerance)"
         )
     return results, ev_settings
+
+
+def exact_shape_hint(
+    results: list[EventResult], surfaces: Surfaces, ev: EvidenceSettings
+) -> str | None:
+    """A hint when contacts on links the URDF models by primitives are left uncertain along
+    their lines of action: a tool modelled exactly (a probe's cylinder) pins them to its
+    surface once ``--shape-tolerance`` says so. Where the lines meet well, the session's
+    own check (:func:`localize_checked`) widens a tolerance the contacts contradict; it
+    cannot narrow one from contacts whose lines do not pin their points, hence the hint."""
+    if ev.primitive_sigma_m <= EXACT_SHAPE_M:
+        return None
+    links: dict[str, int] = {}
+    for r in results:
+        loc = r.loc
+        if loc.localized or not loc.reason.startswith("uncertain") or not loc.hypotheses:
+            continue
+        best = max(loc.hypotheses, key=lambda h: h.share).link
+        if surfaces.shapes(best) and not surfaces.meshed(best):
+            links[best] = links.get(best, 0) + 1
+    if not links:
+        return None
+    names = ", ".join(f"{n} ({k})" for n, k in sorted(links.items()))
+    return (
+        f"{sum(links.values())} contacts on links the URDF gives boxes, cylinders or spheres "
+        f"({names}) are uncertain along their lines of action, the shapes taken to be within "
+        f"{ev.primitive_sigma_m * 1e3:g} mm of the real surface; if they are exact (a "
+        f"machined tool), --shape-tolerance {EXACT_SHAPE_M:g} lets the surface pin the points"
+    )
 
 
 def score_events(analysis: Analysis) -> None:
@@ -797,6 +830,7 @@ def analyze_recording(
         ev_settings,
         n,
         int(frames.valid.sum()),
+        localize_note=exact_shape_hint(results, surfaces, ev_settings),
     )
     score_events(analysis)
     timings["total"] = time.perf_counter() - t0

@@ -58,9 +58,7 @@ def _same(whole: Analysis, blocked: Analysis, blocks: Any) -> None:
     assert blocks.bias.windows_ns == whole.bias.windows_ns
     np.testing.assert_allclose(blocks.bias.values, whole.bias.values, atol=1e-9, rtol=0)
     assert blocked.thresholds.on_n == pytest.approx(whole.thresholds.on_n, abs=1e-9)
-    assert blocked.thresholds.sustain_on_n == pytest.approx(
-        whole.thresholds.sustain_on_n, abs=1e-9
-    )
+    assert blocked.thresholds.sustain_on_n == pytest.approx(whole.thresholds.sustain_on_n, abs=1e-9)
     assert blocked.residual.force_rms_n == pytest.approx(whole.residual.force_rms_n, rel=1e-9)
     cols: dict[str, list[Any]] = {}
     for batch in table_batches(blocks, blocked.frames):

@@ -29,6 +29,33 @@ def test_wrist_session_localizes_on_the_probe(tmp_path: Path) -> None:
     assert len(pl.read_csv(tmp_path / "events.csv")) == len(err)
 
 
+def test_a_probe_modelled_exactly_pins_its_contacts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """At 100 Hz (joints 79 Hz, no velocities, a massless tool in the URDF), two of five
+    pushes on the probe turn too little to pin their depth along the line of action, and
+    the probe's cylinder counts as a stand-in within 10 mm: they are uncertain, and the run
+    says which option would pin them. Given, every contact is localized within 1 mm."""
+    from ftlog.sim.scenarios import run_scenario
+
+    session = tmp_path / "w.mcap"
+    sim = {"wrench_hz": 100.0, "joint_hz": 79.0, "joint_velocities": False}
+    run_scenario(
+        "wrist-probe", session, seed=21, duration_s=20.0, tool_mass=0.4, urdf_tool_mass=0.0, **sim
+    )
+    args = ["analyze", str(session), "-q", "--no-rrd"]
+    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err
+    assert "--shape-tolerance 0.001 lets the surface pin the points" in err
+    assert "probe (2)" in err
+    assert main([*args, "--out", str(tmp_path / "b"), "--shape-tolerance", "0.001"]) == 0
+    assert "--shape-tolerance 0.001" not in capsys.readouterr().err
+    ev = pl.read_csv(tmp_path / "b" / "events.csv")
+    errors = pl.read_csv(tmp_path / "b" / "errors.csv")
+    assert ev["localized"].all() and len(ev) == 5
+    assert errors["pos_err_m"].max() <= 0.001
+
+
 def test_payload_stands_for_a_tool_without_inertial() -> None:
     text = URDF.read_text()
     bare = re.sub(r'(<link name="probe">)\s*<inertial>.*?</inertial>', r"\1", text, flags=re.S)

@@ -754,8 +754,9 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     _close_bars()
     for w in result.warnings:
         print(f"ftlog: warning: {w}", file=sys.stderr)
-    if result.model_note:
-        print(f"ftlog: note: {result.model_note}", file=sys.stderr)
+    for note in (result.model_note, result.localize_note):
+        if note:
+            print(f"ftlog: note: {note}", file=sys.stderr)
     if result.block_s:
         print(
             f"ftlog: note: analyzed in blocks of {result.block_s:g} s; the model, the clock "

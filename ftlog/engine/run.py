@@ -86,6 +86,7 @@ from ftlog.pipeline import (
     _unit_checks,
     analyze_recording,
     event_result,
+    exact_shape_hint,
     first_tare,
     localize_checked,
     quieter,
@@ -805,6 +806,7 @@ def analyze_blocks(
             block_s,
             min(st.head_s, (store.last_ns[-1] - max(origin, head_lo)) * 1e-9),
             (head_lo - first) * 1e-9,
+            exact_shape_hint(results, surfaces, ev_settings),
         )
         score_events(analysis)
         timings["total"] = time.perf_counter() - t0

@@ -195,6 +195,8 @@ def render(
             "other link (schemas/events.json).",
             "",
         ]
+        if a.localize_note:
+            out += [a.localize_note, ""]
     else:
         out += ["No event.", ""]
     if a.score is not None and errors is not None:
