@@ -385,9 +385,12 @@ def exact_shape_hint(
     if not links:
         return None
     names = ", ".join(f"{n} ({k})" for n, k in sorted(links.items()))
+    total = sum(links.values())
+    what = "1 contact on a link" if total == 1 else f"{total} contacts on links"
+    verb = "is" if total == 1 else "are"
     return (
-        f"{sum(links.values())} contacts on links the URDF gives boxes, cylinders or spheres "
-        f"({names}) are uncertain along their lines of action, the shapes taken to be within "
+        f"{what} the URDF gives boxes, cylinders or spheres ({names}) {verb} uncertain along "
+        "their lines of action, the shapes taken to be within "
         f"{ev.primitive_sigma_m * 1e3:g} mm of the real surface; if they are exact (a "
         f"machined tool), --shape-tolerance {EXACT_SHAPE_M:g} lets the surface pin the points"
     )

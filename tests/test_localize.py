@@ -31,7 +31,10 @@ def test_exact_point_in_a_moving_frame() -> None:
     trans = np.linspace([0.1, 0, 0.3], [0.2, 0.05, 0.35], k)
     force = rng.normal(size=(k, 3)) * 5 + [0, 0, 50]
     p = np.array([0.05, -0.02, 0.3])
-    got, resid, cond, _sigma = fit_point(force, _lines(p, rot, trans, force), rot, trans, 0.2, 0.01)
+    # exact lines: no force noise to take off (the fit corrects for the σ_f it is told of)
+    got, resid, cond, _sigma = fit_point(
+        force, _lines(p, rot, trans, force), rot, trans, 1e-9, 0.01
+    )
     np.testing.assert_allclose(got, p, atol=1e-10)
     assert resid < 1e-10 and cond > 0.01
 
@@ -74,7 +77,7 @@ def test_localize_picks_the_moving_link() -> None:
     p = np.array([0.04, 0.0, 0.2])
     force = np.column_stack([30 * np.cos(3 * t), 30 * np.sin(3 * t), np.full(k, 40.0)])
     moment = _lines(p, r, tr, force)
-    loc = localize(model, q, force, moment, k // 2, LocalizeSettings())
+    loc = localize(model, q, force, moment, k // 2, LocalizeSettings(), sigma_f=1e-9)
     assert loc.localized and loc.link == "forearm_link"
     np.testing.assert_allclose(loc.p_link, p, atol=1e-9)
     np.testing.assert_allclose(loc.p_sensor, r[k // 2] @ p + tr[k // 2], atol=1e-9)
@@ -118,3 +121,38 @@ def test_forces_that_cancel_are_unlocalized_without_a_warning() -> None:
         warnings.simplefilter("error")
         loc = localize(model, q, force, moment, 5, LocalizeSettings())
     assert not loc.localized and loc.reason.startswith("uncertain")
+
+
+def test_noisy_forces_leave_the_fit_unbiased_and_its_covariance_true() -> None:
+    """Errors in variables: a light push (6 N, turning 11°, 0.3 m out) in 0.2 N of force
+    noise and 0.005 N·m of moment noise, drawn 300 times in a moving frame. The plain
+    least-squares point of noisy lines is pulled towards the sensor along the push (by
+    about 6 cm here); the corrected fit's mean is within three of its standard errors of
+    the point, and its covariance holds the draws as a χ² of three degrees of freedom
+    says (95 % within d² = 7.81)."""
+    from ftlog.contact.localize import fit_points_full
+
+    rng = np.random.default_rng(7)
+    k = 120
+    rot = Rotation.from_rotvec(np.linspace(0, 0.2, k)[:, None] * [0.0, 0.6, 0.8]).as_matrix()
+    trans = np.linspace([0.05, 0.0, 0.1], [0.08, 0.02, 0.12], k)
+    p = np.array([0.02, -0.05, 0.3])
+    turn = np.linspace(-0.1, 0.1, k)
+    force = 6.0 * np.stack([np.sin(turn), 0.3 * np.cos(turn), -np.cos(turn)], 1)
+    moment = _lines(p, rot, trans, force)
+    got, d2, plain = [], [], []
+    for _ in range(300):
+        f = force + rng.normal(0, 0.2, force.shape)
+        m = moment + rng.normal(0, 0.005, moment.shape)
+        fit = fit_points_full(f, m, rot[None], trans[None], 0.2, 0.005)
+        e = fit.p[0] - p
+        got.append(e)
+        d2.append(float(e @ np.linalg.solve(fit.cov[0], e)))
+        a = -np.einsum("kij,kjl->kil", skew(f), rot).reshape(-1, 3)  # plain least squares
+        b = (m - np.cross(trans, f)).reshape(-1)
+        plain.append(np.linalg.lstsq(a, b, rcond=None)[0] - p)
+    err = np.array(got)
+    se = err.std(axis=0) / np.sqrt(len(err))
+    assert np.all(np.abs(err.mean(axis=0)) < 3 * se + 1e-5)
+    assert np.linalg.norm(np.mean(plain, axis=0)) > 0.03  # the bias the correction removes
+    assert 0.90 <= float(np.mean(np.array(d2) <= 7.81)) <= 0.99

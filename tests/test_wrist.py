@@ -32,10 +32,10 @@ def test_wrist_session_localizes_on_the_probe(tmp_path: Path) -> None:
 def test_a_probe_modelled_exactly_pins_its_contacts(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """At 100 Hz (joints 79 Hz, no velocities, a massless tool in the URDF), two of five
-    pushes on the probe turn too little to pin their depth along the line of action, and
-    the probe's cylinder counts as a stand-in within 10 mm: they are uncertain, and the run
-    says which option would pin them. Given, every contact is localized within 1 mm."""
+    """At 100 Hz (joints 79 Hz, no velocities, a massless tool in the URDF), one of five
+    pushes on the probe turns too little (8°) to pin its depth along the line of action,
+    and the probe's cylinder counts as a stand-in within 10 mm: it is uncertain, and the
+    run says which option would pin it. Given, every contact is localized within 1 mm."""
     from ftlog.sim.scenarios import run_scenario
 
     session = tmp_path / "w.mcap"
@@ -47,7 +47,7 @@ def test_a_probe_modelled_exactly_pins_its_contacts(
     assert main([*args, "--out", str(tmp_path / "a")]) == 0
     err = capsys.readouterr().err
     assert "--shape-tolerance 0.001 lets the surface pin the points" in err
-    assert "probe (2)" in err
+    assert "1 contact on a link the URDF gives boxes, cylinders or spheres (probe (1))" in err
     assert main([*args, "--out", str(tmp_path / "b"), "--shape-tolerance", "0.001"]) == 0
     assert "--shape-tolerance 0.001" not in capsys.readouterr().err
     ev = pl.read_csv(tmp_path / "b" / "events.csv")
