@@ -171,3 +171,22 @@ def test_a_slow_error_under_a_newton_is_no_sustained_contact() -> None:
     events, thr, _ = detect(t, f, np.ones(len(t), bool), DetectionSettings())
     assert thr.sustain_on_n == pytest.approx(0.75)
     assert [round(s[e.start]) for e in events] == [12]
+
+
+@pytest.mark.parametrize("hz", [100.0, 1000.0])
+def test_the_sustained_scale_keeps_two_contacts_apart(hz: float) -> None:
+    """Two 40 N contacts 0.25 s apart are two events (farther than ``merge_s``), 0.15 s
+    apart one, as on the short scale alone: averaging over 0.1 s narrows the gap between
+    the sustained scale's runs, and its merge gap is narrowed with it."""
+    dt = 1.0 / hz
+    t = (np.arange(0, 10.0, dt) * 1e9).astype(np.int64)
+    s = t * 1e-9
+    base = np.random.default_rng(0).normal(0, 0.2, (len(t), 3))
+    ok = np.ones(len(t), bool)
+    for gap, n in ((0.25, 2), (0.35, 2), (0.15, 1)):
+        f = base.copy()
+        f[(s >= 3.0) & (s < 3.2), 2] += 40.0
+        f[(s >= 3.2 + gap) & (s < 3.4 + gap), 2] += 40.0
+        events, _, _ = detect(t, f, ok, DetectionSettings())
+        short, _, _ = detect(t, f, ok, DetectionSettings(sustain_min_s=1e9))
+        assert len(events) == len(short) == n, gap

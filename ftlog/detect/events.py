@@ -295,8 +295,14 @@ def sustain_samples(period_s: float, settings: DetectionSettings) -> int:
 
 
 def sustained(settings: DetectionSettings) -> DetectionSettings:
-    """The settings the sustained scale's events are cut with: its minimum duration."""
-    return replace(settings, min_duration_s=settings.sustain_min_s)
+    """The settings the sustained scale's events are cut with: its minimum duration, and
+    the merge gap less the averaging's window (averaging over ``sustain_s`` narrows every
+    gap by about that much: two contacts 0.25 s apart came out as one)."""
+    return replace(
+        settings,
+        min_duration_s=settings.sustain_min_s,
+        merge_s=max(0.0, settings.merge_s - settings.sustain_s),
+    )
 
 
 def sustained_levels(noise: float, settings: DetectionSettings) -> tuple[float, float]:
