@@ -383,12 +383,13 @@ def _eiv(ata: F64, atb: F64, corr: F64, corr_b: F64) -> tuple[F64, F64]:
     of action, a push that turns little or whose force is small against its noise (a
     plain fit put 1 kHz probe contacts 4–13 mm off, 1–5 mm corrected; over 167 simulated
     contacts at 50 Hz–10 kHz the median error fell from 1.37 to 0.91 mm, the 90th
-    percentile from 8.6 to 4.4 mm). Taken off
-    (``ata − κ corr``, ``atb + κ corr_b``) with ``κ = clip(μ − 1, 0, 1)``, where μ is the
-    least generalized eigenvalue of (``ata``, ``corr``): whole where the data holds
-    at least twice the noise in every direction, less where it does not (the estimate
-    would not be stable), not at all where the lines say nothing beyond their noise.
-    Returns the corrected ``ata`` and ``atb``."""
+    percentile from 8.6 to 4.4 mm).
+
+    Taken off as ``ata − κ corr``, ``atb + κ corr_b`` with ``κ = clip(μ − 1, 0, 1)``, μ the
+    least generalized eigenvalue of (``ata``, ``corr``): whole where the data holds at
+    least twice the noise in every direction, in part where it holds less (the corrected
+    estimate would not be stable), not at all where the lines say nothing beyond their
+    noise. Returns the corrected ``ata`` and ``atb``."""
     try:
         low = np.linalg.cholesky(corr)
     except np.linalg.LinAlgError:  # no noise to take off (σ_f 0, or every frame masked)

@@ -14,6 +14,13 @@ closer than ``merge_s`` count as one, see :func:`reaching`). Events closer than 
 slips around the levels is one event — then events shorter than ``min_duration_s`` dropped.
 Every duration is in seconds and becomes samples of the session's own frame period (at
 least one), so the same settings hold from 50 Hz to 10 kHz.
+
+A second, sustained scale sees light pushes that last: the force averaged over
+``sustain_s`` (0.1 s, √20 less white noise than the 5 ms smoothing), with levels from its
+own noise (at least half ``on_min_n``), its runs held ``sustain_min_s``. Such an event joins
+the short scale's events it overlaps (one push whose swings the short scale saw in parts),
+and stands alone when the short scale's magnitude peaks at ``on_min_n`` inside it
+(:func:`with_sustained`).
 """
 
 from __future__ import annotations
