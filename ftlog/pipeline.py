@@ -143,6 +143,8 @@ class Analysis:
     head_from_s: float = 0.0
     #: advice on the localization (:func:`exact_shape_hint`), not a problem of the data
     localize_note: str | None = None
+    #: (N,) |F_ext| averaged over the sustained scale (the held contacts' signal)
+    held_magnitude: F64 | None = None
 
     def head_text(self) -> str:
         """Where the session-level choices come from, for the report and the CLI."""
@@ -448,6 +450,7 @@ class _Compensated:
     mag: F64
     ok: NDArray[np.bool_]
     free: NDArray[np.bool_]  # ok and farther than the margin from every event
+    held: F64  # (N,) |F_ext| averaged over the sustained scale
 
 
 def _same_tare(a: BiasEstimate, b: BiasEstimate, noise_n: float) -> bool:
@@ -494,7 +497,7 @@ def _compensate(
         if quieter(again[1], thr):
             events, thr, mag = again
             free = ~near_events(events, n, margin)
-    return _Compensated(ext, bias, events, thr, mag, ok, ok & free)
+    return _Compensated(ext, bias, events, thr, mag, ok, ok & free, sm.sustained_magnitude)
 
 
 #: the noise measured away from the contacts found sets the levels when it is this much less
@@ -834,6 +837,7 @@ def analyze_recording(
         n,
         int(frames.valid.sum()),
         localize_note=exact_shape_hint(results, surfaces, ev_settings),
+        held_magnitude=comp.held,
     )
     score_events(analysis)
     timings["total"] = time.perf_counter() - t0

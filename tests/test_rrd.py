@@ -176,6 +176,10 @@ def test_native_recording_equals_rerun_sdk(
     assert len(kinds) >= 6
     if fixture == "meshes":
         assert ("log_arrow_msg", "rerun.archetypes.Mesh3D") in kinds
+    # both detection scales with their levels
+    logged = {str(c[1]) for c in native}
+    for entity in ("external/norm", "external/held", "threshold/held_on", "threshold/off"):
+        assert f"wrench/{entity}" in logged, entity
     assert (tmp_path / "native.rrd").stat().st_size > 1000
 
 

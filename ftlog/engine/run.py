@@ -761,7 +761,7 @@ def analyze_blocks(
         if end.partial:
             warnings.insert(0, end.partial)
         view = _view(blocks, bias, thr, ok, results, model.joint_names, head.frames)
-        frames, pred, ext, mag, in_contact, local = view
+        frames, pred, ext, mag, held, in_contact, local = view
         warnings.extend(w for w in _unit_checks(model, frames, pred) if w not in warnings)
         rec = Recording(
             name,
@@ -807,6 +807,7 @@ def analyze_blocks(
             min(st.head_s, (store.last_ns[-1] - max(origin, head_lo)) * 1e-9),
             (head_lo - first) * 1e-9,
             exact_shape_hint(results, surfaces, ev_settings),
+            held,
         )
         score_events(analysis)
         timings["total"] = time.perf_counter() - t0
@@ -843,11 +844,13 @@ def _view(
     results: list[EventResult],
     joint_names: list[str],
     head: Frames,
-) -> tuple[Frames, F64, F64, F64, NDArray[np.bool_], list[EventResult]]:
+) -> tuple[Frames, F64, F64, F64, F64, NDArray[np.bool_], list[EventResult]]:
     """The rows the viewer and the report get, at most about three times
     :data:`VIEW_POINTS` at any session length and number of events: every k-th row of the
     session, every k'-th row within 0.5 s of an event (all of them when they are few), and
-    each event's first, last and peak rows; the events renumbered onto them."""
+    each event's first, last and peak rows; the events renumbered onto them. Returns the
+    frames, their predicted and external wrench, both scales' magnitudes, which rows are
+    in contact, and the events."""
     n = blocks.store.n
     step = max(1, math.ceil(n / VIEW_POINTS))
     t = blocks.t()
@@ -871,6 +874,7 @@ def _view(
     cat: dict[str, NDArray[Any]] = {  # filled a block at a time: no list of parts beside the result
         "t_ns": np.empty(len(rows), np.int64),
         "mag": np.empty(len(rows)),
+        "mag_l": np.empty(len(rows)),
         **{k: np.empty((len(rows), 6)) for k in ("wrench", "pred", "e")},
         **{k: np.empty((len(rows), nj)) for k in ("q", "dq", "ddq")},
     }
@@ -879,7 +883,7 @@ def _view(
         if i == j:
             continue
         sel = rows[i:j] - a
-        for name in ("t_ns", "wrench", "q", "dq", "ddq", "pred", "mag"):
+        for name in ("t_ns", "wrench", "q", "dq", "ddq", "pred", "mag", "mag_l"):
             cat[name][i:j] = blocks.store.read(name, a, b)[sel]
         cat["e"][i:j] = blocks.external(bias, a, b)[sel]
     # the view's rows inside each event, from the events' row ranges
@@ -908,7 +912,7 @@ def _view(
         e = r.event
         s, en, pk = np.searchsorted(rows, [e.start, e.end, e.peak])
         local.append(replace(r, event=Event(int(s), int(en), int(pk))))
-    return frames, cat["pred"], cat["e"], cat["mag"], in_contact, local
+    return frames, cat["pred"], cat["e"], cat["mag"], cat["mag_l"], in_contact, local
 
 
 __all__ = ["Blocks", "EngineSettings", "analyze_blocks", "block_frames", "thin"]

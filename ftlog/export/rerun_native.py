@@ -106,7 +106,12 @@ def column(values: pa.Array, per_row: int = 1) -> pa.Array:
 #: log. (view name, class, origin, contents); uuids fixed so that every recording is alike.
 VIEWS = (
     ("robot and contacts", "3D", "/", ("/robot/**", "/contact/**")),
-    ("|F_ext| and levels", "TimeSeries", "/", ("/wrench/external/norm", "/wrench/threshold/**")),
+    (
+        "|F_ext| and levels",
+        "TimeSeries",
+        "/",
+        ("/wrench/external/norm", "/wrench/external/held", "/wrench/threshold/**"),
+    ),
     ("external wrench", "TimeSeries", "/", ("/wrench/external",)),
     ("measured wrench", "TimeSeries", "/", ("/wrench/measured",)),
     ("predicted wrench", "TimeSeries", "/", ("/wrench/predicted",)),

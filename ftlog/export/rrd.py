@@ -12,7 +12,9 @@ Entities:
 - ``wrench/{measured,predicted,external}``: the six components as six named series of one
   entity (``fx_n`` … ``mz_nm``), SI units (decimated outside the events for long sessions,
   see :func:`write_rrd`).
-- ``wrench/external/norm`` with ``wrench/threshold/{on,off}``: the detection signal.
+- ``wrench/external/norm`` with ``wrench/threshold/{on,off}``: the detection signal;
+  ``wrench/external/held`` with ``wrench/threshold/{held_on,held_off}``: the same averaged
+  over the sustained scale (0.1 s), which finds light pushes that last.
 - ``events``: one text log entry per event; ``contact/<id>``: at each event's peak the
   force arrow at the estimated point on the surface (0.002 m per N), a sphere of radius
   ``r95_m`` about it, the runner-up's
@@ -169,7 +171,13 @@ def _log_analysis(a: Analysis, rec: Sink, pose_hz: float, max_points: int) -> No
             rec.scalars(f"wrench/{name}", t_keep[ok], rows[ok])
     rec.scalars("wrench/external/norm", t_keep, a.magnitude if whole else a.magnitude[keep])
     ends = fr.t_ns[[0, -1]]
-    for lvl, val in (("on", a.thresholds.on_n), ("off", a.thresholds.off_n)):
+    th = a.thresholds
+    levels = [("on", th.on_n), ("off", th.off_n)]
+    if a.held_magnitude is not None:
+        held = a.held_magnitude if whole else a.held_magnitude[keep]
+        rec.scalars("wrench/external/held", t_keep, held)
+        levels += [("held_on", th.sustain_on_n), ("held_off", th.sustain_off_n)]
+    for lvl, val in levels:
         rec.scalars(f"wrench/threshold/{lvl}", ends, np.array([val, val]))
 
     # the robot
