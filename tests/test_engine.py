@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import itertools
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,7 @@ from ftlog.engine.run import (
     table_batches,
 )
 from ftlog.engine.store import Store
+from ftlog.io.recording import JointStream, Recording, WrenchStream
 from ftlog.options import AnalyzeOptions
 from ftlog.pipeline import Analysis, analyze, frame_columns
 
@@ -584,3 +586,82 @@ def test_moving_seconds_against_a_loop() -> None:
     assert got == len(want) == 2
     assert at == t[0] + want[0] * 1_000_000_000
     assert moving_seconds(t, q * 0.0) == (0.0, None)
+
+
+def test_spread_sample_against_slices() -> None:
+    """Windows of 2 s every 2 s, at most four: offered 100 s in blocks of 3.7 s, they thin
+    to every 32 s (0, 32, 64, 96) and each holds exactly the streams' rows inside it; never
+    more than four are held."""
+    from ftlog.engine.sample import SpreadSample
+
+    t_w = np.arange(0, 100_000_000_000, 10_000_000, dtype=np.int64)  # 100 Hz
+    t_j = np.arange(3_000_000, 100_000_000_000, 12_500_000, dtype=np.int64)  # 80 Hz
+    rng = np.random.default_rng(0)
+    w, q = rng.normal(size=(len(t_w), 6)), rng.normal(size=(len(t_j), 2))
+    rec = Recording(
+        "x",
+        "mcap",
+        [],
+        WrenchStream("/w", "ft", t_w, w),
+        JointStream("/j", t_j, ["b", "a"], q, q * 0.5),
+    )
+    sample = SpreadSample(0, 2.0, 4, ["a", "b"])
+    edges = np.arange(0, 100e9 + 3.7e9, 3.7e9).astype(np.int64)
+    for lo, hi in itertools.pairwise(edges):
+        sample.offer(rec, int(lo), int(hi))
+        assert len(sample.pieces) <= 4
+    assert sample.spacing_s == 32.0
+    got = sample.recordings(rec)
+    assert [int(r.wrench.t_ns[0]) for r in got] == [
+        0,
+        32_000_000_000,
+        64_000_000_000,
+        96_000_000_000,
+    ]
+    for r in got:
+        a = int(r.wrench.t_ns[0])
+        sel = (t_w >= a) & (t_w < a + 2_000_000_000)
+        np.testing.assert_array_equal(r.wrench.wrench, w[sel])
+        jsel = (t_j >= a) & (t_j < a + 2_000_000_000)
+        np.testing.assert_array_equal(r.joints.t_ns, t_j[jsel])
+        np.testing.assert_array_equal(r.joints.position, q[jsel][:, ::-1])  # model order
+
+
+@pytest.fixture(scope="module")
+def wrong_urdf(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """40 s by a UR5 whose masses and centres of mass differ from its URDF's (5 %, 5 mm)."""
+    from ftlog.sim.scenarios import run_scenario
+
+    p = tmp_path_factory.mktemp("spread") / "e40.mcap"
+    run_scenario("moving-6dof", p, seed=6, duration_s=40.0, mass_error=0.05, com_error_m=0.005)
+    return p
+
+
+def test_a_robot_identified_on_its_head_is_identified_again_on_a_spread_sample(
+    wrong_urdf: Path,
+) -> None:
+    """The default identifies a robot whose URDF is off; in blocks it did so on the head
+    alone (8 s here), whose motion excites the parameters poorly: the moment residual was
+    2.9× the whole analysis' and two contacts were lost. Identified again on windows spread
+    over the session (4 s every 16 s), the residual is within 15 % of the whole's and every
+    contact the whole analysis localizes is localized."""
+    whole = analyze(wrong_urdf)
+    assert whole.identification is not None
+    runs = {}
+    for sample_s in (0.0, 16.0):
+        st = EngineSettings(block_s=5.0, head_s=8.0, sample_s=sample_s, sample_window_s=4.0)
+        blocked, blocks = analyze_blocks(wrong_urdf, None, st)
+        blocks.store.close()
+        runs[sample_s] = (blocked, sum(r.loc.localized for r in blocks.results))
+    head_only, spread = runs[0.0][0], runs[16.0][0]
+    assert head_only.identification is not None and len(head_only.identification.sessions) == 1
+    assert spread.identification is not None
+    assert [s.name for s in spread.identification.sessions] == [
+        "window at 0 s",
+        "window at 16 s",
+        "window at 32 s",
+    ]
+    assert spread.model_note is not None and "spread over the session" in spread.model_note
+    m_whole = whole.residual.moment_rms_nm
+    assert spread.residual.moment_rms_nm <= 1.15 * m_whole < head_only.residual.moment_rms_nm
+    assert runs[16.0][1] >= sum(e.loc.localized for e in whole.events) > runs[0.0][1]

@@ -60,9 +60,10 @@ from ftlog.detect.events import (
 from ftlog.detect.residual import ResidualStats
 from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.dynamics.urdf import Urdf
+from ftlog.engine.sample import SpreadSample
 from ftlog.engine.source import Buffer, End, Item, session_items
 from ftlog.engine.store import Store
-from ftlog.errors import AnalysisError, ReaderError
+from ftlog.errors import AnalysisError, FtlogError, ReaderError
 from ftlog.io.frames import FramePlan, Frames, build_frames
 from ftlog.io.recording import JointStream, Recording, TopicInfo, WrenchStream
 from ftlog.io.session import (
@@ -78,6 +79,7 @@ from ftlog.io.tf import MAX_TF_MESSAGES, TfEdge
 from ftlog.metrics.score import load_truth
 from ftlog.options import AnalyzeOptions
 from ftlog.pipeline import (
+    AUTO_IDENTIFY_FRAMES,
     Analysis,
     EventResult,
     EventWindow,
@@ -96,6 +98,7 @@ from ftlog.pipeline import (
 from ftlog.robot import apply_layout, wrench_chooser
 
 if TYPE_CHECKING:
+    from ftlog.dynamics.model import RobotModel
     from ftlog.identification import Identification
 
 F64 = NDArray[np.float64]
@@ -114,12 +117,16 @@ VIEW_POINTS = 200_000
 
 @dataclass(frozen=True)
 class EngineSettings:
-    """How a session is cut: block length (None: from ``memory_limit``), head and margin."""
+    """How a session is cut: block length (None: from ``memory_limit``), head and margin;
+    and the spread sample a robot identified on the head is identified on again
+    (``sample_s`` seconds in windows of ``sample_window_s``; 0: none)."""
 
     block_s: float | None = None
     head_s: float = HEAD_S
     margin_s: float = MARGIN_S
     memory_limit: int = 1 << 30
+    sample_s: float = HEAD_S
+    sample_window_s: float = 30.0
 
 
 class Column:
@@ -652,6 +659,14 @@ def analyze_blocks(
     pad = abs(shift) + int(SLACK_S * 1e9)
     a = int(head.frames.t_ns[0]) if head_lo == first else start_ns
     origin = a
+    moving = [j for j in model.joint_names if j not in opts.fixed_joints]
+    sample = (
+        SpreadSample(
+            origin, st.sample_window_s, max(2, round(st.sample_s / st.sample_window_s)), moving
+        )
+        if head.identification is not None and st.sample_s > 0
+        else None
+    )
     t_read = t_dyn = 0.0
     say(f"frames and dynamics in blocks of {block_s:g} s")
     try:
@@ -672,6 +687,8 @@ def analyze_blocks(
                     apply_layout(blk, model.urdf, sensor_name)
                     blk.joints.t_ns = blk.joints.t_ns - shift
                     _slice_streams(blk, lo, hi)
+                    if sample is not None:
+                        sample.offer(blk, a, b if not last else hi)
                     plan.next_from_ns = b - m_ns
                     warns: list[str] = []
                     fr = build_frames(
@@ -717,11 +734,31 @@ def analyze_blocks(
         timings["read"], timings["dynamics"] = t_read, t_dyn
         if store.n == 0:
             raise AnalysisError("no frame of the session could be analyzed")
-        blocks = Blocks(store, np.concatenate(valid_parts), np.concatenate(ok_parts), origin)
+        valid = np.concatenate(valid_parts)
+        ok_all = np.concatenate(ok_parts)
         del valid_parts, ok_parts
+        ident, model_note = head.identification, head.model_note
+        spread_warnings: list[str] = []
+        span_s = (store.last_ns[-1] - origin) * 1e-9
+        if sample is not None and ident is not None and span_s > SPREAD_FROM * st.head_s:
+            t5 = time.perf_counter()
+            spread = _identify_spread(sample, head, ident, opts, say, spread_warnings)
+            if spread is not None:
+                # the head's fit's caveats give way to the spread fit's
+                spread_warnings += spread.warnings
+                head.warnings = [w for w in head.warnings if w not in ident.warnings]
+                ident, model = spread, spread.model
+                ok_all = valid & _predict_again(store, model)
+                model_note = (
+                    f"{head.model_note} — on the head; then identified again on "
+                    f"{len(spread.sessions)} windows of {st.sample_window_s:g} s spread over "
+                    f"the session (every {sample.spacing_s:g} s): that model is used"
+                )
+            timings["identify"] = time.perf_counter() - t5
+        blocks = Blocks(store, valid, ok_all, origin)
 
         t3 = time.perf_counter()
-        bias, events, thr, free = _compensate(blocks, period_s, opts, head.identification)
+        bias, events, thr, free = _compensate(blocks, period_s, opts, ident)
         ok = blocks.ok
         blocks.events, blocks.bias = events, bias
         if table_ready is not None:  # final from here: written while the events are localized
@@ -733,7 +770,7 @@ def analyze_blocks(
         t4 = time.perf_counter()
         surfaces = head.surfaces  # the links' shapes, its meshes read on first use
         assert surfaces is not None  # analyze_recording always sets them
-        warnings = list(head.warnings)
+        warnings = list(head.warnings) + spread_warnings
 
         def localize_events(ls: Any) -> list[EventResult]:
             # each event's frames read back when it comes (a window at a time in memory)
@@ -793,11 +830,11 @@ def analyze_blocks(
             load_truth(end.metadata),
             None,
             timings,
-            head.identification,
+            ident,
             head.predicted_noise,
             head.tool,
             head.clock,
-            head.model_note,
+            model_note,
             surfaces,
             shift,
             ev_settings,
@@ -816,6 +853,62 @@ def analyze_blocks(
     except BaseException:
         store.close()
         raise
+
+
+#: a robot identified on the head is identified again on the spread sample when the
+#: session is longer than this many heads
+SPREAD_FROM = 2.0
+
+
+def _identify_spread(
+    sample: SpreadSample,
+    head: Analysis,
+    on_head: Identification,
+    opts: AnalyzeOptions,
+    say: Progress,
+    warnings: list[str],
+) -> Identification | None:
+    """The robot identified again, from the head's nominal model, on the windows of the
+    session's spread sample (each with its own bias and drift), as the head was (the
+    default's frame budget, or ``--identify``'s). None, with a warning, when that fails:
+    the head's identification stays."""
+    from ftlog.identification import IdentifySettings, identification_frames, identify_frames
+
+    settings = IdentifySettings(detection=opts.detection, free_margin_s=opts.free_margin_s)
+    budget = None if opts.identify else AUTO_IDENTIFY_FRAMES
+    if budget is not None:
+        settings = replace(settings, max_frames=budget)
+    recs = sample.recordings(head.recording)
+    say(f"identifying the robot again on {len(recs)} windows spread over the session")
+    try:
+        per = None if budget is None else max(1000, budget // max(1, len(recs)))
+        frames = [
+            identification_frames(
+                r, on_head.nominal, opts.gap_periods, settings, opts.fixed_joints, per
+            )
+            for r in recs
+        ]
+        origin = sample.t0_ns
+        names = [f"window at {(int(f.t_ns[0]) - origin) * 1e-9:.0f} s" for f in frames]
+        return identify_frames(on_head.nominal, frames, names, settings, say)
+    except (FtlogError, np.linalg.LinAlgError) as exc:
+        warnings.append(
+            f"identification on the windows spread over the session failed ({exc}); the "
+            "head's is used"
+        )
+        return None
+
+
+def _predict_again(store: Store, model: RobotModel) -> NDArray[np.bool_]:
+    """The stored prediction recomputed with ``model`` a block at a time; returns where
+    measured − predicted is finite (N,)."""
+    finite = []
+    for i, (a, b) in enumerate(store.blocks()):
+        q, dq, ddq = (store.read(k, a, b) for k in ("q", "dq", "ddq"))
+        pred = sensor_wrench(model, q, dq, ddq)
+        store.put("pred", pred, i == 0)
+        finite.append(np.isfinite(store.read("wrench", a, b) - pred).all(axis=1))
+    return np.concatenate(finite) if finite else np.zeros(0, bool)
 
 
 def _spread(lo: NDArray[np.intp], hi: NDArray[np.intp], most: int) -> NDArray[np.intp]:
