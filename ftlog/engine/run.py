@@ -3,16 +3,19 @@ disk, then tare, detection, localization and statistics in passes over those blo
 
 What the whole-session analysis (:func:`ftlog.pipeline.analyze`) decides from all of the
 session, the engine decides on its head (the first ``head_s`` seconds, analyzed whole; where
-the robot is still there, ``head_s`` seconds from where it starts to move): the
-robot model (the tool's mass, identification), the clock offset, each joint's acceleration
-filter and the frame period. Everything after that is the whole-session analysis' own
-arithmetic, block by block, with what crosses a block's edges carried: the filters'
-margins (each block is read ``margin_s`` beyond its edges), each joint time line's uniform
-grid (anchored at its segment's first sample), the rest windows, the tare's knots and its
-interpolation (the session's time origin), the smoothing's halo, the hysteresis runs, the
-evenly spread samples the noise figures come from (every k-th frame of the session), and the
-contacts that span blocks (localized from all their frames, read back from disk). Per frame,
-memory holds a byte for each of four masks; every other per-frame column lives on disk.
+the robot is still there, ``head_s`` seconds from where it starts to move): the robot model
+(the tool's mass, identification), the clock offset, each joint's acceleration filter and
+the frame period. A robot the head had to identify is identified again, once the session is
+read, on windows spread evenly over all of it (:mod:`ftlog.engine.sample`), and the stored
+prediction is recomputed with that model. Everything after that is the whole-session
+analysis' own arithmetic, block by block, with what crosses a block's edges carried: the
+filters' margins (each block is read ``margin_s`` beyond its edges), each joint time line's
+uniform grid (anchored at its segment's first sample), the rest windows, the tare's knots
+and its interpolation (the session's time origin), the smoothing's halo, the hysteresis
+runs, the evenly spread samples the noise figures come from (every k-th frame of the
+session), and the contacts that span blocks (localized from all their frames, read back
+from disk). Per frame, memory holds a byte for each of four masks; every other per-frame
+column lives on disk.
 """
 
 from __future__ import annotations
@@ -749,8 +752,9 @@ def analyze_blocks(
                 head.warnings = [w for w in head.warnings if w not in ident.warnings]
                 ident, model = spread, spread.model
                 ok_all = valid & _predict_again(store, model)
+                first_fit = head.model_note or "identified the robot (--identify)"
                 model_note = (
-                    f"{head.model_note} — on the head; then identified again on "
+                    f"{first_fit} — on the head; then identified again on "
                     f"{len(spread.sessions)} windows of {st.sample_window_s:g} s spread over "
                     f"the session (every {sample.spacing_s:g} s): that model is used"
                 )
