@@ -164,9 +164,10 @@ def render(
         out.append(
             f"- held contacts: on {th.sustain_on_n:.4g} N, off {th.sustain_off_n:.4g} N on "
             f"|F_ext| averaged over {th.sustain_samples} samples ({th.sustain_s:g} s; noise "
-            f"{th.sustain_noise_n:.4g} N) for at least {th.sustain_min_s:g} s, peaking at "
-            f"{th.sustain_floor_n:.4g} N or more: a light push that lasts, whose swings the "
-            "short scale sees in part or not at all"
+            f"{th.sustain_noise_n:.4g} N) for at least {th.sustain_min_s:g} s: a light push "
+            "that lasts, whose swings the short scale sees in part (joined with those parts "
+            f"into one event) or not at all (an event when it peaks at {th.sustain_floor_n:.4g} "
+            "N or more)"
         )
     out.append("")
     out += ["## Events", ""]
