@@ -195,6 +195,21 @@ def test_joint_gap_longer_than_a_block(tmp_path: Path) -> None:
         blocks.store.close()
 
 
+def test_a_joint_gap_after_the_head_is_said(tmp_path: Path) -> None:
+    """Joint states missing for 9 s after a 3 s head: the frames lost are said for the whole
+    session, as the whole analysis says them (the blocks' own counts were dropped, and the
+    run ended without a word of it)."""
+    src = tmp_path / "gap.mcap"
+    _without_joints(FIXTURES / "moving_6dof.mcap", src, 6.0, 15.0)
+    whole = analyze(src)
+    lost = [w for w in whole.warnings if "wrench samples lie outside" in w]
+    assert len(lost) == 1
+    blocked, blocks = analyze_blocks(src, None, EngineSettings(block_s=2.5, head_s=3.0))
+    blocks.store.close()
+    assert lost[0] in blocked.warnings
+    assert "/joint_states: 1 gaps longer than 5 periods" in " ".join(blocked.warnings)
+
+
 def test_head_shorter_than_the_session(slow_joints: Path) -> None:
     """With the choices made on the first 15 s the same contacts are found and localized."""
     whole = analyze(slow_joints)
@@ -665,3 +680,16 @@ def test_a_robot_identified_on_its_head_is_identified_again_on_a_spread_sample(
     m_whole = whole.residual.moment_rms_nm
     assert spread.residual.moment_rms_nm <= 1.15 * m_whole < head_only.residual.moment_rms_nm
     assert runs[16.0][1] >= sum(e.loc.localized for e in whole.events) > runs[0.0][1]
+
+
+def test_a_spread_window_the_joints_left_is_skipped(wrong_urdf: Path, tmp_path: Path) -> None:
+    """The joint publisher stopped over the second window (15–21 s): the robot is identified
+    on the other two, and the gap is said as it is without a spread sample."""
+    gap = tmp_path / "gap.mcap"
+    _without_joints(wrong_urdf, gap, 15.0, 21.0)
+    st = EngineSettings(block_s=5.0, head_s=8.0, sample_s=16.0, sample_window_s=4.0)
+    blocked, blocks = analyze_blocks(gap, None, st)
+    blocks.store.close()
+    assert blocked.identification is not None
+    assert [s.name for s in blocked.identification.sessions] == ["window at 0 s", "window at 32 s"]
+    assert any("gaps longer than" in w or "not analyzed" in w for w in blocked.warnings)

@@ -21,6 +21,7 @@ column lives on disk.
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
@@ -774,7 +775,11 @@ def analyze_blocks(
         t4 = time.perf_counter()
         surfaces = head.surfaces  # the links' shapes, its meshes read on first use
         assert surfaces is not None  # analyze_recording always sets them
-        warnings = list(head.warnings) + spread_warnings
+        # the head's data-loss lines give way to the whole session's (the blocks' own were
+        # per block, with counts of their own)
+        lost = _joint_loss(valid, jt, opts.gap_periods, period_s, head.frames.joint_period_s)
+        warnings = [w for w in head.warnings if not LOSS_LINE.match(w)]
+        warnings += lost + spread_warnings
 
         def localize_events(ls: Any) -> list[EventResult]:
             # each event's frames read back when it comes (a window at a time in memory)
@@ -859,9 +864,45 @@ def analyze_blocks(
         raise
 
 
+#: the whole analysis' lines about joint states missing (:func:`ftlog.io.frames.build_frames`)
+LOSS_LINE = re.compile(r"^(\S+: \d+ gaps longer than |\d+ wrench samples lie outside the joint)")
+
+
+def _joint_loss(
+    valid: NDArray[np.bool_], topic: str, gap_periods: float, period_s: float, joint_s: float
+) -> list[str]:
+    """The whole session's lines about wrench frames without a joint state (``valid`` (N,)
+    False), as :func:`ftlog.io.frames.build_frames` says them for a session held whole: the
+    gaps inside the session, and the frames outside the joint states, less those within a
+    joint period of either end (two streams' normal start-up offset)."""
+    inv = ~valid
+    d = np.diff(np.concatenate(([0], inv.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    n = len(valid)
+    gaps = int(np.sum((starts > 0) & (ends < n)))
+    tol = math.ceil(joint_s / max(period_s, 1e-9))
+    lead = int(ends[0]) if starts.size and starts[0] == 0 else 0
+    trail = n - int(starts[-1]) if ends.size and ends[-1] == n else 0
+    n_out = int(inv.sum()) - (lead if lead <= tol else 0) - (trail if trail <= tol else 0)
+    out = []
+    if gaps:
+        out.append(
+            f"{topic}: {gaps} gaps longer than {gap_periods:g} periods; frames inside them are "
+            "not interpolated"
+        )
+    if n_out > 0:
+        out.append(
+            f"{n_out} wrench samples lie outside the joint states (before the first, after "
+            "the last, or in a gap) and are not analyzed"
+        )
+    return out
+
+
 #: a robot identified on the head is identified again on the spread sample when the
 #: session is longer than this many heads
 SPREAD_FROM = 2.0
+#: a window of the spread sample takes part with at least this many valid frames
+SPREAD_LEAST_FRAMES = 200
 
 
 def _identify_spread(
@@ -886,12 +927,23 @@ def _identify_spread(
     say(f"identifying the robot again on {len(recs)} windows spread over the session")
     try:
         per = None if budget is None else max(1000, budget // max(1, len(recs)))
-        frames = [
-            identification_frames(
-                r, on_head.nominal, opts.gap_periods, settings, opts.fixed_joints, per
+        frames = []
+        for r in recs:
+            try:
+                f = identification_frames(
+                    r, on_head.nominal, opts.gap_periods, settings, opts.fixed_joints, per
+                )
+            except ReaderError:  # no joint state in the window's time (a gap)
+                continue
+            # a window the joint states partly left holds too little to fit a bias and drift
+            if int(f.valid.sum()) >= SPREAD_LEAST_FRAMES:
+                frames.append(f)
+        if len(frames) < 2:
+            warnings.append(
+                "fewer than two windows spread over the session hold joint states enough to "
+                "identify the robot on; the head's identification is used"
             )
-            for r in recs
-        ]
+            return None
         origin = sample.t0_ns
         names = [f"window at {(int(f.t_ns[0]) - origin) * 1e-9:.0f} s" for f in frames]
         return identify_frames(on_head.nominal, frames, names, settings, say)
