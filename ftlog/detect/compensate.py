@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ftlog.detect.events import thin
+from ftlog.detect.events import thin, true_runs
 from ftlog.errors import AnalysisError
 
 F64 = NDArray[np.float64]
@@ -98,9 +98,7 @@ def rest_windows(
     t_ns : (N,) ; dq, ddq : (N, J) ; valid : (N,)
     v_max, a_max : rest thresholds, rad/s (m/s) and rad/s² (m/s²)
     """
-    still = at_rest(dq, ddq, valid, v_max, a_max)
-    edges = np.diff(np.concatenate(([0], still.astype(np.int8), [0])))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    starts, ends = true_runs(at_rest(dq, ddq, valid, v_max, a_max))
     return windows_of_runs(t_ns, starts, ends, min_s)
 
 

@@ -124,6 +124,12 @@ def magnitude(f: F64) -> F64:
     return out
 
 
+def true_runs(mask: NDArray[np.bool_]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Starts and ends (half-open) of the runs of True in ``mask`` (N,)."""
+    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+
+
 def thin(x: NDArray[Any], max_rows: int = 200_000) -> NDArray[Any]:
     """At most about ``max_rows`` evenly spaced rows of ``x`` (every k-th; all when fewer)."""
     return x[:: max(1, -(-len(x) // max_rows))]
@@ -257,11 +263,10 @@ def detect(
     on_l, off_l = sustained_levels(noise_l, settings)
     held = _events_above(t_ns, sm.sustained_magnitude, on_l, off_l, n_ok, sustained(settings))
     mag = sm.magnitude
-    floor = peak_floor(on, settings)
-    events = with_sustained(
-        t_ns, events, held, sm.n_l // 2, settings.merge_s, lambda a, b: mag[a:b], floor
-    )
     thr = thresholds(settings, (on, off, noise, sm.n_s), (on_l, off_l, noise_l, sm.n_l))
+    events = with_sustained(
+        t_ns, events, held, sm.n_l // 2, settings.merge_s, lambda a, b: mag[a:b], thr
+    )
     return events, thr, mag
 
 
@@ -270,8 +275,10 @@ def thresholds(
     short: tuple[float, float, float, int],
     held: tuple[float, float, float, int],
 ) -> Thresholds:
-    """The :class:`Thresholds` of both scales: (on, off, noise, samples) of each."""
-    floor = peak_floor(short[0], settings)
+    """The :class:`Thresholds` of both scales: (on, off, noise, samples) of each, and the
+    least peak of an event the sustained scale alone finds: ``on_min_n``, or the on level
+    when that is lower (set by the user)."""
+    floor = min(short[0], settings.on_min_n)
     return Thresholds(*short, *held, settings.sustain_s, settings.sustain_min_s, floor)
 
 
@@ -284,9 +291,7 @@ def _events_above(
     settings: DetectionSettings,
 ) -> list[Event]:
     """The events of the magnitude ``mag`` (N,): runs above ``off`` that reach ``on``."""
-    above_off = mag > off
-    edges = np.diff(np.concatenate(([0], above_off.astype(np.int8), [0])))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    starts, ends = true_runs(mag > off)
     if not starts.size:
         return []
     cmax = np.maximum.reduceat(mag, starts)
@@ -320,12 +325,6 @@ def sustained_levels(noise: float, settings: DetectionSettings) -> tuple[float, 
     return levels(noise, replace(settings, on_min_n=0.5 * settings.on_min_n))
 
 
-def peak_floor(on: float, settings: DetectionSettings) -> float:
-    """The least peak (N, on the short scale's magnitude) of an event the sustained scale
-    alone found: ``on_min_n``, or the on level when that is lower (set by the user)."""
-    return min(on, settings.on_min_n)
-
-
 def with_sustained(
     t_ns: Any,
     events: list[Event],
@@ -333,14 +332,15 @@ def with_sustained(
     halo: int,
     merge_s: float,
     mag_of: Callable[[int, int], F64],
-    floor: float,
+    thr: Thresholds,
 ) -> list[Event]:
     """The events of both scales as one list: a sustained event ``held`` (averaged over
     ``2 halo + 1`` frames, so its run is ``halo`` frames longer at either end than the
     force it saw; these are cut) joins every event it overlaps or comes closer than
     ``merge_s`` to (the parts of a light push the short scale saw are one contact), and
     one that meets none is a contact the short scale missed, when the short scale's
-    magnitude (``mag_of(a, b)``, rows ``[a, b)``) peaks at ``floor`` or more inside it (a
+    magnitude (``mag_of(a, b)``, rows ``[a, b)``) peaks at ``thr.sustain_floor_n`` or more
+    inside it (a
     slow compensation error of a badly modelled robot, below a newton, is no contact). A
     joined event keeps the peak of its strongest part; one of the sustained scale alone
     takes the short scale's peak inside it."""
@@ -362,7 +362,7 @@ def with_sustained(
             out.append(Event(a, b, strongest.peak) if len(group) > 1 else short[0])
             return
         m = mag_of(a, b)
-        if float(m.max()) >= floor:
+        if float(m.max()) >= thr.sustain_floor_n:
             out.append(Event(a, b, a + int(np.argmax(m))))
 
     n = len(t_ns)

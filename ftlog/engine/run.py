@@ -50,7 +50,6 @@ from ftlog.detect.events import (
     moving_averages,
     near_events,
     noise_of_sample,
-    peak_floor,
     reaching,
     robust_sigma,
     smooth_samples,
@@ -59,6 +58,7 @@ from ftlog.detect.events import (
     sustained_levels,
     thin,
     thresholds,
+    true_runs,
     with_sustained,
 )
 from ftlog.detect.residual import ResidualStats
@@ -271,15 +271,19 @@ def _detect(
     t_s = np.concatenate(t_sample) if t_sample else np.zeros(0, np.int64)
 
     def scale(
-        k: int, key: str, settings: DetectionSettings
+        k: int,
+        key: str,
+        level: Callable[[float, DetectionSettings], tuple[float, float]],
+        settings: DetectionSettings,
     ) -> tuple[list[Event], float, float, float]:
         f_s = np.concatenate([x[k] for x in sample]) if sample else np.zeros((0, 3))
         noise = noise_of_sample(f_s, t_s)
-        on, off = (levels if k == 0 else sustained_levels)(noise, st)
+        on, off = level(noise, st)
         return _events_of(blocks, key, ok, on, off, settings), noise, on, off
 
-    events, noise, on, off = scale(0, "mag", st)
-    held, noise_l, on_l, off_l = scale(1, "mag_l", sustained(st))
+    events, noise, on, off = scale(0, "mag", levels, st)
+    held, noise_l, on_l, off_l = scale(1, "mag_l", sustained_levels, sustained(st))
+    thr = thresholds(st, (on, off, noise, n_s), (on_l, off_l, noise_l, n_l))
     events = with_sustained(
         blocks.t(),
         events,
@@ -287,9 +291,9 @@ def _detect(
         n_l // 2,
         st.merge_s,
         lambda a, b: blocks.store.read("mag", a, b),
-        peak_floor(on, st),
+        thr,
     )
-    return events, thresholds(st, (on, off, noise, n_s), (on_l, off_l, noise_l, n_l))
+    return events, thr
 
 
 def _events_of(
@@ -743,6 +747,7 @@ def analyze_blocks(
         del valid_parts, ok_parts
         ident, model_note = head.identification, head.model_note
         spread_warnings: list[str] = []
+        superseded: list[str] = []  # the head's lines a session-wide figure replaces
         span_s = (store.last_ns[-1] - origin) * 1e-9
         if sample is not None and ident is not None and span_s > SPREAD_FROM * st.head_s:
             t5 = time.perf_counter()
@@ -750,7 +755,7 @@ def analyze_blocks(
             if spread is not None:
                 # the head's fit's caveats give way to the spread fit's
                 spread_warnings += spread.warnings
-                head.warnings = [w for w in head.warnings if w not in ident.warnings]
+                superseded += ident.warnings
                 ident, model = spread, spread.model
                 ok_all = valid & _predict_again(store, model)
                 first_fit = head.model_note or "identified the robot (--identify)"
@@ -775,10 +780,10 @@ def analyze_blocks(
         t4 = time.perf_counter()
         surfaces = head.surfaces  # the links' shapes, its meshes read on first use
         assert surfaces is not None  # analyze_recording always sets them
-        # the head's data-loss lines give way to the whole session's (the blocks' own were
-        # per block, with counts of their own)
+        # the head's data-loss lines give way to the whole session's too (the blocks' own
+        # were per block, with counts of their own)
         lost = _joint_loss(valid, jt, opts.gap_periods, period_s, head.frames.joint_period_s)
-        warnings = [w for w in head.warnings if not LOSS_LINE.match(w)]
+        warnings = [w for w in head.warnings if w not in superseded and not LOSS_LINE.match(w)]
         warnings += lost + spread_warnings
 
         def localize_events(ls: Any) -> list[EventResult]:
@@ -876,8 +881,7 @@ def _joint_loss(
     gaps inside the session, and the frames outside the joint states, less those within a
     joint period of either end (two streams' normal start-up offset)."""
     inv = ~valid
-    d = np.diff(np.concatenate(([0], inv.astype(np.int8), [0])))
-    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    starts, ends = true_runs(inv)
     n = len(valid)
     gaps = int(np.sum((starts > 0) & (ends < n)))
     tol = math.ceil(joint_s / max(period_s, 1e-9))
