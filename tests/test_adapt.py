@@ -54,6 +54,13 @@ MATRIX = [
     ("j_faster", {"wrench_hz": 200.0, "joint_hz": 1000.0}),
     ("jnoise", {"joint_noise_rad": 2e-5}),
     ("bits16", {"noise": SensorNoise(encoder_bits=16)}),
+    # a driver publishing at 79 Hz the latest update of a 40 Hz controller (repeats), and
+    # at 250 Hz a 125 Hz one's, with message velocities (republished alike)
+    (
+        "j79_over_40",
+        {"wrench_hz": 100.0, "joint_hz": 79.0, "joint_update_hz": 40.0, "joint_velocities": False},
+    ),
+    ("j250_over_125", {"joint_hz": 250.0, "joint_update_hz": 125.0}),
 ]
 
 

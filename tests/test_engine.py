@@ -409,6 +409,25 @@ def test_light_pushes_alike_in_blocks(tmp_path: Path) -> None:
         blocks.store.close()
 
 
+def test_a_republishing_driver_alike_in_blocks(tmp_path: Path) -> None:
+    """Joint states at 79 Hz over a 40 Hz controller (every update about twice): each block
+    drops the repeats and puts the updates on the controller's clock as the whole analysis
+    does, with the session's period."""
+    p = tmp_path / "s.mcap"
+    args = ["simulate", "moving-6dof", "--out", str(p), "--seed", "5", "--duration", "20"]
+    rates = ["--wrench-hz", "100", "--joint-hz", "79", "--joint-update-hz", "40"]
+    assert main([*args, *rates, "--no-velocities"]) == 0
+    whole = analyze(p)
+    blocked, blocks = analyze_blocks(p, None, EngineSettings(block_s=2.9, head_s=1e4))
+    try:
+        assert whole.score is not None and whole.score.n_found == len(whole.score.contacts)
+        assert not whole.score.false_events
+        assert any("republished by the driver" in s for s in whole.frames.sources)
+        _same(whole, blocked, blocks)
+    finally:
+        blocks.store.close()
+
+
 SPLITS: dict[str, Callable[[str, float], int | None]] = {
     # a recorder splitting by duration: three files one after the other
     "in-time": lambda _topic, s: min(int(s // 7.0), 2),

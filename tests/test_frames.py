@@ -7,6 +7,7 @@ import pytest
 
 from ftlog.io.frames import build_frames
 from ftlog.io.recording import JointStream, WrenchStream
+from ftlog.io.republished import repeats, republished, update_times
 
 
 def _streams(t_j: np.ndarray, q: np.ndarray, dq: np.ndarray | None, t_w: np.ndarray):  # type: ignore[no-untyped-def]
@@ -150,3 +151,68 @@ def test_a_still_joint_has_no_acceleration_up_to_the_segment_ends() -> None:
     assert g[50] == pytest.approx(np.linalg.norm(savgol_coeffs(11, 3, 2, dt)))
     np.testing.assert_allclose(g[:5], np.linalg.norm(edge_rows(11, 3, 2, dt, False), axis=1))
     assert g[0] > 5 * g[50] and g[-1] == g[0]
+
+
+def _held(pub_hz: float, upd_hz: float, still: tuple[float, float] = (4.0, 6.0), bits: int = 20):  # type: ignore[no-untyped-def]
+    """A controller updating at ``upd_hz`` (a smooth motion, still over ``still`` s, 2^-bits
+    rev quanta) and a driver publishing its latest update at ``pub_hz`` (jittered stamps):
+    (message stamps, positions (M, 2), the controller's update times, whether each message
+    is an update's first)."""
+    rng = np.random.default_rng(3)
+    u = np.arange(0.0, 10.0, 1.0 / upd_hz)
+    a, b = still
+    s = np.clip(u, None, a) + np.clip(u - b, 0.0, None)  # time spent moving
+    q = np.stack((0.4 * np.sin(1.3 * s), 0.2 * np.cos(0.7 * s)), axis=1)
+    step = 2 * np.pi / 2**bits
+    q = np.round(q / step) * step
+    if pub_hz == upd_hz:  # every message an update, stamped when it was made
+        t = u + rng.normal(0.0, 30e-6, len(u))
+        k = np.arange(len(u))
+    else:
+        t = np.arange(0.0, 10.0, 1.0 / pub_hz)
+        t = np.sort(t + rng.normal(0.0, 30e-6, len(t)))
+        k = np.maximum(np.searchsorted(u, t, side="right") - 1, 0)
+    first = np.concatenate(([True], np.diff(k) > 0))
+    t_ns = np.round(t * 1e9).astype(np.int64)
+    return t_ns, q[k], np.round(u[k] * 1e9).astype(np.int64), first
+
+
+@pytest.mark.parametrize(
+    ("pub", "upd"), [(79.0, 40.0), (79.0, 60.0), (79.0, 75.0), (250.0, 100.0), (100.0, 33.0)]
+)
+def test_a_republishing_driver_is_seen_and_its_updates_timed(pub: float, upd: float) -> None:
+    """The repeats of a driver publishing faster than its controller updates are dropped
+    (those of the still stretch kept), and the updates put back on the controller's clock:
+    the stamps were late by up to a publishing period (4–12.7 ms), within 1 ms after."""
+    t, q, u, first = _held(pub, upd)
+    drop = republished(t, q)
+    moving = (t < 3.9e9) | (t > 6.1e9)
+    assert (drop[moving] == ~first[moving]).all()
+    assert not drop[(t > 4.1e9) & (t < 5.9e9)].any()  # the robot held still: kept
+    kt, kq = t[~drop], q[~drop]
+    fresh = ~repeats(kq)
+    new, period = update_times(kt, fresh)
+    assert period == pytest.approx(1e9 / upd, rel=2e-3)
+    late_before = (kt - u[~drop])[fresh]
+    late_after = (new - u[~drop])[fresh]
+    assert np.abs(late_before).max() > 0.6e9 / pub
+    assert np.abs(late_after).max() < 1e6
+    assert (np.diff(new) > 0).all()
+    assert (new[~fresh] == kt[~fresh]).all()  # the still stretch's messages keep their stamps
+
+
+@pytest.mark.parametrize(("bits", "hz"), [(10, 125.0), (13, 500.0), (13, 1000.0), (14, 1000.0)])
+def test_a_coarse_encoder_is_no_republishing_driver(bits: int, hz: float) -> None:
+    """Every message a new sample of a coarse encoder, whose slow joints repeat their
+    value for many messages (up to nine in ten): nothing dropped."""
+    t, q, _, _ = _held(hz, hz, bits=bits)
+    assert repeats(q).mean() > 0.2
+    assert not republished(t, q).any()
+
+
+def test_a_republishing_coarse_encoder_is_seen() -> None:
+    """A 13-bit encoder's controller at 40 Hz under a 79 Hz driver: its repeats too."""
+    t, q, _, first = _held(79.0, 40.0, bits=13)
+    drop = republished(t, q)
+    moving = (t < 3.9e9) | (t > 6.1e9)
+    assert (drop[moving] == ~first[moving]).all()

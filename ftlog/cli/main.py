@@ -460,6 +460,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="the joint states' clock runs this far ahead of the wrench's, s (default 0)",
     )
     s.add_argument(
+        "--joint-update-hz",
+        type=_positive,
+        metavar="HZ",
+        help="the robot controller updates its joint positions at this rate and its driver "
+        "publishes the latest update at --joint-hz (sample and hold: updates republished "
+        "unchanged when --joint-hz is higher)",
+    )
+    s.add_argument(
         "--motion",
         choices=("sine", "continuous", "still", "late"),
         help="UR5 scenarios: rest at both ends (sine, default), rest at the start only "
@@ -890,7 +898,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         opts["com_error_m"] = args.com_error
     if args.robot_seed:
         opts["robot_seed"] = args.robot_seed
-    for key in ("wrench_hz", "joint_hz", "motion", "tool_mass", "urdf_tool_mass"):
+    for key in (
+        "wrench_hz",
+        "joint_hz",
+        "joint_update_hz",
+        "motion",
+        "tool_mass",
+        "urdf_tool_mass",
+    ):
         if getattr(args, key) is not None:
             opts[key] = getattr(args, key)
     if args.joint_noise:

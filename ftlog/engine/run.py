@@ -656,7 +656,11 @@ def analyze_blocks(
     shift = head.joint_shift_ns
     period_s = median_period_s(head.frames.t_ns)
     block_s = st.block_s or block_frames(st.memory_limit, 1.0 / period_s)
-    plan = FramePlan(dict(head.frames.accel.joints), dict(head.frames.periods_ns))
+    plan = FramePlan(
+        dict(head.frames.accel.joints),
+        dict(head.frames.periods_ns),
+        republished={k for k, n in head.frames.republished.items() if n},
+    )
     timings["head"] = time.perf_counter() - t0
 
     store = Store.create()

@@ -36,6 +36,7 @@ from ftlog.io.accel import (
     quantum,
 )
 from ftlog.io.recording import JointStream, WrenchStream
+from ftlog.io.republished import repeats, republished, update_times
 from ftlog.io.savgol import edge_rows, savgol_coeffs, savgol_filter
 from ftlog.parallel import block_size, run_blocks
 
@@ -96,8 +97,10 @@ class Frames:
     joint_period_s: float
     n_gaps: int
     sources: list[str] = field(default_factory=list)  # one line per joint time line
-    #: each time line's (its joints' names) median period, ns
+    #: each time line's (its joints' names) median period, ns (of the updates it carries)
     periods_ns: dict[tuple[str, ...], float] = field(default_factory=dict)
+    #: each time line's messages dropped as the driver's repeats (:mod:`ftlog.io.republished`)
+    republished: dict[tuple[str, ...], int] = field(default_factory=dict)
 
     def to_polars(self, extra: dict[str, NDArray[np.generic]] | None = None) -> pl.DataFrame:
         """The frame table as a polars DataFrame (SI units in every column)."""
@@ -137,6 +140,8 @@ class FramePlan:
         :func:`build_frames` for the block after (``next_from_ns``).
     next_from_ns : int
         The next block's first joint stamps are at or after this.
+    republished : set of tuple of str
+        The time lines whose driver republishes (:mod:`ftlog.io.republished`).
     """
 
     filters: dict[str, JointFilter]
@@ -145,6 +150,8 @@ class FramePlan:
     #: per time line, the last sample before ``next_from_ns`` (a gap after it starts a segment)
     last_ns: dict[tuple[str, ...], int] = field(default_factory=dict)
     next_from_ns: int = 0
+    #: the time lines whose repeated messages are dropped (the session's answer)
+    republished: set[tuple[str, ...]] = field(default_factory=set)
 
 
 INTERP_BLOCKS = (8192, 32_768)  # rows per block on one thread (cache-sized), on several
@@ -457,6 +464,7 @@ def build_frames(
     n_gaps = 0
     periods: list[float] = []
     periods_ns: dict[tuple[str, ...], float] = {}
+    n_republished: dict[tuple[str, ...], int] = {}
     still_s: list[float] = []  # per time line: seconds where every joint of it is still
     first, last = int(tw[0]), int(tw[-1])
     groups = _groups(joints.t_ns, *joints.matrices(moving)[:2]) if moving else []
@@ -465,13 +473,30 @@ def build_frames(
         cols = [col_of[c] for c in g.cols]
         tj, q_j, dq_j = g.t, g.q, g.dq
         label = ", ".join(names[:4]) + ("…" if len(names) > 4 else "")
+        key = tuple(names)
+        n_msgs = len(tj)
+        drop = (
+            republished(tj, q_j)
+            if plan is None
+            else republished(tj, q_j, plan.period_ns.get(key), key in plan.republished)
+        )
+        update_ns = None
+        if drop.any():  # a driver's repeats of the controller's last update: no new samples
+            keep = ~drop
+            tj, q_j, dq_j = tj[keep], q_j[keep], dq_j[keep]
+            # stamped when published: each update back on the controller's clock
+            tj, update_ns = update_times(
+                tj, ~repeats(q_j), None if plan is None else plan.period_ns.get(key)
+            )
+        n_republished[key] = int(drop.sum())
         if tj.size < 4:
             raise ReaderError(
                 f"{joints.topic}: fewer than four usable JointState messages for {label}"
             )
-        key = tuple(names)
         period_ns = (
-            float(np.median(np.diff(tj))) if plan is None else plan.period_ns.get(key, 0.0)
+            (update_ns or float(np.median(np.diff(tj))))
+            if plan is None
+            else plan.period_ns.get(key, 0.0)
         ) or float(np.median(np.diff(tj)))
         periods.append(period_ns * 1e-9)
         periods_ns[key] = period_ns
@@ -494,8 +519,14 @@ def build_frames(
             )
         n_gaps += len(segs) - 1
         msg_v_all &= g.message_velocity
+        repeated = (
+            f" ({n_republished[key]} repeat the update before: republished by the driver, "
+            "dropped, and the updates timed on the controller's clock)"
+            if n_republished[key]
+            else ""
+        )
         sources.append(
-            f"{label}: {len(tj)} messages, {1e9 / period_ns:.4g} Hz, velocities "
+            f"{label}: {n_msgs} messages{repeated}, {1e9 / period_ns:.4g} Hz, velocities "
             + ("from the messages" if g.message_velocity else "differentiated")
         )
         one = len(groups) == 1 and cols == list(range(nj))
@@ -580,6 +611,7 @@ def build_frames(
         n_gaps,
         sources,
         periods_ns,
+        n_republished,
     )
 
 

@@ -64,6 +64,9 @@ class SessionSpec:
     joint_noise_rad: float = 0.0  # white noise on the recorded joint positions (σ, rad or m)
     joint_velocities: bool = True  # False: JointState carries positions only
     clock_offset_s: float = 0.0  # the joints' clock runs this far ahead of the wrench's
+    #: the controller's own update rate, Hz, when its driver publishes faster: each JointState
+    #: carries the latest update (sample and hold), so updates are republished unchanged
+    joint_update_hz: float | None = None
     recorded_urdf: str | None = None  # the description written (default: urdf_text)
     layout: str = "plain"  # how the recording is laid out (ftlog.sim.layout.LAYOUTS)
 
@@ -227,12 +230,17 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
     sig = np.array([nz.force_sigma_n] * 3 + [nz.moment_sigma_nm] * 3)
     measured = wrench + bias + rng.normal(0.0, 1.0, wrench.shape) * sig
 
-    qj, dqj, _ = spec.trajectory.state(t_j)
+    # the controller's samples: at the messages' stamps, or at its own updates (republished)
+    t_s = t_j if spec.joint_update_hz is None else _stamps(dur, spec.joint_update_hz, 0.0, rng)
+    qj, dqj, _ = spec.trajectory.state(t_s)
     step = 2 * math.pi / 2**nz.encoder_bits
     if spec.joint_noise_rad:
         qj = qj + rng.normal(0.0, spec.joint_noise_rad, qj.shape)
     qj_meas = np.round(qj / step) * step
     dqj_meas = dqj + rng.normal(0.0, nz.velocity_sigma, dqj.shape)
+    if spec.joint_update_hz is not None:  # each message: the latest update at its stamp
+        held = np.maximum(np.searchsorted(t_s, t_j, side="right") - 1, 0)
+        qj_meas, dqj_meas = qj_meas[held], dqj_meas[held]
 
     truth: dict[str, Any] = {
         "version": 1,
@@ -249,6 +257,7 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
         "joint_noise_rad": spec.joint_noise_rad,
         "joint_velocities": spec.joint_velocities,
         "clock_offset_s": spec.clock_offset_s,
+        "joint_update_hz": spec.joint_update_hz,
         "layout": spec.layout,
         "contacts": [],
     }

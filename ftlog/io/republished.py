@@ -1,0 +1,170 @@
+"""Joint-state messages that repeat the one before: a driver publishing faster than its
+controller updates.
+
+Many robot drivers publish ``JointState`` at a rate of their own and fill each message with
+the controller's latest update (sample and hold): at 79 Hz over a 40 Hz controller, about
+every other message repeats the positions before it under a new stamp. Taken as samples,
+the repeats make the motion a staircase whose steps the acceleration filter turns into
+inertial wrenches the robot never had (a 30 s UR5 session at 100 Hz / 79 Hz over a 40 Hz
+controller: seven false events and a moment residual 21 times the sensor's noise).
+
+- A repeat within the controller's update period carries no new sample and is dropped.
+  A robot holding still repeats its positions for far longer, and those messages stay; a
+  coarse encoder repeats its value where its joints are slow, while a driver repeats at
+  any speed, so a time line is taken to republish only where the joints move several
+  quanta a message around its repeats (:func:`republished`).
+- The stamps such a driver writes are its publishing times: each update's first message is
+  late by up to one publishing period (0–12.7 ms at 79 Hz), jitter the acceleration filter
+  again turns into inertia. :func:`update_times` puts the updates back on the controller's
+  clock: counted in update periods, late by the least lateness around them.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import minimum_filter1d, uniform_filter1d
+
+from ftlog.io.accel import quantum
+
+#: a run of repeated messages shorter than this many update periods is republishing
+HELD_PERIODS = 1.5
+#: a time line republishes when such repeats are at least this share of its updates (a
+#: 79 Hz driver over a 75 Hz controller: 5 %)
+REPEAT_SHARE = 0.02
+#: a repeat is the driver's where the joints move this many quanta a message around it
+MOVING_QUANTA = 3.0
+#: the span over which the updates' least lateness is taken (and then averaged), s
+ENVELOPE_S = 2.0
+#: consecutive updates this many periods apart or more skipped some (lost messages); one
+#: period apart, they are less than two (each is late by less than a publishing period)
+SKIP_PERIODS = 2.5
+
+
+def repeats(q: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Messages (M,) whose positions ``q`` (M, J) all equal the message before's."""
+    same = np.zeros(len(q), bool)
+    if len(q) > 1:
+        same[1:] = (q[1:] == q[:-1]).all(axis=1)
+    return same
+
+
+def update_period_ns(t: NDArray[np.int64], same: NDArray[np.bool_]) -> float:
+    """The median interval (ns) between the messages that carry a new update."""
+    tf = t[~same]
+    return float(np.median(np.diff(tf))) if len(tf) > 2 else 0.0
+
+
+def republished(
+    t: NDArray[np.int64],
+    q: NDArray[np.float64],
+    period_ns: float | None = None,
+    decided: bool | None = None,
+) -> NDArray[np.bool_]:
+    """The messages to drop (M,): repeats of the message before within
+    :data:`HELD_PERIODS` update periods of the update they repeat.
+
+    Parameters
+    ----------
+    t : ndarray, shape (M,), int64
+        The time line's stamps, increasing.
+    q : ndarray, shape (M, J)
+        Its joints' positions.
+    period_ns : float, optional
+        The controller's update period (default: measured, :func:`update_period_ns`).
+    decided : bool, optional
+        Whether the time line republishes (a long session's blocks take the session's
+        answer); by default, when the short repeats no sampler could have made (see
+        :func:`_sampled`) reach :data:`REPEAT_SHARE` of its updates.
+    """
+    drop = np.zeros(len(t), bool)
+    if decided is False:
+        return drop
+    same = repeats(q)
+    if not same.any():
+        return drop
+    period = period_ns or update_period_ns(t, same)
+    if period <= 0:
+        return drop
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], same.view(np.int8), [0]))))
+    starts, ends = edges[::2], edges[1::2]  # runs [start, end) of repeats of row start − 1
+    short = (t[ends - 1] - t[starts - 1]) < HELD_PERIODS * period
+    if decided is None and _sampled(q, starts, ends, short) < REPEAT_SHARE * int((~same).sum()):
+        return drop
+    mark = np.zeros(len(t) + 1, np.int64)
+    np.add.at(mark, starts[short], 1)
+    np.add.at(mark, ends[short], -1)
+    drop[:] = np.cumsum(mark[:-1]) > 0
+    return drop
+
+
+def _sampled(
+    q: NDArray[np.float64],
+    starts: NDArray[np.intp],
+    ends: NDArray[np.intp],
+    short: NDArray[np.bool_],
+) -> int:
+    """How many of the short runs' repeats no sampler could have made: the joints moved
+    :data:`MOVING_QUANTA` encoder quanta a message or more across the run (a coarse
+    encoder repeats its value only where its joint is slow)."""
+    inside = short & (ends < len(q))
+    a, b = starts[inside], ends[inside]
+    if not a.size:
+        return 0
+    steps = np.array([quantum(q[:, j]) for j in range(q.shape[1])])
+    moving = steps > 0  # joints that never change say nothing
+    if not moving.any():
+        return 0
+    span = np.abs(q[b][:, moving] - q[a - 1][:, moving]) / steps[moving]
+    fast = span.max(axis=1) >= MOVING_QUANTA * (b - a + 1)
+    return int((b - a)[fast].sum())
+
+
+def update_times(
+    t: NDArray[np.int64], fresh: NDArray[np.bool_], period_ns: float | None = None
+) -> tuple[NDArray[np.int64], float]:
+    """The stamps (M,) of a republishing time line's messages ``t`` (M,) with each update
+    (``fresh``, (M,): the first message of each) put back on the controller's clock, and
+    its update period (ns; ``period_ns`` when given, else fitted on the updates).
+
+    A driver that republishes carries every update, each late by less than a publishing
+    period (under one update period): within a stretch of motion, consecutive updates are
+    one period apart. A stretch ends where the robot held still (messages kept that repeat
+    the one before) or the stamps are :data:`SKIP_PERIODS` apart (messages lost). In each,
+    an update's lateness against its count from the stretch's first is the publishing delay
+    (plus the clocks' slow drift), whose lower envelope (the least lateness within
+    :data:`ENVELOPE_S`, averaged over as long again) is taken off. The messages of a robot
+    holding still keep their stamps.
+    """
+    tf = t[fresh]
+    if len(tf) < 3:
+        return t, float(period_ns or 0.0)
+    gaps = np.diff(tf).astype(np.float64)
+    held = np.diff(np.flatnonzero(fresh)) > 1
+    guess = period_ns
+    if guess is None:  # the mean of the one-period gaps (their delays cancel, a median's not)
+        one = gaps[~held] if (~held).sum() > 2 else gaps
+        guess = float(np.mean(one[one < SKIP_PERIODS * float(np.median(one))]))
+    cut = np.flatnonzero(held | (gaps >= SKIP_PERIODS * guess)) + 1
+    bounds = np.concatenate(([0], cut, [len(tf)]))
+    first = np.repeat(bounds[:-1], np.diff(bounds))  # each update's stretch's first
+    count = (np.arange(len(tf)) - first).astype(np.float64)
+    rel = (tf - tf[first]).astype(np.float64)
+    if period_ns is None and count.any():  # the period: every stretch's slope at once
+        k = np.repeat(np.arange(len(bounds) - 1), np.diff(bounds))  # each update's stretch
+        n_k = np.bincount(k).astype(np.float64)
+        dc = count - (np.bincount(k, count) / n_k)[k]
+        dr = rel - (np.bincount(k, rel) / n_k)[k]
+        guess = float(np.sum(dc * dr) / np.sum(dc * dc))
+    late = rel - count * guess
+    width = max(3, 2 * round(0.5 * ENVELOPE_S * 1e9 / guess) + 1)
+    envelope = np.empty_like(late)
+    for a, b in itertools.pairwise(bounds):  # a stretch at a time (tens an hour)
+        lo = minimum_filter1d(late[a:b], width, mode="nearest")
+        envelope[a:b] = uniform_filter1d(lo, width, mode="nearest")
+    out = t.copy()
+    out[fresh] = tf[first] + np.rint(count * guess + envelope).astype(np.int64)
+    ramp = np.arange(len(out), dtype=np.int64)  # strictly increasing, as they were
+    return np.maximum.accumulate(out - ramp) + ramp, guess
