@@ -61,6 +61,16 @@ MATRIX = [
         {"wrench_hz": 100.0, "joint_hz": 79.0, "joint_update_hz": 40.0, "joint_velocities": False},
     ),
     ("j250_over_125", {"joint_hz": 250.0, "joint_update_hz": 125.0}),
+    # joint states stamped on arrival (exponential delays, mean 0.5 ms)
+    (
+        "j79_arrival",
+        {
+            "wrench_hz": 100.0,
+            "joint_hz": 79.0,
+            "joint_stamp_delay_s": 5e-4,
+            "joint_velocities": False,
+        },
+    ),
 ]
 
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from ftlog.io.frames import build_frames
+from ftlog.io.joint_clock import regular_times, repeats, republished, roughness, smoother
 from ftlog.io.recording import JointStream, WrenchStream
-from ftlog.io.republished import repeats, republished, update_times
 
 
 def _streams(t_j: np.ndarray, q: np.ndarray, dq: np.ndarray | None, t_w: np.ndarray):  # type: ignore[no-untyped-def]
@@ -191,7 +191,7 @@ def test_a_republishing_driver_is_seen_and_its_updates_timed(pub: float, upd: fl
     assert not drop[(t > 4.1e9) & (t < 5.9e9)].any()  # the robot held still: kept
     kt, kq = t[~drop], q[~drop]
     fresh = ~repeats(kq)
-    new, period = update_times(kt, fresh)
+    new, period = regular_times(kt, fresh)
     assert period == pytest.approx(1e9 / upd, rel=2e-3)
     late_before = (kt - u[~drop])[fresh]
     late_after = (new - u[~drop])[fresh]
@@ -216,3 +216,41 @@ def test_a_republishing_coarse_encoder_is_seen() -> None:
     drop = republished(t, q)
     moving = (t < 3.9e9) | (t > 6.1e9)
     assert (drop[moving] == ~first[moving]).all()
+
+
+def _arrivals(hz: float, delay_s: float, jitter_s: float = 0.0):  # type: ignore[no-untyped-def]
+    """A smooth two-joint motion sampled at ``hz`` (each sample ``jitter_s`` off the regular
+    clock) and stamped ``delay_s`` late on average (exponential delays, in order; 0: stamped
+    when sampled): (stamps, positions (M, 2), sample times), ns."""
+    rng = np.random.default_rng(5)
+    s = np.arange(0.0, 12.0, 1.0 / hz) + rng.normal(0.0, jitter_s, round(12.0 * hz))
+    q = np.stack((0.5 * np.sin(1.1 * s), 0.3 * np.cos(0.8 * s)), axis=1)
+    u = np.round(s * 1e9).astype(np.int64)
+    late = np.round(rng.exponential(delay_s * 1e9, len(u))).astype(np.int64) if delay_s else 0
+    ramp = np.arange(len(u), dtype=np.int64) * 1000
+    return np.maximum.accumulate(u + late - ramp) + ramp, q, u
+
+
+@pytest.mark.parametrize(("hz", "delay_s"), [(79.0, 5e-4), (79.0, 2e-3), (500.0, 3e-4)])
+def test_stamps_late_on_arrival_are_put_back_on_the_controllers_clock(
+    hz: float, delay_s: float
+) -> None:
+    """Stamps that carry the messages' delays (median 0.35–1.4 ms): the samples on the
+    controller's clock within 0.1 ms, a timing on which the motion is markedly smoother."""
+    t, q, u = _arrivals(hz, delay_s)
+    clock, period = regular_times(t, np.ones(len(t), bool))
+    assert period == pytest.approx(1e9 / hz, rel=1e-4)
+    assert np.abs(t - u).max() > 2 * delay_s * 1e9
+    assert np.abs(clock - u).max() < 0.1e6
+    assert smoother(t, clock, q)
+    assert roughness(clock, q) < 0.1 * roughness(t, q)
+
+
+@pytest.mark.parametrize("hz", [79.0, 500.0])
+def test_true_stamps_keep_their_timing(hz: float) -> None:
+    """Samples taken 50 µs off a regular clock and stamped when taken: a regular clock would
+    be wrong by that, and the motion is rougher on it, so the stamps stay."""
+    t, q, u = _arrivals(hz, 0.0, 50e-6)
+    assert (t == u + np.arange(len(t)) * 0).all()
+    clock, _ = regular_times(t, np.ones(len(t), bool))
+    assert not smoother(t, clock, q)

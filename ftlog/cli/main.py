@@ -468,6 +468,13 @@ def build_parser() -> argparse.ArgumentParser:
         "unchanged when --joint-hz is higher)",
     )
     s.add_argument(
+        "--joint-stamp-delay",
+        type=_positive,
+        metavar="S",
+        help="the joint states stamped on arrival: sampled on the controller's regular clock, "
+        "each stamp late by an exponential delay of this mean, s (e.g. 0.0005)",
+    )
+    s.add_argument(
         "--motion",
         choices=("sine", "continuous", "still", "late"),
         help="UR5 scenarios: rest at both ends (sine, default), rest at the start only "
@@ -912,6 +919,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         opts["joint_noise_rad"] = args.joint_noise
     if args.clock_offset:
         opts["clock_offset_s"] = args.clock_offset
+    if args.joint_stamp_delay:
+        opts["joint_stamp_delay_s"] = args.joint_stamp_delay
     if args.no_velocities:
         opts["joint_velocities"] = False
     if args.no_turn >= 1.0:

@@ -109,8 +109,9 @@ F64 = NDArray[np.float64]
 
 #: the head the session-level choices are made on, s
 HEAD_S = 300.0
-#: how far each block is read beyond its edges, s (the longest filter window is 0.6 s)
-MARGIN_S = 2.0
+#: how far each block is read beyond its edges, s: the joint samples' clock reaches 2 s
+#: (:data:`ftlog.io.joint_clock.ENVELOPE_S`), the longest filter window 0.6 s beyond
+MARGIN_S = 3.0
 #: extra log time waited for beyond a window's end (stamps lag log times), s
 SLACK_S = 2.0
 #: bytes of working memory per frame of a block (frames, dynamics, their temporaries)
@@ -660,6 +661,7 @@ def analyze_blocks(
         dict(head.frames.accel.joints),
         dict(head.frames.periods_ns),
         republished={k for k, n in head.frames.republished.items() if n},
+        retimed=set(head.frames.retimed),
     )
     timings["head"] = time.perf_counter() - t0
 

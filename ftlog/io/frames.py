@@ -35,8 +35,8 @@ from ftlog.io.accel import (
     min_window,
     quantum,
 )
+from ftlog.io.joint_clock import regular_times, repeats, republished, smoother
 from ftlog.io.recording import JointStream, WrenchStream
-from ftlog.io.republished import repeats, republished, update_times
 from ftlog.io.savgol import edge_rows, savgol_coeffs, savgol_filter
 from ftlog.parallel import block_size, run_blocks
 
@@ -99,8 +99,11 @@ class Frames:
     sources: list[str] = field(default_factory=list)  # one line per joint time line
     #: each time line's (its joints' names) median period, ns (of the updates it carries)
     periods_ns: dict[tuple[str, ...], float] = field(default_factory=dict)
-    #: each time line's messages dropped as the driver's repeats (:mod:`ftlog.io.republished`)
+    #: each time line's messages dropped as the driver's repeats (:mod:`ftlog.io.joint_clock`)
     republished: dict[tuple[str, ...], int] = field(default_factory=dict)
+    #: the time lines put on the controller's clock, with their stamps' median and 99th
+    #: percentile delay, s
+    retimed: dict[tuple[str, ...], tuple[float, float]] = field(default_factory=dict)
 
     def to_polars(self, extra: dict[str, NDArray[np.generic]] | None = None) -> pl.DataFrame:
         """The frame table as a polars DataFrame (SI units in every column)."""
@@ -140,8 +143,9 @@ class FramePlan:
         :func:`build_frames` for the block after (``next_from_ns``).
     next_from_ns : int
         The next block's first joint stamps are at or after this.
-    republished : set of tuple of str
-        The time lines whose driver republishes (:mod:`ftlog.io.republished`).
+    republished, retimed : set of tuple of str
+        The time lines whose driver republishes, and those put on the controller's clock
+        (:mod:`ftlog.io.joint_clock`).
     """
 
     filters: dict[str, JointFilter]
@@ -152,6 +156,8 @@ class FramePlan:
     next_from_ns: int = 0
     #: the time lines whose repeated messages are dropped (the session's answer)
     republished: set[tuple[str, ...]] = field(default_factory=set)
+    #: the time lines put on the controller's clock (the session's answer)
+    retimed: set[tuple[str, ...]] = field(default_factory=set)
 
 
 INTERP_BLOCKS = (8192, 32_768)  # rows per block on one thread (cache-sized), on several
@@ -465,6 +471,7 @@ def build_frames(
     periods: list[float] = []
     periods_ns: dict[tuple[str, ...], float] = {}
     n_republished: dict[tuple[str, ...], int] = {}
+    retimed: dict[tuple[str, ...], tuple[float, float]] = {}  # the stamps' delays, s
     still_s: list[float] = []  # per time line: seconds where every joint of it is still
     first, last = int(tw[0]), int(tw[-1])
     groups = _groups(joints.t_ns, *joints.matrices(moving)[:2]) if moving else []
@@ -480,15 +487,22 @@ def build_frames(
             if plan is None
             else republished(tj, q_j, plan.period_ns.get(key), key in plan.republished)
         )
-        update_ns = None
         if drop.any():  # a driver's repeats of the controller's last update: no new samples
             keep = ~drop
             tj, q_j, dq_j = tj[keep], q_j[keep], dq_j[keep]
-            # stamped when published: each update back on the controller's clock
-            tj, update_ns = update_times(
+        n_republished[key] = int(drop.sum())
+        # stamps that carry the messages' delays: the samples on the controller's clock
+        update_ns = None
+        if plan is None or key in plan.retimed:
+            clock, update_ns = regular_times(
                 tj, ~repeats(q_j), None if plan is None else plan.period_ns.get(key)
             )
-        n_republished[key] = int(drop.sum())
+            if plan is not None or smoother(tj, clock, q_j):
+                delays = (tj - clock) * 1e-9
+                retimed[key] = (float(np.median(delays)), float(np.percentile(delays, 99)))
+                tj = clock
+            else:
+                update_ns = None
         if tj.size < 4:
             raise ReaderError(
                 f"{joints.topic}: fewer than four usable JointState messages for {label}"
@@ -520,14 +534,21 @@ def build_frames(
         n_gaps += len(segs) - 1
         msg_v_all &= g.message_velocity
         repeated = (
-            f" ({n_republished[key]} repeat the update before: republished by the driver, "
-            "dropped, and the updates timed on the controller's clock)"
+            f" ({n_republished[key]} repeat the update before: republished by the driver, dropped)"
             if n_republished[key]
             else ""
         )
+        timing = ""
+        if key in retimed:
+            med, p99 = retimed[key]
+            timing = (
+                f"; stamped late by {med * 1e3:.2f} ms (median; 99th percentile "
+                f"{p99 * 1e3:.2f} ms): timed on the controller's clock"
+            )
         sources.append(
             f"{label}: {n_msgs} messages{repeated}, {1e9 / period_ns:.4g} Hz, velocities "
             + ("from the messages" if g.message_velocity else "differentiated")
+            + timing
         )
         one = len(groups) == 1 and cols == list(range(nj))
         qo, dqo, ddqo = (q, dq, ddq) if one else (np.empty((n, len(cols))) for _ in range(3))
@@ -612,6 +633,7 @@ def build_frames(
         sources,
         periods_ns,
         n_republished,
+        retimed,
     )
 
 

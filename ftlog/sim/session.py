@@ -67,6 +67,9 @@ class SessionSpec:
     #: the controller's own update rate, Hz, when its driver publishes faster: each JointState
     #: carries the latest update (sample and hold), so updates are republished unchanged
     joint_update_hz: float | None = None
+    #: the joint states stamped on arrival: the controller samples on a regular clock and each
+    #: stamp is late by an exponential delay of this mean, s (in order; 0: stamped when sampled)
+    joint_stamp_delay_s: float = 0.0
     recorded_urdf: str | None = None  # the description written (default: urdf_text)
     layout: str = "plain"  # how the recording is laid out (ftlog.sim.layout.LAYOUTS)
 
@@ -221,7 +224,8 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
     nz = spec.noise
     dur = spec.trajectory.duration_s
     t_w = _stamps(dur, spec.wrench_hz, nz.stamp_jitter_s, rng)
-    t_j = _stamps(dur, spec.joint_hz, nz.stamp_jitter_s, rng)
+    regular = spec.joint_stamp_delay_s > 0  # a controller's own clock: no jitter
+    t_j = _stamps(dur, spec.joint_hz, 0.0 if regular else nz.stamp_jitter_s, rng)
 
     q, dq, ddq = spec.trajectory.state(t_w)
     forces = [(c.link, c.p_link, c.force(t_w)) for c in spec.contacts]
@@ -258,6 +262,7 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
         "joint_velocities": spec.joint_velocities,
         "clock_offset_s": spec.clock_offset_s,
         "joint_update_hz": spec.joint_update_hz,
+        "joint_stamp_delay_s": spec.joint_stamp_delay_s,
         "layout": spec.layout,
         "contacts": [],
     }
@@ -288,6 +293,10 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
     w_ns = T0_NS + np.round(t_w * 1e9).astype(np.int64)
     # the joint states are stamped by their own clock, which runs clock_offset_s ahead
     j_ns = T0_NS + np.round((t_j + spec.clock_offset_s) * 1e9).astype(np.int64)
+    if regular:  # stamped on arrival, each message after the one before
+        late = np.round(rng.exponential(spec.joint_stamp_delay_s * 1e9, len(j_ns)))
+        ramp = np.arange(len(j_ns), dtype=np.int64) * 1000  # 1 µs apart at least
+        j_ns = np.maximum.accumulate(j_ns + late.astype(np.int64) - ramp) + ramp
     streams = Streams(
         spec.sensor_frame,
         list(joint_names),

@@ -1,22 +1,29 @@
-"""Joint-state messages that repeat the one before: a driver publishing faster than its
-controller updates.
+"""When the joint states were sampled: a driver's repeats of its controller's last update
+dropped, and stamps that carry the messages' delays put back on the controller's clock.
 
-Many robot drivers publish ``JointState`` at a rate of their own and fill each message with
-the controller's latest update (sample and hold): at 79 Hz over a 40 Hz controller, about
-every other message repeats the positions before it under a new stamp. Taken as samples,
-the repeats make the motion a staircase whose steps the acceleration filter turns into
-inertial wrenches the robot never had (a 30 s UR5 session at 100 Hz / 79 Hz over a 40 Hz
-controller: seven false events and a moment residual 21 times the sensor's noise).
+Robot controllers sample their joints on a clock of their own, at a fixed period; the
+stamps a recording holds are often another's:
 
-- A repeat within the controller's update period carries no new sample and is dropped.
-  A robot holding still repeats its positions for far longer, and those messages stay; a
-  coarse encoder repeats its value where its joints are slow, while a driver repeats at
-  any speed, so a time line is taken to republish only where the joints move several
-  quanta a message around its repeats (:func:`republished`).
-- The stamps such a driver writes are its publishing times: each update's first message is
-  late by up to one publishing period (0–12.7 ms at 79 Hz), jitter the acceleration filter
-  again turns into inertia. :func:`update_times` puts the updates back on the controller's
-  clock: counted in update periods, late by the least lateness around them.
+- **Republishing.** Many drivers publish ``JointState`` at a rate of their own and fill
+  each message with the controller's latest update (sample and hold): at 79 Hz over a
+  40 Hz controller, about every other message repeats the positions before it under a new
+  stamp. Taken as samples, the repeats make the motion a staircase whose steps the
+  acceleration filter turns into inertial wrenches the robot never had (30 s of a UR5 at
+  100 Hz / 79 Hz over 40 Hz: seven false events and a moment residual 21 times the
+  sensor's noise). A repeat within the update period carries no new sample and is
+  dropped. A robot holding still repeats its positions for far longer, and those messages
+  stay; a coarse encoder repeats its value where its joints are slow while a driver
+  repeats at any speed, so a time line is taken to republish only where the joints move
+  several quanta a message around its repeats (:func:`republished`).
+- **Stamped on arrival.** A driver that stamps each message when it receives it (or, when
+  republishing, when it publishes it) writes the sample's time plus a delay: 0–12.7 ms
+  for a republished update at 79 Hz, a network's fraction of a millisecond to a few for
+  one stamped on arrival (an exponential delay of mean 0.5 ms at 79 Hz: a false event
+  and five times the noise). The delay's jitter is turned into inertia again.
+  :func:`regular_times` puts the samples back on the controller's clock: counted in
+  periods, late by the least delay around them; :func:`smoother` keeps that timing only
+  where it makes the motion markedly smoother (a recording with true stamps is rougher
+  on any other clock: eight to twelve times, for the simulator's 50 µs sampling jitter).
 """
 
 from __future__ import annotations
@@ -122,21 +129,21 @@ def _sampled(
     return int((b - a)[fast].sum())
 
 
-def update_times(
+def regular_times(
     t: NDArray[np.int64], fresh: NDArray[np.bool_], period_ns: float | None = None
 ) -> tuple[NDArray[np.int64], float]:
-    """The stamps (M,) of a republishing time line's messages ``t`` (M,) with each update
-    (``fresh``, (M,): the first message of each) put back on the controller's clock, and
-    its update period (ns; ``period_ns`` when given, else fitted on the updates).
+    """The stamps (M,) of a time line's messages ``t`` (M,) with each update (``fresh``,
+    (M,): the first message of each) put back on the controller's clock, and its update
+    period (ns; ``period_ns`` when given, else fitted on the updates).
 
-    A driver that republishes carries every update, each late by less than a publishing
-    period (under one update period): within a stretch of motion, consecutive updates are
-    one period apart. A stretch ends where the robot held still (messages kept that repeat
-    the one before) or the stamps are :data:`SKIP_PERIODS` apart (messages lost). In each,
-    an update's lateness against its count from the stretch's first is the publishing delay
-    (plus the clocks' slow drift), whose lower envelope (the least lateness within
-    :data:`ENVELOPE_S`, averaged over as long again) is taken off. The messages of a robot
-    holding still keep their stamps.
+    Each update is late by less than a period (a republished one by less than a publishing
+    period): within a stretch of motion, consecutive updates are one period apart. A
+    stretch ends where the robot held still (messages kept that repeat the one before) or
+    the stamps are :data:`SKIP_PERIODS` apart (messages lost). In each, an update's
+    lateness against its count from the stretch's first is its delay (plus the clocks'
+    slow drift), whose lower envelope (the least lateness within :data:`ENVELOPE_S`,
+    averaged over as long again) is taken off. The messages of a robot holding still keep
+    their stamps.
     """
     tf = t[fresh]
     if len(tf) < 3:
@@ -168,3 +175,42 @@ def update_times(
     out[fresh] = tf[first] + np.rint(count * guess + envelope).astype(np.int64)
     ramp = np.arange(len(out), dtype=np.int64)  # strictly increasing, as they were
     return np.maximum.accumulate(out - ramp) + ramp, guess
+
+
+#: another timing is kept where the motion's roughness on it is under this share of the
+#: stamps' (true stamps: 8–12 times rougher on a regular clock; 0.5 ms arrival delays at
+#: 79 Hz: 11 times smoother)
+SMOOTHER = 0.5
+
+
+#: :func:`roughness` reads at most this many stretches of this many messages, spread evenly
+ROUGH_STRETCHES, ROUGH_ROWS = 16, 4096
+
+
+def roughness(t: NDArray[np.int64], q: NDArray[np.float64]) -> float:
+    """How rough the motion ``q`` (M, J) is on the time line ``t`` (M,): the RMS change of
+    its second divided differences (its acceleration, rad/s², from one message to the next)
+    summed over the joints, over at most :data:`ROUGH_STRETCHES` stretches spread evenly.
+    A wrong timing moves every sample of a moving joint by its speed times the error, which
+    the second differences amplify by the period squared."""
+    n = len(t)
+    if n < 4:
+        return 0.0
+    starts = np.unique(np.linspace(0, max(n - ROUGH_ROWS, 0), ROUGH_STRETCHES).astype(np.int64))
+    total, count = np.zeros(q.shape[1]), 0
+    for a in starts:
+        tt, qq = t[a : a + ROUGH_ROWS], q[a : a + ROUGH_ROWS]
+        if len(tt) < 4:
+            continue
+        h = np.diff(tt).astype(np.float64) * 1e-9
+        slope = np.diff(qq, axis=0) / h[:, None]
+        dd2 = 2.0 * np.diff(slope, axis=0) / (h[:-1] + h[1:])[:, None]
+        total += np.square(np.diff(dd2, axis=0)).sum(axis=0)
+        count += len(dd2) - 1
+    return float(np.sqrt(total / max(count, 1)).sum())
+
+
+def smoother(t: NDArray[np.int64], other: NDArray[np.int64], q: NDArray[np.float64]) -> bool:
+    """Whether the motion ``q`` (M, J) is markedly smoother on ``other`` (M,) than on the
+    stamps ``t`` (M,): its :func:`roughness` under :data:`SMOOTHER` of theirs."""
+    return roughness(other, q) < SMOOTHER * roughness(t, q)
