@@ -12,6 +12,7 @@ from ftlog.errors import ModelError
 from ftlog.io.recording import Recording
 from ftlog.io.session import WrenchChooser
 from ftlog.io.tf import resolve, wrench_in
+from ftlog.io.wrap import unwrap_continuous
 from ftlog.options import AnalyzeOptions
 
 
@@ -72,15 +73,22 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
     return build_model(urdf, sensor, payload=opts.payload), source
 
 
-def apply_layout(rec: Recording, urdf: Urdf, sensor: str) -> str:
+def apply_layout(
+    rec: Recording, urdf: Urdf, sensor: str, carry: dict[str, tuple[int, float]] | None = None
+) -> str:
     """Put ``rec`` in the URDF's terms: the wrench in the link its frame hangs from (through
-    TF) and joint positions recorded without names mapped onto the movable joints (notes in
-    ``rec.warnings``). Returns the sensor link."""
+    TF), joint positions recorded without names mapped onto the movable joints (notes in
+    ``rec.warnings``), and continuous joints reported wrapped unwrapped (counted in
+    ``rec.unwrapped``; ``carry``: a long session's blocks', see
+    :func:`ftlog.io.wrap.unwrap_continuous`). Returns the sensor link."""
     if sensor not in urdf.links:
         sensor = _through_tf(rec, urdf, sensor)
     note = rec.joints.map_unnamed(urdf.moving_joints())
     if note:
         rec.warnings.append(note)
+    continuous = [n for n, j in urdf.joints.items() if j.type == "continuous"]
+    for name, k in unwrap_continuous(rec.joints, continuous, carry).items():
+        rec.unwrapped[name] = rec.unwrapped.get(name, 0) + k
     return sensor
 
 

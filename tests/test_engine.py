@@ -428,6 +428,24 @@ def test_a_republishing_driver_alike_in_blocks(tmp_path: Path) -> None:
         blocks.store.close()
 
 
+def test_continuous_joints_reported_wrapped_alike_in_blocks(tmp_path: Path) -> None:
+    """Two continuous joints reported modulo a turn, passing the wrap both ways: every block
+    unwraps them onto the turns the block before left them on (the frame table's positions
+    as the whole analysis gives them, not a turn apart)."""
+    p = tmp_path / "s.mcap"
+    args = ["simulate", "moving-6dof", "--out", str(p), "--seed", "5", "--duration", "16"]
+    assert main([*args, "--layout", "wrapped-continuous"]) == 0
+    whole = analyze(p)
+    blocked, blocks = analyze_blocks(p, None, EngineSettings(block_s=2.3, head_s=1e4))
+    try:
+        assert whole.recording.unwrapped.keys() == {"shoulder_pan_joint", "wrist_3_joint"}
+        assert blocked.recording.unwrapped == whole.recording.unwrapped
+        assert whole.score is not None and not whole.score.false_events
+        _same(whole, blocked, blocks)
+    finally:
+        blocks.store.close()
+
+
 SPLITS: dict[str, Callable[[str, float], int | None]] = {
     # a recorder splitting by duration: three files one after the other
     "in-time": lambda _topic, s: min(int(s // 7.0), 2),

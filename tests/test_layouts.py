@@ -69,6 +69,7 @@ def _same(a: pl.DataFrame, b: pl.DataFrame) -> None:
         ("unstamped-wrench", ("--sensor-frame", "ft_sensor")),
         ("two-wrench-topics", ("--wrench-topic", "/ft_sensor/wrench")),
         ("split-files", ()),
+        ("wrapped-continuous", ()),
     ],
 )
 def test_layout_analyzes_to_the_plain_twin(
@@ -106,6 +107,23 @@ def test_layout_warnings_are_one_line_each(
         "URDF's movable-joint order (shoulder_pan_joint, shoulder_lift_joint, elbow_joint, "
         "wrist_1_joint, wrist_2_joint, wrist_3_joint)"
     ) in capsys.readouterr().err
+    rc = main(
+        [
+            "analyze",
+            str(_path(sessions, "wrapped-continuous")),
+            "--out",
+            str(tmp_path / "wrapped"),
+            "--no-rrd",
+            "-q",
+        ]
+    )
+    assert rc == 0  # the way such drivers report: no warning
+    report = (tmp_path / "wrapped" / "report.md").read_text()
+    assert re.search(
+        r"continuous joints reported wrapped \(a turn taken out at each jump of more than π\): "
+        r"`shoulder_pan_joint` \d+×, `wrist_3_joint` \d+×",
+        report,
+    ), report
     main(["analyze", str(_path(sessions, "tf-frame")), "--out", str(tmp_path / "tf"), "-q"])
     report = (tmp_path / "tf" / "report.md").read_text()
     assert "resolved through TF (1 transform(s)) to link `ft_sensor`" in report

@@ -513,7 +513,8 @@ def build_parser() -> argparse.ArgumentParser:
         default="plain",
         help="how the recording is laid out: plain, split-publishers, shuffled-names, "
         "extra-joints, empty-names, tf-frame, unstamped-wrench, two-wrench-topics, "
-        "split-files (OUT is then a folder)",
+        "split-files (OUT is then a folder), wrapped-continuous (the first and last joints "
+        "continuous, reported modulo a turn)",
     )
     s.add_argument(
         "--point",

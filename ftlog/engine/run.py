@@ -682,6 +682,8 @@ def analyze_blocks(
         else None
     )
     t_read = t_dyn = 0.0
+    unwrap_carry: dict[str, tuple[int, float]] = {}  # continuous joints' turns, block to block
+    unwrapped: dict[str, int] = {}
     say(f"frames and dynamics in blocks of {block_s:g} s")
     try:
         while True:
@@ -698,7 +700,9 @@ def analyze_blocks(
                 try:
                     blk = _to_recording(rs, wt, jt)
                     blk.tf, blk.robot_description = tf, description
-                    apply_layout(blk, model.urdf, sensor_name)
+                    apply_layout(blk, model.urdf, sensor_name, unwrap_carry)
+                    for jn, k in blk.unwrapped.items():
+                        unwrapped[jn] = unwrapped.get(jn, 0) + k
                     blk.joints.t_ns = blk.joints.t_ns - shift
                     _slice_streams(blk, lo, hi)
                     if sample is not None:
@@ -832,6 +836,7 @@ def analyze_blocks(
             tf,
             head.recording.frame_note,
             head.recording.mesh_note,
+            unwrapped,
         )
         analysis = Analysis(
             rec,

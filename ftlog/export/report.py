@@ -68,6 +68,13 @@ def render(
         f"- joints ({m.n_joints}): " + ", ".join(f"`{j}`" for j in m.joint_names),
         "- meshes: "
         + (rec.mesh_note or "every mesh the description names was found (or none named)"),
+    ]
+    if rec.unwrapped:
+        out.append(
+            "- continuous joints reported wrapped (a turn taken out at each jump of more than "
+            "π): " + ", ".join(f"`{j}` {k}×" for j, k in sorted(rec.unwrapped.items()))
+        )
+    out += [
         "",
     ]
     acc = fr.accel

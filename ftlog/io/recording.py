@@ -162,6 +162,8 @@ class Recording:
     frame_note: str | None = None
     #: which meshes of the robot description are missing here (None: all found)
     mesh_note: str | None = None
+    #: continuous joints reported wrapped: the wraps taken out of each (:mod:`ftlog.io.wrap`)
+    unwrapped: dict[str, int] = field(default_factory=dict)
 
     @property
     def start_ns(self) -> int:

@@ -5,15 +5,16 @@ publisher with the URDF's joints in order, one WrenchStamped in the URDF's senso
 or as real recordings come: arm joints from two drivers on one topic and a gripper from a
 third, names in another order, extra joints, messages without names, the wrench in a
 sensor driver's frame known only through ``/tf_static``, unstamped ``geometry_msgs/Wrench``,
-a second (filtered) wrench topic, joints and wrench recorded into separate files. Every
-layout carries exactly the plain session's samples, so the analysis of each must give the
-plain twin's events.
+a second (filtered) wrench topic, joints and wrench recorded into separate files, the
+first and last joints declared ``continuous`` and reported modulo a turn (as Kinova's driver
+reports them). Every layout carries exactly the plain session's samples (up to whole
+turns), so the analysis of each must give the plain twin's events.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +37,7 @@ LAYOUTS = (
     "unstamped-wrench",
     "two-wrench-topics",
     "split-files",
+    "wrapped-continuous",
 )
 #: the driver frame of the ``tf-frame`` layout: a non-trivial fixed transform from the
 #: URDF's sensor link (xyz, rpy)
@@ -241,6 +243,21 @@ def _add_wrench(out: _Out, s: Streams, layout: str, topic: str) -> None:
             )
 
 
+def _wrapped(s: Streams) -> Streams:
+    """The first and last joints made ``continuous`` in the description, their positions
+    reported modulo a turn from their median (so the motion passes the wrap, both ways)."""
+    q = s.q.copy()
+    text = s.urdf_text
+    for c in (0, len(s.joint_names) - 1):
+        name = s.joint_names[c]
+        text = text.replace(
+            f'<joint name="{name}" type="revolute">', f'<joint name="{name}" type="continuous">'
+        )
+        w = float(np.median(q[:, c]))
+        q[:, c] = w + np.mod(q[:, c] - w, 2 * math.pi)
+    return replace(s, q=q, urdf_text=text)
+
+
 def write_recording(
     out: Path,
     s: Streams,
@@ -253,6 +270,8 @@ def write_recording(
     ``joints.mcap``)."""
     if layout not in LAYOUTS:
         raise SimulationError(f"unknown layout {layout!r}; choose from {', '.join(LAYOUTS)}")
+    if layout == "wrapped-continuous":
+        s = _wrapped(s)
     files = [out]
     if layout == "split-files":
         out.mkdir(parents=True, exist_ok=True)
