@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ftlog.contact.localize import LocalizeSettings, fit_point, fit_points, localize, skew
+from ftlog.contact.localize import LocalizeSettings, _turns, fit_point, fit_points, localize, skew
 from ftlog.dynamics.model import build_model
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import parse_urdf
@@ -156,3 +156,31 @@ def test_noisy_forces_leave_the_fit_unbiased_and_its_covariance_true() -> None:
     assert np.all(np.abs(err.mean(axis=0)) < 3 * se + 1e-5)
     assert np.linalg.norm(np.mean(plain, axis=0)) > 0.03  # the bias the correction removes
     assert 0.90 <= float(np.mean(np.array(d2) <= 7.81)) <= 0.99
+
+
+def _push(k: int, turn_deg: float, rng: np.random.Generator) -> np.ndarray:
+    """A push of ``k`` frames rising from 1 N to 2 N and falling (the frames a localization
+    uses: half the peak and more), its direction turning ``turn_deg``
+    about a fixed axis, with 0.2 N of noise per axis: forces (k, 3)."""
+    s = np.linspace(0.0, 1.0, k)
+    mag = 1.0 + 1.0 * np.sin(np.pi * s)
+    ang = np.radians(turn_deg) * s
+    f = mag[:, None] * np.stack((np.cos(ang), np.sin(ang), np.zeros(k)), axis=1)
+    return f + rng.normal(0.0, 0.2, f.shape)
+
+
+def test_a_light_push_that_turns_under_its_noise_a_frame_turns_over_its_frames() -> None:
+    """A 2 N push turning 40° over 280 frames: its directions spread 1.36–1.49 times what
+    the noise alone gives (0.2 N a frame on 1–2 N, each frame about as uncertain as the
+    turn), under the 1.5 a few frames would need; the frames together show it."""
+    rng = np.random.default_rng(1)
+    r = np.broadcast_to(np.eye(3), (280, 3, 3))
+    assert all(_turns(r, _push(280, 40.0, rng), 0.2) for _ in range(20))
+
+
+@pytest.mark.parametrize("k", [15, 80, 600])
+def test_a_push_that_never_turns_does_not_turn_by_its_noise(k: int) -> None:
+    """The same push without a turn, short or long: its noise alone never reads as one."""
+    rng = np.random.default_rng(2)
+    r = np.broadcast_to(np.eye(3), (k, 3, 3))
+    assert not any(_turns(r, _push(k, 0.0, rng), 0.2) for _ in range(200))

@@ -562,14 +562,21 @@ def assign_link(model: RobotModel, q: F64, p_sensor: F64) -> tuple[str, F64, flo
 
 
 TURN_Z = 1.5  # a turn counts when its spread is this many times what noise alone gives
+#: ... or when its excess over the noise is this many of its standard errors, taken over a
+#: quarter of the frames (neighbouring frames' noise may be correlated: a sensor's filter)
+TURN_SIGNIFICANT, TURN_FRAMES_PER_SAMPLE = 3.0, 4.0
 
 
 def _turns(r: F64, force: F64, sigma_f: float) -> bool:
     """Whether the force's direction, in the body's frame (``r`` (K, 3, 3) its rotations),
     turns by more than its noise: the RMS angle of the unit directions from their mean
-    against ``TURN_Z`` times the angle that the force noise ``sigma_f`` (per axis) alone
-    would give. A push that never turns has lines of action that meet nowhere: their
-    least-squares point is noise, however small its formal σ."""
+    against the angle that the force noise ``sigma_f`` (per axis) alone would give, either
+    :data:`TURN_Z` times it or significantly more over the K frames (the mean square angle
+    over the noise's beyond :data:`TURN_SIGNIFICANT` standard errors, ``√(1/K)`` each, on
+    K / :data:`TURN_FRAMES_PER_SAMPLE` frames). A push that never turns has lines of action
+    that meet nowhere: their least-squares point is noise, however small its formal σ. A
+    light push turns by less than its noise a frame, and its hundreds of frames show it
+    (a 2 N push at 100 Hz turning 26°: 1.38 times the noise's angle over 276 frames)."""
     f_body = np.einsum("kji,kj->ki", r, force)
     fn = np.linalg.norm(f_body, axis=1)
     u = f_body / fn[:, None]
@@ -580,7 +587,11 @@ def _turns(r: F64, force: F64, sigma_f: float) -> bool:
     mean /= norm
     spread = float(np.sqrt(np.mean(np.sum(np.cross(u, mean) ** 2, axis=1))))
     noise = float(np.sqrt(np.mean(2.0 * sigma_f**2 / fn**2)))
-    return spread > TURN_Z * noise
+    if spread > TURN_Z * noise:
+        return True
+    samples = len(force) / TURN_FRAMES_PER_SAMPLE
+    excess = (spread / noise) ** 2 - 1.0 if noise > 0 else 0.0
+    return bool(samples >= 1 and excess > TURN_SIGNIFICANT / math.sqrt(samples))
 
 
 def _mean_direction(r: F64, force: F64) -> F64:
