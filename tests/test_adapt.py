@@ -92,6 +92,31 @@ def test_matrix_every_contact_is_one_event(tmp_path: Path, name: str, sim: dict[
         assert (both["pos_err_m"] <= 3 * both["r95_m"]).all()
 
 
+OTHER_ROBOTS = [
+    # a 7-DOF arm with two finger joints on a base sensor, 100 Hz / 79 Hz without velocities
+    ("panda_base_100hz", {"wrench_hz": 100.0, "joint_hz": 79.0, "joint_velocities": False}),
+    # the same arm with the sensor at its flange (contacts on the hand and fingers), stamped
+    # on arrival
+    ("panda_flange", {"sensor_link": "panda_link8", "joint_stamp_delay_s": 3e-4}),
+    # example-robot-data's UR5 (no sensor link: its root carries the robot) at 125 Hz
+    ("ur5_erd_125hz", {"wrench_hz": 125.0, "joint_hz": 125.0, "joint_velocities": False}),
+]
+
+
+@pytest.mark.parametrize(("name", "sim"), OTHER_ROBOTS, ids=[m[0] for m in OTHER_ROBOTS])
+def test_robots_we_did_not_model_ourselves(tmp_path: Path, name: str, sim: dict[str, Any]) -> None:
+    """Descriptions from example-robot-data (``tests/data``) simulated by Pinocchio and
+    analyzed as they are: every contact one event, localized within millimetres."""
+    robot = DATA / ("ur5_robot.urdf" if name.startswith("ur5") else "panda.urdf")
+    sim = {"seed": 12, "duration_s": 16.0, "robot_urdf": robot, **sim}
+    rc, events, errors, _, _ = _analyze(tmp_path, name, "any-robot", **sim)
+    assert rc in (0, 3)
+    _every_contact_once(events, errors)
+    assert errors is not None
+    assert events["localized"].sum() >= len(events) - 1
+    assert errors["pos_err_m"].median() <= 0.005
+
+
 def test_joint_noise_on_a_still_robot_adds_nothing(tmp_path: Path) -> None:
     rc, _, _, report, _ = _analyze(
         tmp_path,

@@ -135,6 +135,8 @@ example:
   ftlog simulate moving-6dof --out s100.mcap --wrench-hz 100 --joint-hz 79 --no-velocities
   ftlog simulate wrist-probe --out tool.mcap --tool-mass 0.4 --urdf-tool-mass 0
   ftlog simulate moving-6dof --out split --layout split-files   # a folder of two files
+  ftlog simulate any-robot --robot-urdf tests/data/panda.urdf --out panda.mcap
+  ftlog simulate moving-6dof --out abb.mcap --joint-hz 79 --joint-update-hz 40
   ftlog simulate paper-exp2 --out exp2.mcap          # exp2_p01.mcap … exp2_p10.mcap
 """
 
@@ -388,9 +390,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "scenario",
-        help="moving-6dof, free-6dof, wrist-probe, light-push, paper-exp1 or paper-exp2 (ten "
-        "sessions "
-        "OUT_p01.mcap … OUT_p10.mcap, or one with --point)",
+        help="moving-6dof, free-6dof, wrist-probe, light-push, any-robot (the robot of "
+        "--robot-urdf), paper-exp1 or paper-exp2 (ten sessions OUT_p01.mcap … OUT_p10.mcap, "
+        "or one with --point)",
     )
     s.add_argument("--out", type=Path, required=True, help="the .mcap to write")
     s.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
@@ -458,6 +460,18 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         metavar="S",
         help="the joint states' clock runs this far ahead of the wrench's, s (default 0)",
+    )
+    s.add_argument(
+        "--robot-urdf",
+        type=Path,
+        metavar="FILE",
+        help="any-robot: the robot description to simulate (a URDF file)",
+    )
+    s.add_argument(
+        "--sensor-link",
+        metavar="LINK",
+        help="any-robot: the sensor's link (default the URDF's root; else a link with one "
+        "fixed child joint)",
     )
     s.add_argument(
         "--joint-update-hz",
@@ -922,6 +936,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         opts["clock_offset_s"] = args.clock_offset
     if args.joint_stamp_delay:
         opts["joint_stamp_delay_s"] = args.joint_stamp_delay
+    if args.robot_urdf is not None:
+        opts["robot_urdf"] = args.robot_urdf
+    if args.sensor_link is not None:
+        opts["sensor_link"] = args.sensor_link
     if args.no_velocities:
         opts["joint_velocities"] = False
     if args.no_turn >= 1.0:

@@ -328,8 +328,94 @@ def light_push(seed: int = 4, duration_s: float = 20.0, **kw: Any) -> tuple[Sess
     return wrist_probe(seed, duration_s, light=True, **kw)
 
 
+def _any_trajectory(
+    urdf: Any, names: list[str], duration_s: float, rng: np.random.Generator, motion: str
+) -> SineTrajectory:
+    """Sums of sines about the middle of each joint's limits (0 without limits), a fifth of
+    its range (at most 0.5 rad or 5 cm) each; rests as :func:`_ur5_trajectory`'s."""
+    if motion not in MOTIONS:
+        raise SimulationError(f"unknown motion {motion!r}; choose from {', '.join(MOTIONS)}")
+    n = len(names)
+    q0, reach = np.zeros(n), np.zeros(n)
+    for i, name in enumerate(names):
+        j = urdf.joints[name]
+        cap = 0.05 if j.type == "prismatic" else 0.5
+        if math.isfinite(j.lower) and math.isfinite(j.upper) and j.upper > j.lower:
+            q0[i] = 0.5 * (j.lower + j.upper)
+            reach[i] = min(cap, 0.2 * (j.upper - j.lower))
+        else:
+            reach[i] = cap
+    amp = rng.uniform(0.5, 1.0, (n, 2)) * reach[:, None] / 2.0
+    freq = rng.uniform(0.08, 0.25, (n, 2))
+    phase = rng.uniform(0, 2 * np.pi, (n, 2))
+    if motion == "still":
+        amp = amp * 0.0
+    rest_end = -1.0 if motion == "continuous" else 1.5
+    rest_start = duration_s / 3.0 if motion == "late" else 1.5
+    return SineTrajectory(
+        q0, amp, freq, phase, duration_s, rest_start_s=rest_start, rest_end_s=rest_end
+    )
+
+
+def _massive(urdf: Any, link: str) -> bool:
+    inertial = urdf.links[link].inertial
+    return inertial is not None and inertial.mass > 0
+
+
+def any_robot(
+    seed: int = 1,
+    duration_s: float = 30.0,
+    motion: str = "sine",
+    robot_urdf: Path | None = None,
+    sensor_link: str | None = None,
+    turn: bool = True,
+    no_turn_share: float = 0.0,
+    **kw: Any,
+) -> tuple[SessionSpec, list[str]]:
+    """Any robot description (``robot_urdf``) on a sensor at its root link (or at
+    ``sensor_link``, a link with one fixed child joint), every movable joint moving about the
+    middle of its limits; contacts of 30–150 N, 150–400 ms, turning 8–30°, a few cm off the
+    links' axes: on the links its revolute joints carry (the last first), or on those the
+    sensor carries."""
+    if robot_urdf is None:
+        raise SimulationError("any-robot needs the robot's description: --robot-urdf FILE")
+    try:
+        text = Path(robot_urdf).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SimulationError(f"cannot read {robot_urdf}: {exc.strerror}") from None
+    urdf = parse_urdf(text)
+    sensor = sensor_link or urdf.root
+    names = urdf.moving_joints()
+    rng = np.random.default_rng(seed)
+    traj = _any_trajectory(urdf, names, duration_s, rng, motion)
+    spec = SessionSpec("any-robot", text, sensor, traj, seed=seed, **kw)
+    if sensor == urdf.root:  # the links the revolute joints carry
+        carried = [urdf.joints[n].child for n in names if urdf.joints[n].type != "prismatic"]
+    else:  # the links the sensor carries: the tool's
+        carried, todo = [], [sensor]
+        while todo:
+            ln = todo.pop()
+            kids = [urdf.joints[j].child for j in urdf.child_joints.get(ln, [])]
+            carried += kids
+            todo += kids
+    carried = [ln for ln in carried if _massive(urdf, ln)] or carried
+    if not carried:
+        raise SimulationError(f"nothing with a mass for a contact on, carried by {sensor}")
+    n = max(1, int((duration_s - 6.0) // 3.0) + 1)
+    times = [3.5 + 3.0 * i for i in range(n)]
+    order = carried[::-1]
+    links = [order[i % len(order)] for i in range(n)]
+    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    spec.contacts = _contacts(text, traj, links, times, rng, phys, names)
+    if not turn:
+        spec.contacts = [replace(c, turn_rad=0.0) for c in spec.contacts]
+    spec.contacts = _steady_share(spec.contacts, no_turn_share, seed)
+    return spec, names
+
+
 SCENARIOS: dict[str, Callable[..., tuple[SessionSpec, list[str]]]] = {
     "moving-6dof": moving_6dof,
+    "any-robot": any_robot,
     "free-6dof": free_6dof,
     "wrist-probe": wrist_probe,
     "light-push": light_push,
