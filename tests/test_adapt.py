@@ -100,14 +100,22 @@ OTHER_ROBOTS = [
     ("panda_flange", {"sensor_link": "panda_link8", "joint_stamp_delay_s": 3e-4}),
     # example-robot-data's UR5 (no sensor link: its root carries the robot) at 125 Hz
     ("ur5_erd_125hz", {"wrench_hz": 125.0, "joint_hz": 125.0, "joint_velocities": False}),
+    # Kinova's Gen3 (ros_kortex): four continuous joints, two of them reported modulo a turn
+    ("gen3_wrapped", {"wrench_hz": 500.0, "joint_hz": 100.0, "layout": "wrapped-continuous"}),
 ]
 
 
 @pytest.mark.parametrize(("name", "sim"), OTHER_ROBOTS, ids=[m[0] for m in OTHER_ROBOTS])
 def test_robots_we_did_not_model_ourselves(tmp_path: Path, name: str, sim: dict[str, Any]) -> None:
-    """Descriptions from example-robot-data (``tests/data``) simulated by Pinocchio and
-    analyzed as they are: every contact one event, localized within millimetres."""
-    robot = DATA / ("ur5_robot.urdf" if name.startswith("ur5") else "panda.urdf")
+    """Descriptions from example-robot-data and ros_kortex (``tests/data``) simulated by
+    Pinocchio and analyzed as they are: every contact one event, localized within
+    millimetres."""
+    robot = (
+        DATA
+        / {"ur5": "ur5_robot.urdf", "panda": "panda.urdf", "gen3": "kinova_gen3.urdf"}[
+            name.split("_")[0]
+        ]
+    )
     sim = {"seed": 12, "duration_s": 16.0, "robot_urdf": robot, **sim}
     rc, events, errors, _, _ = _analyze(tmp_path, name, "any-robot", **sim)
     assert rc in (0, 3)

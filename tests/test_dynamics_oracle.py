@@ -16,6 +16,8 @@ pin = pytest.importorskip("pinocchio")
 CASES = {
     "ur5": (DATA / "ur5_robot.urdf", "world"),
     "panda": (DATA / "panda.urdf", "panda_link0"),
+    # four continuous joints (Pinocchio's unbounded revolutes: cos θ, sin θ)
+    "kinova_gen3": (DATA / "kinova_gen3.urdf", "base_link"),
 }
 
 
@@ -25,17 +27,28 @@ def _pin_model(text: str):  # type: ignore[no-untyped-def]
     return model
 
 
+def _configuration(pmodel, names, q):  # type: ignore[no-untyped-def]
+    """Pinocchio's configuration for joint angles ``q`` (J,): an unbounded revolute (a URDF
+    continuous joint) takes two numbers there, cos θ and sin θ."""
+    qq = pin.neutral(pmodel)
+    for n, x in zip(names, q, strict=True):
+        j = pmodel.joints[pmodel.getJointId(n)]
+        if j.nq == 2:
+            qq[j.idx_q : j.idx_q + 2] = np.cos(x), np.sin(x)
+        else:
+            qq[j.idx_q] = x
+    return qq
+
+
 def _pin_base_wrench(pmodel, names, q, dq, ddq):  # type: ignore[no-untyped-def]
     """Reading of a sensor at the free-flyer root: minus the wrench needed to hold the robot."""
     data = pmodel.createData()
     out = np.empty((len(q), 6))
-    qi = [pmodel.joints[pmodel.getJointId(n)].idx_q for n in names]
     vi = [pmodel.joints[pmodel.getJointId(n)].idx_v for n in names]
     for k in range(len(q)):
-        qq = pin.neutral(pmodel)
+        qq = _configuration(pmodel, names, q[k])
         vv = np.zeros(pmodel.nv)
         aa = np.zeros(pmodel.nv)
-        qq[qi] = q[k]
         vv[vi] = dq[k]
         aa[vi] = ddq[k]
         tau = pin.rnea(pmodel, data, qq, vv, aa)
@@ -89,10 +102,8 @@ def test_link_poses_match_pinocchio(name: str) -> None:
     data = pm.createData()
     q, _, _ = random_states(model, 20, np.random.default_rng(5))
     poses = link_poses(model, q)
-    qi = [pm.joints[pm.getJointId(n)].idx_q for n in model.joint_names]
     for k in range(len(q)):
-        qq = pin.neutral(pm)
-        qq[qi] = q[k]
+        qq = _configuration(pm, model.joint_names, q[k])
         pin.framesForwardKinematics(pm, data, qq)
         for ln, (r, p) in poses.items():
             fid = pm.getFrameId(ln)

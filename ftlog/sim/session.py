@@ -162,19 +162,31 @@ class _Physics:
         ids = [m.getJointId(n) for n in names]
         return [m.joints[i].idx_q for i in ids], [m.joints[i].idx_v for i in ids]
 
+    def configure(self, names: list[str], qq: F64, q: F64) -> None:
+        """Put the joint angles ``q`` (J,) into Pinocchio's configuration ``qq``: a
+        continuous joint is an unbounded revolute there, two numbers (cos θ, sin θ)."""
+        m = self.model
+        for name, x in zip(names, q, strict=True):
+            jm = m.joints[m.getJointId(name)]
+            if jm.nq == 2:
+                qq[jm.idx_q], qq[jm.idx_q + 1] = np.cos(x), np.sin(x)
+            else:
+                qq[jm.idx_q] = x
+
     def wrench(
         self, names: list[str], q: F64, dq: F64, ddq: F64, forces: list[tuple[str, F64, F64]]
     ) -> F64:
         """Sensor reading per frame, (N, 6); ``forces`` = (link, p_link (3,), f (N, 3))."""
         pin, m, d = self.pin, self.model, self.data
-        iq, iv = self.joint_index(names)
+        _, iv = self.joint_index(names)
         frames = [(m.frames[m.getFrameId(ln)], p, f) for ln, p, f in forces]
         out = np.empty((len(q), 6))
         qq = pin.neutral(m)
         vv = np.zeros(m.nv)
         aa = np.zeros(m.nv)
         for k in range(len(q)):
-            qq[iq], vv[iv], aa[iv] = q[k], dq[k], ddq[k]
+            self.configure(names, qq, q[k])
+            vv[iv], aa[iv] = dq[k], ddq[k]
             fext = [pin.Force.Zero() for _ in range(m.njoints)]
             if any(np.any(f[k]) for _, _, f in frames):
                 pin.forwardKinematics(m, d, qq)
@@ -197,9 +209,8 @@ class _Physics:
         """``frame_T_link`` (rotation, translation) at ``q``; ``frame`` defaults to the world
         (the URDF root), ``"sensor"`` is the sensor frame."""
         pin, m, d = self.pin, self.model, self.data
-        iq, _ = self.joint_index(names)
         qq = pin.neutral(m)
-        qq[iq] = q
+        self.configure(names, qq, q)
         pin.framesForwardKinematics(m, d, qq)
         o = d.oMf[m.getFrameId(link)]
         if frame == "sensor" and not self.at_root:
