@@ -125,6 +125,48 @@ def test_robots_we_did_not_model_ourselves(tmp_path: Path, name: str, sim: dict[
     assert errors["pos_err_m"].median() <= 0.005
 
 
+def test_the_irb120_probe_rig_from_its_own_xacro(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """#13's real rig rebuilt: ROS-Industrial's IRB 120 (its xacro macro through $(find), its
+    package:// collision meshes) with a wrist sensor carrying a 0.35 kg probe, wrench at 100
+    Hz, joint states at 79 Hz without velocities from a driver republishing a 40 Hz
+    controller; analyzed as a user would, from the xacro with a relative package path and
+    the probe given no mass: every contact one event, localized, the probe weighed."""
+    from ftlog.dynamics.xacro_run import expand
+
+    abb = DATA / "abb"
+    urdf = tmp_path / "irb120_probe.urdf"
+    urdf.write_text(expand(abb / "irb120_probe.xacro", {}, [abb]))
+    session = tmp_path / "rig.mcap"
+    run_scenario(
+        "any-robot",
+        session,
+        seed=5,
+        duration_s=16.0,
+        robot_urdf=urdf,
+        sensor_link="ft_sensor",
+        wrench_hz=100.0,
+        joint_hz=79.0,
+        joint_update_hz=40.0,
+        joint_velocities=False,
+    )
+    monkeypatch.chdir(DATA)
+    out = tmp_path / "out"
+    argv = ["analyze", str(session), "--urdf", "abb/irb120_probe.xacro", "--xacro-arg"]
+    argv += ["probe_mass:=0", "--package-path", "abb", "--out", str(out), "--no-rrd", "-q"]
+    assert main(argv) in (0, 3)
+    events = pl.read_csv(out / "events.csv")
+    errors = pl.read_csv(out / "errors.csv")
+    _every_contact_once(events, errors)
+    assert events["localized"].all()
+    assert errors["pos_err_m"].median() <= 0.005
+    report = (out / "report.md").read_text()
+    assert "republished by the driver, dropped" in report
+    m = re.search(r"the tool's mass from the session: ([0-9.]+) ± ([0-9.]+) kg", report)
+    assert m is not None and abs(float(m[1]) - 0.35) <= 0.05 * 0.35
+
+
 def test_joint_noise_on_a_still_robot_adds_nothing(tmp_path: Path) -> None:
     rc, _, _, report, _ = _analyze(
         tmp_path,

@@ -47,7 +47,15 @@ def expand(path: Path, args: dict[str, str], packages: Sequence[Path]) -> str:
     """
     import subprocess  # only when a xacro is expanded
 
-    job = json.dumps({"file": str(path), "args": args, "packages": [str(p) for p in packages]})
+    # absolute: a package found under a relative --package-path would be taken relative to
+    # the including file's folder (its $(find) then names a folder that does not exist)
+    job = json.dumps(
+        {
+            "file": str(path.resolve()),
+            "args": args,
+            "packages": [str(Path(p).resolve()) for p in packages],
+        }
+    )
     try:
         proc = subprocess.run(
             [sys.executable, "-m", "ftlog.dynamics.xacro_run", job],

@@ -120,12 +120,17 @@ def _probe_mass(text: str, mass: float) -> str:
 
 
 def _on_mesh(
-    surfaces: Any, link: str, rng: np.random.Generator
+    surfaces: Any, link: str, rng: np.random.Generator, primitives: bool = False
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """A point on the link's collision mesh (area-weighted) and the outward normal there."""
+    """A point on the link's collision mesh (area-weighted) and the outward normal there;
+    ``primitives``: on any of its shapes, boxes, cylinders and spheres too."""
     from ftlog.contact.surface import Mesh
 
-    meshes = [m for m in surfaces.shapes(link) if isinstance(m, Mesh)]
+    if primitives:
+        whole = surfaces.surface(link)
+        meshes = [] if whole is None else [whole]
+    else:
+        meshes = [m for m in surfaces.shapes(link) if isinstance(m, Mesh)]
     if not meshes:
         return None
     tri = meshes[0].tri
@@ -176,10 +181,11 @@ def _contacts(
     physics: _Physics,
     names: list[str],
     surfaces: Any = None,
+    primitives: bool = False,
 ) -> list[ContactSpec]:
     """Contacts at points a few cm off each link's axis, pushing into the link; with
     ``surfaces`` (the links' meshes found), at points on each link's collision mesh, pushing
-    against its outward normal."""
+    against its outward normal (``primitives``: on its boxes, cylinders and spheres too)."""
     urdf = parse_urdf(urdf_text)
     out = []
     for link, t0 in zip(links, times, strict=True):
@@ -192,7 +198,7 @@ def _contacts(
         if surfaces is not None:  # a point an obstacle can reach: nothing behind it
             qp, _, _ = traj.state(np.array([t0 + 0.2]))
             for _ in range(50):
-                on = _on_mesh(surfaces, link, rng)
+                on = _on_mesh(surfaces, link, rng, primitives)
                 if on is None or _reachable(surfaces, physics, names, qp[0], link, *on):
                     break
         if on is not None:
@@ -370,13 +376,15 @@ def any_robot(
     sensor_link: str | None = None,
     turn: bool = True,
     no_turn_share: float = 0.0,
+    package_paths: list[Path] | None = None,
     **kw: Any,
 ) -> tuple[SessionSpec, list[str]]:
     """Any robot description (``robot_urdf``) on a sensor at its root link (or at
     ``sensor_link``, a link with one fixed child joint), every movable joint moving about the
-    middle of its limits; contacts of 30–150 N, 150–400 ms, turning 8–30°, a few cm off the
-    links' axes: on the links its revolute joints carry (the last first), or on those the
-    sensor carries."""
+    middle of its limits; contacts of 30–150 N, 150–400 ms, turning 8–30°, on the links its
+    revolute joints carry (the last first) or on those the sensor carries: on their
+    collision shapes (meshes found under ``package_paths``, or primitives) where an
+    obstacle can reach them, else a few cm off their axes."""
     if robot_urdf is None:
         raise SimulationError("any-robot needs the robot's description: --robot-urdf FILE")
     try:
@@ -406,7 +414,12 @@ def any_robot(
     order = carried[::-1]
     links = [order[i % len(order)] for i in range(n)]
     phys = _Physics(spec, np.random.default_rng(seed + 1000))
-    spec.contacts = _contacts(text, traj, links, times, rng, phys, names)
+    from ftlog.contact.surface import Surfaces
+
+    # on the links' shapes where they have any (meshes found under package_paths, or
+    # primitives), else a few cm off their axes
+    surfaces = Surfaces(urdf, package_paths or [], Path(robot_urdf).parent)
+    spec.contacts = _contacts(text, traj, links, times, rng, phys, names, surfaces, True)
     if not turn:
         spec.contacts = [replace(c, turn_rad=0.0) for c in spec.contacts]
     spec.contacts = _steady_share(spec.contacts, no_turn_share, seed)
