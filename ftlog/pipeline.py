@@ -47,6 +47,7 @@ from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.payload import PayloadEstimate, estimate_payload, tool_only, with_payload
 from ftlog.dynamics.resources import package_paths
 from ftlog.dynamics.rnea import accel_sensitivity, link_poses, sensor_wrench
+from ftlog.dynamics.sensor_link import better_links
 from ftlog.errors import AnalysisError, FtlogError
 from ftlog.io.frames import WRENCH_COLS, Frames, build_frames
 from ftlog.io.recording import Recording
@@ -183,10 +184,13 @@ def predicted_accel_noise(model: RobotModel, frames: Frames) -> tuple[float, flo
     return float(np.sqrt(var[:, :3].sum(1).mean())), float(np.sqrt(var[:, 3:].sum(1).mean()))
 
 
-def _unit_checks(model: RobotModel, frames: Frames, pred: F64) -> list[str]:
+def _unit_checks(
+    model: RobotModel, frames: Frames, pred: F64, free: NDArray[np.bool_] | None = None
+) -> list[str]:
     """Warnings for data whose units look wrong: a wrench in mN (or kN) instead of N, from
-    the measured force against the robot's predicted load; joint angles in degrees, from
-    their range."""
+    the measured force against the robot's predicted load (and, when that is off, the links
+    whose orientation explains the readings better: :mod:`ftlog.dynamics.sensor_link`, on
+    the ``free`` frames); joint angles in degrees, from their range."""
     out = []
     ok = frames.valid & np.isfinite(pred).all(axis=1)
     idx = thin(np.flatnonzero(ok))  # medians (and ranges) need no more rows
@@ -200,9 +204,26 @@ def _unit_checks(model: RobotModel, frames: Frames, pred: F64) -> list[str]:
                 if 200 < ratio < 5000
                 else (" (as if in kN)" if 2e-4 < ratio < 5e-3 else "")
             )
+            rows = idx if free is None else thin(np.flatnonzero(ok & free))
+            fits = better_links(
+                model.urdf,
+                model.sensor,
+                model.joint_names,
+                frames.q[rows],
+                frames.wrench[rows, :3],
+                pred[rows, :3],
+            )
+            elsewhere = (
+                f"; or the sensor is not at `{model.sensor}`: its readings are the weight of "
+                f"{fits[0].mass_kg:.3g} kg turning with "
+                + " or ".join(f"`{f.link}` (the URDF: {f.carried_kg:.3g} kg)" for f in fits[:3])
+                + f", within {fits[0].residual_n:.2g} N (--sensor-frame {fits[0].link})"
+                if fits
+                else ""
+            )
             out.append(
                 f"the measured force is {ratio:.3g}× the robot's predicted load{unit}: "
-                "check the wrench's units and the URDF's masses"
+                "check the wrench's units and the URDF's masses" + elsewhere
             )
     reach = np.abs(frames.q[idx]).max(axis=0) if len(idx) else None
     for i, jn in enumerate(model.joint_names):
@@ -759,7 +780,7 @@ def analyze_recording(
             "give the tool's with --payload MASS,CX,CY,CZ"
         )
     warnings.extend(bias.notes)
-    warnings.extend(_unit_checks(model, frames, pred))
+    warnings.extend(_unit_checks(model, frames, pred, comp.free))
     timings["detect"] = time.perf_counter() - t2
 
     in_contact = np.zeros(n, bool)

@@ -12,6 +12,7 @@ import pytest
 from ftlog.cli.main import main
 from ftlog.dynamics.model import build_model
 from ftlog.dynamics.rnea import sensor_wrench
+from ftlog.dynamics.sensor_link import better_links
 from ftlog.dynamics.urdf import parse_urdf
 
 from . import formats
@@ -149,3 +150,38 @@ def test_ros1_bag_without_urdf_says_why(tmp_path: Path, capsys: pytest.CaptureFi
         "ftlog: error: no robot model: ROS 1 bags do not record /robot_description (it is a "
         "parameter, not a topic); give the URDF with --urdf"
     )
+
+
+def test_the_sensors_link_is_read_off_its_readings() -> None:
+    """Readings of a 0.35 kg probe's weight (and a bias, and noise) at the wrist: they fit a
+    sensor at the links fixed to the probe (a sensor's name first), and not the base."""
+    urdf = parse_urdf(URDF.read_text())
+    model = build_model(urdf, "ft_wrist")
+    rng = np.random.default_rng(4)
+    q = rng.uniform(-2.0, 2.0, (400, model.n_joints))
+    force = sensor_wrench(model, q, np.zeros_like(q), np.zeros_like(q))[:, :3]
+    force += np.array([2.4, -1.7, 3.1]) + rng.normal(0.0, 0.2, force.shape)
+    fits = better_links(urdf, "base_link", model.joint_names, q, force)
+    assert [f.link for f in fits][:1] == ["ft_wrist"]
+    assert {f.link for f in fits} <= {"ft_wrist", "tool0", "probe"}
+    assert fits[0].mass_kg == pytest.approx(0.35, rel=0.05)
+    assert fits[0].residual_n == pytest.approx(0.2 * 3**0.5, rel=0.15)
+    assert better_links(urdf, "ft_wrist", model.joint_names, q, force) == []
+
+
+def test_a_frame_id_naming_the_wrong_link_says_which(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The wrist session analyzed as if its sensor were at the base (a driver's default
+    frame_id): the warning names the link the readings turn with."""
+    argv = ["analyze", str(WRIST), "--sensor-frame", "base_link", "--out", str(tmp_path)]
+    assert main([*argv, "-q", "--no-rrd"]) == 3
+    err = capsys.readouterr().err
+    assert re.search(
+        r"ftlog: warning: the measured force is [0-9.]+× the robot's predicted load: check the "
+        r"wrench's units and the URDF's masses; or the sensor is not at `base_link`: its "
+        r"readings are the weight of 0\.3[0-9]+ kg turning with `ft_wrist` \(the URDF: 0\.35 "
+        r"kg\)( or `[a-z0-9_]+` \(the URDF: 0\.35 kg\))*, within [0-9.]+ N "
+        r"\(--sensor-frame ft_wrist\)\n",
+        err,
+    ), err
