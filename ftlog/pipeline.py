@@ -23,7 +23,13 @@ from ftlog.contact.localize import (
 )
 from ftlog.contact.paper import PAIRS, localize_paper, spread_stride
 from ftlog.contact.surface import Surfaces
-from ftlog.detect.clock import ClockOffset, estimate_offset, significant
+from ftlog.detect.clock import (
+    COARSE_STEP_S,
+    ClockOffset,
+    coarse_offset,
+    estimate_offset,
+    significant,
+)
 from ftlog.detect.compensate import (
     KNOT_S,
     BiasEstimate,
@@ -687,6 +693,16 @@ def analyze_recording(
     timings["dynamics"] = time.perf_counter() - t1
 
     t2 = time.perf_counter()
+    coarse = 0.0
+    if opts.time_offset_s is None:  # clocks a large part of a second apart, or seconds
+        found = coarse_offset(frames.t_ns, frames.wrench, pred, frames.valid)
+        if found is not None:
+            coarse = found
+            say(f"the joints' clock runs about {coarse * 1e3:.0f} ms ahead: correcting")
+            rec.joints.t_ns = rec.joints.t_ns - round(coarse * 1e9)
+            shift_ns += round(coarse * 1e9)
+            frames = frame_table()
+            pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)
     comp = _compensate(frames, pred, opts, ident)
     tool = None
     if opts.payload is None and opts.tool_estimate and ident is None and tool_only(model):
@@ -713,7 +729,9 @@ def analyze_recording(
     if opts.time_offset_s is not None:
         clock = ClockOffset(opts.time_offset_s, 0.0, True, "given")
     else:
-        total = 0.0
+        total = coarse
+        if coarse:
+            clock = ClockOffset(coarse, COARSE_STEP_S, True, "estimated")
         for _ in range(3):  # first-order estimates: a few rounds converge on a large offset
             est = estimate_offset(
                 frames.t_ns, pred, comp.ext, comp.free, _robust_sigma(comp.ext, comp.free)

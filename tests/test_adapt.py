@@ -209,14 +209,17 @@ def test_an_unmodelled_tool_is_weighed_from_the_session(tmp_path: Path) -> None:
     assert f <= 1.2 * NOISE_FLOOR_F
 
 
-def test_a_clock_offset_is_found_and_corrected(tmp_path: Path) -> None:
+@pytest.mark.parametrize("offset_s", [0.008, 1.5, -0.4])
+def test_a_clock_offset_is_found_and_corrected(tmp_path: Path, offset_s: float) -> None:
+    """8 ms (two machines' clocks), and clocks a large part of a second or seconds apart
+    (no common time), which the first-order estimate alone missed (1.5 s: 12.8 N·m left)."""
     _, ev0, err0, _, _ = _analyze(tmp_path, "plain", "moving-6dof", seed=12, duration_s=13.0)
     rc, events, errors, report, _ = _analyze(
-        tmp_path, "offset", "moving-6dof", seed=12, duration_s=13.0, clock_offset_s=0.008
+        tmp_path, "offset", "moving-6dof", seed=12, duration_s=13.0, clock_offset_s=offset_s
     )
     assert rc == 0
     m = re.search(r"clock offset \(joints ahead of the wrench\) ([-0-9.]+) ± ([0-9.]+) ms", report)
-    assert m is not None and abs(float(m[1]) - 8.0) <= 1.0 and "corrected" in report
+    assert m is not None and abs(float(m[1]) - offset_s * 1e3) <= 1.0 and "corrected" in report
     _every_contact_once(events, errors)
     assert errors is not None and err0 is not None
     assert errors["pos_err_m"].median() <= err0["pos_err_m"].median() + 0.0005

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ftlog.detect.clock import coarse_offset
 from ftlog.detect.compensate import estimate_bias, rest_windows
 from ftlog.detect.events import DetectionSettings, detect, moving_average
 
@@ -190,3 +191,27 @@ def test_the_sustained_scale_keeps_two_contacts_apart(hz: float) -> None:
         events, _, _ = detect(t, f, ok, DetectionSettings())
         short, _, _ = detect(t, f, ok, DetectionSettings(sustain_min_s=1e9))
         assert len(events) == len(short) == n, gap
+
+
+def test_a_coarse_clock_offset_is_found_to_a_step() -> None:
+    """Readings of a moving robot's load (sines of a few seconds) with the prediction late
+    by 1.23 s, a bias, noise and two contacts: the shift is found to a step (5 ms); none is
+    when the clocks agree, or when the robot does not move."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 40.0, 1e-3)
+    t_ns = np.round(t * 1e9).astype(np.int64)
+    truth = np.stack([20 * np.sin(2 * np.pi * f * t + k) for k, f in enumerate(
+        (0.13, 0.21, 0.17, 0.09, 0.23, 0.11))], axis=1)  # fmt: skip
+    truth[:, 3:] *= 0.05
+    noise = rng.normal(0.0, 1.0, truth.shape) * np.array([0.2] * 3 + [0.01] * 3)
+    measured = truth + np.array([2.4, -1.7, 3.1, 0.12, -0.08, 0.05]) + noise
+    measured[5000:5300, :3] += 40.0  # contacts
+    measured[21000:21200, :3] -= 60.0
+    valid = np.ones(len(t), bool)
+    m = 1230  # the prediction at wrench row k is the truth at k - m: the joints run ahead
+    predicted = np.roll(truth, m, axis=0)
+    found = coarse_offset(t_ns, measured, predicted, valid)
+    assert found is not None and abs(found - 1.23) <= 0.005
+    assert coarse_offset(t_ns, measured, truth, valid) is None
+    still = np.tile(truth[:1], (len(t), 1))
+    assert coarse_offset(t_ns, still + noise, np.roll(still, m, axis=0), valid) is None

@@ -7,6 +7,11 @@ residual carries ``δ ṗ(t)``. ``δ`` is the least-squares slope of the residua
 prediction's time derivative over moving, collision-free frames (channels weighted by their
 noise); its uncertainty is cluster-robust over blocks of ``BLOCK_S`` (the residual's model
 error is correlated in time, white-noise formulas would flatter it).
+
+That slope holds for offsets small against the motion's own time scale; clocks that
+disagree by a large part of a second or by seconds (two machines without a common time)
+are first found by :func:`coarse_offset`: the prediction shifted by whole frames against
+the readings, the shift whose residual is least.
 """
 
 from __future__ import annotations
@@ -100,3 +105,57 @@ def estimate_offset(
 def significant(delta: float, sd: float) -> bool:
     """Worth correcting: clear of its uncertainty and of the stamps' own precision."""
     return abs(delta) > max(SIGNIFICANT_Z * sd, MIN_S)
+
+
+#: how far :func:`coarse_offset` looks either way, s, and in what steps
+COARSE_MAX_S, COARSE_STEP_S = 5.0, 0.005
+#: rows it compares at each shift
+COARSE_ROWS = 2000
+#: a shift is taken when its residual is under this share of the unshifted one's
+COARSE_GAIN = 0.5
+
+
+def coarse_offset(
+    t_ns: NDArray[np.int64], measured: F64, predicted: F64, valid: NDArray[np.bool_]
+) -> float | None:
+    """How far (s) the joints' clock runs ahead of the wrench's, to a step
+    (:data:`COARSE_STEP_S`, up to :data:`COARSE_MAX_S` either way), when that is far enough
+    to matter: the readings (N, 6) against the prediction (N, 6) shifted by whole frames,
+    compared over :data:`COARSE_ROWS` rows at each shift by the median over rows of the
+    residual weighted by each channel's noise (from its successive differences), each
+    channel less its median (the bias; the median: the contacts). None unless a shift
+    leaves under :data:`COARSE_GAIN` of the unshifted residual (a robot that barely moves
+    says nothing)."""
+    n = len(t_ns)
+    if n < 100:
+        return None
+    period = float(np.median(np.diff(t_ns[: min(n, 100_000)]))) * 1e-9
+    if not period > 0:
+        return None
+    reach = min(int(COARSE_MAX_S / period), n // 4)
+    step = max(1, round(COARSE_STEP_S / period))
+    shifts = step * np.arange(-(reach // step), reach // step + 1)  # 0 among them
+    if shifts.size < 3:
+        return None
+    rows = np.flatnonzero(valid[reach : n - reach]) + reach
+    if rows.size < 200:
+        return None
+    rows = rows[np.linspace(0, rows.size - 1, min(COARSE_ROWS, rows.size)).astype(np.int64)]
+    d = np.diff(measured[rows[: min(rows.size, 20_000)]], axis=0)
+    noise = 1.4826 * np.median(np.abs(d - np.median(d, axis=0)), axis=0) / np.sqrt(2.0)
+    w = 1.0 / np.maximum(noise, 1e-9)
+    meas = measured[rows] * w
+    score = np.full(shifts.size, np.inf)
+    for a in range(0, shifts.size, 64):  # (64, rows, 6) at a time
+        s = shifts[a : a + 64]
+        at = rows[None, :] + s[:, None]
+        r = meas[None] - predicted[at] * w
+        ok = valid[at] & np.isfinite(r).all(axis=2)
+        r = np.where(ok[..., None], r, np.nan)
+        r = r - np.nanmedian(r, axis=1, keepdims=True)
+        score[a : a + 64] = np.nanmedian(np.sum(r * r, axis=2), axis=1)
+    zero = int(np.flatnonzero(shifts == 0)[0])
+    best = int(np.nanargmin(score))
+    if not np.isfinite(score[best]) or score[best] >= COARSE_GAIN * score[zero]:
+        return None
+    return float(shifts[best]) * period
