@@ -107,12 +107,29 @@ def significant(delta: float, sd: float) -> bool:
     return abs(delta) > max(SIGNIFICANT_Z * sd, MIN_S)
 
 
-#: how far :func:`coarse_offset` looks either way, s, and in what steps
-COARSE_MAX_S, COARSE_STEP_S = 5.0, 0.005
+#: how far :func:`coarse_offset` looks either way, s, and in what steps (the first-order
+#: estimate takes it from there: it holds to tens of milliseconds)
+COARSE_MAX_S, COARSE_STEP_S = 5.0, 0.02
 #: rows it compares at each shift
-COARSE_ROWS = 2000
+COARSE_ROWS = 1000
 #: a shift is taken when its residual is under this share of the unshifted one's
 COARSE_GAIN = 0.5
+#: ... and only searched for when the unshifted residual is this many times the noise's
+#: (the median over rows of the six noise-weighted channels' sum of squares: about 5.3)
+COARSE_GATE = 4.0 * 5.35
+
+
+def _scores(meas: F64, predicted: F64, rows: NDArray[np.intp], shifts: NDArray[np.intp],
+            w: F64) -> F64:  # fmt: skip
+    """The median over ``rows`` of the weighted residual's sum of squares, each channel
+    less its median, for each shift of the prediction."""
+    out = np.empty(shifts.size)
+    for a in range(0, shifts.size, 64):  # (64, rows, 6) at a time
+        s = shifts[a : a + 64]
+        r = meas[None] - predicted[rows[None, :] + s[:, None]] * w
+        r -= np.median(r, axis=1, keepdims=True)
+        out[a : a + 64] = np.median(np.sum(r * r, axis=2), axis=1)
+    return out
 
 
 def coarse_offset(
@@ -123,9 +140,9 @@ def coarse_offset(
     to matter: the readings (N, 6) against the prediction (N, 6) shifted by whole frames,
     compared over :data:`COARSE_ROWS` rows at each shift by the median over rows of the
     residual weighted by each channel's noise (from its successive differences), each
-    channel less its median (the bias; the median: the contacts). None unless a shift
-    leaves under :data:`COARSE_GAIN` of the unshifted residual (a robot that barely moves
-    says nothing)."""
+    channel less its median (the bias; the median: the contacts). Searched only when the
+    unshifted residual is beyond :data:`COARSE_GATE`; None unless a shift leaves under
+    :data:`COARSE_GAIN` of it (a robot that barely moves says nothing)."""
     n = len(t_ns)
     if n < 100:
         return None
@@ -137,7 +154,15 @@ def coarse_offset(
     shifts = step * np.arange(-(reach // step), reach // step + 1)  # 0 among them
     if shifts.size < 3:
         return None
-    rows = np.flatnonzero(valid[reach : n - reach]) + reach
+    lo, hi = -int(shifts[0]), n - int(shifts[-1])
+    usable = valid & np.isfinite(predicted).all(axis=1) & np.isfinite(measured).all(axis=1)
+    # rows whose every shifted prediction is usable too (a gap's rows are left out)
+    bad = np.concatenate(([0], np.cumsum(~usable)))
+    span = (
+        bad[np.minimum(np.arange(n) + int(shifts[-1]) + 1, n)]
+        - bad[np.maximum(np.arange(n) + int(shifts[0]), 0)]
+    )
+    rows = np.flatnonzero(span[lo:hi] == 0) + lo
     if rows.size < 200:
         return None
     rows = rows[np.linspace(0, rows.size - 1, min(COARSE_ROWS, rows.size)).astype(np.int64)]
@@ -145,17 +170,11 @@ def coarse_offset(
     noise = 1.4826 * np.median(np.abs(d - np.median(d, axis=0)), axis=0) / np.sqrt(2.0)
     w = 1.0 / np.maximum(noise, 1e-9)
     meas = measured[rows] * w
-    score = np.full(shifts.size, np.inf)
-    for a in range(0, shifts.size, 64):  # (64, rows, 6) at a time
-        s = shifts[a : a + 64]
-        at = rows[None, :] + s[:, None]
-        r = meas[None] - predicted[at] * w
-        ok = valid[at] & np.isfinite(r).all(axis=2)
-        r = np.where(ok[..., None], r, np.nan)
-        r = r - np.nanmedian(r, axis=1, keepdims=True)
-        score[a : a + 64] = np.nanmedian(np.sum(r * r, axis=2), axis=1)
-    zero = int(np.flatnonzero(shifts == 0)[0])
-    best = int(np.nanargmin(score))
-    if not np.isfinite(score[best]) or score[best] >= COARSE_GAIN * score[zero]:
+    zero = float(_scores(meas, predicted, rows, np.zeros(1, np.intp), w)[0])
+    if zero <= COARSE_GATE:
+        return None
+    score = _scores(meas, predicted, rows, shifts, w)
+    best = int(np.argmin(score))
+    if score[best] >= COARSE_GAIN * zero:
         return None
     return float(shifts[best]) * period
