@@ -195,8 +195,8 @@ def test_the_sustained_scale_keeps_two_contacts_apart(hz: float) -> None:
 
 def test_a_coarse_clock_offset_is_found_to_a_step() -> None:
     """Readings of a moving robot's load (sines of a few seconds) with the prediction late
-    by 1.23 s, a bias, noise and two contacts: the shift is found to a step (5 ms); none is
-    when the clocks agree, or when the robot does not move."""
+    by 1.23 s, a bias, noise and two contacts: the shift is found to half a step (20 ms
+    steps); none is when the clocks agree, or when the robot does not move."""
     rng = np.random.default_rng(3)
     t = np.arange(0.0, 40.0, 1e-3)
     t_ns = np.round(t * 1e9).astype(np.int64)
@@ -211,7 +211,7 @@ def test_a_coarse_clock_offset_is_found_to_a_step() -> None:
     m = 1230  # the prediction at wrench row k is the truth at k - m: the joints run ahead
     predicted = np.roll(truth, m, axis=0)
     found = coarse_offset(t_ns, measured, predicted, valid)
-    assert found is not None and abs(found - 1.23) <= 0.005
+    assert found is not None and abs(found - 1.23) <= 0.010 + 1e-9
     assert coarse_offset(t_ns, measured, truth, valid) is None
     still = np.tile(truth[:1], (len(t), 1))
     assert coarse_offset(t_ns, still + noise, np.roll(still, m, axis=0), valid) is None
