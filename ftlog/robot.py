@@ -6,9 +6,10 @@ from __future__ import annotations
 
 from ftlog.dynamics.model import RobotModel, build_model
 from ftlog.dynamics.resources import mesh_report, package_paths
+from ftlog.dynamics.sensor_link import likely_link
 from ftlog.dynamics.urdf import Urdf, load_urdf, parse_urdf
 from ftlog.dynamics.xacro_run import expand, is_xacro
-from ftlog.errors import ModelError
+from ftlog.errors import FtlogError, ModelError
 from ftlog.io.recording import Recording
 from ftlog.io.session import WrenchChooser
 from ftlog.io.tf import resolve, wrench_in
@@ -63,14 +64,36 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
     sensor = opts.sensor_frame or rec.wrench.frame_id
     if not sensor:
         links = ", ".join(list(urdf.links)[:12])
+        hint = _where_the_sensor_is(rec, urdf)
         raise ModelError(
             f"the wrench on {rec.wrench.topic} names no frame (empty frame_id); name the "
             f"sensor link with --sensor-frame (the URDF's links: {links})"
+            + (f"; {hint}" if hint else "")
         )
     sensor = apply_layout(rec, urdf, sensor)
     base = opts.urdf.parent if opts.urdf is not None else None
     rec.mesh_note = mesh_report(urdf, package_paths(opts.package_paths), base)
     return build_model(urdf, sensor, payload=opts.payload), source
+
+
+def _where_the_sensor_is(rec: Recording, urdf: Urdf) -> str | None:
+    """A hint of the sensor's link from its readings (:func:`likely_link`), or None when
+    the recording cannot say (joints the URDF does not name, too few frames)."""
+    import numpy as np
+
+    from ftlog.io.frames import build_frames
+
+    try:
+        joints = build_model(urdf, urdf.root).joint_names
+        rec.joints.map_unnamed(urdf.moving_joints())  # (the analysis stops here anyway)
+        fr = build_frames(rec.wrench, rec.joints, joints)
+    except FtlogError:
+        return None
+    rows = np.flatnonzero(fr.valid)
+    if rows.size < 100:
+        return None
+    rows = rows[np.linspace(0, rows.size - 1, min(rows.size, 5000)).astype(np.int64)]
+    return likely_link(urdf, joints, fr.q[rows], fr.wrench[rows, :3])
 
 
 def apply_layout(

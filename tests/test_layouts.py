@@ -138,7 +138,8 @@ def test_layout_warnings_are_one_line_each(
             "ftlog: error: the wrench on /ft_sensor/wrench names no frame (empty frame_id); name "
             "the sensor link with --sensor-frame (the URDF's links: base_link, shoulder_link, "
             "upper_arm_link, forearm_link, wrist_1_link, wrist_2_link, wrist_3_link, ee_link, "
-            "base, tool0, world, ft_sensor)",
+            "base, tool0, world, ft_sensor); its readings look like a sensor at `ft_sensor` (a "
+            "load of 203 N, what the 21 kg it carries weigh)",
         ),
         (
             "two-wrench-topics",

@@ -12,7 +12,7 @@ import pytest
 from ftlog.cli.main import main
 from ftlog.dynamics.model import build_model
 from ftlog.dynamics.rnea import sensor_wrench
-from ftlog.dynamics.sensor_link import better_links
+from ftlog.dynamics.sensor_link import better_links, likely_link
 from ftlog.dynamics.urdf import parse_urdf
 
 from . import formats
@@ -167,6 +167,9 @@ def test_the_sensors_link_is_read_off_its_readings() -> None:
     assert fits[0].mass_kg == pytest.approx(0.35, rel=0.05)
     assert fits[0].residual_n == pytest.approx(0.2 * 3**0.5, rel=0.15)
     assert better_links(urdf, "ft_wrist", model.joint_names, q, force) == []
+    # a wrench that names no frame: the hint of its error
+    hint = likely_link(urdf, model.joint_names, q, force)
+    assert hint is not None and hint.startswith("its readings look like a sensor at `ft_wrist`")
 
 
 def test_a_frame_id_naming_the_wrong_link_says_which(

@@ -112,3 +112,40 @@ def better_links(
         return []
     tied = [f for f in good if f.residual_n <= 1.01 * best.residual_n and f.link != sensor]
     return sorted(tied, key=lambda f: not SENSORISH.search(f.link))  # a sensor's name first
+
+
+#: a still link's load matches the readings when within this share of their median force
+LOAD_MATCH = 0.2
+
+
+def likely_link(urdf: Urdf, joint_names: list[str], q: F64, force: F64) -> str | None:
+    """A hint (one clause) of where a sensor that names no frame is, from its readings
+    ``force`` (N, 3) at joint positions ``q`` (N, J): a link the motion does not turn whose
+    load (what it carries, times g) is the readings' median force within
+    :data:`LOAD_MATCH` (a base sensor: the robot's weight), else the link whose turning the
+    readings follow (:func:`link_fits`, a sensor's name first among links fixed together);
+    None when neither fits."""
+    load = float(np.median(np.linalg.norm(force, axis=1)))
+    fits = link_fits(urdf, joint_names, q, force)
+    still = [
+        (abs(carried_mass(urdf, ln) * G0 - load), not SENSORISH.search(ln), ln)
+        for ln in urdf.links
+        if ln not in fits and carried_mass(urdf, ln) > 0
+    ]
+    near = [x for x in still if x[0] <= LOAD_MATCH * load]
+    if near:
+        _, _, ln = min(near)
+        return (
+            f"its readings look like a sensor at `{ln}` (a load of {load:.3g} N, what the "
+            f"{carried_mass(urdf, ln):.3g} kg it carries weigh)"
+        )
+    good = [f for f in fits.values() if f.carried_kg > 0 and 0.5 < f.mass_kg / f.carried_kg < 2]
+    if not good:
+        return None
+    best = min(good, key=lambda f: f.residual_n)
+    tied = [f for f in good if f.residual_n <= 1.01 * best.residual_n]
+    pick = sorted(tied, key=lambda f: not SENSORISH.search(f.link))[0]
+    return (
+        f"its readings look like a sensor at `{pick.link}` (the weight of {pick.mass_kg:.3g} kg "
+        f"turning with it; the URDF: {pick.carried_kg:.3g} kg)"
+    )
