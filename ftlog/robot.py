@@ -87,13 +87,11 @@ def _where_the_sensor_is(rec: Recording, urdf: Urdf) -> str | None:
         joints = build_model(urdf, urdf.root).joint_names
         rec.joints.map_unnamed(urdf.moving_joints())  # (the analysis stops here anyway)
         fr = build_frames(rec.wrench, rec.joints, joints)
+        rows = np.flatnonzero(fr.valid)
+        rows = rows[np.linspace(0, rows.size - 1, min(rows.size, 5000)).astype(np.int64)]
+        return likely_link(urdf, joints, fr.q[rows], fr.wrench[rows, :3]) if rows.size else None
     except FtlogError:
         return None
-    rows = np.flatnonzero(fr.valid)
-    if rows.size < 100:
-        return None
-    rows = rows[np.linspace(0, rows.size - 1, min(rows.size, 5000)).astype(np.int64)]
-    return likely_link(urdf, joints, fr.q[rows], fr.wrench[rows, :3])
 
 
 def apply_layout(

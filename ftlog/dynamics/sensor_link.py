@@ -21,12 +21,15 @@ from numpy.typing import NDArray
 from ftlog.dynamics.model import G0, build_model
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import Urdf
+from ftlog.errors import FtlogError
 
 F64 = NDArray[np.float64]
 
 #: a link's orientation must turn gravity in its frame by this much (RMS, m/s²) to be told
 #: from a bias
 MIN_TURN = 0.1 * G0
+#: frames the fits need at least
+MIN_ROWS = 50
 #: another link is named when the named one leaves this many times its residual (a wrist
 #: sensor taken for a base one, its model identified on the session: 2.6 N against 1.3 N)
 WORSE = 1.5
@@ -58,7 +61,12 @@ def carried_mass(urdf: Urdf, link: str) -> float:
 def link_fits(urdf: Urdf, joint_names: list[str], q: F64, force: F64) -> dict[str, LinkFit]:
     """The weight-and-bias fit of the measured ``force`` (N, 3) at joint positions ``q``
     (N, J; columns ``joint_names``) for every link the motion turns, by link."""
-    root = build_model(urdf, urdf.root)
+    if len(q) < MIN_ROWS:
+        return {}
+    try:
+        root = build_model(urdf, urdf.root)
+    except FtlogError:  # a description the root cannot be a sensor of: no fit to offer
+        return {}
     cols = [joint_names.index(j) for j in root.joint_names if j in joint_names]
     if len(cols) != len(root.joint_names):
         return {}
@@ -125,6 +133,8 @@ def likely_link(urdf: Urdf, joint_names: list[str], q: F64, force: F64) -> str |
     :data:`LOAD_MATCH` (a base sensor: the robot's weight), else the link whose turning the
     readings follow (:func:`link_fits`, a sensor's name first among links fixed together);
     None when neither fits."""
+    if len(force) < MIN_ROWS:
+        return None
     load = float(np.median(np.linalg.norm(force, axis=1)))
     fits = link_fits(urdf, joint_names, q, force)
     still = [
