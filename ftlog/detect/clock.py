@@ -114,8 +114,9 @@ COARSE_MAX_S, COARSE_STEP_S = 5.0, 0.02
 COARSE_ROWS = 1000
 #: a shift is taken when its residual is under this share of the unshifted one's
 COARSE_GAIN = 0.5
-#: ... and only searched for when the unshifted residual is this many times the noise's
-#: (the median over rows of the six noise-weighted channels' sum of squares: about 5.3)
+#: ... and only searched for when the unshifted residual is this many times the noise's,
+#: and taken only when within it (the median over rows of the six noise-weighted channels'
+#: sum of squares: about 5.3 for noise alone)
 COARSE_GATE = 4.0 * 5.35
 
 
@@ -142,7 +143,9 @@ def coarse_offset(
     residual weighted by each channel's noise (from its successive differences), each
     channel less its median (the bias; the median: the contacts). Searched only when the
     unshifted residual is beyond :data:`COARSE_GATE`; None unless a shift leaves under
-    :data:`COARSE_GAIN` of it (a robot that barely moves says nothing)."""
+    :data:`COARSE_GAIN` of it (a robot that barely moves says nothing) and within the gate
+    (the model then fits: a wrong one, a sensor taken for another link's, is shifted by no
+    offset into fitting; 1.6e6 against 2.3–5.0 for true offsets of 0.7–2 s)."""
     n = len(t_ns)
     if n < 100:
         return None
@@ -175,6 +178,6 @@ def coarse_offset(
         return None
     score = _scores(meas, predicted, rows, shifts, w)
     best = int(np.argmin(score))
-    if score[best] >= COARSE_GAIN * zero:
-        return None
+    if score[best] >= COARSE_GAIN * zero or score[best] > COARSE_GATE:
+        return None  # no better, or no shift that makes the model fit (a wrong model)
     return float(shifts[best]) * period
