@@ -88,12 +88,23 @@ def _ur5_trajectory(
     (``continuous``: the motion never stops), none at all (``still``: the robot rests), or
     after resting for the session's first third (``late``: a shift whose robot starts
     idle)."""
+    _check_motion(motion)
+    q0 = np.array([0.2, -1.3, 1.5, -1.4, -1.5, 0.3])
+    return _sines(q0, rng.uniform(0.25, 0.5, (6, 2)), duration_s, rng, motion)
+
+
+def _check_motion(motion: str) -> None:
     if motion not in MOTIONS:
         raise SimulationError(f"unknown motion {motion!r}; choose from {', '.join(MOTIONS)}")
-    q0 = np.array([0.2, -1.3, 1.5, -1.4, -1.5, 0.3])
-    amp = rng.uniform(0.25, 0.5, (6, 2))
-    freq = rng.uniform(0.08, 0.25, (6, 2))
-    phase = rng.uniform(0, 2 * np.pi, (6, 2))
+
+
+def _sines(
+    q0: np.ndarray, amp: np.ndarray, duration_s: float, rng: np.random.Generator, motion: str
+) -> SineTrajectory:
+    """Two sines a joint about ``q0`` (J,) of amplitudes ``amp`` (J, 2), their frequencies
+    and phases drawn, with the rests ``motion`` says."""
+    freq = rng.uniform(0.08, 0.25, amp.shape)
+    phase = rng.uniform(0, 2 * np.pi, amp.shape)
     if motion == "still":
         amp = amp * 0.0
     # continuous: the envelope's fall would start past the session's end
@@ -339,8 +350,7 @@ def _any_trajectory(
 ) -> SineTrajectory:
     """Sums of sines about the middle of each joint's limits (0 without limits), a fifth of
     its range (at most 0.5 rad or 5 cm) each; rests as :func:`_ur5_trajectory`'s."""
-    if motion not in MOTIONS:
-        raise SimulationError(f"unknown motion {motion!r}; choose from {', '.join(MOTIONS)}")
+    _check_motion(motion)
     n = len(names)
     q0, reach = np.zeros(n), np.zeros(n)
     for i, name in enumerate(names):
@@ -352,15 +362,7 @@ def _any_trajectory(
         else:
             reach[i] = cap
     amp = rng.uniform(0.5, 1.0, (n, 2)) * reach[:, None] / 2.0
-    freq = rng.uniform(0.08, 0.25, (n, 2))
-    phase = rng.uniform(0, 2 * np.pi, (n, 2))
-    if motion == "still":
-        amp = amp * 0.0
-    rest_end = -1.0 if motion == "continuous" else 1.5
-    rest_start = duration_s / 3.0 if motion == "late" else 1.5
-    return SineTrajectory(
-        q0, amp, freq, phase, duration_s, rest_start_s=rest_start, rest_end_s=rest_end
-    )
+    return _sines(q0, amp, duration_s, rng, motion)
 
 
 def _massive(urdf: Any, link: str) -> bool:
