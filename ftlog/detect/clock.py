@@ -159,13 +159,12 @@ def coarse_offset(
         return None
     lo, hi = -int(shifts[0]), n - int(shifts[-1])
     usable = valid & np.isfinite(predicted).all(axis=1) & np.isfinite(measured).all(axis=1)
-    # rows whose every shifted prediction is usable too (a gap's rows are left out)
-    bad = np.concatenate(([0], np.cumsum(~usable)))
-    span = (
-        bad[np.minimum(np.arange(n) + int(shifts[-1]) + 1, n)]
-        - bad[np.maximum(np.arange(n) + int(shifts[0]), 0)]
-    )
-    rows = np.flatnonzero(span[lo:hi] == 0) + lo
+    # rows spread over the session whose every shifted prediction is usable too (a gap's
+    # rows are left out): the unusable frames before either end of the span, counted
+    bad = np.zeros(n + 1, np.int32)
+    np.cumsum(~usable, out=bad[1:])
+    rows = np.linspace(lo, hi - 1, min(4 * COARSE_ROWS, hi - lo)).astype(np.int64)
+    rows = rows[bad[rows + int(shifts[-1]) + 1] == bad[rows + int(shifts[0])]]
     if rows.size < 200:
         return None
     rows = rows[np.linspace(0, rows.size - 1, min(COARSE_ROWS, rows.size)).astype(np.int64)]

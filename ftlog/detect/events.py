@@ -125,8 +125,10 @@ def magnitude(f: F64) -> F64:
 
 
 def true_runs(mask: NDArray[np.bool_]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Starts and ends (half-open) of the runs of True in ``mask`` (N,)."""
-    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    """Starts and ends (half-open) of the runs of True in ``mask`` (N,). In int8 throughout:
+    a list's 0 would make the edges int64, 16 bytes a frame (460 MiB on 8 hours at 1 kHz)."""
+    pad = np.zeros(1, np.int8)
+    edges = np.diff(np.concatenate((pad, mask.astype(np.int8), pad)))
     return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
 
 

@@ -95,7 +95,8 @@ def republished(
     period = period_ns or update_period_ns(t, same)
     if period <= 0:
         return drop
-    edges = np.flatnonzero(np.diff(np.concatenate(([0], same.view(np.int8), [0]))))
+    pad = np.zeros(1, np.int8)
+    edges = np.flatnonzero(np.diff(np.concatenate((pad, same.view(np.int8), pad))))
     starts, ends = edges[::2], edges[1::2]  # runs [start, end) of repeats of row start − 1
     short = (t[ends - 1] - t[starts - 1]) < HELD_PERIODS * period
     if decided is None and _sampled(q, starts, ends, short) < REPEAT_SHARE * int((~same).sum()):
