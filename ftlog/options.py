@@ -38,6 +38,9 @@ class AnalyzeOptions:
     shape_tolerance_m: float = 0.01
     #: joints the recording does not carry, held at a value (``--fixed-joint NAME=VALUE``)
     fixed_joints: dict[str, float] = field(default_factory=dict)
+    #: the prefix the recording's joint names carry beyond the URDF's, where several do
+    #: (``--joint-prefix``; a single one is found alone)
+    joint_prefix: str | None = None
     #: the tool's mass and centre of mass from the session when the sensor carries a tool
     #: only and no ``payload`` is given (``--payload none`` turns it off)
     tool_estimate: bool = True

@@ -70,7 +70,7 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
             f"sensor link with --sensor-frame (the URDF's links: {links})"
             + (f"; {hint}" if hint else "")
         )
-    sensor = apply_layout(rec, urdf, sensor)
+    sensor = apply_layout(rec, urdf, sensor, opts=opts)
     base = opts.urdf.parent if opts.urdf is not None else None
     rec.mesh_note = mesh_report(urdf, package_paths(opts.package_paths), base)
     return build_model(urdf, sensor, payload=opts.payload), source
@@ -95,16 +95,28 @@ def _where_the_sensor_is(rec: Recording, urdf: Urdf) -> str | None:
 
 
 def apply_layout(
-    rec: Recording, urdf: Urdf, sensor: str, carry: dict[str, tuple[int, float]] | None = None
+    rec: Recording,
+    urdf: Urdf,
+    sensor: str,
+    carry: dict[str, tuple[int, float]] | None = None,
+    opts: AnalyzeOptions | None = None,
 ) -> str:
     """Put ``rec`` in the URDF's terms: the wrench in the link its frame hangs from (through
-    TF), joint positions recorded without names mapped onto the movable joints (notes in
-    ``rec.warnings``), and continuous joints reported wrapped unwrapped (counted in
-    ``rec.unwrapped``; ``carry``: a long session's blocks', see
-    :func:`ftlog.io.wrap.unwrap_continuous`). Returns the sensor link."""
+    TF); joint positions recorded without names, or under a prefix (``opts.joint_prefix``
+    where there are several), mapped onto the movable joints (notes in ``rec.warnings``);
+    continuous joints reported wrapped unwrapped (counted in ``rec.unwrapped``; ``carry``:
+    a long session's blocks', see :func:`ftlog.io.wrap.unwrap_continuous`). Returns the
+    sensor link."""
     if sensor not in urdf.links:
         sensor = _through_tf(rec, urdf, sensor)
     note = rec.joints.map_unnamed(urdf.moving_joints())
+    if note:
+        rec.warnings.append(note)
+    held = opts.fixed_joints if opts is not None else {}
+    note = rec.joints.map_prefixed(
+        [j for j in urdf.moving_joints() if j not in held],
+        opts.joint_prefix if opts is not None else None,
+    )
     if note:
         rec.warnings.append(note)
     continuous = [n for n, j in urdf.joints.items() if j.type == "continuous"]

@@ -13,6 +13,8 @@ import polars as pl
 import pytest
 
 from ftlog.cli.main import main
+from ftlog.errors import ModelError
+from ftlog.io.recording import JointStream
 from ftlog.sim.layout import LAYOUTS
 from ftlog.sim.scenarios import bundled_urdf, run_scenario
 
@@ -70,6 +72,7 @@ def _same(a: pl.DataFrame, b: pl.DataFrame) -> None:
         ("two-wrench-topics", ("--wrench-topic", "/ft_sensor/wrench")),
         ("split-files", ()),
         ("wrapped-continuous", ()),
+        ("prefixed-names", ()),
     ],
 )
 def test_layout_analyzes_to_the_plain_twin(
@@ -458,3 +461,42 @@ def test_layouts_in_a_ros2_bag(
     out = tmp_path / "o"
     assert main(["analyze", str(bag), "--out", str(out), "--no-rrd", "-q"]) in (0, 3)
     _same(pl.read_csv(out / "events.csv"), plain)
+
+
+def _stream(names: list[str]) -> JointStream:
+    m = len(names)
+    return JointStream(
+        "/joint_states", np.arange(3), list(names), np.zeros((3, m)), np.zeros((3, m))
+    )
+
+
+def test_joint_names_under_a_prefix_are_mapped() -> None:
+    """A driver's tf_prefix on the recording's names, or on the URDF's: one prefix is found
+    alone; two arms on one topic need --joint-prefix, which the error says; a held joint is
+    not looked for."""
+    urdf = ["shoulder_joint", "elbow_joint", "finger_joint"]
+    js = _stream(["robot1_shoulder_joint", "robot1_elbow_joint", "robot1_finger_joint"])
+    note = js.map_prefixed(urdf)
+    assert js.names == urdf
+    assert note == (
+        "/joint_states: 3 joints are recorded under other names (robot1_shoulder_joint for "
+        "shoulder_joint, …); mapped onto the URDF's"
+    )
+    js = _stream(["shoulder_joint", "elbow_joint"])
+    assert js.map_prefixed(["ur_shoulder_joint", "ur_elbow_joint"]) is not None
+    assert js.names == ["ur_shoulder_joint", "ur_elbow_joint"]
+    two = ["left_shoulder_joint", "left_elbow_joint", "right_shoulder_joint", "right_elbow_joint"]
+    with pytest.raises(ModelError) as exc:
+        _stream(two).map_prefixed(urdf[:2])
+    assert str(exc.value) == (
+        "/joint_states: the URDF's joints are recorded under several prefixes ('left_', "
+        "'right_'); choose one with --joint-prefix PREFIX"
+    )
+    js = _stream(two)
+    js.map_prefixed(urdf[:2], "right_")
+    assert js.names == ["left_shoulder_joint", "left_elbow_joint", *urdf[:2]]
+    js = _stream(["robot1_shoulder_joint", "robot1_elbow_joint"])  # the finger held
+    js.map_prefixed(urdf[:2])
+    assert js.names == urdf[:2]
+    js = _stream(["robot1_shoulder_joint"])  # one of two: the usual error names the other
+    assert js.map_prefixed(urdf[:2]) is None

@@ -206,6 +206,12 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
         help="a URDF joint the recording does not carry, held at VALUE (rad or m); repeatable",
     )
     p.add_argument(
+        "--joint-prefix",
+        metavar="PREFIX",
+        help="the prefix the recording's joint names carry beyond the URDF's (a driver's "
+        "tf_prefix), where several do (two arms on one topic); a single one is found alone",
+    )
+    p.add_argument(
         "--bias",
         choices=("interpolated", "first"),
         default="interpolated",
@@ -528,7 +534,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="how the recording is laid out: plain, split-publishers, shuffled-names, "
         "extra-joints, empty-names, tf-frame, unstamped-wrench, two-wrench-topics, "
         "split-files (OUT is then a folder), wrapped-continuous (the first and last joints "
-        "continuous, reported modulo a turn)",
+        "continuous, reported modulo a turn), prefixed-names (joint names under a tf_prefix)",
     )
     s.add_argument(
         "--point",
@@ -616,6 +622,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="NAME=VALUE",
         help="a URDF joint the recordings do not carry, held at VALUE; repeatable",
+    )
+    d.add_argument(
+        "--joint-prefix",
+        metavar="PREFIX",
+        help="the prefix the recordings' joint names carry beyond the URDF's, where several do",
     )
     d.add_argument(
         "--payload",
@@ -732,6 +743,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         "joints_topic": args.joints_topic,
         "sensor_frame": args.sensor_frame,
         "fixed_joints": dict(args.fixed_joint),
+        "joint_prefix": args.joint_prefix,
         "xacro_args": dict(args.xacro_arg),
         "package_paths": [str(p) for p in args.package_path],
         "bias_mode": args.bias,
@@ -827,6 +839,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         sensor_frame=args.sensor_frame,
         payload=parse_payload(args.payload)[0],
         fixed_joints=dict(args.fixed_joint),
+        joint_prefix=args.joint_prefix,
     )
     settings = IdentifySettings(
         max_frames=args.max_frames, prior_mass=args.prior_mass, prior_com_m=args.prior_com

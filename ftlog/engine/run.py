@@ -700,7 +700,7 @@ def analyze_blocks(
                 try:
                     blk = _to_recording(rs, wt, jt)
                     blk.tf, blk.robot_description = tf, description
-                    apply_layout(blk, model.urdf, sensor_name, unwrap_carry)
+                    apply_layout(blk, model.urdf, sensor_name, unwrap_carry, opts)
                     for jn, k in blk.unwrapped.items():
                         unwrapped[jn] = unwrapped.get(jn, 0) + k
                     blk.joints.t_ns = blk.joints.t_ns - shift

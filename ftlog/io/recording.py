@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,6 +48,15 @@ class WrenchStream:
     frame_id: str
     t_ns: NDArray[np.int64]
     wrench: NDArray[np.float64]
+
+
+def _common(missing: list[str], prefixes: Callable[[str], set[str]]) -> set[str]:
+    """The prefixes every one of ``missing`` has (``prefixes(j)``: each joint's own)."""
+    out: set[str] | None = None
+    for j in missing:
+        ps = prefixes(j)
+        out = ps if out is None else out & ps
+    return out or set()
 
 
 @dataclass
@@ -113,6 +123,61 @@ class JointStream:
         return (
             f"{self.topic}: {len(unnamed)} joint positions arrive without names; mapped in the "
             f"URDF's movable-joint order ({', '.join(movable[:8])})"
+        )
+
+    def map_prefixed(self, movable: list[str], prefix: str | None = None) -> str | None:
+        """Give the URDF's movable joints ``movable`` that no message names the columns
+        recorded under one prefix (a driver's ``tf_prefix``: ``robot1_shoulder_pan_joint``
+        for ``shoulder_pan_joint``), or the URDF's names less one; ``prefix`` (``--joint-
+        prefix``) chooses among several (two arms on one topic). Returns the warning to
+        show (None: nothing to map).
+
+        Raises
+        ------
+        ModelError
+            When the joints are recorded under several prefixes and none is chosen.
+        """
+        missing = [j for j in movable if j not in self.names]
+        if not missing:
+            return None
+        target: dict[str, str] = {}  # recorded name -> URDF name
+        if prefix is not None:
+            target = {prefix + j: j for j in missing if prefix + j in self.names}
+            target.update(
+                {
+                    j[len(prefix) :]: j
+                    for j in missing
+                    if j.startswith(prefix) and j[len(prefix) :] in self.names
+                }
+            )
+        else:
+            longer = _common(
+                missing, lambda j: {r[: -len(j)] for r in self.names if r.endswith(j) and r != j}
+            )
+            shorter = _common(
+                missing, lambda j: {j[: -len(r)] for r in self.names if j.endswith(r) and r != j}
+            )
+            if len(longer) > 1:
+                raise ModelError(
+                    f"{self.topic}: the URDF's joints are recorded under several prefixes "
+                    f"({', '.join(repr(p) for p in sorted(longer))}); choose one with "
+                    "--joint-prefix PREFIX"
+                )
+            if longer:
+                (p,) = longer
+                target = {p + j: j for j in missing}
+            elif len(shorter) == 1:
+                (p,) = shorter
+                target = {j[len(p) :]: j for j in missing}
+        if len(target) != len(missing):
+            return None  # the usual error names what is missing
+        for k, n in enumerate(self.names):
+            if n in target:
+                self.names[k] = target[n]
+        first = next(iter(target.items()))
+        return (
+            f"{self.topic}: {len(target)} joints are recorded under other names "
+            f"({first[0]} for {first[1]}, …); mapped onto the URDF's"
         )
 
     def matrices(

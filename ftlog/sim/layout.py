@@ -7,8 +7,9 @@ third, names in another order, extra joints, messages without names, the wrench 
 sensor driver's frame known only through ``/tf_static``, unstamped ``geometry_msgs/Wrench``,
 a second (filtered) wrench topic, joints and wrench recorded into separate files, the
 first and last joints declared ``continuous`` and reported modulo a turn (as Kinova's driver
-reports them). Every layout carries exactly the plain session's samples (up to whole
-turns), so the analysis of each must give the plain twin's events.
+reports them), joint names under a driver's ``tf_prefix``. Every layout carries exactly the
+plain session's samples (up to whole turns), so the analysis of each must give the plain
+twin's events.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ LAYOUTS = (
     "two-wrench-topics",
     "split-files",
     "wrapped-continuous",
+    "prefixed-names",
 )
 #: the driver frame of the ``tf-frame`` layout: a non-trivial fixed transform from the
 #: URDF's sensor link (xyz, rpy)
@@ -45,6 +47,8 @@ TF_FRAME = "ft_sensor_driver"
 TF_XYZ = (0.012, -0.007, 0.031)
 TF_RPY = (0.3, -0.2, 1.1)
 GRIPPER_JOINT = "gripper_finger_joint"
+#: the ``prefixed-names`` layout's joint-name prefix (a driver's ``tf_prefix``)
+PREFIX = "robot1_"
 TRANSPORT_NS = 300_000  # log time = stamp + 0.3 ms
 
 
@@ -184,6 +188,8 @@ def _add_joints(out: _Out, s: Streams, layout: str, topic: str) -> None:
                 dq = [] if s.dq is None else [*dq, 0.0, 0.1]
             if layout == "empty-names":
                 nm = []
+            if layout == "prefixed-names":  # a driver's tf_prefix, the URDF without it
+                nm = [PREFIX + x for x in nm]
             out.add(log, topic, "sensor_msgs/msg/JointState", _joint_msg(int(t), nm, q, dq))
         if layout == "split-publishers" and k % 10 == 0:  # the gripper's driver, slower
             out.add(
