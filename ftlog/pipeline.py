@@ -692,6 +692,15 @@ def analyze_recording(
     pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)  # NaN where not valid
     timings["dynamics"] = time.perf_counter() - t1
 
+    def shift_joints(delta_s: float) -> tuple[Frames, F64]:
+        """The joints' stamps moved back by ``delta_s`` (their clock ran that far ahead):
+        the frame table and the prediction (of the model as it is then) again."""
+        nonlocal shift_ns
+        rec.joints.t_ns = rec.joints.t_ns - round(delta_s * 1e9)
+        shift_ns += round(delta_s * 1e9)
+        fr = frame_table()
+        return fr, sensor_wrench(model, fr.q, fr.dq, fr.ddq)
+
     t2 = time.perf_counter()
     coarse = 0.0
     if opts.time_offset_s is None:  # clocks a large part of a second apart, or seconds
@@ -699,10 +708,7 @@ def analyze_recording(
         if found is not None:
             coarse = found
             say(f"the joints' clock runs about {coarse * 1e3:.0f} ms ahead: correcting")
-            rec.joints.t_ns = rec.joints.t_ns - round(coarse * 1e9)
-            shift_ns += round(coarse * 1e9)
-            frames = frame_table()
-            pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)
+            frames, pred = shift_joints(coarse)
     comp = _compensate(frames, pred, opts, ident)
     tool = None
     if opts.payload is None and opts.tool_estimate and ident is None and tool_only(model):
@@ -745,10 +751,7 @@ def analyze_recording(
             total += delta
             clock = ClockOffset(total, sd, True, "estimated")
             say(f"correcting a clock offset of {total * 1e3:.2f} ms")
-            rec.joints.t_ns = rec.joints.t_ns - round(delta * 1e9)
-            shift_ns += round(delta * 1e9)
-            frames = frame_table()
-            pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)
+            frames, pred = shift_joints(delta)
             comp = _compensate(frames, pred, opts, ident)
             if abs(delta) < 0.05 * abs(total):
                 break

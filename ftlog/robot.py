@@ -84,7 +84,7 @@ def _where_the_sensor_is(rec: Recording, urdf: Urdf) -> str | None:
     from ftlog.io.frames import build_frames
 
     try:
-        joints = build_model(urdf, urdf.root).joint_names
+        joints = urdf.moving_joints()  # (link_fits builds the root's model itself)
         rec.joints.map_unnamed(urdf.moving_joints())  # (the analysis stops here anyway)
         fr = build_frames(rec.wrench, rec.joints, joints)
         rows = np.flatnonzero(fr.valid)

@@ -72,13 +72,13 @@ def link_fits(urdf: Urdf, joint_names: list[str], q: F64, force: F64) -> dict[st
         return {}
     poses = link_poses(root, q[:, cols])  # root_T_link per frame
     g = np.array([0.0, 0.0, -G0])
+    f = force - force.mean(axis=0)
     out: dict[str, LinkFit] = {}
     for ln, (r, _) in poses.items():
         g_l = np.einsum("nji,j->ni", r, g)  # gravity in the link's frame (N, 3)
         turn = g_l - g_l.mean(axis=0)
         if float(np.sqrt(np.mean(np.sum(turn**2, axis=1)))) < MIN_TURN:
             continue
-        f = force - force.mean(axis=0)
         m = float(np.sum(turn * f) / np.sum(turn * turn))  # the bias is the mean
         res = float(np.sqrt(np.mean(np.sum((f - m * turn) ** 2, axis=1))))
         out[ln] = LinkFit(ln, m, carried_mass(urdf, ln), res)
@@ -137,17 +137,16 @@ def likely_link(urdf: Urdf, joint_names: list[str], q: F64, force: F64) -> str |
         return None
     load = float(np.median(np.linalg.norm(force, axis=1)))
     fits = link_fits(urdf, joint_names, q, force)
+    carried = {ln: carried_mass(urdf, ln) for ln in urdf.links if ln not in fits}
     still = [
-        (abs(carried_mass(urdf, ln) * G0 - load), not SENSORISH.search(ln), ln)
-        for ln in urdf.links
-        if ln not in fits and carried_mass(urdf, ln) > 0
+        (abs(m * G0 - load), not SENSORISH.search(ln), ln) for ln, m in carried.items() if m > 0
     ]
     near = [x for x in still if x[0] <= LOAD_MATCH * load]
     if near:
         _, _, ln = min(near)
         return (
             f"its readings look like a sensor at `{ln}` (a load of {load:.3g} N, what the "
-            f"{carried_mass(urdf, ln):.3g} kg it carries weigh)"
+            f"{carried[ln]:.3g} kg it carries weigh)"
         )
     good = [f for f in fits.values() if f.carried_kg > 0 and 0.5 < f.mass_kg / f.carried_kg < 2]
     if not good:

@@ -101,10 +101,7 @@ def republished(
     short = (t[ends - 1] - t[starts - 1]) < HELD_PERIODS * period
     if decided is None and _sampled(q, starts, ends, short) < REPEAT_SHARE * int((~same).sum()):
         return drop
-    mark = np.zeros(len(t) + 1, np.int64)
-    np.add.at(mark, starts[short], 1)
-    np.add.at(mark, ends[short], -1)
-    drop[:] = np.cumsum(mark[:-1]) > 0
+    drop[same] = np.repeat(short, ends - starts)  # the repeats, run by run, in order
     return drop
 
 
