@@ -178,12 +178,14 @@ def _held(pub_hz: float, upd_hz: float, still: tuple[float, float] = (4.0, 6.0),
 
 
 @pytest.mark.parametrize(
-    ("pub", "upd"), [(79.0, 40.0), (79.0, 60.0), (79.0, 75.0), (250.0, 100.0), (100.0, 33.0)]
+    ("pub", "upd"),
+    [(79.0, 40.0), (79.0, 60.0), (79.0, 75.0), (250.0, 100.0), (100.0, 33.0)],
 )
 def test_a_republishing_driver_is_seen_and_its_updates_timed(pub: float, upd: float) -> None:
     """The repeats of a driver publishing faster than its controller updates are dropped
     (those of the still stretch kept), and the updates put back on the controller's clock:
-    the stamps were late by up to a publishing period (4–12.7 ms), within 1 ms after."""
+    the stamps were late by up to a publishing period (4–12.7 ms), within 1 ms after, and
+    the motion smoother on that clock."""
     t, q, u, first = _held(pub, upd)
     drop = republished(t, q)
     moving = (t < 3.9e9) | (t > 6.1e9)
@@ -191,14 +193,32 @@ def test_a_republishing_driver_is_seen_and_its_updates_timed(pub: float, upd: fl
     assert not drop[(t > 4.1e9) & (t < 5.9e9)].any()  # the robot held still: kept
     kt, kq = t[~drop], q[~drop]
     fresh = ~repeats(kq)
-    new, period = regular_times(kt, fresh)
+    new, period, keep = regular_times(kt, fresh)
     assert period == pytest.approx(1e9 / upd, rel=2e-3)
     late_before = (kt - u[~drop])[fresh]
     late_after = (new - u[~drop])[fresh]
     assert np.abs(late_before).max() > 0.6e9 / pub
     assert np.abs(late_after).max() < 1e6
-    assert (np.diff(new) > 0).all()
-    assert (new[~fresh] == kt[~fresh]).all()  # the still stretch's messages keep their stamps
+    assert keep[fresh].all() and (np.diff(new[keep]) > 0).all()
+    assert keep.sum() >= len(keep) - 2  # at most the still stretch's last, before the motion
+    assert (new[~fresh & keep] == kt[~fresh & keep]).all()  # the still stretch keeps its stamps
+    assert smoother(kt, new, kq, keep)
+
+
+def test_a_held_message_the_next_update_now_meets_is_left_out() -> None:
+    """20 Hz over a 10 Hz controller: an update is first published 0 or 50 ms after it, so
+    moved back it can meet the still stretch's last message (published just before it).
+    That message is left out; kept, it stood a nanosecond from the update's stamp, and
+    the motion's second differences (a session's inertia) exploded."""
+    t, q, u, _ = _held(20.0, 10.0)
+    drop = republished(t, q)
+    kt, kq = t[~drop], q[~drop]
+    fresh = ~repeats(kq)
+    new, _, keep = regular_times(kt, fresh)
+    assert not keep.all() and keep[fresh].all()
+    assert np.diff(new[keep]).min() > 0.4 * 1e8  # nothing closer than 0.4 of a period
+    assert np.abs(new - u[~drop])[fresh].max() < 5e6  # late by 0 or 50 ms before
+    assert smoother(kt, new, kq, keep)
 
 
 @pytest.mark.parametrize(("bits", "hz"), [(10, 125.0), (13, 500.0), (13, 1000.0), (14, 1000.0)])
@@ -238,7 +258,7 @@ def test_stamps_late_on_arrival_are_put_back_on_the_controllers_clock(
     """Stamps that carry the messages' delays (median 0.35–1.4 ms): the samples on the
     controller's clock within 0.1 ms, a timing on which the motion is markedly smoother."""
     t, q, u = _arrivals(hz, delay_s)
-    clock, period = regular_times(t, np.ones(len(t), bool))
+    clock, period, _ = regular_times(t, np.ones(len(t), bool))
     assert period == pytest.approx(1e9 / hz, rel=1e-4)
     assert np.abs(t - u).max() > 2 * delay_s * 1e9
     assert np.abs(clock - u).max() < 0.1e6
@@ -252,5 +272,5 @@ def test_true_stamps_keep_their_timing(hz: float) -> None:
     be wrong by that, and the motion is rougher on it, so the stamps stay."""
     t, q, u = _arrivals(hz, 0.0, 50e-6)
     assert (t == u + np.arange(len(t)) * 0).all()
-    clock, _ = regular_times(t, np.ones(len(t), bool))
+    clock, _, _ = regular_times(t, np.ones(len(t), bool))
     assert not smoother(t, clock, q)

@@ -494,13 +494,14 @@ def build_frames(
         # stamps that carry the messages' delays: the samples on the controller's clock
         update_ns = None
         if plan is None or key in plan.retimed:
-            clock, fitted_ns = regular_times(
+            clock, fitted_ns, keep = regular_times(
                 tj, ~repeats(q_j), None if plan is None else plan.period_ns.get(key)
             )
-            if plan is not None or smoother(tj, clock, q_j):
+            if plan is not None or smoother(tj, clock, q_j, keep):
                 delays = (tj - clock) * 1e-9
                 retimed[key] = (float(np.median(delays)), float(np.percentile(delays, 99)))
-                tj, update_ns = clock, fitted_ns
+                tj, q_j, dq_j = clock[keep], q_j[keep], dq_j[keep]
+                update_ns = fitted_ns
         if tj.size < 4:
             raise ReaderError(
                 f"{joints.topic}: fewer than four usable JointState messages for {label}"

@@ -129,10 +129,11 @@ def _sampled(
 
 def regular_times(
     t: NDArray[np.int64], fresh: NDArray[np.bool_], period_ns: float | None = None
-) -> tuple[NDArray[np.int64], float]:
+) -> tuple[NDArray[np.int64], float, NDArray[np.bool_]]:
     """The stamps (M,) of a time line's messages ``t`` (M,) with each update (``fresh``,
-    (M,): the first message of each) put back on the controller's clock, and its update
-    period (ns; ``period_ns`` when given, else fitted on the updates).
+    (M,): the first message of each) put back on the controller's clock, its update
+    period (ns; ``period_ns`` when given, else fitted on the updates), and the messages
+    to keep (M,).
 
     Each update is late by less than a period (a republished one by less than a publishing
     period): within a stretch of motion, consecutive updates are one period apart. A
@@ -141,11 +142,15 @@ def regular_times(
     lateness against its count from the stretch's first is its delay (plus the clocks'
     slow drift), whose lower envelope (the least lateness within :data:`ENVELOPE_S`,
     averaged over as long again) is taken off. The messages of a robot holding still keep
-    their stamps.
+    their stamps, but for those its next update, moved earlier, now comes within half a
+    period of (or before): published just before the update, they are left out (kept,
+    they were stamps a nanosecond from the update's, whose second differences exploded:
+    20 Hz over a 10 Hz controller left 1.3 N·m).
     """
     tf = t[fresh]
+    keep = np.ones(len(t), bool)
     if len(tf) < 3:
-        return t, float(period_ns or 0.0)
+        return t, float(period_ns or 0.0), keep
     gaps = np.diff(tf).astype(np.float64)
     held = np.diff(np.flatnonzero(fresh)) > 1
     guess = period_ns
@@ -169,10 +174,15 @@ def regular_times(
     for a, b in itertools.pairwise(bounds):  # a stretch at a time (tens an hour)
         lo = minimum_filter1d(late[a:b], width, mode="nearest")
         envelope[a:b] = uniform_filter1d(lo, width, mode="nearest")
+    ramp = np.arange(len(tf), dtype=np.int64)  # the updates strictly increasing
     out = t.copy()
-    out[fresh] = tf[first] + np.rint(count * guess + envelope).astype(np.int64)
-    ramp = np.arange(len(out), dtype=np.int64)  # strictly increasing, as they were
-    return np.maximum.accumulate(out - ramp) + ramp, guess
+    moved = tf[first] + np.rint(count * guess + envelope).astype(np.int64)
+    out[fresh] = np.maximum.accumulate(moved - ramp) + ramp
+    at = np.flatnonzero(fresh)
+    nxt = np.searchsorted(at, np.arange(len(t)), side="right")  # each message's next update
+    still = np.flatnonzero(~fresh & (nxt < len(at)))
+    keep[still] = (out[at[nxt[still]]] - out[still]) >= 0.5 * guess
+    return out, guess, keep
 
 
 #: another timing is kept where the motion's roughness on it is under this share of the
@@ -208,7 +218,17 @@ def roughness(t: NDArray[np.int64], q: NDArray[np.float64]) -> float:
     return float(np.sqrt(total / max(count, 1)).sum())
 
 
-def smoother(t: NDArray[np.int64], other: NDArray[np.int64], q: NDArray[np.float64]) -> bool:
-    """Whether the motion ``q`` (M, J) is markedly smoother on ``other`` (M,) than on the
-    stamps ``t`` (M,): its :func:`roughness` under :data:`SMOOTHER` of theirs."""
-    return roughness(other, q) < SMOOTHER * roughness(t, q)
+def smoother(
+    t: NDArray[np.int64],
+    other: NDArray[np.int64],
+    q: NDArray[np.float64],
+    keep: NDArray[np.bool_] | None = None,
+) -> bool:
+    """Whether the motion ``q`` (M, J) is markedly smoother on ``other`` (M,; its ``keep``
+    messages, default all) than on the stamps ``t`` (M,): its :func:`roughness` under
+    :data:`SMOOTHER` of theirs."""
+    if keep is not None:
+        other, q_other = other[keep], q[keep]
+    else:
+        q_other = q
+    return roughness(other, q_other) < SMOOTHER * roughness(t, q)
