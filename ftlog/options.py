@@ -52,6 +52,10 @@ class AnalyzeOptions:
     #: folders holding ROS packages, for ``package://`` and ``$(find)`` (``--package-path``)
     package_paths: list[Path] = field(default_factory=list)
 
+    def __post_init__(self) -> None:
+        if self.sensor_frame:  # ``/ft_sensor`` names the link ``ft_sensor``, as in TF
+            self.sensor_frame = self.sensor_frame.lstrip("/") or None
+
 
 METHODS = ("ftlog", "paper")
 Payload = str | tuple[float, float, float, float] | None

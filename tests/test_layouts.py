@@ -73,6 +73,8 @@ def _same(a: pl.DataFrame, b: pl.DataFrame) -> None:
         ("split-files", ()),
         ("wrapped-continuous", ()),
         ("prefixed-names", ()),
+        ("slashed-frames", ()),
+        ("slashed-frames", ("--sensor-frame", "/ft_sensor")),
     ],
 )
 def test_layout_analyzes_to_the_plain_twin(
@@ -433,7 +435,7 @@ def test_info_convert_identify_take_one_session_in_several_files(
 
 
 @pytest.mark.parametrize(
-    "layout", ["tf-frame", "unstamped-wrench", "split-publishers", "empty-names"]
+    "layout", ["tf-frame", "unstamped-wrench", "split-publishers", "empty-names", "slashed-frames"]
 )
 def test_layouts_in_a_ros1_bag(
     sessions: Path, plain: pl.DataFrame, tmp_path: Path, layout: str

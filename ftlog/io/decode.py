@@ -105,12 +105,18 @@ def _finish(r: _Reader) -> None:
         raise DecodeError("message ends inside a field")
 
 
+def _frame(r: _Reader) -> str:
+    """A wrench's ``frame_id`` as TF names it: ROS 1 drivers often write ``/ft_sensor``
+    for the link ``ft_sensor`` (tf2 drops the leading slash too)."""
+    return r.string().lstrip("/")
+
+
 def wrench_layout_cdr(data: bytes) -> Layout:
     r = _cdr(data)
     stamp = r.pos
     r.take("i", 4)
     r.take("I", 4)
-    frame = r.string()
+    frame = _frame(r)
     arr = r.f64_array(6)
     _finish(r)
     return Layout(len(data), r.pre, stamp, [arr], [(stamp, 8), (arr[0], 48)], frame)
@@ -122,7 +128,7 @@ def wrench_layout_ros1(data: bytes) -> Layout:
     stamp = r.pos
     r.take("I", 4)
     r.take("I", 4)
-    frame = r.string()
+    frame = _frame(r)
     arr = r.f64_array(6)
     _finish(r)
     return Layout(len(data), "<", stamp, [arr], [(0, 4), (stamp, 8), (arr[0], 48)], frame)

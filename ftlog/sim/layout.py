@@ -7,7 +7,8 @@ third, names in another order, extra joints, messages without names, the wrench 
 sensor driver's frame known only through ``/tf_static``, unstamped ``geometry_msgs/Wrench``,
 a second (filtered) wrench topic, joints and wrench recorded into separate files, the
 first and last joints declared ``continuous`` and reported modulo a turn (as Kinova's driver
-reports them), joint names under a driver's ``tf_prefix``. Every layout carries exactly the
+reports them), joint names under a driver's ``tf_prefix``, frame ids with ROS 1's leading
+slash (``/ft_sensor``). Every layout carries exactly the
 plain session's samples (up to whole turns), so the analysis of each must give the plain
 twin's events.
 """
@@ -40,6 +41,7 @@ LAYOUTS = (
     "split-files",
     "wrapped-continuous",
     "prefixed-names",
+    "slashed-frames",
 )
 #: the driver frame of the ``tf-frame`` layout: a non-trivial fixed transform from the
 #: URDF's sensor link (xyz, rpy)
@@ -203,6 +205,8 @@ def _add_joints(out: _Out, s: Streams, layout: str, topic: str) -> None:
 def _add_wrench(out: _Out, s: Streams, layout: str, topic: str) -> None:
     frame = s.sensor_frame
     wrench = s.wrench
+    if layout == "slashed-frames":  # as ROS 1 drivers wrote them before tf2
+        frame = "/" + frame
     if layout == "tf-frame":
         frame, wrench = TF_FRAME, _in_driver_frame(s.wrench)
         r = {"translation": dict(zip("xyz", TF_XYZ, strict=True)), "rotation": _quat(TF_RPY)}
