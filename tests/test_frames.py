@@ -150,7 +150,7 @@ def test_a_still_joint_has_no_acceleration_up_to_the_segment_ends() -> None:
     g = noise_gain(101, 11, 3, 2, dt)
     assert g[50] == pytest.approx(np.linalg.norm(savgol_coeffs(11, 3, 2, dt)))
     np.testing.assert_allclose(g[:5], np.linalg.norm(edge_rows(11, 3, 2, dt, False), axis=1))
-    assert g[0] > 5 * g[50] and g[-1] == g[0]
+    assert g[0] > 5 * g[50] and g[-1] == pytest.approx(g[0], rel=1e-12)  # mirrored rows
 
 
 def _held(pub_hz: float, upd_hz: float, still: tuple[float, float] = (4.0, 6.0), bits: int = 20):  # type: ignore[no-untyped-def]

@@ -118,6 +118,10 @@ def plane_update(p: F64, cov: F64, ps: F64, n: F64, sigma: float) -> tuple[F64, 
     return p_new, 0.5 * (cov_new + cov_new.T)
 
 
+#: surface points this close (m) are one: where faces meet
+TIE_M = 1e-9
+
+
 def surface_hypotheses(
     mesh: Mesh,
     p: F64,
@@ -160,8 +164,14 @@ def surface_hypotheses(
         k = int(np.flatnonzero(alive)[np.argmin(d2[alive])])
         if d2[k] > best + settings.spread_d2:
             break
-        ps, n = pts[k], nrm[k]
-        alive &= np.linalg.norm(pts - ps, axis=1) > settings.separation_m
+        ps = pts[k]
+        near = np.linalg.norm(pts - ps, axis=1)
+        # faces that meet at this point (it projects onto their shared edge or corner): their
+        # mean normal, so that which of them is nearest by a rounding error does not matter
+        tie = alive & (near <= TIE_M)
+        n = nrm[tie].sum(axis=0)
+        n = n / np.linalg.norm(n) if np.linalg.norm(n) > 0 else nrm[k]
+        alive &= near > settings.separation_m
         p_new, cov_new = plane_update(p, cov, ps, n, sigma_m)
         if any(np.linalg.norm(p_new - o[0]) <= settings.separation_m for o in out):
             continue  # another face's update that lands on a point already found

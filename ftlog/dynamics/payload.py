@@ -81,7 +81,8 @@ def _columns(model: RobotModel, q: F64, dq: F64, ddq: F64) -> F64:
     base = sensor_wrench(model, q, dq, ddq)
     unit = []
     for c in (np.zeros(3), *np.eye(3)):
-        m1 = build_model(model.urdf, model.sensor, payload=(1.0, *c), gravity_root=_g(model))
+        pl = (1.0, float(c[0]), float(c[1]), float(c[2]))
+        m1 = build_model(model.urdf, model.sensor, payload=pl, gravity_root=_g(model))
         unit.append(sensor_wrench(m1, q, dq, ddq) - base)
     f1 = unit[0][:, :3]
     y = np.zeros((len(q), 6, 4))
