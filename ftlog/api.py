@@ -282,6 +282,7 @@ def analyze(
     time_offset_s: float | None = None,
     identify: bool | None = None,
     shape_tolerance_m: float = 0.01,
+    wrench_scale: tuple[float, float] | None = None,
     progress: Progress | None = None,
 ) -> Analysis:
     """Analyze one session, as ``ftlog analyze`` does (every option a keyword of the CLI's
@@ -329,6 +330,7 @@ def analyze(
         time_offset_s=time_offset_s,
         identify=identify,
         shape_tolerance_m=shape_tolerance_m,
+        wrench_scale=wrench_scale,
     )
     return Analysis(_analyze(path, opts, progress))
 

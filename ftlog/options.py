@@ -51,8 +51,15 @@ class AnalyzeOptions:
     xacro_args: dict[str, str] = field(default_factory=dict)
     #: folders holding ROS packages, for ``package://`` and ``$(find)`` (``--package-path``)
     package_paths: list[Path] = field(default_factory=list)
+    #: the factors (force, moment) that bring the recorded wrench to the robot's on the
+    #: sensor in N and N·m (``--wrench-scale``); None: found from the readings against the
+    #: predicted load (:mod:`ftlog.detect.convention`)
+    wrench_scale: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
+        if self.wrench_scale is not None:  # (a list, from JSON)
+            f, m = self.wrench_scale
+            self.wrench_scale = (float(f), float(m))
         if self.sensor_frame:  # ``/ft_sensor`` names the link ``ft_sensor``, as in TF
             self.sensor_frame = self.sensor_frame.lstrip("/") or None
 

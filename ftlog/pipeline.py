@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -37,6 +37,7 @@ from ftlog.detect.compensate import (
     rest_windows,
     split_windows,
 )
+from ftlog.detect.convention import WrenchScale, describe, fit_convention
 from ftlog.detect.events import (
     Event,
     Thresholds,
@@ -60,7 +61,7 @@ from ftlog.io.recording import Recording
 from ftlog.io.session import Paths, read_session, session_paths
 from ftlog.metrics.score import Score, load_truth, score
 from ftlog.options import METHODS, AnalyzeOptions
-from ftlog.robot import load_model, wrench_chooser
+from ftlog.robot import load_model, scale_wrench, wrench_chooser
 
 if TYPE_CHECKING:
     from ftlog.identification import Identification
@@ -152,6 +153,8 @@ class Analysis:
     localize_note: str | None = None
     #: (N,) |F_ext| averaged over the sustained scale (the held contacts' signal)
     held_magnitude: F64 | None = None
+    #: the factors the recorded force and moment were taken with (:mod:`ftlog.detect.convention`)
+    wrench_scale: WrenchScale = field(default_factory=WrenchScale)
 
     def head_text(self) -> str:
         """Where the session-level choices come from, for the report and the CLI."""
@@ -682,15 +685,25 @@ def analyze_recording(
         timings["identify"] = time.perf_counter() - t_id
         return out
 
-    if opts.identify:
-        ident = identify_here(model)
-        model = ident.model
-        warnings.extend(ident.warnings)
     say(f"dynamics on {len(frames.t_ns)} frames")
     t1 = time.perf_counter()
     n = len(frames.t_ns)
     pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)  # NaN where not valid
     timings["dynamics"] = time.perf_counter() - t1
+    scale = WrenchScale() if opts.wrench_scale is None else WrenchScale(*opts.wrench_scale)
+    if scale.applied:
+        scale = replace(scale, source="given")
+    elif opts.wrench_scale is None:  # a reversed reading, or N·mm: from the predicted load
+        scale = fit_convention(frames.wrench, pred, frames.valid)
+        if scale.applied:
+            scale_wrench(rec, (scale.force, scale.moment))
+            frames = replace(frames, wrench=rec.wrench.wrench)
+            warnings.append(describe(scale))
+    if opts.identify:  # (on the readings as the convention has them)
+        ident = identify_here(model)
+        model = ident.model
+        warnings.extend(ident.warnings)
+        pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)
 
     def shift_joints(delta_s: float) -> tuple[Frames, F64]:
         """The joints' stamps moved back by ``delta_s`` (their clock ran that far ahead):
@@ -880,6 +893,7 @@ def analyze_recording(
         int(frames.valid.sum()),
         localize_note=exact_shape_hint(results, surfaces, ev_settings),
         held_magnitude=comp.held,
+        wrench_scale=scale,
     )
     score_events(analysis)
     timings["total"] = time.perf_counter() - t0

@@ -4,6 +4,10 @@ published without names, a choice among several wrench topics)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
+import numpy as np
+
 from ftlog.dynamics.model import RobotModel, build_model
 from ftlog.dynamics.resources import mesh_report, package_paths
 from ftlog.dynamics.sensor_link import likely_link
@@ -79,8 +83,6 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
 def _where_the_sensor_is(rec: Recording, urdf: Urdf) -> str | None:
     """A hint of the sensor's link from its readings (:func:`likely_link`), or None when
     the recording cannot say (joints the URDF does not name, too few frames)."""
-    import numpy as np
-
     from ftlog.io.frames import build_frames
 
     try:
@@ -105,10 +107,12 @@ def apply_layout(
     TF); joint positions recorded without names, or under a prefix (``opts.joint_prefix``
     where there are several), mapped onto the movable joints (notes in ``rec.warnings``);
     continuous joints reported wrapped unwrapped (counted in ``rec.unwrapped``; ``carry``:
-    a long session's blocks', see :func:`ftlog.io.wrap.unwrap_continuous`). Returns the
-    sensor link."""
+    a long session's blocks', see :func:`ftlog.io.wrap.unwrap_continuous`); the wrench
+    scaled by ``opts.wrench_scale`` when given. Returns the sensor link."""
     if sensor not in urdf.links:
         sensor = _through_tf(rec, urdf, sensor)
+    if opts is not None and opts.wrench_scale is not None and opts.wrench_scale != (1.0, 1.0):
+        scale_wrench(rec, opts.wrench_scale)
     note = rec.joints.map_unnamed(urdf.moving_joints())
     if note:
         rec.warnings.append(note)
@@ -123,6 +127,14 @@ def apply_layout(
     for name, k in unwrap_continuous(rec.joints, continuous, carry).items():
         rec.unwrapped[name] = rec.unwrapped.get(name, 0) + k
     return sensor
+
+
+def scale_wrench(rec: Recording, factors: tuple[float, float]) -> None:
+    """The recorded wrench's forces and moments multiplied by ``factors`` (a new array: the
+    reader's may be shared)."""
+    w = rec.wrench
+    k = np.repeat(np.asarray(factors, dtype=np.float64), 3)
+    rec.wrench = replace(w, wrench=w.wrench * k)
 
 
 def _through_tf(rec: Recording, urdf: Urdf, frame: str) -> str:

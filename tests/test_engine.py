@@ -376,6 +376,9 @@ def test_bags_alike_in_blocks(tmp_path: Path, kind: str) -> None:
             ["--motion", "continuous", "--drift-scale", "30"],  # no rest after the start
             ["--no-turn", "1"],
             ["--encoder-bits", "13"],  # a coarse encoder: the head's filters say so
+            ["--layout", "reaction-wrench"],  # the head's convention, applied to every block
+            ["--layout", "moments-in-nmm"],
+            ["--layout", "zero-velocities"],  # the head's answer: differentiated in every block
         ]
     ],
     ids=lambda x: "_".join(x).strip("-") if isinstance(x, list) else "",

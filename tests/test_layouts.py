@@ -75,12 +75,91 @@ def _same(a: pl.DataFrame, b: pl.DataFrame) -> None:
         ("prefixed-names", ()),
         ("slashed-frames", ()),
         ("slashed-frames", ("--sensor-frame", "/ft_sensor")),
+        ("reaction-wrench", ()),
+        ("reaction-wrench", ("--wrench-scale=-1,-1",)),
+        ("moments-in-nmm", ()),
+        ("moments-in-nmm", ("--wrench-scale", "1,0.001")),
     ],
 )
 def test_layout_analyzes_to_the_plain_twin(
     sessions: Path, plain: pl.DataFrame, tmp_path: Path, layout: str, extra: tuple[str, ...]
 ) -> None:
     _same(_events(sessions, tmp_path, layout, *extra), plain)
+
+
+def test_zero_velocities_analyze_as_no_velocities(
+    sessions: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Velocities filled with zeros (``joint_state_publisher`` aggregating a source without
+    them) are not the joints': differentiated, the session analyzes as its twin without
+    velocities (trusted, they left 10 events, 1 false, none localized, 0.87 N·m)."""
+    twin = tmp_path / "nov.mcap"
+    run_scenario("moving-6dof", twin, seed=SEED, duration_s=DURATION, joint_velocities=False)
+    expected = _events(tmp_path, tmp_path / "twin", "nov")
+    rc = main(
+        ["analyze", str(_path(sessions, "zero-velocities")), "--out", str(tmp_path / "z"), "-q"]
+    )
+    assert rc == 3
+    assert (
+        "ftlog: warning: /joint_states: the messages' velocities (shoulder_pan_joint, "
+        "shoulder_lift_joint, elbow_joint, wrist_1_joint…) do not follow their positions "
+        "(their integral misses the positions' change by 100% over 0.5 s: zeros, or another "
+        "unit?); differentiated from the positions instead\n"
+    ) in capsys.readouterr().err
+    _same(pl.read_csv(tmp_path / "z" / "events.csv"), expected)
+    assert (
+        "velocities differentiated (the messages' do not follow their positions)"
+        in (tmp_path / "z" / "report.md").read_text()
+    )
+
+
+def test_a_wrench_convention_is_said_and_can_be_refused(
+    sessions: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A reversed reading, and moments in N·mm, are found from the readings against the
+    predicted load and said in one line each; ``--wrench-scale 1,1`` takes the recording as
+    it is (then nothing fits: every contact comes out unlocalized, as before this check)."""
+    said = {}
+    for layout in ("reaction-wrench", "moments-in-nmm"):
+        rc = main(["analyze", str(_path(sessions, layout)), "--out", str(tmp_path / layout), "-q"])
+        assert rc == 3
+        said[layout] = [ln for ln in capsys.readouterr().err.splitlines() if "wrench" in ln]
+    assert re.fullmatch(
+        r"ftlog: warning: the wrench reads the reverse of the robot's load \(the sensor's "
+        r"wrench on the robot, not the robot's on the sensor\): its sign reversed \(slopes "
+        r"against the predicted load: force -\d\.\d+, moment -\d\.\d+\); --wrench-scale="
+        r"-1,-1 says so, 1,1 takes it as recorded",
+        said["reaction-wrench"][0],
+    ), said
+    assert re.fullmatch(
+        r"ftlog: warning: the wrench's moments read as if in N·mm: divided by 1000 \(slopes "
+        r"against the predicted load: force \d\.\d+, moment \d+\); --wrench-scale=1,0.001 "
+        r"says so, 1,1 takes it as recorded",
+        said["moments-in-nmm"][0],
+    ), said
+    report = (tmp_path / "reaction-wrench" / "report.md").read_text()
+    assert "- wrench convention: sign reversed (estimated" in report
+    out = tmp_path / "as-recorded"
+    rc = main(
+        [
+            "analyze",
+            str(_path(sessions, "reaction-wrench")),
+            "--out",
+            str(out),
+            "--no-rrd",
+            "-q",
+            "--wrench-scale",
+            "1,1",
+        ]
+    )
+    ev = pl.read_csv(out / "events.csv")
+    assert not ev["localized"].any()
+    with pytest.raises(SystemExit) as ex:
+        main(["analyze", str(_path(sessions, "plain")), "--wrench-scale", "0,1"])
+    assert ex.value.code == 2
+    assert capsys.readouterr().err.endswith(
+        "ftlog: error: argument --wrench-scale: factors of '0,1' would not keep the wrench\n"
+    )
 
 
 def test_split_files_named_one_by_one(sessions: Path, plain: pl.DataFrame, tmp_path: Path) -> None:

@@ -6,6 +6,7 @@ Exit codes (as the mcap CLI): 0 ok, 1 error, 2 usage, 3 finished with data loss 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import sys
@@ -76,6 +77,21 @@ def _time_offset(text: str) -> float | None:
     if not abs(v) < 3600:
         raise argparse.ArgumentTypeError(f"an offset of {text!r} s is not a clock offset")
     return v
+
+
+def _wrench_scale(text: str) -> tuple[float, float] | None:
+    if text == "auto":
+        return None
+    f, sep, m = text.partition(",")
+    try:
+        scale = (float(f), float(m if sep else f))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected auto or FORCE,MOMENT factors (-1,-1; 1,0.001), got {text!r}"
+        ) from None
+    if not all(math.isfinite(x) for x in scale) or 0.0 in scale:
+        raise argparse.ArgumentTypeError(f"factors of {text!r} would not keep the wrench")
+    return scale
 
 
 def _urdf_out(text: str) -> Path:
@@ -313,6 +329,16 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
         metavar="auto|S",
         help="how far the joint states' clock runs ahead of the wrench's, s; auto (default): "
         "estimated from the free motion and corrected when significant",
+    )
+    p.add_argument(
+        "--wrench-scale",
+        type=_wrench_scale,
+        default=None,
+        metavar="auto|F,M",
+        help="factors that make the recorded force and moment the robot's wrench on the "
+        "sensor in N and N·m: -1,-1 for a sensor that reports the reaction, 1,0.001 for "
+        "moments in N·mm; auto (default): found from the readings against the robot's "
+        "predicted load, applied when the motion shows it",
     )
     p.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
     p.add_argument(
@@ -754,6 +780,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         "payload": payload,
         "tool_estimate": tool_estimate,
         "time_offset_s": args.time_offset,
+        "wrench_scale": args.wrench_scale,
         "identify": args.identify,
         "shape_tolerance_m": args.shape_tolerance,
         "detection": {

@@ -471,6 +471,7 @@ def _unjointed(
     lo: int,
     hi: int,
     notes: set[str],
+    opts: AnalyzeOptions,
 ) -> Frames | None:
     """A block's wrench samples ``[lo, hi)`` when no joint state of it can be used (a gap
     in the joint stream longer than the block): every frame invalid, joints NaN, as the
@@ -481,7 +482,7 @@ def _unjointed(
         w = _wrench(rs.topics[wt], warns)
         empty = JointStream("", np.zeros(0, np.int64), [], np.zeros((0, 0)), np.zeros((0, 0)))
         rec = Recording(rs.path, rs.format, [], w, empty, None, {}, warns, tf)
-        apply_layout(rec, urdf, sensor)  # the wrench into the sensor link, as in other blocks
+        apply_layout(rec, urdf, sensor, opts=opts)  # the wrench as in other blocks
     except ReaderError as exc:
         notes.add(str(exc))
         return None
@@ -651,6 +652,8 @@ def analyze_blocks(
         head_rec = _to_recording(raw(None, head_lo, head_end), wt, jt)
         _slice_streams(head_rec, head_lo, head_end)
     head = analyze_recording(head_rec, paths[0].stem, opts, say)
+    if opts.wrench_scale is None:  # the head's convention, for every block
+        opts = replace(opts, wrench_scale=(head.wrench_scale.force, head.wrench_scale.moment))
     if still_note:
         head.warnings.append(still_note)
     model = head.model
@@ -662,6 +665,7 @@ def analyze_blocks(
         dict(head.frames.periods_ns),
         republished={k for k, n in head.frames.republished.items() if n},
         retimed=set(head.frames.retimed),
+        unfollowed=set(head.frames.unfollowed),
     )
     timings["head"] = time.perf_counter() - t0
 
@@ -724,7 +728,9 @@ def analyze_blocks(
                     notes.add(str(exc))
                     fr = None
             if fr is None and wt in rs.topics:  # the wrench kept, as the whole analysis does
-                fr = _unjointed(rs, wt, head.frames, tf, model.urdf, sensor_name, lo, hi, notes)
+                fr = _unjointed(
+                    rs, wt, head.frames, tf, model.urdf, sensor_name, lo, hi, notes, opts
+                )
             t_read += time.perf_counter() - t1
             if fr is not None:
                 ca, cb = np.searchsorted(fr.t_ns, [a, b if not last else hi])
@@ -870,6 +876,7 @@ def analyze_blocks(
             (head_lo - first) * 1e-9,
             exact_shape_hint(results, surfaces, ev_settings),
             held,
+            head.wrench_scale,
         )
         score_events(analysis)
         timings["total"] = time.perf_counter() - t0

@@ -50,6 +50,7 @@ def render(
         f"- wrench: `{rec.wrench.topic}` in frame `{rec.wrench.frame_id or '(none)'}`"
         + (f"; {rec.frame_note}" if rec.frame_note else ""),
         f"- joints: `{rec.joints.topic}`",
+        f"- wrench convention: {a.wrench_scale.summary()}",
         "",
     ]
     rows = []

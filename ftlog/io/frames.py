@@ -36,6 +36,7 @@ from ftlog.io.accel import (
     quantum,
 )
 from ftlog.io.joint_clock import regular_times, repeats, republished, smoother
+from ftlog.io.joint_velocity import WINDOW_S, velocities_follow
 from ftlog.io.recording import JointStream, WrenchStream
 from ftlog.io.savgol import edge_rows, savgol_coeffs, savgol_filter
 from ftlog.parallel import block_size, run_blocks
@@ -104,6 +105,9 @@ class Frames:
     #: the time lines put on the controller's clock, with their stamps' median and 99th
     #: percentile delay, s
     retimed: dict[tuple[str, ...], tuple[float, float]] = field(default_factory=dict)
+    #: the time lines whose messages' velocities do not follow their positions, with their
+    #: misfit (:func:`ftlog.io.joint_velocity.velocity_misfit`): differentiated instead
+    unfollowed: dict[tuple[str, ...], float] = field(default_factory=dict)
 
     def to_polars(self, extra: dict[str, NDArray[np.generic]] | None = None) -> pl.DataFrame:
         """The frame table as a polars DataFrame (SI units in every column)."""
@@ -146,6 +150,9 @@ class FramePlan:
     republished, retimed : set of tuple of str
         The time lines whose driver republishes, and those put on the controller's clock
         (:mod:`ftlog.io.joint_clock`).
+    unfollowed : set of tuple of str
+        The time lines whose messages' velocities are differentiated instead
+        (:mod:`ftlog.io.joint_velocity`).
     """
 
     filters: dict[str, JointFilter]
@@ -158,6 +165,8 @@ class FramePlan:
     republished: set[tuple[str, ...]] = field(default_factory=set)
     #: the time lines put on the controller's clock (the session's answer)
     retimed: set[tuple[str, ...]] = field(default_factory=set)
+    #: the time lines whose messages' velocities are not used (the session's answer)
+    unfollowed: set[tuple[str, ...]] = field(default_factory=set)
 
 
 INTERP_BLOCKS = (8192, 32_768)  # rows per block on one thread (cache-sized), on several
@@ -472,6 +481,7 @@ def build_frames(
     periods_ns: dict[tuple[str, ...], float] = {}
     n_republished: dict[tuple[str, ...], int] = {}
     retimed: dict[tuple[str, ...], tuple[float, float]] = {}  # the stamps' delays, s
+    unfollowed: dict[tuple[str, ...], float] = {}
     still_s: list[float] = []  # per time line: seconds where every joint of it is still
     first, last = int(tw[0]), int(tw[-1])
     groups = _groups(joints.t_ns, *joints.matrices(moving)[:2]) if moving else []
@@ -482,6 +492,22 @@ def build_frames(
         label = ", ".join(names[:4]) + ("…" if len(names) > 4 else "")
         key = tuple(names)
         n_msgs = len(tj)
+        if g.message_velocity:  # velocities that are not the positions' derivative: not used
+            follow, misfit = (
+                velocities_follow(tj, q_j, dq_j)
+                if plan is None
+                else (key not in plan.unfollowed, 0.0)
+            )
+            if not follow:
+                g.message_velocity = False
+                unfollowed[key] = misfit
+                if plan is None:
+                    warn.append(
+                        f"{joints.topic}: the messages' velocities ({label}) do not follow "
+                        f"their positions (their integral misses the positions' change by "
+                        f"{misfit:.0%} over {WINDOW_S:g} s: zeros, or another unit?); "
+                        "differentiated from the positions instead"
+                    )
         drop = (
             republished(tj, q_j)
             if plan is None
@@ -547,6 +573,7 @@ def build_frames(
         sources.append(
             f"{label}: {n_msgs} messages{repeated}, {1e9 / period_ns:.4g} Hz, velocities "
             + ("from the messages" if g.message_velocity else "differentiated")
+            + (" (the messages' do not follow their positions)" if key in unfollowed else "")
             + timing
         )
         one = len(groups) == 1 and cols == list(range(nj))
@@ -633,6 +660,7 @@ def build_frames(
         periods_ns,
         n_republished,
         retimed,
+        unfollowed,
     )
 
 

@@ -8,7 +8,9 @@ sensor driver's frame known only through ``/tf_static``, unstamped ``geometry_ms
 a second (filtered) wrench topic, joints and wrench recorded into separate files, the
 first and last joints declared ``continuous`` and reported modulo a turn (as Kinova's driver
 reports them), joint names under a driver's ``tf_prefix``, frame ids with ROS 1's leading
-slash (``/ft_sensor``). Every layout carries exactly the
+slash (``/ft_sensor``), velocities published as zeros (``joint_state_publisher`` aggregating
+a source without them; its twin is the session without velocities), a sensor that reports
+the reaction (every sign reversed) or its moments in N·mm. Every layout carries exactly the
 plain session's samples (up to whole turns), so the analysis of each must give the plain
 twin's events.
 """
@@ -42,6 +44,9 @@ LAYOUTS = (
     "wrapped-continuous",
     "prefixed-names",
     "slashed-frames",
+    "zero-velocities",
+    "reaction-wrench",
+    "moments-in-nmm",
 )
 #: the driver frame of the ``tf-frame`` layout: a non-trivial fixed transform from the
 #: URDF's sensor link (xyz, rpy)
@@ -192,6 +197,8 @@ def _add_joints(out: _Out, s: Streams, layout: str, topic: str) -> None:
                 nm = []
             if layout == "prefixed-names":  # a driver's tf_prefix, the URDF without it
                 nm = [PREFIX + x for x in nm]
+            if layout == "zero-velocities":  # filled, but not with the joints' velocities
+                dq = [0.0] * len(q)
             out.add(log, topic, "sensor_msgs/msg/JointState", _joint_msg(int(t), nm, q, dq))
         if layout == "split-publishers" and k % 10 == 0:  # the gripper's driver, slower
             out.add(
@@ -207,6 +214,10 @@ def _add_wrench(out: _Out, s: Streams, layout: str, topic: str) -> None:
     wrench = s.wrench
     if layout == "slashed-frames":  # as ROS 1 drivers wrote them before tf2
         frame = "/" + frame
+    if layout == "reaction-wrench":  # the sensor's wrench on the robot
+        wrench = -wrench
+    if layout == "moments-in-nmm":
+        wrench = wrench * np.array([1.0, 1.0, 1.0, 1e3, 1e3, 1e3])
     if layout == "tf-frame":
         frame, wrench = TF_FRAME, _in_driver_frame(s.wrench)
         r = {"translation": dict(zip("xyz", TF_XYZ, strict=True)), "rotation": _quat(TF_RPY)}
