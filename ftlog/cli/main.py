@@ -144,6 +144,7 @@ example:
   rerun reports/moving_6dof/session.rrd
   ftlog analyze arm.bag ft.bag --urdf robot.urdf.xacro --package-path ~/ws/src
   ftlog analyze shift_8h.mcap --memory-limit 1G
+  ftlog analyze netft.bag --wrench-scale=-1,-1   # a sensor that reports the reaction
 """
 SIMULATE_EXAMPLE = """\
 example:
