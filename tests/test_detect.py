@@ -215,3 +215,32 @@ def test_a_coarse_clock_offset_is_found_to_a_step() -> None:
     assert coarse_offset(t_ns, measured, truth, valid) is None
     still = np.tile(truth[:1], (len(t), 1))
     assert coarse_offset(t_ns, still + noise, np.roll(still, m, axis=0), valid) is None
+
+
+def test_a_wrench_convention_from_the_predicted_load() -> None:
+    """The per-axis slopes of the readings against the prediction give the convention: a
+    reversed reading and moments in N·mm are found; a sensor frame turned half a turn about
+    z (x and y reversed, z not) is not taken for a reversed reading; a still robot, whose
+    load does not change, tells nothing."""
+    from ftlog.detect.convention import fit_convention
+
+    rng = np.random.default_rng(1)
+    t = np.linspace(0.0, 30.0, 6000)[:, None]
+    pred = np.hstack(
+        [20 * np.sin(0.3 * t + k) + 5 * np.cos(0.7 * t * (k + 1)) for k in range(3)]
+        + [4 * np.sin(0.4 * t + k) for k in range(3)]
+    )
+    noise = rng.normal(0.0, 1.0, pred.shape) * [0.2, 0.2, 0.2, 0.01, 0.01, 0.01]
+    valid = np.ones(len(t), bool)
+    bias = np.array([3.0, -2.0, 40.0, 0.1, 0.3, -0.2])
+    for k, expect in (
+        ([1, 1, 1, 1, 1, 1], (1.0, 1.0)),
+        ([-1, -1, -1, -1, -1, -1], (-1.0, -1.0)),
+        ([1, 1, 1, 1e3, 1e3, 1e3], (1.0, 1e-3)),
+        ([-1, -1, 1, -1, -1, 1], (1.0, 1.0)),  # half a turn about z: sensor_link's warning
+    ):
+        s = fit_convention(pred * k + bias + noise, pred, valid)
+        assert (s.force, s.moment) == expect, (k, s)
+    still = np.broadcast_to(pred[0], pred.shape)
+    s = fit_convention(-still + bias + noise, still, valid)
+    assert not s.applied and np.isnan(s.slope_force)

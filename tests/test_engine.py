@@ -379,6 +379,7 @@ def test_bags_alike_in_blocks(tmp_path: Path, kind: str) -> None:
             ["--layout", "reaction-wrench"],  # the head's convention, applied to every block
             ["--layout", "moments-in-nmm"],
             ["--layout", "zero-velocities"],  # the head's answer: differentiated in every block
+            ["--layout", "joint-state-publisher"],
         ]
     ],
     ids=lambda x: "_".join(x).strip("-") if isinstance(x, list) else "",

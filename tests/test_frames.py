@@ -274,3 +274,31 @@ def test_true_stamps_keep_their_timing(hz: float) -> None:
     assert (t == u + np.arange(len(t)) * 0).all()
     clock, _, _ = regular_times(t, np.ones(len(t), bool))
     assert not smoother(t, clock, q)
+
+
+def test_intruding_messages_against_a_loop() -> None:
+    """joint_state_publisher's zeros among a driver's messages, at random places (the first
+    and last included) where the pose is far from them, are found, and nothing else: not on
+    smooth motions at 20 Hz–1 kHz, with position noise or a 12-bit encoder's quanta."""
+    from ftlog.io.joint_intruders import intruders
+
+    rng = np.random.default_rng(4)
+    for hz in (20.0, 79.0, 1000.0):
+        t = np.arange(0.0, 20.0, 1.0 / hz)
+        q = np.stack([0.4 * np.sin(2 * np.pi * f * t + f) + 0.3 for f in (0.1, 0.3, 0.7)], 1)
+        noisy = q + rng.normal(0.0, 2e-5, q.shape)
+        coarse = np.round(q / (2 * np.pi / 4096)) * (2 * np.pi / 4096)
+        for clean in (q, noisy, coarse):
+            assert not intruders(clean).any()
+        # where the pose is far enough from the zeros to tell: 0.25 rad on a joint, and four
+        # times the distance between the neighbours (at 20 Hz, a fast joint's 0.18 rad)
+        skip = np.abs(np.roll(q, -1, axis=0) - np.roll(q, 1, axis=0)).max(axis=1)
+        far = np.flatnonzero(np.abs(q).max(axis=1) > np.maximum(0.25, 4 * skip))
+        far = far[(far % 3 == 0) & (far > 1) & (far < len(t) - 2)]
+        bad = rng.choice(far, size=len(t) // 40, replace=False)
+        bad = np.concatenate(([0, len(t) - 1], bad))
+        mixed = noisy.copy()
+        mixed[bad] = 0.0
+        expected = np.zeros(len(t), bool)
+        expected[bad] = True
+        np.testing.assert_array_equal(intruders(mixed), expected)

@@ -79,6 +79,7 @@ def _same(a: pl.DataFrame, b: pl.DataFrame) -> None:
         ("reaction-wrench", ("--wrench-scale=-1,-1",)),
         ("moments-in-nmm", ()),
         ("moments-in-nmm", ("--wrench-scale", "1,0.001")),
+        ("joint-state-publisher", ()),
     ],
 )
 def test_layout_analyzes_to_the_plain_twin(

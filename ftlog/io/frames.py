@@ -36,6 +36,7 @@ from ftlog.io.accel import (
     quantum,
 )
 from ftlog.io.joint_clock import regular_times, repeats, republished, smoother
+from ftlog.io.joint_intruders import intruders
 from ftlog.io.joint_velocity import WINDOW_S, velocities_follow
 from ftlog.io.recording import JointStream, WrenchStream
 from ftlog.io.savgol import edge_rows, savgol_coeffs, savgol_filter
@@ -492,6 +493,26 @@ def build_frames(
         label = ", ".join(names[:4]) + ("…" if len(names) > 4 else "")
         key = tuple(names)
         n_msgs = len(tj)
+        odd = intruders(q_j)  # another publisher's poses between the driver's (or glitches)
+        if odd.any():
+            tj, q_j, dq_j = tj[~odd], q_j[~odd], dq_j[~odd]
+            g.message_velocity = bool(np.isfinite(dq_j).all())
+            if plan is None:
+                warn.append(
+                    f"{joints.topic}: {int(odd.sum())} messages ({label}) leave the poses "
+                    "before and after them and come back (a second publisher of these joints, "
+                    "such as joint_state_publisher's defaults, or glitches): dropped"
+                )
+        twice = np.flatnonzero(np.diff(tj) == 0) + 1  # a stamp again: a message recorded twice
+        if twice.size:
+            keep_once = np.ones(len(tj), bool)
+            keep_once[twice] = False
+            tj, q_j, dq_j = tj[keep_once], q_j[keep_once], dq_j[keep_once]
+            if plan is None:
+                warn.append(
+                    f"{joints.topic}: {twice.size} messages ({label}) repeat the stamp of the "
+                    "one before (recorded twice, or two recorders merged): the first kept"
+                )
         if g.message_velocity:  # velocities that are not the positions' derivative: not used
             follow, misfit = (
                 velocities_follow(tj, q_j, dq_j)

@@ -1,0 +1,45 @@
+"""Messages of a second publisher of the same joints, told from the robot's own.
+
+A launch file that starts ``joint_state_publisher`` beside the robot's driver puts its
+default positions (zeros, or a GUI's sliders) onto ``/joint_states`` a few times a second,
+between the driver's messages and under the same names. Taken as samples, each is a jump
+to another pose and back within two messages: accelerations of thousands of rad/s², an
+inertial wrench the robot never had (a UR5 at 500 Hz with such a publisher at 10 Hz: none
+of 9 contacts localized, a moment residual of 19.7 N·m). No motion leaves its neighbours
+and comes back between two messages; a measurement glitch of the encoder does the same,
+and is dropped alike.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+#: a message is far from its neighbours beyond this many of the stream's median steps
+STEPS = 3.0
+#: and beyond this, rad (or m): a coarse encoder's steps are mostly zero
+FLOOR = 0.01
+#: and beyond this many times the distance between its two neighbours
+AGAINST_SKIP = 3.0
+
+
+def intruders(q: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Messages (M,) whose positions ``q`` (M, J) leave both neighbours by more than the
+    gate (:data:`STEPS` median steps, at least :data:`FLOOR`, and :data:`AGAINST_SKIP`
+    times the neighbours' own distance) on some joint: an intruding publisher's, or a
+    glitch. The first and last messages are tested against the two next to them."""
+    m = len(q)
+    out = np.zeros(m, bool)
+    if m < 3:
+        return out
+    step = np.abs(np.diff(q, axis=0)).max(axis=1)  # (M-1,): message k to k+1
+    gate = max(STEPS * float(np.median(step)), FLOOR)
+    skip = np.abs(q[2:] - q[:-2]).max(axis=1)  # (M-2,): the neighbours of 1 … M-2
+    leave = np.minimum(step[:-1], step[1:])
+    out[1:-1] = leave > np.maximum(gate, AGAINST_SKIP * skip)
+    # the first and the last against the two after (before) them: a block of a long session
+    # starts and ends anywhere
+    for k, a, b in ((0, 1, 2), (m - 1, m - 2, m - 3)):
+        away = min(float(np.abs(q[k] - q[a]).max()), float(np.abs(q[k] - q[b]).max()))
+        out[k] = away > max(gate, AGAINST_SKIP * float(np.abs(q[a] - q[b]).max()))
+    return out
