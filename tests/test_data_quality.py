@@ -90,7 +90,8 @@ CASES = {
     "order": ("/joint_states", _order, "the joint names or their order change", 2),
     "short": ("/joint_states", _short, "positions do not match their names were dropped", 2),
     "no_velocity": ("/joint_states", _no_velocity, None, 2),
-    "mN": ("/ft_sensor/wrench", _mn, "(as if in mN)", None),
+    # forces in mN and moments in N·mm: found from the predicted load, and corrected
+    "mN": ("/ft_sensor/wrench", _mn, "the wrench's forces read as if in mN: divided by 1000", 2),
     "degrees": ("/joint_states", _degrees, "are the joint states in degrees?", None),
 }
 
