@@ -140,20 +140,7 @@ def test_a_wrench_convention_is_said_and_can_be_refused(
     ), said
     report = (tmp_path / "reaction-wrench" / "report.md").read_text()
     assert "- wrench convention: sign reversed (estimated" in report
-    out = tmp_path / "as-recorded"
-    rc = main(
-        [
-            "analyze",
-            str(_path(sessions, "reaction-wrench")),
-            "--out",
-            str(out),
-            "--no-rrd",
-            "-q",
-            "--wrench-scale",
-            "1,1",
-        ]
-    )
-    ev = pl.read_csv(out / "events.csv")
+    ev = _events(sessions, tmp_path / "as-recorded", "reaction-wrench", "--wrench-scale", "1,1")
     assert not ev["localized"].any()
     with pytest.raises(SystemExit) as ex:
         main(["analyze", str(_path(sessions, "plain")), "--wrench-scale", "0,1"])
