@@ -382,7 +382,7 @@ def _filter_segment(
     n_u = qu.shape[0]
     acc = np.zeros_like(qu)
     vel = np.zeros_like(qu) if want_velocity else None
-    quiet_all = np.zeros(qu.shape, bool)
+    quiet_all = np.zeros((qu.shape[1], n_u), bool)  # by joint: the reduction below is fast
 
     def column(c: int) -> None:
         jf = filters[c]
@@ -420,10 +420,10 @@ def _filter_segment(
             g1 = noise_gain(n_u, w, order, 1, p_s)
             v[quiet & (np.abs(v) <= 3 * g1 * sig)] = 0.0
             vel[:, c] = v
-        quiet_all[:, c] = quiet
+        quiet_all[c] = quiet
 
     _per_column(column, qu)
-    still: NDArray[np.bool_] = np.asarray(quiet_all.all(axis=1))
+    still: NDArray[np.bool_] = np.logical_and.reduce(quiet_all, axis=0)
     return acc, vel, still
 
 

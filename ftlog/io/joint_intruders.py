@@ -32,14 +32,29 @@ def intruders(q: NDArray[np.float64]) -> NDArray[np.bool_]:
     out = np.zeros(m, bool)
     if m < 3:
         return out
-    step = np.abs(np.diff(q, axis=0)).max(axis=1)  # (M-1,): message k to k+1
-    gate = max(STEPS * float(np.median(step)), FLOOR)
-    skip = np.abs(q[2:] - q[:-2]).max(axis=1)  # (M-2,): the neighbours of 1 … M-2
-    leave = np.minimum(step[:-1], step[1:])
-    out[1:-1] = leave > np.maximum(gate, AGAINST_SKIP * skip)
+    step = _row_max(np.abs(np.diff(q, axis=0)))  # (M-1,): message k to k+1
+    gate = max(STEPS * float(np.median(step[:: max(1, len(step) // 100_000)])), FLOOR)
+    # only a message with a step beyond the gate on either side can leave its neighbours
+    cand = np.flatnonzero(step > gate)
+    cand = np.unique(np.concatenate((cand, cand + 1)))
+    if not cand.size:
+        return out
+    inner = cand[(cand > 0) & (cand < m - 1)]
+    skip = _row_max(np.abs(q[inner + 1] - q[inner - 1]))
+    leave = np.minimum(step[inner - 1], step[inner])
+    out[inner] = leave > np.maximum(gate, AGAINST_SKIP * skip)
     # the first and the last against the two after (before) them: a block of a long session
     # starts and ends anywhere
     for k, a, b in ((0, 1, 2), (m - 1, m - 2, m - 3)):
         away = min(float(np.abs(q[k] - q[a]).max()), float(np.abs(q[k] - q[b]).max()))
         out[k] = away > max(gate, AGAINST_SKIP * float(np.abs(q[a] - q[b]).max()))
+    return out
+
+
+def _row_max(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each row's maximum of ``x`` (n, J), a column at a time (a reduction over a short
+    axis is several times slower)."""
+    out = x[:, 0].copy()
+    for c in range(1, x.shape[1]):
+        np.maximum(out, x[:, c], out=out)
     return out

@@ -24,6 +24,8 @@ MISFIT = 0.3
 #: a joint whose positions change by less than this over the windows (RMS, rad or m) tells
 #: nothing (a still joint's zero velocity is right)
 MOVES = 1e-3
+#: windows compared at most, evenly spread over the time line
+MAX_WINDOWS = 256
 
 
 def velocity_misfit(t_ns: NDArray[np.int64], q: F64, dq: F64) -> float:
@@ -41,15 +43,18 @@ def velocity_misfit(t_ns: NDArray[np.int64], q: F64, dq: F64) -> float:
     if len(t_ns) < 3:
         return float("nan")
     s = (t_ns - t_ns[0]) * 1e-9
-    # the velocities' running integral (trapezoids), sampled at window edges
-    steps = 0.5 * (dq[1:] + dq[:-1]) * np.diff(s)[:, None]
-    integral = np.concatenate((np.zeros((1, q.shape[1])), np.cumsum(steps, axis=0)))
-    edges = np.searchsorted(s, np.arange(0.0, s[-1], WINDOW_S))
-    edges = np.unique(edges)
+    edges = np.unique(np.searchsorted(s, np.arange(0.0, s[-1], WINDOW_S)))
     if len(edges) < 3:
         return float("nan")
-    moved = np.diff(q[edges], axis=0)
-    integrated = np.diff(integral[edges], axis=0)
+    # at most MAX_WINDOWS windows, evenly spread (the misfit is an RMS: no more are needed)
+    pick = np.unique(np.linspace(0, len(edges) - 2, min(MAX_WINDOWS, len(edges) - 1)).astype(int))
+    moved = np.empty((len(pick), q.shape[1]))
+    integrated = np.empty_like(moved)
+    for r, w in enumerate(pick):
+        a, b = int(edges[w]), int(edges[w + 1])
+        moved[r] = q[b] - q[a]
+        v, dt = dq[a : b + 1], np.diff(s[a : b + 1])
+        integrated[r] = 0.5 * (dt @ (v[1:] + v[:-1]))
     change = np.sqrt(np.mean(moved**2, axis=0))
     miss = np.sqrt(np.mean((integrated - moved) ** 2, axis=0))
     moving = change >= MOVES

@@ -205,7 +205,9 @@ class JointStream:
         else:  # row-major copies (fancy indexing on columns would give column-major ones)
             q = np.take(self.position, cols, axis=1)
             dq = np.take(self.velocity, cols, axis=1)
-        has_v: NDArray[np.bool_] = np.asarray(np.isfinite(dq).all(axis=1))
+        has_v = np.ones(len(dq), bool)
+        for c in range(dq.shape[1]):  # a column at a time: a row reduction is several× slower
+            has_v &= np.isfinite(dq[:, c])
         return q, dq, has_v
 
 
