@@ -52,6 +52,11 @@ def _stamps(k: int, m):  # type: ignore[no-untyped-def]
     return m
 
 
+def _coarse_clock(k: int, m):  # type: ignore[no-untyped-def]
+    m.header.stamp.nanosec = m.header.stamp.nanosec // 10_000_000 * 10_000_000  # a 10 ms tick
+    return m
+
+
 def _order(k: int, m):  # type: ignore[no-untyped-def]
     if k % 2:
         m.name = m.name[::-1]
@@ -90,6 +95,10 @@ CASES = {
     "order": ("/joint_states", _order, "the joint names or their order change", 2),
     "short": ("/joint_states", _short, "positions do not match their names were dropped", 2),
     "no_velocity": ("/joint_states", _no_velocity, None, 2),
+    # stamps from a clock that ticks every 10 ms (runs of equal stamps; before: an internal
+    # error, a division by a zero period)
+    "wrench_clock": ("/ft_sensor/wrench", _coarse_clock, "(a clock that ticks every 10 ms)", 2),
+    "joint_clock": ("/joint_states", _coarse_clock, "(a clock that ticks every 10 ms)", 2),
     # forces in mN and moments in N·mm: found from the predicted load, and corrected
     "mN": ("/ft_sensor/wrench", _mn, "the wrench's forces read as if in mN: divided by 1000", 2),
     "degrees": ("/joint_states", _degrees, "are the joint states in degrees?", None),
@@ -118,6 +127,20 @@ def test_fault_is_reported_and_the_rest_analyzed(
             assert np.linalg.norm(e.loc.p_sensor - r.loc.p_sensor) < 0.003
     if name == "no_velocity":
         assert a.frames.velocity_source == "savitzky-golay"
+
+
+def test_messages_recorded_twice_are_read_once(base: list[Msg], tmp_path: Path) -> None:
+    """Every seventh message of both topics recorded twice (two recorders merged): read
+    once, with a warning each, and analyzed as the clean session."""
+    twice = [m for k, m in enumerate(base) for _ in range(2 if k % 7 == 3 else 1)]
+    a = analyze(formats.write_mcap(twice, tmp_path / "twice.mcap"), AnalyzeOptions(urdf=URDF))
+    ref = analyze(formats.write_mcap(base, tmp_path / "ref.mcap"), AnalyzeOptions(urdf=URDF))
+    said = [w for w in a.warnings if "recorded twice" in w]
+    assert len(said) == 2 and said[0].startswith("/ft_sensor/wrench: "), a.warnings
+    assert said[1].startswith("/joint_states: "), a.warnings
+    assert len(a.frames.t_ns) == len(ref.frames.t_ns)
+    np.testing.assert_array_equal(a.external, ref.external)
+    assert [e.event for e in a.events] == [e.event for e in ref.events]
 
 
 @pytest.fixture(scope="module")

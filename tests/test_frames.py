@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -305,30 +302,3 @@ def test_intruding_messages_against_a_loop() -> None:
         expected = np.zeros(len(t), bool)
         expected[bad] = True
         np.testing.assert_array_equal(intruders(mixed), expected)
-
-
-def test_messages_recorded_twice_are_read_once() -> None:
-    """Every seventh joint message recorded twice (two recorders merged): the frame table is
-    the one of the messages once, with a warning (before: zero-length intervals, divide-by-
-    zero warnings, a moment residual 1.6× the noise)."""
-    from dataclasses import replace
-
-    from ftlog.io.session import read_session
-
-    rec = read_session(Path(__file__).parent.parent / "fixtures" / "moving_6dof.mcap")
-    names = list(rec.joints.names)
-    once = build_frames(rec.wrench, rec.joints, names)
-    j = rec.joints
-    idx = np.sort(np.concatenate((np.arange(len(j.t_ns)), np.arange(0, len(j.t_ns), 7))))
-    twice = replace(j, t_ns=j.t_ns[idx], position=j.position[idx], velocity=j.velocity[idx])
-    warns: list[str] = []
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        again = build_frames(rec.wrench, twice, names, warnings=warns)
-    for a, b in ((once.q, again.q), (once.dq, again.dq), (once.ddq, again.ddq)):
-        np.testing.assert_array_equal(a, b)
-    assert warns == [
-        f"/joint_states: {len(np.arange(0, len(j.t_ns), 7))} messages (shoulder_pan_joint, "
-        "shoulder_lift_joint, elbow_joint, wrist_1_joint…) repeat the stamp of the one before "
-        "(recorded twice, or two recorders merged): the first kept"
-    ]

@@ -503,16 +503,6 @@ def build_frames(
                     "before and after them and come back (a second publisher of these joints, "
                     "such as joint_state_publisher's defaults, or glitches): dropped"
                 )
-        twice = np.flatnonzero(np.diff(tj) == 0) + 1  # a stamp again: a message recorded twice
-        if twice.size:
-            keep_once = np.ones(len(tj), bool)
-            keep_once[twice] = False
-            tj, q_j, dq_j = tj[keep_once], q_j[keep_once], dq_j[keep_once]
-            if plan is None:
-                warn.append(
-                    f"{joints.topic}: {twice.size} messages ({label}) repeat the stamp of the "
-                    "one before (recorded twice, or two recorders merged): the first kept"
-                )
         if g.message_velocity:  # velocities that are not the positions' derivative: not used
             follow, misfit = (
                 velocities_follow(tj, q_j, dq_j)
@@ -544,7 +534,9 @@ def build_frames(
             clock, fitted_ns, keep = regular_times(
                 tj, ~repeats(q_j), None if plan is None else plan.period_ns.get(key)
             )
-            if plan is not None or smoother(tj, clock, q_j, keep):
+            # (stamps of a coarse clock, spread over their runs, are on no controller's clock)
+            coarse = joints.coarse_tick_ns > 0
+            if plan is not None or coarse or smoother(tj, clock, q_j, keep):
                 delays = (tj - clock) * 1e-9
                 retimed[key] = (float(np.median(delays)), float(np.percentile(delays, 99)))
                 tj, q_j, dq_j = clock[keep], q_j[keep], dq_j[keep]

@@ -78,6 +78,9 @@ class JointStream:
     names: list[str]
     position: NDArray[np.float64]
     velocity: NDArray[np.float64]
+    #: the tick of a clock coarser than the messages, ns, whose runs of equal stamps the
+    #: reader spread evenly (0.0: the stamps were distinct)
+    coarse_tick_ns: float = 0.0
 
     def name_set(self) -> set[str]:
         """Every joint name any message carries."""

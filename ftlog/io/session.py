@@ -30,6 +30,7 @@ from ftlog.io.decode import (
     decode_batch,
     decode_string,
 )
+from ftlog.io.joint_clock import repeats, spread_equal_stamps
 from ftlog.io.mcap_container import ChannelInfo, scan_mcap
 from ftlog.io.paths import recordings_in
 from ftlog.io.recording import (
@@ -242,25 +243,6 @@ def _pick(kind: str, found: list[str], wanted: str | None, option: str) -> str:
     return found[0]
 
 
-def _order(t: NDArray[np.int64], what: str, warnings: list[str]) -> NDArray[np.int64] | None:
-    """Stable order by stamp with duplicates dropped (None: already strictly increasing);
-    says how many were moved or dropped."""
-    if len(t) < 2 or bool((np.diff(t) > 0).all()):
-        return None
-    n_back = int(np.sum(np.diff(t) < 0))
-    if n_back:
-        warnings.append(f"{what}: {n_back} stamps go backwards; samples sorted by stamp")
-    order = np.argsort(t, kind="stable")
-    ts = t[order]
-    keep = np.ones(len(ts), bool)
-    keep[1:] = np.diff(ts) > 0
-    n_dup = int(np.sum(~keep))
-    if n_dup:
-        warnings.append(f"{what}: {n_dup} duplicate stamps dropped")
-    out: NDArray[np.int64] = order[keep]
-    return out
-
-
 def _stamps(d: Decoded, log: NDArray[np.int64]) -> NDArray[np.int64]:
     out: NDArray[np.int64] = np.where(d.stamp_ns == 0, log, d.stamp_ns)
     return out
@@ -312,9 +294,26 @@ def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
         warnings.append(f"{rt.topic}: {n_bad} samples with NaN/inf masked")
     if not keep.all():
         t, w = t[keep], w[keep]
-    order = _order(t, rt.topic, warnings)
-    if order is not None:
+    if len(t) > 1 and not bool((np.diff(t) > 0).all()):
+        n_back = int(np.sum(np.diff(t) < 0))
+        if n_back:
+            warnings.append(f"{rt.topic}: {n_back} stamps go backwards; samples sorted by stamp")
+        order = np.argsort(t, kind="stable")
         t, w = t[order], w[order]
+        again = np.zeros(len(t), bool)  # a stamp and a reading again: recorded twice
+        again[1:] = (t[1:] == t[:-1]) & repeats(w)[1:]
+        if again.any():
+            t, w = t[~again], w[~again]
+            warnings.append(
+                f"{rt.topic}: {int(again.sum())} samples repeat the stamp and reading before "
+                "(recorded twice): the first kept"
+            )
+        t, tick_ns = spread_equal_stamps(t)  # (a stamp again with another reading)
+        if tick_ns:
+            warnings.append(
+                f"{rt.topic}: the stamps repeat in runs (a clock that ticks every "
+                f"{tick_ns * 1e-6:.3g} ms): each run spread evenly up to the next stamp"
+            )
     if len(t) < 2:
         raise ReaderError(f"the wrench topic {rt.topic} has fewer than two usable samples")
     return WrenchStream(rt.topic, frames[0] if frames else "", t, w)
@@ -327,6 +326,46 @@ def _layout_names(lay: Layout) -> tuple[str, ...]:
     if not names and npos:
         return tuple(f"{UNNAMED}{i}" for i in range(npos))
     return names
+
+
+def _per_publisher(
+    t: NDArray[np.int64],
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    publisher: NDArray[np.int64],
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], int, float]:
+    """Each publisher's (``publisher`` (M,): its messages' name set) messages in stamp order,
+    those recorded twice (stamp, positions and velocities again) dropped, and runs of equal
+    stamps carrying new positions — a clock coarser than the messages — spread evenly up to
+    the next stamp (:func:`ftlog.io.joint_clock.spread_equal_stamps`). Publishers that stamp
+    the same instants keep them (:func:`_merge_stamps` joins them). Returns the arrays (in
+    publisher order), how many were recorded twice, and the coarsest clock's tick (ns; 0.0
+    where no publisher's stamps repeat)."""
+    parts = []
+    twice, tick = 0, 0.0
+    for g in np.unique(publisher):
+        rows = np.flatnonzero(publisher == g)
+        rows = rows[np.argsort(t[rows], kind="stable")]
+        tg, pg, vg = t[rows], pos[rows], vel[rows]
+        again = np.zeros(len(tg), bool)
+        again[1:] = (
+            (tg[1:] == tg[:-1])
+            & repeats(np.nan_to_num(pg, nan=np.inf))[1:]
+            & repeats(np.nan_to_num(vg, nan=np.inf))[1:]
+        )
+        if again.any():
+            twice += int(again.sum())
+            tg, pg, vg = tg[~again], pg[~again], vg[~again]
+        tg, tick_g = spread_equal_stamps(tg)
+        tick = max(tick, tick_g)
+        parts.append((tg, pg, vg))
+    return (
+        np.concatenate([p[0] for p in parts]),
+        np.concatenate([p[1] for p in parts]),
+        np.concatenate([p[2] for p in parts]),
+        twice,
+        tick,
+    )
 
 
 def _merge_stamps(
@@ -422,7 +461,22 @@ def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
     )
     if n_back:
         warnings.append(f"{rt.topic}: {n_back} stamps go backwards; samples sorted by stamp")
+    tick_ns = 0.0
     if len(t) > 1 and not bool((np.diff(t) > 0).all()):
+        sets = list(dict.fromkeys(frozenset(ln) for ln in lay_names))  # a publisher each
+        publisher = np.array([sets.index(frozenset(ln)) for ln in lay_names], np.int64)
+        t, pos, vel, n_twice, tick_ns = _per_publisher(t, pos, vel, publisher[lid])
+        if n_twice:
+            warnings.append(
+                f"{rt.topic}: {n_twice} messages repeat the stamp and values before (recorded "
+                "twice, or two recorders merged): the first kept"
+            )
+        if tick_ns:
+            warnings.append(
+                f"{rt.topic}: the stamps repeat in runs of new positions (a clock that ticks "
+                f"every {tick_ns * 1e-6:.3g} ms): each run spread evenly up to the next stamp, "
+                "then timed on the controller's clock"
+            )
         order = np.argsort(t, kind="stable")
         t, pos, vel = t[order], pos[order], vel[order]
         t, pos, vel, n_dup = _merge_stamps(t, pos, vel)
@@ -430,7 +484,7 @@ def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
             warnings.append(f"{rt.topic}: {n_dup} duplicate stamps dropped")
     if len(t) < 2:
         raise ReaderError(f"the JointState topic {rt.topic} has fewer than two usable messages")
-    return JointStream(rt.topic, t, names, pos, vel)
+    return JointStream(rt.topic, t, names, pos, vel, tick_ns)
 
 
 def topic_infos(raw: RawSession) -> list[TopicInfo]:
