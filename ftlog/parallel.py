@@ -1,15 +1,23 @@
-"""How many threads ftlog's own block loops may use, and a helper to run them.
+"""How many threads ftlog's own block loops may use, and helpers to run them.
 
 numpy lets go of the interpreter inside every operation on more than a few hundred numbers,
 so blocks of frames processed on several threads overlap. The count is ``FTLOG_THREADS`` when
 set (``ftlog batch`` sets it to the cores per worker process), else the machine's core count.
+Work made of many small numpy operations (a contact's localization: thousands of them on
+arrays of a few thousand numbers) holds the interpreter most of the time; it goes to
+processes forked from this one (:func:`map_forked`).
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import os
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+R = TypeVar("R")
 
 
 def threads() -> int:
@@ -40,3 +48,45 @@ def run_blocks(fn: Callable[[int], None], starts: Iterable[int]) -> None:
     with ThreadPoolExecutor(max_workers=n, thread_name_prefix="ftlog-block") as pool:
         for fut in [pool.submit(fn, s) for s in todo]:
             fut.result()
+
+
+#: the function :func:`map_forked`'s processes run (inherited through the fork: never pickled)
+_TASK: Callable[[Any], Any] | None = None
+
+
+def _run_task(arg: Any) -> Any:
+    assert _TASK is not None
+    return _TASK(arg)
+
+
+def map_forked(fn: Callable[[T], R], args: Sequence[T]) -> list[R]:
+    """``[fn(a) for a in args]``, each on one of :func:`threads` processes forked from this one
+    (they inherit ``fn`` and everything it reads: only the arguments and the results are
+    pickled), in order. In this process alone on one thread, where processes cannot be
+    forked, or for fewer than two arguments; the first exception is re-raised."""
+    global _TASK
+    n = min(threads(), len(args))
+    if n < 2 or "fork" not in multiprocessing.get_all_start_methods() or _TASK is not None:
+        return [fn(a) for a in args]
+    _TASK = fn
+    try:
+        with multiprocessing.get_context("fork").Pool(n) as pool:
+            return pool.map(_run_task, args, chunksize=1)
+    finally:
+        _TASK = None
+
+
+def even_parts(weights: Sequence[int], parts: int) -> list[list[int]]:
+    """Indices ``0 … len(weights) - 1`` in at most ``parts`` contiguous runs of about equal
+    total weight (none empty)."""
+    if not weights:
+        return []
+    total = float(sum(weights)) or 1.0
+    out: list[list[int]] = [[]]
+    acc = 0.0
+    for i, w in enumerate(weights):
+        if out[-1] and acc >= total * len(out) / parts and len(out) < parts:
+            out.append([])
+        out[-1].append(i)
+        acc += w
+    return out

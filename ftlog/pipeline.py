@@ -61,6 +61,7 @@ from ftlog.io.recording import Recording
 from ftlog.io.session import Paths, read_session, session_paths
 from ftlog.metrics.score import Score, load_truth, score
 from ftlog.options import METHODS, AnalyzeOptions
+from ftlog.parallel import even_parts, map_forked, threads
 from ftlog.robot import load_model, scale_wrench, wrench_chooser
 
 if TYPE_CHECKING:
@@ -359,6 +360,28 @@ def event_result(
         loc,
         bool((~w.valid[lo:hi]).any()),
     )
+
+
+#: events from which their localization goes to several processes (fewer take less time
+#: than the processes' start)
+FORK_EVENTS = 8
+
+
+def localize_in_parts(
+    some: Callable[[list[int]], list[EventResult]],
+    sizes: list[int],
+    model: RobotModel,
+    surfaces: Surfaces,
+) -> list[EventResult]:
+    """``some(indices)`` over every event, their indices split into contiguous parts of about
+    equal frames, each part in a process of its own (:func:`ftlog.parallel.map_forked`; the
+    links' shapes read before, so that no process reads them again); results in order."""
+    if len(sizes) < FORK_EVENTS:
+        return some(list(range(len(sizes))))
+    for ln in model.urdf.links:
+        surfaces.surface(ln)
+    parts = even_parts(sizes, threads())
+    return [r for part in map_forked(some, parts) for r in part]
 
 
 def localize_checked(
@@ -841,24 +864,35 @@ def analyze_recording(
         opts.urdf.parent if opts.urdf is not None else None,
     )
     whole = EventWindow(0, frames.t_ns, frames.q, ext, ok, free, frames.valid)
+    ends = np.cumsum([0] + [len(x) for x in ev_idx])
 
     def localize_events(settings: LocalizeSettings) -> list[EventResult]:
-        out = []
-        first = 0
-        for i, e in enumerate(events):
-            sl = slice(first, first + len(ev_idx[i]))
-            first += len(ev_idx[i])
-            poses = (
-                None
-                if all_poses is None
-                else {b: (r[sl], t[sl]) for b, (r, t) in all_poses.items()}
-            )
-            out.append(
-                event_result(
-                    i, e, whole, model, opts, settings, (sigma_f, sigma_m), surfaces, thr, poses
+        def some(idx: list[int]) -> list[EventResult]:
+            out = []
+            for i in idx:
+                sl = slice(int(ends[i]), int(ends[i + 1]))
+                poses = (
+                    None
+                    if all_poses is None
+                    else {b: (r[sl], t[sl]) for b, (r, t) in all_poses.items()}
                 )
-            )
-        return out
+                out.append(
+                    event_result(
+                        i,
+                        events[i],
+                        whole,
+                        model,
+                        opts,
+                        settings,
+                        (sigma_f, sigma_m),
+                        surfaces,
+                        thr,
+                        poses,
+                    )
+                )
+            return out
+
+        return localize_in_parts(some, [len(x) for x in ev_idx], model, surfaces)
 
     results, ev_settings = localize_checked(localize_events, model, opts, surfaces, warnings)
     timings["localize"] = time.perf_counter() - t3

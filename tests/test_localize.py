@@ -184,3 +184,35 @@ def test_a_push_that_never_turns_does_not_turn_by_its_noise(k: int) -> None:
     rng = np.random.default_rng(2)
     r = np.broadcast_to(np.eye(3), (k, 3, 3))
     assert not any(_turns(r, _push(k, 0.0, rng), 0.2) for _ in range(200))
+
+
+def test_events_localized_in_processes_as_in_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The events' localization split over forked processes gives what one process gives,
+    bit for bit (the same functions on the same arrays)."""
+    from pathlib import Path
+
+    from ftlog import parallel
+    from ftlog.pipeline import analyze
+
+    session = Path(__file__).parent.parent / "fixtures" / "moving_6dof.mcap"
+    monkeypatch.setenv("FTLOG_THREADS", "2")
+    forked = analyze(session)
+    assert len(forked.events) >= 8 and parallel._TASK is None
+    monkeypatch.setenv("FTLOG_THREADS", "1")
+    alone = analyze(session)
+    assert [r.event for r in forked.events] == [r.event for r in alone.events]
+    for f, a in zip(forked.events, alone.events, strict=True):
+        assert f.loc.link == a.loc.link and f.loc.reason == a.loc.reason
+        np.testing.assert_array_equal(f.loc.p_sensor, a.loc.p_sensor)
+        assert f.loc.r95_m == a.loc.r95_m
+
+
+def test_even_parts() -> None:
+    from ftlog.parallel import even_parts
+
+    assert even_parts([], 2) == []
+    assert even_parts([5], 2) == [[0]]
+    assert even_parts([1, 1, 1, 1], 2) == [[0, 1], [2, 3]]
+    assert even_parts([10, 1, 1, 1, 1], 2) == [[0], [1, 2, 3, 4]]
+    parts = even_parts(list(range(1, 40)), 3)
+    assert [i for p in parts for i in p] == list(range(39)) and len(parts) == 3

@@ -95,6 +95,7 @@ from ftlog.pipeline import (
     exact_shape_hint,
     first_tare,
     localize_checked,
+    localize_in_parts,
     quieter,
     retare,
     score_events,
@@ -803,21 +804,24 @@ def analyze_blocks(
         warnings += lost + spread_warnings
 
         def localize_events(ls: Any) -> list[EventResult]:
-            # each event's frames read back when it comes (a window at a time in memory)
-            return [
-                event_result(
-                    i,
-                    e,
-                    _window(blocks, bias, ok, free, e, 2.0),
-                    model,
-                    opts,
-                    ls,
-                    sigma,
-                    surfaces,
-                    thr,
-                )
-                for i, e in enumerate(events)
-            ]
+            def some(idx: list[int]) -> list[EventResult]:
+                # each event's frames read back when it comes (a window at a time in memory)
+                return [
+                    event_result(
+                        i,
+                        events[i],
+                        _window(blocks, bias, ok, free, events[i], 2.0),
+                        model,
+                        opts,
+                        ls,
+                        sigma,
+                        surfaces,
+                        thr,
+                    )
+                    for i in idx
+                ]
+
+            return localize_in_parts(some, [e.end - e.start for e in events], model, surfaces)
 
         results, ev_settings = localize_checked(localize_events, model, opts, surfaces, warnings)
         timings["localize"] = time.perf_counter() - t4
