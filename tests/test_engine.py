@@ -380,6 +380,7 @@ def test_bags_alike_in_blocks(tmp_path: Path, kind: str) -> None:
             ["--layout", "moments-in-nmm"],
             ["--layout", "zero-velocities"],  # the head's answer: differentiated in every block
             ["--layout", "joint-state-publisher"],
+            ["--layout", "joint-state-publisher-fast"],
         ]
     ],
     ids=lambda x: "_".join(x).strip("-") if isinstance(x, list) else "",

@@ -302,3 +302,21 @@ def test_intruding_messages_against_a_loop() -> None:
         expected = np.zeros(len(t), bool)
         expected[bad] = True
         np.testing.assert_array_equal(intruders(mixed), expected)
+
+
+def test_a_fixed_pose_published_as_fast_as_the_driver() -> None:
+    """A second publisher of one pose after every driver message leaves no neighbour to
+    compare with: its messages are told by their pose, scattered among the others; a robot
+    holding that very pose for seconds keeps its messages."""
+    from ftlog.io.joint_intruders import fixed_pose
+
+    t = np.arange(0.0, 20.0, 0.002)
+    q = np.stack([0.4 * np.sin(2 * np.pi * f * t + f) + 0.3 for f in (0.1, 0.3, 0.7)], 1)
+    mixed = np.empty((2 * len(t), 3))
+    mixed[0::2], mixed[1::2] = q, 0.0
+    expected = np.zeros(len(mixed), bool)
+    expected[1::2] = True
+    np.testing.assert_array_equal(fixed_pose(mixed), expected)
+    held = q.copy()
+    held[2000:4000] = 0.0  # the robot at that pose for 4 s
+    assert not fixed_pose(held).any() and not fixed_pose(q).any()

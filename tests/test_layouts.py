@@ -80,6 +80,7 @@ def _same(a: pl.DataFrame, b: pl.DataFrame) -> None:
         ("moments-in-nmm", ()),
         ("moments-in-nmm", ("--wrench-scale", "1,0.001")),
         ("joint-state-publisher", ()),
+        ("joint-state-publisher-fast", ()),
     ],
 )
 def test_layout_analyzes_to_the_plain_twin(

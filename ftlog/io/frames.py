@@ -36,7 +36,7 @@ from ftlog.io.accel import (
     quantum,
 )
 from ftlog.io.joint_clock import regular_times, repeats, republished, smoother
-from ftlog.io.joint_intruders import intruders
+from ftlog.io.joint_intruders import fixed_pose, intruders
 from ftlog.io.joint_velocity import WINDOW_S, velocities_follow
 from ftlog.io.recording import JointStream, WrenchStream
 from ftlog.io.savgol import edge_rows, savgol_coeffs, savgol_filter
@@ -493,6 +493,16 @@ def build_frames(
         label = ", ".join(names[:4]) + ("…" if len(names) > 4 else "")
         key = tuple(names)
         n_msgs = len(tj)
+        fixed = fixed_pose(q_j)  # a second publisher of one pose, at any rate
+        if fixed.any():
+            tj, q_j, dq_j = tj[~fixed], q_j[~fixed], dq_j[~fixed]
+            g.message_velocity = bool(np.isfinite(dq_j).all())
+            if plan is None:
+                warn.append(
+                    f"{joints.topic}: {int(fixed.sum())} messages ({label}) carry one and the "
+                    "same pose, scattered among the others (a second publisher of these "
+                    "joints, such as joint_state_publisher's defaults): dropped"
+                )
         odd = intruders(q_j)  # another publisher's poses between the driver's (or glitches)
         if odd.any():
             tj, q_j, dq_j = tj[~odd], q_j[~odd], dq_j[~odd]

@@ -7,7 +7,9 @@ to another pose and back within two messages: accelerations of thousands of rad/
 inertial wrench the robot never had (a UR5 at 500 Hz with such a publisher at 10 Hz: none
 of 9 contacts localized, a moment residual of 19.7 N·m). No motion leaves its neighbours
 and comes back between two messages; a measurement glitch of the encoder does the same,
-and is dropped alike.
+and is dropped alike. A publisher of one fixed pose as fast as the driver (every other
+message) leaves no neighbour to compare with; its messages are told by their pose, the same
+in every one of them and never next to each other (:func:`fixed_pose`).
 """
 
 from __future__ import annotations
@@ -58,3 +60,37 @@ def _row_max(x: NDArray[np.float64]) -> NDArray[np.float64]:
     for c in range(1, x.shape[1]):
         np.maximum(out, x[:, c], out=out)
     return out
+
+
+#: a pose is a second publisher's when at least this share of the messages carry it
+POSE_SHARE = 0.05
+#: and at least this share of those have no neighbour with the same pose (a robot holding
+#: still repeats its pose in runs)
+SCATTERED = 0.5
+
+
+def fixed_pose(q: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Messages (M,) that carry one and the same pose ``q`` (M, J) scattered among the others:
+    a second publisher of a fixed pose (``joint_state_publisher``'s defaults) at any rate.
+    Only looked for where the stream jumps (a step beyond :data:`FLOOR` in a tenth of its
+    messages or more)."""
+    m = len(q)
+    out = np.zeros(m, bool)
+    if m < 20:
+        return out
+    step = _row_max(np.abs(np.diff(q, axis=0)))
+    if np.count_nonzero(step > FLOOR) < 0.1 * m:
+        return out
+    key = q @ np.linspace(1.0, 2.0, q.shape[1])  # a pose's fingerprint (equal poses: equal)
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    top = int(np.argmax(counts))
+    if counts[top] < POSE_SHARE * m:
+        return out
+    same = inverse == top
+    same &= (q == q[np.flatnonzero(same)[0]]).all(axis=1)  # the pose itself, not its key
+    alone = same.copy()
+    alone[1:] &= ~same[:-1]
+    alone[:-1] &= ~same[1:]
+    if alone.sum() < SCATTERED * same.sum():
+        return out
+    return same

@@ -11,7 +11,8 @@ reports them), joint names under a driver's ``tf_prefix``, frame ids with ROS 1'
 slash (``/ft_sensor``), velocities published as zeros (``joint_state_publisher`` aggregating
 a source without them; its twin is the session without velocities), a sensor that reports
 the reaction (every sign reversed) or its moments in N·mm, ``joint_state_publisher`` started
-beside the driver (its zeros for the same joints at 10 Hz between the driver's messages).
+beside the driver (its zeros for the same joints at 10 Hz between the driver's messages, or
+after every one of them).
 Every layout carries exactly the plain session's samples (up to whole turns; the last four
 with what a driver or a launch file adds), so the analysis of each must give its twin's
 events.
@@ -50,6 +51,7 @@ LAYOUTS = (
     "reaction-wrench",
     "moments-in-nmm",
     "joint-state-publisher",
+    "joint-state-publisher-fast",
 )
 #: the driver frame of the ``tf-frame`` layout: a non-trivial fixed transform from the
 #: URDF's sensor link (xyz, rpy)
@@ -203,9 +205,10 @@ def _add_joints(out: _Out, s: Streams, layout: str, topic: str) -> None:
             if layout == "zero-velocities":  # filled, but not with the joints' velocities
                 dq = [0.0] * len(q)
             out.add(log, topic, "sensor_msgs/msg/JointState", _joint_msg(int(t), nm, q, dq))
-        if layout == "joint-state-publisher" and k + 1 < len(s.j_ns):  # its defaults, 10 Hz
+        if layout.startswith("joint-state-publisher") and k + 1 < len(s.j_ns):  # its defaults
             mid = (int(t) + int(s.j_ns[k + 1])) // 2
-            if (mid - s.t0_ns) // 100_000_000 != (int(t) - s.t0_ns) // 100_000_000:
+            tick = 100_000_000 if layout == "joint-state-publisher" else 1  # 10 Hz, or always
+            if (mid - s.t0_ns) // tick != (int(t) - s.t0_ns) // tick:
                 out.add(
                     mid + TRANSPORT_NS,
                     topic,
