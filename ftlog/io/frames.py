@@ -493,13 +493,13 @@ def build_frames(
         label = ", ".join(names[:4]) + ("…" if len(names) > 4 else "")
         key = tuple(names)
         n_msgs = len(tj)
-        fixed = fixed_pose(q_j)  # a second publisher of one pose, at any rate
-        if fixed.any():
-            tj, q_j, dq_j = tj[~fixed], q_j[~fixed], dq_j[~fixed]
+        posed = fixed_pose(q_j)  # a second publisher of one pose, at any rate
+        if posed.any():
+            tj, q_j, dq_j = tj[~posed], q_j[~posed], dq_j[~posed]
             g.message_velocity = bool(np.isfinite(dq_j).all())
             if plan is None:
                 warn.append(
-                    f"{joints.topic}: {int(fixed.sum())} messages ({label}) carry one and the "
+                    f"{joints.topic}: {int(posed.sum())} messages ({label}) carry one and the "
                     "same pose, scattered among the others (a second publisher of these "
                     "joints, such as joint_state_publisher's defaults): dropped"
                 )

@@ -86,7 +86,7 @@ def fixed_pose(q: NDArray[np.float64]) -> NDArray[np.bool_]:
     top = int(np.argmax(counts))
     if counts[top] < POSE_SHARE * m:
         return out
-    same = inverse == top
+    same: NDArray[np.bool_] = inverse == top
     same &= (q == q[np.flatnonzero(same)[0]]).all(axis=1)  # the pose itself, not its key
     alone = same.copy()
     alone[1:] &= ~same[:-1]
