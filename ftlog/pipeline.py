@@ -37,7 +37,14 @@ from ftlog.detect.compensate import (
     rest_windows,
     split_windows,
 )
-from ftlog.detect.convention import WrenchScale, describe, fit_convention
+from ftlog.detect.convention import (
+    WrenchScale,
+    ambiguity_warning,
+    describe,
+    fit_convention,
+    fit_mount,
+    mount_warning,
+)
 from ftlog.detect.events import (
     Event,
     Thresholds,
@@ -718,6 +725,16 @@ def analyze_recording(
         scale = replace(scale, source="given")
     elif opts.wrench_scale is None:  # a reversed reading, or N·mm: from the predicted load
         scale = fit_convention(frames.wrench, pred, frames.valid)
+        unsure = ambiguity_warning(scale)
+        if unsure is not None:
+            warnings.append(unsure)
+        # a sensor turned against its URDF frame (on every frame, the URDF's model: a fit of
+        # medians, which contacts do not move)
+        mount = mount_warning(
+            fit_mount(frames.t_ns, frames.wrench, pred, frames.valid), model.sensor
+        )
+        if mount is not None:
+            warnings.append(mount)
         if scale.applied:
             scale_wrench(rec, (scale.force, scale.moment))
             frames = replace(frames, wrench=rec.wrench.wrench)

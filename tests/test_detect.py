@@ -244,3 +244,46 @@ def test_a_wrench_convention_from_the_predicted_load() -> None:
     still = np.broadcast_to(pred[0], pred.shape)
     s = fit_convention(-still + bias + noise, still, valid)
     assert not s.applied and np.isnan(s.slope_force)
+
+
+def test_a_sensor_turned_against_its_frame_and_a_reversal_it_cannot_tell() -> None:
+    """fit_mount finds a turn about any axis within a degree from the load's changes (the
+    bias drifting, a tenth of the frames in contact) and says nothing of an unturned one;
+    readings reversed where the motion excites no z (neither F_z nor M_z changes) are a
+    reaction or half a turn about z alike: nothing applied, both named."""
+    from scipy.spatial.transform import Rotation
+
+    from ftlog.detect.convention import (
+        ambiguity_warning,
+        fit_convention,
+        fit_mount,
+        mount_warning,
+    )
+
+    rng = np.random.default_rng(2)
+    t_ns = np.arange(20000, dtype=np.int64) * 1_000_000
+    s = t_ns[:, None] * 1e-9
+    pred = np.hstack(
+        [20 * np.sin(0.3 * s + k) + 5 * np.cos(0.7 * s * (k + 1)) for k in range(3)]
+        + [4 * np.sin(0.4 * s + k) for k in range(3)]
+    )
+    noise = rng.normal(0.0, 1.0, pred.shape) * [0.2, 0.2, 0.2, 0.01, 0.01, 0.01]
+    drift = s * np.array([0.01, -0.02, 0.03, 0.001, 0.0, -0.001])
+    push = np.zeros_like(pred)
+    push[(t_ns // 1_000_000) % 1000 < 100, :3] = [10.0, 0.0, 30.0]
+    valid = np.ones(len(t_ns), bool)
+    for axis in ([0, 0, 1], [1, 0, 0], [0.6, 0.0, 0.8]):
+        r = Rotation.from_rotvec(np.radians(25.0) * np.asarray(axis)).as_matrix()
+        w = np.hstack((pred[:, :3] @ r.T, pred[:, 3:] @ r.T)) + noise + drift + push
+        fit = fit_mount(t_ns, w, pred, valid)
+        assert fit is not None and abs(fit.angle_deg - 25.0) < 1.0
+        assert np.degrees(np.arccos(min(1.0, abs(float(fit.axis @ axis))))) < 2.0
+        assert mount_warning(fit, "s") is not None
+    assert mount_warning(fit_mount(t_ns, pred + noise + drift + push, pred, valid), "s") is None
+    flat = pred.copy()
+    flat[:, [2, 5]] = 0.0  # no change along z, in force or moment
+    half_z = flat * [-1, -1, 1, -1, -1, 1] + noise
+    scale = fit_convention(half_z, flat, valid)
+    assert not scale.applied and scale.ambiguous == "z"
+    said = ambiguity_warning(scale)
+    assert said is not None and "half a turn about z" in said

@@ -151,6 +151,26 @@ def test_a_wrench_convention_is_said_and_can_be_refused(
     )
 
 
+def test_a_sensor_turned_against_its_urdf_frame_is_said(
+    sessions: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A sensor mounted turned by 30° about z: the warning says by how much and about which
+    axis (the readings are taken as recorded: the URDF is the user's to mend)."""
+    rc = main(["analyze", str(_path(sessions, "turned-sensor")), "--out", str(tmp_path), "-q"])
+    assert rc == 3
+    said = [ln for ln in capsys.readouterr().err.splitlines() if "turned by" in ln]
+    m = re.fullmatch(
+        r"ftlog: warning: the readings follow the robot's predicted load turned by "
+        r"(\d+\.\d)° about \((-?\d\.\d\d), (-?\d\.\d\d), (-?\d\.\d\d)\) in `ft_sensor` "
+        r"\(residual \S+ against \S+ unturned, in units of the readings' noise\): is the sensor "
+        r"mounted turned against the URDF's frame\? Turn the sensor's joint in the URDF by "
+        r"that much",
+        said[0] if said else "",
+    )
+    assert m is not None, said
+    assert abs(float(m[1]) - 30.0) < 2.0 and float(m[4]) > 0.99
+
+
 def test_split_files_named_one_by_one(sessions: Path, plain: pl.DataFrame, tmp_path: Path) -> None:
     folder = sessions / "split-files"
     files = [str(folder / "joints.mcap"), str(folder / "wrench.mcap")]  # any order

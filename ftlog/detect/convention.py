@@ -42,6 +42,9 @@ class WrenchScale:
     slope_force: float = float("nan")
     slope_moment: float = float("nan")
     source: str = "as recorded"  # "as recorded", "given", "estimated"
+    #: the axes the motion did not excite where the others read reversed: a reaction and
+    #: half a turn about them cannot be told apart (nothing applied; a warning)
+    ambiguous: str = ""
 
     @property
     def applied(self) -> bool:
@@ -69,10 +72,10 @@ class WrenchScale:
         return ", ".join(what) + f" (estimated; {slopes})"
 
 
-def _block_factor(w: F64, p: F64) -> tuple[float | None, float]:
+def _block_factor(w: F64, p: F64) -> tuple[float | None, float, NDArray[np.bool_]]:
     """The factor ``c`` of CANDIDATES with ``w ≈ c p`` on every excited axis of ``w``, ``p``
-    (K, 3), centred, and the pooled slope (NaN, None when no axis is excited or they
-    disagree)."""
+    (K, 3), centred, the pooled slope (NaN, None when no axis is excited or they
+    disagree), and which axes are excited (3,)."""
     pp = np.sum(p * p, axis=0)
     slopes = np.sum(w * p, axis=0) / np.where(pp > 0, pp, 1.0)
     scatter = robust_sigma(w - slopes * p)
@@ -80,13 +83,13 @@ def _block_factor(w: F64, p: F64) -> tuple[float | None, float]:
     change = np.abs(slopes) * np.sqrt(pp / len(p))
     excited = (pp > 0) & (change >= EXCITED * np.maximum(scatter, 1e-12))
     if not excited.any():
-        return None, float("nan")
+        return None, float("nan"), excited
     pooled = float(np.sum((w * p)[:, excited]) / np.sum(pp[excited]))
     if pooled == 0.0:
-        return None, pooled
+        return None, pooled, excited
     c = min(CANDIDATES, key=lambda k: abs(np.log(abs(pooled / k))) if pooled * k > 0 else np.inf)
     agree = all(s * c > 0 and abs(np.log(s / c)) <= np.log(SPREAD) for s in slopes[excited])
-    return (c if agree else None), pooled
+    return (c if agree else None), pooled, excited
 
 
 def fit_convention(wrench: F64, pred: F64, valid: NDArray[np.bool_]) -> WrenchScale:
@@ -105,7 +108,9 @@ def fit_convention(wrench: F64, pred: F64, valid: NDArray[np.bool_]) -> WrenchSc
         fitted one: ``force`` −1 for a reversed reading, ``moment`` 1e-3 for N·mm); 1.0 each
         unless both the force's and the moment's axes agree on a convention with one sign
         (a reaction reverses both; a sensor frame turned half a turn reverses some axes
-        only, which :mod:`ftlog.dynamics.sensor_link`'s warning names instead).
+        only, which :func:`fit_mount`'s warning names instead), and, for a reversal, the
+        motion excites every direction in one of them (half a turn about an axis it does
+        not excite reverses the others alike).
     """
     ok = np.flatnonzero(valid & np.isfinite(pred).all(axis=1) & np.isfinite(wrench).all(axis=1))
     rows = thin(ok, MAX_ROWS)
@@ -113,11 +118,29 @@ def fit_convention(wrench: F64, pred: F64, valid: NDArray[np.bool_]) -> WrenchSc
         return WrenchScale()
     w = wrench[rows] - wrench[rows].mean(axis=0)
     p = pred[rows] - pred[rows].mean(axis=0)
-    cf, sf = _block_factor(w[:, :3], p[:, :3])
-    cm, sm = _block_factor(w[:, 3:], p[:, 3:])
+    cf, sf, ef = _block_factor(w[:, :3], p[:, :3])
+    cm, sm, em = _block_factor(w[:, 3:], p[:, 3:])
     if cf is None or cm is None or cf * cm < 0 or (cf == 1.0 and cm == 1.0):
         return WrenchScale(slope_force=sf, slope_moment=sm)
+    if cf < 0 and not (ef | em).all():  # a reversal, or half a turn about an unseen axis?
+        unseen = "".join(a for a, e in zip("xyz", ef | em, strict=True) if not e)
+        return WrenchScale(slope_force=sf, slope_moment=sm, ambiguous=unseen)
     return WrenchScale(1.0 / cf, 1.0 / cm, sf, sm, "estimated")
+
+
+def ambiguity_warning(scale: WrenchScale) -> str | None:
+    """The warning for readings reversed on every axis the motion excites, where a
+    reaction and half a turn about the others read alike."""
+    if not scale.ambiguous:
+        return None
+    about = " and ".join(scale.ambiguous)
+    return (
+        f"the wrench reads the reverse of the robot's load on the axes the motion excites "
+        f"(slopes force {scale.slope_force:.3g}, moment {scale.slope_moment:.3g}) and the "
+        f"motion does not excite {about}: either the sensor reports the reaction "
+        f"(--wrench-scale=-1,-1) or it is turned half a turn about {about} against the "
+        "URDF's frame (turn the sensor's joint); taken as recorded"
+    )
 
 
 def describe(scale: WrenchScale) -> str:
@@ -143,4 +166,102 @@ def describe(scale: WrenchScale) -> str:
         "; ".join(parts)
         + how
         + f"; --wrench-scale={scale.force:g},{scale.moment:g} says so, 1,1 takes it as recorded"
+    )
+
+
+#: the span of the changes the turn is fitted on, s
+MOUNT_LAG_S = 0.5
+#: a mount turned by less than this against its URDF frame is not said, degrees
+MOUNT_MIN_DEG = 5.0
+#: said when the turned prediction leaves at most this share of the unturned one's residual
+MOUNT_GAIN = 0.5
+
+
+@dataclass(frozen=True)
+class MountFit:
+    """The rotation ``R`` (3, 3) with which the readings follow the predicted load
+    (``wrench ≈ R · pred`` in both force and moment, centred), its angle (degrees), axis
+    (sensor frame) and the median residuals (in units of the readings' noise) with it and
+    without it."""
+
+    rotation: F64
+    angle_deg: float
+    axis: F64
+    residual: float
+    unturned: float
+
+
+def fit_mount(
+    t_ns: NDArray[np.int64], wrench: F64, pred: F64, valid: NDArray[np.bool_]
+) -> MountFit | None:
+    """The readings' turn against the URDF's sensor frame: the rotation that best maps the
+    predicted load's changes over :data:`MOUNT_LAG_S` onto the readings' (Kabsch; changes,
+    so that the sensor's bias and its drift drop out; force and moment each in units of
+    the readings' white noise, from neighbouring frames), with the residuals. None when the
+    motion does not excite two directions (the turn about the one it excites cannot be
+    told) or there is too little.
+
+    Parameters
+    ----------
+    t_ns : ndarray, shape (N,)
+    wrench, pred : ndarray, shape (N, 6)
+        Recorded and predicted wrench, sensor frame; ``valid`` (N,) the rows to use.
+    """
+    ok = np.flatnonzero(valid & np.isfinite(pred).all(axis=1) & np.isfinite(wrench).all(axis=1))
+    if len(ok) < 200:
+        return None
+    t = t_ns[ok]
+    later = np.searchsorted(t, t + int(MOUNT_LAG_S * 1e9))
+    pair = np.flatnonzero(later < len(t))
+    pair = pair[t[later[pair]] - t[pair] < int(1.5 * MOUNT_LAG_S * 1e9)]  # no gap between
+    pair = thin(pair, MAX_ROWS)
+    if len(pair) < 100:
+        return None
+    a, b = ok[pair], ok[later[pair]]
+    w, p = wrench[b] - wrench[a], pred[b] - pred[a]
+    step = ok[:-1][np.diff(ok) == 1]  # neighbouring frames: the white noise
+    step = thin(step, MAX_ROWS)
+    xs, ys = [], []
+    for sl in (slice(0, 3), slice(3, 6)):  # each block in units of the readings' noise
+        unit = float(np.mean(robust_sigma(wrench[step + 1, sl] - wrench[step, sl])))
+        if unit > 0:
+            xs.append(p[:, sl] / unit)
+            ys.append(w[:, sl] / unit)
+    if not xs:
+        return None
+    x, y = np.vstack(xs), np.vstack(ys)
+    spread = np.linalg.svd(x, compute_uv=False)
+    if spread[1] < 0.1 * spread[0]:
+        return None
+    u, _, vt = np.linalg.svd(x.T @ y)
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T  # y ≈ x Rᵀ
+    xr = x @ r.T
+    k = float(np.sum(xr * y) / np.sum(xr * xr))
+    k0 = float(np.sum(x * y) / np.sum(x * x))
+    # the median residual (contacts, a tenth of the frames or less, do not move it)
+    res = float(np.median(np.linalg.norm(y - k * xr, axis=1)))
+    res0 = float(np.median(np.linalg.norm(y - k0 * x, axis=1)))
+    angle = float(np.degrees(np.arccos(np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0))))
+    axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    n = float(np.linalg.norm(axis))
+    if n > 1e-9:
+        axis = axis / n
+    else:  # half a turn: the axis is the eigenvector of eigenvalue 1
+        vals, vecs = np.linalg.eigh(0.5 * (r + r.T))
+        axis = vecs[:, int(np.argmax(vals))]
+    return MountFit(r, angle, axis, res, res0)
+
+
+def mount_warning(fit: MountFit | None, sensor: str) -> str | None:
+    """A warning when the readings follow the predicted load turned by :data:`MOUNT_MIN_DEG`
+    or more, and far better than unturned (:data:`MOUNT_GAIN`)."""
+    if fit is None or fit.angle_deg < MOUNT_MIN_DEG or fit.residual > MOUNT_GAIN * fit.unturned:
+        return None
+    ax = ", ".join(f"{v:.2f}" for v in fit.axis)
+    return (
+        f"the readings follow the robot's predicted load turned by {fit.angle_deg:.1f}° about "
+        f"({ax}) in `{sensor}` (residual {fit.residual:.2g} against {fit.unturned:.2g} "
+        "unturned, in units of the readings' noise): is the sensor mounted turned against "
+        "the URDF's frame? Turn the sensor's joint in the URDF by that much"
     )

@@ -12,7 +12,8 @@ slash (``/ft_sensor``), velocities published as zeros (``joint_state_publisher``
 a source without them; its twin is the session without velocities), a sensor that reports
 the reaction (every sign reversed) or its moments in N·mm, ``joint_state_publisher`` started
 beside the driver (its zeros for the same joints at 10 Hz between the driver's messages, or
-after every one of them).
+after every one of them), a sensor mounted turned by 30° about its z axis against the URDF's
+frame.
 Every layout carries exactly the plain session's samples (up to whole turns; the last four
 with what a driver or a launch file adds), so the analysis of each must give its twin's
 events.
@@ -52,6 +53,7 @@ LAYOUTS = (
     "moments-in-nmm",
     "joint-state-publisher",
     "joint-state-publisher-fast",
+    "turned-sensor",
 )
 #: the driver frame of the ``tf-frame`` layout: a non-trivial fixed transform from the
 #: URDF's sensor link (xyz, rpy)
@@ -62,6 +64,7 @@ GRIPPER_JOINT = "gripper_finger_joint"
 #: the ``prefixed-names`` layout's joint-name prefix (a driver's ``tf_prefix``)
 PREFIX = "robot1_"
 TRANSPORT_NS = 300_000  # log time = stamp + 0.3 ms
+TURN_DEG = 30.0  # the ``turned-sensor`` layout's turn about the sensor's z axis
 
 
 @dataclass
@@ -233,6 +236,9 @@ def _add_wrench(out: _Out, s: Streams, layout: str, topic: str) -> None:
         wrench = -wrench
     if layout == "moments-in-nmm":
         wrench = wrench * np.array([1.0, 1.0, 1.0, 1e3, 1e3, 1e3])
+    if layout == "turned-sensor":  # its axes turned 30° about z against the URDF's frame
+        turn = rpy_to_matrix(0.0, 0.0, math.radians(TURN_DEG))
+        wrench = np.hstack((wrench[:, :3] @ turn.T, wrench[:, 3:] @ turn.T))
     if layout == "tf-frame":
         frame, wrench = TF_FRAME, _in_driver_frame(s.wrench)
         r = {"translation": dict(zip("xyz", TF_XYZ, strict=True)), "rotation": _quat(TF_RPY)}
