@@ -8,6 +8,10 @@ its model predicts changes along each axis; the readings follow those changes wi
 of 1 when the convention and units are ftlog's, of −1 when reversed, of 1000 for N·mm. The
 slope is fitted per axis (the readings' slow bias taken out by centring), and a convention
 is taken only when every axis the motion excites agrees with it.
+
+A sensor mounted turned against its URDF frame (an adapter plate) reads the load turned: the
+rotation that best maps the prediction's changes onto the readings' is fitted too
+(:func:`fit_mount`) and said, for the URDF to be mended.
 """
 
 from __future__ import annotations
