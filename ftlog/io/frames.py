@@ -493,26 +493,21 @@ def build_frames(
         label = ", ".join(names[:4]) + ("…" if len(names) > 4 else "")
         key = tuple(names)
         n_msgs = len(tj)
-        posed = fixed_pose(q_j)  # a second publisher of one pose, at any rate
-        if posed.any():
-            tj, q_j, dq_j = tj[~posed], q_j[~posed], dq_j[~posed]
-            g.message_velocity = bool(np.isfinite(dq_j).all())
-            if plan is None:
-                warn.append(
-                    f"{joints.topic}: {int(posed.sum())} messages ({label}) carry one and the "
-                    "same pose, scattered among the others (a second publisher of these "
-                    "joints, such as joint_state_publisher's defaults): dropped"
-                )
-        odd = intruders(q_j)  # another publisher's poses between the driver's (or glitches)
-        if odd.any():
-            tj, q_j, dq_j = tj[~odd], q_j[~odd], dq_j[~odd]
-            g.message_velocity = bool(np.isfinite(dq_j).all())
-            if plan is None:
-                warn.append(
-                    f"{joints.topic}: {int(odd.sum())} messages ({label}) leave the poses "
-                    "before and after them and come back (a second publisher of these joints, "
-                    "such as joint_state_publisher's defaults, or glitches): dropped"
-                )
+        # a second publisher of these joints (joint_state_publisher's defaults), or glitches
+        for find, what in (
+            (fixed_pose, "carry one and the same pose, scattered among the others"),
+            (intruders, "leave the poses before and after them and come back"),
+        ):
+            extra = find(q_j)
+            if extra.any():
+                tj, q_j, dq_j = tj[~extra], q_j[~extra], dq_j[~extra]
+                g.message_velocity = bool(np.isfinite(dq_j).all())
+                if plan is None:
+                    warn.append(
+                        f"{joints.topic}: {int(extra.sum())} messages ({label}) {what} (a "
+                        "second publisher of these joints, such as joint_state_publisher's "
+                        "defaults, or glitches): dropped"
+                    )
         if g.message_velocity:  # velocities that are not the positions' derivative: not used
             follow, misfit = (
                 velocities_follow(tj, q_j, dq_j)
