@@ -50,11 +50,17 @@ ENVELOPE_S = 2.0
 SKIP_PERIODS = 2.5
 
 
+#: a clock is coarser than the messages when at least this share of the stamps repeat
+COARSE_SHARE = 0.1
+
+
 def spread_equal_stamps(t: NDArray[np.int64]) -> tuple[NDArray[np.int64], float]:
     """Stamps ``t`` (M,) that repeat in runs (a clock coarser than the messages: a 10 ms
     tick at 500 Hz stamps five messages alike) spread evenly from each run's stamp up to
     the next run's (the last run by the time line's mean period). Returns the stamps
-    (``t`` itself when none repeat) and the clock's median tick, ns (0.0: none repeat)."""
+    (``t`` itself when none repeat) and the clock's median tick, ns (0.0: fewer than
+    :data:`COARSE_SHARE` of the stamps repeat, as a stamp that went backwards onto another
+    does, which is spread alike)."""
     new = np.ones(len(t), bool)
     new[1:] = t[1:] != t[:-1]
     if new.all():
@@ -67,6 +73,8 @@ def spread_equal_stamps(t: NDArray[np.int64]) -> tuple[NDArray[np.int64], float]
     t0 = t[start].astype(np.float64)
     pos = np.arange(len(t)) - start[run]
     out = np.round(t0[run] + pos / length[run] * (nxt - t0)[run]).astype(np.int64)
+    if (~new).sum() < COARSE_SHARE * len(t):  # a few stamps again: no coarse clock
+        return out, 0.0
     tick = float(np.median(np.diff(t[start]))) if len(start) > 1 else mean_ns
     return out, tick
 
