@@ -280,6 +280,8 @@ def test_a_sensor_turned_against_its_frame_and_a_reversal_it_cannot_tell() -> No
         assert np.degrees(np.arccos(min(1.0, abs(float(fit.axis @ axis))))) < 2.0
         assert mount_warning(fit, "s") is not None
     assert mount_warning(fit_mount(t_ns, pred + noise + drift + push, pred, valid), "s") is None
+    with np.errstate(all="raise"):  # a massless tool: no load predicted, nothing to fit
+        assert fit_mount(t_ns, noise, np.zeros_like(pred), valid) is None
     flat = pred.copy()
     flat[:, [2, 5]] = 0.0  # no change along z, in force or moment
     half_z = flat * [-1, -1, 1, -1, -1, 1] + noise

@@ -235,7 +235,7 @@ def fit_mount(
         return None
     x, y = np.vstack(xs), np.vstack(ys)
     spread = np.linalg.svd(x, compute_uv=False)
-    if spread[1] < 0.1 * spread[0]:
+    if not spread[1] >= 0.1 * spread[0] > 0:  # (a massless tool predicts no load at all)
         return None
     u, _, vt = np.linalg.svd(x.T @ y)
     d = np.sign(np.linalg.det(vt.T @ u.T))
