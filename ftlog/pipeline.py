@@ -44,6 +44,7 @@ from ftlog.detect.convention import (
     fit_convention,
     fit_mount,
     mount_warning,
+    usable,
 )
 from ftlog.detect.events import (
     Event,
@@ -724,15 +725,14 @@ def analyze_recording(
     if scale.applied:
         scale = replace(scale, source="given")
     elif opts.wrench_scale is None:  # a reversed reading, or N·mm: from the predicted load
-        scale = fit_convention(frames.wrench, pred, frames.valid)
+        fit_rows = usable(frames.wrench, pred, frames.valid)
+        scale = fit_convention(frames.wrench, pred, fit_rows)
         unsure = ambiguity_warning(scale)
         if unsure is not None:
             warnings.append(unsure)
         # a sensor turned against its URDF frame (on every frame, the URDF's model: a fit of
         # medians, which contacts do not move)
-        mount = mount_warning(
-            fit_mount(frames.t_ns, frames.wrench, pred, frames.valid), model.sensor
-        )
+        mount = mount_warning(fit_mount(frames.t_ns, frames.wrench, pred, fit_rows), model.sensor)
         if mount is not None:
             warnings.append(mount)
         if scale.applied:

@@ -54,12 +54,17 @@ class WrenchScale:
     def applied(self) -> bool:
         return self.force != 1.0 or self.moment != 1.0
 
-    def summary(self) -> str:
-        """One line for report.md."""
-        slopes = (
+    @property
+    def slopes(self) -> str:
+        """The fitted slopes, for the report and the warnings."""
+        return (
             f"slopes against the predicted load: force {self.slope_force:.3g}, moment "
             f"{self.slope_moment:.3g}"
         )
+
+    def summary(self) -> str:
+        """One line for report.md."""
+        slopes = self.slopes
         told = np.isfinite(self.slope_force) and np.isfinite(self.slope_moment)
         if self.source == "given":
             return f"forces ×{self.force:g}, moments ×{self.moment:g} (--wrench-scale)"
@@ -74,6 +79,16 @@ class WrenchScale:
             if k != 1.0:
                 what.append(f"{name} ×{k:g}")
         return ", ".join(what) + f" (estimated; {slopes})"
+
+
+def usable(wrench: F64, pred: F64, valid: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The rows (N,) of ``valid`` whose recorded and predicted wrench (N, 6) are finite, for
+    :func:`fit_convention` and :func:`fit_mount` (a column at a time: a reduction over the
+    short axis is several times slower)."""
+    out = valid.copy()
+    for c in range(wrench.shape[1]):
+        out &= np.isfinite(wrench[:, c]) & np.isfinite(pred[:, c])
+    return out
 
 
 def _block_factor(w: F64, p: F64) -> tuple[float | None, float, NDArray[np.bool_]]:
@@ -102,8 +117,9 @@ def fit_convention(wrench: F64, pred: F64, valid: NDArray[np.bool_]) -> WrenchSc
     Parameters
     ----------
     wrench, pred : ndarray, shape (N, 6)
-        Recorded and predicted wrench, sensor frame (pred NaN where no joint state).
+        Recorded and predicted wrench, sensor frame.
     valid : ndarray, shape (N,)
+        The rows to use: both finite (:func:`usable`).
 
     Returns
     -------
@@ -116,8 +132,7 @@ def fit_convention(wrench: F64, pred: F64, valid: NDArray[np.bool_]) -> WrenchSc
         motion excites every direction in one of them (half a turn about an axis it does
         not excite reverses the others alike).
     """
-    ok = np.flatnonzero(valid & np.isfinite(pred).all(axis=1) & np.isfinite(wrench).all(axis=1))
-    rows = thin(ok, MAX_ROWS)
+    rows = thin(np.flatnonzero(valid), MAX_ROWS)
     if len(rows) < 100:
         return WrenchScale()
     w = wrench[rows] - wrench[rows].mean(axis=0)
@@ -140,9 +155,9 @@ def ambiguity_warning(scale: WrenchScale) -> str | None:
     about = " and ".join(scale.ambiguous)
     return (
         f"the wrench reads the reverse of the robot's load on the axes the motion excites "
-        f"(slopes force {scale.slope_force:.3g}, moment {scale.slope_moment:.3g}) and the "
-        f"motion does not excite {about}: either the sensor reports the reaction "
-        f"(--wrench-scale=-1,-1) or it is turned half a turn about {about} against the "
+        f"({scale.slopes}) and the motion does not excite {about}: either the sensor "
+        f"reports the reaction (--wrench-scale=-1,-1) or it is turned half a turn about {about} "
+        "against the "
         "URDF's frame (turn the sensor's joint); taken as recorded"
     )
 
@@ -162,13 +177,9 @@ def describe(scale: WrenchScale) -> str:
         elif k == 1e3:
             unit = "kN" if what == "forces" else "kN·m"
             parts.append(f"the wrench's {what} read as if in {unit}: multiplied by 1000")
-    how = (
-        f" (slopes against the predicted load: force {scale.slope_force:.3g}, moment "
-        f"{scale.slope_moment:.3g})"
-    )
     return (
         "; ".join(parts)
-        + how
+        + f" ({scale.slopes})"
         + f"; --wrench-scale={scale.force:g},{scale.moment:g} says so, 1,1 takes it as recorded"
     )
 
@@ -209,9 +220,10 @@ def fit_mount(
     ----------
     t_ns : ndarray, shape (N,)
     wrench, pred : ndarray, shape (N, 6)
-        Recorded and predicted wrench, sensor frame; ``valid`` (N,) the rows to use.
+        Recorded and predicted wrench, sensor frame; ``valid`` (N,) the rows to use, both
+        finite (:func:`usable`).
     """
-    ok = np.flatnonzero(valid & np.isfinite(pred).all(axis=1) & np.isfinite(wrench).all(axis=1))
+    ok = np.flatnonzero(valid)
     if len(ok) < 200:
         return None
     t = t_ns[ok]

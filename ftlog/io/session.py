@@ -299,16 +299,12 @@ def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
         if n_back:
             warnings.append(f"{rt.topic}: {n_back} stamps go backwards; samples sorted by stamp")
         order = np.argsort(t, kind="stable")
-        t, w = t[order], w[order]
-        again = np.zeros(len(t), bool)  # a stamp and a reading again: recorded twice
-        again[1:] = (t[1:] == t[:-1]) & repeats(w)[1:]
-        if again.any():
-            t, w = t[~again], w[~again]
+        t, (w,), twice, tick_ns = _recorded_once(t[order], [w[order]])
+        if twice:
             warnings.append(
-                f"{rt.topic}: {int(again.sum())} samples repeat the stamp and reading before "
+                f"{rt.topic}: {twice} samples repeat the stamp and reading before "
                 "(recorded twice): the first kept"
             )
-        t, tick_ns = spread_equal_stamps(t)  # (a stamp again with another reading)
         if tick_ns:
             warnings.append(
                 f"{rt.topic}: the stamps repeat in runs (a clock that ticks every "
@@ -328,16 +324,33 @@ def _layout_names(lay: Layout) -> tuple[str, ...]:
     return names
 
 
+def _recorded_once(
+    t: NDArray[np.int64], values: list[NDArray[np.float64]]
+) -> tuple[NDArray[np.int64], list[NDArray[np.float64]], int, float]:
+    """One publisher's samples in stamp order (``t`` (M,) sorted, ``values`` (M, …) each):
+    those recorded twice (the stamp and every value again; NaN equal to NaN) dropped, and
+    runs of equal stamps that remain spread up to the next stamp
+    (:func:`ftlog.io.joint_clock.spread_equal_stamps`). Returns the stamps, the values, how
+    many were recorded twice and the coarse clock's tick (ns; 0.0: none)."""
+    again = np.zeros(len(t), bool)
+    again[1:] = t[1:] == t[:-1]
+    for v in values:
+        again[1:] &= repeats(np.nan_to_num(v, nan=np.inf))[1:]
+    if again.any():
+        t, values = t[~again], [v[~again] for v in values]
+    t, tick = spread_equal_stamps(t)
+    return t, values, int(again.sum()), tick
+
+
 def _per_publisher(
     t: NDArray[np.int64],
     pos: NDArray[np.float64],
     vel: NDArray[np.float64],
     publisher: NDArray[np.int64],
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], int, float]:
-    """Each publisher's (``publisher`` (M,): its messages' name set) messages in stamp order,
-    those recorded twice (stamp, positions and velocities again) dropped, and runs of equal
-    stamps carrying new positions — a clock coarser than the messages — spread evenly up to
-    the next stamp (:func:`ftlog.io.joint_clock.spread_equal_stamps`). Publishers that stamp
+    """Each publisher's (``publisher`` (M,): its messages' name set) messages read once
+    (:func:`_recorded_once`: those recorded twice dropped, a coarse clock's runs of equal
+    stamps spread). Publishers that stamp
     the same instants keep them (:func:`_merge_stamps` joins them). Returns the arrays (in
     publisher order), how many were recorded twice, and the coarsest clock's tick (ns; 0.0
     where no publisher's stamps repeat)."""
@@ -346,18 +359,8 @@ def _per_publisher(
     for g in np.unique(publisher):
         rows = np.flatnonzero(publisher == g)
         rows = rows[np.argsort(t[rows], kind="stable")]
-        tg, pg, vg = t[rows], pos[rows], vel[rows]
-        again = np.zeros(len(tg), bool)
-        again[1:] = (
-            (tg[1:] == tg[:-1])
-            & repeats(np.nan_to_num(pg, nan=np.inf))[1:]
-            & repeats(np.nan_to_num(vg, nan=np.inf))[1:]
-        )
-        if again.any():
-            twice += int(again.sum())
-            tg, pg, vg = tg[~again], pg[~again], vg[~again]
-        tg, tick_g = spread_equal_stamps(tg)
-        tick = max(tick, tick_g)
+        tg, (pg, vg), twice_g, tick_g = _recorded_once(t[rows], [pos[rows], vel[rows]])
+        twice, tick = twice + twice_g, max(tick, tick_g)
         parts.append((tg, pg, vg))
     return (
         np.concatenate([p[0] for p in parts]),
