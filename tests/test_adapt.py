@@ -61,6 +61,10 @@ MATRIX = [
         {"wrench_hz": 100.0, "joint_hz": 79.0, "joint_update_hz": 40.0, "joint_velocities": False},
     ),
     ("j250_over_125", {"joint_hz": 250.0, "joint_update_hz": 125.0}),
+    # point-to-point moves with trapezoidal velocity profiles: the acceleration steps at
+    # every start, cruise and stop (with joint noise; and at 125 Hz, positions only)
+    ("ptp_jnoise", {"motion": "ptp", "joint_noise_rad": 2e-5}),
+    ("ptp_w125", {"motion": "ptp", "wrench_hz": 125.0, "joint_hz": 125.0, "joint_velocities": False}),
     # joint states stamped on arrival (exponential delays, mean 0.5 ms)
     (
         "j79_arrival",

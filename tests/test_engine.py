@@ -381,6 +381,8 @@ def test_bags_alike_in_blocks(tmp_path: Path, kind: str) -> None:
             ["--layout", "zero-velocities"],  # the head's answer: differentiated in every block
             ["--layout", "joint-state-publisher"],
             ["--layout", "joint-state-publisher-fast"],
+            # point-to-point moves: each block finds the acceleration steps the whole does
+            ["--motion", "ptp", "--joint-noise", "2e-5"],
         ]
     ],
     ids=lambda x: "_".join(x).strip("-") if isinstance(x, list) else "",

@@ -144,7 +144,7 @@ def test_a_still_joint_has_no_acceleration_up_to_the_segment_ends() -> None:
         rng = np.random.default_rng(draw)
         x = 0.4 * np.sin(np.pi * u) ** 3 + rng.normal(0.0, 2e-5, len(t))
         jf = choose_filter(x, dt)
-        acc, _, still = _filter_segment(x[:, None], dt, [jf], False)
+        acc, _, still, _ = _filter_segment(x[:, None], dt, [jf], False)
         assert np.all(acc[rest, 0] == 0.0) and still[rest].all(), draw
         assert np.all(acc[moving, 0] != 0.0) and not still[moving].any(), draw
     g = noise_gain(101, 11, 3, 2, dt)

@@ -523,9 +523,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--motion",
-        choices=("sine", "continuous", "still", "late"),
-        help="UR5 scenarios: rest at both ends (sine, default), rest at the start only "
-        "(continuous), no motion (still), or rest for the first third (late)",
+        choices=("sine", "continuous", "still", "late", "ptp"),
+        help="sums of sines with a rest at both ends (sine, default), a rest at the start "
+        "only (continuous), no motion (still), a rest for the first third (late), or "
+        "point-to-point moves with trapezoidal velocity profiles (ptp: the acceleration "
+        "steps at every start and stop)",
     )
     s.add_argument(
         "--tool-mass", type=_positive, metavar="KG", help="wrist-probe: the real probe's mass"

@@ -687,6 +687,7 @@ def analyze_blocks(
         else None
     )
     t_read = t_dyn = 0.0
+    steps_ns: dict[str, list[NDArray[np.int64]]] = {}  # per joint: its acceleration steps
     unwrap_carry: dict[str, tuple[int, float]] = {}  # continuous joints' turns, block to block
     unwrapped: dict[str, int] = {}
     say(f"frames and dynamics in blocks of {block_s:g} s")
@@ -736,6 +737,10 @@ def analyze_blocks(
             if fr is not None:
                 ca, cb = np.searchsorted(fr.t_ns, [a, b if not last else hi])
                 core = slice(int(ca), int(cb))
+                for jn, at in fr.accel.steps_ns.items():  # the block's own, once each
+                    mine = at[(at >= a) & (at < (b if not last else hi))]
+                    if len(mine):
+                        steps_ns.setdefault(jn, []).append(mine)
                 t2 = time.perf_counter()
                 q, dq, ddq = fr.q[core], fr.dq[core], fr.ddq[core]
                 pred = sensor_wrench(model, q, dq, ddq)
@@ -755,6 +760,9 @@ def analyze_blocks(
     except BaseException:
         store.close()
         raise
+    head.frames.accel = replace(
+        head.frames.accel, steps_ns={jn: np.concatenate(v) for jn, v in steps_ns.items()}
+    )
     try:  # the blocks are removed if the analysis fails from here on
         timings["read"], timings["dynamics"] = t_read, t_dyn
         if store.n == 0:

@@ -99,8 +99,15 @@ def render(
         f"- accelerations: centred Savitzky–Golay on positions, {how}; zero-phase "
         f"(offline); {acc.still_s:.2f} s still (every joint's derivatives within the "
         "filter's noise: inertial terms zero there)",
-        "",
     ]
+    if acc.n_steps:
+        per = ", ".join(f"`{j}` {len(v)}" for j, v in acc.steps_ns.items() if len(v))
+        out.append(
+            f"- acceleration steps (a trapezoidal profile's starts, cruises and stops): "
+            f"{acc.n_steps} found ({per}); no window crosses one, the samples beside "
+            "each fitted across it (quadratics joined there)"
+        )
+    out += [""]
     frows = [
         (
             j,

@@ -251,6 +251,7 @@ def ici_derivatives(
     velocity: bool,
     base: int,
     coarse: float = 0.0,
+    clear: NDArray[np.int64] | None = None,
 ) -> tuple[F64, F64 | None]:
     """Acceleration (and velocity) of ``x`` (n,) with a window chosen per sample by the
     intersection of confidence intervals (Katkovnik's ICI rule): from the shortest window
@@ -268,6 +269,10 @@ def ici_derivatives(
     window. Each window's interval is then its hard bound, ``q/2 · ‖c‖₁``, plus ``Γσ‖c‖₂``
     for the noise beyond the quantum's; and since a transient is harder to tell from that,
     the longest window is the session's best (``base``), not the ladder's top.
+
+    ``clear`` (n,), when given, is each sample's distance to the nearest acceleration step
+    (:mod:`ftlog.io.accel_steps`), samples: no window longer than the shortest reaches
+    across one (those samples are fitted across the steps afterwards).
     """
     quantum = coarse
     quantized = quantum > 0
@@ -293,6 +298,8 @@ def ici_derivatives(
         np.maximum(lo, a - hw, out=lo)
         np.minimum(hi, a + hw, out=hi)
         alive &= lo <= hi
+        if clear is not None:
+            alive &= clear > windows[k] // 2
         np.copyto(a_best, a, where=alive)
         if v_best is not None and vels is not None:
             np.copyto(v_best, vels[k], where=alive)

@@ -35,6 +35,9 @@ from ftlog.io.accel import (
     min_window,
     quantum,
 )
+from ftlog.io.accel_steps import distance as step_distance
+from ftlog.io.accel_steps import find_steps, fit_across, side_of_step
+from ftlog.io.accel_steps import half_width as steps_half
 from ftlog.io.joint_clock import regular_times, repeats, republished, smoother
 from ftlog.io.joint_intruders import fixed_pose, intruders
 from ftlog.io.joint_velocity import WINDOW_S, velocities_follow
@@ -65,6 +68,14 @@ class AccelFilter:
     joints: dict[str, JointFilter]
     still_s: float = 0.0
     delay_s: float = 0.0  # centred filters: zero-phase (the analysis is offline)
+    #: per joint, the instants (ns, its grid's) of the acceleration steps found in its
+    #: positions and fitted across (:mod:`ftlog.io.accel_steps`)
+    steps_ns: dict[str, NDArray[np.int64]] = field(default_factory=dict)
+
+    @property
+    def n_steps(self) -> int:
+        """Acceleration steps found, all joints together."""
+        return sum(len(v) for v in self.steps_ns.values())
 
     @property
     def window(self) -> int:
@@ -372,17 +383,31 @@ def noise_gain(n: int, window: int, order: int, deriv: int, delta: float) -> NDA
 
 def _filter_segment(
     qu: NDArray[np.float64], p_s: float, filters: list[JointFilter], want_velocity: bool
-) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.bool_]]:
+) -> tuple[
+    NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.bool_], list[NDArray[np.float64]]
+]:
     """Accelerations (and velocities) of one gap-free segment ``qu`` (n, J) on its uniform
     grid, each column with its own filter (columns on threads: the FFTs let go of the
     interpreter); zero where the joint is still (the acceleration's RMS over the window
     within :data:`STILL_RMS` of its noise, each output's own, see :func:`noise_gain`; the
     velocity there within three standard deviations).
-    Returns (ddq, dq or None, still (n,): every joint still)."""
+    Near an acceleration step (a trapezoidal profile's start, cruise or stop) no window
+    crosses it: see :mod:`ftlog.io.accel_steps`.
+    Returns (ddq, dq or None, still (n,): every joint still, each joint's steps (grid
+    positions))."""
     n_u = qu.shape[0]
     acc = np.zeros_like(qu)
     vel = np.zeros_like(qu) if want_velocity else None
     quiet_all = np.zeros((qu.shape[1], n_u), bool)  # by joint: the reduction below is fast
+    steps: list[NDArray[np.float64]] = [np.zeros(0)] * qu.shape[1]
+    # the joints' steps, found together (a move starts and stops every joint at once); not
+    # where the window was fixed, nor for a coarse encoder (its error is no white noise)
+    half = steps_half(p_s)
+    pooled = [c for c, f in enumerate(filters) if f.adaptive and not f.coarse_quantum]
+    if pooled:
+        sig = np.array([filters[c].noise for c in pooled])
+        for c, f in zip(pooled, find_steps(qu[:, pooled], sig, half), strict=True):
+            steps[c] = f
 
     def column(c: int) -> None:
         jf = filters[c]
@@ -397,6 +422,7 @@ def _filter_segment(
             return
         if jf.adaptive:
             ws = [k for k in ladder(jf, n_u) if k >= min_window(order)] or [w]
+            found = steps[c]
             a, v = ici_derivatives(
                 x,
                 p_s,
@@ -406,7 +432,10 @@ def _filter_segment(
                 vel is not None,
                 w if w in ws else ws[0],
                 jf.coarse_quantum,
+                step_distance(n_u, found) if len(found) else None,
             )
+            if len(found):
+                fit_across(x, found, half, half, p_s, a, v)
         else:
             a = savgol_filter(x, w, order, deriv=2, delta=p_s)
             v = savgol_filter(x, w, order, deriv=1, delta=p_s) if vel is not None else None
@@ -424,7 +453,7 @@ def _filter_segment(
 
     _per_column(column, qu)
     still: NDArray[np.bool_] = np.logical_and.reduce(quiet_all, axis=0)
-    return acc, vel, still
+    return acc, vel, still, steps
 
 
 def build_frames(
@@ -484,6 +513,7 @@ def build_frames(
     retimed: dict[tuple[str, ...], tuple[float, float]] = {}  # the stamps' delays, s
     unfollowed: dict[tuple[str, ...], float] = {}
     still_s: list[float] = []  # per time line: seconds where every joint of it is still
+    steps_ns: dict[str, NDArray[np.int64]] = {}  # per joint: its acceleration steps
     first, last = int(tw[0]), int(tw[-1])
     groups = _groups(joints.t_ns, *joints.matrices(moving)[:2]) if moving else []
     for g in groups:
@@ -627,11 +657,17 @@ def build_frames(
             run_blocks(seg.to_grid, range(0, n_u, seg.block))
             if chosen is None:
                 chosen = _choose(seg, p_s, accel_window_s, accel_order)
-            acc, vel_u, still = _filter_segment(seg.qu, p_s, chosen, not g.message_velocity)
+            acc, vel_u, still, found = _filter_segment(seg.qu, p_s, chosen, not g.message_velocity)
             still_ns += int(still.sum() * period_ns)
+            for c, jn in enumerate(names):
+                if len(found[c]):
+                    at = np.round(tu[0] + found[c] * period_ns).astype(np.int64)
+                    steps_ns[jn] = np.concatenate((steps_ns.get(jn, at[:0]), at))
             # onto the wrench clock, a block of frames at a time (bounded temporaries)
             seg.filtered(acc, vel_u)
             run_blocks(partial(seg.onto, tw, hi, qo, dqo, ddqo), range(lo, hi, seg.block))
+            for c in range(len(names)):
+                side_of_step(tw[lo:hi], ddqo[lo:hi, c], tu, acc[:, c], found[c], period_ns)
             vg[lo:hi] = True
         for c, jn in enumerate(names):
             if chosen is not None:
@@ -670,7 +706,7 @@ def build_frames(
         dq,
         ddq,
         valid,
-        AccelFilter(mode, filters, min(still_s, default=0.0)),
+        AccelFilter(mode, filters, min(still_s, default=0.0), steps_ns=steps_ns),
         "message" if msg_v_all else "savitzky-golay",
         max(periods),
         n_gaps,

@@ -101,6 +101,84 @@ class SineTrajectory:
         return q, dq, ddq
 
 
+def _trapezoid(u: F64, r: F64) -> tuple[F64, F64, F64]:
+    """Trapezoidal 0→1 velocity profile on u in [0, 1] (clipped): constant acceleration
+    over the first ``r`` of the move, cruise, constant deceleration over the last ``r``
+    (``r`` ≤ 0.5); the position and its first two derivatives in u. The acceleration
+    steps at the move's start and end and at both ends of its cruise."""
+    u = np.clip(u, 0.0, 1.0)
+    v = 1.0 / (1.0 - r)  # cruise speed
+    a = v / r
+    up, down = u < r, u > 1.0 - r
+    s = np.where(
+        up,
+        0.5 * a * u**2,
+        np.where(down, 1.0 - 0.5 * a * (1.0 - u) ** 2, 0.5 * a * r**2 + v * (u - r)),
+    )
+    ds = np.where(up, a * u, np.where(down, a * (1.0 - u), v))
+    dds = np.where(up, a, np.where(down, -a, 0.0))
+    inside = (u > 0.0) & (u < 1.0)
+    return s, ds * inside, dds * inside
+
+
+@dataclass(frozen=True)
+class PtpTrajectory:
+    """Point-to-point moves as industrial controllers make them: from each waypoint to the
+    next along a straight line in joint space with a trapezoidal velocity profile (every
+    joint synchronized), a dwell at each waypoint. Moves start and stop with a step in
+    acceleration, which no polynomial window follows.
+
+    Attributes
+    ----------
+    waypoints : ndarray, shape (K + 1, J)
+        rad (m for a prismatic joint); the first is the rest pose before the first move.
+    starts_s, moves_s, ramps : ndarray, shape (K,)
+        Each move's start (s), length (s) and accelerating share of its length (≤ 0.5).
+    """
+
+    waypoints: F64
+    starts_s: F64
+    moves_s: F64
+    ramps: F64
+    duration_s: float
+
+    def state(self, t: F64) -> tuple[F64, F64, F64]:
+        """Exact ``q, dq, ddq`` at times ``t`` (s, shape (N,)), each of shape (N, J)."""
+        t = np.asarray(t, dtype=float)
+        k = np.clip(np.searchsorted(self.starts_s, t, side="right") - 1, 0, None)
+        T = self.moves_s[k]
+        s, ds, dds = _trapezoid((t - self.starts_s[k]) / T, self.ramps[k])
+        before = t < self.starts_s[0]
+        s = np.where(before, 0.0, s)
+        delta = self.waypoints[k + 1] - self.waypoints[k]
+        q = self.waypoints[k] + delta * s[:, None]
+        return q, delta * (ds / T)[:, None], delta * (dds / T**2)[:, None]
+
+
+def ptp_moves(
+    q0: F64, reach: F64, duration_s: float, rng: np.random.Generator, rest_s: float = 1.5
+) -> PtpTrajectory:
+    """Moves of 0.8–2 s (a fifth to two fifths of each accelerating) between waypoints drawn
+    within ``reach`` (J,) of ``q0`` (J,), dwelling 0–0.6 s at each (0: the next move starts
+    the instant the last one stops), at rest for ``rest_s`` at both ends."""
+    starts, moves, ramps, points = [], [], [], [np.asarray(q0, dtype=float)]
+    t = rest_s
+    while True:
+        dur = float(rng.uniform(0.8, 2.0))
+        if t + dur > duration_s - rest_s:
+            break
+        starts.append(t)
+        moves.append(dur)
+        ramps.append(float(rng.uniform(0.2, 0.4)))
+        points.append(q0 + reach * rng.uniform(-1.0, 1.0, len(q0)))
+        t += dur + float(rng.choice([0.0, rng.uniform(0.1, 0.6)]))
+    if not starts:  # too short a session for one move: it rests
+        starts, moves, ramps, points = [duration_s], [1.0], [0.25], points * 2
+    return PtpTrajectory(
+        np.array(points), np.array(starts), np.array(moves), np.array(ramps), duration_s
+    )
+
+
 @dataclass(frozen=True)
 class ContactSpec:
     """One simulated contact: a force applied at a point fixed on a link.

@@ -14,7 +14,7 @@ import numpy as np
 
 from ftlog.dynamics.urdf import parse_urdf
 from ftlog.errors import SimulationError
-from ftlog.sim.motion import ContactSpec, SineTrajectory
+from ftlog.sim.motion import ContactSpec, SineTrajectory, Trajectory, ptp_moves
 from ftlog.sim.session import SessionSpec, _Physics, simulate
 
 UR5_JOINTS = [
@@ -78,12 +78,12 @@ def _push(
     )
 
 
-MOTIONS = ("sine", "continuous", "still", "late")
+MOTIONS = ("sine", "continuous", "still", "late", "ptp")
 
 
 def _ur5_trajectory(
     duration_s: float, rng: np.random.Generator, motion: str = "sine"
-) -> SineTrajectory:
+) -> Trajectory:
     """Sums of sines with a rest at both ends (``sine``), after a rest at the start only
     (``continuous``: the motion never stops), none at all (``still``: the robot rests), or
     after resting for the session's first third (``late``: a shift whose robot starts
@@ -100,9 +100,11 @@ def _check_motion(motion: str) -> None:
 
 def _sines(
     q0: np.ndarray, amp: np.ndarray, duration_s: float, rng: np.random.Generator, motion: str
-) -> SineTrajectory:
+) -> Trajectory:
     """Two sines a joint about ``q0`` (J,) of amplitudes ``amp`` (J, 2), their frequencies
     and phases drawn, with the rests ``motion`` says."""
+    if motion == "ptp":
+        return ptp_moves(q0, amp.sum(axis=1), duration_s, rng)
     freq = rng.uniform(0.08, 0.25, amp.shape)
     phase = rng.uniform(0, 2 * np.pi, amp.shape)
     if motion == "still":
@@ -185,7 +187,7 @@ def _reachable(
 
 def _contacts(
     urdf_text: str,
-    traj: SineTrajectory,
+    traj: Trajectory,
     links: list[str],
     times: list[float],
     rng: np.random.Generator,
@@ -323,7 +325,7 @@ def wrist_probe(
 
 
 def _light_pushes(
-    traj: SineTrajectory, duration_s: float, rng: np.random.Generator, spec: SessionSpec
+    traj: Trajectory, duration_s: float, rng: np.random.Generator, spec: SessionSpec
 ) -> list[ContactSpec]:
     """Pushes of 1–2 N on the probe, 3 s long, oscillating at 10 Hz between half and all of
     their peak (a finger or a soft object sticking and slipping), one every 8 s."""
@@ -347,7 +349,7 @@ def light_push(seed: int = 4, duration_s: float = 20.0, **kw: Any) -> tuple[Sess
 
 def _any_trajectory(
     urdf: Any, names: list[str], duration_s: float, rng: np.random.Generator, motion: str
-) -> SineTrajectory:
+) -> Trajectory:
     """Sums of sines about the middle of each joint's limits (0 without limits), a fifth of
     its range (at most 0.5 rad or 5 cm) each; rests as :func:`_ur5_trajectory`'s."""
     _check_motion(motion)
