@@ -64,7 +64,10 @@ MATRIX = [
     # point-to-point moves with trapezoidal velocity profiles: the acceleration steps at
     # every start, cruise and stop (with joint noise; and at 125 Hz, positions only)
     ("ptp_jnoise", {"motion": "ptp", "joint_noise_rad": 2e-5}),
-    ("ptp_w125", {"motion": "ptp", "wrench_hz": 125.0, "joint_hz": 125.0, "joint_velocities": False}),
+    (
+        "ptp_w125",
+        {"motion": "ptp", "wrench_hz": 125.0, "joint_hz": 125.0, "joint_velocities": False},
+    ),
     # joint states stamped on arrival (exponential delays, mean 0.5 ms)
     (
         "j79_arrival",
