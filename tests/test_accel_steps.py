@@ -48,8 +48,9 @@ def test_the_simulators_steps_are_found_where_they_are(
     t, x, _, true_at, dt = _moves(3, hz, sigma)
     half = st.half_width(dt)
     sig = np.full(6, max(sigma, 1e-7))
-    found = st.find_steps(x, sig, half)
-    every = np.unique(np.concatenate(found))
+    found = st.find_junctions(x, sig, half)
+    assert not len(found.kinks)
+    every = np.unique(np.concatenate(found.steps))
     off = np.abs(every[:, None] - true_at[None, :]).min(axis=1)
     assert (off <= 1.0).all(), off.max()
     assert np.median(off) <= 0.25
@@ -58,22 +59,57 @@ def test_the_simulators_steps_are_found_where_they_are(
     assert missed.mean() <= missed_share, missed.mean()
 
 
-def test_smooth_motion_and_noise_have_no_steps() -> None:
-    """Sums of sines whose quintic ramps start and stop them (jerk steps: a smooth
-    junction), and white noise alone, in ten draws each: no step."""
-    dt = 0.002
+@pytest.mark.parametrize("hz", [500.0, 125.0, 1000.0])
+def test_smooth_ramps_are_kinks_not_steps(hz: float) -> None:
+    """Sums of sines whose quintic ramps start and stop them (jerk steps: smooth junctions),
+    in ten draws: no step anywhere, and the four ends of the two ramps found as kinks within
+    10 ms or seven samples (at 125 Hz the end of a ramp into the sines is placed up to
+    52 ms early; one more kink at most, where a quintic over the wide window falls short of
+    the ramp's curvature); white noise alone: nothing."""
+    dt = 1.0 / hz
     t = np.arange(0.0, 30.0, dt)
     for seed in range(10):
         rng = np.random.default_rng(seed)
         amp = rng.uniform(0.25, 0.5, (6, 2))
-        traj = SineTrajectory(
-            np.zeros(6), amp, rng.uniform(0.08, 0.25, amp.shape), rng.uniform(0, 6, amp.shape), 30.0
-        )
-        q, _, _ = traj.state(t)
+        freq, phase = rng.uniform(0.08, 0.25, amp.shape), rng.uniform(0, 6, amp.shape)
+        q, _, _ = SineTrajectory(np.zeros(6), amp, freq, phase, 30.0).state(t)
         x = q + rng.normal(0.0, 2e-5, q.shape)
-        assert not any(len(f) for f in st.find_steps(x, np.full(6, 2e-5), st.half_width(dt)))
+        found = st.find_junctions(x, np.full(6, 2e-5), st.half_width(dt))
+        assert not any(len(f) for f in found.steps), seed
+        ends = np.array([1.5, 2.5, 27.5, 28.5])
+        off = np.abs(found.kinks[None, :] * dt - ends[:, None]).min(axis=1)
+        assert off.max() <= max(0.01, 7 * dt), (seed, found.kinks * dt)
+        assert len(found.kinks) <= 5, (seed, found.kinks * dt)
         noise = rng.normal(0.0, 1e-4, (len(t), 3))
-        assert not any(len(f) for f in st.find_steps(noise, np.full(3, 1e-4), 50))
+        nothing = st.find_junctions(noise, np.full(3, 1e-4), 50)
+        assert not any(len(f) for f in nothing.steps) and not len(nothing.kinks)
+
+
+def test_the_kink_fits_are_one_least_squares_fit_each() -> None:
+    """The kinks' taps equal the derivative at the centre of ``numpy.linalg.lstsq``'s fit of
+    a quintic plus ``(τ − d)₊³, ⁴, ⁵``."""
+    wide, period = 30, 0.002
+    offsets = np.array([-14, -3, 0, 6, 15])
+    rng = np.random.default_rng(1)
+    k = np.arange(-wide, wide + 1) / wide
+    for deriv in (1, 2):
+        taps = st._kink_taps(wide, offsets, deriv, period)
+        for row, d in zip(taps, offsets, strict=True):
+            y = rng.normal(size=2 * wide + 1)
+            cols = [k**j for j in range(6)] + [
+                np.clip(k - d / wide, 0, None) ** m for m in (3, 4, 5)
+            ]
+            coef = np.linalg.lstsq(np.stack(cols, axis=1), y, rcond=None)[0]
+            at0 = coef[deriv] * math.factorial(deriv)
+            for j, m in enumerate((3, 4, 5)):
+                if d < 0:
+                    at0 += (
+                        coef[6 + j]
+                        * math.factorial(m)
+                        / math.factorial(m - deriv)
+                        * (-d / wide) ** (m - deriv)
+                    )
+            np.testing.assert_allclose(row @ y, at0 / (wide * period) ** deriv, rtol=1e-8)
 
 
 def test_the_batch_fits_are_one_least_squares_fit_each() -> None:
@@ -135,9 +171,41 @@ def test_the_filter_follows_the_steps_of_a_move(monkeypatch: pytest.MonkeyPatch)
     with_steps = float(np.sqrt(np.mean((acc - ddq)[far] ** 2)))
     import ftlog.io.frames as frames_module
 
-    # no step found: the adaptive windows alone
-    monkeypatch.setattr(frames_module, "find_steps", lambda x, s, h: [np.zeros(0)] * x.shape[1])
+    # nothing found: the adaptive windows alone
+    monkeypatch.setattr(
+        frames_module,
+        "find_junctions",
+        lambda x, s, h: st.Junctions([np.zeros(0)] * x.shape[1], np.zeros(0)),
+    )
     acc0, _, _, none = _filter_segment(x, dt, filters, False)
-    assert not any(len(f) for f in none) and all(len(f) for f in found)
+    assert not any(len(f) for f in none.steps) and all(len(f) for f in found.steps)
     alone = float(np.sqrt(np.mean((acc0 - ddq)[far] ** 2)))
     assert with_steps < alone / 3.0, (with_steps, alone)
+
+
+def test_the_filter_follows_the_kinks_of_a_ramp(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Through :func:`_filter_segment`: the UR5's sines with quintic ramps at 500 Hz and
+    2e-5 rad of noise; the acceleration error over the session falls by half or more from
+    the adaptive windows' alone (most of it was within 0.1 s of the ramps' ends)."""
+    import ftlog.io.frames as frames_module
+
+    dt = 0.002
+    t = np.arange(0.0, 30.0, dt)
+    rng = np.random.default_rng(4)
+    amp = rng.uniform(0.25, 0.5, (6, 2))
+    freq, phase = rng.uniform(0.08, 0.25, amp.shape), rng.uniform(0, 6, amp.shape)
+    q, _, ddq = SineTrajectory(np.zeros(6), amp, freq, phase, 30.0).state(t)
+    x = q + rng.normal(0.0, 2e-5, q.shape)
+    filters = [choose_filter(x[:, c], dt) for c in range(6)]
+    acc, _, _, found = _filter_segment(x, dt, filters, False)
+    monkeypatch.setattr(
+        frames_module,
+        "find_junctions",
+        lambda x, s, h: st.Junctions([np.zeros(0)] * x.shape[1], np.zeros(0)),
+    )
+    acc0, _, _, _ = _filter_segment(x, dt, filters, False)
+    inner = slice(300, -300)
+    with_kinks = float(np.sqrt(np.mean((acc - ddq)[inner] ** 2)))
+    alone = float(np.sqrt(np.mean((acc0 - ddq)[inner] ** 2)))
+    assert len(found.kinks) == 4
+    assert with_kinks < 0.5 * alone, (with_kinks, alone)

@@ -688,6 +688,7 @@ def analyze_blocks(
     )
     t_read = t_dyn = 0.0
     steps_ns: dict[str, list[NDArray[np.int64]]] = {}  # per joint: its acceleration steps
+    kinks_ns: list[NDArray[np.int64]] = [np.zeros(0, np.int64)]
     unwrap_carry: dict[str, tuple[int, float]] = {}  # continuous joints' turns, block to block
     unwrapped: dict[str, int] = {}
     say(f"frames and dynamics in blocks of {block_s:g} s")
@@ -737,10 +738,13 @@ def analyze_blocks(
             if fr is not None:
                 ca, cb = np.searchsorted(fr.t_ns, [a, b if not last else hi])
                 core = slice(int(ca), int(cb))
+                core_end = b if not last else hi
                 for jn, at in fr.accel.steps_ns.items():  # the block's own, once each
-                    mine = at[(at >= a) & (at < (b if not last else hi))]
+                    mine = at[(at >= a) & (at < core_end)]
                     if len(mine):
                         steps_ns.setdefault(jn, []).append(mine)
+                kinks = fr.accel.kinks_ns
+                kinks_ns.append(kinks[(kinks >= a) & (kinks < core_end)])
                 t2 = time.perf_counter()
                 q, dq, ddq = fr.q[core], fr.dq[core], fr.ddq[core]
                 pred = sensor_wrench(model, q, dq, ddq)
@@ -761,7 +765,9 @@ def analyze_blocks(
         store.close()
         raise
     head.frames.accel = replace(
-        head.frames.accel, steps_ns={jn: np.concatenate(v) for jn, v in steps_ns.items()}
+        head.frames.accel,
+        steps_ns={jn: np.concatenate(v) for jn, v in steps_ns.items()},
+        kinks_ns=np.concatenate(kinks_ns),
     )
     try:  # the blocks are removed if the analysis fails from here on
         timings["read"], timings["dynamics"] = t_read, t_dyn

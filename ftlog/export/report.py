@@ -107,6 +107,11 @@ def render(
             f"{acc.n_steps} found ({per}); no window crosses one, the samples beside "
             "each fitted across it (quadratics joined there)"
         )
+    if len(acc.kinks_ns):
+        out.append(
+            f"- kinks (the jerk steps where a smooth ramp starts or ends): {len(acc.kinks_ns)} "
+            "found, every joint of their time line fitted across each (quintics joined there)"
+        )
     out += [""]
     frows = [
         (

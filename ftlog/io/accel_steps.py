@@ -35,7 +35,9 @@ so is a joint whose error is a coarse encoder's sawtooth (see
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,6 +58,13 @@ P_JOINT = 1e-3
 #: how much more than a smooth junction a step must lower the residual (noise units): a
 #: step fitted where the motion is smooth costs far more than a step missed
 MARGIN = 10.0
+#: the margin a step the short window took for a smooth junction needs in the wide one
+#: (noise units): there a kink near a smooth ramp's curvature gains up to some 70 from a
+#: free acceleration, a true step of a move at 79–125 Hz a median of 50–70 and a quarter of
+#: them over 130
+LATE_MARGIN = 100.0
+#: the kinks' window, in half-windows of the steps' either side of the centre
+KINK_WIDTH = 2
 #: the polynomial joined across the steps (two: pieces of constant acceleration)
 FIT_ORDER = 2
 #: positions whose noise is below this (rad or m) are taken to have this much: a float
@@ -137,23 +146,61 @@ def _movers(half: int) -> tuple[F64, F64, F64]:
     return q0, acc, smooth
 
 
-def find_steps(x: F64, sigma: F64, half: int) -> list[F64]:
-    """The acceleration steps of the joints ``x`` (n, J), sampled together on one uniform
-    grid, each with white noise ``sigma`` (J,): per joint, their positions (ascending, in
-    samples of the grid, to a sixteenth), at least ``half`` from either end.
+@dataclass(frozen=True)
+class Junctions:
+    """Where the motion of one time line's joints is not smooth (grid positions).
+
+    Attributes
+    ----------
+    steps : list of ndarray
+        Per joint (the columns given), its steps in acceleration, ascending, to a
+        sixteenth of a sample.
+    kinks : ndarray
+        Smooth junctions where the jerk steps (a quintic ramp's start or end), every joint's
+        at once, ascending, in whole samples.
+    """
+
+    steps: list[F64]
+    kinks: F64
+
+
+@lru_cache(maxsize=16)
+def _junction_bases(wide: int) -> tuple[F64, F64, I64]:
+    """For the ±``wide`` window and every offset δ within half of it: orthonormal bases
+    of a quintic joined at δ to another with its jerk free to step (C²: ``(τ − δ)₊³``,
+    ``(τ − δ)₊⁴``, ``(τ − δ)₊⁵`` beside the quintic; (D, 2·wide + 1, 9)) and of the same
+    with the acceleration free to step too (``(τ − δ)₊²``; (D, 2·wide + 1, 10)); and the
+    offsets (D,)."""
+    tau = np.arange(-wide, wide + 1) / wide
+    offs = np.arange(-(wide // 2), wide // 2 + 1)
+    d = offs / wide
+    poly = np.broadcast_to(np.stack([tau**j for j in range(6)], axis=1), (len(d), len(tau), 6))
+    up = np.clip(tau[None, :, None] - d[:, None, None], 0.0, None)
+    c2, _ = np.linalg.qr(np.concatenate([poly, up ** np.array([3.0, 4.0, 5.0])], axis=2))
+    c1, _ = np.linalg.qr(np.concatenate([poly, up ** np.array([2.0, 3.0, 4.0, 5.0])], axis=2))
+    return c2, c1, offs
+
+
+def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
+    """The steps in acceleration and the kinks of the joints ``x`` (n, J), sampled together
+    on one uniform grid, each with white noise ``sigma`` (J,).
 
     The joints of one move start and stop together, so the evidence is pooled, each joint's
-    in units of its own noise: a step is where a step in acceleration at the centre of the
-    ±``half`` window lowers the joints' cubic residuals by more than white noise would
-    (χ²_J at :data:`P_FALSE`), most within ``half`` samples. It is then placed, within half
-    of ``half``, where a step lowers them most, and kept only if a smooth junction (the jerk
-    and the snap free to change, as where a smooth ramp starts: the adaptive windows follow
-    that well enough) does not lower them within :data:`MARGIN` as much; it is the step of
-    those joints whose own evidence there passes χ²₁ at :data:`P_JOINT`. Last, each is
-    moved within half a sample to where the pooled step lowers the residuals most (the
-    frames between two joint samples then take the side of the step they are on)."""
+    in units of its own noise. A candidate is where a step in acceleration at the centre of
+    the ±``half`` window lowers the joints' cubic residuals by more than white noise would
+    (χ²_J at :data:`P_FALSE`), most within ``half`` samples. Moved (within half of
+    ``half``) to where a step lowers them most, it is a **step** if a smooth junction there
+    (jerk and snap free to change) does not lower them within :data:`MARGIN` as much.
+    Otherwise, where the smooth junction passes χ²_2J, the window is widened to ±2·``half``
+    and a quintic joined to another at δ is fitted with the jerk free to step at δ (C²), and
+    with the acceleration free too (C¹): a **step** again if the acceleration's freedom
+    lowers the residual beyond χ²_J and the margin (the short window could not tell), else
+    a **kink** at the best δ. A step is then the step of those joints whose own evidence
+    passes χ²₁ at :data:`P_JOINT`, and is moved within half a sample to where the pooled
+    step lowers the residuals most (the frames between two joint samples take the side of
+    the step they are on)."""
     n, nj = x.shape
-    none = [np.zeros(0) for _ in range(nj)]
+    none = Junctions([np.zeros(0) for _ in range(nj)], np.zeros(0))
     if n < 4 * half + 1 or nj == 0:
         return none
     k_acc = _detector(half)
@@ -177,28 +224,119 @@ def find_steps(x: F64, sigma: F64, half: int) -> list[F64]:
     win = peaks[:, None] + np.arange(2 * half + 1)[None, :]  # windows centred half on
     by_acc = np.zeros((len(peaks), acc_u.shape[0]))  # (peaks, offsets): RSS lowered, pooled
     by_smooth = np.zeros_like(by_acc)
-    own = []
     for c in range(nj):
         rows = xc[win, c]
         resid = rows - (rows @ q0) @ q0.T
-        mine = (resid @ acc_u.T) ** 2 / s2[c]
-        own.append(mine)
-        by_acc += mine
+        by_acc += (resid @ acc_u.T) ** 2 / s2[c]
         by_smooth += (np.einsum("pr,drk->pdk", resid, smooth_u) ** 2).sum(axis=2) / s2[c]
+    rows_at = np.arange(len(peaks))
     best = np.argmax(by_acc, axis=1)
-    at_best = np.arange(len(peaks))
-    top = by_acc[at_best, best]
-    keep = (top > chi2_quantile(nj, P_FALSE)) & (top > by_smooth.max(axis=1) + MARGIN)
-    kept = np.flatnonzero(keep)
-    if len(kept) > 1:  # two peaks moved onto one step: the first
-        moved = peaks[kept] + best[kept]
-        kept = kept[np.concatenate(([True], np.diff(moved) > half // 2))]
-    shift = _fraction(xc, win[kept], s2, best[kept] - half // 2, q0, half)
-    where = peaks[kept] + half + (best[kept] - half // 2) + shift
-    out = []
+    top = by_acc[rows_at, best]
+    smooth_best = np.argmax(by_smooth, axis=1)
+    smooth_top = by_smooth[rows_at, smooth_best]
+    step = (top > chi2_quantile(nj, P_FALSE)) & (top > smooth_top + MARGIN)
+    at = peaks[step] + half + (best[step] - half // 2)
+    step_sure = chi2_quantile(nj, P_FALSE)
+    kink_sure = chi2_quantile(3 * nj, P_FALSE)
+    # the short window's steps, confirmed in the wide one: a kink there is no step
+    sure = _wide_look(xc, s2, at, half, 1)
+    kinked = sure.inside & (sure.step_by <= step_sure)
+    kinks = [sure.kink_at[kinked & (sure.kink_by > kink_sure)]]
+    at = at[~kinked]
+    # the others: a smooth junction, or a step the short window could not tell from one
+    other = ~step & (smooth_top > chi2_quantile(2 * nj, P_FALSE))
+    look = _wide_look(xc, s2, peaks[other] + half + smooth_best[other] - half // 2, half, 4)
+    late_step = look.inside & (look.step_by > step_sure + LATE_MARGIN)
+    late = look.step_at[late_step]
+    kinks.append(look.kink_at[look.inside & ~late_step & (look.kink_by > kink_sure)])
+    kinks_at = np.unique(np.concatenate(kinks)).astype(np.float64)
+    if len(late):  # placed as the short window's steps are
+        late = late[(late >= half) & (late < n - half)]
+        w = late[:, None] - half + np.arange(2 * half + 1)[None, :]
+        score = np.zeros((len(late), acc_u.shape[0]))
+        for c in range(nj):
+            rows = xc[w, c]
+            resid = rows - (rows @ q0) @ q0.T
+            score += (resid @ acc_u.T) ** 2 / s2[c]
+        late = late + np.argmax(score, axis=1) - half // 2
+    at = np.unique(np.concatenate((at, late)))
+    if len(at) > 1:  # two candidates moved onto one step: the first
+        at = at[np.concatenate(([True], np.diff(at) > half // 2))]
+    at = at[(at >= half) & (at < n - half)]
+    win = at[:, None] - half + np.arange(2 * half + 1)[None, :]
+    where = at + _fraction(xc, win, s2, np.zeros(len(at), np.int64), q0, half)
+    steps = []
+    centre = half // 2  # the offset δ = 0 among _movers'
     for c in range(nj):
-        mine = own[c][kept, best[kept]] > chi2_quantile(1, P_JOINT)
-        out.append(where[mine].astype(np.float64))
+        rows = xc[win, c]
+        resid = rows - (rows @ q0) @ q0.T
+        mine = (resid @ acc_u[centre]) ** 2 / s2[c] > chi2_quantile(1, P_JOINT)
+        steps.append(where[mine].astype(np.float64))
+    return Junctions(steps, kinks_at)
+
+
+class _Verdict(NamedTuple):
+    """The wide window's verdict on each candidate (k,)."""
+
+    inside: NDArray[np.bool_]  # the wide window fits in the segment (else no verdict)
+    step_by: F64  # how much more a free acceleration lowers the residual than a kink alone
+    step_at: I64  # where the step would be, samples
+    kink_by: F64  # how much a kink lowers the residual of a quintic through the window
+    kink_at: I64  # where the kink would be, samples
+
+
+def _wide_look(xc: F64, s2: F64, at: I64, half: int, moves: int) -> _Verdict:
+    """For each candidate ``at`` (grid samples): the wide window's verdict (see
+    :func:`find_junctions`), searched again about each search's best until it stays
+    (``moves`` times at most; each candidate keeps the window where its junction explains
+    the most)."""
+    wide = KINK_WIDTH * half
+    n, nj = xc.shape
+    lo, hi = wide + wide // 2, n - wide - wide // 2
+    inside = (at >= lo) & (at < hi)
+    c2, c1, offs = _junction_bases(wide)
+    poly = c2[wide // 2, :, :6]  # the quintic alone (the first six columns of any offset)
+    k = len(at)
+    out = _Verdict(inside, np.zeros(k), at.copy(), np.zeros(k), at.copy())
+    pos = at[inside]
+    if not len(pos):
+        return out
+    best: tuple[F64, F64, I64, F64, I64] | None = None  # kink's gain, its RSS, at; step's
+    for _ in range(moves):
+        win = pos[:, None] + np.arange(-wide, wide + 1)[None, :]
+        kink = np.zeros((len(pos), len(offs)))
+        step = np.zeros_like(kink)
+        plain = np.zeros(len(pos))
+        for c in range(nj):
+            rows = xc[win, c]
+            kink += (np.einsum("drk,pr->pdk", c2, rows) ** 2).sum(axis=2) / s2[c]
+            step += (np.einsum("drk,pr->pdk", c1, rows) ** 2).sum(axis=2) / s2[c]
+            plain += ((rows @ poly) ** 2).sum(axis=1) / s2[c]
+        rows_at = np.arange(len(pos))
+        bk, bs = np.argmax(kink, axis=1), np.argmax(step, axis=1)
+        top_kink = kink[rows_at, bk]
+        here = (top_kink - plain, top_kink, pos + offs[bk], step[rows_at, bs], pos + offs[bs])
+        if best is None:
+            best = here
+        else:
+            better = here[0] > best[0]
+            best = (
+                np.where(better, here[0], best[0]),
+                np.where(better, here[1], best[1]),
+                np.where(better, here[2], best[2]),
+                np.where(better, here[3], best[3]),
+                np.where(better, here[4], best[4]),
+            )
+        moved = np.clip(pos + offs[bk], lo, hi - 1)
+        if (moved == pos).all():
+            break
+        pos = moved
+    assert best is not None
+    gain, kink_rss, kink_at, step_rss, step_at = best
+    out.step_by[inside] = step_rss - kink_rss
+    out.step_at[inside] = step_at
+    out.kink_by[inside] = gain
+    out.kink_at[inside] = kink_at
     return out
 
 
@@ -309,22 +447,74 @@ def fit_across(
         sel = count == m
         if not sel.any():
             continue
-        at = idx[sel]
+        mid = idx[sel]
         if m:
-            offs = np.stack([steps[lo[sel] + j] - at for j in range(m)], axis=1)
+            offs = np.stack([steps[lo[sel] + j] - mid for j in range(m)], axis=1)
             keys, inv = np.unique(offs, axis=0, return_inverse=True)
             inv = inv.reshape(-1)
         else:  # no step inside the window: the plain quadratic
-            keys, inv = np.zeros((1, 0), np.int64), np.zeros(len(at), np.intp)
+            keys, inv = np.zeros((1, 0), np.int64), np.zeros(len(mid), np.intp)
         ka = _taps(half, keys, 2, period_s)
         kv = _taps(half, keys, 1, period_s) if vel is not None else None
-        for chunk in range(0, len(at), 4096):
+        for chunk in range(0, len(mid), 4096):
             part = slice(chunk, chunk + 4096)
-            rows = x[at[part, None] + win[None, :]]
+            rows = x[mid[part, None] + win[None, :]]
             rows = rows - rows[:, half : half + 1]  # (the taps ignore a constant)
-            acc[at[part]] = np.einsum("ij,ij->i", rows, ka[inv[part]])
+            acc[mid[part]] = np.einsum("ij,ij->i", rows, ka[inv[part]])
             if vel is not None and kv is not None:
-                vel[at[part]] = np.einsum("ij,ij->i", rows, kv[inv[part]])
+                vel[mid[part]] = np.einsum("ij,ij->i", rows, kv[inv[part]])
+
+
+def _kink_taps(wide: int, offsets: I64, deriv: int, period_s: float) -> F64:
+    """Taps (k, 2·wide + 1) giving the ``deriv``-th derivative at the centre of the
+    least-squares quintic through the ±``wide`` window joined at each offset (k,) (samples
+    from the centre) to another whose jerk may step there (``(τ − δ)₊³, ⁴, ⁵``)."""
+    tau = np.arange(-wide, wide + 1) / wide
+    d = offsets / wide
+    k = len(d)
+    cols = np.empty((k, len(tau), 9))
+    for j in range(6):
+        cols[:, :, j] = tau**j
+    past = np.clip(-d, 0.0, None)  # a junction left of the centre acts on it
+    row = np.zeros((k, 9))
+    row[:, deriv] = math.factorial(deriv)
+    for j, m in enumerate((3, 4, 5)):
+        cols[:, :, 6 + j] = np.clip(tau[None, :] - d[:, None], 0.0, None) ** m
+        row[:, 6 + j] = math.factorial(m) / math.factorial(m - deriv) * past ** (m - deriv)
+    out: F64 = np.einsum("kc,kcr->kr", row, np.linalg.pinv(cols)) / (wide * period_s) ** deriv
+    return out
+
+
+def fit_kinks(
+    x: F64,
+    kinks: F64,
+    steps: F64,
+    half: int,
+    period_s: float,
+    acc: F64,
+    vel: F64 | None,
+) -> None:
+    """Overwrite ``acc`` (and ``vel``) of ``x`` (n,) within ``half`` samples of each kink
+    (grid positions) with the derivatives of a quintic joined there to another whose jerk
+    may step, fitted to the ±:data:`KINK_WIDTH` · ``half`` samples around each sample; not
+    where one of the joint's ``steps`` falls in such a window (the step's fit holds)."""
+    n = len(x)
+    wide = KINK_WIDTH * half
+    ks = np.round(kinks).astype(np.int64)
+    if len(steps):
+        ks = ks[distance(n, steps)[np.clip(ks, 0, n - 1)] > 2 * wide]
+    if not len(ks):
+        return
+    idx = (ks[:, None] + np.arange(-half, half + 1)[None, :]).ravel()
+    off = np.repeat(ks, 2 * half + 1) - idx
+    ok = (idx >= wide) & (idx < n - wide)
+    idx, off = idx[ok], off[ok]
+    keys, inv = np.unique(off, return_inverse=True)
+    rows = x[idx[:, None] + np.arange(-wide, wide + 1)[None, :]]
+    rows = rows - rows[:, wide : wide + 1]  # (the taps ignore a constant)
+    acc[idx] = np.einsum("ij,ij->i", rows, _kink_taps(wide, keys, 2, period_s)[inv.ravel()])
+    if vel is not None:
+        vel[idx] = np.einsum("ij,ij->i", rows, _kink_taps(wide, keys, 1, period_s)[inv.ravel()])
 
 
 def side_of_step(

@@ -35,8 +35,14 @@ from ftlog.io.accel import (
     min_window,
     quantum,
 )
+from ftlog.io.accel_steps import (
+    Junctions,
+    find_junctions,
+    fit_across,
+    fit_kinks,
+    side_of_step,
+)
 from ftlog.io.accel_steps import distance as step_distance
-from ftlog.io.accel_steps import find_steps, fit_across, side_of_step
 from ftlog.io.accel_steps import half_width as steps_half
 from ftlog.io.joint_clock import regular_times, repeats, republished, smoother
 from ftlog.io.joint_intruders import fixed_pose, intruders
@@ -71,6 +77,9 @@ class AccelFilter:
     #: per joint, the instants (ns, its grid's) of the acceleration steps found in its
     #: positions and fitted across (:mod:`ftlog.io.accel_steps`)
     steps_ns: dict[str, NDArray[np.int64]] = field(default_factory=dict)
+    #: the instants (ns) where every joint of a time line kinks smoothly (the jerk steps:
+    #: a quintic ramp's start or end), fitted across
+    kinks_ns: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def n_steps(self) -> int:
@@ -383,9 +392,7 @@ def noise_gain(n: int, window: int, order: int, deriv: int, delta: float) -> NDA
 
 def _filter_segment(
     qu: NDArray[np.float64], p_s: float, filters: list[JointFilter], want_velocity: bool
-) -> tuple[
-    NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.bool_], list[NDArray[np.float64]]
-]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.bool_], Junctions]:
     """Accelerations (and velocities) of one gap-free segment ``qu`` (n, J) on its uniform
     grid, each column with its own filter (columns on threads: the FFTs let go of the
     interpreter); zero where the joint is still (the acceleration's RMS over the window
@@ -393,21 +400,24 @@ def _filter_segment(
     velocity there within three standard deviations).
     Near an acceleration step (a trapezoidal profile's start, cruise or stop) no window
     crosses it: see :mod:`ftlog.io.accel_steps`.
-    Returns (ddq, dq or None, still (n,): every joint still, each joint's steps (grid
+    Returns (ddq, dq or None, still (n,): every joint still, the junctions found (grid
     positions))."""
     n_u = qu.shape[0]
     acc = np.zeros_like(qu)
     vel = np.zeros_like(qu) if want_velocity else None
     quiet_all = np.zeros((qu.shape[1], n_u), bool)  # by joint: the reduction below is fast
     steps: list[NDArray[np.float64]] = [np.zeros(0)] * qu.shape[1]
-    # the joints' steps, found together (a move starts and stops every joint at once); not
-    # where the window was fixed, nor for a coarse encoder (its error is no white noise)
+    kinks: list[NDArray[np.float64]] = [np.zeros(0)] * qu.shape[1]
+    # the joints' steps and kinks, found together (a move starts and stops every joint at
+    # once); not where the window was fixed, nor for a coarse encoder (its error is no
+    # white noise)
     half = steps_half(p_s)
     pooled = [c for c, f in enumerate(filters) if f.adaptive and not f.coarse_quantum]
     if pooled:
         sig = np.array([filters[c].noise for c in pooled])
-        for c, f in zip(pooled, find_steps(qu[:, pooled], sig, half), strict=True):
-            steps[c] = f
+        found = find_junctions(qu[:, pooled], sig, half)
+        for c, f in zip(pooled, found.steps, strict=True):
+            steps[c], kinks[c] = f, found.kinks
 
     def column(c: int) -> None:
         jf = filters[c]
@@ -434,6 +444,8 @@ def _filter_segment(
                 jf.coarse_quantum,
                 step_distance(n_u, found) if len(found) else None,
             )
+            if len(kinks[c]):
+                fit_kinks(x, kinks[c], found, half, p_s, a, v)
             if len(found):
                 fit_across(x, found, half, half, p_s, a, v)
         else:
@@ -453,7 +465,7 @@ def _filter_segment(
 
     _per_column(column, qu)
     still: NDArray[np.bool_] = np.logical_and.reduce(quiet_all, axis=0)
-    return acc, vel, still, steps
+    return acc, vel, still, Junctions(steps, kinks[pooled[0]] if pooled else np.zeros(0))
 
 
 def build_frames(
@@ -514,6 +526,7 @@ def build_frames(
     unfollowed: dict[tuple[str, ...], float] = {}
     still_s: list[float] = []  # per time line: seconds where every joint of it is still
     steps_ns: dict[str, NDArray[np.int64]] = {}  # per joint: its acceleration steps
+    kinks_ns: list[NDArray[np.int64]] = []  # per segment: its time line's kinks
     first, last = int(tw[0]), int(tw[-1])
     groups = _groups(joints.t_ns, *joints.matrices(moving)[:2]) if moving else []
     for g in groups:
@@ -660,14 +673,16 @@ def build_frames(
             acc, vel_u, still, found = _filter_segment(seg.qu, p_s, chosen, not g.message_velocity)
             still_ns += int(still.sum() * period_ns)
             for c, jn in enumerate(names):
-                if len(found[c]):
-                    at = np.round(tu[0] + found[c] * period_ns).astype(np.int64)
+                if len(found.steps[c]):
+                    at = np.round(tu[0] + found.steps[c] * period_ns).astype(np.int64)
                     steps_ns[jn] = np.concatenate((steps_ns.get(jn, at[:0]), at))
+            if len(found.kinks):
+                kinks_ns.append(np.round(tu[0] + found.kinks * period_ns).astype(np.int64))
             # onto the wrench clock, a block of frames at a time (bounded temporaries)
             seg.filtered(acc, vel_u)
             run_blocks(partial(seg.onto, tw, hi, qo, dqo, ddqo), range(lo, hi, seg.block))
             for c in range(len(names)):
-                side_of_step(tw[lo:hi], ddqo[lo:hi, c], tu, acc[:, c], found[c], period_ns)
+                side_of_step(tw[lo:hi], ddqo[lo:hi, c], tu, acc[:, c], found.steps[c], period_ns)
             vg[lo:hi] = True
         for c, jn in enumerate(names):
             if chosen is not None:
@@ -706,7 +721,13 @@ def build_frames(
         dq,
         ddq,
         valid,
-        AccelFilter(mode, filters, min(still_s, default=0.0), steps_ns=steps_ns),
+        AccelFilter(
+            mode,
+            filters,
+            min(still_s, default=0.0),
+            steps_ns=steps_ns,
+            kinks_ns=np.sort(np.concatenate(kinks_ns)) if kinks_ns else np.zeros(0, np.int64),
+        ),
         "message" if msg_v_all else "savitzky-golay",
         max(periods),
         n_gaps,
