@@ -37,6 +37,14 @@ ROWS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
         {},
     ),
     "moving-125hz": ("moving-6dof", {"wrench_hz": 125, "joint_hz": 125}, {}),
+    # point-to-point moves (trapezoidal profiles: the acceleration steps), with joint noise
+    "moving-ptp": ("moving-6dof", {"motion": "ptp", "joint_noise_rad": 2e-5}, {}),
+    "moving-ptp-125hz": (
+        "moving-6dof",
+        {"motion": "ptp", "wrench_hz": 125, "joint_hz": 125, "joint_velocities": False},
+        {},
+    ),
+    "moving-jnoise": ("moving-6dof", {"joint_noise_rad": 2e-5}, {}),
     # contacts 3-6 cm off the link axes, not on the meshes the analysis is given (shapes
     # that do not follow the contacts: the analysis must notice, not pull points onto them)
     "off-mesh": ("moving-6dof", {"on_mesh": False}, {}),

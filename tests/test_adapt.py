@@ -174,6 +174,42 @@ def test_the_irb120_probe_rig_from_its_own_xacro(
     assert m is not None and abs(float(m[1]) - 0.35) <= 0.05 * 0.35
 
 
+def test_point_to_point_moves_warn_of_nothing(tmp_path: Path) -> None:
+    """A UR5 moving point to point at 125 Hz (positions only): every contact one event, all
+    but one at most localized, no warning. The last sample of a move into its rest pose had, with the old
+    fingerprint weights (1, 1.2 … 2), the rest pose's fingerprint (3, 0, 9, −1, −10 and 2
+    quanta apart): alone with it, it was dropped as a second publisher's, with a warning."""
+    rc, events, errors, report, _ = _analyze(
+        tmp_path,
+        "ptp",
+        "moving-6dof",
+        seed=11,
+        duration_s=13.0,
+        motion="ptp",
+        wrench_hz=125.0,
+        joint_hz=125.0,
+        joint_velocities=False,
+    )
+    assert rc == 0, report
+    _every_contact_once(events, errors)
+    assert events["localized"].sum() >= len(events) - 1
+    assert "acceleration steps" in report
+
+
+def test_joint_noise_on_a_moving_robot_stays_near_the_sensors_floor(tmp_path: Path) -> None:
+    """The UR5's sines with 2e-5 rad of white joint noise, 30 s (its ramps' four kinks in
+    them): the collision-free moment residual within 1.5× the sensor's noise (1.61× before
+    kinks were fitted across on this seed; 1.11× now), every contact one event."""
+    rc, events, errors, report, _ = _analyze(
+        tmp_path, "jnoise30", "moving-6dof", seed=1, duration_s=30.0, joint_noise_rad=2e-5
+    )
+    assert rc == 0
+    _every_contact_once(events, errors)
+    f, m = _residual(report)
+    assert m <= 1.5 * NOISE_FLOOR_M and f <= 1.1 * NOISE_FLOOR_F
+    assert "kinks (the jerk steps where a smooth ramp starts or ends): 4 found" in report
+
+
 def test_joint_noise_on_a_still_robot_adds_nothing(tmp_path: Path) -> None:
     rc, _, _, report, _ = _analyze(
         tmp_path,

@@ -35,6 +35,7 @@ so is a joint whose error is a coarse encoder's sawtooth (see
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import NamedTuple
@@ -58,15 +59,16 @@ P_JOINT = 1e-3
 #: how much more than a smooth junction a step must lower the residual (noise units): a
 #: step fitted where the motion is smooth costs far more than a step missed
 MARGIN = 10.0
-#: the margin a step the short window took for a smooth junction needs in the wide one
-#: (noise units): there a kink near a smooth ramp's curvature gains up to some 70 from a
-#: free acceleration, a true step of a move at 79–125 Hz a median of 50–70 and a quarter of
-#: them over 130
-LATE_MARGIN = 100.0
+#: in the wide window, the least share of what a junction explains that a free
+#: acceleration must add for a step: a true step of a move leaves 1–4 % of it to the free
+#: acceleration (at 79 Hz to 1 kHz), a smooth ramp's kink 0.002–0.1 %
+STEP_SHARE = 0.004
 #: the kinks' window, in half-windows of the steps' either side of the centre
 KINK_WIDTH = 2
 #: the polynomial joined across the steps (two: pieces of constant acceleration)
 FIT_ORDER = 2
+#: steps and kinks are placed to this fraction of a sample
+SUBSTEPS = 16
 #: positions whose noise is below this (rad or m) are taken to have this much: a float
 #: signal with no noise at all would otherwise make every curvature a step
 SIGMA_FLOOR = 1e-8
@@ -181,6 +183,26 @@ def _junction_bases(wide: int) -> tuple[F64, F64, I64]:
     return c2, c1, offs
 
 
+@lru_cache(maxsize=16)
+def _fraction_bases(wide: int) -> F64:
+    """The C² junction's bases (F, 2·wide + 1, 9) at the window's centre shifted by each
+    sixteenth of a sample within half a sample (see :func:`_junction_bases`)."""
+    tau = np.arange(-wide, wide + 1) / wide
+    d = (np.arange(-SUBSTEPS // 2, SUBSTEPS // 2 + 1) / SUBSTEPS) / wide
+    poly = np.broadcast_to(np.stack([tau**j for j in range(6)], axis=1), (len(d), len(tau), 6))
+    up = np.clip(tau[None, :, None] - d[:, None, None], 0.0, None)
+    out, _ = np.linalg.qr(np.concatenate([poly, up ** np.array([3.0, 4.0, 5.0])], axis=2))
+    out.setflags(write=False)
+    return out
+
+
+def _sixteenth(score: F64) -> F64:
+    """The sixteenth of a sample (k,) at which each row of ``score`` (k, F) peaks."""
+    f = np.arange(-SUBSTEPS // 2, SUBSTEPS // 2 + 1) / SUBSTEPS
+    out: F64 = f[np.argmax(score, axis=1)]
+    return out
+
+
 def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     """The steps in acceleration and the kinks of the joints ``x`` (n, J), sampled together
     on one uniform grid, each with white noise ``sigma`` (J,).
@@ -221,58 +243,88 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     if len(peaks) > 1:  # a flat top's twins: the first of each
         peaks = peaks[np.concatenate(([True], np.diff(peaks) > half))]
     q0, acc_u, smooth_u = _movers(half)
-    win = peaks[:, None] + np.arange(2 * half + 1)[None, :]  # windows centred half on
-    by_acc = np.zeros((len(peaks), acc_u.shape[0]))  # (peaks, offsets): RSS lowered, pooled
-    by_smooth = np.zeros_like(by_acc)
+    centre = half // 2  # the offset δ = 0 among _movers'
+
+    def acc_score(w: NDArray[np.intp]) -> F64:  # the step at each window's centre
+        out = np.zeros(w.shape[:-1])
+        for c in range(nj):
+            out += (_windows(x, w, c) @ k_acc) ** 2 / s2[c]
+        return out
+
+    # each peak climbed to where a centred step explains the most (the same in a block of a
+    # long session as in the whole: raw windows, not the FFT's rounding, decide)
+    at = _climb(acc_score, peaks + half, half, half // 2, n)
+    win = at[:, None] + np.arange(-half, half + 1)[None, :]
+    top = acc_score(win)
+    by_smooth = np.zeros((len(at), smooth_u.shape[0]))
     for c in range(nj):
-        rows = xc[win, c]
+        rows = _windows(x, win, c)
         resid = rows - (rows @ q0) @ q0.T
-        by_acc += (resid @ acc_u.T) ** 2 / s2[c]
         by_smooth += (np.einsum("pr,drk->pdk", resid, smooth_u) ** 2).sum(axis=2) / s2[c]
-    rows_at = np.arange(len(peaks))
-    best = np.argmax(by_acc, axis=1)
-    top = by_acc[rows_at, best]
     smooth_best = np.argmax(by_smooth, axis=1)
-    smooth_top = by_smooth[rows_at, smooth_best]
+    smooth_top = by_smooth[np.arange(len(at)), smooth_best]
     step = (top > chi2_quantile(nj, P_FALSE)) & (top > smooth_top + MARGIN)
-    at = peaks[step] + half + (best[step] - half // 2)
     step_sure = chi2_quantile(nj, P_FALSE)
     kink_sure = chi2_quantile(3 * nj, P_FALSE)
     # the short window's steps, confirmed in the wide one: a kink there is no step
-    sure = _wide_look(xc, s2, at, half, 1)
-    kinked = sure.inside & (sure.step_by <= step_sure)
+    sure = _wide_look(x, s2, at[step], half, climb=False)
+    kinked = sure.inside & ~_is_step(sure, step_sure)
     kinks = [sure.kink_at[kinked & (sure.kink_by > kink_sure)]]
-    at = at[~kinked]
+    steps_at = at[step][~kinked]
     # the others: a smooth junction, or a step the short window could not tell from one
     other = ~step & (smooth_top > chi2_quantile(2 * nj, P_FALSE))
-    look = _wide_look(xc, s2, peaks[other] + half + smooth_best[other] - half // 2, half, 4)
-    late_step = look.inside & (look.step_by > step_sure + LATE_MARGIN)
-    late = look.step_at[late_step]
-    kinks.append(look.kink_at[look.inside & ~late_step & (look.kink_by > kink_sure)])
-    kinks_at = np.unique(np.concatenate(kinks)).astype(np.float64)
-    if len(late):  # placed as the short window's steps are
-        late = late[(late >= half) & (late < n - half)]
-        w = late[:, None] - half + np.arange(2 * half + 1)[None, :]
-        score = np.zeros((len(late), acc_u.shape[0]))
-        for c in range(nj):
-            rows = xc[w, c]
-            resid = rows - (rows @ q0) @ q0.T
-            score += (resid @ acc_u.T) ** 2 / s2[c]
-        late = late + np.argmax(score, axis=1) - half // 2
-    at = np.unique(np.concatenate((at, late)))
+    start = at[other] + smooth_best[other] - centre
+    here = _wide_look(x, s2, start, half, climb=False)  # a step where the candidate is
+    late_step = here.inside & _is_step(here, step_sure + MARGIN)
+    late = _climb(acc_score, here.step_at[late_step], half, half // 2, n)
+    look = _wide_look(x, s2, start[~late_step], half, climb=True)  # else a kink near it
+    kinks.append(look.kink_at[look.inside & (look.kink_by > kink_sure)])
+    kinks_at = np.unique(np.concatenate(kinks))
+    at = np.unique(np.concatenate((steps_at, late)))
     if len(at) > 1:  # two candidates moved onto one step: the first
         at = at[np.concatenate(([True], np.diff(at) > half // 2))]
     at = at[(at >= half) & (at < n - half)]
     win = at[:, None] - half + np.arange(2 * half + 1)[None, :]
-    where = at + _fraction(xc, win, s2, np.zeros(len(at), np.int64), q0, half)
+    where = at + _fraction(x, win, s2, np.zeros(len(at), np.int64), q0, half)
     steps = []
-    centre = half // 2  # the offset δ = 0 among _movers'
     for c in range(nj):
-        rows = xc[win, c]
+        rows = _windows(x, win, c)
         resid = rows - (rows @ q0) @ q0.T
         mine = (resid @ acc_u[centre]) ** 2 / s2[c] > chi2_quantile(1, P_JOINT)
         steps.append(where[mine].astype(np.float64))
     return Junctions(steps, kinks_at)
+
+
+def _climb(score: Callable[[NDArray[np.intp]], F64], at: I64, half: int, reach: int, n: int) -> I64:
+    """Each of ``at`` (samples) moved, ``reach`` samples at a time at most, to the local
+    maximum of ``score`` (the pooled evidence of a window of ±``half`` centred on each
+    sample it is given, (…, 2·half + 1) indices); kept ``half`` from the ends."""
+    at = np.clip(at, half, n - half - 1)
+    offs = np.arange(-reach, reach + 1)
+    for _ in range(8):
+        cand = np.clip(at[:, None] + offs[None, :], half, n - half - 1)
+        got = score(cand[:, :, None] + np.arange(-half, half + 1)[None, None, :])
+        moved = cand[np.arange(len(at)), np.argmax(got, axis=1)]
+        if (moved == at).all():
+            break
+        at = moved
+    out: I64 = at
+    return out
+
+
+def _windows(x: F64, win: NDArray[np.intp], c: int) -> F64:
+    """Joint ``c``'s samples at ``win`` (k, w) less each window's centre sample: what a
+    window's fit sees, the same in a block of a long session as in the whole."""
+    rows: F64 = x[win, c]
+    mid = rows.shape[-1] // 2
+    return rows - rows[..., mid : mid + 1]
+
+
+def _is_step(v: _Verdict, least: float) -> NDArray[np.bool_]:
+    """Where the wide window says step: the free acceleration lowers the residual beyond
+    ``least`` (noise units) and by :data:`STEP_SHARE` of what the junction explains."""
+    out: NDArray[np.bool_] = (v.step_by > least) & (v.step_by > STEP_SHARE * v.kink_by)
+    return out
 
 
 class _Verdict(NamedTuple):
@@ -282,69 +334,56 @@ class _Verdict(NamedTuple):
     step_by: F64  # how much more a free acceleration lowers the residual than a kink alone
     step_at: I64  # where the step would be, samples
     kink_by: F64  # how much a kink lowers the residual of a quintic through the window
-    kink_at: I64  # where the kink would be, samples
+    kink_at: F64  # where the kink would be, grid positions (to a sixteenth)
 
 
-def _wide_look(xc: F64, s2: F64, at: I64, half: int, moves: int) -> _Verdict:
+def _wide_look(x: F64, s2: F64, at: I64, half: int, climb: bool) -> _Verdict:
     """For each candidate ``at`` (grid samples): the wide window's verdict (see
-    :func:`find_junctions`), searched again about each search's best until it stays
-    (``moves`` times at most; each candidate keeps the window where its junction explains
-    the most)."""
+    :func:`find_junctions`). With ``climb``, each is first moved to where a junction at the
+    centre of the wide window explains the most; then, in the window centred there, the
+    best kink and the best step over every offset within half of it."""
     wide = KINK_WIDTH * half
-    n, nj = xc.shape
+    n, nj = x.shape
     lo, hi = wide + wide // 2, n - wide - wide // 2
     inside = (at >= lo) & (at < hi)
     c2, c1, offs = _junction_bases(wide)
     poly = c2[wide // 2, :, :6]  # the quintic alone (the first six columns of any offset)
     k = len(at)
-    out = _Verdict(inside, np.zeros(k), at.copy(), np.zeros(k), at.copy())
+    out = _Verdict(inside, np.zeros(k), at.copy(), np.zeros(k), at.astype(np.float64))
     pos = at[inside]
     if not len(pos):
         return out
-    best: tuple[F64, F64, I64, F64, I64] | None = None  # kink's gain, its RSS, at; step's
-    for _ in range(moves):
-        win = pos[:, None] + np.arange(-wide, wide + 1)[None, :]
-        kink = np.zeros((len(pos), len(offs)))
-        step = np.zeros_like(kink)
-        plain = np.zeros(len(pos))
+
+    def beyond(w: NDArray[np.intp], basis: F64) -> F64:  # what ``basis`` adds to the quintic
+        got = np.zeros(w.shape[:-1] + basis.shape[:-2])
         for c in range(nj):
-            rows = xc[win, c]
-            kink += (np.einsum("drk,pr->pdk", c2, rows) ** 2).sum(axis=2) / s2[c]
-            step += (np.einsum("drk,pr->pdk", c1, rows) ** 2).sum(axis=2) / s2[c]
-            plain += ((rows @ poly) ** 2).sum(axis=1) / s2[c]
-        rows_at = np.arange(len(pos))
-        bk, bs = np.argmax(kink, axis=1), np.argmax(step, axis=1)
-        top_kink = kink[rows_at, bk]
-        here = (top_kink - plain, top_kink, pos + offs[bk], step[rows_at, bs], pos + offs[bs])
-        if best is None:
-            best = here
-        else:
-            better = here[0] > best[0]
-            best = (
-                np.where(better, here[0], best[0]),
-                np.where(better, here[1], best[1]),
-                np.where(better, here[2], best[2]),
-                np.where(better, here[3], best[3]),
-                np.where(better, here[4], best[4]),
-            )
-        moved = np.clip(pos + offs[bk], lo, hi - 1)
-        if (moved == pos).all():
-            break
-        pos = moved
-    assert best is not None
-    gain, kink_rss, kink_at, step_rss, step_at = best
-    out.step_by[inside] = step_rss - kink_rss
-    out.step_at[inside] = step_at
-    out.kink_by[inside] = gain
-    out.kink_at[inside] = kink_at
+            rows = _windows(x, w, c)
+            resid = rows - (rows @ poly) @ poly.T
+            got += (np.einsum("...r,...drk->...dk", resid, basis) ** 2).sum(axis=-1) / s2[c]
+        return got
+
+    if climb:
+        centred = c2[wide // 2 : wide // 2 + 1]
+        pos = _climb(lambda w: beyond(w, centred)[..., 0], pos, wide, wide // 2, n)
+        pos = np.clip(pos, lo, hi - 1)
+    win = pos[:, None] + np.arange(-wide, wide + 1)[None, :]
+    kink, step = beyond(win, c2), beyond(win, c1)
+    rows_at = np.arange(len(pos))
+    bk, bs = np.argmax(kink, axis=1), np.argmax(step, axis=1)
+    out.step_by[inside] = step[rows_at, bs] - kink[rows_at, bk]
+    out.step_at[inside] = pos + offs[bs]
+    out.kink_by[inside] = kink[rows_at, bk]
+    kink_at = pos + offs[bk]
+    # to a sixteenth of a sample: a junction at that instant, in the window centred on it
+    kw = np.clip(kink_at, lo, hi - 1)[:, None] + np.arange(-wide, wide + 1)[None, :]
+    out.kink_at[inside] = np.clip(kink_at, lo, hi - 1) + _sixteenth(
+        beyond(kw, _fraction_bases(wide))
+    )
     return out
 
 
-SUBSTEPS = 16
-
-
-def _fraction(xc: F64, win: NDArray[np.intp], s2: F64, offset: I64, q0: F64, half: int) -> F64:
-    """For each step (windows ``win`` (k, 2·half + 1) of the joints ``xc`` (n, J), whole
+def _fraction(x: F64, win: NDArray[np.intp], s2: F64, offset: I64, q0: F64, half: int) -> F64:
+    """For each step (windows ``win`` (k, 2·half + 1) of the joints ``x`` (n, J), whole
     offset ``offset`` (k,) from the windows' centres): the shift within half a sample, in
     sixteenths, at which the step lowers the pooled residual most (k,)."""
     if not len(offset):
@@ -356,8 +395,8 @@ def _fraction(xc: F64, win: NDArray[np.intp], s2: F64, offset: I64, q0: F64, hal
     cols -= (cols @ q0) @ q0.T
     cols /= np.linalg.norm(cols, axis=2, keepdims=True)
     score = np.zeros(d.shape)
-    for c in range(xc.shape[1]):
-        rows = xc[win, c]
+    for c in range(x.shape[1]):
+        rows = _windows(x, win, c)
         resid = rows - (rows @ q0) @ q0.T
         score += np.einsum("kr,kfr->kf", resid, cols) ** 2 / s2[c]
     out: F64 = f[np.argmax(score, axis=1)]
@@ -502,11 +541,12 @@ def fit_kinks(
     wide = KINK_WIDTH * half
     ks = np.round(kinks).astype(np.int64)
     if len(steps):
-        ks = ks[distance(n, steps)[np.clip(ks, 0, n - 1)] > 2 * wide]
+        far = distance(n, steps)[np.clip(ks, 0, n - 1)] > 2 * wide
+        ks, kinks = ks[far], kinks[far]
     if not len(ks):
         return
     idx = (ks[:, None] + np.arange(-half, half + 1)[None, :]).ravel()
-    off = np.repeat(ks, 2 * half + 1) - idx
+    off = np.repeat(kinks, 2 * half + 1) - idx  # to the kink's own instant, in samples
     ok = (idx >= wide) & (idx < n - wide)
     idx, off = idx[ok], off[ok]
     keys, inv = np.unique(off, return_inverse=True)

@@ -69,6 +69,9 @@ POSE_SHARE = 0.05
 SCATTERED = 0.5
 
 
+_PRIMES = np.array([2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53], np.float64)
+
+
 def fixed_pose(q: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Messages (M,) that carry one and the same pose ``q`` (M, J) scattered among the others:
     a second publisher of a fixed pose (``joint_state_publisher``'s defaults) at any rate.
@@ -81,13 +84,19 @@ def fixed_pose(q: NDArray[np.float64]) -> NDArray[np.bool_]:
     step = _row_max(np.abs(np.diff(q, axis=0)))
     if np.count_nonzero(step > FLOOR) < 0.1 * m:
         return out
-    key = q @ np.linspace(1.0, 2.0, q.shape[1])  # a pose's fingerprint (equal poses: equal)
+    # a pose's fingerprint (equal poses: equal); irrational weights, so that whole numbers
+    # of an encoder's quanta on several joints do not sum to another pose's (1, 1.2, 1.4 …
+    # did: a UR5 ending a move took its rest pose's fingerprint, and was dropped)
+    key = q @ np.sqrt(
+        _PRIMES[: q.shape[1]] if q.shape[1] <= len(_PRIMES) else np.arange(2, q.shape[1] + 2)
+    )
     _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     top = int(np.argmax(counts))
     if counts[top] < POSE_SHARE * m:
         return out
     same: NDArray[np.bool_] = inverse == top
-    same &= (q == q[np.flatnonzero(same)[0]]).all(axis=1)  # the pose itself, not its key
+    rows, freq = np.unique(q[same], axis=0, return_counts=True)
+    same &= (q == rows[int(np.argmax(freq))]).all(axis=1)  # the pose itself, not its key
     alone = same.copy()
     alone[1:] &= ~same[:-1]
     alone[:-1] &= ~same[1:]
