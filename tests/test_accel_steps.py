@@ -209,3 +209,14 @@ def test_the_filter_follows_the_kinks_of_a_ramp(monkeypatch: pytest.MonkeyPatch)
     alone = float(np.sqrt(np.mean((acc0 - ddq)[inner] ** 2)))
     assert len(found.kinks) == 4
     assert with_kinks < 0.5 * alone, (with_kinks, alone)
+
+
+@pytest.mark.parametrize("taps", [11, 101])
+def test_the_detectors_correlation_is_numpys(taps: int) -> None:
+    """Short taps one axpy each, long ones by overlap-save FFT blocks: both
+    ``numpy.correlate``'s valid part."""
+    from ftlog.io.savgol import correlate_valid
+
+    rng = np.random.default_rng(taps)
+    x, c = rng.normal(size=20_000), rng.normal(size=taps)
+    np.testing.assert_allclose(correlate_valid(x, c), np.correlate(x, c, "valid"), atol=1e-10)

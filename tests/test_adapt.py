@@ -176,9 +176,10 @@ def test_the_irb120_probe_rig_from_its_own_xacro(
 
 def test_point_to_point_moves_warn_of_nothing(tmp_path: Path) -> None:
     """A UR5 moving point to point at 125 Hz (positions only): every contact one event, all
-    but one at most localized, no warning. The last sample of a move into its rest pose had, with the old
-    fingerprint weights (1, 1.2 … 2), the rest pose's fingerprint (3, 0, 9, −1, −10 and 2
-    quanta apart): alone with it, it was dropped as a second publisher's, with a warning."""
+    but one at most localized, no warning. The last sample of a move into its rest pose
+    had, with the old fingerprint weights (1, 1.2 … 2), the rest pose's fingerprint (3, 0,
+    9, −1, −10 and 2 quanta apart): alone with it, it was dropped as a second publisher's,
+    with a warning."""
     rc, events, errors, report, _ = _analyze(
         tmp_path,
         "ptp",

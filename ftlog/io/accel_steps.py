@@ -1,4 +1,5 @@
-"""Steps in a joint's acceleration, found in its positions, and the derivatives beside them.
+"""Steps and kinks in the joints' motion, found in their positions, and the derivatives
+beside them.
 
 A controller that moves a joint along a trapezoidal velocity profile (most industrial
 point-to-point moves) switches its acceleration at instants: from zero to a constant at a
@@ -6,30 +7,40 @@ move's start, to zero at its cruise, to the opposite constant, to zero at its st
 those instants the position is a quadratic; across them it is only once differentiable. No
 centred polynomial window follows such a step: within half a window of it every estimate
 smears it over the window, so a 3 rad/s² step becomes a predicted wrench ramp a window long
-that the sensor never saw (a false contact at every start and stop).
+that the sensor never saw (a false contact at every start and stop). A smooth ramp (a
+quintic that starts a motion from rest, or ends it) is twice differentiable where it starts
+and ends, but its jerk steps there: the adaptive windows shorten about it, and their noise
+was most of a moving robot's predicted wrench error.
 
-Here, for the joints of one time line on their uniform grid:
+Here, for the joints of one time line on their uniform grid (:func:`find_junctions`):
 
-1. **Find the steps** (:func:`find_steps`). At every sample, how much a step in
-   acceleration ``(τ)₊²`` at the centre of the ±``half`` window lowers a cubic's residual
-   there: one filter's output squared, in units of each joint's white noise σ², pooled over
-   the joints (a move starts and stops them together). Where that passes χ²_J at
-   :data:`P_FALSE` and is the most within ``half`` samples, the step is placed where it
-   lowers the residuals most (within half of ``half``, then to a sixteenth of a sample),
-   and kept only if a smooth junction there (jerk and snap free to change: where a smooth
-   ramp starts) does not explain the window within :data:`MARGIN` as well.
-2. **Keep every window off them.** The adaptive windows (:func:`ftlog.io.accel.ici_derivatives`)
-   are limited to half-widths shorter than the distance to the nearest step.
-3. **Fit across them** (:func:`fit_across`). Every sample within ``half`` of a step takes
-   the second (and first) derivative of a least-squares quadratic through the ±``half``
-   samples around it in which each step inside (one or two) adds a ``(τ − τₖ)₊²`` term:
-   position and velocity continuous, the acceleration free to step there.
-4. **Frames on the step's side** (:func:`side_of_step`). A wrench frame between the two
-   joint samples around a step takes the acceleration of its side, not their mean.
+1. **Find the candidates.** At every sample, how much a step in acceleration ``(τ)₊²`` at
+   the centre of the ±``half`` window (0.1 s) lowers a cubic's residual there: one filter's
+   output squared, in units of each joint's white noise σ², pooled over the joints (a move
+   starts and stops them together). Where that passes χ²_J at :data:`P_FALSE`, most within
+   ``half`` samples, is a candidate, climbed (on the raw windows) to where the centred step
+   explains the most.
+2. **Step or kink.** A candidate is a step if a smooth junction (jerk and snap free to
+   change) does not explain its window within :data:`MARGIN` as well, and if over twice the
+   window a quintic joined there with its acceleration free beats one with only its jerk
+   free, beyond χ²_J and by :data:`STEP_SHARE` of what the junction explains. Otherwise a
+   kink, placed to a sixteenth of a sample where that junction beats a plain quintic most.
+3. **Keep every window off the steps.** The adaptive windows
+   (:func:`ftlog.io.accel.ici_derivatives`) are limited to half-widths shorter than the
+   distance to the nearest step.
+4. **Fit across them.** Every sample within ``half`` of a step takes the derivatives of a
+   least-squares quadratic through the ±``half`` samples around it in which each step
+   inside (one or two) adds a ``(τ − τₖ)₊²`` term (:func:`fit_across`): position and
+   velocity continuous, the acceleration free to step there; and the wrench frames between
+   the two joint samples around a step take the acceleration of their side
+   (:func:`side_of_step`). Every sample within ``half`` of a kink takes those of a quintic
+   through twice the window joined at the kink to another whose jerk may step
+   (:func:`fit_kinks`).
 
-Smooth motion (sines, splines) has no such step at the noise level and is left as it was;
-so is a joint whose error is a coarse encoder's sawtooth (see
-:func:`ftlog.io.accel.coarse_quantum`), which is not white noise.
+Smooth motion between them is left to the adaptive windows; so is a joint whose error is a
+coarse encoder's sawtooth (see :func:`ftlog.io.accel.coarse_quantum`), which is not white
+noise. Every decision is taken on the raw windows of the grid, so a block of a long session
+finds what the whole finds.
 """
 
 from __future__ import annotations
@@ -61,8 +72,9 @@ P_JOINT = 1e-3
 MARGIN = 10.0
 #: in the wide window, the least share of what a junction explains that a free
 #: acceleration must add for a step: a true step of a move leaves 1–4 % of it to the free
-#: acceleration (at 79 Hz to 1 kHz), a smooth ramp's kink 0.002–0.1 %
-STEP_SHARE = 0.004
+#: acceleration (at 79 Hz to 1 kHz; a tenth under 0.9 %), a smooth ramp's kink 0.002–0.1 %
+#: in a window centred on it, up to 0.43 % in one that has it near an end
+STEP_SHARE = 0.006
 #: the kinks' window, in half-windows of the steps' either side of the centre
 KINK_WIDTH = 2
 #: the polynomial joined across the steps (two: pieces of constant acceleration)
@@ -205,22 +217,11 @@ def _sixteenth(score: F64) -> F64:
 
 def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     """The steps in acceleration and the kinks of the joints ``x`` (n, J), sampled together
-    on one uniform grid, each with white noise ``sigma`` (J,).
-
-    The joints of one move start and stop together, so the evidence is pooled, each joint's
-    in units of its own noise. A candidate is where a step in acceleration at the centre of
-    the ±``half`` window lowers the joints' cubic residuals by more than white noise would
-    (χ²_J at :data:`P_FALSE`), most within ``half`` samples. Moved (within half of
-    ``half``) to where a step lowers them most, it is a **step** if a smooth junction there
-    (jerk and snap free to change) does not lower them within :data:`MARGIN` as much.
-    Otherwise, where the smooth junction passes χ²_2J, the window is widened to ±2·``half``
-    and a quintic joined to another at δ is fitted with the jerk free to step at δ (C²), and
-    with the acceleration free too (C¹): a **step** again if the acceleration's freedom
-    lowers the residual beyond χ²_J and the margin (the short window could not tell), else
-    a **kink** at the best δ. A step is then the step of those joints whose own evidence
-    passes χ²₁ at :data:`P_JOINT`, and is moved within half a sample to where the pooled
-    step lowers the residuals most (the frames between two joint samples take the side of
-    the step they are on)."""
+    on one uniform grid, each with white noise ``sigma`` (J,); see the module's text. A
+    candidate the short window gives to a smooth junction is judged in the wide window
+    where it is (a step the short window could not tell, when it passes χ²_J with the
+    margin), else climbed there to its kink. A step is the step of those joints whose own
+    evidence passes χ²₁ at :data:`P_JOINT`, placed to a sixteenth of a sample."""
     n, nj = x.shape
     none = Junctions([np.zeros(0) for _ in range(nj)], np.zeros(0))
     if n < 4 * half + 1 or nj == 0:
@@ -230,7 +231,7 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     xc = x - x[n // 2]  # (the filters ignore a constant; this keeps the FFT's error small)
     gain = np.zeros(n - 2 * half)  # centres half … n − half − 1
     for c in range(nj):
-        (a,) = correlate_valid(np.ascontiguousarray(xc[:, c]), [k_acc])
+        a = correlate_valid(np.ascontiguousarray(xc[:, c]), k_acc)
         gain += a * a / s2[c]
     over = gain > chi2_quantile(nj, P_FALSE)
     cand = np.flatnonzero(over)
@@ -280,6 +281,8 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     look = _wide_look(x, s2, start[~late_step], half, climb=True)  # else a kink near it
     kinks.append(look.kink_at[look.inside & (look.kink_by > kink_sure)])
     kinks_at = np.unique(np.concatenate(kinks))
+    if len(kinks_at) and len(late):  # a kink within the short window explains it
+        late = late[distance(n, kinks_at)[late] > half]
     at = np.unique(np.concatenate((steps_at, late)))
     if len(at) > 1:  # two candidates moved onto one step: the first
         at = at[np.concatenate(([True], np.diff(at) > half // 2))]
@@ -403,12 +406,19 @@ def _fraction(x: F64, win: NDArray[np.intp], s2: F64, offset: I64, q0: F64, half
     return out
 
 
+def _nearest(at: F64) -> I64:
+    """The sample nearest each grid position, halves up (``np.round``'s halves to even
+    would put a kink at 521.5 of a block on 522 and at 3002.5 of the whole on 3002)."""
+    out: I64 = np.floor(np.asarray(at) + 0.5).astype(np.int64)
+    return out
+
+
 def distance(n: int, at: F64) -> I64:
     """Samples from each of ``n`` samples to the nearest of the steps ``at`` (ascending,
     grid positions); a distance beyond any window where there is none."""
     if not len(at):
         return np.full(n, np.iinfo(np.int64).max // 4, np.int64)
-    steps = np.round(at).astype(np.int64)
+    steps = _nearest(at)
     i = np.arange(n)
     j = np.searchsorted(steps, i)
     right = steps[np.minimum(j, len(steps) - 1)]
@@ -473,7 +483,7 @@ def fit_across(
     n = len(x)
     if not len(at):
         return
-    steps = np.round(at).astype(np.int64)
+    steps = _nearest(at)
     near = distance(n, at) <= reach
     near[:half], near[n - half :] = False, False
     idx = np.flatnonzero(near)
@@ -539,7 +549,7 @@ def fit_kinks(
     where one of the joint's ``steps`` falls in such a window (the step's fit holds)."""
     n = len(x)
     wide = KINK_WIDTH * half
-    ks = np.round(kinks).astype(np.int64)
+    ks = _nearest(kinks)
     if len(steps):
         far = distance(n, steps)[np.clip(ks, 0, n - 1)] > 2 * wide
         ks, kinks = ks[far], kinks[far]
@@ -567,7 +577,7 @@ def side_of_step(
     Interpolated, a 3 rad/s² step would be a spike of half of it on the frames between."""
     if not len(at) or len(t_grid) < 3:
         return
-    k = np.clip(np.round(at).astype(np.int64), 1, len(t_grid) - 2)
+    k = np.clip(_nearest(at), 1, len(t_grid) - 2)
     t_step = t_grid[0] + at * period
     lo = np.searchsorted(t_frames, t_grid[k - 1], side="right")
     hi = np.searchsorted(t_frames, t_grid[k + 1], side="left")

@@ -39,30 +39,21 @@ def _correlate_fft(x: F64, c: F64, out: F64) -> None:
         out[s:e] = y[w - 1 : w - 1 + (e - s)]
 
 
-def correlate_valid(x: F64, taps: list[F64]) -> list[F64]:
-    """``out[i] = Σ_k c[k] x[i + k]`` for ``x`` (n,) and each of ``taps`` (w,) alike long:
-    one (n − w + 1,) array per filter. One axpy per tap for short filters, else overlap-save
-    FFT blocks, each block's transform shared by every filter."""
-    w = len(taps[0])
+def correlate_valid(x: F64, c: F64) -> F64:
+    """``out[i] = Σ_k c[k] x[i + k]`` for ``x`` (n,) and taps ``c`` (w,): (n − w + 1,). One
+    axpy per tap for short filters, else overlap-save FFT blocks."""
+    w = len(c)
     m = len(x) - w + 1
-    outs = [np.empty(max(m, 0)) for _ in taps]
+    out = np.empty(max(m, 0))
     if m <= 0:
-        return outs
-    if w <= _FFT_FROM:
-        for c, out in zip(taps, outs, strict=True):
-            np.multiply(x[:m], c[0], out=out)
-            for k in range(1, w):
-                out += c[k] * x[k : k + m]
-        return outs
-    size = 1 << max(12, int(np.ceil(np.log2(8 * w))))
-    step = size - w + 1
-    specs = [np.fft.rfft(c[::-1], size) for c in taps]
-    for s in range(0, m, step):
-        e = min(m, s + step)
-        seg = np.fft.rfft(x[s : e + w - 1], size)
-        for spec, out in zip(specs, outs, strict=True):
-            out[s:e] = np.fft.irfft(seg * spec, size)[w - 1 : w - 1 + (e - s)]
-    return outs
+        return out
+    if w > _FFT_FROM:
+        _correlate_fft(x, c, out)
+        return out
+    np.multiply(x[:m], c[0], out=out)
+    for k in range(1, w):
+        out += c[k] * x[k : k + m]
+    return out
 
 
 def _eval_rows(window: int, order: int, deriv: int, delta: float, at: F64) -> F64:
