@@ -79,6 +79,10 @@ STEP_SHARE = 0.006
 KINK_WIDTH = 2
 #: the polynomial joined across the steps (two: pieces of constant acceleration)
 FIT_ORDER = 2
+#: where more than this share of the windows pass for a step's candidate, the cubics miss
+#: the motion everywhere by more than the noise: the noise figure does not describe it (a
+#: random walk) and nothing is looked for (point-to-point moves: 0.26–0.39)
+MOST_OVER = 0.6
 #: steps and kinks are placed to this fraction of a sample
 SUBSTEPS = 16
 #: positions whose noise is below this (rad or m) are taken to have this much: a float
@@ -179,12 +183,12 @@ class Junctions:
 
 
 @lru_cache(maxsize=16)
-def _junction_bases(wide: int) -> tuple[F64, F64, I64]:
-    """For the ±``wide`` window and every offset δ within half of it: orthonormal bases
-    of a quintic joined at δ to another with its jerk free to step (C²: ``(τ − δ)₊³``,
-    ``(τ − δ)₊⁴``, ``(τ − δ)₊⁵`` beside the quintic; (D, 2·wide + 1, 9)) and of the same
-    with the acceleration free to step too (``(τ − δ)₊²``; (D, 2·wide + 1, 10)); and the
-    offsets (D,)."""
+def _junction_bases(wide: int) -> tuple[F64, F64, F64, I64]:
+    """For the ±``wide`` window: the quintic's orthonormal basis (2·wide + 1, 6), and at
+    every offset δ within half of ``wide``, what a junction at δ adds to it, orthonormal and
+    orthogonal to it: a quintic whose jerk may step there (C²: ``(τ − δ)₊³, ⁴, ⁵``;
+    (D, 2·wide + 1, 3)), and one whose acceleration may step too (``(τ − δ)₊²`` beside
+    them; (D, 2·wide + 1, 4)); and the offsets (D,)."""
     tau = np.arange(-wide, wide + 1) / wide
     offs = np.arange(-(wide // 2), wide // 2 + 1)
     d = offs / wide
@@ -192,18 +196,24 @@ def _junction_bases(wide: int) -> tuple[F64, F64, I64]:
     up = np.clip(tau[None, :, None] - d[:, None, None], 0.0, None)
     c2, _ = np.linalg.qr(np.concatenate([poly, up ** np.array([3.0, 4.0, 5.0])], axis=2))
     c1, _ = np.linalg.qr(np.concatenate([poly, up ** np.array([2.0, 3.0, 4.0, 5.0])], axis=2))
-    return c2, c1, offs
+    q0 = np.ascontiguousarray(c2[0, :, :6])
+    out = (q0, np.ascontiguousarray(c2[:, :, 6:]), np.ascontiguousarray(c1[:, :, 6:]), offs)
+    for a in out:
+        a.setflags(write=False)
+    return out
 
 
 @lru_cache(maxsize=16)
 def _fraction_bases(wide: int) -> F64:
-    """The C² junction's bases (F, 2·wide + 1, 9) at the window's centre shifted by each
-    sixteenth of a sample within half a sample (see :func:`_junction_bases`)."""
+    """What a C² junction at the window's centre shifted by each sixteenth of a sample
+    within half a sample adds to the quintic (F, 2·wide + 1, 3; see
+    :func:`_junction_bases`)."""
     tau = np.arange(-wide, wide + 1) / wide
     d = (np.arange(-SUBSTEPS // 2, SUBSTEPS // 2 + 1) / SUBSTEPS) / wide
     poly = np.broadcast_to(np.stack([tau**j for j in range(6)], axis=1), (len(d), len(tau), 6))
     up = np.clip(tau[None, :, None] - d[:, None, None], 0.0, None)
-    out, _ = np.linalg.qr(np.concatenate([poly, up ** np.array([3.0, 4.0, 5.0])], axis=2))
+    q, _ = np.linalg.qr(np.concatenate([poly, up ** np.array([3.0, 4.0, 5.0])], axis=2))
+    out = np.ascontiguousarray(q[:, :, 6:])
     out.setflags(write=False)
     return out
 
@@ -229,14 +239,13 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     k_acc = _detector(half)
     s2 = np.maximum(sigma, SIGMA_FLOOR) ** 2
     xc = x - x[n // 2]  # (the filters ignore a constant; this keeps the FFT's error small)
-    gain = np.zeros(n - 2 * half)  # centres half … n − half − 1
-    for c in range(nj):
-        a = correlate_valid(np.ascontiguousarray(xc[:, c]), k_acc)
-        gain += a * a / s2[c]
+    a = correlate_valid(xc, k_acc)  # (n − 2·half, J): centres half … n − half − 1
+    gain = (a * a) @ (1.0 / s2)
+
     over = gain > chi2_quantile(nj, P_FALSE)
     cand = np.flatnonzero(over)
-    if not len(cand):
-        return none
+    if not len(cand) or len(cand) > MOST_OVER * len(gain):
+        return none  # (too many: the cubics miss everywhere, the noise figure is not this)
     g = np.where(over, gain, 0.0)
     pad = np.concatenate((np.zeros(half), g, np.zeros(half)))
     around = pad[cand[:, None] + np.arange(2 * half + 1)[None, :]]
@@ -261,7 +270,7 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     for c in range(nj):
         rows = _windows(x, win, c)
         resid = rows - (rows @ q0) @ q0.T
-        by_smooth += (np.einsum("pr,drk->pdk", resid, smooth_u) ** 2).sum(axis=2) / s2[c]
+        by_smooth += _explained(resid, smooth_u) / s2[c]
     smooth_best = np.argmax(by_smooth, axis=1)
     smooth_top = by_smooth[np.arange(len(at)), smooth_best]
     step = (top > chi2_quantile(nj, P_FALSE)) & (top > smooth_top + MARGIN)
@@ -270,7 +279,9 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     # the short window's steps, confirmed in the wide one: a kink there is no step
     sure = _wide_look(x, s2, at[step], half, climb=False)
     kinked = sure.inside & ~_is_step(sure, step_sure)
-    kinks = [sure.kink_at[kinked & (sure.kink_by > kink_sure)]]
+    keep_kink = kinked & (sure.kink_by > kink_sure)
+    kinks = [sure.kink_at[keep_kink]]
+    strength = [sure.kink_by[keep_kink]]
     steps_at = at[step][~kinked]
     # the others: a smooth junction, or a step the short window could not tell from one
     other = ~step & (smooth_top > chi2_quantile(2 * nj, P_FALSE))
@@ -279,8 +290,10 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     late_step = here.inside & _is_step(here, step_sure + MARGIN)
     late = _climb(acc_score, here.step_at[late_step], half, half // 2, n)
     look = _wide_look(x, s2, start[~late_step], half, climb=True)  # else a kink near it
-    kinks.append(look.kink_at[look.inside & (look.kink_by > kink_sure)])
-    kinks_at = np.unique(np.concatenate(kinks))
+    keep_kink = look.inside & (look.kink_by > kink_sure)
+    kinks.append(look.kink_at[keep_kink])
+    strength.append(look.kink_by[keep_kink])
+    kinks_at = _apart(np.concatenate(kinks), np.concatenate(strength), half)
     if len(kinks_at) and len(late):  # a kink within the short window explains it
         late = late[distance(n, kinks_at)[late] > half]
     at = np.unique(np.concatenate((steps_at, late)))
@@ -315,6 +328,26 @@ def _climb(score: Callable[[NDArray[np.intp]], F64], at: I64, half: int, reach: 
     return out
 
 
+def _apart(at: F64, strength: F64, gap: int) -> F64:
+    """Of the positions ``at`` (k,), those no stronger one lies within ``gap`` samples of
+    (two candidates climbed onto one kink, or near it), ascending."""
+    kept: list[float] = []
+    for i in np.argsort(-strength, kind="stable"):  # a loop over kinks, a few a minute
+        if all(abs(at[i] - k) >= gap for k in kept):
+            kept.append(float(at[i]))
+    return np.sort(np.array(kept, np.float64))
+
+
+def _explained(resid: F64, basis: F64) -> F64:
+    """How much of each residual window ``resid`` (…, r) each orthonormal basis of
+    ``basis`` (D, r, K) explains: the squared norm of its projection (…, D), by one matrix
+    product (BLAS) over every basis at once."""
+    d, r, k = basis.shape
+    flat = resid.reshape(-1, r) @ basis.transpose(1, 0, 2).reshape(r, d * k)
+    out: F64 = (flat.reshape(-1, d, k) ** 2).sum(axis=2).reshape((*resid.shape[:-1], d))
+    return out
+
+
 def _windows(x: F64, win: NDArray[np.intp], c: int) -> F64:
     """Joint ``c``'s samples at ``win`` (k, w) less each window's centre sample: what a
     window's fit sees, the same in a block of a long session as in the whole."""
@@ -344,44 +377,44 @@ def _wide_look(x: F64, s2: F64, at: I64, half: int, climb: bool) -> _Verdict:
     """For each candidate ``at`` (grid samples): the wide window's verdict (see
     :func:`find_junctions`). With ``climb``, each is first moved to where a junction at the
     centre of the wide window explains the most; then, in the window centred there, the
-    best kink and the best step over every offset within half of it."""
+    best kink and the best step over the offsets within half a short window of it."""
     wide = KINK_WIDTH * half
     n, nj = x.shape
     lo, hi = wide + wide // 2, n - wide - wide // 2
     inside = (at >= lo) & (at < hi)
-    c2, c1, offs = _junction_bases(wide)
-    poly = c2[wide // 2, :, :6]  # the quintic alone (the first six columns of any offset)
+    poly, c2, c1, offs = _junction_bases(wide)
+    near = np.abs(offs) <= half // 2
+    c2n, c1n, offs_n = c2[near], c1[near], offs[near]
     k = len(at)
     out = _Verdict(inside, np.zeros(k), at.copy(), np.zeros(k), at.astype(np.float64))
     pos = at[inside]
     if not len(pos):
         return out
 
-    def beyond(w: NDArray[np.intp], basis: F64) -> F64:  # what ``basis`` adds to the quintic
-        got = np.zeros(w.shape[:-1] + basis.shape[:-2])
+    def beyond(w: NDArray[np.intp], *bases: F64) -> list[F64]:  # each adds to the quintic
+        got = [np.zeros(w.shape[:-1] + b.shape[:-2]) for b in bases]
         for c in range(nj):
             rows = _windows(x, w, c)
             resid = rows - (rows @ poly) @ poly.T
-            got += (np.einsum("...r,...drk->...dk", resid, basis) ** 2).sum(axis=-1) / s2[c]
+            for g, b in zip(got, bases, strict=True):
+                g += _explained(resid, b) / s2[c]
         return got
 
     if climb:
         centred = c2[wide // 2 : wide // 2 + 1]
-        pos = _climb(lambda w: beyond(w, centred)[..., 0], pos, wide, wide // 2, n)
+        pos = _climb(lambda w: beyond(w, centred)[0][..., 0], pos, wide, half // 2, n)
         pos = np.clip(pos, lo, hi - 1)
     win = pos[:, None] + np.arange(-wide, wide + 1)[None, :]
-    kink, step = beyond(win, c2), beyond(win, c1)
+    kink, step = beyond(win, c2n, c1n)
     rows_at = np.arange(len(pos))
     bk, bs = np.argmax(kink, axis=1), np.argmax(step, axis=1)
     out.step_by[inside] = step[rows_at, bs] - kink[rows_at, bk]
-    out.step_at[inside] = pos + offs[bs]
+    out.step_at[inside] = pos + offs_n[bs]
     out.kink_by[inside] = kink[rows_at, bk]
-    kink_at = pos + offs[bk]
+    kink_at = np.clip(pos + offs_n[bk], lo, hi - 1)
     # to a sixteenth of a sample: a junction at that instant, in the window centred on it
-    kw = np.clip(kink_at, lo, hi - 1)[:, None] + np.arange(-wide, wide + 1)[None, :]
-    out.kink_at[inside] = np.clip(kink_at, lo, hi - 1) + _sixteenth(
-        beyond(kw, _fraction_bases(wide))
-    )
+    kw = kink_at[:, None] + np.arange(-wide, wide + 1)[None, :]
+    out.kink_at[inside] = kink_at + _sixteenth(beyond(kw, _fraction_bases(wide))[0])
     return out
 
 

@@ -40,11 +40,11 @@ def _correlate_fft(x: F64, c: F64, out: F64) -> None:
 
 
 def correlate_valid(x: F64, c: F64) -> F64:
-    """``out[i] = Σ_k c[k] x[i + k]`` for ``x`` (n,) and taps ``c`` (w,): (n − w + 1,). One
-    axpy per tap for short filters, else overlap-save FFT blocks."""
+    """``out[i] = Σ_k c[k] x[i + k]`` for ``x`` (n, …) and taps ``c`` (w,): (n − w + 1, …),
+    every column at once. One axpy per tap for short filters, else overlap-save FFT blocks."""
     w = len(c)
-    m = len(x) - w + 1
-    out = np.empty(max(m, 0))
+    m = x.shape[0] - w + 1
+    out = np.empty((max(m, 0), *x.shape[1:]))
     if m <= 0:
         return out
     if w > _FFT_FROM:
