@@ -128,40 +128,35 @@ def half_width(period_s: float) -> int:
     return max(MIN_HALF, round(HALF_S / period_s))
 
 
-@lru_cache(maxsize=16)
-def _detector(half: int) -> F64:
-    """The unit filter (2·half + 1,) whose squared output is how much a step in
-    acceleration ``(τ)₊²`` at the window's centre lowers a cubic's residual there (the
-    column made orthogonal to the cubics)."""
-    tau = np.arange(-half, half + 1) / half
-    q0, _ = np.linalg.qr(np.stack([tau**0, tau, tau**2, tau**3], axis=1))
-    col = np.clip(tau, 0.0, None) ** 2
-    r = col - q0 @ (q0.T @ col)
-    out: F64 = r / np.linalg.norm(r)
-    out.setflags(write=False)
+@lru_cache(maxsize=64)
+def _junction(
+    width: int, degree: int, powers: tuple[int, ...], shifts: tuple[float, ...]
+) -> tuple[F64, F64]:
+    """For the ±``width`` window: its polynomials of ``degree`` as an orthonormal basis
+    (2·width + 1, degree + 1), and what a junction at each of ``shifts`` (samples from the
+    centre, D of them) adds to them: ``(τ − δ)₊ᵖ`` for each of ``powers``, made orthonormal
+    and orthogonal to the polynomials (D, 2·width + 1, len(powers)). Read-only, cached."""
+    tau = np.arange(-width, width + 1) / width
+    d = np.asarray(shifts, np.float64) / width
+    poly = np.stack([tau**j for j in range(degree + 1)], axis=1)
+    up = np.clip(tau[None, :, None] - d[:, None, None], 0.0, None) ** np.asarray(powers, float)
+    q, _ = np.linalg.qr(np.concatenate([np.broadcast_to(poly, (len(d), *poly.shape)), up], 2))
+    out = (np.ascontiguousarray(q[0, :, : degree + 1]), np.ascontiguousarray(q[:, :, degree + 1 :]))
+    for arr in out:
+        arr.setflags(write=False)
     return out
 
 
-@lru_cache(maxsize=16)
-def _movers(half: int) -> tuple[F64, F64, F64]:
-    """A window's cubics, as an orthonormal basis (2·half + 1, 4); at every offset δ within
-    half of ``half`` from its centre, the step in acceleration ``(τ − δ)₊²`` made orthogonal
-    to them, of unit norm (D, 2·half + 1), and the smooth junction (the jerk and the snap
-    stepping: ``(τ − δ)₊³`` and ``(τ − δ)₊⁴``) as an orthonormal pair (D, 2·half + 1, 2)."""
-    tau = np.arange(-half, half + 1) / half
-    q0, _ = np.linalg.qr(np.stack([tau**0, tau, tau**2, tau**3], axis=1))
-    d = np.arange(-(half // 2), half // 2 + 1) / half
+def _near(width: int) -> tuple[float, ...]:
+    """The whole offsets within half of ``width`` from a window's centre."""
+    return tuple(float(o) for o in range(-(width // 2), width // 2 + 1))
 
-    def units(power: int) -> F64:
-        cols = np.clip(tau[None, :] - d[:, None], 0.0, None) ** power
-        r: F64 = cols - (cols @ q0) @ q0.T
-        return r
 
-    acc = units(2)
-    acc /= np.linalg.norm(acc, axis=1, keepdims=True)
-    # the smooth junction: the jerk and the snap free to step (two columns per offset)
-    smooth, _ = np.linalg.qr(np.stack([units(3), units(4)], axis=2))
-    return q0, acc, smooth
+#: the sixteenths of a sample within half a sample
+_SIXTEENTHS = tuple(float(f) / SUBSTEPS for f in range(-SUBSTEPS // 2, SUBSTEPS // 2 + 1))
+#: the powers of a step in acceleration, and of the smooth junctions (a cubic's: jerk and
+#: snap free to step; a quintic's: its jerk and what follows)
+_STEP, _SMOOTH, _KINK, _KINK_STEP = (2,), (3, 4), (3, 4, 5), (2, 3, 4, 5)
 
 
 @dataclass(frozen=True)
@@ -175,53 +170,16 @@ class Junctions:
         sixteenth of a sample.
     kinks : ndarray
         Smooth junctions where the jerk steps (a quintic ramp's start or end), every joint's
-        at once, ascending, in whole samples.
+        at once, ascending, to a sixteenth of a sample.
     """
 
     steps: list[F64]
     kinks: F64
 
 
-@lru_cache(maxsize=16)
-def _junction_bases(wide: int) -> tuple[F64, F64, F64, I64]:
-    """For the ±``wide`` window: the quintic's orthonormal basis (2·wide + 1, 6), and at
-    every offset δ within half of ``wide``, what a junction at δ adds to it, orthonormal and
-    orthogonal to it: a quintic whose jerk may step there (C²: ``(τ − δ)₊³, ⁴, ⁵``;
-    (D, 2·wide + 1, 3)), and one whose acceleration may step too (``(τ − δ)₊²`` beside
-    them; (D, 2·wide + 1, 4)); and the offsets (D,)."""
-    tau = np.arange(-wide, wide + 1) / wide
-    offs = np.arange(-(wide // 2), wide // 2 + 1)
-    d = offs / wide
-    poly = np.broadcast_to(np.stack([tau**j for j in range(6)], axis=1), (len(d), len(tau), 6))
-    up = np.clip(tau[None, :, None] - d[:, None, None], 0.0, None)
-    c2, _ = np.linalg.qr(np.concatenate([poly, up ** np.array([3.0, 4.0, 5.0])], axis=2))
-    c1, _ = np.linalg.qr(np.concatenate([poly, up ** np.array([2.0, 3.0, 4.0, 5.0])], axis=2))
-    q0 = np.ascontiguousarray(c2[0, :, :6])
-    out = (q0, np.ascontiguousarray(c2[:, :, 6:]), np.ascontiguousarray(c1[:, :, 6:]), offs)
-    for a in out:
-        a.setflags(write=False)
-    return out
-
-
-@lru_cache(maxsize=16)
-def _fraction_bases(wide: int) -> F64:
-    """What a C² junction at the window's centre shifted by each sixteenth of a sample
-    within half a sample adds to the quintic (F, 2·wide + 1, 3; see
-    :func:`_junction_bases`)."""
-    tau = np.arange(-wide, wide + 1) / wide
-    d = (np.arange(-SUBSTEPS // 2, SUBSTEPS // 2 + 1) / SUBSTEPS) / wide
-    poly = np.broadcast_to(np.stack([tau**j for j in range(6)], axis=1), (len(d), len(tau), 6))
-    up = np.clip(tau[None, :, None] - d[:, None, None], 0.0, None)
-    q, _ = np.linalg.qr(np.concatenate([poly, up ** np.array([3.0, 4.0, 5.0])], axis=2))
-    out = np.ascontiguousarray(q[:, :, 6:])
-    out.setflags(write=False)
-    return out
-
-
 def _sixteenth(score: F64) -> F64:
     """The sixteenth of a sample (k,) at which each row of ``score`` (k, F) peaks."""
-    f = np.arange(-SUBSTEPS // 2, SUBSTEPS // 2 + 1) / SUBSTEPS
-    out: F64 = f[np.argmax(score, axis=1)]
+    out: F64 = np.asarray(_SIXTEENTHS)[np.argmax(score, axis=1)]
     return out
 
 
@@ -236,10 +194,14 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     none = Junctions([np.zeros(0) for _ in range(nj)], np.zeros(0))
     if n < 4 * half + 1 or nj == 0:
         return none
-    k_acc = _detector(half)
+    offs = _near(half)
+    centre = half // 2  # the offset δ = 0 among them
+    cubic, acc_u = _junction(half, 3, _STEP, offs)
+    _, smooth_u = _junction(half, 3, _SMOOTH, offs)
+    centred = acc_u[centre : centre + 1]
     s2 = np.maximum(sigma, SIGMA_FLOOR) ** 2
     xc = x - x[n // 2]  # (the filters ignore a constant; this keeps the FFT's error small)
-    a = correlate_valid(xc, k_acc)  # (n − 2·half, J): centres half … n − half − 1
+    a = correlate_valid(xc, centred[0, :, 0])  # (n − 2·half, J): centres half … n − half − 1
     gain = (a * a) @ (1.0 / s2)
 
     over = gain > chi2_quantile(nj, P_FALSE)
@@ -252,25 +214,16 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     peaks = cand[g[cand] >= around.max(axis=1)]
     if len(peaks) > 1:  # a flat top's twins: the first of each
         peaks = peaks[np.concatenate(([True], np.diff(peaks) > half))]
-    q0, acc_u, smooth_u = _movers(half)
-    centre = half // 2  # the offset δ = 0 among _movers'
 
     def acc_score(w: NDArray[np.intp]) -> F64:  # the step at each window's centre
-        out = np.zeros(w.shape[:-1])
-        for c in range(nj):
-            out += (_windows(x, w, c) @ k_acc) ** 2 / s2[c]
-        return out
+        return _pooled(x, s2, w, cubic, centred)[0][..., 0]
 
     # each peak climbed to where a centred step explains the most (the same in a block of a
     # long session as in the whole: raw windows, not the FFT's rounding, decide)
     at = _climb(acc_score, peaks + half, half, half // 2, n)
     win = at[:, None] + np.arange(-half, half + 1)[None, :]
     top = acc_score(win)
-    by_smooth = np.zeros((len(at), smooth_u.shape[0]))
-    for c in range(nj):
-        rows = _windows(x, win, c)
-        resid = rows - (rows @ q0) @ q0.T
-        by_smooth += _explained(resid, smooth_u) / s2[c]
+    (by_smooth,) = _pooled(x, s2, win, cubic, smooth_u)
     smooth_best = np.argmax(by_smooth, axis=1)
     smooth_top = by_smooth[np.arange(len(at)), smooth_best]
     step = (top > chi2_quantile(nj, P_FALSE)) & (top > smooth_top + MARGIN)
@@ -301,13 +254,14 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
         at = at[np.concatenate(([True], np.diff(at) > half // 2))]
     at = at[(at >= half) & (at < n - half)]
     win = at[:, None] - half + np.arange(2 * half + 1)[None, :]
-    where = at + _fraction(x, win, s2, np.zeros(len(at), np.int64), q0, half)
+    # to a sixteenth of a sample; then each joint's own evidence there
+    where = at + _sixteenth(
+        _pooled(x, s2, win, cubic, _junction(half, 3, _STEP, _SIXTEENTHS)[1])[0]
+    )
     steps = []
     for c in range(nj):
-        rows = _windows(x, win, c)
-        resid = rows - (rows @ q0) @ q0.T
-        mine = (resid @ acc_u[centre]) ** 2 / s2[c] > chi2_quantile(1, P_JOINT)
-        steps.append(where[mine].astype(np.float64))
+        (mine,) = _pooled(x[:, c : c + 1], s2[c : c + 1], win, cubic, centred)
+        steps.append(where[mine[:, 0] > chi2_quantile(1, P_JOINT)].astype(np.float64))
     return Junctions(steps, kinks_at)
 
 
@@ -348,6 +302,19 @@ def _explained(resid: F64, basis: F64) -> F64:
     return out
 
 
+def _pooled(x: F64, s2: F64, win: NDArray[np.intp], poly: F64, *bases: F64) -> list[F64]:
+    """For the joints ``x`` (n, J) with noise variances ``s2`` (J,), in the windows ``win``
+    (…, r): how much each of ``bases`` (D, r, K) explains beyond the polynomials ``poly``
+    (r, P), in noise units, summed over the joints (…, D) each."""
+    got = [np.zeros((*win.shape[:-1], b.shape[0])) for b in bases]
+    for c in range(x.shape[1]):
+        rows = _windows(x, win, c)
+        resid = rows - (rows @ poly) @ poly.T
+        for g, b in zip(got, bases, strict=True):
+            g += _explained(resid, b) / s2[c]
+    return got
+
+
 def _windows(x: F64, win: NDArray[np.intp], c: int) -> F64:
     """Joint ``c``'s samples at ``win`` (k, w) less each window's centre sample: what a
     window's fit sees, the same in a block of a long session as in the whole."""
@@ -379,33 +346,25 @@ def _wide_look(x: F64, s2: F64, at: I64, half: int, climb: bool) -> _Verdict:
     centre of the wide window explains the most; then, in the window centred there, the
     best kink and the best step over the offsets within half a short window of it."""
     wide = KINK_WIDTH * half
-    n, nj = x.shape
+    n = x.shape[0]
     lo, hi = wide + wide // 2, n - wide - wide // 2
     inside = (at >= lo) & (at < hi)
-    poly, c2, c1, offs = _junction_bases(wide)
-    near = np.abs(offs) <= half // 2
-    c2n, c1n, offs_n = c2[near], c1[near], offs[near]
+    offs = _near(half)  # the offsets within half a short window
+    poly, c2 = _junction(wide, 5, _KINK, offs)
+    _, c1 = _junction(wide, 5, _KINK_STEP, offs)
+    offs_n = np.asarray(offs, np.int64)
     k = len(at)
     out = _Verdict(inside, np.zeros(k), at.copy(), np.zeros(k), at.astype(np.float64))
     pos = at[inside]
     if not len(pos):
         return out
 
-    def beyond(w: NDArray[np.intp], *bases: F64) -> list[F64]:  # each adds to the quintic
-        got = [np.zeros(w.shape[:-1] + b.shape[:-2]) for b in bases]
-        for c in range(nj):
-            rows = _windows(x, w, c)
-            resid = rows - (rows @ poly) @ poly.T
-            for g, b in zip(got, bases, strict=True):
-                g += _explained(resid, b) / s2[c]
-        return got
-
     if climb:
-        centred = c2[wide // 2 : wide // 2 + 1]
-        pos = _climb(lambda w: beyond(w, centred)[0][..., 0], pos, wide, half // 2, n)
+        centred = _junction(wide, 5, _KINK, (0.0,))[1]
+        pos = _climb(lambda w: _pooled(x, s2, w, poly, centred)[0][..., 0], pos, wide, half // 2, n)
         pos = np.clip(pos, lo, hi - 1)
     win = pos[:, None] + np.arange(-wide, wide + 1)[None, :]
-    kink, step = beyond(win, c2n, c1n)
+    kink, step = _pooled(x, s2, win, poly, c2, c1)
     rows_at = np.arange(len(pos))
     bk, bs = np.argmax(kink, axis=1), np.argmax(step, axis=1)
     out.step_by[inside] = step[rows_at, bs] - kink[rows_at, bk]
@@ -414,28 +373,8 @@ def _wide_look(x: F64, s2: F64, at: I64, half: int, climb: bool) -> _Verdict:
     kink_at = np.clip(pos + offs_n[bk], lo, hi - 1)
     # to a sixteenth of a sample: a junction at that instant, in the window centred on it
     kw = kink_at[:, None] + np.arange(-wide, wide + 1)[None, :]
-    out.kink_at[inside] = kink_at + _sixteenth(beyond(kw, _fraction_bases(wide))[0])
-    return out
-
-
-def _fraction(x: F64, win: NDArray[np.intp], s2: F64, offset: I64, q0: F64, half: int) -> F64:
-    """For each step (windows ``win`` (k, 2·half + 1) of the joints ``x`` (n, J), whole
-    offset ``offset`` (k,) from the windows' centres): the shift within half a sample, in
-    sixteenths, at which the step lowers the pooled residual most (k,)."""
-    if not len(offset):
-        return np.zeros(0)
-    tau = np.arange(-half, half + 1) / half
-    f = np.arange(-SUBSTEPS // 2, SUBSTEPS // 2 + 1) / SUBSTEPS
-    d = (offset[:, None] + f[None, :]) / half  # (k, F)
-    cols = np.clip(tau[None, None, :] - d[:, :, None], 0.0, None) ** 2
-    cols -= (cols @ q0) @ q0.T
-    cols /= np.linalg.norm(cols, axis=2, keepdims=True)
-    score = np.zeros(d.shape)
-    for c in range(x.shape[1]):
-        rows = _windows(x, win, c)
-        resid = rows - (rows @ q0) @ q0.T
-        score += np.einsum("kr,kfr->kf", resid, cols) ** 2 / s2[c]
-    out: F64 = f[np.argmax(score, axis=1)]
+    frac = _junction(wide, 5, _KINK, _SIXTEENTHS)[1]
+    out.kink_at[inside] = kink_at + _sixteenth(_pooled(x, s2, kw, poly, frac)[0])
     return out
 
 

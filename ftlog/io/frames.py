@@ -406,18 +406,18 @@ def _filter_segment(
     acc = np.zeros_like(qu)
     vel = np.zeros_like(qu) if want_velocity else None
     quiet_all = np.zeros((qu.shape[1], n_u), bool)  # by joint: the reduction below is fast
-    steps: list[NDArray[np.float64]] = [np.zeros(0)] * qu.shape[1]
-    kinks: list[NDArray[np.float64]] = [np.zeros(0)] * qu.shape[1]
     # the joints' steps and kinks, found together (a move starts and stops every joint at
     # once); not where the window was fixed, nor for a coarse encoder (its error is no
     # white noise)
     half = steps_half(p_s)
     pooled = [c for c, f in enumerate(filters) if f.adaptive and not f.coarse_quantum]
+    steps: list[NDArray[np.float64]] = [np.zeros(0)] * qu.shape[1]
+    kinks = np.zeros(0)
     if pooled:
-        sig = np.array([filters[c].noise for c in pooled])
-        found = find_junctions(qu[:, pooled], sig, half)
+        found = find_junctions(qu[:, pooled], np.array([filters[c].noise for c in pooled]), half)
         for c, f in zip(pooled, found.steps, strict=True):
-            steps[c], kinks[c] = f, found.kinks
+            steps[c] = f
+        kinks = found.kinks
 
     def column(c: int) -> None:
         jf = filters[c]
@@ -444,8 +444,8 @@ def _filter_segment(
                 jf.coarse_quantum,
                 step_distance(n_u, found) if len(found) else None,
             )
-            if len(kinks[c]):
-                fit_kinks(x, kinks[c], found, half, p_s, a, v)
+            if len(kinks) and c in pooled:
+                fit_kinks(x, kinks, found, half, p_s, a, v)
             if len(found):
                 fit_across(x, found, half, half, p_s, a, v)
         else:
@@ -465,7 +465,7 @@ def _filter_segment(
 
     _per_column(column, qu)
     still: NDArray[np.bool_] = np.logical_and.reduce(quiet_all, axis=0)
-    return acc, vel, still, Junctions(steps, kinks[pooled[0]] if pooled else np.zeros(0))
+    return acc, vel, still, Junctions(steps, kinks)
 
 
 def build_frames(
@@ -672,6 +672,7 @@ def build_frames(
                 chosen = _choose(seg, p_s, accel_window_s, accel_order)
             acc, vel_u, still, found = _filter_segment(seg.qu, p_s, chosen, not g.message_velocity)
             still_ns += int(still.sum() * period_ns)
+
             for c, jn in enumerate(names):
                 if len(found.steps[c]):
                     at = np.round(tu[0] + found.steps[c] * period_ns).astype(np.int64)

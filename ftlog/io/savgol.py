@@ -39,20 +39,29 @@ def _correlate_fft(x: F64, c: F64, out: F64) -> None:
         out[s:e] = y[w - 1 : w - 1 + (e - s)]
 
 
-def correlate_valid(x: F64, c: F64) -> F64:
+def correlate_valid(x: F64, c: F64, out: F64 | None = None) -> F64:
     """``out[i] = Σ_k c[k] x[i + k]`` for ``x`` (n, …) and taps ``c`` (w,): (n − w + 1, …),
-    every column at once. One axpy per tap for short filters, else overlap-save FFT blocks."""
+    every column at once, into ``out`` when given. One axpy per tap a cache-sized block of
+    rows at a time (blocks on threads) for short filters, else overlap-save FFT blocks."""
     w = len(c)
     m = x.shape[0] - w + 1
-    out = np.empty((max(m, 0), *x.shape[1:]))
+    if out is None:
+        out = np.empty((max(m, 0), *x.shape[1:]))
     if m <= 0:
         return out
     if w > _FFT_FROM:
         _correlate_fft(x, c, out)
         return out
-    np.multiply(x[:m], c[0], out=out)
-    for k in range(1, w):
-        out += c[k] * x[k : k + m]
+    res = out
+
+    def rows(s: int) -> None:
+        e = min(m, s + _BLOCK)
+        acc = res[s:e]
+        np.multiply(x[s:e], c[0], out=acc)
+        for k in range(1, w):
+            acc += c[k] * x[s + k : e + k]
+
+    run_blocks(rows, range(0, m, _BLOCK))
     return out
 
 
@@ -104,20 +113,7 @@ def savgol_filter(x: F64, window: int, order: int, deriv: int = 0, delta: float 
     half = window // 2
     c = savgol_coeffs(window, order, deriv, delta)
     out = np.empty_like(x)
-    m = n - 2 * half  # centred outputs
-
-    if window > _FFT_FROM:
-        _correlate_fft(x, c, out[half : n - half])
-    else:
-
-        def rows(s: int) -> None:  # one axpy per tap, a cache-sized block of rows at a time
-            e = min(m, s + _BLOCK)
-            acc = out[half + s : half + e]
-            np.multiply(x[s:e], c[0], out=acc)
-            for k in range(1, window):
-                acc += c[k] * x[s + k : e + k]
-
-        run_blocks(rows, range(0, m, _BLOCK))
+    correlate_valid(x, c, out[half : n - half])  # the centred outputs
     edge = edge_rows(window, order, deriv, delta, False)
     out[:half] = np.tensordot(edge, x[:window], axes=(1, 0))
     tail = edge_rows(window, order, deriv, delta, True)
