@@ -14,7 +14,7 @@ from scipy import stats
 from ftlog.io import accel_steps as st
 from ftlog.io.accel import choose_filter
 from ftlog.io.frames import _filter_segment
-from ftlog.sim.motion import SineTrajectory, ptp_moves
+from ftlog.sim.motion import PtpTrajectory, SineTrajectory, ptp_moves
 
 
 def _moves(seed: int, hz: float, sigma: float, duration_s: float = 20.0) -> tuple:
@@ -57,6 +57,56 @@ def test_the_simulators_steps_are_found_where_they_are(
     inside = true_at[(true_at > 2 * half) & (true_at < len(t) - 2 * half)]
     missed = np.abs(inside[:, None] - every[None, :]).min(axis=1) > 1.0
     assert missed.mean() <= missed_share, missed.mean()
+
+
+def _short_cruises(seed: int, hz: float, sigma: float, cruise_s: float) -> tuple:
+    """Six moves of 0.6–1.2 s whose cruise lasts ``cruise_s``; positions and the steps
+    (samples)."""
+    rng = np.random.default_rng(seed)
+    q0 = np.array([0.2, -1.3, 1.5, -1.4, -1.5, 0.3])
+    moves = rng.uniform(0.6, 1.2, 6)
+    ramps = (1.0 - cruise_s / moves) / 2.0
+    starts = 1.5 + np.concatenate(([0.0], np.cumsum(moves[:-1] + 0.5)))
+    points = np.concatenate((q0[None], q0 + rng.uniform(-0.8, 0.8, (6, 6))))
+    duration = float(starts[-1] + moves[-1] + 1.5)
+    traj = PtpTrajectory(points, starts, moves, ramps, duration)
+    t = np.arange(0.0, duration, 1.0 / hz)
+    q, _, _ = traj.state(t)
+    steps = np.concatenate(
+        [starts, starts + ramps * moves, starts + (1 - ramps) * moves, starts + moves]
+    )
+    return q + rng.normal(0.0, sigma, q.shape), np.sort(steps) * hz
+
+
+@pytest.mark.parametrize(
+    ("hz", "sigma", "cruise_s", "missed"),
+    [
+        (1000.0, 0.0, 0.17, 0),
+        (1000.0, 0.0, 0.09, 0),
+        (500.0, 2e-5, 0.17, 0),
+        (500.0, 2e-5, 0.12, 1),
+        (500.0, 2e-5, 0.07, 0),
+        (125.0, 1e-5, 0.17, 2),
+        (125.0, 1e-5, 0.12, 2),
+    ],
+)
+def test_a_short_cruises_two_steps_are_both_found(
+    hz: float, sigma: float, cruise_s: float, missed: int
+) -> None:
+    """A cruise of 0.07–0.17 s puts each of its two steps inside the other's wide window
+    (and the second's skirt over the first's peak, or both in one short window, where they
+    pass for a smooth junction): both are found within a sample (none farther than two), in
+    five draws of six moves; before, a cruise of 0.16–0.17 s lost both to one kink 20 ms
+    off, and the cruise's predicted wrench was a false contact. At 125 Hz (12 samples a
+    half-window) all but two of the 24 in each draw."""
+    for seed in range(5):
+        x, true_at = _short_cruises(seed, hz, sigma, cruise_s)
+        found = st.find_junctions(x, np.full(6, max(sigma, 1e-7)), st.half_width(1.0 / hz))
+        every = np.unique(np.concatenate(found.steps))
+        assert len(every)
+        off = np.abs(true_at[:, None] - every[None, :]).min(axis=1)
+        assert int((off > 1.0).sum()) <= missed, (seed, off.max())
+        assert (np.abs(every[:, None] - true_at[None, :]).min(axis=1) <= 2.0).all(), seed
 
 
 @pytest.mark.parametrize("hz", [500.0, 125.0, 1000.0])

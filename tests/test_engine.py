@@ -389,11 +389,12 @@ def test_bags_alike_in_blocks(tmp_path: Path, kind: str) -> None:
 )
 def test_variety_alike_in_blocks(tmp_path: Path, extra: list[str], options: dict[str, Any]) -> None:
     p = tmp_path / "s.mcap"
-    args = ["simulate", "moving-6dof", "--out", str(p), "--seed", "6", "--duration", "25"]
+    # 14 s: three contacts, the second across the edge of the blocks at 6.6 s
+    args = ["simulate", "moving-6dof", "--out", str(p), "--seed", "6", "--duration", "14"]
     assert main(args + extra) == 0
     opts = AnalyzeOptions(**options)
     whole = analyze(p, opts)
-    blocked, blocks = analyze_blocks(p, opts, EngineSettings(block_s=4.1, head_s=1e4))
+    blocked, blocks = analyze_blocks(p, opts, EngineSettings(block_s=3.3, head_s=1e4))
     try:
         assert whole.events
         _same(whole, blocked, blocks)

@@ -19,12 +19,16 @@ Here, for the joints of one time line on their uniform grid (:func:`find_junctio
    output squared, in units of each joint's white noise σ², pooled over the joints (a move
    starts and stops them together). Where that passes χ²_J at :data:`P_FALSE`, most within
    ``half`` samples, is a candidate, climbed (on the raw windows) to where the centred step
-   explains the most.
+   explains the most; so is a peak highest within ``half / 2`` near a step (a short
+   cruise's first step, under the second's skirt).
 2. **Step or kink.** A candidate is a step if a smooth junction (jerk and snap free to
    change) does not explain its window within :data:`MARGIN` as well, and if over twice the
    window a quintic joined there with its acceleration free beats one with only its jerk
-   free, beyond χ²_J and by :data:`STEP_SHARE` of what the junction explains. Otherwise a
-   kink, placed to a sixteenth of a sample where that junction beats a plain quintic most.
+   free, beyond χ²_J and by :data:`STEP_SHARE` of what the junction explains (in that
+   window, or in one that stops short of the other steps). Otherwise a kink, placed to a
+   sixteenth of a sample where that junction beats a plain quintic most. A smooth junction
+   between two peaks of windows half as long is two steps where a quadratic joined at both
+   explains the window by :data:`MARGIN` more (a cruise of 0.07–0.14 s).
 3. **Keep every window off the steps.** The adaptive windows
    (:func:`ftlog.io.accel.ici_derivatives`) are limited to half-widths shorter than the
    distance to the nearest step.
@@ -209,40 +213,63 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     if not len(cand) or len(cand) > MOST_OVER * len(gain):
         return none  # (too many: the cubics miss everywhere, the noise figure is not this)
     g = np.where(over, gain, 0.0)
-    pad = np.concatenate((np.zeros(half), g, np.zeros(half)))
-    around = pad[cand[:, None] + np.arange(2 * half + 1)[None, :]]
-    peaks = cand[g[cand] >= around.max(axis=1)]
-    if len(peaks) > 1:  # a flat top's twins: the first of each
-        peaks = peaks[np.concatenate(([True], np.diff(peaks) > half))]
+    peaks, hidden = _peaks(cand, g, half), _peaks(cand, g, half // 2)
 
     def acc_score(w: NDArray[np.intp]) -> F64:  # the step at each window's centre
         return _pooled(x, s2, w, cubic, centred)[0][..., 0]
 
-    # each peak climbed to where a centred step explains the most (the same in a block of a
-    # long session as in the whole: raw windows, not the FFT's rounding, decide)
-    at = _climb(acc_score, peaks + half, half, half // 2, n)
-    win = at[:, None] + np.arange(-half, half + 1)[None, :]
-    top = acc_score(win)
-    (by_smooth,) = _pooled(x, s2, win, cubic, smooth_u)
-    smooth_best = np.argmax(by_smooth, axis=1)
-    smooth_top = by_smooth[np.arange(len(at)), smooth_best]
+    def judged(p: I64) -> tuple[I64, F64, I64, F64]:
+        """Candidates ``p`` (centres in the gain's index) climbed to where a centred step
+        explains the most (the same in a block of a long session as in the whole: raw
+        windows, not the FFT's rounding, decide); where they are, what the step explains,
+        and the best smooth junction's offset and what it explains."""
+        at = _climb(acc_score, p + half, half, half // 2, n)
+        win = at[:, None] + np.arange(-half, half + 1)[None, :]
+        (by_smooth,) = _pooled(x, s2, win, cubic, smooth_u)
+        best = np.argmax(by_smooth, axis=1)
+        return at, acc_score(win), best, by_smooth[np.arange(len(at)), best]
+
+    at, top, smooth_best, smooth_top = judged(peaks)
     step = (top > chi2_quantile(nj, P_FALSE)) & (top > smooth_top + MARGIN)
+    # a step's skirt (a window wide) hides a peak within a window of it: a short cruise's
+    # first step, 0.11 s before its second. The peaks of half a window within two of a step
+    # are judged too (a step's sidelobes climb onto it), and kept where they are steps
+    hidden = np.setdiff1d(hidden, peaks)
+    if len(hidden) and step.any():
+        near = distance(len(g), (at[step] - half).astype(np.float64))[hidden] <= 2 * half
+        hidden = hidden[near]
+        h_at, h_top, h_best, h_smooth = judged(hidden)
+        new = (h_top > chi2_quantile(nj, P_FALSE)) & (h_top > h_smooth + MARGIN)
+        new &= distance(n, at.astype(np.float64))[h_at] > half // 2
+        at, top = np.concatenate((at, h_at[new])), np.concatenate((top, h_top[new]))
+        smooth_best = np.concatenate((smooth_best, h_best[new]))
+        smooth_top = np.concatenate((smooth_top, h_smooth[new]))
+        step = np.concatenate((step, np.ones(int(new.sum()), bool)))
     step_sure = chi2_quantile(nj, P_FALSE)
     kink_sure = chi2_quantile(3 * nj, P_FALSE)
     # the short window's steps, confirmed in the wide one: a kink there is no step
-    sure = _wide_look(x, s2, at[step], half, climb=False)
+    sure = _wide_look(x, s2, at[step], half, False)
     kinked = sure.inside & ~_is_step(sure, step_sure)
+    if kinked.any():  # in a window that stops short of the other steps, a step after all?
+        apart = _wide_look(x, s2, at[step][kinked], half, False, at[step])
+        kinked[np.flatnonzero(kinked)[apart.inside & _is_step(apart, step_sure)]] = False
     keep_kink = kinked & (sure.kink_by > kink_sure)
     kinks = [sure.kink_at[keep_kink]]
     strength = [sure.kink_by[keep_kink]]
     steps_at = at[step][~kinked]
     # the others: a smooth junction, or a step the short window could not tell from one
     other = ~step & (smooth_top > chi2_quantile(2 * nj, P_FALSE))
+    # a short cruise (under about a window): its two steps, in one window, pass for a smooth
+    # junction between them. Windows half as long see them apart: two steps or more there
+    # are the motion's, and no kink is looked for
+    pairs, paired = _close_steps(x, s2, at[other], half)
+    other[np.flatnonzero(other)[paired]] = False
+    steps_at = np.concatenate((steps_at, pairs))
     start = at[other] + smooth_best[other] - centre
-    here = _wide_look(x, s2, start, half, climb=False)  # a step where the candidate is
+    here = _wide_look(x, s2, start, half, False)  # a step where the candidate is
     late_step = here.inside & _is_step(here, step_sure + MARGIN)
     late = _climb(acc_score, here.step_at[late_step], half, half // 2, n)
-    look = _wide_look(x, s2, start[~late_step], half, climb=True)  # else a kink near it
+    look = _wide_look(x, s2, start[~late_step], half, True)  # else a kink near it
     keep_kink = look.inside & (look.kink_by > kink_sure)
     kinks.append(look.kink_at[keep_kink])
     strength.append(look.kink_by[keep_kink])
@@ -251,18 +278,120 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
         late = late[distance(n, kinks_at)[late] > half]
     at = np.unique(np.concatenate((steps_at, late)))
     if len(at) > 1:  # two candidates moved onto one step: the first
-        at = at[np.concatenate(([True], np.diff(at) > half // 2))]
+        at = at[np.concatenate(([True], np.diff(at) > _short(half) // 2))]
     at = at[(at >= half) & (at < n - half)]
-    win = at[:, None] - half + np.arange(2 * half + 1)[None, :]
-    # to a sixteenth of a sample; then each joint's own evidence there
-    where = at + _sixteenth(
-        _pooled(x, s2, win, cubic, _junction(half, 3, _STEP, _SIXTEENTHS)[1])[0]
-    )
-    steps = []
-    for c in range(nj):
-        (mine,) = _pooled(x[:, c : c + 1], s2[c : c + 1], win, cubic, centred)
-        steps.append(where[mine[:, 0] > chi2_quantile(1, P_JOINT)].astype(np.float64))
-    return Junctions(steps, kinks_at)
+    # to a sixteenth of a sample, then each joint's own evidence there: in the window of
+    # ±half, or of half that where another step is nearer
+    gap = np.diff(at, prepend=-(2 * half), append=n + 2 * half)
+    lone = np.minimum(gap[:-1], gap[1:]) > half
+    where = at.astype(np.float64)
+    joint_ok = np.zeros((nj, len(at)), bool)
+    for h, rows in ((half, lone), (_short(half), ~lone)):
+        if not rows.any():
+            continue
+        poly, one = _junction(h, 3, _STEP, (0.0,))
+        if h != half:  # placed in the short windows, which see each step alone
+
+            def alone(w: NDArray[np.intp], poly: F64 = poly, one: F64 = one) -> F64:
+                return _pooled(x, s2, w, poly, one)[0][..., 0]
+
+            at[rows] = _climb(alone, at[rows], h, h // 2, n)
+            where[rows] = at[rows]
+        win = at[rows, None] - h + np.arange(2 * h + 1)[None, :]
+        frac = _junction(h, 3, _STEP, _SIXTEENTHS)[1]
+        where[rows] += _sixteenth(_pooled(x, s2, win, poly, frac)[0])
+        for c in range(nj):
+            (mine,) = _pooled(x[:, c : c + 1], s2[c : c + 1], win, poly, one)
+            joint_ok[c, rows] = mine[:, 0] > chi2_quantile(1, P_JOINT)
+    return Junctions([where[ok] for ok in joint_ok], kinks_at)
+
+
+def _short(half: int) -> int:
+    """The windows half as long, for steps nearer each other than ``half``."""
+    return max(MIN_HALF, half // 2)
+
+
+def _close_steps(x: F64, s2: F64, at: I64, half: int) -> tuple[I64, NDArray[np.bool_]]:
+    """Steps that the ±``half`` windows about the candidates ``at`` (grid samples) took for
+    one smooth junction: the two strongest peaks of a centred step's evidence in windows
+    half as long, about each candidate; a pair where a quadratic joined at both (position
+    and velocity continuous) explains the window about them beyond a cubic joined to a
+    smooth junction (jerk and snap free) by :data:`MARGIN`: a short cruise's. Returns
+    those steps (samples) and which candidates had them."""
+    n, nj = x.shape
+    h = _short(half)
+    paired = np.zeros(len(at), bool)
+    if not len(at) or h >= half:
+        return np.zeros(0, np.int64), paired
+    cubic, one = _junction(h, 3, _STEP, (0.0,))
+
+    def score(w: NDArray[np.intp]) -> F64:
+        return _pooled(x, s2, w, cubic, one)[0][..., 0]
+
+    pos = np.clip(at[:, None] + np.arange(-half, half + 1)[None, :], h, n - h - 1)
+    got = score(pos[:, :, None] + np.arange(-h, h + 1)[None, None, :])
+    got = np.where(got > chi2_quantile(nj, P_FALSE), got, 0.0)
+    reach = h // 2
+    pad = np.pad(got, ((0, 0), (reach, reach)))
+    best = np.max(np.stack([pad[:, i : i + got.shape[1]] for i in range(2 * reach + 1)]), axis=0)
+    found: list[I64] = []
+    xs = x / np.sqrt(s2)[None, :]
+    for i in range(len(at)):  # a loop over the short cruises, a few a minute
+        cols = np.flatnonzero((got[i] > 0) & (got[i] >= best[i]))
+        if len(cols) < 2:
+            continue
+        two = np.sort(pos[i, cols[np.argsort(-got[i, cols], kind="stable")[:2]]])
+        if two[1] - two[0] <= reach:
+            continue
+        mid = (two[0] + two[1]) // 2
+        w = max(half, (two[1] - two[0]) // 2 + h)
+        if mid - w < 0 or mid + w >= n:
+            continue
+        rows = xs[mid - w : mid + w + 1]
+        tau = np.arange(-w, w + 1) / w
+        quad = np.stack([tau**j for j in range(3)], axis=1)
+        knots = (two - mid) / w
+        steps_b = np.concatenate(
+            (quad, np.clip(tau[:, None] - knots[None, :], 0.0, None) ** 2), axis=1
+        )
+        by_steps = _unexplained(rows, steps_b)
+        by_smooth = min(
+            _unexplained(
+                rows,
+                np.concatenate(
+                    (
+                        np.stack([tau**j for j in range(4)], axis=1),
+                        np.clip(tau[:, None] - d / w, 0.0, None) ** np.array([3.0, 4.0]),
+                    ),
+                    axis=1,
+                ),
+            )
+            for d in range(two[0] - mid, two[1] - mid + 1)
+        )
+        if by_smooth > by_steps + MARGIN:
+            paired[i] = True
+            found.append(two)
+    out = np.concatenate(found) if found else np.zeros(0, np.int64)
+    return out, paired
+
+
+def _unexplained(rows: F64, basis: F64) -> float:
+    """The residual sum of squares of the columns of ``rows`` (r, J) after a least-squares
+    fit of ``basis`` (r, K), summed over the columns."""
+    q, _ = np.linalg.qr(basis)
+    resid = rows - q @ (q.T @ rows)
+    return float(np.sum(resid * resid))
+
+
+def _peaks(cand: I64, g: F64, reach: int) -> I64:
+    """The candidates ``cand`` where ``g`` (zero elsewhere) is highest within ``reach``
+    samples, the first of a flat top's twins."""
+    pad = np.concatenate((np.zeros(reach), g, np.zeros(reach)))
+    around = pad[cand[:, None] + np.arange(2 * reach + 1)[None, :]]
+    peaks: I64 = cand[g[cand] >= around.max(axis=1)]
+    if len(peaks) > 1:
+        peaks = peaks[np.concatenate(([True], np.diff(peaks) > reach))]
+    return peaks
 
 
 def _climb(score: Callable[[NDArray[np.intp]], F64], at: I64, half: int, reach: int, n: int) -> I64:
@@ -340,12 +469,45 @@ class _Verdict(NamedTuple):
     kink_at: F64  # where the kink would be, grid positions (to a sixteenth)
 
 
-def _wide_look(x: F64, s2: F64, at: I64, half: int, climb: bool) -> _Verdict:
+def _wide_look(
+    x: F64, s2: F64, at: I64, half: int, climb: bool, steps: I64 | None = None
+) -> _Verdict:
     """For each candidate ``at`` (grid samples): the wide window's verdict (see
     :func:`find_junctions`). With ``climb``, each is first moved to where a junction at the
     centre of the wide window explains the most; then, in the window centred there, the
-    best kink and the best step over the offsets within half a short window of it."""
+    best kink and the best step over the offsets within half a short window of it.
+
+    ``steps`` (samples): the short window's steps. A candidate's window stops short of every
+    other one (a short move's cruise, 0.17 s between its two steps, put both inside each
+    other's ±0.2 s window, where a quintic and one junction explain neither: both passed for
+    kinks, 20 ms off), down to the short window's ``half``."""
     wide = KINK_WIDTH * half
+    k = len(at)
+    out = _Verdict(np.zeros(k, bool), np.zeros(k), at.copy(), np.zeros(k), at.astype(np.float64))
+    widths = _room(at, np.zeros(0, np.int64) if steps is None else steps, half, wide)
+    for w in np.unique(widths):
+        mine = np.flatnonzero(widths == w)
+        got = _look_in(x, s2, at[mine], half, int(w), climb)
+        for field, value in zip(out, got, strict=True):
+            field[mine] = value
+    return out
+
+
+def _room(at: I64, steps: I64, half: int, wide: int) -> I64:
+    """The wide window's half-width (samples) for each candidate ``at``: ``wide``, less
+    what reaches the nearest of ``steps`` farther than half a short window from it (nearer,
+    it is the candidate's own), at least ``half``."""
+    far = np.full(len(at), wide, np.int64)
+    if not len(steps) or not len(at):
+        return far
+    gap = np.abs(at[:, None] - np.sort(steps)[None, :])
+    gap = np.where(gap > half // 2, gap, np.iinfo(np.int64).max // 4).min(axis=1)
+    out: I64 = np.clip(np.minimum(far, gap - 1), half, wide)
+    return out
+
+
+def _look_in(x: F64, s2: F64, at: I64, half: int, wide: int, climb: bool) -> _Verdict:
+    """:func:`_wide_look` for candidates that all take the half-width ``wide``."""
     n = x.shape[0]
     lo, hi = wide + wide // 2, n - wide - wide // 2
     inside = (at >= lo) & (at < hi)
