@@ -88,6 +88,7 @@ def _short_cruises(seed: int, hz: float, sigma: float, cruise_s: float) -> tuple
         (500.0, 2e-5, 0.07, 0),
         (125.0, 1e-5, 0.17, 2),
         (125.0, 1e-5, 0.12, 2),
+        (125.0, 1e-5, 0.09, 2),
     ],
 )
 def test_a_short_cruises_two_steps_are_both_found(
@@ -98,7 +99,7 @@ def test_a_short_cruises_two_steps_are_both_found(
     pass for a smooth junction): both are found within a sample (none farther than two), in
     five draws of six moves; before, a cruise of 0.16–0.17 s lost both to one kink 20 ms
     off, and the cruise's predicted wrench was a false contact. At 125 Hz (12 samples a
-    half-window) all but two of the 24 in each draw."""
+    half-window) all but two of the 24 in each draw, at 500 Hz and 0.12 s all but one."""
     for seed in range(5):
         x, true_at = _short_cruises(seed, hz, sigma, cruise_s)
         found = st.find_junctions(x, np.full(6, max(sigma, 1e-7)), st.half_width(1.0 / hz))

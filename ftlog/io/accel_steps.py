@@ -20,7 +20,9 @@ Here, for the joints of one time line on their uniform grid (:func:`find_junctio
    starts and stops them together). Where that passes χ²_J at :data:`P_FALSE`, most within
    ``half`` samples, is a candidate, climbed (on the raw windows) to where the centred step
    explains the most; so is a peak highest within ``half / 2`` near a step (a short
-   cruise's first step, under the second's skirt).
+   cruise's first step, under the second's skirt), and one highest within ``half / 4``
+   that windows half as long take for a step, where it and the step beside it explain
+   the window together beyond either alone and beyond a smooth junction.
 2. **Step or kink.** A candidate is a step if a smooth junction (jerk and snap free to
    change) does not explain its window within :data:`MARGIN` as well, and if over twice the
    window a quintic joined there with its acceleration free beats one with only its jerk
@@ -161,6 +163,7 @@ _SIXTEENTHS = tuple(float(f) / SUBSTEPS for f in range(-SUBSTEPS // 2, SUBSTEPS 
 #: the powers of a step in acceleration, and of the smooth junctions (a cubic's: jerk and
 #: snap free to step; a quintic's: its jerk and what follows)
 _STEP, _SMOOTH, _KINK, _KINK_STEP = (2,), (3, 4), (3, 4, 5), (2, 3, 4, 5)
+_SMOOTH_P = np.asarray(_SMOOTH, np.float64)
 
 
 @dataclass(frozen=True)
@@ -214,6 +217,7 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
         return none  # (too many: the cubics miss everywhere, the noise figure is not this)
     g = np.where(over, gain, 0.0)
     peaks, hidden = _peaks(cand, g, half), _peaks(cand, g, half // 2)
+    by_step = _peaks(cand, g, max(1, half // 4))
 
     def acc_score(w: NDArray[np.intp]) -> F64:  # the step at each window's centre
         return _pooled(x, s2, w, cubic, centred)[0][..., 0]
@@ -245,6 +249,14 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
         smooth_best = np.concatenate((smooth_best, h_best[new]))
         smooth_top = np.concatenate((smooth_top, h_smooth[new]))
         step = np.concatenate((step, np.ones(int(new.sum()), bool)))
+    # nearer still (a climb would go up the step's skirt): a step with that step, where the
+    # two explain what neither does alone
+    extra = _paired_with(x, s2, np.setdiff1d(by_step, peaks) + half, at[step], at, half)
+    if len(extra):
+        at, top = np.concatenate((at, extra)), np.concatenate((top, np.zeros(len(extra))))
+        smooth_best = np.concatenate((smooth_best, np.zeros(len(extra), np.int64)))
+        smooth_top = np.concatenate((smooth_top, np.zeros(len(extra))))
+        step = np.concatenate((step, np.ones(len(extra), bool)))
     step_sure = chi2_quantile(nj, P_FALSE)
     kink_sure = chi2_quantile(3 * nj, P_FALSE)
     # the short window's steps, confirmed in the wide one: a kink there is no step
@@ -335,44 +347,83 @@ def _close_steps(x: F64, s2: F64, at: I64, half: int) -> tuple[I64, NDArray[np.b
     pad = np.pad(got, ((0, 0), (reach, reach)))
     best = np.max(np.stack([pad[:, i : i + got.shape[1]] for i in range(2 * reach + 1)]), axis=0)
     found: list[I64] = []
-    xs = x / np.sqrt(s2)[None, :]
     for i in range(len(at)):  # a loop over the short cruises, a few a minute
         cols = np.flatnonzero((got[i] > 0) & (got[i] >= best[i]))
         if len(cols) < 2:
             continue
         two = np.sort(pos[i, cols[np.argsort(-got[i, cols], kind="stable")[:2]]])
-        if two[1] - two[0] <= reach:
-            continue
-        mid = (two[0] + two[1]) // 2
-        w = max(half, (two[1] - two[0]) // 2 + h)
-        if mid - w < 0 or mid + w >= n:
-            continue
-        rows = xs[mid - w : mid + w + 1]
-        tau = np.arange(-w, w + 1) / w
-        quad = np.stack([tau**j for j in range(3)], axis=1)
-        knots = (two - mid) / w
-        steps_b = np.concatenate(
-            (quad, np.clip(tau[:, None] - knots[None, :], 0.0, None) ** 2), axis=1
-        )
-        by_steps = _unexplained(rows, steps_b)
-        by_smooth = min(
-            _unexplained(
-                rows,
-                np.concatenate(
-                    (
-                        np.stack([tau**j for j in range(4)], axis=1),
-                        np.clip(tau[:, None] - d / w, 0.0, None) ** np.array([3.0, 4.0]),
-                    ),
-                    axis=1,
-                ),
-            )
-            for d in range(two[0] - mid, two[1] - mid + 1)
-        )
-        if by_smooth > by_steps + MARGIN:
+        if two[1] - two[0] > reach and _two_steps(x, s2, two, half):
             paired[i] = True
             found.append(two)
     out = np.concatenate(found) if found else np.zeros(0, np.int64)
     return out, paired
+
+
+def _paired_with(x: F64, s2: F64, cand: I64, steps: I64, taken: I64, half: int) -> I64:
+    """Of the peaks ``cand`` (grid samples) within two windows of one of ``steps``: those
+    that, climbed in the windows half as long, pass for a step there, with every candidate
+    ``taken`` outside that window, and make two steps with the nearest of ``steps``
+    (:func:`_two_steps`)."""
+    if not len(cand) or not len(steps):
+        return np.zeros(0, np.int64)
+    n, nj = x.shape
+    h = _short(half)
+    s_at = np.sort(steps)
+    cand = cand[distance(n, s_at.astype(np.float64))[cand] <= 2 * half]
+    # a step of its own in the short windows, where one a step's skirt raised has nothing
+    cubic, one = _junction(h, 3, _STEP, (0.0,))
+
+    def score(w: NDArray[np.intp]) -> F64:
+        return _pooled(x, s2, w, cubic, one)[0][..., 0]
+
+    others = np.sort(taken).astype(np.float64)
+    thr = chi2_quantile(nj, P_FALSE)
+    for climbed in (False, True):  # (the cheap tests first: most are a step's sidelobes)
+        cand = cand[distance(n, others)[cand] > h]
+        if climbed:
+            cand = _climb(score, cand, h, h // 2, n)
+        cand = cand[score(cand[:, None] + np.arange(-h, h + 1)[None, :]) > thr]
+    keep = distance(n, others)[cand] > h
+    out = []
+    for c in np.unique(cand[keep]):  # a loop over the peaks by a step, a few a minute
+        j = int(np.searchsorted(s_at, c))
+        other = min((s_at[k] for k in (j - 1, j) if 0 <= k < len(s_at)), key=lambda v: abs(v - c))
+        if _two_steps(x, s2, np.sort(np.array([c, other])), half):
+            out.append(int(c))
+    return np.array(out, np.int64)
+
+
+def _two_steps(x: F64, s2: F64, two: I64, half: int) -> bool:
+    """Whether, in the window about the samples ``two`` (2,) (±``half``, or more to hold both
+    with half a short window beyond), a quadratic joined at both (position and velocity
+    continuous, the acceleration free at each) explains the joints ``x`` beyond a cubic
+    joined to a smooth junction (jerk and snap free) anywhere between them by
+    :data:`MARGIN` (noise units): two steps, not one smooth junction."""
+    n = x.shape[0]
+    mid = (int(two[0]) + int(two[1])) // 2
+    w = max(half, (int(two[1]) - int(two[0])) // 2 + _short(half))
+    if mid - w < 0 or mid + w >= n:
+        return False
+    rows = (x[mid - w : mid + w + 1] - x[mid]) / np.sqrt(s2)[None, :]
+    tau = np.arange(-w, w + 1) / w
+    knots = (two - mid) / w
+    quad = np.stack([tau**j for j in range(3)], axis=1)
+    ramps = np.clip(tau[:, None] - knots[None, :], 0.0, None) ** 2
+    by_steps = _unexplained(rows, np.concatenate((quad, ramps), 1))
+    # each step needed: the other alone leaves more than noise would (a sidelobe paired
+    # with a step adds nothing to it)
+    alone = min(_unexplained(rows, np.concatenate((quad, ramps[:, k : k + 1]), 1)) for k in (0, 1))
+    if alone - by_steps < chi2_quantile(x.shape[1], P_FALSE):
+        return False
+    cubic = np.stack([tau**j for j in range(4)], axis=1)
+    by_smooth = min(
+        _unexplained(
+            rows,
+            np.concatenate((cubic, np.clip(tau[:, None] - d / w, 0.0, None) ** _SMOOTH_P), 1),
+        )
+        for d in range(int(two[0]) - mid, int(two[1]) - mid + 1)
+    )
+    return by_smooth > by_steps + MARGIN
 
 
 def _unexplained(rows: F64, basis: F64) -> float:
@@ -596,7 +647,10 @@ def _taps(half: int, offsets: I64, deriv: int, period_s: float) -> F64:
     wc = cols * weight[:, :, None]
     gram = np.einsum("krc,krd->kcd", wc, cols)
     gram[:, np.arange(p, p + m), np.arange(p, p + m)] += far  # (a dropped column: inert)
-    z = np.linalg.solve(gram, row[:, :, None])[:, :, 0]
+    try:
+        z = np.linalg.solve(gram, row[:, :, None])[:, :, 0]
+    except np.linalg.LinAlgError:  # two steps by the window's edge leave a column no sample
+        z = (np.linalg.pinv(gram, hermitian=True) @ row[:, :, None])[:, :, 0]
     out: F64 = np.einsum("krc,kc->kr", wc, z) / (half * period_s) ** deriv
     return out
 
