@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -113,6 +113,22 @@ class EventResult:
     @property
     def peak_force_n(self) -> float:
         return float(np.linalg.norm(self.force))
+
+
+class Series(NamedTuple):
+    """What a session's time series are, final once its contacts are detected (before they
+    are localized): what the rerun recording logs of them (:class:`ftlog.export.rrd.
+    RrdStream`). Shapes as in :class:`Analysis`; ``windows_ns``: each event's
+    ``[start, end)``."""
+
+    frames: Frames
+    predicted: F64
+    external: F64
+    magnitude: F64
+    thresholds: Thresholds
+    held_magnitude: F64 | None
+    windows_ns: list[tuple[int, int]]
+    model: RobotModel
 
 
 @dataclass
@@ -622,6 +638,7 @@ def analyze(
     opts: AnalyzeOptions | None = None,
     progress: Progress | None = None,
     table_ready: Callable[[dict[str, NDArray[np.generic]]], None] | None = None,
+    series_ready: Callable[[Series], None] | None = None,
 ) -> Analysis:
     """Analyze one recording.
 
@@ -636,6 +653,8 @@ def analyze(
         Called with the frame table's columns (:func:`frame_columns`) as soon as they are
         final (after detection, before localization), so that a caller can write them while
         the analysis goes on.
+    series_ready : callable, optional
+        Called with the :class:`Series` at the same moment, for the same reason.
     """
     opts = opts or AnalyzeOptions()
     check_options(opts)
@@ -644,7 +663,13 @@ def analyze(
     t0 = time.perf_counter()
     rec = read_session(path, opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts))
     return analyze_recording(
-        rec, session_paths(path)[0].stem, opts, progress, table_ready, time.perf_counter() - t0
+        rec,
+        session_paths(path)[0].stem,
+        opts,
+        progress,
+        table_ready,
+        time.perf_counter() - t0,
+        series_ready,
     )
 
 
@@ -665,6 +690,7 @@ def analyze_recording(
     progress: Progress | None = None,
     table_ready: Callable[[dict[str, NDArray[np.generic]]], None] | None = None,
     read_s: float = 0.0,
+    series_ready: Callable[[Series], None] | None = None,
 ) -> Analysis:
     """:func:`analyze` on a recording already read (``name``: the session's, for reports)."""
     opts = opts or AnalyzeOptions()
@@ -862,6 +888,10 @@ def analyze_recording(
         in_contact[e.start : e.end] = True
     if table_ready is not None:
         table_ready(frame_columns(frames, pred, ext, in_contact))
+    if series_ready is not None:
+        t = frames.t_ns
+        windows = [(int(t[e.start]), int(t[e.end - 1]) + 1) for e in events]
+        series_ready(Series(frames, pred, ext, mag, thr, comp.held, windows, model))
     free = comp.free  # collision-free: valid, and farther than a margin from every event
     stats = residual_stats(ext, free)
     sigma_f, sigma_m = _robust_sigma(ext, free)

@@ -333,3 +333,25 @@ def test_the_recording_opens_with_its_blueprint(tmp_path: Path) -> None:
     summary = reader.store(kinds["blueprint"]).summary()
     assert summary.count("ViewBlueprint:class_identifier") == 6
     assert "ViewportBlueprint:root_container" in summary
+
+
+def test_the_recording_logged_while_localizing_is_write_rrds(
+    tmp_path: Path, capture: list[tuple[Any, ...]], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``ftlog analyze`` logs the series and the robot on a thread while the contacts are
+    localized, then the meshes and the events: the same calls, in the same order, as
+    :func:`write_rrd` of the finished analysis (the UR5 with its meshes)."""
+    from ftlog.export.session import analyze_to
+    from ftlog.options import AnalyzeOptions
+
+    monkeypatch.setenv("FTLOG_THREADS", "2")
+    opts = AnalyzeOptions(package_paths=[ROOT / "tests" / "data"])
+    a = analyze_to(ROOT / "fixtures" / "moving_6dof.mcap", tmp_path / "o", opts)
+    overlapped = [c for c in capture if not str(c[1]).startswith(("view/", "container/"))]
+    capture.clear()
+    write_rrd(a, tmp_path / "after.rrd")
+    after = [c for c in capture if not str(c[1]).startswith(("view/", "container/"))]
+    assert len(overlapped) == len(after) > 10
+    for x, y in zip(overlapped, after, strict=True):
+        _equal(x, y)
+    assert not list((tmp_path / "o").glob(".*.tmp"))

@@ -35,8 +35,8 @@ from ftlog.contact.geometry import skeleton
 from ftlog.contact.surface import Mesh, normals
 from ftlog.detect.events import median_period_s
 from ftlog.dynamics.rnea import link_poses
-from ftlog.export.atomic import atomic_path
-from ftlog.pipeline import Analysis, EventResult
+from ftlog.export.atomic import AtomicFile
+from ftlog.pipeline import Analysis, EventResult, Series
 
 AXES = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 ARROW_M_PER_N = 0.002
@@ -81,20 +81,36 @@ def quat_xyzw(r: np.ndarray) -> np.ndarray:
     return q
 
 
-def _series_rows(a: Analysis, max_points: int) -> np.ndarray:
-    """Rows of the time series to log: all of them for a short session; for a long one every
-    k-th row (at most ``max_points``), and every row within 0.5 s of an event."""
-    n = len(a.frames.t_ns)
+def _series_rows(
+    t: NDArray[np.int64], windows_ns: Sequence[tuple[int, int]], max_points: int
+) -> np.ndarray:
+    """Rows of the time series at stamps ``t`` (N,) to log: all of them for a short session;
+    for a long one every k-th row (at most ``max_points``), and every row within 0.5 s of
+    an event (``windows_ns``: each event's ``[start, end)``)."""
+    n = len(t)
     if n <= max_points:
         return np.arange(n)
     step = int(np.ceil(n / max_points))
     mask = np.zeros(n, bool)
     mask[::step] = True
-    t = a.frames.t_ns
-    for ev in a.events:
-        lo, hi = np.searchsorted(t, [ev.t_start_ns - 500_000_000, ev.t_end_ns + 500_000_000])
+    for start, end in windows_ns:
+        lo, hi = np.searchsorted(t, [start - 500_000_000, end + 500_000_000])
         mask[lo:hi] = True
     return np.flatnonzero(mask)
+
+
+def series_of(a: Analysis) -> Series:
+    """What :class:`RrdStream.series` logs, from a finished analysis."""
+    return Series(
+        a.frames,
+        a.predicted,
+        a.external,
+        a.magnitude,
+        a.thresholds,
+        a.held_magnitude,
+        [(ev.t_start_ns, ev.t_end_ns) for ev in a.events],
+        a.model,
+    )
 
 
 class Sink(Protocol):
@@ -139,27 +155,69 @@ def write_rrd(
     events (every sample within 0.5 s of an event is kept); the frame table keeps them all.
     ``sink(recording_id, path)`` makes the stream (default: rerun's native module).
     """
-    if sink is None:
-        from ftlog.export.rerun_native import NativeSink
+    stream = RrdStream(Path(a.recording.path).stem, path, sink)
+    try:
+        stream.series(series_of(a), pose_hz, max_points)
+        stream.finish(a)
+    except BaseException:
+        stream.abort()
+        raise
 
-        sink = NativeSink
-    with atomic_path(path) as tmp:
-        rec = sink(Path(a.recording.path).stem, tmp)
+
+class RrdStream:
+    """One rerun recording written in two parts, to a temporary file renamed at the end:
+    :meth:`series` (the time series, the robot's skeleton, primitives and poses: final once
+    the contacts are detected, so a caller may log them on another thread while the
+    contacts are localized), then :meth:`finish` (the meshes the analysis read and the
+    events); :meth:`abort` leaves nothing."""
+
+    def __init__(
+        self, recording_id: str, path: Path, sink: Callable[[str, Path], Sink] | None = None
+    ) -> None:
+        if sink is None:
+            from ftlog.export.rerun_native import NativeSink
+
+            sink = NativeSink
+        self.file = AtomicFile(path)
         try:
-            _log_analysis(a, rec, pose_hz, max_points)
+            self.rec = sink(recording_id, self.file.tmp)
+        except BaseException:
+            self.file.discard()
+            raise
+        self.closed = False
+
+    def series(self, s: Series, pose_hz: float = 50.0, max_points: int = 200_000) -> None:
+        """Log the time series and the robot (all but its meshes) of ``s``."""
+        _log_series(s, self.rec, max_points)
+        _log_robot(s, self.rec, pose_hz)
+
+    def finish(self, a: Analysis) -> None:
+        """Log the meshes and the events of ``a``, close and put the file in place."""
+        _log_meshes(a, self.rec)
+        _log_events(a, self.rec)
+        self.closed = True
+        self.rec.close()
+        self.file.commit()
+
+    def abort(self) -> None:
+        """Close (when not yet) and remove the temporary file."""
+        try:
+            if not self.closed:
+                self.closed = True
+                self.rec.close()
         finally:
-            rec.close()
+            self.file.discard()
 
 
-def _log_analysis(a: Analysis, rec: Sink, pose_hz: float, max_points: int) -> None:
-    fr = a.frames
-    keep = _series_rows(a, max_points)
+def _log_series(s: Series, rec: Sink, max_points: int) -> None:
+    fr = s.frames
+    keep = _series_rows(fr.t_ns, s.windows_ns, max_points)
     whole = keep.size == fr.t_ns.size  # every row: no copies
     t_keep = fr.t_ns if whole else fr.t_ns[keep]
     for name, arr in (
         ("measured", fr.wrench),
-        ("predicted", a.predicted),
-        ("external", a.external),
+        ("predicted", s.predicted),
+        ("external", s.external),
     ):
         # one entity, six series: one time column and one call instead of six
         rows = arr if whole else arr[keep]
@@ -169,20 +227,23 @@ def _log_analysis(a: Analysis, rec: Sink, pose_hz: float, max_points: int) -> No
             rec.scalars(f"wrench/{name}", t_keep, rows)
         else:
             rec.scalars(f"wrench/{name}", t_keep[ok], rows[ok])
-    rec.scalars("wrench/external/norm", t_keep, a.magnitude if whole else a.magnitude[keep])
+    rec.scalars("wrench/external/norm", t_keep, s.magnitude if whole else s.magnitude[keep])
     ends = fr.t_ns[[0, -1]]
-    th = a.thresholds
+    th = s.thresholds
     levels = [("on", th.on_n), ("off", th.off_n)]
-    if a.held_magnitude is not None:
-        held = a.held_magnitude if whole else a.held_magnitude[keep]
+    if s.held_magnitude is not None:
+        held = s.held_magnitude if whole else s.held_magnitude[keep]
         rec.scalars("wrench/external/held", t_keep, held)
         levels += [("held_on", th.sustain_on_n), ("held_off", th.sustain_off_n)]
     for lvl, val in levels:
         rec.scalars(f"wrench/threshold/{lvl}", ends, np.array([val, val]))
 
-    # the robot
-    urdf = a.model.urdf
-    links = list(a.model.link_body())
+
+def _log_robot(s: Series, rec: Sink, pose_hz: float) -> None:
+    """The links' skeletons, collision primitives and poses over time."""
+    fr = s.frames
+    urdf = s.model.urdf
+    links = list(s.model.link_body())
     for ln in links:
         segs = [np.stack((p0, p1)) for p0, p1 in skeleton(urdf, ln)]
         rec.line_strips(f"robot/{ln}/skeleton", segs, 0.008)
@@ -196,6 +257,19 @@ def _log_analysis(a: Analysis, rec: Sink, pose_hz: float, max_points: int) -> No
                 rec.ellipsoid(ent, tr, np.full(3, g.size[0]))
             elif g.kind == "cylinder":
                 rec.cylinder(ent, g.size[1], g.size[0], tr, quat)
+    step = max(1, round(1.0 / (pose_hz * median_period_s(fr.t_ns, max_steps=100_000))))
+    sel = np.flatnonzero(fr.valid)[::step]
+    for s0 in range(0, sel.size, POSE_BLOCK):  # a block of poses at a time: bounded memory
+        blk = sel[s0 : s0 + POSE_BLOCK]
+        poses = link_poses(s.model, fr.q[blk], links)
+        for ln, (r, p) in poses.items():
+            rec.transforms(f"robot/{ln}", fr.t_ns[blk], p, quat_xyzw(r))
+        del poses
+
+
+def _log_meshes(a: Analysis, rec: Sink) -> None:
+    """The meshes the analysis read (``--package-path``), as static geometry."""
+    for ln in a.model.link_body():
         meshes = [] if a.surfaces is None else a.surfaces.shapes(ln)
         for k, m in enumerate(x for x in meshes if isinstance(x, Mesh)):
             if len(m.tri) > MAX_VIEW_FACES:
@@ -203,59 +277,53 @@ def _log_analysis(a: Analysis, rec: Sink, pose_hz: float, max_points: int) -> No
             n = np.repeat(normals(m.tri), 3, axis=0)  # flat shading: a normal per corner
             idx = np.arange(3 * len(m.tri), dtype=np.int64).reshape(-1, 3)
             rec.mesh(f"robot/{ln}/mesh_{k}", m.tri.reshape(-1, 3), idx, n, MESH_RGBA)
-    step = max(1, round(1.0 / (pose_hz * median_period_s(fr.t_ns, max_steps=100_000))))
-    sel = np.flatnonzero(fr.valid)[::step]
-    for s0 in range(0, sel.size, POSE_BLOCK):  # a block of poses at a time: bounded memory
-        blk = sel[s0 : s0 + POSE_BLOCK]
-        poses = link_poses(a.model, fr.q[blk], links)
-        for ln, (r, p) in poses.items():
-            rec.transforms(f"robot/{ln}", fr.t_ns[blk], p, quat_xyzw(r))
-        del poses
 
-    # events
-    if a.events:
-        texts = []
-        for ev in a.events:
-            where = (
-                f"on {ev.loc.link} at ({', '.join(f'{x:.3f}' for x in ev.loc.p_sensor)}) m"
-                if ev.loc.localized
-                else f"unlocalized: {ev.loc.reason}"
+
+def _log_events(a: Analysis, rec: Sink) -> None:
+    if not a.events:
+        return
+    texts = []
+    for ev in a.events:
+        where = (
+            f"on {ev.loc.link} at ({', '.join(f'{x:.3f}' for x in ev.loc.p_sensor)}) m"
+            if ev.loc.localized
+            else f"unlocalized: {ev.loc.reason}"
+        )
+        texts.append(
+            f"event {ev.event_id}: {ev.peak_force_n:.1f} N, "
+            f"{(ev.t_end_ns - ev.t_start_ns) * 1e-6:.0f} ms, {where}"
+        )
+    t_peak = np.array([ev.t_peak_ns for ev in a.events], np.int64)
+    rec.text_log("events", t_peak, texts, "WARN")
+    for ev in a.events:
+        if ev.loc.localized:
+            p = ev.loc.p_sensor
+            rec.arrow(
+                f"contact/{ev.event_id}/force",
+                ev.t_peak_ns,
+                p - ev.force * ARROW_M_PER_N,
+                ev.force * ARROW_M_PER_N,
+                f"{ev.peak_force_n:.0f} N",
             )
-            texts.append(
-                f"event {ev.event_id}: {ev.peak_force_n:.1f} N, "
-                f"{(ev.t_end_ns - ev.t_start_ns) * 1e-6:.0f} ms, {where}"
+        if ev.loc.localized and np.isfinite(ev.loc.r95_m):  # where the point is, 95 %
+            rec.ellipsoid(
+                f"contact/{ev.event_id}/r95",
+                ev.loc.p_sensor,
+                np.full(3, ev.loc.r95_m),
+                ev.t_peak_ns,
             )
-        t_peak = np.array([ev.t_peak_ns for ev in a.events], np.int64)
-        rec.text_log("events", t_peak, texts, "WARN")
-        for ev in a.events:
-            if ev.loc.localized:
-                p = ev.loc.p_sensor
-                rec.arrow(
-                    f"contact/{ev.event_id}/force",
-                    ev.t_peak_ns,
-                    p - ev.force * ARROW_M_PER_N,
-                    ev.force * ARROW_M_PER_N,
-                    f"{ev.peak_force_n:.0f} N",
-                )
-            if ev.loc.localized and np.isfinite(ev.loc.r95_m):  # where the point is, 95 %
-                rec.ellipsoid(
-                    f"contact/{ev.event_id}/r95",
-                    ev.loc.p_sensor,
-                    np.full(3, ev.loc.r95_m),
-                    ev.t_peak_ns,
-                )
-            ru = ev.loc.runner_up
-            if ev.loc.localized and ru is not None and ru.share >= 0.01:
-                rec.arrow(
-                    f"contact/{ev.event_id}/runner_up",
-                    ev.t_peak_ns,
-                    ru.p_sensor - ev.force * ARROW_M_PER_N,
-                    ev.force * ARROW_M_PER_N,
-                    f"runner-up: {ru.link} {ru.share:.0%}",
-                )
-            lines = _lines_of_action(a, ev)
-            if lines:
-                rec.line_strips(f"contact/{ev.event_id}/lines", lines, 0.001, ev.t_peak_ns)
+        ru = ev.loc.runner_up
+        if ev.loc.localized and ru is not None and ru.share >= 0.01:
+            rec.arrow(
+                f"contact/{ev.event_id}/runner_up",
+                ev.t_peak_ns,
+                ru.p_sensor - ev.force * ARROW_M_PER_N,
+                ev.force * ARROW_M_PER_N,
+                f"runner-up: {ru.link} {ru.share:.0%}",
+            )
+        lines = _lines_of_action(a, ev)
+        if lines:
+            rec.line_strips(f"contact/{ev.event_id}/lines", lines, 0.001, ev.t_peak_ns)
 
 
 def _lines_of_action(

@@ -11,7 +11,7 @@ from typing import Any
 from ftlog.engine.run import Blocks, EngineSettings, analyze_blocks
 from ftlog.errors import ReaderError
 from ftlog.export.report import write_report
-from ftlog.export.rrd import write_rrd
+from ftlog.export.rrd import RrdStream, write_rrd
 from ftlog.export.tables import (
     errors_frame,
     events_frame,
@@ -23,7 +23,7 @@ from ftlog.export.tables import (
 from ftlog.io.session import Paths, session_paths
 from ftlog.options import AnalyzeOptions
 from ftlog.parallel import threads
-from ftlog.pipeline import Analysis, Progress, analyze
+from ftlog.pipeline import Analysis, Progress, Series, analyze
 
 # From this many frames (17 minutes at 1 kHz) the frame table's encoding, which holds a few
 # hundred MB of Arrow buffers, is waited for before the rerun recording, which holds as many:
@@ -119,11 +119,21 @@ def analyze_to(
     out.mkdir(parents=True, exist_ok=True)
     table = out / "frames.parquet"
     blocks: Blocks | None = None
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftlog-parquet") as pool:
+    stream: RrdStream | None = None
+    with ThreadPoolExecutor(max_workers=2, thread_name_prefix="ftlog-write") as pool:
         futs: list[Future[None]] = []
+        series: list[Future[None]] = []
 
         def ready(cols: dict[str, Any]) -> None:
             futs.append(pool.submit(write_columns_parquet, cols, table))
+
+        def series_ready(s: Series) -> None:
+            # the rerun recording's series and robot, logged while the contacts are
+            # localized (a long session's waits: see SEQUENTIAL_FROM_FRAMES)
+            nonlocal stream
+            if rrd and s.frames.t_ns.size < SEQUENTIAL_FROM_FRAMES:
+                stream = RrdStream(Path(session_paths(path)[0]).stem, out / "session.rrd")
+                series.append(pool.submit(stream.series, s))
 
         def batches_ready(batches: Iterator[dict[str, Any]]) -> None:
             futs.append(pool.submit(write_parquet_batches, batches, table))
@@ -133,25 +143,33 @@ def analyze_to(
             if blocked:  # one row group a block, read back from the blocks on disk
                 a, blocks = analyze_blocks(path, opts, engine, progress, batches_ready)
             else:
-                a = analyze(path, opts, progress, ready)
+                a = analyze(path, opts, progress, ready, series_ready)
                 if _table_first(a):
                     for f in futs:
                         f.result()
-            _write_rest(a, out, rrd, figures)
+            for f in series:
+                f.result()
+            _write_rest(a, out, rrd, figures, stream)
             for f in futs:
                 f.result()
             failed = False
         finally:
-            for f in futs:  # the table is done with (the blocks are read until then)
+            for f in futs + series:  # the table is done with (the blocks are read until then)
                 f.exception()
             if blocks is not None:
                 blocks.store.close()
-            if failed:  # no frame table of an analysis that failed
+            if failed:  # no frame table, nor a recording, of an analysis that failed
                 table.unlink(missing_ok=True)
+                if stream is not None:
+                    stream.abort()
     return a
 
 
-def _write_rest(a: Analysis, out: Path, rrd: bool, figures: bool = False) -> list[Path]:
+def _write_rest(
+    a: Analysis, out: Path, rrd: bool, figures: bool = False, stream: RrdStream | None = None
+) -> list[Path]:
+    """Every output but the frame table; the rerun recording finished on ``stream`` when
+    its series were logged there already."""
     written = []
     pictures: list[str] = []
     if figures:
@@ -174,7 +192,13 @@ def _write_rest(a: Analysis, out: Path, rrd: bool, figures: bool = False) -> lis
         paths, notes = write_identification(a.identification, out / "robot_identified.urdf")
         written += paths
         a.warnings.extend(notes)
-    if rrd:  # before the report, which states the peak memory
+    if stream is not None:  # before the report, which states the peak memory
+        try:
+            stream.finish(a)
+        except BaseException:
+            stream.abort()
+            raise
+    elif rrd:
         write_rrd(a, out / "session.rrd")
     write_report(a, ev, err, out / "report.md", pictures)
     written.append(out / "report.md")
