@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -129,6 +130,7 @@ class Series(NamedTuple):
     held_magnitude: F64 | None
     windows_ns: list[tuple[int, int]]
     model: RobotModel
+    recording_id: str  # the recording's file name without its suffix
 
 
 @dataclass
@@ -891,7 +893,9 @@ def analyze_recording(
     if series_ready is not None:
         t = frames.t_ns
         windows = [(int(t[e.start]), int(t[e.end - 1]) + 1) for e in events]
-        series_ready(Series(frames, pred, ext, mag, thr, comp.held, windows, model))
+        series_ready(
+            Series(frames, pred, ext, mag, thr, comp.held, windows, model, Path(rec.path).stem)
+        )
     free = comp.free  # collision-free: valid, and farther than a margin from every event
     stats = residual_stats(ext, free)
     sigma_f, sigma_m = _robust_sigma(ext, free)

@@ -110,6 +110,7 @@ def series_of(a: Analysis) -> Series:
         a.held_magnitude,
         [(ev.t_start_ns, ev.t_end_ns) for ev in a.events],
         a.model,
+        Path(a.recording.path).stem,
     )
 
 
@@ -155,9 +156,10 @@ def write_rrd(
     events (every sample within 0.5 s of an event is kept); the frame table keeps them all.
     ``sink(recording_id, path)`` makes the stream (default: rerun's native module).
     """
-    stream = RrdStream(Path(a.recording.path).stem, path, sink)
+    s = series_of(a)
+    stream = RrdStream(s.recording_id, path, sink)
     try:
-        stream.series(series_of(a), pose_hz, max_points)
+        stream.series(s, pose_hz, max_points)
         stream.finish(a)
     except BaseException:
         stream.abort()

@@ -132,7 +132,7 @@ def analyze_to(
             # localized (a long session's waits: see SEQUENTIAL_FROM_FRAMES)
             nonlocal stream
             if rrd and s.frames.t_ns.size < SEQUENTIAL_FROM_FRAMES:
-                stream = RrdStream(Path(session_paths(path)[0]).stem, out / "session.rrd")
+                stream = RrdStream(s.recording_id, out / "session.rrd")
                 series.append(pool.submit(stream.series, s))
 
         def batches_ready(batches: Iterator[dict[str, Any]]) -> None:
