@@ -203,6 +203,24 @@ def test_frames_between_two_joint_samples_take_their_side() -> None:
     np.testing.assert_array_equal(acc_frames, want)
 
 
+def test_frames_by_an_uncertain_step_take_both_sides_by_their_chance() -> None:
+    """With the step's instant known to σ, a frame takes ``before + Φ(Δt / σ) (after −
+    before)``: half of each at the estimate, its own side beyond a few σ (scipy's normal
+    distribution as the oracle)."""
+    t_grid = np.arange(10) * 2e6
+    acc_grid = np.array([0, 0, 0, 0, 3.0, 3.0, 3.0, 3.0, 3.0, 3.0])
+    t_frames = np.arange(5_000_000, 8_000_001, 100_000)
+    acc_frames = np.interp(t_frames, t_grid, acc_grid)
+    sigma = 0.1  # samples: 0.2 ms
+    st.side_of_step(
+        t_frames, acc_frames, t_grid, acc_grid, np.array([3.25]), 2e6, np.array([sigma])
+    )
+    inside = (t_frames > t_grid[2]) & (t_frames < t_grid[4])
+    want = 3.0 * stats.norm.cdf((t_frames - 6.5e6) / (sigma * 2e6))
+    np.testing.assert_allclose(acc_frames[inside], want[inside], rtol=1e-12, atol=1e-12)
+    assert acc_frames[t_frames == 6_500_000][0] == pytest.approx(1.5)
+
+
 def test_chi2_quantiles() -> None:
     for dof in (1, 2, 3, 6, 7, 12):
         for p in (1e-3, 1e-6):
@@ -271,3 +289,13 @@ def test_the_detectors_correlation_is_numpys(taps: int) -> None:
     rng = np.random.default_rng(taps)
     x, c = rng.normal(size=20_000), rng.normal(size=taps)
     np.testing.assert_allclose(correlate_valid(x, c), np.correlate(x, c, "valid"), atol=1e-10)
+
+
+def test_a_steps_spread_from_the_fall_of_its_evidence() -> None:
+    """χ² falling as ``(δ − δ₀)² / σ²`` about its top gives σ back (a peak within the row,
+    and one at its end); a flat row gives half a sample."""
+    d = np.asarray(st._SIXTEENTHS)
+    for d0, sigma in ((0.03, 0.05), (-0.2, 0.2), (0.5, 0.1)):
+        got = st._spread((100.0 - (d - d0) ** 2 / sigma**2)[None, :])
+        assert got[0] == pytest.approx(sigma, rel=1e-9 if abs(d0) < 0.5 else 0.6)
+    assert st._spread(np.ones((1, len(d))))[0] == 0.5

@@ -53,7 +53,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -178,10 +178,32 @@ class Junctions:
     kinks : ndarray
         Smooth junctions where the jerk steps (a quintic ramp's start or end), every joint's
         at once, ascending, to a sixteenth of a sample.
+    spread : list of ndarray
+        Per joint, the standard deviation of each step's instant (samples), from how the
+        evidence falls off about it (empty: none known).
     """
 
     steps: list[F64]
     kinks: F64
+    spread: list[F64] = field(default_factory=list)
+
+
+def _spread(score: F64) -> F64:
+    """The standard deviation (samples, k,) of the instant at which each row of ``score``
+    (k, F: the χ² a step explains at each sixteenth of a sample) peaks: χ² falls by
+    ``(δ − δ*)² / σ²`` about its top, so the fall to the sixteenths either side is
+    ``2 h² / σ²`` (at an end of the row, twice the fall to its one side); half a sample
+    where nothing falls."""
+    k, f = score.shape
+    i = np.argmax(score, axis=1)
+    rows = np.arange(k)
+    top = score[rows, i]
+    left = top - score[rows, np.maximum(i - 1, 0)]
+    right = top - score[rows, np.minimum(i + 1, f - 1)]
+    fall = np.where(i == 0, 2 * right, np.where(i == f - 1, 2 * left, left + right))
+    h = 1.0 / SUBSTEPS
+    out: F64 = np.where(fall > 0, h * np.sqrt(2.0 / np.maximum(fall, 1e-300)), 0.5)
+    return np.minimum(out, 0.5)
 
 
 def _sixteenth(score: F64) -> F64:
@@ -198,7 +220,7 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     margin), else climbed there to its kink. A step is the step of those joints whose own
     evidence passes χ²₁ at :data:`P_JOINT`, placed to a sixteenth of a sample."""
     n, nj = x.shape
-    none = Junctions([np.zeros(0) for _ in range(nj)], np.zeros(0))
+    none = Junctions([np.zeros(0) for _ in range(nj)], np.zeros(0), [np.zeros(0)] * nj)
     if n < 4 * half + 1 or nj == 0:
         return none
     offs = _near(half)
@@ -297,6 +319,7 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     gap = np.diff(at, prepend=-(2 * half), append=n + 2 * half)
     lone = np.minimum(gap[:-1], gap[1:]) > half
     where = at.astype(np.float64)
+    spread = np.zeros(len(at))
     joint_ok = np.zeros((nj, len(at)), bool)
     for h, rows in ((half, lone), (_short(half), ~lone)):
         if not rows.any():
@@ -311,11 +334,13 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
             where[rows] = at[rows]
         win = at[rows, None] - h + np.arange(2 * h + 1)[None, :]
         frac = _junction(h, 3, _STEP, _SIXTEENTHS)[1]
-        where[rows] += _sixteenth(_pooled(x, s2, win, poly, frac)[0])
+        (by_frac,) = _pooled(x, s2, win, poly, frac)
+        where[rows] += _sixteenth(by_frac)
+        spread[rows] = _spread(by_frac)
         for c in range(nj):
             (mine,) = _pooled(x[:, c : c + 1], s2[c : c + 1], win, poly, one)
             joint_ok[c, rows] = mine[:, 0] > chi2_quantile(1, P_JOINT)
-    return Junctions([where[ok] for ok in joint_ok], kinks_at)
+    return Junctions([where[ok] for ok in joint_ok], kinks_at, [spread[ok] for ok in joint_ok])
 
 
 def _short(half: int) -> int:
@@ -539,8 +564,8 @@ def _wide_look(
     for w in np.unique(widths):
         mine = np.flatnonzero(widths == w)
         got = _look_in(x, s2, at[mine], half, int(w), climb)
-        for field, value in zip(out, got, strict=True):
-            field[mine] = value
+        for column, value in zip(out, got, strict=True):
+            column[mine] = value
     return out
 
 
@@ -756,20 +781,36 @@ def fit_kinks(
 
 
 def side_of_step(
-    t_frames: I64, acc_frames: F64, t_grid: F64, acc_grid: F64, at: F64, period: float
+    t_frames: I64,
+    acc_frames: F64,
+    t_grid: F64,
+    acc_grid: F64,
+    at: F64,
+    period: float,
+    spread: F64 | None = None,
 ) -> None:
     """Frames ``t_frames`` (m,) whose accelerations ``acc_frames`` (m,) were interpolated
     between the two grid samples around a step ``at`` (grid positions; the grid
     ``t_grid`` (n,) with accelerations ``acc_grid`` (n,), ``period`` apart) take the side
     of the step they are on instead: the acceleration a sample before it, or after it.
-    Interpolated, a 3 rad/s² step would be a spike of half of it on the frames between."""
+    Interpolated, a 3 rad/s² step would be a spike of half of it on the frames between.
+    With the steps' ``spread`` (σ of each instant, samples), a frame takes the two sides
+    weighed by the chance that it is past the step: a frame 0.1 ms from a step at 125 Hz
+    could be on either side, and the wrong one's full step (6.8 rad/s², 23 N·m on a UR5)
+    was the largest error of a session."""
     if not len(at) or len(t_grid) < 3:
         return
     k = np.clip(_nearest(at), 1, len(t_grid) - 2)
     t_step = t_grid[0] + at * period
     lo = np.searchsorted(t_frames, t_grid[k - 1], side="right")
     hi = np.searchsorted(t_frames, t_grid[k + 1], side="left")
+    sd = np.zeros(len(at)) if spread is None or not len(spread) else spread * period
     for j in range(len(k)):  # a loop over steps (a few a second), not over frames
         seg = slice(lo[j], hi[j])
-        before = t_frames[seg] < t_step[j]
-        acc_frames[seg] = np.where(before, acc_grid[k[j] - 1], acc_grid[k[j] + 1])
+        before, after = acc_grid[k[j] - 1], acc_grid[k[j] + 1]
+        if sd[j] > 0:
+            z = (t_frames[seg] - t_step[j]) / (sd[j] * math.sqrt(2.0))
+            past = 0.5 * np.array([math.erfc(-v) for v in z])
+            acc_frames[seg] = before + past * (after - before)
+        else:
+            acc_frames[seg] = np.where(t_frames[seg] < t_step[j], before, after)

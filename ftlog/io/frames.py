@@ -412,11 +412,13 @@ def _filter_segment(
     half = steps_half(p_s)
     pooled = [c for c, f in enumerate(filters) if f.adaptive and not f.coarse_quantum]
     steps: list[NDArray[np.float64]] = [np.zeros(0)] * qu.shape[1]
+    spread: list[NDArray[np.float64]] = [np.zeros(0)] * qu.shape[1]
     kinks = np.zeros(0)
     if pooled:
         found = find_junctions(qu[:, pooled], np.array([filters[c].noise for c in pooled]), half)
-        for c, f in zip(pooled, found.steps, strict=True):
-            steps[c] = f
+        spreads = found.spread or [np.zeros(0)] * len(found.steps)
+        for c, f, sd in zip(pooled, found.steps, spreads, strict=True):
+            steps[c], spread[c] = f, sd
         kinks = found.kinks
 
     def column(c: int) -> None:
@@ -465,7 +467,7 @@ def _filter_segment(
 
     _per_column(column, qu)
     still: NDArray[np.bool_] = np.logical_and.reduce(quiet_all, axis=0)
-    return acc, vel, still, Junctions(steps, kinks)
+    return acc, vel, still, Junctions(steps, kinks, spread)
 
 
 def build_frames(
@@ -683,7 +685,15 @@ def build_frames(
             seg.filtered(acc, vel_u)
             run_blocks(partial(seg.onto, tw, hi, qo, dqo, ddqo), range(lo, hi, seg.block))
             for c in range(len(names)):
-                side_of_step(tw[lo:hi], ddqo[lo:hi, c], tu, acc[:, c], found.steps[c], period_ns)
+                side_of_step(
+                    tw[lo:hi],
+                    ddqo[lo:hi, c],
+                    tu,
+                    acc[:, c],
+                    found.steps[c],
+                    period_ns,
+                    found.spread[c] if found.spread else None,
+                )
             vg[lo:hi] = True
         for c, jn in enumerate(names):
             if chosen is not None:
