@@ -801,7 +801,9 @@ def side_of_step(
     if not len(at) or len(t_grid) < 3:
         return
     k = np.clip(_nearest(at), 1, len(t_grid) - 2)
-    t_step = t_grid[0] + at * period
+    # from the step's own sample, not the grid's first: a block of a long session's first
+    # sample is another, and ns as floats round differently from it (by 256 ns)
+    t_step = t_grid[k] + (at - k) * period
     lo = np.searchsorted(t_frames, t_grid[k - 1], side="right")
     hi = np.searchsorted(t_frames, t_grid[k + 1], side="left")
     sd = np.zeros(len(at)) if spread is None or not len(spread) else spread * period
