@@ -326,11 +326,7 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
             continue
         poly, one = _junction(h, 3, _STEP, (0.0,))
         if h != half:  # placed in the short windows, which see each step alone
-
-            def alone(w: NDArray[np.intp], poly: F64 = poly, one: F64 = one) -> F64:
-                return _pooled(x, s2, w, poly, one)[0][..., 0]
-
-            at[rows] = _climb(alone, at[rows], h, h // 2, n)
+            at[rows] = _climb(_centred_step(x, s2, h), at[rows], h, h // 2, n)
             where[rows] = at[rows]
         win = at[rows, None] - h + np.arange(2 * h + 1)[None, :]
         frac = _junction(h, 3, _STEP, _SIXTEENTHS)[1]
@@ -341,6 +337,13 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
             (mine,) = _pooled(x[:, c : c + 1], s2[c : c + 1], win, poly, one)
             joint_ok[c, rows] = mine[:, 0] > chi2_quantile(1, P_JOINT)
     return Junctions([where[ok] for ok in joint_ok], kinks_at, [spread[ok] for ok in joint_ok])
+
+
+def _centred_step(x: F64, s2: F64, h: int) -> Callable[[NDArray[np.intp]], F64]:
+    """What a step at the centre of each ±``h`` window explains beyond a cubic, pooled over
+    the joints ``x`` in noise units (:func:`_pooled`), for windows ``(…, 2h + 1)``."""
+    cubic, one = _junction(h, 3, _STEP, (0.0,))
+    return lambda w: _pooled(x, s2, w, cubic, one)[0][..., 0]
 
 
 def _short(half: int) -> int:
@@ -360,11 +363,7 @@ def _close_steps(x: F64, s2: F64, at: I64, half: int) -> tuple[I64, NDArray[np.b
     paired = np.zeros(len(at), bool)
     if not len(at) or h >= half:
         return np.zeros(0, np.int64), paired
-    cubic, one = _junction(h, 3, _STEP, (0.0,))
-
-    def score(w: NDArray[np.intp]) -> F64:
-        return _pooled(x, s2, w, cubic, one)[0][..., 0]
-
+    score = _centred_step(x, s2, h)
     pos = np.clip(at[:, None] + np.arange(-half, half + 1)[None, :], h, n - h - 1)
     got = score(pos[:, :, None] + np.arange(-h, h + 1)[None, None, :])
     got = np.where(got > chi2_quantile(nj, P_FALSE), got, 0.0)
@@ -396,11 +395,7 @@ def _paired_with(x: F64, s2: F64, cand: I64, steps: I64, taken: I64, half: int) 
     s_at = np.sort(steps)
     cand = cand[distance(n, s_at.astype(np.float64))[cand] <= 2 * half]
     # a step of its own in the short windows, where one a step's skirt raised has nothing
-    cubic, one = _junction(h, 3, _STEP, (0.0,))
-
-    def score(w: NDArray[np.intp]) -> F64:
-        return _pooled(x, s2, w, cubic, one)[0][..., 0]
-
+    score = _centred_step(x, s2, h)
     others = np.sort(taken).astype(np.float64)
     thr = chi2_quantile(nj, P_FALSE)
     for climbed in (False, True):  # (the cheap tests first: most are a step's sidelobes)
