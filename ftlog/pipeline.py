@@ -57,6 +57,7 @@ from ftlog.detect.events import (
     robust_sigma,
     smooth,
     thin,
+    window_ns,
 )
 from ftlog.detect.residual import ResidualStats, model_excess, offset_sigma, residual_stats
 from ftlog.dynamics.model import RobotModel
@@ -378,8 +379,7 @@ def event_result(
     return EventResult(
         i,
         e,
-        int(w.t_ns[s]),
-        int(w.t_ns[end - 1]) + 1,
+        *window_ns(w.t_ns, s, end),
         int(w.t_ns[peak]),
         f_pk,
         m_pk,
@@ -891,8 +891,7 @@ def analyze_recording(
     if table_ready is not None:
         table_ready(frame_columns(frames, pred, ext, in_contact))
     if series_ready is not None:
-        t = frames.t_ns
-        windows = [(int(t[e.start]), int(t[e.end - 1]) + 1) for e in events]
+        windows = [window_ns(frames.t_ns, e.start, e.end) for e in events]
         series_ready(
             Series(frames, pred, ext, mag, thr, comp.held, windows, model, Path(rec.path).stem)
         )

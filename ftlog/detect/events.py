@@ -81,6 +81,13 @@ class Event:
     peak: int
 
 
+def window_ns(t_ns: Any, start: int, end: int) -> tuple[int, int]:
+    """The frames ``[start, end)`` of stamps ``t_ns`` as a half-open window of time, ns:
+    from the first frame's stamp to just past the last's (an event's, as every output
+    states it)."""
+    return int(t_ns[start]), int(t_ns[end - 1]) + 1
+
+
 def moving_average(x: F64, n: int) -> F64:
     """Centred moving average over ``2 (n // 2) + 1`` samples along axis 0 (edges: the part
     of the window inside the signal)."""

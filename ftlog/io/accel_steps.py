@@ -257,40 +257,33 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
 
     at, top, smooth_best, smooth_top = judged(peaks)
     step = (top > chi2_quantile(nj, P_FALSE)) & (top > smooth_top + MARGIN)
+    stepped, taken = at[step], at  # the short window's steps; every candidate's place
     # a step's skirt (a window wide) hides a peak within a window of it: a short cruise's
     # first step, 0.11 s before its second. The peaks of half a window within two of a step
     # are judged too (a step's sidelobes climb onto it), and kept where they are steps
     hidden = np.setdiff1d(hidden, peaks)
     if len(hidden) and step.any():
-        near = distance(len(g), (at[step] - half).astype(np.float64))[hidden] <= 2 * half
-        hidden = hidden[near]
-        h_at, h_top, h_best, h_smooth = judged(hidden)
+        near = distance(len(g), (stepped - half).astype(np.float64))[hidden] <= 2 * half
+        h_at, h_top, _, h_smooth = judged(hidden[near])
         new = (h_top > chi2_quantile(nj, P_FALSE)) & (h_top > h_smooth + MARGIN)
         new &= distance(n, at.astype(np.float64))[h_at] > half // 2
-        at, top = np.concatenate((at, h_at[new])), np.concatenate((top, h_top[new]))
-        smooth_best = np.concatenate((smooth_best, h_best[new]))
-        smooth_top = np.concatenate((smooth_top, h_smooth[new]))
-        step = np.concatenate((step, np.ones(int(new.sum()), bool)))
+        stepped, taken = np.concatenate((stepped, h_at[new])), np.concatenate((at, h_at[new]))
     # nearer still (a climb would go up the step's skirt): a step with that step, where the
     # two explain what neither does alone
-    extra = _paired_with(x, s2, np.setdiff1d(by_step, peaks) + half, at[step], at, half)
-    if len(extra):
-        at, top = np.concatenate((at, extra)), np.concatenate((top, np.zeros(len(extra))))
-        smooth_best = np.concatenate((smooth_best, np.zeros(len(extra), np.int64)))
-        smooth_top = np.concatenate((smooth_top, np.zeros(len(extra))))
-        step = np.concatenate((step, np.ones(len(extra), bool)))
+    extra = _paired_with(x, s2, np.setdiff1d(by_step, peaks) + half, stepped, taken, half)
+    stepped = np.concatenate((stepped, extra))
     step_sure = chi2_quantile(nj, P_FALSE)
     kink_sure = chi2_quantile(3 * nj, P_FALSE)
     # the short window's steps, confirmed in the wide one: a kink there is no step
-    sure = _wide_look(x, s2, at[step], half, False)
+    sure = _wide_look(x, s2, stepped, half, False)
     kinked = sure.inside & ~_is_step(sure, step_sure)
     if kinked.any():  # in a window that stops short of the other steps, a step after all?
-        apart = _wide_look(x, s2, at[step][kinked], half, False, at[step])
+        apart = _wide_look(x, s2, stepped[kinked], half, False, stepped)
         kinked[np.flatnonzero(kinked)[apart.inside & _is_step(apart, step_sure)]] = False
     keep_kink = kinked & (sure.kink_by > kink_sure)
     kinks = [sure.kink_at[keep_kink]]
     strength = [sure.kink_by[keep_kink]]
-    steps_at = at[step][~kinked]
+    steps_at = stepped[~kinked]
     # the others: a smooth junction, or a step the short window could not tell from one
     other = ~step & (smooth_top > chi2_quantile(2 * nj, P_FALSE))
     # a short cruise (under about a window): its two steps, in one window, pass for a smooth

@@ -692,7 +692,7 @@ def build_frames(
                     acc[:, c],
                     found.steps[c],
                     period_ns,
-                    found.spread[c] if found.spread else None,
+                    found.spread[c],
                 )
             vg[lo:hi] = True
         for c, jn in enumerate(names):
