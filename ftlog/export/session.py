@@ -192,12 +192,10 @@ def _write_rest(
         paths, notes = write_identification(a.identification, out / "robot_identified.urdf")
         written += paths
         a.warnings.extend(notes)
-    if stream is not None:  # before the report, which states the peak memory
-        try:
-            stream.finish(a)
-        except BaseException:
-            stream.abort()
-            raise
+    # before the report, which states the peak memory; a stream is the caller's, who
+    # aborts it when anything fails
+    if stream is not None:
+        stream.finish(a)
     elif rrd:
         write_rrd(a, out / "session.rrd")
     write_report(a, ev, err, out / "report.md", pictures)
