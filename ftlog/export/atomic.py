@@ -5,10 +5,14 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
 from ftlog.errors import ExportError
+
+#: a replaced file larger than this is closed, and so freed, on a thread of its own
+RELEASE_ON_THREAD_BYTES = 16 << 20
 
 
 class AtomicFile:
@@ -32,7 +36,18 @@ class AtomicFile:
         os.chmod(self.tmp, 0o666 & ~umask)
 
     def commit(self) -> None:
-        os.replace(self.tmp, self.target)
+        """Rename the temporary file to the target. A large file it replaces is let go on
+        a thread: the file system frees its blocks when its last descriptor closes, ~0.1 s
+        for a 136 MB frame table, which the analysis need not wait for."""
+        old = None
+        with contextlib.suppress(OSError):
+            if self.target.stat().st_size > RELEASE_ON_THREAD_BYTES:
+                old = os.open(self.target, os.O_RDONLY)
+        try:
+            os.replace(self.tmp, self.target)
+        finally:
+            if old is not None:
+                threading.Thread(target=os.close, args=(old,), daemon=True).start()
 
     def discard(self) -> None:
         with contextlib.suppress(OSError):
