@@ -4,7 +4,7 @@ score. Each step is a call into its layer; this module only wires them together.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -14,12 +14,13 @@ from numpy.typing import NDArray
 
 from ftlog.contact.evidence import EvidenceSettings
 from ftlog.contact.localize import (
+    ContactFrames,
     Localization,
     LocalizeSettings,
     assign_link,
     body_poses,
     candidate_bodies,
-    localize,
+    localize_many,
     shape_misfit,
 )
 from ftlog.contact.paper import PAIRS, localize_paper, spread_stride
@@ -322,7 +323,7 @@ def _localize_paper(
 
 @dataclass
 class EventWindow:
-    """The frames around events, for :func:`event_result`: rows ``base …`` of the session
+    """The frames around events, for :func:`event_results`: rows ``base …`` of the session
     (the whole session, or a window of a long one read back from disk).
 
     Attributes
@@ -339,58 +340,91 @@ class EventWindow:
     valid: NDArray[np.bool_]
 
 
-def event_result(
-    i: int,
-    e: Event,
-    w: EventWindow,
+#: events localized together (:func:`ftlog.contact.localize.localize_many`): their frames
+#: and poses are held at once, a few MB
+LOCALIZE_CHUNK = 64
+
+
+def event_results(
+    items: Iterable[tuple[int, Event, EventWindow, dict[int, tuple[F64, F64]] | None]],
     model: RobotModel,
     opts: AnalyzeOptions,
     settings: LocalizeSettings,
     sigma: tuple[float, float],
     surfaces: Surfaces,
     thr: Thresholds,
-    poses: dict[int, tuple[F64, F64]] | None = None,
-) -> EventResult:
-    """Event ``i`` (session rows ``e``) with its peak wrench and its localization."""
-    s, end, peak = e.start - w.base, e.end - w.base, e.peak - w.base
-    idx = np.flatnonzero(w.ok[s:end]) + s
-    peak_local = min(int(np.searchsorted(idx, peak)), idx.size - 1)
-    h = max(1, thr.smooth_samples // 2)
-    pk = slice(max(s, peak - h), min(end, peak + h + 1))
-    f_pk = np.mean(w.ext[pk, :3][w.ok[pk]], axis=0)
-    m_pk = np.mean(w.ext[pk, 3:][w.ok[pk]], axis=0)
-    if opts.method == "paper":
-        loc = _localize_paper(model, w.q[idx], w.ext[idx], peak_local, opts)
-    else:
-        loc = localize(
-            model,
-            w.q[idx],
-            w.ext[idx, :3],
-            w.ext[idx, 3:],
-            peak_local,
-            settings,
-            sigma[0],
-            sigma[1],
-            poses,
-            surfaces,
-            offset_sigma(w.ext, w.free, w.t_ns, s, end),
+) -> list[EventResult]:
+    """Events ``(i, session rows, the frames about them, their bodies' poses or None)``
+    with their peak wrenches and localizations, :data:`LOCALIZE_CHUNK` at a time (the
+    items are taken as they come: a window of a long session read back from disk is let go
+    once its event's frames are taken)."""
+    out: list[EventResult] = []
+    heads: list[EventResult] = []
+    contacts: list[ContactFrames] = []
+
+    def flush() -> None:
+        locs = iter(
+            localize_many(model, contacts, settings, sigma[0], sigma[1], surfaces)
+            if contacts
+            else []
         )
-    lo, hi = max(0, s - 1), min(len(w.t_ns), end + 1)
-    return EventResult(
-        i,
-        e,
-        *window_ns(w.t_ns, s, end),
-        int(w.t_ns[peak]),
-        f_pk,
-        m_pk,
-        loc,
-        bool((~w.valid[lo:hi]).any()),
-    )
+        for h in heads:
+            out.append(h if h.loc is not _PENDING else replace(h, loc=next(locs)))
+        heads.clear()
+        contacts.clear()
+
+    for i, e, w, poses in items:
+        s, end, peak = e.start - w.base, e.end - w.base, e.peak - w.base
+        idx = np.flatnonzero(w.ok[s:end]) + s
+        peak_local = min(int(np.searchsorted(idx, peak)), idx.size - 1)
+        h = max(1, thr.smooth_samples // 2)
+        pk = slice(max(s, peak - h), min(end, peak + h + 1))
+        lo, hi = max(0, s - 1), min(len(w.t_ns), end + 1)
+        loc = _PENDING
+        if opts.method == "paper":
+            loc = _localize_paper(model, w.q[idx], w.ext[idx], peak_local, opts)
+        else:
+            contacts.append(
+                ContactFrames(
+                    w.q[idx],
+                    w.ext[idx, :3],
+                    w.ext[idx, 3:],
+                    peak_local,
+                    poses,
+                    offset_sigma(w.ext, w.free, w.t_ns, s, end),
+                )
+            )
+        heads.append(
+            EventResult(
+                i,
+                e,
+                *window_ns(w.t_ns, s, end),
+                int(w.t_ns[peak]),
+                np.mean(w.ext[pk, :3][w.ok[pk]], axis=0),
+                np.mean(w.ext[pk, 3:][w.ok[pk]], axis=0),
+                loc,
+                bool((~w.valid[lo:hi]).any()),
+            )
+        )
+        if len(heads) >= LOCALIZE_CHUNK:
+            flush()
+    flush()
+    return out
+
+
+#: the place of a localization still to come in :func:`event_results`
+_PENDING = Localization(None, np.full(3, np.nan), np.full(3, np.nan), 0.0, 0.0, 0.0, 0, False)
 
 
 #: events from which their localization goes to several processes (fewer take less time
-#: than the processes' start)
+#: than the processes' start): a long session's, analyzed in blocks (each event's frames read
+#: back from disk, ~20 ms an event: an hour's 360 events took 7.7 s in one process, 5.6 s
+#: in two)
 FORK_EVENTS = 8
+#: ... and a session's held whole in memory, whose events take ~9 ms each in one process:
+#: forking its GiB while the outputs are written costs more than that (60 events: 2.4–2.7 s
+#: end to end in one process, 3.1–3.4 s forked)
+FORK_EVENTS_WHOLE = 200
 
 
 def localize_in_parts(
@@ -398,11 +432,13 @@ def localize_in_parts(
     sizes: list[int],
     model: RobotModel,
     surfaces: Surfaces,
+    fork_from: int = FORK_EVENTS,
 ) -> list[EventResult]:
     """``some(indices)`` over every event, their indices split into contiguous parts of about
     equal frames, each part in a process of its own (:func:`ftlog.parallel.map_forked`; the
-    links' shapes read before, so that no process reads them again); results in order."""
-    if len(sizes) < FORK_EVENTS:
+    links' shapes read before, so that no process reads them again) from ``fork_from``
+    events; results in order."""
+    if len(sizes) < fork_from:
         return some(list(range(len(sizes))))
     for ln in model.urdf.links:
         surfaces.surface(ln)
@@ -918,31 +954,23 @@ def analyze_recording(
 
     def localize_events(settings: LocalizeSettings) -> list[EventResult]:
         def some(idx: list[int]) -> list[EventResult]:
-            out = []
-            for i in idx:
+            def poses(i: int) -> dict[int, tuple[F64, F64]] | None:
+                if all_poses is None:
+                    return None
                 sl = slice(int(ends[i]), int(ends[i + 1]))
-                poses = (
-                    None
-                    if all_poses is None
-                    else {b: (r[sl], t[sl]) for b, (r, t) in all_poses.items()}
-                )
-                out.append(
-                    event_result(
-                        i,
-                        events[i],
-                        whole,
-                        model,
-                        opts,
-                        settings,
-                        (sigma_f, sigma_m),
-                        surfaces,
-                        thr,
-                        poses,
-                    )
-                )
-            return out
+                return {b: (r[sl], t[sl]) for b, (r, t) in all_poses.items()}
 
-        return localize_in_parts(some, [len(x) for x in ev_idx], model, surfaces)
+            return event_results(
+                ((i, events[i], whole, poses(i)) for i in idx),
+                model,
+                opts,
+                settings,
+                (sigma_f, sigma_m),
+                surfaces,
+                thr,
+            )
+
+        return localize_in_parts(some, [len(x) for x in ev_idx], model, surfaces, FORK_EVENTS_WHOLE)
 
     results, ev_settings = localize_checked(localize_events, model, opts, surfaces, warnings)
     timings["localize"] = time.perf_counter() - t3

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ftlog.contact.localize import LocalizeSettings, _turns, fit_point, fit_points, localize, skew
+from ftlog.contact.lines import fit_point, fit_points, skew
+from ftlog.contact.localize import LocalizeSettings, _turns, localize
 from ftlog.dynamics.model import build_model
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import parse_urdf
@@ -130,7 +131,7 @@ def test_noisy_forces_leave_the_fit_unbiased_and_its_covariance_true() -> None:
     about 6 cm here); the corrected fit's mean is within three of its standard errors of
     the point, and its covariance holds the draws as a χ² of three degrees of freedom
     says (95 % within d² = 7.81)."""
-    from ftlog.contact.localize import fit_points_full
+    from ftlog.contact.lines import fit_points_full
 
     rng = np.random.default_rng(7)
     k = 120
@@ -188,16 +189,25 @@ def test_a_push_that_never_turns_does_not_turn_by_its_noise(k: int) -> None:
 
 def test_events_localized_in_processes_as_in_one(monkeypatch: pytest.MonkeyPatch) -> None:
     """The events' localization split over forked processes gives what one process gives,
-    bit for bit (the same functions on the same arrays)."""
+    bit for bit (the same functions on the same arrays; each part's contacts fitted
+    together, in other company than in one process)."""
     from pathlib import Path
 
-    from ftlog import parallel
+    from ftlog import parallel, pipeline
     from ftlog.pipeline import analyze
+
+    parts: list[int] = []
+
+    def forking(fn, args):  # type: ignore[no-untyped-def]
+        parts.append(len(args))
+        return parallel.map_forked(fn, args)
 
     session = Path(__file__).parent.parent / "fixtures" / "moving_6dof.mcap"
     monkeypatch.setenv("FTLOG_THREADS", "2")
+    monkeypatch.setattr(pipeline, "FORK_EVENTS_WHOLE", 8)
+    monkeypatch.setattr(pipeline, "map_forked", forking)
     forked = analyze(session)
-    assert len(forked.events) >= 8 and parallel._TASK is None
+    assert len(forked.events) >= 8 and parallel._TASK is None and parts and parts[0] == 2
     monkeypatch.setenv("FTLOG_THREADS", "1")
     alone = analyze(session)
     assert [r.event for r in forked.events] == [r.event for r in alone.events]

@@ -232,17 +232,13 @@ def radius95(points: F64, covs: F64, shares: F64, centre: F64, level: float = 0.
     The mixture is sampled with fixed standard-normal draws (4000 per component, so the
     radius is reproducible), and the weighted quantile of the distances taken.
     """
-    dists, weights = [], []
-    for mu, c, w in zip(points, covs, shares, strict=True):
-        if w < 1e-4:
-            continue
-        lam, vec = np.linalg.eigh(0.5 * (c + c.T))
-        root = vec * np.sqrt(np.maximum(lam, 0.0))
-        x = mu + _DRAWS @ root.T
-        dists.append(np.linalg.norm(x - centre, axis=1))
-        weights.append(np.full(len(_DRAWS), w / len(_DRAWS)))
-    d = np.concatenate(dists)
-    wt = np.concatenate(weights)
+    keep = np.asarray(shares) >= 1e-4
+    c = np.asarray(covs)[keep]
+    lam, vec = np.linalg.eigh(0.5 * (c + c.transpose(0, 2, 1)))
+    root = vec * np.sqrt(np.maximum(lam, 0.0))[:, None, :]
+    x = np.asarray(points)[keep][:, None, :] + _DRAWS[None] @ root.transpose(0, 2, 1)
+    d = np.sqrt(np.sum((x - centre) ** 2, axis=2)).ravel()  # (H × draws,)
+    wt = np.repeat(np.asarray(shares)[keep] / len(_DRAWS), len(_DRAWS))
     order = np.argsort(d)
     cum = np.cumsum(wt[order])
     k = int(np.searchsorted(cum, level * cum[-1]))

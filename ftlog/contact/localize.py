@@ -1,22 +1,13 @@
-"""Where a contact is: intersect the lines of action in each candidate link's frame.
+"""Where a contact is: its lines of action met in each candidate body's frame, weighed.
 
-Each frame k of a contact gives a line of action (Eq. 3): the points P (sensor frame) with
-``P × F_k = M_k``. The contact point is fixed on a link, not in the sensor frame, so with
-``P = R_k p + t_k`` (``sensor_T_link`` at frame k) every frame gives two independent linear
-equations in the link-frame point ``p``::
-
-    -[F_k]× R_k p = M_k - t_k × F_k
-
-Stacked over the frames and solved by least squares, this weights each frame by what it
-knows: the moment residual's noise (sensor moment noise plus lever arm times force noise) is
-the same in every frame, while the constraint a frame puts on ``p`` grows with |F_k|. The
-distance of line k from the point is its moment residual divided by |F_k|.
-
-The link and the point are then weighed against the robot's surface
-(:mod:`ftlog.contact.evidence`): every candidate body's fit (on a moving robot only the
-true body — and bodies that did not move relative to it — make the lines meet) is projected
-onto each of its links' surfaces in the fit's own metric, a push whose direction never
-turns giving a line, whose entries into the surface are the hypotheses. The best
+Each frame of a contact gives a line of action (Eq. 3); the contact point is fixed on a
+body, so in the right body's frame the lines meet (:mod:`ftlog.contact.lines` fits the
+point of every candidate body, for many contacts at once). The link and the point are then
+weighed against the robot's surface (:mod:`ftlog.contact.evidence`): every candidate body's
+fit (on a moving robot only the true body — and bodies that did not move relative to it —
+make the lines meet) is projected onto each of its links' surfaces in the fit's own metric,
+a push whose direction never turns giving a line, whose entries into the surface are the
+hypotheses. The best
 hypothesis is reported with its share of the evidence, the runner-up on another link, and
 ``r95_m``, the radius that holds 95 % of all hypotheses' probability. A contact with no
 surface point consistent with its lines, or whose radius is over ``max_r95_m``, is reported
@@ -26,8 +17,8 @@ unlocalized instead of as a wrong point.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +34,7 @@ from ftlog.contact.evidence import (
     weigh,
 )
 from ftlog.contact.geometry import distance_to_link
+from ftlog.contact.lines import Fit, LineSet, SetFit, fit_line_sets, fit_terms
 from ftlog.contact.surface import Surfaces, mesh_entry
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.rnea import link_poses
@@ -132,372 +124,6 @@ class Localization:
     hypotheses: list[Hypothesis] = field(default_factory=list)
 
 
-def skew(v: F64) -> F64:
-    """Cross-product matrices of vectors ``v`` of shape (K, 3): shape (K, 3, 3)."""
-    z = np.zeros(len(v))
-    return np.stack(
-        [
-            np.stack([z, -v[:, 2], v[:, 1]], 1),
-            np.stack([v[:, 2], z, -v[:, 0]], 1),
-            np.stack([-v[:, 1], v[:, 0], z], 1),
-        ],
-        1,
-    )
-
-
-def fit_point(
-    force: F64,
-    moment: F64,
-    rot: F64,
-    trans: F64,
-    sigma_f: float,
-    sigma_m: float,
-    iterations: int = 3,
-) -> tuple[F64, float, float, float]:
-    """Generalized least-squares point fixed in a moving frame, from lines of action.
-
-    With measurement noise δF (σ_f per axis) and δM (σ_m per axis), the residual
-    ``M_k − P_k × F_k`` of frame k has covariance ``σ_m² I + σ_f² (|P_k|² I − P_k P_kᵀ)``:
-    along ``P_k`` only the moment noise, across it also the force noise times the lever arm
-    (at 0.7 m, 14× the moment noise of a typical sensor). The fit starts from ordinary least
-    squares and re-weights each frame by that covariance (``iterations`` times).
-
-    Parameters
-    ----------
-    force, moment : ndarray, shape (K, 3)
-        External wrench per frame, sensor frame.
-    rot, trans : ndarray, shapes (K, 3, 3) and (K, 3)
-        ``sensor_T_frame`` per frame.
-    sigma_f, sigma_m : float
-        Noise per axis of the external force (N) and moment (N·m).
-
-    Returns
-    -------
-    p : ndarray, shape (3,)
-        The point in the moving frame.
-    residual_m : float
-        RMS distance of the lines of action from the point.
-    cond : float
-        Smallest over largest singular value of the stacked unit line-direction matrices.
-    sigma_m : float
-        Largest standard deviation of ``p`` (from the weighted fit's covariance).
-    """
-    p, resid, cond, sigma = fit_points(
-        force, moment, rot[None], trans[None], sigma_f, sigma_m, iterations
-    )
-    return p[0], float(resid[0]), float(cond[0]), float(sigma[0])
-
-
-def _solve3(ata: F64, atb: F64) -> F64:
-    """Minimum-norm least-squares solutions of B symmetric 3×3 systems (B, 3, 3) @ x = (B, 3),
-    as ``numpy.linalg.lstsq`` gives them, from one batched eigendecomposition."""
-    lam, vec = np.linalg.eigh(ata)
-    cut = lam[:, -1:] * (3 * np.finfo(np.float64).eps)
-    inv = np.where(lam > np.maximum(cut, 0.0), 1.0 / np.where(lam > 0, lam, 1.0), 0.0)
-    coef = np.einsum("bij,bi->bj", vec, atb) * inv  # Vᵀ b, scaled
-    out: F64 = np.einsum("bij,bj->bi", vec, coef)
-    return out
-
-
-class Fit(NamedTuple):
-    """:func:`fit_points_full`'s results for B candidate frames.
-
-    Attributes
-    ----------
-    p : ndarray, shape (B, 3)
-        The point in each frame, m.
-    residual_m, cond, sigma_m : ndarray, shape (B,)
-        As :func:`fit_point` gives them.
-    cov : ndarray, shape (B, 3, 3)
-        The point's covariance, m²: the weighted fit's, with a weak prior (``prior_m``
-        about the frame's origin, so lines that never turn give a long but finite axis),
-        scaled by the excess residual and by the frames' correlation (``vif``).
-    chi2 : ndarray, shape (B,)
-        Weighted residual sum of squares.
-
-    dof : int
-        Its degrees of freedom (two per frame, less three).
-    vif : ndarray, shape (B,)
-        Variance inflation from the residuals' lag-one correlation between frames,
-        ``(1 + ρ) / (1 − ρ)``: correlated frames know less than their count says.
-    """
-
-    p: F64
-    residual_m: F64
-    cond: F64
-    sigma_m: F64
-    cov: F64
-    chi2: F64
-    dof: int
-    vif: F64
-
-
-def fit_points(
-    force: F64,
-    moment: F64,
-    rot: F64,
-    trans: F64,
-    sigma_f: float,
-    sigma_m: float,
-    iterations: int = 3,
-) -> tuple[F64, F64, F64, F64]:
-    """:func:`fit_point` for B candidate frames at once (the same lines of action).
-
-    Parameters
-    ----------
-    force, moment : ndarray, shape (K, 3)
-    rot, trans : ndarray, shapes (B, K, 3, 3) and (B, K, 3)
-        ``sensor_T_frame`` per candidate and frame.
-
-    Returns
-    -------
-    p : ndarray, shape (B, 3)
-    residual_m, cond, sigma_m : ndarray, shape (B,)
-    """
-    fit = fit_points_full(force, moment, rot, trans, sigma_f, sigma_m, iterations)
-    return fit.p, fit.residual_m, fit.cond, fit.sigma_m
-
-
-def fit_points_full(
-    force: F64,
-    moment: F64,
-    rot: F64,
-    trans: F64,
-    sigma_f: float,
-    sigma_m: float,
-    iterations: int = 3,
-    prior_m: float = 2.0,
-    offset: tuple[float, float] | None = None,
-    mask: NDArray[np.bool_] | None = None,
-) -> Fit:
-    """:func:`fit_points` with the covariance, χ² and frame correlation of each fit
-    (:class:`Fit`); shapes as there. ``offset``: the σ per axis (N, N·m) of a wrench offset
-    all frames share (the compensation's slow error, :func:`ftlog.detect.residual.
-    offset_sigma`), whose effect on the point joins the covariance: near-parallel lines
-    make it large along them, however many frames there are. ``mask`` (B, K): the frames
-    each candidate uses (:func:`block_jackknife`'s)."""
-    nb, k = rot.shape[0], len(force)
-    fn = np.linalg.norm(force, axis=1)
-    a = -skew(force)[None] @ rot  # (B, K, 3, 3); matmul: einsum here is 5× slower
-    b = moment[None] - np.cross(trans, force[None])  # (B, K, 3)
-    if mask is not None:  # (B, K): frames each candidate leaves out weigh nothing
-        a = a * mask[:, :, None, None]
-        b = b * mask[:, :, None]
-    a_n = a / fn[None, :, None, None]
-    b_n = b / fn[None, :, None]
-
-    def normal(aa: F64, bb: F64) -> tuple[F64, F64]:
-        a2 = aa.reshape(nb, 3 * k, 3)
-        return a2.transpose(0, 2, 1) @ a2, (bb.reshape(nb, 1, 3 * k) @ a2)[:, 0]
-
-    ata_n, atb = normal(a_n, b_n)
-    mk = np.ones((nb, k)) if mask is None else mask.astype(np.float64)
-    # the first pass weighs frame k by 1/|F_k|²: its noise term (see _eiv) is 2σ_f²/|F_k|² I
-    w_n = mk * (2.0 / fn**2)[None, :]
-    rot_t = rot.transpose(0, 1, 3, 2)
-    rt = (rot_t @ trans[..., None])[..., 0]  # (B, K, 3): Rᵀt
-    corr_n = sigma_f**2 * np.sum(w_n, axis=1)[:, None, None] * np.eye(3)[None]
-    corr_bn = sigma_f**2 * (w_n[:, None, :] @ rt)[:, 0]
-    ata_c, atb_c = _eiv(ata_n, atb, corr_n, corr_bn)
-    try:
-        p = _solve3(ata_c, atb_c)
-    except np.linalg.LinAlgError:
-        nan = np.full(nb, np.nan)
-        return Fit(
-            np.full((nb, 3), np.nan),
-            np.full(nb, np.inf),
-            np.zeros(nb),
-            nan,
-            np.full((nb, 3, 3), np.nan),
-            nan,
-            max(1, 2 * k - 3),
-            np.ones(nb),
-        )
-    sm = max(sigma_m, 1e-9)
-    aw, bw, ata = a_n, b_n, ata_n
-    for _ in range(iterations):
-        pk = np.einsum("bkij,bj->bki", rot, p) + trans
-        n2 = np.sum(pk * pk, axis=2)
-        u = pk / np.sqrt(np.maximum(n2, 1e-18))[..., None]
-        w_par = 1.0 / sm
-        w_perp = 1.0 / np.sqrt(sm**2 + sigma_f**2 * n2)
-        # W = w_perp 1 + (w_par - w_perp) u uᵀ, applied without forming it
-        gu = (w_par - w_perp)[..., None] * u
-        aw = (
-            w_perp[..., None, None] * a
-            + gu[..., :, None] * np.einsum("bki,bkij->bkj", u, a)[..., None, :]
-        )
-        bw = w_perp[..., None] * b + gu * np.sum(u * b, axis=2, keepdims=True)
-        ata, atb = normal(aw, bw)
-        # the noise term of W = w_perp² 1 + (w_par² − w_perp²) u uᵀ: tr(W) 1 − W
-        c_iso = mk * (w_perp**2 + w_par**2)
-        c_u = mk * (w_par**2 - w_perp**2)
-        v = (rot_t @ u[..., None])[..., 0]  # Rᵀu
-        cv = c_u[..., None] * v
-        corr = sigma_f**2 * (
-            np.sum(c_iso, axis=1)[:, None, None] * np.eye(3)[None] - cv.transpose(0, 2, 1) @ v
-        )
-        ut = np.sum(u * trans, axis=2)  # (B, K)
-        corr_b = sigma_f**2 * ((c_iso[:, None, :] @ rt)[:, 0] - (ut[:, None, :] @ cv)[:, 0])
-        ata_c, atb_c = _eiv(ata, atb, corr, corr_b)
-        try:
-            p = _solve3(ata_c, atb_c)
-        except np.linalg.LinAlgError:
-            break
-    r = np.einsum("bkij,bj->bki", a_n, p) - b_n
-    resid = np.sqrt(np.sum(r**2, axis=(1, 2)) / k)
-    ev = np.linalg.eigvalsh(ata_n)  # (B, 3), ascending
-    cond = np.where(
-        ev[:, -1] > 0,
-        np.sqrt(np.maximum(ev[:, 0], 0.0) / np.where(ev[:, -1] > 0, ev[:, -1], 1.0)),
-        0.0,
-    )
-    rw = np.einsum("bkij,bj->bki", aw, p) - bw
-    dof = max(1, 2 * k - 3)
-    chi2 = np.sum(rw**2, axis=(1, 2))
-    scale = np.maximum(1.0, chi2 / dof)
-    if k > 2:
-        rho = np.sum(rw[:, 1:] * rw[:, :-1], axis=(1, 2)) / np.maximum(chi2, 1e-300)
-    else:
-        rho = np.zeros(nb)
-    rho = np.clip(rho, 0.0, 0.98)
-    vif = (1.0 + rho) / (1.0 - rho)
-    # the information the lines hold beyond their forces' noise (the corrected normal
-    # matrix): its inverse covers the errors at its stated level (95 % radii held 96 % of
-    # 145 simulated contacts' errors, where the uncorrected fit's held 81 %)
-    reg_inv = np.asarray(np.linalg.inv(ata_c + np.eye(3)[None] / prior_m**2), dtype=np.float64)
-    cov = np.asarray(reg_inv * (scale * vif)[:, None, None], dtype=np.float64)
-    if offset is not None:  # a wrench offset the frames share moves the point too
-        cov = cov + _offset_cov(p, rot, trans, a, aw, reg_inv, sigma_f, sm, offset)
-    sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(cov).max(axis=1), 0.0))
-    return Fit(p, resid, cond, sigma, cov, chi2, dof, vif)
-
-
-def _eiv(ata: F64, atb: F64, corr: F64, corr_b: F64) -> tuple[F64, F64]:
-    """The normal equations ``ata p = atb`` (B, 3, 3), (B, 3) corrected for the noise in
-    the forces they are built from (errors in variables). The rows ``−[F_k]× R_k`` hold the
-    force's noise e (σ_f per axis), and ``E[[e]×ᵀ W [e]×] = σ_f² (tr W · 1 − W)``: the
-    normal matrix gains ``corr`` (Σ_k R_kᵀ(tr W_k 1 − W_k) R_k σ_f²) and the right side
-    loses ``corr_b`` (the same with ``t_k``), which pulls the point towards the frame's
-    origin along the directions the lines barely determine — along near-parallel lines
-    of action, a push that turns little or whose force is small against its noise (a
-    plain fit put 1 kHz probe contacts 4–13 mm off, 1–5 mm corrected; over 167 simulated
-    contacts at 50 Hz–10 kHz the median error fell from 1.37 to 0.91 mm, the 90th
-    percentile from 8.6 to 4.4 mm).
-
-    Taken off as ``ata − κ corr``, ``atb + κ corr_b`` with ``κ = clip(μ − 1, 0, 1)``, μ the
-    least generalized eigenvalue of (``ata``, ``corr``): whole where the data holds at
-    least twice the noise in every direction, in part where it holds less (the corrected
-    estimate would not be stable), not at all where the lines say nothing beyond their
-    noise. Returns the corrected ``ata`` and ``atb``."""
-    try:
-        low = np.linalg.cholesky(corr)
-    except np.linalg.LinAlgError:  # no noise to take off (σ_f 0, or every frame masked)
-        return ata, atb
-    li = np.linalg.inv(low)
-    mu = np.linalg.eigvalsh(li @ ata @ li.transpose(0, 2, 1))[:, 0]
-    kappa = np.clip(mu - 1.0, 0.0, 1.0)
-    return ata - kappa[:, None, None] * corr, atb + kappa[:, None] * corr_b
-
-
-def _offset_cov(
-    p: F64,
-    rot: F64,
-    trans: F64,
-    a: F64,
-    aw: F64,
-    reg_inv: F64,
-    sigma_f: float,
-    sigma_m: float,
-    offset: tuple[float, float],
-) -> F64:
-    """Covariance (B, 3, 3) of the point from a shared offset (δF, δM) of σ ``offset``:
-    the residual ``P_k × F_k − M_k`` moves by ``[P_k]× δF − δM`` in every frame, and the
-    weighted fit by ``−(AᵀWA)⁻¹ AᵀW J δ``."""
-    nb, k = a.shape[0], a.shape[1]
-    pk = np.einsum("bkij,bj->bki", rot, p) + trans
-    n2 = np.sum(pk * pk, axis=2)
-    u = pk / np.sqrt(np.maximum(n2, 1e-18))[..., None]
-    w_par = 1.0 / sigma_m
-    w_perp = 1.0 / np.sqrt(sigma_m**2 + sigma_f**2 * n2)
-    jac = np.empty((nb, k, 3, 6))
-    jac[..., :3] = skew(pk.reshape(-1, 3)).reshape(nb, k, 3, 3)
-    jac[..., 3:] = -np.eye(3)
-    gu = (w_par - w_perp)[..., None] * u
-    jw = (
-        w_perp[..., None, None] * jac
-        + gu[..., :, None] * np.einsum("bki,bkij->bkj", u, jac)[..., None, :]
-    )
-    g: F64 = -reg_inv @ (aw.reshape(nb, 3 * k, 3).transpose(0, 2, 1) @ jw.reshape(nb, 3 * k, 6))
-    var = np.array([offset[0] ** 2] * 3 + [offset[1] ** 2] * 3)
-    out: F64 = np.einsum("bij,j,bkj->bik", g, var, g)
-    return out
-
-
-JACKKNIFE_BLOCKS = 6
-JACKKNIFE_TERM = 100.0  # bodies whose fit term is within this of the best get a jackknife
-
-
-def block_jackknife(
-    force: F64,
-    moment: F64,
-    rot: F64,
-    trans: F64,
-    sigma_f: float,
-    sigma_m: float,
-    prior_m: float,
-    blocks: int = JACKKNIFE_BLOCKS,
-) -> F64 | None:
-    """The delete-a-block jackknife's covariance (B, 3, 3) of :func:`fit_points_full`'s
-    points: ``blocks`` contiguous blocks of frames, each left out in turn and the fit made
-    again (from least squares and one reweighting; every candidate and block in one masked
-    call). None with fewer than three frames a block. Shapes as :func:`fit_points`."""
-    nb, k = rot.shape[0], len(force)
-    if k < 3 * blocks:
-        return None
-    edges = np.linspace(0, k, blocks + 1).round().astype(int)
-    block = np.searchsorted(edges, np.arange(k), side="right") - 1  # (K,)
-    keep = block[None, :] != np.arange(blocks)[:, None]  # (blocks, K)
-    pj = fit_points_full(
-        force,
-        moment,
-        np.repeat(rot, blocks, axis=0),
-        np.repeat(trans, blocks, axis=0),
-        sigma_f,
-        sigma_m,
-        1,
-        prior_m,
-        mask=np.tile(keep, (nb, 1)),
-    ).p.reshape(nb, blocks, 3)
-    dev = pj - pj.mean(axis=1, keepdims=True)
-    out: F64 = (blocks - 1) / blocks * np.einsum("bji,bjk->bik", dev, dev)
-    return out
-
-
-def _with_jackknife(cov: F64, jack: F64) -> tuple[F64, F64]:
-    """The fits' covariances (B, 3, 3) widened to their delete-a-block jackknife's ``jack``
-    where that is larger (in the covariance's own metric, axis by axis): errors that
-    persist from frame to frame — the slow part of the compensation's error, a timing
-    offset on a moving robot — move the point along near-parallel lines more than white
-    noise says, and leaving out contiguous blocks of frames shows it. Also returns by how
-    much (B,): the largest growth of a variance, ≥ 1 — how much less the frames know than
-    white noise says."""
-    growth = np.ones(len(cov))
-    out = np.empty_like(cov)
-    for i in range(len(cov)):
-        lam, vec = np.linalg.eigh(0.5 * (cov[i] + cov[i].T))
-        if not (np.isfinite(jack[i]).all() and lam[0] > 0):
-            out[i] = cov[i]
-            continue
-        root = vec * np.sqrt(lam)  # cov = root rootᵀ
-        inv_root = (vec / np.sqrt(lam)).T
-        mu, v = np.linalg.eigh(inv_root @ jack[i] @ inv_root.T)
-        grown = (v * np.maximum(mu, 1.0)) @ v.T
-        out[i] = root @ grown @ root.T
-        growth[i] = max(1.0, float(mu[-1]))
-    return out, growth
-
-
 def _substantial(urdf: Urdf, link: str) -> bool:
     lk = urdf.links[link]
     if any(g.kind != "mesh" for g in lk.collisions):
@@ -567,72 +193,51 @@ TURN_Z = 1.5  # a turn counts when its spread is this many times what noise alon
 TURN_SIGNIFICANT, TURN_FRAMES_PER_SAMPLE = 3.0, 4.0
 
 
-def _turns(r: F64, force: F64, sigma_f: float) -> bool:
-    """Whether the force's direction, in the body's frame (``r`` (K, 3, 3) its rotations),
-    turns by more than its noise: the RMS angle of the unit directions from their mean
-    against the angle that the force noise ``sigma_f`` (per axis) alone would give, either
-    :data:`TURN_Z` times it or significantly more over the K frames (the mean square angle
-    over the noise's beyond :data:`TURN_SIGNIFICANT` standard errors, ``√(1/K)`` each, on
-    K / :data:`TURN_FRAMES_PER_SAMPLE` frames). A push that never turns has lines of action
-    that meet nowhere: their least-squares point is noise, however small its formal σ. A
-    light push turns by less than its noise a frame, and its hundreds of frames show it
-    (a 2 N push at 100 Hz turning 26°: 1.38 times the noise's angle over 276 frames)."""
-    f_body = np.einsum("kji,kj->ki", r, force)
-    fn = np.linalg.norm(f_body, axis=1)
-    u = f_body / fn[:, None]
-    mean = u.sum(axis=0)
-    norm = float(np.linalg.norm(mean))
-    if not norm > 0:  # forces that cancel: no direction to turn from
-        return True
-    mean /= norm
-    spread = float(np.sqrt(np.mean(np.sum(np.cross(u, mean) ** 2, axis=1))))
+def turning(r: F64, force: F64, sigma_f: float) -> NDArray[np.bool_]:
+    """Whether the force's direction, in each body's frame (``r`` (B, K, 3, 3) their
+    rotations), turns by more than its noise: the RMS angle of the unit directions from
+    their mean against the angle that the force noise ``sigma_f`` (per axis) alone would
+    give, either :data:`TURN_Z` times it or significantly more over the K frames (the mean
+    square angle over the noise's beyond :data:`TURN_SIGNIFICANT` standard errors,
+    ``√(1/K)`` each, on K / :data:`TURN_FRAMES_PER_SAMPLE` frames). A push that never turns
+    has lines of action that meet nowhere: their least-squares point is noise, however
+    small its formal σ. A light push turns by less than its noise a frame, and its hundreds
+    of frames show it (a 2 N push at 100 Hz turning 26°: 1.38 times the noise's angle over
+    276 frames). Forces that cancel have no direction to turn from: they turn. (B,)"""
+    u = _directions(r, force)
+    mean = u.sum(axis=1)
+    norm = np.linalg.norm(mean, axis=1)
+    pushes = norm > 0
+    mean = mean / np.where(pushes, norm, 1.0)[:, None]
+    spread = np.sqrt(np.mean(np.sum(np.cross(u, mean[:, None]) ** 2, axis=2), axis=1))
+    fn = np.linalg.norm(force, axis=1)
     noise = float(np.sqrt(np.mean(2.0 * sigma_f**2 / fn**2)))
-    if spread > TURN_Z * noise:
-        return True
     samples = len(force) / TURN_FRAMES_PER_SAMPLE
-    excess = (spread / noise) ** 2 - 1.0 if noise > 0 else 0.0
-    return bool(samples >= 1 and excess > TURN_SIGNIFICANT / math.sqrt(samples))
-
-
-def _mean_direction(r: F64, force: F64) -> F64:
-    """Unit mean of the force in a moving frame (``r`` (K, 3, 3) its rotations): (3,)."""
-    f_body = np.einsum("kji,kj->ki", r, force)
-    u = f_body / np.linalg.norm(f_body, axis=1, keepdims=True)
-    m = u.sum(axis=0)
-    n = float(np.linalg.norm(m))
-    out: F64 = m / n if n > 0 else np.full(3, np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        excess = (spread / noise) ** 2 - 1.0 if noise > 0 else np.zeros_like(spread)
+    significant = (samples >= 1) & (excess > TURN_SIGNIFICANT / math.sqrt(samples))
+    out: NDArray[np.bool_] = ~pushes | (spread > TURN_Z * noise) | significant
     return out
 
 
-def common_chi2(
-    p: F64, rot: F64, trans: F64, force: F64, moment: F64, sigma_f: float, sigma_m: float
-) -> F64:
-    """χ² of every candidate's point (B, 3) under one weighting for all (B,): each frame's
-    moment residual ``P_k × F_k − M_k`` over the lever noise of the candidates' median
-    distance from the sensor at that frame. The fits' own χ² weigh each candidate by its
-    own point's lever, which favours points far from the sensor (larger noise, smaller
-    χ²); compared under one weighting, bodies differ only in how well their lines meet."""
-    pk = np.einsum("bkij,bj->bki", rot, p) + trans  # (B, K, 3)
-    r = np.cross(pk, force[None]) - moment[None]
-    n2 = np.nanmedian(np.sum(pk * pk, axis=2), axis=0)  # (K,)
-    lever = sigma_m**2 + sigma_f**2 * n2
-    out: F64 = np.sum(np.sum(r * r, axis=2) / lever[None], axis=1)
+def _turns(r: F64, force: F64, sigma_f: float) -> bool:
+    """:func:`turning` of one body (``r`` (K, 3, 3))."""
+    return bool(turning(r[None], force, sigma_f)[0])
+
+
+def _directions(r: F64, force: F64) -> F64:
+    """Unit directions (B, K, 3) of the force in each body's frame (``r`` (B, K, 3, 3))."""
+    f_body = np.einsum("bkji,kj->bki", r, force)
+    out: F64 = f_body / np.linalg.norm(f_body, axis=2, keepdims=True)
     return out
 
 
-def _fit_terms(fit: Fit, common: F64) -> F64:
-    """How much worse each body's lines meet than the best's (B,), in units of the best
-    fit's residual variance and frame correlation, under its own weighting and under the
-    common one: a difference only one of them shows is the weighting's, not the data's, so
-    a body pays the lesser of the two (∞ for a fit that failed)."""
-    finite = np.isfinite(fit.chi2)
-    terms = []
-    for chi2 in (fit.chi2, common):
-        c = np.where(finite, chi2, np.inf)
-        best = int(np.argmin(c))
-        unit = max(1.0, float(c[best]) / fit.dof) * float(fit.vif[best])
-        terms.append((c - c[best]) / unit)
-    out: F64 = np.minimum(*terms)
+def mean_directions(r: F64, force: F64) -> F64:
+    """Unit mean of the force in each body's frame (``r`` (B, K, 3, 3)): (B, 3), NaN for
+    forces that cancel."""
+    m = _directions(r, force).sum(axis=1)
+    n = np.linalg.norm(m, axis=1, keepdims=True)
+    out: F64 = np.where(n > 0, m / np.where(n > 0, n, 1.0), np.nan)
     return out
 
 
@@ -641,8 +246,8 @@ def _hypotheses(
     bodies: list[int],
     fit: Fit,
     common: F64,
-    turning: list[bool],
-    directions: list[F64],
+    turns: NDArray[np.bool_],
+    directions: F64,
     surfaces: Surfaces,
     settings: LocalizeSettings,
 ) -> list[Hypothesis]:
@@ -651,15 +256,15 @@ def _hypotheses(
     finite = np.isfinite(fit.chi2)
     if not finite.any():
         return []
-    fit_terms = _fit_terms(fit, common)
+    terms = fit_terms(fit, common)
     out: list[Hypothesis] = []
     for i, b in enumerate(bodies):
         if not finite[i]:
             continue
-        fit_term = float(fit_terms[i])
+        fit_term = float(terms[i])
         cov = fit.cov[i]
         pushes = bool(np.isfinite(directions[i]).all())  # (forces that cancel have none)
-        if not turning[i] and pushes:  # lines that never turn: the point is anywhere on them
+        if not turns[i] and pushes:  # lines that never turn: the point is anywhere on them
             cov = cov + settings.prior_m**2 * np.outer(directions[i], directions[i])
         for ln, pose in model.bodies[b].body_T_link.items():
             if not _substantial(model.urdf, ln):
@@ -731,6 +336,28 @@ def _in_sensor(model: RobotModel, h: Hypothesis, r: F64, t: F64) -> tuple[F64, F
     return m @ h.p_link + r @ pose.translation + t, m @ h.cov_link @ m.T
 
 
+@dataclass(frozen=True)
+class ContactFrames:
+    """One contact's frames, for :func:`localize_many` (arguments as :func:`localize`'s)."""
+
+    q: F64
+    force: F64
+    moment: F64
+    peak: int
+    poses: dict[int, tuple[F64, F64]] | None = None
+    offset: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """A contact's frames chosen and its candidate bodies posed: the lines the fit takes
+    (``lines.rot`` (B, K, 3, 3) are also the bodies' turns), and each body's pose at the
+    peak (``sensor_T_body``)."""
+
+    lines: LineSet
+    at_peak: dict[int, tuple[F64, F64]]
+
+
 def localize(
     model: RobotModel,
     q: F64,
@@ -766,12 +393,59 @@ def localize(
         σ per axis of the wrench offset the contact's frames share (N, N·m), from
         :func:`ftlog.detect.residual.offset_sigma`.
     """
-    fn = np.linalg.norm(force, axis=1)
-    use = np.flatnonzero(fn >= settings.min_fraction * fn[peak])
+    return localize_many(
+        model,
+        [ContactFrames(q, force, moment, peak, poses, offset)],
+        settings,
+        sigma_f,
+        sigma_m,
+        surfaces,
+    )[0]
+
+
+def localize_many(
+    model: RobotModel,
+    contacts: Sequence[ContactFrames],
+    settings: LocalizeSettings,
+    sigma_f: float = 0.2,
+    sigma_m: float = 0.01,
+    surfaces: Surfaces | None = None,
+) -> list[Localization]:
+    """:func:`localize` of every contact, their lines fitted together
+    (:func:`ftlog.contact.lines.fit_line_sets`: a few large array operations for a
+    session's contacts instead of thousands of small ones); each result is what
+    :func:`localize` gives the contact alone."""
+    bodies = candidate_bodies(model)
+    ready = [_prepare(model, bodies, c, settings) for c in contacts]
+    fits = iter(
+        fit_line_sets(
+            [r.lines for r in ready if isinstance(r, _Prepared)],
+            sigma_f,
+            sigma_m,
+            settings.prior_m,
+        )
+    )
+    surf = surfaces or Surfaces(model.urdf)
+    return [
+        _decide(model, bodies, r, next(fits), surf, settings, sigma_f)
+        if isinstance(r, _Prepared)
+        else r
+        for r in ready
+    ]
+
+
+def _prepare(
+    model: RobotModel, bodies: list[int], c: ContactFrames, settings: LocalizeSettings
+) -> _Prepared | Localization:
+    """The contact's frames of at least ``min_fraction`` of the peak's force (at most
+    ``max_frames``, evenly spread) and its bodies' poses; a :class:`Localization` that says
+    why not, with fewer than two."""
+    fn = np.linalg.norm(c.force, axis=1)
+    use = np.flatnonzero(fn >= settings.min_fraction * fn[c.peak])
     if use.size > settings.max_frames:
         use = use[np.linspace(0, use.size - 1, settings.max_frames).round().astype(int)]
-    nan3 = np.full(3, np.nan)
     if use.size < 2:
+        nan3 = np.full(3, np.nan)
         return Localization(
             None,
             nan3,
@@ -783,38 +457,35 @@ def localize(
             False,
             "fewer than two loaded frames",
         )
-    bodies = candidate_bodies(model)
-    rows = np.concatenate((use, [peak]))
-    if poses is None:
-        poses = body_poses(model, q[rows], bodies)
+    rows = np.concatenate((use, [c.peak]))
+    if c.poses is None:
+        poses = body_poses(model, c.q[rows], bodies)
     else:
-        poses = {b: (poses[b][0][rows], poses[b][1][rows]) for b in bodies}
+        poses = {b: (c.poses[b][0][rows], c.poses[b][1][rows]) for b in bodies}
     rs = np.stack([np.broadcast_to(poses[b][0][:-1], (use.size, 3, 3)) for b in bodies])
     ts = np.stack([poses[b][1][:-1] for b in bodies])
-    fit = fit_points_full(
-        force[use],
-        moment[use],
-        rs,
-        ts,
-        sigma_f,
-        sigma_m,
-        prior_m=settings.prior_m,
-        offset=offset,
+    return _Prepared(
+        LineSet(c.force[use], c.moment[use], rs, ts, c.offset),
+        {b: (poses[b][0][-1], poses[b][1][-1]) for b in bodies},
     )
-    surf = surfaces or Surfaces(model.urdf)
-    common = common_chi2(fit.p, rs, ts, force[use], moment[use], sigma_f, max(sigma_m, 1e-9))
-    # the jackknife for the bodies whose lines meet nearly as well as the best's (the others'
-    # hypotheses weigh nothing): one call for them all
-    near = np.flatnonzero(_fit_terms(fit, common) <= JACKKNIFE_TERM)
-    jack = np.zeros_like(fit.cov)
-    if near.size:
-        jn = block_jackknife(
-            force[use], moment[use], rs[near], ts[near], sigma_f, sigma_m, settings.prior_m
-        )
-        if jn is not None:
-            jack[near] = jn
-    cov, growth = _with_jackknife(fit.cov, jack)
-    fit = fit._replace(cov=cov, vif=fit.vif * growth)
+
+
+def _decide(
+    model: RobotModel,
+    bodies: list[int],
+    prep: _Prepared,
+    fitted: SetFit,
+    surf: Surfaces,
+    settings: LocalizeSettings,
+    sigma_f: float,
+) -> Localization:
+    """The link and point from the bodies' fits: each fit's hypotheses on its links'
+    surfaces weighed (:func:`_hypotheses`, with the room before each), the best chosen, and
+    the reason it is left unlocalized when it is."""
+    fit: Fit = fitted.fit
+    common = fitted.common
+    lines = prep.lines
+    nan3 = np.full(3, np.nan)
     cands: list[Candidate] = []
     for i, b in enumerate(bodies):  # each body's own fit, for the report (no meshes needed)
         link, dist = _nearest_link(model, b, fit.p[i])
@@ -831,15 +502,14 @@ def localize(
                 dist,
             )
         )
-    turning = [_turns(poses[b][0][:-1], force[use], sigma_f) for b in bodies]
-    directions = [_mean_direction(poses[b][0][:-1], force[use]) for b in bodies]
+    turns = turning(lines.rot, lines.force, sigma_f)
     hyps = _hypotheses(
         model,
         bodies,
         fit,
         common,
-        turning,
-        directions,
+        turns,
+        mean_directions(lines.rot, lines.force),
         surf,
         settings,
     )
@@ -851,12 +521,12 @@ def localize(
             float(np.nanmin(fit.residual_m)),
             float(np.nanmax(fit.cond)),
             float("inf"),
-            int(use.size),
+            lines.frames,
             False,
             "no link surface the force pushes into",
             cands,
         )
-    at_peak = {b: (poses[b][0][-1], poses[b][1][-1]) for b in bodies}
+    at_peak = prep.at_peak
     es = settings.evidence
     for h in hyps:  # room for an obstacle in front of the likelier surface points
         if h.on_surface and h.share > 1e-4:
@@ -891,7 +561,7 @@ def localize(
     elif r95 > settings.max_r95_m:
         what = (
             "the force's direction never turns beyond its noise"
-            if not turning[ci]
+            if not turns[ci]
             else f"lines of action near-parallel (cond {float(fit.cond[ci]):.3g})"
         )
         alt = (
@@ -909,7 +579,7 @@ def localize(
         float(fit.residual_m[ci]),
         float(fit.cond[ci]),
         sigma,
-        int(use.size),
+        lines.frames,
         ok,
         reason,
         cands,

@@ -91,7 +91,7 @@ from ftlog.pipeline import (
     _same_tare,
     _unit_checks,
     analyze_recording,
-    event_result,
+    event_results,
     exact_shape_hint,
     first_tare,
     localize_checked,
@@ -820,20 +820,18 @@ def analyze_blocks(
         def localize_events(ls: Any) -> list[EventResult]:
             def some(idx: list[int]) -> list[EventResult]:
                 # each event's frames read back when it comes (a window at a time in memory)
-                return [
-                    event_result(
-                        i,
-                        events[i],
-                        _window(blocks, bias, ok, free, events[i], 2.0),
-                        model,
-                        opts,
-                        ls,
-                        sigma,
-                        surfaces,
-                        thr,
-                    )
-                    for i in idx
-                ]
+                return event_results(
+                    (
+                        (i, events[i], _window(blocks, bias, ok, free, events[i], 2.0), None)
+                        for i in idx
+                    ),
+                    model,
+                    opts,
+                    ls,
+                    sigma,
+                    surfaces,
+                    thr,
+                )
 
             return localize_in_parts(some, [e.end - e.start for e in events], model, surfaces)
 
