@@ -118,6 +118,28 @@ class EventResult:
         return float(np.linalg.norm(self.force))
 
 
+class RobotSeries(NamedTuple):
+    """The robot over a session's frames: what the rerun recording logs of it (skeletons,
+    primitives, poses; :meth:`ftlog.export.rrd.RrdStream.robot`), known once the frame
+    table is built — before the contacts are detected, unless a clock offset found later
+    builds the table again (the :class:`Series` then carries other frames)."""
+
+    frames: Frames
+    model: RobotModel
+    recording_id: str
+
+    def same_poses(self, other: RobotSeries) -> bool:
+        """Whether ``other`` poses the same robot at the same frames (the same arrays)."""
+        a, b = self.frames, other.frames
+        return (
+            a.t_ns is b.t_ns
+            and a.q is b.q
+            and a.valid is b.valid
+            and self.model.urdf is other.model.urdf
+            and list(self.model.link_body()) == list(other.model.link_body())
+        )
+
+
 class Series(NamedTuple):
     """What a session's time series are, final once its contacts are detected (before they
     are localized): what the rerun recording logs of them (:class:`ftlog.export.rrd.
@@ -133,6 +155,9 @@ class Series(NamedTuple):
     windows_ns: list[tuple[int, int]]
     model: RobotModel
     recording_id: str  # the recording's file name without its suffix
+
+    def robot(self) -> RobotSeries:
+        return RobotSeries(self.frames, self.model, self.recording_id)
 
 
 @dataclass
@@ -677,6 +702,7 @@ def analyze(
     progress: Progress | None = None,
     table_ready: Callable[[dict[str, NDArray[np.generic]]], None] | None = None,
     series_ready: Callable[[Series], None] | None = None,
+    robot_ready: Callable[[RobotSeries], None] | None = None,
 ) -> Analysis:
     """Analyze one recording.
 
@@ -693,6 +719,9 @@ def analyze(
         the analysis goes on.
     series_ready : callable, optional
         Called with the :class:`Series` at the same moment, for the same reason.
+    robot_ready : callable, optional
+        Called with the :class:`RobotSeries` once the frame table is built and the dynamics
+        predicted (the table may be built again later: see there).
     """
     opts = opts or AnalyzeOptions()
     check_options(opts)
@@ -708,6 +737,7 @@ def analyze(
         table_ready,
         time.perf_counter() - t0,
         series_ready,
+        robot_ready,
     )
 
 
@@ -729,6 +759,7 @@ def analyze_recording(
     table_ready: Callable[[dict[str, NDArray[np.generic]]], None] | None = None,
     read_s: float = 0.0,
     series_ready: Callable[[Series], None] | None = None,
+    robot_ready: Callable[[RobotSeries], None] | None = None,
 ) -> Analysis:
     """:func:`analyze` on a recording already read (``name``: the session's, for reports)."""
     opts = opts or AnalyzeOptions()
@@ -785,6 +816,8 @@ def analyze_recording(
     n = len(frames.t_ns)
     pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)  # NaN where not valid
     timings["dynamics"] = time.perf_counter() - t1
+    if robot_ready is not None:  # (from here the analysis runs on one thread for a while)
+        robot_ready(RobotSeries(frames, model, Path(rec.path).stem))
     scale = WrenchScale() if opts.wrench_scale is None else WrenchScale(*opts.wrench_scale)
     if scale.applied:
         scale = replace(scale, source="given")

@@ -355,3 +355,45 @@ def test_the_recording_logged_while_localizing_is_write_rrds(
     for x, y in zip(overlapped, after, strict=True):
         _equal(x, y)
     assert not list((tmp_path / "o").glob(".*.tmp"))
+
+
+def test_a_robot_logged_before_the_clock_was_corrected_is_logged_again(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The robot's poses go to the recording while the contacts are detected; a clock
+    offset found then builds the frame table again, and the recording starts over: the
+    recording written holds write_rrd's calls of the finished analysis, in order."""
+    import ftlog
+    from ftlog.export.session import analyze_to
+
+    calls: list[tuple[Any, tuple[Any, ...]]] = []
+    for name in CAPTURED:
+        real = getattr(rerun_bindings, name)
+
+        def spy(*args: Any, _real: Any = real, _name: str = name, **kw: Any) -> Any:
+            calls.append((kw.get("recording"), _normal(_name, args, kw)))
+            return _real(*args, **kw)
+
+        monkeypatch.setattr(rerun_bindings, name, spy)
+    session = tmp_path / "offset.mcap"
+    ftlog.simulate("moving-6dof", session, seed=12, duration_s=8.0, clock_offset_s=0.03)
+    monkeypatch.setenv("FTLOG_THREADS", "2")
+    a = analyze_to(session, tmp_path / "o")
+    assert a.clock.corrected and a.clock.offset_s == pytest.approx(0.03, abs=2e-3)
+
+    def logged(rec: Any) -> list[tuple[Any, ...]]:
+        views = ("view/", "container/", "viewport")
+        return [c for r, c in calls if r is rec and not str(c[1]).startswith(views)]
+
+    def recordings() -> list[Any]:  # (each with its blueprint's stream beside it)
+        return [r for r in dict.fromkeys(r for r, _ in calls) if logged(r)]
+
+    assert len(recordings()) == 2  # the first, aborted, and the one written
+    overlapped = logged(recordings()[-1])
+    calls.clear()
+    write_rrd(a, tmp_path / "after.rrd")
+    after = logged(recordings()[0])
+    assert len(overlapped) == len(after) > 10
+    for x, y in zip(overlapped, after, strict=True):
+        _equal(x, y)
+    assert not list((tmp_path / "o").glob(".*.tmp"))

@@ -611,8 +611,9 @@ def with_jackknife(cov: F64, jack: F64) -> tuple[F64, F64]:
 #: a contact's frames are padded to a multiple of this for a batch (their fit then depends on
 #: nothing but their own frames: every batch it joins has the same shapes for it)
 PAD_FRAMES = 32
-#: candidate-frames in one batch's arrays (each (rows, K, 3, 3) array then ~5 MB)
-BATCH_CELLS = 1 << 16
+#: candidate-frames in one batch's arrays (each (rows, K, 3, 3) array then ~1.2 MB: a
+#: fit's temporaries stay a few tens of MB; batches four times larger were no faster)
+BATCH_CELLS = 1 << 14
 
 
 @dataclass(frozen=True)

@@ -36,7 +36,7 @@ from ftlog.contact.surface import Mesh, normals
 from ftlog.detect.events import median_period_s
 from ftlog.dynamics.rnea import link_poses
 from ftlog.export.atomic import AtomicFile
-from ftlog.pipeline import Analysis, EventResult, Series
+from ftlog.pipeline import Analysis, EventResult, RobotSeries, Series
 
 AXES = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 ARROW_M_PER_N = 0.002
@@ -159,7 +159,8 @@ def write_rrd(
     s = series_of(a)
     stream = RrdStream(s.recording_id, path, sink)
     try:
-        stream.series(s, pose_hz, max_points)
+        stream.robot(s.robot(), pose_hz)
+        stream.series(s, max_points)
         stream.finish(a)
     except BaseException:
         stream.abort()
@@ -167,10 +168,11 @@ def write_rrd(
 
 
 class RrdStream:
-    """One rerun recording written in two parts, to a temporary file renamed at the end:
-    :meth:`series` (the time series, the robot's skeleton, primitives and poses: final once
-    the contacts are detected, so a caller may log them on another thread while the
-    contacts are localized), then :meth:`finish` (the meshes the analysis read and the
+    """One rerun recording written in three parts, to a temporary file renamed at the end:
+    :meth:`robot` (its skeletons, primitives and poses: known once the frame table is, so
+    that a caller may log them on another thread while the contacts are detected),
+    :meth:`series` (the time series: final once the contacts are detected, logged while
+    they are localized), then :meth:`finish` (the meshes the analysis read and the
     events); :meth:`abort` leaves nothing."""
 
     def __init__(
@@ -188,10 +190,13 @@ class RrdStream:
             raise
         self.closed = False
 
-    def series(self, s: Series, pose_hz: float = 50.0, max_points: int = 200_000) -> None:
-        """Log the time series and the robot (all but its meshes) of ``s``."""
+    def robot(self, r: RobotSeries, pose_hz: float = 50.0) -> None:
+        """Log the robot (all but its meshes): skeletons, primitives, poses at ``pose_hz``."""
+        _log_robot(r, self.rec, pose_hz)
+
+    def series(self, s: Series, max_points: int = 200_000) -> None:
+        """Log the time series of ``s``."""
         _log_series(s, self.rec, max_points)
-        _log_robot(s, self.rec, pose_hz)
 
     def finish(self, a: Analysis) -> None:
         """Log the meshes and the events of ``a``, close and put the file in place."""
@@ -241,7 +246,7 @@ def _log_series(s: Series, rec: Sink, max_points: int) -> None:
         rec.scalars(f"wrench/threshold/{lvl}", ends, np.array([val, val]))
 
 
-def _log_robot(s: Series, rec: Sink, pose_hz: float) -> None:
+def _log_robot(s: RobotSeries, rec: Sink, pose_hz: float) -> None:
     """The links' skeletons, collision primitives and poses over time."""
     fr = s.frames
     urdf = s.model.urdf

@@ -23,7 +23,7 @@ from ftlog.export.tables import (
 from ftlog.io.session import Paths, session_paths
 from ftlog.options import AnalyzeOptions
 from ftlog.parallel import threads
-from ftlog.pipeline import Analysis, Progress, Series, analyze
+from ftlog.pipeline import Analysis, Progress, RobotSeries, Series, analyze
 
 # From this many frames (17 minutes at 1 kHz) the frame table's encoding, which holds a few
 # hundred MB of Arrow buffers, is waited for before the rerun recording, which holds as many:
@@ -120,20 +120,46 @@ def analyze_to(
     table = out / "frames.parquet"
     blocks: Blocks | None = None
     stream: RrdStream | None = None
-    with ThreadPoolExecutor(max_workers=2, thread_name_prefix="ftlog-write") as pool:
+    with (
+        ThreadPoolExecutor(max_workers=2, thread_name_prefix="ftlog-write") as pool,
+        # one stream's calls in order, beside the frame table's encoding
+        ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftlog-rrd") as rrd_pool,
+    ):
         futs: list[Future[None]] = []
         series: list[Future[None]] = []
+        logged: list[RobotSeries] = []  # the robot the stream logs
 
         def ready(cols: dict[str, Any]) -> None:
             futs.append(pool.submit(write_columns_parquet, cols, table))
 
-        def series_ready(s: Series) -> None:
-            # the rerun recording's series and robot, logged while the contacts are
-            # localized (a long session's waits: see SEQUENTIAL_FROM_FRAMES)
+        def start(r: RobotSeries) -> None:
             nonlocal stream
-            if rrd and s.frames.t_ns.size < SEQUENTIAL_FROM_FRAMES:
-                stream = RrdStream(s.recording_id, out / "session.rrd")
-                series.append(pool.submit(stream.series, s))
+            stream = RrdStream(r.recording_id, out / "session.rrd")
+            logged.append(r)
+            series.append(rrd_pool.submit(stream.robot, r))
+
+        def robot_ready(r: RobotSeries) -> None:
+            # the robot's poses, logged while the contacts are detected (a long session's
+            # wait for the table: see SEQUENTIAL_FROM_FRAMES)
+            if rrd and stream is None and r.frames.t_ns.size < SEQUENTIAL_FROM_FRAMES:
+                start(r)
+
+        def series_ready(s: Series) -> None:
+            # the series, logged while the contacts are localized
+            nonlocal stream
+            if not rrd or s.frames.t_ns.size >= SEQUENTIAL_FROM_FRAMES:
+                return
+            if stream is not None and not logged[-1].same_poses(s.robot()):
+                # a clock offset corrected since: the frames the robot was posed at are gone
+                for f in series:
+                    f.exception()
+                stream.abort()
+                stream = None
+                series.clear()
+            if stream is None:
+                start(s.robot())
+            assert stream is not None
+            series.append(rrd_pool.submit(stream.series, s))
 
         def batches_ready(batches: Iterator[dict[str, Any]]) -> None:
             futs.append(pool.submit(write_parquet_batches, batches, table))
@@ -143,7 +169,7 @@ def analyze_to(
             if blocked:  # one row group a block, read back from the blocks on disk
                 a, blocks = analyze_blocks(path, opts, engine, progress, batches_ready)
             else:
-                a = analyze(path, opts, progress, ready, series_ready)
+                a = analyze(path, opts, progress, ready, series_ready, robot_ready)
                 if _table_first(a):
                     for f in futs:
                         f.result()
