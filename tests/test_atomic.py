@@ -34,3 +34,31 @@ def test_a_failed_write_leaves_the_target(tmp_path: Path) -> None:
         tmp.write_text("half")
         raise RuntimeError("interrupted")
     assert target.read_text() == "old" and os.listdir(tmp_path) == ["events.csv"]
+
+
+def test_the_frame_tables_row_groups_carry_the_statistics_readers_select_by(
+    tmp_path: Path,
+) -> None:
+    """Row groups of 3 frames: their time ranges (a reader's filter on t_ns skips the
+    others) and no forces' (a range of noise selects nothing)."""
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    from ftlog.export.tables import write_columns_parquet
+
+    cols = {
+        "t_ns": np.arange(7, dtype=np.int64) * 1_000_000,
+        "fx_n": np.linspace(-1.0, 1.0, 7),
+        "valid": np.ones(7, bool),
+        "in_contact": np.arange(7) > 4,
+    }
+    write_columns_parquet(cols, tmp_path / "frames.parquet", rows=3)
+    meta = pq.ParquetFile(tmp_path / "frames.parquet").metadata
+    assert meta.num_row_groups == 3
+    last = meta.row_group(2)
+    names = [last.column(i).path_in_schema for i in range(last.num_columns)]
+    stats = {n: last.column(i).statistics for i, n in enumerate(names)}
+    assert (stats["t_ns"].min, stats["t_ns"].max) == (6_000_000, 6_000_000)
+    assert stats["in_contact"].has_min_max and stats["in_contact"].min
+    assert stats["fx_n"] is None or not stats["fx_n"].has_min_max
+    assert pq.read_table(tmp_path / "frames.parquet")["fx_n"].to_pylist() == list(cols["fx_n"])

@@ -163,6 +163,11 @@ def frame_table(a: Analysis) -> dict[str, Any]:
     return frame_columns(a.frames, a.predicted, a.external, a.in_contact)
 
 
+#: the columns whose row groups carry min/max statistics: a time range, valid frames and
+#: contacts select row groups by them; a force's range in 131 k frames selects none
+STATISTICS = ("t_ns", "valid", "in_contact")
+
+
 def write_columns_parquet(cols: dict[str, Any], path: Path, rows: int = 131_072) -> None:
     """Write columns of equal length as LZ4 parquet, atomically, one row group of ``rows``
     at a time (memory stays at one row group, whatever the session's length)."""
@@ -185,12 +190,18 @@ def write_parquet_batches(batches: Iterable[dict[str, Any]], path: Path) -> None
     # no dictionaries (measured values are all distinct: trying one costs 6× the write) and
     # byte-stream-split numbers (the compressor then finds the slowly changing high bytes: 20 %
     # smaller). LZ4: on measured signals (noise in the low bytes) zstd saves 2.5 % of the
-    # size for 30 % more time.
+    # size for 30 % more time. Statistics only where they let a reader skip row groups
+    # (STATISTICS): every column's took 13 % of the write.
     split = [k for k, v in cols.items() if np.asarray(v).dtype.kind in "fi"]
     with (
         atomic_path(path) as tmp,
         pq.ParquetWriter(
-            tmp, schema, compression="lz4", use_dictionary=False, use_byte_stream_split=split
+            tmp,
+            schema,
+            compression="lz4",
+            use_dictionary=False,
+            use_byte_stream_split=split,
+            write_statistics=[k for k in STATISTICS if k in cols],
         ) as w,
     ):
         for cols in itertools.chain([first], it):
