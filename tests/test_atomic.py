@@ -27,6 +27,16 @@ def test_a_target_is_replaced_whole(
     assert os.listdir(tmp_path) == ["frames.parquet"]
 
 
+def test_a_killed_runs_temporary_file_goes_with_the_next_write(tmp_path: Path) -> None:
+    """A run killed mid-write (SIGKILL: no cleanup) leaves its temporary file; the next
+    write of the same target removes it, and leaves other files' alone."""
+    (tmp_path / ".events.csv.k1ll3d.tmp").write_text("half")
+    (tmp_path / ".report.md.other.tmp").write_text("another target's")
+    with atomic_path(tmp_path / "events.csv") as tmp:
+        tmp.write_text("new")
+    assert sorted(os.listdir(tmp_path)) == [".report.md.other.tmp", "events.csv"]
+
+
 def test_a_failed_write_leaves_the_target(tmp_path: Path) -> None:
     target = tmp_path / "events.csv"
     target.write_text("old")

@@ -611,9 +611,10 @@ def with_jackknife(cov: F64, jack: F64) -> tuple[F64, F64]:
 #: a contact's frames are padded to a multiple of this for a batch (their fit then depends on
 #: nothing but their own frames: every batch it joins has the same shapes for it)
 PAD_FRAMES = 32
-#: candidate-frames in one batch's arrays (each (rows, K, 3, 3) array then ~1.2 MB: a
-#: fit's temporaries stay a few tens of MB; batches four times larger were no faster)
-BATCH_CELLS = 1 << 14
+#: candidate-frames in one batch (a fit's (rows, K, 3, 3) arrays then ~2.4 MB each, its
+#: temporaries a few tens of MB; a jackknife's bodies × frames, each with six replicates'
+#: (…, 3) arrays, as large)
+BATCH_CELLS = 1 << 15
 
 
 @dataclass(frozen=True)
@@ -811,7 +812,7 @@ def fit_line_sets(
     ]
     jack = [np.zeros((nb, 3, 3)) for _ in range(n)]
     todo = [i for i in range(n) if near[i].size]
-    for batch in _batches([(near[i].size * JACKKNIFE_BLOCKS, sets[i].frames) for i in todo]):
+    for batch in _batches([(near[i].size, sets[i].frames) for i in todo]):
         idx = [todo[j] for j in batch]
         jns = _each_or_alone(
             lambda it, st: _jackknife_batch(

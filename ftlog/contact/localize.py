@@ -416,7 +416,31 @@ def localize_many(
     session's contacts instead of thousands of small ones); each result is what
     :func:`localize` gives the contact alone."""
     bodies = candidate_bodies(model)
-    ready = [_prepare(model, bodies, c, settings) for c in contacts]
+    uses = [_frames_used(c, settings) for c in contacts]
+    # the bodies' poses at every contact's frames (and its peak) in one call
+    rows = {
+        i: np.concatenate((u, [c.peak]))
+        for i, (c, u) in enumerate(zip(contacts, uses, strict=True))
+        if not isinstance(u, Localization)
+    }
+    need = [i for i in rows if contacts[i].poses is None]
+    posed: dict[int, dict[int, tuple[F64, F64]]] = {}
+    if need:
+        q = np.concatenate([contacts[i].q[rows[i]] for i in need])
+        allp = body_poses(model, q, bodies)
+        ends = np.cumsum([0] + [rows[i].size for i in need])
+        for j, i in enumerate(need):
+            sl = slice(int(ends[j]), int(ends[j + 1]))
+            posed[i] = {b: (r[sl], t[sl]) for b, (r, t) in allp.items()}
+    for i in rows:
+        if i not in posed:
+            have = contacts[i].poses
+            assert have is not None
+            posed[i] = {b: (have[b][0][rows[i]], have[b][1][rows[i]]) for b in bodies}
+    ready = [
+        u if isinstance(u, Localization) else _prepare(bodies, c, u, posed[i])
+        for i, (c, u) in enumerate(zip(contacts, uses, strict=True))
+    ]
     fits = iter(
         fit_line_sets(
             [r.lines for r in ready if isinstance(r, _Prepared)],
@@ -434,12 +458,10 @@ def localize_many(
     ]
 
 
-def _prepare(
-    model: RobotModel, bodies: list[int], c: ContactFrames, settings: LocalizeSettings
-) -> _Prepared | Localization:
+def _frames_used(c: ContactFrames, settings: LocalizeSettings) -> NDArray[np.intp] | Localization:
     """The contact's frames of at least ``min_fraction`` of the peak's force (at most
-    ``max_frames``, evenly spread) and its bodies' poses; a :class:`Localization` that says
-    why not, with fewer than two."""
+    ``max_frames``, evenly spread); a :class:`Localization` that says why not, with fewer
+    than two."""
     fn = np.linalg.norm(c.force, axis=1)
     use = np.flatnonzero(fn >= settings.min_fraction * fn[c.peak])
     if use.size > settings.max_frames:
@@ -457,11 +479,17 @@ def _prepare(
             False,
             "fewer than two loaded frames",
         )
-    rows = np.concatenate((use, [c.peak]))
-    if c.poses is None:
-        poses = body_poses(model, c.q[rows], bodies)
-    else:
-        poses = {b: (c.poses[b][0][rows], c.poses[b][1][rows]) for b in bodies}
+    return use
+
+
+def _prepare(
+    bodies: list[int],
+    c: ContactFrames,
+    use: NDArray[np.intp],
+    poses: dict[int, tuple[F64, F64]],
+) -> _Prepared:
+    """The lines of the frames ``use`` and the bodies posed at them and at the peak
+    (``poses``: ``sensor_T_body`` at ``use`` then the peak)."""
     rs = np.stack([np.broadcast_to(poses[b][0][:-1], (use.size, 3, 3)) for b in bodies])
     ts = np.stack([poses[b][1][:-1] for b in bodies])
     return _Prepared(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import tempfile
 import threading
@@ -18,12 +19,18 @@ RELEASE_ON_THREAD_BYTES = 16 << 20
 class AtomicFile:
     """A temporary path in ``target``'s folder (:attr:`tmp`), with the target's permissions
     as a new file would have them: :meth:`commit` renames it to ``target``, :meth:`discard`
-    removes it (``target`` is left as it was)."""
+    removes it (``target`` is left as it was).
+
+    A temporary file of the same target left by a run that was killed (no cleanup runs on
+    SIGKILL) is removed first: an output is written by one run at a time."""
 
     def __init__(self, target: str | Path) -> None:
         self.target = Path(target)
         try:
             self.target.parent.mkdir(parents=True, exist_ok=True)
+            for stale in self.target.parent.glob(f".{glob.escape(self.target.name)}.*.tmp"):
+                with contextlib.suppress(OSError):
+                    stale.unlink()
             fd, name = tempfile.mkstemp(
                 prefix=f".{self.target.name}.", suffix=".tmp", dir=self.target.parent
             )
