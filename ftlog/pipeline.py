@@ -18,8 +18,6 @@ from ftlog.contact.localize import (
     Localization,
     LocalizeSettings,
     assign_link,
-    body_poses,
-    candidate_bodies,
     localize_many,
     shape_misfit,
 )
@@ -371,7 +369,7 @@ LOCALIZE_CHUNK = 64
 
 
 def event_results(
-    items: Iterable[tuple[int, Event, EventWindow, dict[int, tuple[F64, F64]] | None]],
+    items: Iterable[tuple[int, Event, EventWindow]],
     model: RobotModel,
     opts: AnalyzeOptions,
     settings: LocalizeSettings,
@@ -379,10 +377,10 @@ def event_results(
     surfaces: Surfaces,
     thr: Thresholds,
 ) -> list[EventResult]:
-    """Events ``(i, session rows, the frames about them, their bodies' poses or None)``
-    with their peak wrenches and localizations, :data:`LOCALIZE_CHUNK` at a time (the
-    items are taken as they come: a window of a long session read back from disk is let go
-    once its event's frames are taken)."""
+    """Events ``(i, session rows, the frames about them)`` with their peak wrenches and
+    localizations, :data:`LOCALIZE_CHUNK` at a time (the items are taken as they come: a
+    window of a long session read back from disk is let go once its event's frames are
+    taken)."""
     out: list[EventResult] = []
     heads: list[EventResult] = []
     contacts: list[ContactFrames] = []
@@ -398,7 +396,7 @@ def event_results(
         heads.clear()
         contacts.clear()
 
-    for i, e, w, poses in items:
+    for i, e, w in items:
         s, end, peak = e.start - w.base, e.end - w.base, e.peak - w.base
         idx = np.flatnonzero(w.ok[s:end]) + s
         peak_local = min(int(np.searchsorted(idx, peak)), idx.size - 1)
@@ -415,7 +413,6 @@ def event_results(
                     w.ext[idx, :3],
                     w.ext[idx, 3:],
                     peak_local,
-                    poses,
                     offset_sigma(w.ext, w.free, w.t_ns, s, end),
                 )
             )
@@ -970,12 +967,6 @@ def analyze_recording(
 
     say(f"localizing {len(events)} events")
     t3 = time.perf_counter()
-    ev_idx = [np.flatnonzero(ok[e.start : e.end]) + e.start for e in events]
-    all_poses = None
-    if opts.method != "paper" and events:
-        # every event's link poses in one batch call, sliced per event below
-        bodies = candidate_bodies(model)
-        all_poses = body_poses(model, frames.q[np.concatenate(ev_idx)], bodies)
     # the links' shapes for contacts whose force never turns (meshes read on first use)
     surfaces = Surfaces(
         model.urdf,
@@ -983,18 +974,11 @@ def analyze_recording(
         opts.urdf.parent if opts.urdf is not None else None,
     )
     whole = EventWindow(0, frames.t_ns, frames.q, ext, ok, free, frames.valid)
-    ends = np.cumsum([0] + [len(x) for x in ev_idx])
 
     def localize_events(settings: LocalizeSettings) -> list[EventResult]:
         def some(idx: list[int]) -> list[EventResult]:
-            def poses(i: int) -> dict[int, tuple[F64, F64]] | None:
-                if all_poses is None:
-                    return None
-                sl = slice(int(ends[i]), int(ends[i + 1]))
-                return {b: (r[sl], t[sl]) for b, (r, t) in all_poses.items()}
-
             return event_results(
-                ((i, events[i], whole, poses(i)) for i in idx),
+                ((i, events[i], whole) for i in idx),
                 model,
                 opts,
                 settings,
@@ -1003,7 +987,8 @@ def analyze_recording(
                 thr,
             )
 
-        return localize_in_parts(some, [len(x) for x in ev_idx], model, surfaces, FORK_EVENTS_WHOLE)
+        sizes = [e.end - e.start for e in events]
+        return localize_in_parts(some, sizes, model, surfaces, FORK_EVENTS_WHOLE)
 
     results, ev_settings = localize_checked(localize_events, model, opts, surfaces, warnings)
     timings["localize"] = time.perf_counter() - t3

@@ -226,7 +226,7 @@ def test_localize_many_is_localize_one_at_a_time() -> None:
         force = np.column_stack([30 * np.cos(3 * t), 30 * np.sin(3 * t), np.full(k, 40.0)])
         moment = np.cross(np.einsum("kij,j->ki", r, [0.04, 0.0, 0.1]) + tr, force)
         force = force + rng.normal(0, 0.2, force.shape)
-        contacts.append(ContactFrames(q, force, moment, k // 2, None, (0.1, 0.005)))
+        contacts.append(ContactFrames(q, force, moment, k // 2, (0.1, 0.005)))
     many = localize_many(model, contacts, LocalizeSettings())
     assert many[2].reason == "fewer than two loaded frames"
     for c, got in zip(contacts, many, strict=True):

@@ -344,7 +344,6 @@ class ContactFrames:
     force: F64
     moment: F64
     peak: int
-    poses: dict[int, tuple[F64, F64]] | None = None
     offset: tuple[float, float] | None = None
 
 
@@ -367,7 +366,6 @@ def localize(
     settings: LocalizeSettings,
     sigma_f: float = 0.2,
     sigma_m: float = 0.01,
-    poses: dict[int, tuple[F64, F64]] | None = None,
     surfaces: Surfaces | None = None,
     offset: tuple[float, float] | None = None,
 ) -> Localization:
@@ -383,9 +381,6 @@ def localize(
         Index (into the K frames) of the peak.
     sigma_f, sigma_m : float
         Noise per axis of the external force (N) and moment (N·m), from collision-free time.
-    poses : dict, optional
-        ``body_poses(model, q, candidate_bodies(model))`` when the caller has it (one call for
-        many events is cheaper than one each).
     surfaces : Surfaces, optional
         The links' shapes, meshes included when their files are found (default: the URDF's
         primitives only).
@@ -395,7 +390,7 @@ def localize(
     """
     return localize_many(
         model,
-        [ContactFrames(q, force, moment, peak, poses, offset)],
+        [ContactFrames(q, force, moment, peak, offset)],
         settings,
         sigma_f,
         sigma_m,
@@ -411,32 +406,26 @@ def localize_many(
     sigma_m: float = 0.01,
     surfaces: Surfaces | None = None,
 ) -> list[Localization]:
-    """:func:`localize` of every contact, their lines fitted together
-    (:func:`ftlog.contact.lines.fit_line_sets`: a few large array operations for a
-    session's contacts instead of thousands of small ones); each result is what
+    """:func:`localize` of every contact, their bodies posed in one call and their lines
+    fitted together (:func:`ftlog.contact.lines.fit_line_sets`: a few large array operations
+    for a session's contacts instead of thousands of small ones); each result is what
     :func:`localize` gives the contact alone."""
     bodies = candidate_bodies(model)
     uses = [_frames_used(c, settings) for c in contacts]
-    # the bodies' poses at every contact's frames (and its peak) in one call
+    # the bodies' poses at every contact's frames used (and its peak) in one call
     rows = {
         i: np.concatenate((u, [c.peak]))
         for i, (c, u) in enumerate(zip(contacts, uses, strict=True))
         if not isinstance(u, Localization)
     }
-    need = [i for i in rows if contacts[i].poses is None]
     posed: dict[int, dict[int, tuple[F64, F64]]] = {}
-    if need:
-        q = np.concatenate([contacts[i].q[rows[i]] for i in need])
+    if rows:
+        q = np.concatenate([contacts[i].q[r] for i, r in rows.items()])
         allp = body_poses(model, q, bodies)
-        ends = np.cumsum([0] + [rows[i].size for i in need])
-        for j, i in enumerate(need):
+        ends = np.cumsum([0] + [r.size for r in rows.values()])
+        for j, i in enumerate(rows):
             sl = slice(int(ends[j]), int(ends[j + 1]))
             posed[i] = {b: (r[sl], t[sl]) for b, (r, t) in allp.items()}
-    for i in rows:
-        if i not in posed:
-            have = contacts[i].poses
-            assert have is not None
-            posed[i] = {b: (have[b][0][rows[i]], have[b][1][rows[i]]) for b in bodies}
     ready = [
         u if isinstance(u, Localization) else _prepare(bodies, c, u, posed[i])
         for i, (c, u) in enumerate(zip(contacts, uses, strict=True))

@@ -821,10 +821,7 @@ def analyze_blocks(
             def some(idx: list[int]) -> list[EventResult]:
                 # each event's frames read back when it comes (a window at a time in memory)
                 return event_results(
-                    (
-                        (i, events[i], _window(blocks, bias, ok, free, events[i], 2.0), None)
-                        for i in idx
-                    ),
+                    ((i, events[i], _window(blocks, bias, ok, free, events[i], 2.0)) for i in idx),
                     model,
                     opts,
                     ls,
