@@ -23,7 +23,6 @@ from ftlog.contact.localize import (
     _turns,
     localize,
     localize_many,
-    mean_directions,
     turning,
 )
 from ftlog.dynamics.model import build_model
@@ -204,9 +203,8 @@ def test_turning_and_directions_batched_as_one_at_a_time() -> None:
     rots[0] = np.eye(3)  # a body that does not turn: only the push's own turn
     force = 5.0 * np.stack([np.ones(k), np.linspace(0, 0.1, k), np.ones(k)], 1)
     force += rng.normal(0, 0.2, force.shape)
-    got = turning(rots, force, 0.2)
+    got, d = turning(rots, force, 0.2)
     assert list(got) == [_turns(r, force, 0.2) for r in rots]
-    d = mean_directions(rots, force)
     for r, di in zip(rots, d, strict=True):
         u = np.einsum("kji,kj->ki", r, force)
         u /= np.linalg.norm(u, axis=1, keepdims=True)

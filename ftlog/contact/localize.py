@@ -193,7 +193,7 @@ TURN_Z = 1.5  # a turn counts when its spread is this many times what noise alon
 TURN_SIGNIFICANT, TURN_FRAMES_PER_SAMPLE = 3.0, 4.0
 
 
-def turning(r: F64, force: F64, sigma_f: float) -> NDArray[np.bool_]:
+def turning(r: F64, force: F64, sigma_f: float) -> tuple[NDArray[np.bool_], F64]:
     """Whether the force's direction, in each body's frame (``r`` (B, K, 3, 3) their
     rotations), turns by more than its noise: the RMS angle of the unit directions from
     their mean against the angle that the force noise ``sigma_f`` (per axis) alone would
@@ -203,8 +203,16 @@ def turning(r: F64, force: F64, sigma_f: float) -> NDArray[np.bool_]:
     has lines of action that meet nowhere: their least-squares point is noise, however
     small its formal σ. A light push turns by less than its noise a frame, and its hundreds
     of frames show it (a 2 N push at 100 Hz turning 26°: 1.38 times the noise's angle over
-    276 frames). Forces that cancel have no direction to turn from: they turn. (B,)"""
-    u = _directions(r, force)
+    276 frames). Forces that cancel have no direction to turn from: they turn.
+
+    Returns
+    -------
+    turns : ndarray of bool, shape (B,)
+    directions : ndarray, shape (B, 3)
+        The unit mean of the force in each body's frame; NaN for forces that cancel.
+    """
+    f_body = np.einsum("bkji,kj->bki", r, force)
+    u = f_body / np.linalg.norm(f_body, axis=2, keepdims=True)  # (B, K, 3)
     mean = u.sum(axis=1)
     norm = np.linalg.norm(mean, axis=1)
     pushes = norm > 0
@@ -216,29 +224,13 @@ def turning(r: F64, force: F64, sigma_f: float) -> NDArray[np.bool_]:
     with np.errstate(divide="ignore", invalid="ignore"):
         excess = (spread / noise) ** 2 - 1.0 if noise > 0 else np.zeros_like(spread)
     significant = (samples >= 1) & (excess > TURN_SIGNIFICANT / math.sqrt(samples))
-    out: NDArray[np.bool_] = ~pushes | (spread > TURN_Z * noise) | significant
-    return out
+    turns: NDArray[np.bool_] = ~pushes | (spread > TURN_Z * noise) | significant
+    return turns, np.where(pushes[:, None], mean, np.nan)
 
 
 def _turns(r: F64, force: F64, sigma_f: float) -> bool:
     """:func:`turning` of one body (``r`` (K, 3, 3))."""
-    return bool(turning(r[None], force, sigma_f)[0])
-
-
-def _directions(r: F64, force: F64) -> F64:
-    """Unit directions (B, K, 3) of the force in each body's frame (``r`` (B, K, 3, 3))."""
-    f_body = np.einsum("bkji,kj->bki", r, force)
-    out: F64 = f_body / np.linalg.norm(f_body, axis=2, keepdims=True)
-    return out
-
-
-def mean_directions(r: F64, force: F64) -> F64:
-    """Unit mean of the force in each body's frame (``r`` (B, K, 3, 3)): (B, 3), NaN for
-    forces that cancel."""
-    m = _directions(r, force).sum(axis=1)
-    n = np.linalg.norm(m, axis=1, keepdims=True)
-    out: F64 = np.where(n > 0, m / np.where(n > 0, n, 1.0), np.nan)
-    return out
+    return bool(turning(r[None], force, sigma_f)[0][0])
 
 
 def _hypotheses(
@@ -519,14 +511,14 @@ def _decide(
                 dist,
             )
         )
-    turns = turning(lines.rot, lines.force, sigma_f)
+    turns, directions = turning(lines.rot, lines.force, sigma_f)
     hyps = _hypotheses(
         model,
         bodies,
         fit,
         common,
         turns,
-        mean_directions(lines.rot, lines.force),
+        directions,
         surf,
         settings,
     )
