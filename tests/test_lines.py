@@ -133,7 +133,7 @@ def _rows(s: LineSet) -> tuple[np.ndarray, ...]:
 def test_the_jackknife_is_its_replicates_refitted_one_at_a_time(k: int) -> None:
     rng = np.random.default_rng(k)
     s = _contact(rng, k, nb=3)
-    got = block_jackknife(*_rows(s), 0.2, 0.01, 2.0, JACKKNIFE_BLOCKS)
+    got = block_jackknife(*_rows(s), 0.2, 0.01, JACKKNIFE_BLOCKS)
     np.testing.assert_allclose(got, _replicates(s, 0.2), rtol=1e-8, atol=1e-18)
 
 
@@ -143,7 +143,7 @@ def test_the_jackknife_without_force_noise_is_least_squares_left_out_by_block() 
     rng = np.random.default_rng(9)
     k = 90
     s = _contact(rng, k, nb=2)
-    got = block_jackknife(*_rows(s), 0.0, 0.01, 2.0, JACKKNIFE_BLOCKS)
+    got = block_jackknife(*_rows(s), 0.0, 0.01, JACKKNIFE_BLOCKS)
     edges = np.linspace(0, k, JACKKNIFE_BLOCKS + 1).round().astype(int)
     for b in range(2):
         a = np.einsum("kij,kjl->kil", -_skew(s.force), s.rot[b])
@@ -169,8 +169,8 @@ def test_padded_frames_leave_the_jackknife_as_it_is() -> None:
         return np.concatenate((x, np.repeat(x[:, :1], pad, axis=1)), axis=1)
 
     vp = np.concatenate((v, np.zeros((2, pad), bool)), axis=1)
-    got = block_jackknife(grow(f), grow(m), grow(r), grow(t), vp, 0.2, 0.01, 2.0)
-    np.testing.assert_allclose(got, block_jackknife(f, m, r, t, v, 0.2, 0.01, 2.0), rtol=1e-9)
+    got = block_jackknife(grow(f), grow(m), grow(r), grow(t), vp, 0.2, 0.01)
+    np.testing.assert_allclose(got, block_jackknife(f, m, r, t, v, 0.2, 0.01), rtol=1e-9)
 
 
 def test_with_jackknife_widens_only_where_the_jackknife_is_larger() -> None:

@@ -300,8 +300,7 @@ def _fit_points(
     used = mk.sum(axis=1)  # (B,) frames each candidate uses
     # the first pass weighs frame k by 1/|F_k|²: its noise term (see _eiv) is 2σ_f²/|F_k|² I
     w_n = mk * (2.0 / fn**2)
-    rot_t = rot.transpose(0, 1, 3, 2)
-    rt = (rot_t @ trans[..., None])[..., 0]  # (B, K, 3): Rᵀt
+    rt = _vm(trans, rot)  # (B, K, 3): Rᵀt
     corr_n = sigma_f**2 * np.sum(w_n, axis=1)[:, None, None] * np.eye(3)[None]
     corr_bn = sigma_f**2 * (w_n[:, None, :] @ rt)[:, 0]
     ata_c, atb_c = _eiv(ata_n, atb, corr_n, corr_bn)
@@ -310,9 +309,7 @@ def _fit_points(
     sm = max(sigma_m, 1e-9)
     aw, bw, ata = a_n, b_n, ata_n
     for _ in range(iterations):
-        pk = _mv(rot, p[:, None]) + trans
-        n2 = _dot(pk, pk)
-        u = pk / np.sqrt(np.maximum(n2, 1e-18))[..., None]
+        _, n2, u = _levers(rot, trans, p[:, None])
         w_par = 1.0 / sm
         w_perp = 1.0 / np.sqrt(sm**2 + sigma_f**2 * n2)
         # W = w_perp 1 + (w_par - w_perp) u uᵀ, applied without forming it
@@ -323,13 +320,7 @@ def _fit_points(
         # the noise term of W = w_perp² 1 + (w_par² − w_perp²) u uᵀ: tr(W) 1 − W
         c_iso = mk * (w_perp**2 + w_par**2)
         c_u = mk * (w_par**2 - w_perp**2)
-        v = (rot_t @ u[..., None])[..., 0]  # Rᵀu
-        cv = c_u[..., None] * v
-        corr = sigma_f**2 * (
-            np.sum(c_iso, axis=1)[:, None, None] * np.eye(3)[None] - cv.transpose(0, 2, 1) @ v
-        )
-        ut = _dot(u, trans)  # (B, K)
-        corr_b = sigma_f**2 * ((c_iso[:, None, :] @ rt)[:, 0] - (ut[:, None, :] @ cv)[:, 0])
+        corr, corr_b = _noise_terms(c_iso, c_u, u, rot, trans, rt, sigma_f)
         ata_c, atb_c = _eiv(ata, atb, corr, corr_b)
         try:
             p = _solve3(ata_c, atb_c)
@@ -374,7 +365,6 @@ def block_jackknife(
     valid: NDArray[np.bool_],
     sigma_f: float,
     sigma_m: float,
-    prior_m: float,
     blocks: int = 6,
 ) -> F64:
     """The delete-a-block jackknife's covariance (R, 3, 3) of R candidates' points: each
@@ -382,9 +372,9 @@ def block_jackknife(
     the point fitted again as :func:`fit_points_full` fits it with one reweighting — least
     squares, then the frames weighed by the lever arm of that point (the replicates
     rerun the estimator: along near-parallel lines its reweighting moves the point more
-    than the first fit's weights say). The replicates share each candidate's rows: the
-    first pass is their normal equations less a block's sums, and the reweighting needs
-    only ``AᵀA``, ``Aᵀb`` and ``Aᵀu`` per frame, never the weighted rows.
+    than the first fit's weights say). The replicates share each candidate's rows: each
+    one's normal equations are sums of per-frame ``AᵀA``, ``Aᵀb`` (and ``Aᵀu`` for the
+    reweighting) over the frames it keeps, never the weighted rows themselves.
 
     Parameters
     ----------
@@ -401,8 +391,7 @@ def block_jackknife(
     b = (moment - np.cross(trans, force)) * m[..., None]
     gram = (a.transpose(0, 1, 3, 2) @ a).reshape(nr, k, 9)  # AᵀA per frame
     ab = _vm(b, a)  # Aᵀb
-    rot_t = rot.transpose(0, 1, 3, 2)
-    rt = (rot_t @ trans[..., None])[..., 0]
+    rt = _vm(trans, rot)  # Rᵀt
     edges = np.linspace(0, used, blocks + 1).round().T  # (R, blocks + 1)
     frame = np.arange(k)[None, None, :]
     keep = (frame < edges[:, :-1, None]) | (frame >= edges[:, 1:, None])  # (R, blocks, K)
@@ -419,9 +408,7 @@ def block_jackknife(
     p = _solve_flat(ata, atb, corr, corr_b)  # (R, blocks, 3)
     # one reweighting
     sm = max(sigma_m, 1e-9)
-    pk = _mv(rot[:, None], p[:, :, None]) + trans[:, None]  # (R, blocks, K, 3)
-    n2 = _dot(pk, pk)
-    u = pk / np.sqrt(np.maximum(n2, 1e-18))[..., None]
+    _, n2, u = _levers(rot[:, None], trans[:, None], p[:, :, None])  # (R, blocks, K, …)
     w_par2 = 1.0 / sm**2
     w_perp2 = 1.0 / (sm**2 + sigma_f**2 * n2)
     c_u = kf * (w_par2 - w_perp2)  # W² = w_perp² 1 + (w_par² − w_perp²) u uᵀ
@@ -431,17 +418,40 @@ def block_jackknife(
     ata = ((kf * w_perp2) @ gram).reshape(nr, blocks, 3, 3) + ch.transpose(0, 1, 3, 2) @ h
     ub = _dot(u, b[:, None])
     atb = (kf * w_perp2) @ ab + (ub[..., None, :] @ ch)[..., 0, :]
-    v = _vm(u, rot[:, None])  # Rᵀu
-    cv = c_u[..., None] * v
-    corr = sigma_f**2 * (
-        np.sum(c_iso, axis=2)[..., None, None] * eye - cv.transpose(0, 1, 3, 2) @ v
-    )
-    ut = _dot(u, trans[:, None])
-    corr_b = sigma_f**2 * (c_iso @ rt - (ut[..., None, :] @ cv)[..., 0, :])
+    corr, corr_b = _noise_terms(c_iso, c_u, u, rot[:, None], trans[:, None], rt[:, None], sigma_f)
     p = _solve_flat(ata, atb, corr, corr_b)
     dev = p - p.mean(axis=1, keepdims=True)
     out: F64 = (blocks - 1) / blocks * np.einsum("rji,rjk->rik", dev, dev)
     return out
+
+
+def _levers(rot: F64, trans: F64, p: F64) -> tuple[F64, F64, F64]:
+    """The body-frame point ``p`` in the sensor frame at each frame, ``P_k = R_k p + t_k``
+    (shapes that broadcast: ``rot`` (…, 3, 3), ``trans`` and ``p`` (…, 3)): ``P_k``, its
+    squared length and its unit direction — the lever arm the frame's weight depends on."""
+    pk = _mv(rot, p) + trans
+    n2 = _dot(pk, pk)
+    return pk, n2, pk / np.sqrt(np.maximum(n2, 1e-18))[..., None]
+
+
+def _noise_terms(
+    c_iso: F64, c_u: F64, u: F64, rot: F64, trans: F64, rt: F64, sigma_f: float
+) -> tuple[F64, F64]:
+    """The force noise's terms of weighted normal equations (:func:`_eiv`): with frame
+    weights ``W_k² = w_⊥² 1 + (w_∥² − w_⊥²) u uᵀ``, ``c_iso = w_⊥² + w_∥²`` and ``c_u = w_∥²
+    − w_⊥²`` (…, K) (zero for frames left out), ``corr = σ_f² Σ_k (c_iso 1 − c_u vvᵀ)``
+    and ``corr_b = σ_f² Σ_k (c_iso Rᵀt − c_u (u·t) v)``, ``v = Rᵀu``: (…, 3, 3) and (…, 3).
+    ``u`` (…, K, 3); ``rot``, ``trans`` and ``rt = Rᵀt`` broadcast against it."""
+    v = _vm(u, rot)
+    cv = c_u[..., None] * v
+    corr = sigma_f**2 * (
+        np.sum(c_iso, axis=-1)[..., None, None] * np.eye(3) - np.swapaxes(cv, -1, -2) @ v
+    )
+    ut = _dot(u, trans)
+    corr_b = sigma_f**2 * (
+        (c_iso[..., None, :] @ rt)[..., 0, :] - (ut[..., None, :] @ cv)[..., 0, :]
+    )
+    return corr, corr_b
 
 
 def _solve_flat(ata: F64, atb: F64, corr: F64, corr_b: F64) -> F64:
@@ -503,9 +513,7 @@ def _offset_cov(
     (B, 2): the residual ``P_k × F_k − M_k`` moves by ``[P_k]× δF − δM`` in every frame,
     and the weighted fit by ``−(AᵀWA)⁻¹ AᵀW J δ``."""
     nb, k = a.shape[0], a.shape[1]
-    pk = _mv(rot, p[:, None]) + trans
-    n2 = _dot(pk, pk)
-    u = pk / np.sqrt(np.maximum(n2, 1e-18))[..., None]
+    pk, n2, u = _levers(rot, trans, p[:, None])
     w_par = 1.0 / sigma_m
     w_perp = 1.0 / np.sqrt(sigma_m**2 + sigma_f**2 * n2)
     jac = np.empty((nb, k, 3, 6))
@@ -745,7 +753,6 @@ def _jackknife_batch(
     near: Sequence[NDArray[np.intp]],
     sigma_f: float,
     sigma_m: float,
-    prior_m: float,
     strict: bool,
 ) -> list[F64]:
     """:func:`block_jackknife` of each set's bodies ``near`` (len(near), 3, 3), all in one
@@ -761,7 +768,6 @@ def _jackknife_batch(
             np.repeat(x.valid, rows, axis=0),
             sigma_f,
             sigma_m,
-            prior_m,
             JACKKNIFE_BLOCKS,
         )
     except np.linalg.LinAlgError:
@@ -816,7 +822,7 @@ def fit_line_sets(
         idx = [todo[j] for j in batch]
         jns = _each_or_alone(
             lambda it, st: _jackknife_batch(
-                [sets[i] for i in it], [near[i] for i in it], sigma_f, sigma_m, prior_m, st
+                [sets[i] for i in it], [near[i] for i in it], sigma_f, sigma_m, st
             ),
             idx,
         )
