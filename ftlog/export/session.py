@@ -127,29 +127,31 @@ def analyze_to(
     ):
         futs: list[Future[None]] = []
         series: list[Future[None]] = []
-        logged: list[RobotSeries] = []  # the robot the stream logs
+        logged: RobotSeries | None = None  # the robot the stream logs
 
         def ready(cols: dict[str, Any]) -> None:
             futs.append(pool.submit(write_columns_parquet, cols, table))
 
+        def streamed(r: RobotSeries) -> bool:
+            # a long session's recording waits for the table: see SEQUENTIAL_FROM_FRAMES
+            return rrd and r.frames.t_ns.size < SEQUENTIAL_FROM_FRAMES
+
         def start(r: RobotSeries) -> None:
-            nonlocal stream
-            stream = RrdStream(r.recording_id, out / "session.rrd")
-            logged.append(r)
+            nonlocal stream, logged
+            stream, logged = RrdStream(r.recording_id, out / "session.rrd"), r
             series.append(rrd_pool.submit(stream.robot, r))
 
         def robot_ready(r: RobotSeries) -> None:
-            # the robot's poses, logged while the contacts are detected (a long session's
-            # wait for the table: see SEQUENTIAL_FROM_FRAMES)
-            if rrd and stream is None and r.frames.t_ns.size < SEQUENTIAL_FROM_FRAMES:
+            # the robot's poses, logged while the contacts are detected
+            if stream is None and streamed(r):
                 start(r)
 
         def series_ready(s: Series) -> None:
             # the series, logged while the contacts are localized
             nonlocal stream
-            if not rrd or s.frames.t_ns.size >= SEQUENTIAL_FROM_FRAMES:
+            if not streamed(s.robot()):
                 return
-            if stream is not None and not logged[-1].same_poses(s.robot()):
+            if stream is not None and logged is not None and not logged.same_poses(s.robot()):
                 # a clock offset corrected since: the frames the robot was posed at are gone
                 for f in series:
                     f.exception()
