@@ -38,7 +38,7 @@ STAGES: dict[Any, tuple[str, ...]] = {
         "_unit_checks",
         "residual_stats",
         "_robust_sigma",
-        "body_poses",
+        "localize_many",
         "localize_checked",
     ),
     session: ("write_columns_parquet", "_write_rest"),

@@ -45,6 +45,7 @@ from ftlog.io.recording import Recording
 from ftlog.io.session import read_session
 from ftlog.options import AnalyzeOptions
 from ftlog.robot import load_model, wrench_chooser
+from ftlog.rows import finite_rows
 
 F64 = NDArray[np.float64]
 Progress = Callable[[str], None]
@@ -114,7 +115,7 @@ def _stride(frames: list[Frames], max_frames: int) -> int:
 
 
 def _session_data(fr: Frames, stride: int) -> tuple[SessionData, NDArray[np.intp]]:
-    ok = fr.valid & np.isfinite(fr.wrench).all(1)
+    ok = fr.valid & finite_rows(fr.wrench)
     sel = np.flatnonzero(ok)[::stride]
     t_s = (fr.t_ns[sel] - fr.t_ns[0]) * 1e-9
     dur = float(fr.t_ns[-1] - fr.t_ns[0]) * 1e-9
@@ -182,7 +183,7 @@ def identify_frames(
         for k, (fr, sel) in enumerate(zip(frames, sels, strict=True)):
             ext = fr.wrench - sensor_wrench(cur, fr.q, fr.dq, fr.ddq)
             ext -= _bias_line(fr.t_ns, fr.t_ns, fit.bias[k] - structure.bias_map @ pi, fit.drift[k])
-            ok = fr.valid & np.isfinite(ext).all(1)
+            ok = fr.valid & finite_rows(ext)
             events, _, _ = detect(fr.t_ns, ext[:, :3], ok, st.detection)
             events_n[k] = len(events)
             free = ok & ~near_events(

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from typing import Any, TypeVar
 
 T = TypeVar("T")
@@ -35,19 +36,60 @@ def block_size(one: int, many: int) -> int:
     return one if threads() < 2 else many
 
 
-def run_blocks(fn: Callable[[int], None], starts: Iterable[int]) -> None:
-    """Call ``fn(start)`` for every block start, on :func:`threads` threads (in order on one).
+class _Pool:
+    """The threads :func:`run_blocks` hands its blocks to, started once (a thread's start
+    costs about a millisecond here: twenty calls of a compensation paid 24 ms for them) and
+    started again in a forked child (whose copy has no threads) or for another count."""
 
-    ``fn`` must write disjoint parts of its outputs; the first exception is re-raised."""
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.pool: ThreadPoolExecutor | None = None
+        self.size = 0
+        self.here = threading.local()  # ``worker`` set on the pool's own threads
+
+    def get(self, n: int) -> ThreadPoolExecutor:
+        with self.lock:
+            if self.pool is None or self.size != n:
+                if self.pool is not None:
+                    self.pool.shutdown(wait=False)
+                self.pool = ThreadPoolExecutor(n, "ftlog-block", initializer=self._mark)
+                self.size = n
+            return self.pool
+
+    def _mark(self) -> None:
+        self.here.worker = True
+
+    def on_worker(self) -> bool:
+        """Whether this thread is one of the pool's (its blocks then run on it, in order:
+        waiting on the pool from inside it could wait for ever)."""
+        return bool(getattr(self.here, "worker", False))
+
+    def forget(self) -> None:
+        """In a forked child: the parent's threads are not there."""
+        self.lock = threading.Lock()
+        self.pool, self.size = None, 0
+
+
+_BLOCKS = _Pool()
+os.register_at_fork(after_in_child=_BLOCKS.forget)
+
+
+def run_blocks(fn: Callable[[int], None], starts: Iterable[int]) -> None:
+    """Call ``fn(start)`` for every block start, on :func:`threads` threads (in order on one,
+    and inside another call's block).
+
+    ``fn`` must write disjoint parts of its outputs; the first exception is re-raised (after
+    every block has ended)."""
     todo = list(starts)
     n = min(threads(), len(todo))
-    if n <= 1:
+    if n <= 1 or _BLOCKS.on_worker():
         for s in todo:
             fn(s)
         return
-    with ThreadPoolExecutor(max_workers=n, thread_name_prefix="ftlog-block") as pool:
-        for fut in [pool.submit(fn, s) for s in todo]:
-            fut.result()
+    futs = [_BLOCKS.get(threads()).submit(fn, s) for s in todo]
+    wait(futs)
+    for fut in futs:
+        fut.result()
 
 
 #: the function :func:`map_forked`'s processes run (inherited through the fork: never pickled)

@@ -72,6 +72,7 @@ from ftlog.metrics.score import Score, load_truth, score
 from ftlog.options import METHODS, AnalyzeOptions
 from ftlog.parallel import even_parts, map_forked, threads
 from ftlog.robot import load_model, scale_wrench, wrench_chooser
+from ftlog.rows import finite_rows
 
 if TYPE_CHECKING:
     from ftlog.identification import Identification
@@ -253,7 +254,7 @@ def _unit_checks(
     whose orientation explains the readings better: :mod:`ftlog.dynamics.sensor_link`, on
     the ``free`` frames); joint angles in degrees, from their range."""
     out = []
-    ok = frames.valid & np.isfinite(pred).all(axis=1)
+    ok = frames.valid & finite_rows(pred)
     idx = thin(np.flatnonzero(ok))  # medians (and ranges) need no more rows
     if ok.sum() > 100:
         fm = np.linalg.norm(frames.wrench[idx, :3], axis=1)
@@ -563,6 +564,14 @@ def _robust_sigma(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float]:
     return float(np.mean(mad[:3])), float(np.mean(mad[3:]))
 
 
+def contact_mask(n: int, events: list[Event]) -> NDArray[np.bool_]:
+    """The frames (N,) within an event."""
+    out = np.zeros(n, bool)
+    for e in events:
+        out[e.start : e.end] = True
+    return out
+
+
 def frame_columns(
     frames: Frames, predicted: F64, external: F64, in_contact: NDArray[np.bool_]
 ) -> dict[str, NDArray[np.generic]]:
@@ -613,7 +622,7 @@ def _compensate(
     )
     bias = first_tare(t, ext, v, wins, opts, ident)
     bias.subtract_from(ext, t, out=ext)
-    ok = v & np.isfinite(ext).all(1)
+    ok = v & finite_rows(ext)
     sm = smooth(t, ext[:, :3], ok, opts.detection)
     events, thr, mag = detect(t, sm, ok, opts.detection)
     margin = margin_frames(median_period_s(t), opts.free_margin_s)
@@ -624,7 +633,7 @@ def _compensate(
         first = bias
         bias = estimate_bias(t, ext, wins, opts.bias_mode, v, free)
         bias.subtract_from(ext, t, out=ext)
-        ok = v & np.isfinite(ext).all(1)
+        ok = v & finite_rows(ext)
         if not _same_tare(first, bias, thr.noise_n):
             sm = smooth(t, ext[:, :3], ok, opts.detection)
             events, thr, mag = detect(t, sm, ok, opts.detection)
@@ -878,6 +887,22 @@ def analyze_recording(
             comp = _compensate(frames, pred, opts, ident)
             if done:
                 break
+    shown: _Compensated | None = None  # what the hooks were given
+
+    def show(fr: Frames, pr: F64, c: _Compensated) -> None:
+        """The frame table and the series to the hooks: from here on they are written
+        while the checks below run and the contacts are localized (given again when a
+        check changes them: a clock offset, a model identified on the session)."""
+        nonlocal shown
+        shown = c
+        if table_ready is not None:
+            table_ready(frame_columns(fr, pr, c.ext, contact_mask(n, c.events)))
+        if series_ready is not None:
+            windows = [window_ns(fr.t_ns, e.start, e.end) for e in c.events]
+            stem = Path(rec.path).stem
+            series_ready(Series(fr, pr, c.ext, c.mag, c.thr, c.held, windows, model, stem))
+
+    show(frames, pred, comp)
     clock = ClockOffset(0.0, 0.0, False, "none")
     if opts.time_offset_s is not None:
         clock = ClockOffset(opts.time_offset_s, 0.0, True, "given")
@@ -951,16 +976,9 @@ def analyze_recording(
     warnings.extend(_unit_checks(model, frames, pred, comp.free))
     timings["detect"] = time.perf_counter() - t2
 
-    in_contact = np.zeros(n, bool)
-    for e in events:
-        in_contact[e.start : e.end] = True
-    if table_ready is not None:
-        table_ready(frame_columns(frames, pred, ext, in_contact))
-    if series_ready is not None:
-        windows = [window_ns(frames.t_ns, e.start, e.end) for e in events]
-        series_ready(
-            Series(frames, pred, ext, mag, thr, comp.held, windows, model, Path(rec.path).stem)
-        )
+    if comp is not shown:
+        show(frames, pred, comp)
+    in_contact = contact_mask(n, events)
     free = comp.free  # collision-free: valid, and farther than a margin from every event
     stats = residual_stats(ext, free)
     sigma_f, sigma_m = _robust_sigma(ext, free)

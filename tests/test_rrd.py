@@ -357,14 +357,21 @@ def test_the_recording_logged_while_localizing_is_write_rrds(
     assert not list((tmp_path / "o").glob(".*.tmp"))
 
 
-def test_a_robot_logged_before_the_clock_was_corrected_is_logged_again(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+@pytest.mark.parametrize("change", ["clock offset", "identified"])
+def test_outputs_given_before_a_check_changed_them_are_made_again(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, change: str
 ) -> None:
-    """The robot's poses go to the recording while the contacts are detected; a clock
-    offset found then builds the frame table again, and the recording starts over: the
-    recording written holds write_rrd's calls of the finished analysis, in order."""
+    """The robot's poses go to the recording while the contacts are detected, the frame
+    table and the series once they are (while the checks run); a check that changes them
+    (a clock offset: the frame table built again; a model identified on the session: the
+    same frames, another prediction) starts the recording over and writes the table again:
+    the recording written holds write_rrd's calls of the finished analysis, in order, and
+    the table is the finished analysis' own."""
+    import polars as pl
+
     import ftlog
     from ftlog.export.session import analyze_to
+    from ftlog.pipeline import frame_columns
 
     calls: list[tuple[Any, tuple[Any, ...]]] = []
     for name in CAPTURED:
@@ -375,11 +382,17 @@ def test_a_robot_logged_before_the_clock_was_corrected_is_logged_again(
             return _real(*args, **kw)
 
         monkeypatch.setattr(rerun_bindings, name, spy)
-    session = tmp_path / "offset.mcap"
-    ftlog.simulate("moving-6dof", session, seed=12, duration_s=8.0, clock_offset_s=0.03)
+    if change == "clock offset":
+        session = tmp_path / "offset.mcap"
+        ftlog.simulate("moving-6dof", session, seed=12, duration_s=8.0, clock_offset_s=0.03)
+    else:
+        session = ROOT / "fixtures" / "moving_6dof_err.mcap"
     monkeypatch.setenv("FTLOG_THREADS", "2")
     a = analyze_to(session, tmp_path / "o")
-    assert a.clock.corrected and a.clock.offset_s == pytest.approx(0.03, abs=2e-3)
+    if change == "clock offset":
+        assert a.clock.corrected and a.clock.offset_s == pytest.approx(0.03, abs=2e-3)
+    else:
+        assert a.identification is not None and not a.clock.corrected
 
     def logged(rec: Any) -> list[tuple[Any, ...]]:
         views = ("view/", "container/", "viewport")
@@ -388,7 +401,9 @@ def test_a_robot_logged_before_the_clock_was_corrected_is_logged_again(
     def recordings() -> list[Any]:  # (each with its blueprint's stream beside it)
         return [r for r in dict.fromkeys(r for r, _ in calls) if logged(r)]
 
-    assert len(recordings()) == 2  # the first, aborted, and the one written
+    # those aborted (the robot posed before a coarse offset was found, the series before
+    # the fine one, or before the model was identified), then the one written
+    assert len(recordings()) >= 2
     overlapped = logged(recordings()[-1])
     calls.clear()
     write_rrd(a, tmp_path / "after.rrd")
@@ -397,3 +412,8 @@ def test_a_robot_logged_before_the_clock_was_corrected_is_logged_again(
     for x, y in zip(overlapped, after, strict=True):
         _equal(x, y)
     assert not list((tmp_path / "o").glob(".*.tmp"))
+    table = pl.read_parquet(tmp_path / "o" / "frames.parquet")
+    want = frame_columns(a.frames, a.predicted, a.external, a.in_contact)
+    assert table.columns == list(want)
+    for k, v in want.items():
+        np.testing.assert_array_equal(table[k].to_numpy(), v, err_msg=k)

@@ -21,6 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.detect.events import robust_sigma
+from ftlog.rows import finite_rows
+
 F64 = NDArray[np.float64]
 
 MAX_FRAMES = 100_000
@@ -158,7 +161,7 @@ def coarse_offset(
     if shifts.size < 3:
         return None
     lo, hi = -int(shifts[0]), n - int(shifts[-1])
-    usable = valid & np.isfinite(predicted).all(axis=1) & np.isfinite(measured).all(axis=1)
+    usable = valid & finite_rows(predicted) & finite_rows(measured)
     # rows spread over the session whose every shifted prediction is usable too (a gap's
     # rows are left out): the unusable frames before either end of the span, counted
     bad = np.zeros(n + 1, np.int32)
@@ -169,7 +172,7 @@ def coarse_offset(
         return None
     rows = rows[np.linspace(0, rows.size - 1, min(COARSE_ROWS, rows.size)).astype(np.int64)]
     d = np.diff(measured[rows[: min(rows.size, 20_000)]], axis=0)
-    noise = 1.4826 * np.median(np.abs(d - np.median(d, axis=0)), axis=0) / np.sqrt(2.0)
+    noise = robust_sigma(d, max(len(d), 1)) / np.sqrt(2.0)
     w = 1.0 / np.maximum(noise, 1e-9)
     meas = measured[rows] * w
     zero = float(_scores(meas, predicted, rows, np.zeros(1, np.intp), w)[0])

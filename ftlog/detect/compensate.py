@@ -25,8 +25,14 @@ from numpy.typing import NDArray
 
 from ftlog.detect.events import thin, true_runs
 from ftlog.errors import AnalysisError
+from ftlog.parallel import run_blocks
+from ftlog.rows import rows_within
 
 F64 = NDArray[np.float64]
+
+
+#: rows of :meth:`BiasEstimate.subtract_from`'s blocks (on threads)
+SUBTRACT_ROWS = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -75,10 +81,16 @@ class BiasEstimate:
             return out
         centers = np.array([(a + b) / 2 for a, b in self.windows_ns], dtype=np.float64)
         t0 = int(t_ns[0]) if origin_ns is None else origin_ns
-        x = (t_ns - t0).astype(np.float64)
         c = centers - float(t0)
-        for i in range(6):
-            np.subtract(residual[:, i], sign * np.interp(x, c, self.values[:, i]), out=out[:, i])
+
+        def rows(s: int) -> None:  # a block of rows, every column
+            e = min(len(residual), s + SUBTRACT_ROWS)
+            x = (t_ns[s:e] - t0).astype(np.float64)
+            for i in range(6):
+                bias = sign * np.interp(x, c, self.values[:, i])
+                np.subtract(residual[s:e, i], bias, out=out[s:e, i])
+
+        run_blocks(rows, range(0, len(residual), SUBTRACT_ROWS))
         return out
 
 
@@ -106,8 +118,7 @@ def at_rest(
     dq: F64, ddq: F64, valid: NDArray[np.bool_], v_max: float = 0.02, a_max: float = 0.1
 ) -> NDArray[np.bool_]:
     """Frames (N,) where every joint is at rest (``dq``, ``ddq`` (N, J))."""
-    with np.errstate(invalid="ignore"):
-        out: NDArray[np.bool_] = valid & (np.abs(dq) < v_max).all(1) & (np.abs(ddq) < a_max).all(1)
+    out: NDArray[np.bool_] = valid & rows_within(dq, v_max) & rows_within(ddq, a_max)
     return out
 
 

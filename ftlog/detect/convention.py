@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.detect.events import robust_sigma, thin
+from ftlog.rows import finite_rows
 
 F64 = NDArray[np.float64]
 
@@ -83,11 +84,8 @@ class WrenchScale:
 
 def usable(wrench: F64, pred: F64, valid: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """The rows (N,) of ``valid`` whose recorded and predicted wrench (N, 6) are finite, for
-    :func:`fit_convention` and :func:`fit_mount` (a column at a time: a reduction over the
-    short axis is several times slower)."""
-    out = valid.copy()
-    for c in range(wrench.shape[1]):
-        out &= np.isfinite(wrench[:, c]) & np.isfinite(pred[:, c])
+    :func:`fit_convention` and :func:`fit_mount`."""
+    out: NDArray[np.bool_] = valid & finite_rows(wrench) & finite_rows(pred)
     return out
 
 

@@ -32,6 +32,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.parallel import run_blocks
+
 F64 = NDArray[np.float64]
 
 
@@ -96,16 +98,18 @@ def moving_average(x: F64, n: int) -> F64:
 
 def moving_averages(x: F64, ns: list[int]) -> list[F64]:
     """:func:`moving_average` of ``x`` (N,) or (N, C) over each of ``ns``, from one running
-    sum (all columns at once)."""
+    sum (all columns at once; the windows on threads)."""
     length = len(x)
     c = np.empty((length + 1, *x.shape[1:]))
     c[0] = 0.0
     np.cumsum(x, axis=0, out=c[1:])
-    outs = []
-    for n in ns:
+    outs = [x] * len(ns)
+
+    def one(k: int) -> None:
+        n = ns[k]
         if n <= 1:
-            outs.append(np.array(x, dtype=np.float64))
-            continue
+            outs[k] = np.array(x, dtype=np.float64)
+            return
         h = n // 2
         w = 2 * h + 1
         out = np.empty(x.shape)
@@ -119,9 +123,11 @@ def moving_averages(x: F64, ns: list[int]) -> list[F64]:
         if edge.size:
             lo = np.clip(edge - h, 0, length)
             hi = np.clip(edge + h + 1, 0, length)
-            k = (hi - lo).astype(np.float64)
-            out[edge] = (c[hi] - c[lo]) / (k[:, None] if x.ndim > 1 else k)
-        outs.append(out)
+            k_n = (hi - lo).astype(np.float64)
+            out[edge] = (c[hi] - c[lo]) / (k_n[:, None] if x.ndim > 1 else k_n)
+        outs[k] = out
+
+    run_blocks(one, range(len(ns)))
     return outs
 
 
@@ -147,8 +153,9 @@ def thin(x: NDArray[Any], max_rows: int = 200_000) -> NDArray[Any]:
 def robust_sigma(x: F64, max_samples: int = 100_000) -> F64:
     """Per-column 1.4826 · median absolute deviation of ``x`` (N, C), from at most
     ``max_samples`` evenly spaced rows (a median needs no more)."""
-    x = thin(x, max_samples)
-    out: F64 = np.median(np.abs(x - np.median(x, axis=0)), axis=0) * 1.4826
+    cols = np.ascontiguousarray(thin(x, max_samples).T)  # a median per contiguous row: faster
+    dev = np.abs(cols - np.median(cols, axis=1)[:, None])
+    out: F64 = np.median(dev, axis=1) * 1.4826
     return out
 
 
@@ -231,7 +238,13 @@ def smooth(
     every = bool(ok.all())
     f = force if every else np.where(ok[:, None], force, 0.0)
     fs, fl = moving_averages(f, [n_s, n_l])
-    ms, ml = magnitude(fs), magnitude(fl)
+    mags = [fs, fl]
+
+    def norm(k: int) -> None:  # both at once
+        mags[k] = magnitude(mags[k])
+
+    run_blocks(norm, range(2))
+    ms, ml = mags
     if not every:
         ms[~ok] = 0.0
         ml[~ok] = 0.0
@@ -264,11 +277,16 @@ def detect(
     """
     sm = force if isinstance(force, Smoothed) else smooth(t_ns, force, ok, settings)
     where = ok if quiet is None else quiet
-    noise = noise_level(sm.force, where, t_ns)
+    noises = [0.0, 0.0]
+
+    def measure(k: int) -> None:  # both scales' noise at once (sorts: without the GIL)
+        noises[k] = noise_level((sm.force, sm.sustained)[k], where, t_ns)
+
+    run_blocks(measure, range(2))
+    noise, noise_l = noises
     on, off = levels(noise, settings)
     n_ok = int(ok.sum())
     events = _events_above(t_ns, sm.magnitude, on, off, n_ok, settings)
-    noise_l = noise_level(sm.sustained, where, t_ns)
     on_l, off_l = sustained_levels(noise_l, settings)
     held = _events_above(t_ns, sm.sustained_magnitude, on_l, off_l, n_ok, sustained(settings))
     mag = sm.magnitude

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.detect.events import robust_sigma
+
 F64 = NDArray[np.float64]
 
 
@@ -89,7 +91,7 @@ def model_excess(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float, float
     pair = idx[:-1][np.diff(idx) == 1]
     pair = pair[:: max(1, -(-pair.size // EXCESS_PAIRS))]
     d = ext[pair + 1] - ext[pair]
-    floor = 1.4826 * np.median(np.abs(d - np.median(d, axis=0)), axis=0) / np.sqrt(2.0)
+    floor = robust_sigma(d, max(len(d), 1)) / np.sqrt(2.0)
     rms = residual_stats(ext, free)
     return (
         rms.force_rms_n / np.sqrt(3.0),

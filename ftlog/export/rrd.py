@@ -37,6 +37,7 @@ from ftlog.detect.events import median_period_s
 from ftlog.dynamics.rnea import link_poses
 from ftlog.export.atomic import AtomicFile
 from ftlog.pipeline import Analysis, EventResult, RobotSeries, Series
+from ftlog.rows import finite_rows
 
 AXES = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 ARROW_M_PER_N = 0.002
@@ -228,7 +229,7 @@ def _log_series(s: Series, rec: Sink, max_points: int) -> None:
     ):
         # one entity, six series: one time column and one call instead of six
         rows = arr if whole else arr[keep]
-        ok = np.isfinite(rows).all(axis=1)
+        ok = finite_rows(rows)
         rec.series_names(f"wrench/{name}", AXES)
         if ok.all():
             rec.scalars(f"wrench/{name}", t_keep, rows)

@@ -128,9 +128,18 @@ def analyze_to(
         futs: list[Future[None]] = []
         series: list[Future[None]] = []
         logged: RobotSeries | None = None  # the robot the stream logs
+        has_series = False  # whether the stream logs series too
 
         def ready(cols: dict[str, Any]) -> None:
-            futs.append(pool.submit(write_columns_parquet, cols, table))
+            # given again (a check changed the table): written after the first, over it
+            before = list(futs)
+
+            def write() -> None:
+                for f in before:
+                    f.exception()
+                write_columns_parquet(cols, table)
+
+            futs.append(pool.submit(write))
 
         def streamed(r: RobotSeries) -> bool:
             # a long session's recording waits for the table: see SEQUENTIAL_FROM_FRAMES
@@ -148,11 +157,16 @@ def analyze_to(
 
         def series_ready(s: Series) -> None:
             # the series, logged while the contacts are localized
-            nonlocal stream
+            nonlocal stream, has_series
             if not streamed(s.robot()):
                 return
-            if stream is not None and logged is not None and not logged.same_poses(s.robot()):
-                # a clock offset corrected since: the frames the robot was posed at are gone
+            if (
+                stream is not None
+                and logged is not None
+                and (has_series or not logged.same_poses(s.robot()))
+            ):
+                # the series again (a check changed them), or a clock offset corrected since
+                # the robot was posed (its frames are gone): the recording starts over
                 for f in series:
                     f.exception()
                 stream.abort()
@@ -162,6 +176,7 @@ def analyze_to(
                 start(s.robot())
             assert stream is not None
             series.append(rrd_pool.submit(stream.series, s))
+            has_series = True
 
         def batches_ready(batches: Iterator[dict[str, Any]]) -> None:
             futs.append(pool.submit(write_parquet_batches, batches, table))
