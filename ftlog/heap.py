@@ -18,6 +18,15 @@ policy                    10 min (79 MB)      60 min (477 MB)
 steps; ``bounded`` maps every array over 1 MiB so that freeing it returns it at once (peak
 RSS within the readers' 2 GiB for an hour of 1 kHz data). Sessions from
 :data:`BOUNDED_FROM_BYTES` on get ``bounded``.
+
+Both keep one arena (:data:`ARENA_MAX`): glibc gives each thread that allocates while
+another does an arena of its own, and what one thread frees there the others do not reuse,
+so that the block threads, the writers' and the reader's each held freed arrays of their
+own. Measured with ``ftlog analyze`` (2 cores, default arenas → one): 10 minutes 3.1–3.6 →
+3.1–3.3 s, 0.80–0.82 → 0.67–0.69 GiB; 60 minutes (in blocks) 25.2–26.7 → 21.2–23.9 s,
+0.59–0.61 → 0.56–0.57 GiB; 8 hours 171 → 175 s, 0.86 → 0.70 GiB (numpy's allocations are
+few and large; the interpreter's small objects, pyarrow's and rerun's buffers do not go
+through them).
 """
 
 from __future__ import annotations
@@ -29,7 +38,9 @@ from collections.abc import Iterable
 from pathlib import Path
 
 BOUNDED_FROM_BYTES = 256 << 20
-M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD = -1, -2, -3
+M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD, M_ARENA_MAX = -1, -2, -3, -8
+#: glibc arenas under either policy (see the module's text)
+ARENA_MAX = 1
 POLICIES = {
     # name: (mmap threshold, trim threshold, top pad)
     "fast": (32 << 20, 64 << 20, 16 << 20),
@@ -70,7 +81,8 @@ def policy_for(nbytes: int) -> str:
 def tune_heap(nbytes: int) -> str:
     """Set the heap policy for a session of ``nbytes`` bytes in this process; returns its
     name (``system`` where glibc's ``mallopt`` is not available). Switching to ``bounded``
-    also returns the free heap to the system."""
+    also returns the free heap to the system. Threads that allocated before keep the arenas
+    they have: call it before the analysis starts its threads."""
     libc = _libc()
     if libc is None or os.environ.get("FTLOG_HEAP") == "system":
         return "system"
@@ -80,6 +92,7 @@ def tune_heap(nbytes: int) -> str:
         libc.mallopt(M_MMAP_THRESHOLD, mmap_threshold)
         libc.mallopt(M_TRIM_THRESHOLD, trim_threshold)
         libc.mallopt(M_TOP_PAD, top_pad)
+        libc.mallopt(M_ARENA_MAX, ARENA_MAX)
         if name == "bounded":
             libc.malloc_trim(0)
     except AttributeError:

@@ -224,3 +224,36 @@ def test_rrd_quaternions_equal_scipy() -> None:
     assert np.allclose(np.abs(np.sum(q * ref, axis=1)), 1.0, atol=1e-12)  # q and -q agree
     half_turns = np.array([np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1])])
     assert np.allclose(Rotation.from_quat(quat_xyzw(half_turns)).as_matrix(), half_turns)
+
+
+BLAS = """
+import os, sys
+from ftlog.cli.main import main
+try:
+    main(sys.argv[1:])
+except SystemExit:
+    pass
+import numpy  # (after main: as under the console script, numpy loads inside a command)
+tasks = len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else 1
+print(os.environ["OPENBLAS_NUM_THREADS"], os.environ["OMP_NUM_THREADS"], tasks)
+"""
+
+
+def test_cli_bounds_the_blas_threads_unless_the_user_set_them() -> None:
+    """The block threads use the cores; a BLAS pool spinning beside them took their CPU.
+    The CLI module loads no numpy, so the bound set in main() is the one BLAS reads (one
+    thread: the process has no other)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    probe = [sys.executable, "-c", "import ftlog.cli.main, sys; print('numpy' in sys.modules)"]
+    assert subprocess.run(probe, capture_output=True, text=True, env=env).stdout == "False\n"
+    cmd = [sys.executable, "-c", BLAS, "--version"]
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env).stdout.split()[-3:]
+    assert out == ["1", "1", "1"]
+    mine = subprocess.run(
+        cmd, capture_output=True, text=True, env={**env, "OPENBLAS_NUM_THREADS": "2"}
+    ).stdout.split()[-3:]
+    assert mine[:2] == ["2", "1"]

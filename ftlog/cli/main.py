@@ -1091,8 +1091,16 @@ def _tune_heap(args: argparse.Namespace) -> None:
     tune_heap(session_bytes(getattr(args, "sessions", None) or []))
 
 
+#: the BLAS libraries' own thread pools, unless the user set them: ftlog's block threads use
+#: the cores, and a BLAS pool spinning beside them took the CPU they needed (``ftlog
+#: analyze`` of an hour at 1 kHz on 2 cores: 22 s with OpenBLAS's pool, 18 s without)
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (the console script exits with it)."""
+    for var in BLAS_THREADS:  # (read when numpy loads: the commands import it later)
+        os.environ.setdefault(var, "1")
     args = build_parser().parse_args(argv)
     _tune_heap(args)
     try:
