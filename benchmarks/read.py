@@ -12,7 +12,8 @@ JointState 500 Hz, 6 joints) and prints, in one run:
   against the per-message pipeline a user would write (mcap_ros2 decoding, interpolation,
   a Pinocchio RNEA per frame, compensation, a threshold);
 
-with the ratios, and ftlog's peak RSS (measured before the peers run).
+with the ratios, and ftlog's peak RSS (measured before the peers run). The process runs
+under the heap policy and BLAS threads that ``ftlog analyze`` sets (:mod:`ftlog.heap`).
 
 Run: ``python benchmarks/read.py [--minutes 10] [--session FILE]``.
 """
@@ -28,7 +29,8 @@ import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as `ftlog analyze` does
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
 
@@ -38,6 +40,7 @@ from session_gen import write_session
 
 from ftlog.dynamics.model import G0
 from ftlog.export.session import analyze_to
+from ftlog.heap import tune_heap
 from ftlog.io.frames import build_frames
 from ftlog.io.session import read_session
 from ftlog.sim.scenarios import UR5_JOINTS, bundled_urdf
@@ -165,6 +168,7 @@ def main() -> None:
         print(f"writing a {args.minutes:g}-minute session …", file=sys.stderr)
         write_session(path, args.minutes)
     size = path.stat().st_size
+    tune_heap(size)  # the heap policy `ftlog analyze` sets for a session of this size
 
     t_read, (rec, ours) = timed(lambda: ftlog_arrays(path), 3)
     t_frames, _ = timed(lambda: build_frames(rec.wrench, rec.joints, UR5_JOINTS), 3)
