@@ -564,14 +564,6 @@ def _robust_sigma(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float]:
     return float(np.mean(mad[:3])), float(np.mean(mad[3:]))
 
 
-def contact_mask(n: int, events: list[Event]) -> NDArray[np.bool_]:
-    """The frames (N,) within an event."""
-    out = np.zeros(n, bool)
-    for e in events:
-        out[e.start : e.end] = True
-    return out
-
-
 def frame_columns(
     frames: Frames, predicted: F64, external: F64, in_contact: NDArray[np.bool_]
 ) -> dict[str, NDArray[np.generic]]:
@@ -896,7 +888,7 @@ def analyze_recording(
         nonlocal shown
         shown = c
         if table_ready is not None:
-            table_ready(frame_columns(fr, pr, c.ext, contact_mask(n, c.events)))
+            table_ready(frame_columns(fr, pr, c.ext, near_events(c.events, n, 0)))
         if series_ready is not None:
             windows = [window_ns(fr.t_ns, e.start, e.end) for e in c.events]
             stem = Path(rec.path).stem
@@ -978,7 +970,7 @@ def analyze_recording(
 
     if comp is not shown:
         show(frames, pred, comp)
-    in_contact = contact_mask(n, events)
+    in_contact = near_events(events, n, 0)
     free = comp.free  # collision-free: valid, and farther than a margin from every event
     stats = residual_stats(ext, free)
     sigma_f, sigma_m = _robust_sigma(ext, free)

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.rows import finite_rows
+
 F64 = NDArray[np.float64]
 PLANES = ("XOY", "XOZ", "YOZ")
 
@@ -136,7 +138,7 @@ def pair_points(f1: F64, m1: F64, f2: F64, m2: F64) -> tuple[F64, NDArray[np.int
     for k, cand in enumerate((xoy, xoz, yoz)):
         sel = plane == k
         out[sel] = cand[sel]
-    out[~np.isfinite(out).all(axis=1)] = np.nan
+    out[~finite_rows(out)] = np.nan
     return out, plane
 
 

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from ftlog.detect.events import thin, true_runs
 from ftlog.errors import AnalysisError
 from ftlog.parallel import run_blocks
-from ftlog.rows import rows_within
+from ftlog.rows import finite_rows, rows_within
 
 F64 = NDArray[np.float64]
 
@@ -258,7 +258,7 @@ def _tracked(
         sel = ok[a:b]
         rows = residual[a:b][sel] if int(sel.sum()) >= MIN_KNOT_FRAMES // 2 else residual[a:b]
         rows = thin(rows, 4_000)  # a median of 4000 frames: σ/50 of the noise
-        fin = np.isfinite(rows).all(axis=1)
+        fin = finite_rows(rows)
         vals.append(np.median(rows if fin.all() else rows[fin], axis=0))
     values = np.stack(vals)
     wins = [(int(t_ns[a]), int(t_ns[b - 1]) + 1) for a, b in parts]

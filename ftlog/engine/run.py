@@ -101,6 +101,7 @@ from ftlog.pipeline import (
     score_events,
 )
 from ftlog.robot import apply_layout, wrench_chooser
+from ftlog.rows import finite_rows
 
 if TYPE_CHECKING:
     from ftlog.dynamics.model import RobotModel
@@ -753,7 +754,7 @@ def analyze_blocks(
                 cols = {"wrench": w, "q": q, "dq": dq, "ddq": ddq, "pred": pred}
                 store.append(fr.t_ns[core], {**cols, "rest": at_rest(dq, ddq, v)})
                 valid_parts.append(v)
-                ok_parts.append(v & np.isfinite(w - pred).all(axis=1))
+                ok_parts.append(v & finite_rows(w - pred))
             if last:
                 break
             a = b
@@ -998,7 +999,7 @@ def _predict_again(store: Store, model: RobotModel) -> NDArray[np.bool_]:
         q, dq, ddq = (store.read(k, a, b) for k in ("q", "dq", "ddq"))
         pred = sensor_wrench(model, q, dq, ddq)
         store.put("pred", pred, i == 0)
-        finite.append(np.isfinite(store.read("wrench", a, b) - pred).all(axis=1))
+        finite.append(finite_rows(store.read("wrench", a, b) - pred))
     return np.concatenate(finite) if finite else np.zeros(0, bool)
 
 

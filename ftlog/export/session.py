@@ -158,12 +158,13 @@ def analyze_to(
         def series_ready(s: Series) -> None:
             # the series, logged while the contacts are localized
             nonlocal stream, has_series
-            if not streamed(s.robot()):
+            robot = s.robot()
+            if not streamed(robot):
                 return
             if (
                 stream is not None
                 and logged is not None
-                and (has_series or not logged.same_poses(s.robot()))
+                and (has_series or not logged.same_poses(robot))
             ):
                 # the series again (a check changed them), or a clock offset corrected since
                 # the robot was posed (its frames are gone): the recording starts over
@@ -173,7 +174,7 @@ def analyze_to(
                 stream = None
                 series.clear()
             if stream is None:
-                start(s.robot())
+                start(robot)
             assert stream is not None
             series.append(rrd_pool.submit(stream.series, s))
             has_series = True
