@@ -19,6 +19,7 @@ from typing import Any, TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
+S = TypeVar("S")
 
 
 def threads() -> int:
@@ -90,6 +91,30 @@ def run_blocks(fn: Callable[[int], None], starts: Iterable[int]) -> None:
     wait(futs)
     for fut in futs:
         fut.result()
+
+
+def pipelined(
+    produce: Callable[[T], R], consume: Callable[[T, R], S], items: Sequence[T]
+) -> list[S]:
+    """``[consume(x, produce(x)) for x in items]``, each ``produce`` on a pool thread while
+    this one consumes the item before it: work done mostly outside the interpreter lock (large
+    numpy operations) beside work that holds it. In order on this thread alone on one
+    thread, inside a pool's block, or for fewer than two items; the first exception is
+    re-raised (after the item being produced has ended)."""
+    if len(items) < 2 or threads() < 2 or _BLOCKS.on_worker():
+        return [consume(x, produce(x)) for x in items]
+    pool = _BLOCKS.get(threads())
+    out: list[S] = []
+    ahead = pool.submit(produce, items[0])
+    try:
+        for k, x in enumerate(items):
+            got = ahead.result()
+            if k + 1 < len(items):
+                ahead = pool.submit(produce, items[k + 1])
+            out.append(consume(x, got))
+    finally:
+        ahead.exception()  # never left running behind an exception
+    return out
 
 
 #: the function :func:`map_forked`'s processes run (inherited through the fork: never pickled)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -590,6 +591,12 @@ class _Compensated:
     free: NDArray[np.bool_]  # ok and farther than the margin from every event
     held: F64  # (N,) |F_ext| averaged over the sustained scale
 
+    @cached_property
+    def sigma(self) -> tuple[float, float]:
+        """The external wrench's noise on the collision-free frames (:func:`_robust_sigma`),
+        asked for by several checks of one pass."""
+        return _robust_sigma(self.ext, self.free)
+
 
 def _same_tare(a: BiasEstimate, b: BiasEstimate, noise_n: float) -> bool:
     """Two tares at the same knots whose forces differ by less than 1 % of the noise: the
@@ -863,7 +870,7 @@ def analyze_recording(
         # the tool's weight from the poses the session visits (a URDF without the tool's mass)
         nominal, raw = model, frames.wrench - pred
         for _ in range(3):  # the contacts found change once the tool is known: refit
-            sig = _robust_sigma(comp.ext, comp.free)
+            sig = comp.sigma
             est_tool = estimate_payload(
                 nominal, frames.t_ns, frames.q, frames.dq, frames.ddq, raw, comp.free, sig
             )
@@ -903,9 +910,7 @@ def analyze_recording(
         if coarse:
             clock = ClockOffset(coarse, COARSE_STEP_S, True, "estimated")
         for _ in range(3):  # first-order estimates: a few rounds converge on a large offset
-            est = estimate_offset(
-                frames.t_ns, pred, comp.ext, comp.free, _robust_sigma(comp.ext, comp.free)
-            )
+            est = estimate_offset(frames.t_ns, pred, comp.ext, comp.free, comp.sigma)
             if est is None:
                 break
             delta, sd = est
@@ -973,7 +978,7 @@ def analyze_recording(
     in_contact = near_events(events, n, 0)
     free = comp.free  # collision-free: valid, and farther than a margin from every event
     stats = residual_stats(ext, free)
-    sigma_f, sigma_m = _robust_sigma(ext, free)
+    sigma_f, sigma_m = comp.sigma
 
     say(f"localizing {len(events)} events")
     t3 = time.perf_counter()

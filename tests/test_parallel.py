@@ -107,7 +107,10 @@ def test_finite_rows_and_rows_within_match_numpy_reductions() -> None:
     x = rng.standard_normal((1000, 6))
     x[rng.integers(0, 1000, 40), rng.integers(0, 6, 40)] = np.nan
     x[5, 2], x[7, 0] = np.inf, -np.inf
+    x[9, :2] = 1e308  # finite values whose sum overflows: finite rows
+    x[11, :3] = [np.inf, -np.inf, 1.0]  # infinities whose sum is NaN
     np.testing.assert_array_equal(finite_rows(x), np.isfinite(x).all(axis=1))
+    assert finite_rows(x)[9] and not finite_rows(x)[11]
     np.testing.assert_array_equal(finite_rows(x[:, 3:]), np.isfinite(x[:, 3:]).all(axis=1))
     with np.errstate(invalid="ignore"):
         np.testing.assert_array_equal(rows_within(x, 1.5), (np.abs(x) < 1.5).all(axis=1))

@@ -98,6 +98,9 @@ def _mv(m: F64, x: F64) -> F64:
 def _vm(x: F64, m: F64) -> F64:
     """``xᵀ m`` (that is ``mᵀ x``) for vectors ``x`` (..., 3) and matrices ``m`` (..., 3, C)
     that broadcast: (..., C)."""
+    if x.shape[:-1] == m.shape[:-2]:  # no broadcasting: einsum takes half the time here
+        same: F64 = np.einsum("...i,...ij->...j", x, m)
+        return same
     out: F64 = (
         x[..., 0, None] * m[..., 0, :]
         + x[..., 1, None] * m[..., 1, :]

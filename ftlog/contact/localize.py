@@ -39,6 +39,7 @@ from ftlog.contact.surface import Surfaces, mesh_entry
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import Urdf
+from ftlog.parallel import even_parts, pipelined
 
 F64 = NDArray[np.float64]
 
@@ -422,21 +423,33 @@ def localize_many(
         u if isinstance(u, Localization) else _prepare(bodies, c, u, posed[i])
         for i, (c, u) in enumerate(zip(contacts, uses, strict=True))
     ]
-    fits = iter(
-        fit_line_sets(
-            [r.lines for r in ready if isinstance(r, _Prepared)],
-            sigma_f,
-            sigma_m,
-            settings.prior_m,
-        )
-    )
     surf = surfaces or Surfaces(model.urdf)
-    return [
-        _decide(model, bodies, r, next(fits), surf, settings, sigma_f)
-        if isinstance(r, _Prepared)
-        else r
-        for r in ready
-    ]
+    todo = [i for i, r in enumerate(ready) if isinstance(r, _Prepared)]
+    prepared = {i: r for i, r in enumerate(ready) if isinstance(r, _Prepared)}
+    # the fits (large array operations) of each part on a thread while the part before is
+    # decided (many small ones, which hold the interpreter)
+    cells = [len(bodies) * prepared[i].lines.frames for i in todo]
+    parts = [[todo[j] for j in p] for p in even_parts(cells, -(-sum(cells) // PART_CELLS))]
+
+    def fit(part: list[int]) -> list[SetFit]:
+        lines = [prepared[i].lines for i in part]
+        return fit_line_sets(lines, sigma_f, sigma_m, settings.prior_m)
+
+    def decide(part: list[int], fits: list[SetFit]) -> list[Localization]:
+        return [
+            _decide(model, bodies, prepared[i], f, surf, settings, sigma_f)
+            for i, f in zip(part, fits, strict=True)
+        ]
+
+    done = {i: r for i, r in enumerate(ready) if isinstance(r, Localization)}
+    for part, locs in zip(parts, pipelined(fit, decide, parts), strict=True):
+        done.update(zip(part, locs, strict=True))
+    return [done[i] for i in range(len(ready))]
+
+
+#: the contacts' lines are fitted in parts of about this many candidate frames (bodies ×
+#: frames), each part's beside the decisions on the part before (:func:`localize_many`)
+PART_CELLS = 1 << 14
 
 
 def _frames_used(c: ContactFrames, settings: LocalizeSettings) -> NDArray[np.intp] | Localization:

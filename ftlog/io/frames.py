@@ -46,6 +46,7 @@ from ftlog.io.accel_steps import distance as step_distance
 from ftlog.io.accel_steps import half_width as steps_half
 from ftlog.io.joint_clock import regular_times, repeats, republished, smoother
 from ftlog.io.joint_intruders import fixed_pose, intruders
+from ftlog.io.joint_intruders import steps as joint_steps
 from ftlog.io.joint_velocity import WINDOW_S, velocities_follow
 from ftlog.io.recording import JointStream, WrenchStream
 from ftlog.io.savgol import edge_rows, savgol_coeffs, savgol_filter
@@ -337,12 +338,17 @@ def _choose(
     grid = np.round(seg.tu[: 1 << 15]).astype(np.int64)
     _, u = _weights(seg.ts, grid)
     beta = float(np.mean(u * (1.0 - u))) if len(u) else 0.0
-    if window_s is None:
-        return [choose_filter(qu[:, c], p_s, step=steps[c], beta=beta) for c in range(qu.shape[1])]
-    return [
-        fixed_filter(qu[:, c], p_s, window_s, order or 3, steps[c], beta)
-        for c in range(qu.shape[1])
-    ]
+    out: list[JointFilter | None] = [None] * qu.shape[1]
+
+    def column(c: int) -> None:
+        out[c] = (
+            choose_filter(qu[:, c], p_s, step=steps[c], beta=beta)
+            if window_s is None
+            else fixed_filter(qu[:, c], p_s, window_s, order or 3, steps[c], beta)
+        )
+
+    _per_column(column, qu)
+    return [f for f in out if f is not None]
 
 
 THREADED_FROM = 1 << 17  # samples per column from which columns go to threads
@@ -539,13 +545,15 @@ def build_frames(
         key = tuple(names)
         n_msgs = len(tj)
         # a second publisher of these joints (joint_state_publisher's defaults), or glitches
+        step = joint_steps(q_j)  # (both tests start from the messages' steps)
         for find, what in (
             (fixed_pose, "carry one and the same pose, scattered among the others"),
             (intruders, "leave the poses before and after them and come back"),
         ):
-            extra = find(q_j)
+            extra = find(q_j, step)
             if extra.any():
                 tj, q_j, dq_j = tj[~extra], q_j[~extra], dq_j[~extra]
+                step = joint_steps(q_j)
                 g.message_velocity = bool(np.isfinite(dq_j).all())
                 if plan is None:
                     warn.append(
@@ -569,20 +577,22 @@ def build_frames(
                         f"{misfit:.0%} over {WINDOW_S:g} s: zeros, or another unit?); "
                         "differentiated from the positions instead"
                     )
+        same = repeats(q_j)
         drop = (
-            republished(tj, q_j)
+            republished(tj, q_j, same=same)
             if plan is None
-            else republished(tj, q_j, plan.period_ns.get(key), key in plan.republished)
+            else republished(tj, q_j, plan.period_ns.get(key), key in plan.republished, same)
         )
         if drop.any():  # a driver's repeats of the controller's last update: no new samples
             keep = ~drop
             tj, q_j, dq_j = tj[keep], q_j[keep], dq_j[keep]
+            same = repeats(q_j)
         n_republished[key] = int(drop.sum())
         # stamps that carry the messages' delays: the samples on the controller's clock
         update_ns = None
         if plan is None or key in plan.retimed:
             clock, fitted_ns, keep = regular_times(
-                tj, ~repeats(q_j), None if plan is None else plan.period_ns.get(key)
+                tj, ~same, None if plan is None else plan.period_ns.get(key)
             )
             # (stamps of a coarse clock, spread over their runs, are on no controller's clock)
             coarse = joints.coarse_tick_ns > 0

@@ -82,8 +82,10 @@ def spread_equal_stamps(t: NDArray[np.int64]) -> tuple[NDArray[np.int64], float]
 def repeats(q: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Messages (M,) whose positions ``q`` (M, J) all equal the message before's."""
     same = np.zeros(len(q), bool)
-    if len(q) > 1:
-        same[1:] = (q[1:] == q[:-1]).all(axis=1)
+    if len(q) > 1:  # a column at a time (a reduction over the short axis is slower)
+        same[1:] = True
+        for c in range(q.shape[1]):
+            same[1:] &= q[1:, c] == q[:-1, c]
     return same
 
 
@@ -98,6 +100,7 @@ def republished(
     q: NDArray[np.float64],
     period_ns: float | None = None,
     decided: bool | None = None,
+    same: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.bool_]:
     """The messages to drop (M,): repeats of the message before within
     :data:`HELD_PERIODS` update periods of the update they repeat.
@@ -114,11 +117,13 @@ def republished(
         Whether the time line republishes (a long session's blocks take the session's
         answer); by default, when the short repeats no sampler could have made (see
         :func:`_sampled`) reach :data:`REPEAT_SHARE` of its updates.
+    same : ndarray of bool, shape (M,), optional
+        :func:`repeats` of ``q``, when the caller has it.
     """
     drop = np.zeros(len(t), bool)
     if decided is False:
         return drop
-    same = repeats(q)
+    same = repeats(q) if same is None else same
     if not same.any():
         return drop
     period = period_ns or update_period_ns(t, same)
@@ -207,10 +212,12 @@ def regular_times(
     out = t.copy()
     moved = tf[first] + np.rint(count * guess + envelope).astype(np.int64)
     out[fresh] = np.maximum.accumulate(moved - ramp) + ramp
-    at = np.flatnonzero(fresh)
-    nxt = np.searchsorted(at, np.arange(len(t)), side="right")  # each message's next update
-    still = np.flatnonzero(~fresh & (nxt < len(at)))
-    keep[still] = (out[at[nxt[still]]] - out[still]) >= 0.5 * guess
+    held_rows = np.flatnonzero(~fresh)  # messages that repeat an update
+    if held_rows.size:
+        at = np.flatnonzero(fresh)
+        nxt = np.searchsorted(at, held_rows, side="right")  # each one's next update
+        still = held_rows[nxt < len(at)]
+        keep[still] = (out[at[nxt[nxt < len(at)]]] - out[still]) >= 0.5 * guess
     return out, guess, keep
 
 
@@ -256,7 +263,7 @@ def smoother(
     """Whether the motion ``q`` (M, J) is markedly smoother on ``other`` (M,; its ``keep``
     messages, default all) than on the stamps ``t`` (M,): its :func:`roughness` under
     :data:`SMOOTHER` of theirs."""
-    if keep is not None:
+    if keep is not None and not keep.all():
         other, q_other = other[keep], q[keep]
     else:
         q_other = q

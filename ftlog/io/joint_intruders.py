@@ -25,16 +25,22 @@ FLOOR = 0.01
 AGAINST_SKIP = 3.0
 
 
-def intruders(q: NDArray[np.float64]) -> NDArray[np.bool_]:
+def steps(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each message's largest step to the next (M-1,) over the joints of ``q`` (M, J)."""
+    return _row_max(np.abs(np.diff(q, axis=0)))
+
+
+def intruders(q: NDArray[np.float64], step: NDArray[np.float64] | None = None) -> NDArray[np.bool_]:
     """Messages (M,) whose positions ``q`` (M, J) leave both neighbours by more than the
     gate (:data:`STEPS` median steps, at least :data:`FLOOR`, and :data:`AGAINST_SKIP`
     times the neighbours' own distance) on some joint: an intruding publisher's, or a
-    glitch. The first and last messages are tested against the two next to them."""
+    glitch. The first and last messages are tested against the two next to them.
+    ``step``: :func:`steps` of ``q``, when the caller has it."""
     m = len(q)
     out = np.zeros(m, bool)
     if m < 3:
         return out
-    step = _row_max(np.abs(np.diff(q, axis=0)))  # (M-1,): message k to k+1
+    step = steps(q) if step is None else step  # (M-1,): message k to k+1
     gate = max(STEPS * float(np.median(step[:: max(1, len(step) // 100_000)])), FLOOR)
     # only a message with a step beyond the gate on either side can leave its neighbours
     cand = np.flatnonzero(step > gate)
@@ -72,16 +78,18 @@ SCATTERED = 0.5
 _PRIMES = np.array([2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53], np.float64)
 
 
-def fixed_pose(q: NDArray[np.float64]) -> NDArray[np.bool_]:
+def fixed_pose(
+    q: NDArray[np.float64], step: NDArray[np.float64] | None = None
+) -> NDArray[np.bool_]:
     """Messages (M,) that carry one and the same pose ``q`` (M, J) scattered among the others:
     a second publisher of a fixed pose (``joint_state_publisher``'s defaults) at any rate.
     Only looked for where the stream jumps (a step beyond :data:`FLOOR` in a tenth of its
-    messages or more)."""
+    messages or more). ``step``: :func:`steps` of ``q``, when the caller has it."""
     m = len(q)
     out = np.zeros(m, bool)
     if m < 20:
         return out
-    step = _row_max(np.abs(np.diff(q, axis=0)))
+    step = steps(q) if step is None else step
     if np.count_nonzero(step > FLOOR) < 0.1 * m:
         return out
     # a pose's fingerprint (equal poses: equal); irrational weights, so that whole numbers
