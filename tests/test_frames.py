@@ -87,6 +87,25 @@ def test_savgol_equals_scipy() -> None:
                 assert np.allclose(savgol_coeffs(window, order, deriv, 0.002), ref_c, rtol=1e-9)
 
 
+def test_savgol_many_equals_each_filter_alone() -> None:
+    """Several windows over shared FFT blocks (grouped several to a call, the last block
+    shorter): each window's output is savgol_filter's (scipy's, test above), at every
+    length from under one block to many blocks and a remainder."""
+    from ftlog.io.savgol import FFT_GROUP, savgol_filter, savgol_many
+
+    rng = np.random.default_rng(4)
+    windows = [45, 63, 89, 125, 177]
+    step = 4096 - 2 * (max(windows) // 2)  # the blocks' step for these windows
+    for n in (177, 3000, 4096, step * FFT_GROUP, step * FFT_GROUP + 1, 9 * step + 17, 60_001):
+        x = np.cumsum(np.cumsum(rng.normal(size=n))) * 1e-6
+        for deriv in (1, 2):
+            got = savgol_many(x, windows, 7, deriv, 0.002)
+            for w, ours in zip(windows, got, strict=True):
+                alone = savgol_filter(x, w, 7, deriv, 0.002)
+                scale = np.abs(alone).max()
+                np.testing.assert_allclose(ours, alone, rtol=0, atol=1e-9 * scale)
+
+
 def _coarse_motion(bits: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """A joint sampled at 500 Hz by an encoder of ``bits``: slow sines with a start from rest
     (positions, true accelerations, the quantum, the period)."""

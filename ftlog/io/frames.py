@@ -378,9 +378,16 @@ def _within_noise(a: NDArray[np.float64], sd: NDArray[np.float64], w: int) -> ND
     z2 = np.square(a / sd)
     c = np.concatenate(([0.0], np.cumsum(z2)))
     n, h = len(a), w // 2
-    i = np.arange(n)
-    lo, hi = np.maximum(i - h, 0), np.minimum(i + h + 1, n)
-    res: NDArray[np.bool_] = (c[hi] - c[lo]) <= STILL_RMS**2 * (hi - lo)
+    res: NDArray[np.bool_] = np.empty(n, bool)
+    inner = max(n - 2 * h, 0)  # windows of w samples: sums of slices, no gather
+    np.less_equal(
+        c[2 * h + 1 : 2 * h + 1 + inner] - c[:inner],
+        STILL_RMS**2 * (2 * h + 1),
+        out=res[h : h + inner],
+    )
+    i = np.concatenate((np.arange(min(h, n)), np.arange(max(h + inner, min(h, n)), n)))
+    lo, hi = np.maximum(i - h, 0), np.minimum(i + h + 1, n)  # the shorter ones at the ends
+    res[i] = (c[hi] - c[lo]) <= STILL_RMS**2 * (hi - lo)
     return res
 
 

@@ -449,17 +449,29 @@ def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
     declared = np.zeros(pos.shape, bool)  # the message names the joint
     for li, ln in enumerate(lay_names):
         if ln:
-            rows = np.flatnonzero(lid == li)
-            declared[np.ix_(rows, np.array([names.index(n) for n in ln], np.intp))] = True
-    n_bad = int((declared & ~np.isfinite(pos)).any(axis=1).sum())
+            cols = np.array([names.index(n) for n in ln], np.intp)
+            if len(d.layouts) == 1:  # every row (a column at a time: np.ix_ is slow)
+                declared[:, cols] = True
+            else:
+                declared[np.ix_(np.flatnonzero(lid == li), cols)] = True
+    # (the tests below go a column at a time: a reduction over the short axis is slower)
+    finite = np.isfinite(pos)
+    bad = np.zeros(len(pos), bool)
+    for c in range(pos.shape[1]):
+        bad |= declared[:, c] & ~finite[:, c]
+    n_bad = int(bad.sum())
     if n_bad:
         warnings.append(
             f"{rt.topic}: {n_bad} messages carry NaN/inf positions; those joints are "
             "interpolated from their other samples"
         )
     # each joint's own samples must go forwards: several publishers interleave their stamps
+    back_all = int(np.sum(np.diff(t) < 0))  # for every joint that every message carries
     n_back = max(
-        (int(np.sum(np.diff(t[np.isfinite(pos[:, c])]) < 0)) for c in range(pos.shape[1])),
+        (
+            back_all if finite[:, c].all() else int(np.sum(np.diff(t[finite[:, c]]) < 0))
+            for c in range(pos.shape[1])
+        ),
         default=0,
     )
     if n_back:
