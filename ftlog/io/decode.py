@@ -320,8 +320,14 @@ def decode_batch(batch: Batch | list[Batch], kind: str, encoding: str) -> Decode
             # structure check: every structural byte equals the first row's, compared as
             # masked 64-bit words (varying bytes and the padding masked out)
             wmask, wcols = _word_mask(lay, L, W)
-            words = block.view(np.uint64)[:, wcols] & wmask
-            same = (words == words[0]).all(axis=1)
+            words = block.view(np.uint64)
+            same = np.ones(n_rows, bool)
+            for col, m in zip(wcols.tolist(), wmask.tolist(), strict=True):  # a word at a time
+                word = words[:, col]  # (a reduction over the row's words is several times slower)
+                if m == 0xFFFF_FFFF_FFFF_FFFF:
+                    same &= word == word[0]
+                else:
+                    same &= (word & np.uint64(m)) == (word[0] & np.uint64(m))
             if same.all():
                 ok[out] = True
                 lid[out] = li

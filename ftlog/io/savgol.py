@@ -16,7 +16,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
-from ftlog.parallel import run_blocks
+from ftlog.parallel import run_blocks, threads
 
 F64 = NDArray[np.float64]
 _BLOCK = 16384
@@ -37,12 +37,17 @@ def _correlate_fft(x: F64, c: F64, out: F64) -> None:
     step = size - w + 1
     spec = np.fft.rfft(c[::-1], size)
     spec = spec.reshape((-1,) + (1,) * (x.ndim - 1))
+    starts = list(range(0, m, step))
+    per = max(1, -(-len(starts) // threads()))
 
-    for s in range(0, m, step):  # a plain loop: threads only contend for numpy's FFT here
-        e = min(m, s + step)
-        seg = x[s : e + w - 1]
-        y = np.fft.irfft(np.fft.rfft(seg, size, axis=0) * spec, size, axis=0)
-        out[s:e] = y[w - 1 : w - 1 + (e - s)]
+    def part(k: int) -> None:  # a contiguous run of blocks a thread (inline on one)
+        for s in starts[k : k + per]:
+            e = min(m, s + step)
+            seg = x[s : e + w - 1]
+            y = np.fft.irfft(np.fft.rfft(seg, size, axis=0) * spec, size, axis=0)
+            out[s:e] = y[w - 1 : w - 1 + (e - s)]
+
+    run_blocks(part, range(0, len(starts), per))
 
 
 def correlate_valid(x: F64, c: F64, out: F64 | None = None) -> F64:
