@@ -125,6 +125,21 @@ def _as_revolute(text: str, joint: str) -> str:
     )
 
 
+def test_fixed_rotation_products_are_einsums_to_the_bit() -> None:
+    """link_poses' products of per-frame rotations by a fixed one: einsum's sums, signed
+    zeros included (einsum sums from +0: a row of -0.0 products gives +0.0)."""
+    from ftlog.dynamics.rnea import _times_fixed
+
+    rng = np.random.default_rng(1)
+    for trial in range(20):
+        r, m = rng.normal(size=(3, 3, 500)), rng.normal(size=(3, 3))
+        r[rng.random(r.shape) < 0.3] = -0.0
+        m[rng.random(m.shape) < 0.3] = -0.0 if trial % 2 else 0.0
+        want, got = np.einsum("ijn,jk->ikn", r, m), _times_fixed(r, m)
+        assert np.array_equal(got, want) and (np.signbit(got) == np.signbit(want)).all()
+    assert not np.signbit(_times_fixed(np.full((3, 3, 1), -0.0), np.eye(3))).any()
+
+
 def test_wrist_sensor_matches_pinocchio() -> None:
     """The wrench a tool with mass exerts on a wrist sensor of a moving UR5 (issue 8)."""
     text = (ROOT / "ftlog" / "data" / "ur5_wrist_probe.urdf").read_text()
