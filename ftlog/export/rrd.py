@@ -42,6 +42,7 @@ from ftlog.rows import finite_rows
 AXES = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 ARROW_M_PER_N = 0.002
 POSE_BLOCK = 32_768  # link poses computed and sent this many frames at a time
+SERIES_BLOCK = 32_768  # rows of a time series sent at a time (:func:`_scalars`)
 MAX_VIEW_FACES = 400_000  # a link's mesh larger than this is left out of the viewer
 MESH_RGBA = (170, 176, 186, 255)
 F64 = NDArray[np.float64]
@@ -217,6 +218,13 @@ class RrdStream:
             self.file.discard()
 
 
+def _scalars(rec: Sink, entity: str, t_ns: NDArray[np.int64], values: F64) -> None:
+    """``rec.scalars`` a block of :data:`SERIES_BLOCK` rows at a time: rerun encodes each call
+    as one chunk, whose buffers grew by reallocation (fresh pages) to hold 200 000 rows."""
+    for s0 in range(0, len(t_ns), SERIES_BLOCK):
+        rec.scalars(entity, t_ns[s0 : s0 + SERIES_BLOCK], values[s0 : s0 + SERIES_BLOCK])
+
+
 def _log_series(s: Series, rec: Sink, max_points: int) -> None:
     fr = s.frames
     keep = _series_rows(fr.t_ns, s.windows_ns, max_points)
@@ -232,16 +240,16 @@ def _log_series(s: Series, rec: Sink, max_points: int) -> None:
         ok = finite_rows(rows)
         rec.series_names(f"wrench/{name}", AXES)
         if ok.all():
-            rec.scalars(f"wrench/{name}", t_keep, rows)
+            _scalars(rec, f"wrench/{name}", t_keep, rows)
         else:
-            rec.scalars(f"wrench/{name}", t_keep[ok], rows[ok])
-    rec.scalars("wrench/external/norm", t_keep, s.magnitude if whole else s.magnitude[keep])
+            _scalars(rec, f"wrench/{name}", t_keep[ok], rows[ok])
+    _scalars(rec, "wrench/external/norm", t_keep, s.magnitude if whole else s.magnitude[keep])
     ends = fr.t_ns[[0, -1]]
     th = s.thresholds
     levels = [("on", th.on_n), ("off", th.off_n)]
     if s.held_magnitude is not None:
         held = s.held_magnitude if whole else s.held_magnitude[keep]
-        rec.scalars("wrench/external/held", t_keep, held)
+        _scalars(rec, "wrench/external/held", t_keep, held)
         levels += [("held_on", th.sustain_on_n), ("held_off", th.sustain_off_n)]
     for lvl, val in levels:
         rec.scalars(f"wrench/threshold/{lvl}", ends, np.array([val, val]))
