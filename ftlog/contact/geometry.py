@@ -40,7 +40,12 @@ def _shape_distance(p_link: F64, g: Geometry) -> float:
 
 
 def skeleton(urdf: Urdf, link: str) -> list[tuple[F64, F64]]:
-    """Segments (a, b), link frame, that stand for a link without collision shapes."""
+    """Segments (a, b), link frame, that stand for a link without collision shapes (made
+    once per description and link: read-only)."""
+    return urdf.memo(("skeleton", link), lambda: _skeleton(urdf, link))
+
+
+def _skeleton(urdf: Urdf, link: str) -> list[tuple[F64, F64]]:
     origin = np.zeros(3)
     kids = [urdf.joints[j].parent_T_joint.translation for j in urdf.child_joints.get(link, [])]
     ends = [k for k in kids if np.linalg.norm(k) > 1e-6]
@@ -53,7 +58,9 @@ def skeleton(urdf: Urdf, link: str) -> list[tuple[F64, F64]]:
 def distance_to_link(urdf: Urdf, link: str, p_link: F64) -> tuple[float, str]:
     """Distance (m) from ``p_link`` (link frame) to the link, and what it was measured to
     (``collision`` or ``skeleton``)."""
-    shapes = [g for g in urdf.links[link].collisions if g.kind != "mesh"]
+    shapes = urdf.memo(
+        ("primitives", link), lambda: [g for g in urdf.links[link].collisions if g.kind != "mesh"]
+    )
     if shapes:
         return min(_shape_distance(p_link, g) for g in shapes), "collision"
     return min(_segment_distance(p_link, a, b) for a, b in skeleton(urdf, link)), "skeleton"

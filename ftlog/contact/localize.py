@@ -126,6 +126,12 @@ class Localization:
 
 
 def _substantial(urdf: Urdf, link: str) -> bool:
+    """Whether the link has substance: a collision primitive, a mass, or a child away from
+    its origin (once per description and link)."""
+    return urdf.memo(("substantial", link), lambda: _has_substance(urdf, link))
+
+
+def _has_substance(urdf: Urdf, link: str) -> bool:
     lk = urdf.links[link]
     if any(g.kind != "mesh" for g in lk.collisions):
         return True

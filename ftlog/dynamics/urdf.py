@@ -10,13 +10,17 @@ from __future__ import annotations
 import math
 import re
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.errors import ModelError
+
+T = TypeVar("T")
 
 #: The largest URDF text accepted (bytes). Real robot descriptions are far below this.
 MAX_URDF_BYTES = 8 * 1024 * 1024
@@ -146,6 +150,19 @@ class Urdf:
     child_joints: dict[str, list[str]]
     #: the document it was parsed from (UTF-8 text), for writing a modified copy
     text: str = field(default="", repr=False, compare=False)
+    #: what is derived from the (frozen) description once and asked for again and again,
+    #: by key (:func:`memo`); a copy made with ``dataclasses.replace`` starts empty
+    derived: dict[Any, Any] = field(
+        default_factory=dict, init=False, repr=False, compare=False, hash=False
+    )
+
+    def memo(self, key: Any, make: Callable[[], T]) -> T:
+        """``make()``, made once per description and ``key`` (the description is frozen)."""
+        try:
+            out: T = self.derived[key]
+        except KeyError:
+            out = self.derived[key] = make()
+        return out
 
     def moving_joints(self) -> list[str]:
         """Names of the non-fixed joints, pre-order from the root (document order)."""
