@@ -62,8 +62,11 @@ def test_the_frame_tables_row_groups_carry_the_statistics_readers_select_by(
         "valid": np.ones(7, bool),
         "in_contact": np.arange(7) > 4,
     }
+    cols["fx_n"][1] = np.nan  # a value that is not there: NaN, not null
     write_columns_parquet(cols, tmp_path / "frames.parquet", rows=3)
     meta = pq.ParquetFile(tmp_path / "frames.parquet").metadata
+    # every column required (schemas/frame_table.json): no definition levels to encode
+    assert not any(f.nullable for f in pq.read_schema(tmp_path / "frames.parquet"))
     assert meta.num_row_groups == 3
     last = meta.row_group(2)
     names = [last.column(i).path_in_schema for i in range(last.num_columns)]
@@ -71,4 +74,5 @@ def test_the_frame_tables_row_groups_carry_the_statistics_readers_select_by(
     assert (stats["t_ns"].min, stats["t_ns"].max) == (6_000_000, 6_000_000)
     assert stats["in_contact"].has_min_max and stats["in_contact"].min
     assert stats["fx_n"] is None or not stats["fx_n"].has_min_max
-    assert pq.read_table(tmp_path / "frames.parquet")["fx_n"].to_pylist() == list(cols["fx_n"])
+    back = pq.read_table(tmp_path / "frames.parquet")["fx_n"].to_numpy()
+    np.testing.assert_array_equal(back, cols["fx_n"])  # (NaN equal to NaN)
