@@ -289,6 +289,11 @@ def test_the_detectors_correlation_is_numpys(taps: int) -> None:
     rng = np.random.default_rng(taps)
     x, c = rng.normal(size=20_000), rng.normal(size=taps)
     np.testing.assert_allclose(correlate_valid(x, c), np.correlate(x, c, "valid"), atol=1e-10)
+    # several columns at once (the junctions' detector), its blocks split between threads
+    xs = rng.normal(size=(20_003, 3))
+    got = correlate_valid(xs, c)
+    for k in range(3):
+        np.testing.assert_allclose(got[:, k], np.correlate(xs[:, k], c, "valid"), atol=1e-10)
 
 
 def test_a_steps_spread_from_the_fall_of_its_evidence() -> None:

@@ -102,6 +102,62 @@ def test_a_forked_child_runs_blocks_on_threads_of_its_own() -> None:
     assert map_forked(child, [1, 2]) == [28, 56]
 
 
+@pytest.mark.usefixtures("two_threads")
+def test_pipelined_produces_beside_the_consumer_and_keeps_the_order() -> None:
+    """Each item produced on a block thread while this thread consumes the one before:
+    the results in order, every produce on the pool and every consume here."""
+    here = threading.current_thread().name
+    where: list[tuple[str, str]] = []
+
+    def produce(x: int) -> int:
+        where.append(("produce", threading.current_thread().name))
+        return x * x
+
+    def consume(x: int, sq: int) -> int:
+        where.append(("consume", threading.current_thread().name))
+        return sq + x
+
+    assert parallel.pipelined(produce, consume, list(range(6))) == [x * x + x for x in range(6)]
+    assert all(n.startswith("ftlog-block") for k, n in where if k == "produce")
+    assert all(n == here for k, n in where if k == "consume")
+
+
+@pytest.mark.usefixtures("two_threads")
+@pytest.mark.parametrize("fails", ["produce", "consume"])
+def test_pipelined_raises_the_first_error_after_the_item_in_hand(fails: str) -> None:
+    """An error in either stage is raised here, and no produce is left running."""
+    running = threading.Event()
+
+    def produce(x: int) -> int:
+        running.set()
+        if fails == "produce" and x == 2:
+            raise ValueError("produce 2")
+        running.clear()
+        return x
+
+    def consume(x: int, got: int) -> int:
+        if fails == "consume" and x == 1:
+            raise ValueError("consume 1")
+        return got
+
+    with pytest.raises(ValueError, match="produce 2" if fails == "produce" else "consume 1"):
+        parallel.pipelined(produce, consume, list(range(5)))
+    assert fails == "produce" or not running.is_set()
+
+
+def test_pipelined_on_one_thread_runs_in_order_here(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("FTLOG_THREADS", "1")
+    here = threading.current_thread().name
+    seen: list[str] = []
+
+    def produce(x: int) -> int:
+        seen.append(threading.current_thread().name)
+        return x + 1
+
+    assert parallel.pipelined(produce, lambda x, y: (x, y), [3, 4]) == [(3, 4), (4, 5)]
+    assert seen == [here, here]
+
+
 def test_finite_rows_and_rows_within_match_numpy_reductions() -> None:
     rng = np.random.default_rng(3)
     x = rng.standard_normal((1000, 6))

@@ -105,3 +105,15 @@ def test_fixed_links_below_sensor_form_body_zero() -> None:
     assert model.bodies[0].mass == pytest.approx(4.0)  # UR5 base_link: constant weight
     assert model.joint_names[0] == "shoulder_pan_joint"
     assert "wrist_3_link" in model.moving_links()
+
+
+def test_what_is_derived_from_a_description_is_made_once_and_not_copied() -> None:
+    """Urdf.memo makes a value once per description and key; a copy starts empty."""
+    import dataclasses
+
+    u = parse_urdf((ROOT / "ftlog" / "data" / "ur5_ft.urdf").read_text())
+    made: list[int] = []
+    assert u.memo("k", lambda: made.append(1) or 5) == 5
+    assert u.memo("k", lambda: made.append(1) or 6) == 5 and made == [1]
+    copy = dataclasses.replace(u, name="other")
+    assert copy.memo("k", lambda: 7) == 7 and u.memo("k", lambda: 8) == 5
