@@ -1,8 +1,9 @@
-"""Row-wise tests of (N, C) arrays, a column at a time.
+"""Row-wise tests of (N, C) arrays, without a reduction over the short axis.
 
 numpy's reductions along a short last axis (``np.isfinite(x).all(axis=1)`` on a (N, 6)
 wrench) run an inner loop of C elements per row: on 600 000 rows they take twice as long as
-C passes over the columns (12.7 against 6.1 ms).
+C passes over the columns (12.7 against 6.1 ms), and the finiteness of the rows' sums a
+third of that again.
 """
 
 from __future__ import annotations
