@@ -430,8 +430,8 @@ def localize_many(
         for i, (c, u) in enumerate(zip(contacts, uses, strict=True))
     ]
     surf = surfaces or Surfaces(model.urdf)
-    todo = [i for i, r in enumerate(ready) if isinstance(r, _Prepared)]
     prepared = {i: r for i, r in enumerate(ready) if isinstance(r, _Prepared)}
+    todo = list(prepared)
     # the fits (large array operations) of each part on a thread while the part before is
     # decided (many small ones, which hold the interpreter)
     cells = [len(bodies) * prepared[i].lines.frames for i in todo]

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.detect.convention import usable as usable_rows
 from ftlog.detect.events import robust_sigma
-from ftlog.rows import finite_rows
 
 F64 = NDArray[np.float64]
 
@@ -161,7 +161,7 @@ def coarse_offset(
     if shifts.size < 3:
         return None
     lo, hi = -int(shifts[0]), n - int(shifts[-1])
-    usable = valid & finite_rows(predicted) & finite_rows(measured)
+    usable = usable_rows(measured, predicted, valid)
     # rows spread over the session whose every shifted prediction is usable too (a gap's
     # rows are left out): the unusable frames before either end of the span, counted
     bad = np.zeros(n + 1, np.int32)
