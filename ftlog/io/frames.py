@@ -341,10 +341,11 @@ def _choose(
     out: list[JointFilter | None] = [None] * qu.shape[1]
 
     def column(c: int) -> None:
+        x = np.ascontiguousarray(qu[:, c])  # (differences of a strided column cost 3×)
         out[c] = (
-            choose_filter(qu[:, c], p_s, step=steps[c], beta=beta)
+            choose_filter(x, p_s, step=steps[c], beta=beta)
             if window_s is None
-            else fixed_filter(qu[:, c], p_s, window_s, order or 3, steps[c], beta)
+            else fixed_filter(x, p_s, window_s, order or 3, steps[c], beta)
         )
 
     _per_column(column, qu)
