@@ -42,6 +42,12 @@ def _nan(k: int, m):  # type: ignore[no-untyped-def]
     return m
 
 
+def _huge(k: int, m):  # type: ignore[no-untyped-def]
+    if 1000 <= k < 1050:  # finite, but their sum overflows: as good as infinite
+        m.wrench.force.x = m.wrench.force.y = 1e308
+    return m
+
+
 def _gap(k: int, m):  # type: ignore[no-untyped-def]
     return None if 2700 <= k < 2950 else m  # 0.5 s without joint states, between contacts
 
@@ -90,6 +96,7 @@ def _degrees(k: int, m):  # type: ignore[no-untyped-def]
 
 CASES = {
     "nan": ("/ft_sensor/wrench", _nan, "50 samples with NaN/inf masked", 2),
+    "huge": ("/ft_sensor/wrench", _huge, "50 samples with NaN/inf masked", 2),
     "gap": ("/joint_states", _gap, "1 gaps longer than 5 periods", 2),
     "stamps": ("/ft_sensor/wrench", _stamps, "stamps go backwards; samples sorted by stamp", 2),
     "order": ("/joint_states", _order, "the joint names or their order change", 2),

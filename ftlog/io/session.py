@@ -287,7 +287,11 @@ def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
             rows = d.layout_id == li
             w[rows] = d.values[li][0][rows]
     t = _stamps(d, log)
-    finite = np.isfinite(w @ np.ones(6))  # NaN and ±inf propagate through the sum
+    # NaN and ±inf propagate through the sum; unlike ftlog.rows.finite_rows, finite values
+    # whose sum overflows (~1e308: no sensor's) are masked too, as they would overflow the
+    # detection's running sums
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = np.isfinite(w @ np.ones(6))
     keep = d.ok & finite
     n_bad = int((d.ok & ~finite).sum())
     if n_bad:
