@@ -34,7 +34,7 @@ from ftlog.contact.evidence import (
     weigh,
 )
 from ftlog.contact.geometry import distance_to_link
-from ftlog.contact.lines import Fit, LineSet, SetFit, fit_line_sets, fit_terms
+from ftlog.contact.lines import Fit, LineSet, SetFit, _dot, fit_line_sets, fit_terms
 from ftlog.contact.surface import Surfaces, mesh_entry
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.rnea import link_poses
@@ -218,13 +218,19 @@ def turning(r: F64, force: F64, sigma_f: float) -> tuple[NDArray[np.bool_], F64]
     directions : ndarray, shape (B, 3)
         The unit mean of the force in each body's frame; NaN for forces that cancel.
     """
-    f_body = np.einsum("bkji,kj->bki", r, force)
-    u = f_body / np.linalg.norm(f_body, axis=2, keepdims=True)  # (B, K, 3)
+    # Rᵀf summed from zero, j in order (as einsum("bkji,kj->bki") sums stacked rotations, to
+    # the bit; for a pose broadcast over the frames it summed otherwise, an ulp apart), and
+    # the rows' squared lengths as add.reduce sums them, in broadcast products (einsum and
+    # the reductions over an axis of three took 2–4× as long)
+    f_body = (0.0 + r[..., 0, :] * force[:, 0, None]) + r[..., 1, :] * force[:, 1, None]
+    f_body += r[..., 2, :] * force[:, 2, None]
+    u = f_body / np.sqrt(_dot(f_body, f_body))[..., None]  # (B, K, 3)
     mean = u.sum(axis=1)
     norm = np.linalg.norm(mean, axis=1)
     pushes = norm > 0
     mean = mean / np.where(pushes, norm, 1.0)[:, None]
-    spread = np.sqrt(np.mean(np.sum(np.cross(u, mean[:, None]) ** 2, axis=2), axis=1))
+    c = np.cross(u, mean[:, None])
+    spread = np.sqrt(np.mean(_dot(c, c), axis=1))
     fn = np.linalg.norm(force, axis=1)
     noise = float(np.sqrt(np.mean(2.0 * sigma_f**2 / fn**2)))
     samples = len(force) / TURN_FRAMES_PER_SAMPLE
