@@ -73,7 +73,7 @@ from ftlog.metrics.score import Score, load_truth, score
 from ftlog.options import METHODS, AnalyzeOptions
 from ftlog.parallel import even_parts, map_forked, threads
 from ftlog.robot import load_model, scale_wrench, wrench_chooser
-from ftlog.rows import finite_rows
+from ftlog.rows import finite_rows, row_norms
 
 if TYPE_CHECKING:
     from ftlog.identification import Identification
@@ -258,8 +258,8 @@ def _unit_checks(
     ok = frames.valid & finite_rows(pred)
     idx = thin(np.flatnonzero(ok))  # medians (and ranges) need no more rows
     if ok.sum() > 100:
-        fm = np.linalg.norm(frames.wrench[idx, :3], axis=1)
-        fp = np.linalg.norm(pred[idx, :3], axis=1)
+        fm = row_norms(frames.wrench[idx, :3])
+        fp = row_norms(pred[idx, :3])
         ratio = float(np.median(fm)) / max(float(np.median(fp)), 1e-9)
         if float(np.median(fp)) > 1.0 and not 0.2 < ratio < 5.0:
             unit = (

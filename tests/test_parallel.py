@@ -10,7 +10,7 @@ import pytest
 
 from ftlog import parallel
 from ftlog.parallel import map_forked, run_blocks
-from ftlog.rows import finite_rows, rows_within
+from ftlog.rows import finite_rows, row_norms, rows_within
 
 
 @pytest.fixture
@@ -172,3 +172,7 @@ def test_finite_rows_and_rows_within_match_numpy_reductions() -> None:
         np.testing.assert_array_equal(rows_within(x, 1.5), (np.abs(x) < 1.5).all(axis=1))
     empty = np.zeros((4, 0))
     assert finite_rows(empty).all() and rows_within(empty, 1.0).all()
+    f = x[:, :3]  # NaN, ±inf and squares that overflow among them
+    with np.errstate(over="ignore", invalid="ignore"):
+        np.testing.assert_array_equal(row_norms(f), np.linalg.norm(f, axis=1))
+    assert row_norms(np.zeros((0, 3))).shape == (0,)
