@@ -39,8 +39,10 @@ def rows_within(x: NDArray[np.float64], limit: float) -> NDArray[np.bool_]:
 
 
 def row_norms(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Lengths of the rows of ``x`` (N, 3): (N,), summed as ``np.linalg.norm(x, axis=1)``
-    sums them (to the bit), in three products instead of its reduction over the short axis
-    (3.8 against 7.4 ms on 200 000 gathered rows)."""
-    out: NDArray[np.float64] = np.sqrt(x[:, 0] * x[:, 0] + x[:, 1] * x[:, 1] + x[:, 2] * x[:, 2])
+    """Lengths of the vectors ``x`` (..., 3): (...,), summed as ``np.linalg.norm(x,
+    axis=-1)`` sums them (to the bit), in three products instead of its reduction over the
+    short axis (3.8 against 7.4 ms on 200 000 gathered rows; 20 against 94 µs on (7, 600, 3))."""
+    out: NDArray[np.float64] = np.sqrt(
+        x[..., 0] * x[..., 0] + x[..., 1] * x[..., 1] + x[..., 2] * x[..., 2]
+    )
     return out

@@ -176,3 +176,5 @@ def test_finite_rows_and_rows_within_match_numpy_reductions() -> None:
     with np.errstate(over="ignore", invalid="ignore"):
         np.testing.assert_array_equal(row_norms(f), np.linalg.norm(f, axis=1))
     assert row_norms(np.zeros((0, 3))).shape == (0,)
+    v = rng.standard_normal((4, 5, 3))  # stacks of vectors too
+    np.testing.assert_array_equal(row_norms(v), np.linalg.norm(v, axis=-1))

@@ -41,8 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ftlog.contact.lines import _dot
 from ftlog.contact.surface import Mesh, closest_in_metric
+from ftlog.rows import row_norms
 
 F64 = NDArray[np.float64]
 
@@ -238,8 +238,7 @@ def radius95(points: F64, covs: F64, shares: F64, centre: F64, level: float = 0.
     lam, vec = np.linalg.eigh(0.5 * (c + c.transpose(0, 2, 1)))
     root = vec * np.sqrt(np.maximum(lam, 0.0))[:, None, :]
     x = np.asarray(points)[keep][:, None, :] + _DRAWS[None] @ root.transpose(0, 2, 1)
-    y = x - centre  # (the lengths summed as add.reduce sums them, 3× as fast)
-    d = np.sqrt(_dot(y, y)).ravel()  # (H × draws,)
+    d = row_norms(x - centre).ravel()  # (H × draws,)
     wt = np.repeat(np.asarray(shares)[keep] / len(_DRAWS), len(_DRAWS))
     order = np.argsort(d)
     cum = np.cumsum(wt[order])

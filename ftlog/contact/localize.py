@@ -40,6 +40,7 @@ from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import Urdf
 from ftlog.parallel import even_parts, pipelined
+from ftlog.rows import row_norms
 
 F64 = NDArray[np.float64]
 
@@ -224,7 +225,7 @@ def turning(r: F64, force: F64, sigma_f: float) -> tuple[NDArray[np.bool_], F64]
     # the reductions over an axis of three took 2–4× as long)
     f_body = (0.0 + r[..., 0, :] * force[:, 0, None]) + r[..., 1, :] * force[:, 1, None]
     f_body += r[..., 2, :] * force[:, 2, None]
-    u = f_body / np.sqrt(_dot(f_body, f_body))[..., None]  # (B, K, 3)
+    u = f_body / row_norms(f_body)[..., None]  # (B, K, 3)
     mean = u.sum(axis=1)
     norm = np.linalg.norm(mean, axis=1)
     pushes = norm > 0
