@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from ftlog.contact.geometry import _segment_distance
 from ftlog.contact.lines import fit_point, fit_points, skew
 from ftlog.contact.localize import LocalizeSettings, _turns, localize
 from ftlog.dynamics.model import build_model
@@ -23,6 +24,24 @@ def test_skew_is_cross() -> None:
 def _lines(p_frame: np.ndarray, rot: np.ndarray, trans: np.ndarray, force: np.ndarray):  # type: ignore[no-untyped-def]
     p = np.einsum("kij,j->ki", rot, p_frame) + trans
     return np.cross(p, force)
+
+
+def test_segment_distance_against_the_projection() -> None:
+    """The distance to a segment in floats against numpy's projection onto it: points beside
+    it, beyond either end, on it, and a segment of no length."""
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        p, a, b = rng.normal(size=(3, 3))
+        ab = b - a
+        t = float(np.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0))
+        want = float(np.linalg.norm(p - (a + t * ab)))
+        assert _segment_distance(p, a, b) == pytest.approx(want, rel=1e-14, abs=1e-15)
+    a, b = np.zeros(3), np.array([0.0, 0.0, 0.4])
+    assert _segment_distance(np.array([0.3, 0.0, 0.2]), a, b) == pytest.approx(0.3)
+    assert _segment_distance(np.array([0.0, 0.0, 0.7]), a, b) == pytest.approx(0.3)
+    assert _segment_distance(np.array([0.0, 0.0, -0.5]), a, b) == pytest.approx(0.5)
+    assert _segment_distance(np.array([0.0, 0.0, 0.1]), a, b) == 0.0
+    assert _segment_distance(np.array([3.0, 4.0, 0.0]), a, a) == pytest.approx(5.0)
 
 
 def test_exact_point_in_a_moving_frame() -> None:

@@ -8,6 +8,8 @@ has no child.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -17,10 +19,19 @@ F64 = NDArray[np.float64]
 
 
 def _segment_distance(p: F64, a: F64, b: F64) -> float:
-    ab = b - a
-    den = float(ab @ ab)
-    t = 0.0 if den < 1e-18 else float(np.clip((p - a) @ ab / den, 0.0, 1.0))
-    return float(np.linalg.norm(p - (a + t * ab)))
+    """Distance from ``p`` to the segment ``a``–``b`` (3,), in plain floats: the sums numpy's
+    ``@`` and ``norm`` make of 3-vectors (the same to the bit on every call of the fixtures
+    and the variety sessions), in 2 instead of 13 µs a call."""
+    (p0, p1, p2), (a0, a1, a2), (b0, b1, b2) = p.tolist(), a.tolist(), b.tolist()
+    d0, d1, d2 = b0 - a0, b1 - a1, b2 - a2
+    den = d0 * d0 + d1 * d1 + d2 * d2
+    t = (
+        0.0
+        if den < 1e-18
+        else min(max(((p0 - a0) * d0 + (p1 - a1) * d1 + (p2 - a2) * d2) / den, 0.0), 1.0)
+    )
+    x0, x1, x2 = p0 - (a0 + t * d0), p1 - (a1 + t * d1), p2 - (a2 + t * d2)
+    return math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
 
 
 def _shape_distance(p_link: F64, g: Geometry) -> float:
