@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ftlog.contact.geometry import _segment_distance
+from ftlog.contact.geometry import _segment_distance, _shape_distance
 from ftlog.contact.lines import fit_point, fit_points, skew
 from ftlog.contact.localize import LocalizeSettings, _turns, localize
 from ftlog.dynamics.model import build_model
 from ftlog.dynamics.rnea import link_poses
-from ftlog.dynamics.urdf import parse_urdf
+from ftlog.dynamics.urdf import Geometry, Pose, parse_urdf
 from ftlog.sim.scenarios import bundled_urdf
 
 
@@ -42,6 +42,31 @@ def test_segment_distance_against_the_projection() -> None:
     assert _segment_distance(np.array([0.0, 0.0, -0.5]), a, b) == pytest.approx(0.5)
     assert _segment_distance(np.array([0.0, 0.0, 0.1]), a, b) == 0.0
     assert _segment_distance(np.array([3.0, 4.0, 0.0]), a, a) == pytest.approx(5.0)
+
+
+@pytest.mark.parametrize(
+    ("kind", "size"), [("sphere", (0.1,)), ("box", (0.1, 0.2, 0.3)), ("cylinder", (0.05, 0.4))]
+)
+def test_shape_distance_against_numpy(kind: str, size: tuple[float, ...]) -> None:
+    """The distance to a primitive in floats against the same in numpy arrays, for shapes
+    posed anywhere and points inside, near and far (0 inside)."""
+    rng = np.random.default_rng(12)
+    for _ in range(200):
+        r = Rotation.random(random_state=rng).as_matrix()
+        t = rng.normal(size=3) * 0.1
+        p = t + rng.normal(size=3) * rng.choice([0.01, 0.1, 1.0])
+        x = r.T @ (p - t)
+        if kind == "sphere":
+            want = max(0.0, float(np.linalg.norm(x)) - size[0])
+        elif kind == "box":
+            want = float(np.linalg.norm(np.maximum(np.abs(x) - np.asarray(size) / 2, 0.0)))
+        else:
+            radial = max(0.0, float(np.hypot(x[0], x[1])) - size[0])
+            want = float(np.hypot(radial, max(0.0, abs(float(x[2])) - size[1] / 2)))
+        got = _shape_distance(p, Geometry(kind, Pose(r, t), size))
+        assert got == pytest.approx(want, rel=1e-13, abs=1e-15)
+    inside = Geometry(kind, Pose(np.eye(3), np.zeros(3)), size)
+    assert _shape_distance(np.full(3, 0.01), inside) == 0.0
 
 
 def test_exact_point_in_a_moving_frame() -> None:

@@ -35,18 +35,26 @@ def _segment_distance(p: F64, a: F64, b: F64) -> float:
 
 
 def _shape_distance(p_link: F64, g: Geometry) -> float:
-    r, t = g.link_T_geom.rotation, g.link_T_geom.translation
-    x = r.T @ (p_link - t)
+    """Distance from ``p_link`` (3,) to a box, sphere or cylinder (0 inside), in plain floats
+    as :func:`_segment_distance` (``rᵀ (p − t)`` and the lengths as numpy sums them: the same
+    on all 551 calls of the fixtures and the variety sessions)."""
+    (p0, p1, p2), (t0, t1, t2) = p_link.tolist(), g.link_T_geom.translation.tolist()
+    d0, d1, d2 = p0 - t0, p1 - t1, p2 - t2
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = g.link_T_geom.rotation.tolist()
+    x0 = r00 * d0 + r10 * d1 + r20 * d2
+    x1 = r01 * d0 + r11 * d1 + r21 * d2
+    x2 = r02 * d0 + r12 * d1 + r22 * d2
     if g.kind == "sphere":
-        return max(0.0, float(np.linalg.norm(x)) - g.size[0])
+        return max(0.0, math.sqrt(x0 * x0 + x1 * x1 + x2 * x2) - g.size[0])
     if g.kind == "box":
-        half = np.asarray(g.size) / 2
-        return float(np.linalg.norm(np.maximum(np.abs(x) - half, 0.0)))
+        h0, h1, h2 = (float(s) / 2 for s in g.size)
+        e0, e1, e2 = max(abs(x0) - h0, 0.0), max(abs(x1) - h1, 0.0), max(abs(x2) - h2, 0.0)
+        return math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
     if g.kind == "cylinder":
         rad, length = g.size
-        radial = max(0.0, float(np.hypot(x[0], x[1])) - rad)
-        axial = max(0.0, abs(float(x[2])) - length / 2)
-        return float(np.hypot(radial, axial))
+        radial = max(0.0, math.hypot(x0, x1) - rad)
+        axial = max(0.0, abs(x2) - length / 2)
+        return math.hypot(radial, axial)
     raise ValueError(g.kind)
 
 
