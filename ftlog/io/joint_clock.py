@@ -216,8 +216,9 @@ def regular_times(
     if held_rows.size:
         at = np.flatnonzero(fresh)
         nxt = np.searchsorted(at, held_rows, side="right")  # each one's next update
-        still = held_rows[nxt < len(at)]
-        keep[still] = (out[at[nxt[nxt < len(at)]]] - out[still]) >= 0.5 * guess
+        has = nxt < len(at)  # (the last ones have none)
+        still = held_rows[has]
+        keep[still] = (out[at[nxt[has]]] - out[still]) >= 0.5 * guess
     return out, guess, keep
 
 
