@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from ftlog.io.frames import build_frames
 from ftlog.io.joint_clock import regular_times, repeats, republished, roughness, smoother
 from ftlog.io.recording import JointStream, WrenchStream
+
+MOVING = Path(__file__).parent.parent / "fixtures" / "moving_6dof.mcap"
 
 
 def _streams(t_j: np.ndarray, q: np.ndarray, dq: np.ndarray | None, t_w: np.ndarray):  # type: ignore[no-untyped-def]
@@ -85,6 +89,46 @@ def test_savgol_equals_scipy() -> None:
                 assert np.allclose(ours, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
                 ref_c = sc(window, order, deriv=deriv, delta=0.002)[::-1]
                 assert np.allclose(savgol_coeffs(window, order, deriv, 0.002), ref_c, rtol=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["noise", "drift", "integers", "ramp"])
+def test_sliding_min_and_mean_are_scipys_to_the_bit(kind: str) -> None:
+    """The envelope of the joint clock without scipy.ndimage's import: the same values as
+    ``minimum_filter1d`` and ``uniform_filter1d`` (``mode="nearest"``), bit for bit, over
+    lengths shorter and longer than the window, windows of one sample and even ones."""
+    from scipy.ndimage import minimum_filter1d, uniform_filter1d
+
+    from ftlog.io.sliding import running_mean, running_min
+
+    rng = np.random.default_rng(7)
+    for _ in range(150):
+        n, w = int(rng.integers(1, 2500)), int(rng.integers(1, 600))
+        if kind == "noise":
+            x = rng.standard_normal(n) * 10 ** rng.uniform(-6, 6)
+        elif kind == "drift":  # large values changing slowly: the sums' rounding shows
+            x = np.cumsum(rng.standard_normal(n)) * 1e5 + 1e9
+        elif kind == "integers":  # ties everywhere
+            x = rng.integers(-3, 3, n).astype(np.float64)
+        else:
+            x = rng.standard_normal(n) * 1e-3 - rng.uniform(0, 1) * np.arange(n)
+        assert np.array_equal(running_min(x, w), minimum_filter1d(x, w, mode="nearest"))
+        ours, ref = running_mean(x, w), uniform_filter1d(x, w, mode="nearest")
+        assert np.array_equal(ours.view(np.int64), ref.view(np.int64))
+
+
+def test_an_analysis_imports_no_scipy(tmp_path: Path) -> None:
+    """``ftlog analyze`` (every output) leaves scipy's import (0.18 s of scipy.ndimage
+    alone) to identification."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from ftlog.cli.main import main; "
+        f"main(['analyze', {str(MOVING)!r}, '--out', {str(tmp_path)!r}, '-q']); "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
 
 
 def test_savgol_many_equals_each_filter_alone() -> None:

@@ -32,9 +32,9 @@ import itertools
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import minimum_filter1d, uniform_filter1d
 
 from ftlog.io.accel import quantum
+from ftlog.io.sliding import running_mean, running_min
 
 #: a run of repeated messages shorter than this many update periods is republishing
 HELD_PERIODS = 1.5
@@ -206,8 +206,7 @@ def regular_times(
     width = max(3, 2 * round(0.5 * ENVELOPE_S * 1e9 / guess) + 1)
     envelope = np.empty_like(late)
     for a, b in itertools.pairwise(bounds):  # a stretch at a time (tens an hour)
-        lo = minimum_filter1d(late[a:b], width, mode="nearest")
-        envelope[a:b] = uniform_filter1d(lo, width, mode="nearest")
+        envelope[a:b] = running_mean(running_min(late[a:b], width), width)
     ramp = np.arange(len(tf), dtype=np.int64)  # the updates strictly increasing
     out = t.copy()
     moved = tf[first] + np.rint(count * guess + envelope).astype(np.int64)
