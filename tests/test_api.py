@@ -11,6 +11,7 @@ import pytest
 import ftlog
 from ftlog.cli.main import main
 from ftlog.errors import FtlogError
+from tests._fresh import modules_after_analyze
 
 ROOT = Path(__file__).parent.parent
 MOVING = ROOT / "fixtures" / "moving_6dof.mcap"
@@ -84,13 +85,4 @@ def test_figures_are_written_and_referenced(tmp_path: Path) -> None:
 
 
 def test_without_figures_matplotlib_is_not_imported(tmp_path: Path) -> None:
-    import subprocess
-    import sys
-
-    code = (
-        "import sys; from ftlog.cli.main import main; "
-        f"main(['analyze', {str(MOVING)!r}, '--out', {str(tmp_path)!r}, '--no-rrd', '-q']); "
-        "print('matplotlib' in sys.modules)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    assert modules_after_analyze(MOVING, tmp_path, "--no-rrd", prefix="matplotlib") == []

@@ -10,6 +10,7 @@ import pytest
 from ftlog.io.frames import build_frames
 from ftlog.io.joint_clock import regular_times, repeats, republished, roughness, smoother
 from ftlog.io.recording import JointStream, WrenchStream
+from tests._fresh import modules_after_analyze
 
 MOVING = Path(__file__).parent.parent / "fixtures" / "moving_6dof.mcap"
 
@@ -119,16 +120,7 @@ def test_sliding_min_and_mean_are_scipys_to_the_bit(kind: str) -> None:
 def test_an_analysis_imports_no_scipy(tmp_path: Path) -> None:
     """``ftlog analyze`` (every output) leaves scipy's import (0.18 s of scipy.ndimage
     alone) to identification."""
-    import subprocess
-    import sys
-
-    code = (
-        "import sys; from ftlog.cli.main import main; "
-        f"main(['analyze', {str(MOVING)!r}, '--out', {str(tmp_path)!r}, '-q']); "
-        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
+    assert modules_after_analyze(MOVING, tmp_path, prefix="scipy") == []
 
 
 def test_savgol_many_equals_each_filter_alone() -> None:
