@@ -102,8 +102,10 @@ def test_sliding_min_and_mean_are_scipys_to_the_bit(kind: str) -> None:
     from ftlog.io.sliding import running_mean, running_min
 
     rng = np.random.default_rng(7)
-    for _ in range(150):
-        n, w = int(rng.integers(1, 2500)), int(rng.integers(1, 600))
+    edges = [(n, w) for n in (1, 2, 5) for w in (1, 2, 3, 8)]
+    for n, w in edges + [
+        (int(rng.integers(1, 2500)), int(rng.integers(1, 600))) for _ in range(150)
+    ]:
         if kind == "noise":
             x = rng.standard_normal(n) * 10 ** rng.uniform(-6, 6)
         elif kind == "drift":  # large values changing slowly: the sums' rounding shows
