@@ -227,12 +227,12 @@ def turning(r: F64, force: F64, sigma_f: float) -> tuple[NDArray[np.bool_], F64]
     f_body += r[..., 2, :] * force[:, 2, None]
     u = f_body / row_norms(f_body)[..., None]  # (B, K, 3)
     mean = u.sum(axis=1)
-    norm = np.linalg.norm(mean, axis=1)
+    norm = row_norms(mean)
     pushes = norm > 0
     mean = mean / np.where(pushes, norm, 1.0)[:, None]
     c = np.cross(u, mean[:, None])
     spread = np.sqrt(np.mean(_dot(c, c), axis=1))
-    fn = np.linalg.norm(force, axis=1)
+    fn = row_norms(force)
     noise = float(np.sqrt(np.mean(2.0 * sigma_f**2 / fn**2)))
     samples = len(force) / TURN_FRAMES_PER_SAMPLE
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -469,7 +469,7 @@ def _frames_used(c: ContactFrames, settings: LocalizeSettings) -> NDArray[np.int
     """The contact's frames of at least ``min_fraction`` of the peak's force (at most
     ``max_frames``, evenly spread); a :class:`Localization` that says why not, with fewer
     than two."""
-    fn = np.linalg.norm(c.force, axis=1)
+    fn = row_norms(c.force)
     use = np.flatnonzero(fn >= settings.min_fraction * fn[c.peak])
     if use.size > settings.max_frames:
         use = use[np.linspace(0, use.size - 1, settings.max_frames).round().astype(int)]
