@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from ftlog.dynamics.model import RobotModel, build_model
-from ftlog.dynamics.resources import mesh_report, package_paths
+from ftlog.dynamics.resources import mesh_report, mesh_sources, package_paths
 from ftlog.dynamics.sensor_link import likely_link
 from ftlog.dynamics.urdf import Urdf, load_urdf, parse_urdf
 from ftlog.dynamics.xacro_run import expand, is_xacro
@@ -76,7 +76,9 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
         )
     sensor = apply_layout(rec, urdf, sensor, opts=opts)
     base = opts.urdf.parent if opts.urdf is not None else None
-    rec.mesh_note = mesh_report(urdf, package_paths(opts.package_paths), base)
+    paths = package_paths(opts.package_paths)
+    rec.mesh_note = mesh_report(urdf, paths, base)
+    rec.mesh_sources = [s.line() for s in mesh_sources(urdf, paths, base)]
     return build_model(urdf, sensor, payload=opts.payload), source
 
 

@@ -1,39 +1,75 @@
-"""Where a robot description's files are: ``package://NAME/…`` and ``file://`` URIs, and
-``$(find NAME)``, resolved through ``--package-path`` folders and ``ROS_PACKAGE_PATH``.
+"""Where a robot description's files are: ``package://NAME/…``, ``model://NAME/…``,
+``file://`` URIs and relative paths, and ``$(find NAME)``, resolved through
+``--package-path`` folders and the environment's (``ROS_PACKAGE_PATH``, the ``share``
+folders of ``AMENT_PREFIX_PATH``, an installed ``example-robot-data`` wheel's prefix).
 
-A package is a folder holding a ``package.xml`` whose ``<name>`` (or, lacking one, whose
-folder name) is NAME, found at most ``MAX_DEPTH`` folders below a package path (as a
-colcon or catkin workspace's ``src`` lays them out). Nothing is fetched: a URI that does
-not resolve to a file here is reported missing.
+A package is found as the tools users already run find it (ROS 2's ament index, ROS 1's
+rospack, Pinocchio's ``package_dirs``, yourdfpy, RViz's resource retriever):
+
+- the package path is the package itself: its folder is named NAME, or its
+  ``package.xml``'s ``<name>`` is NAME;
+- a folder named NAME right under the package path (a ``share/`` folder of an install
+  prefix, an installed wheel's ``cmeel.prefix/share``: ``example-robot-data``'s
+  ``package.xml`` says ``example_robot_descriptions`` while its URDFs say
+  ``package://example-robot-data/``);
+- a folder at most ``MAX_DEPTH`` below it holding a ``package.xml`` whose ``<name>`` (or,
+  lacking one, whose folder name) is NAME (a catkin or colcon workspace's ``src/``).
+
+Nothing is fetched: a URI that does not resolve to a file here is reported missing.
 """
 
 from __future__ import annotations
 
 import os
 import re
+import sysconfig
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from ftlog.dynamics.urdf import Urdf
 
 MAX_DEPTH = 4
 _NAME = re.compile(rb"<name>\s*([^<\s]+)\s*</name>")
+_SCHEMES = ("package://", "model://")  # model://: Gazebo's, resolved the same way
 
 
 def package_paths(extra: Sequence[str | Path] = ()) -> list[Path]:
-    """``--package-path`` folders first, then those of ``ROS_PACKAGE_PATH``."""
+    """The folders to look for packages in, in order: ``--package-path`` folders, those of
+    ``ROS_PACKAGE_PATH``, ``<prefix>/share`` of each ``AMENT_PREFIX_PATH`` prefix, and the
+    ``cmeel.prefix/share`` of this Python's site-packages (where pip installs
+    ``example-robot-data``) when there is one."""
     env = [p for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
-    return [Path(p) for p in [*extra, *env]]
+    ament = [
+        str(Path(p) / "share")
+        for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
+        if p
+    ]
+    out = [Path(p) for p in [*extra, *env, *ament]]
+    for site in {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}:
+        cmeel = Path(site) / "cmeel.prefix" / "share"
+        if cmeel.is_dir() and cmeel not in out:
+            out.append(cmeel)
+    return out
+
+
+def _xml_name(folder: Path) -> str | None:
+    """The ``<name>`` of ``folder/package.xml`` (its folder name when it has none); None
+    when there is no ``package.xml``."""
+    xml = folder / "package.xml"
+    if not xml.is_file():
+        return None
+    try:
+        m = _NAME.search(xml.read_bytes()[:65536])
+    except OSError:
+        m = None
+    return m.group(1).decode("utf-8", "replace") if m else folder.name
 
 
 def _packages(root: Path, depth: int = 0) -> Iterable[tuple[str, Path]]:
-    xml = root / "package.xml"
-    if xml.is_file():
-        try:
-            m = _NAME.search(xml.read_bytes()[:65536])
-        except OSError:
-            m = None
-        yield (m.group(1).decode("utf-8", "replace") if m else root.name), root
+    name = _xml_name(root)
+    if name is not None:
+        yield name, root
         return  # packages do not nest
     if depth >= MAX_DEPTH:
         return
@@ -46,8 +82,17 @@ def _packages(root: Path, depth: int = 0) -> Iterable[tuple[str, Path]]:
 
 
 def find_package(name: str, paths: Sequence[Path]) -> Path | None:
-    """The folder of package ``name`` under ``paths`` (first found), or None."""
+    """The folder of package ``name`` under ``paths`` (the first path that has it, in the
+    order of the module's text within a path), or None."""
+    if not name or name in (".", "..") or "/" in name or "\\" in name:
+        return None
     for root in paths:
+        if not root.is_dir():
+            continue
+        if root.name == name or _xml_name(root) == name:
+            return root
+        if (root / name).is_dir():
+            return root / name
         for pkg, folder in _packages(root):
             if pkg == name:
                 return folder
@@ -55,25 +100,43 @@ def find_package(name: str, paths: Sequence[Path]) -> Path | None:
 
 
 def resolve_uri(uri: str, paths: Sequence[Path], base: Path | None = None) -> Path | None:
-    """The local file a description's URI names: ``package://NAME/rel``, ``file:///abs``, or
-    a path (relative to ``base``, the description's folder); None when it cannot be said."""
-    if uri.startswith("package://"):
-        name, _, rel = uri[len("package://") :].partition("/")
-        folder = find_package(name, paths)
-        return None if folder is None else folder / rel
+    """The local file a description's URI names: ``package://NAME/rel`` (or
+    ``model://``), ``file:///abs``, or a path (relative to ``base``, the description's
+    folder); None when it cannot be said."""
+    for scheme in _SCHEMES:
+        if uri.startswith(scheme):
+            name, _, rel = uri[len(scheme) :].partition("/")
+            folder = find_package(name, paths)
+            return None if folder is None else folder / rel
     if uri.startswith("file://"):
-        return Path(uri[len("file://") :])
+        p = Path(uri[len("file://") :])
+        return p if p.is_absolute() or base is None else base / p
     if "://" in uri:
         return None  # http:// and the like: never fetched
     p = Path(uri)
     return p if p.is_absolute() or base is None else base / p
 
 
-def mesh_report(urdf: Urdf, paths: Sequence[Path], base: Path | None = None) -> str | None:
-    """One line on the meshes the description names that are not here (None: all found,
-    or no mesh named). Meshes are for the viewer and the surface; the dynamics never need
-    them, so a missing one is a note, never an error."""
-    names = sorted(
+@dataclass(frozen=True)
+class MeshSource:
+    """Where the meshes of one package (or scheme) came from: ``origin`` is
+    ``package://NAME``, ``file://`` or ``relative``; ``folder`` the local folder they were
+    found in (None: not found); ``found`` of ``named`` meshes are there."""
+
+    origin: str
+    folder: Path | None
+    found: int
+    named: int
+
+    def line(self) -> str:
+        if self.folder is None:
+            return f"{self.origin}: 0 of {self.named} found (not under any package path)"
+        return f"{self.origin}: {self.found} of {self.named} found in `{self.folder}`"
+
+
+def mesh_uris(urdf: Urdf) -> list[str]:
+    """The meshes (URIs, sorted, each once) the description's collisions and visuals name."""
+    return sorted(
         {
             g.mesh
             for link in urdf.links.values()
@@ -81,6 +144,38 @@ def mesh_report(urdf: Urdf, paths: Sequence[Path], base: Path | None = None) -> 
             if g.mesh
         }
     )
+
+
+def _origin(uri: str) -> str:
+    for scheme in _SCHEMES:
+        if uri.startswith(scheme):
+            return scheme + uri[len(scheme) :].partition("/")[0]
+    return "file://" if uri.startswith("file://") else "relative"
+
+
+def mesh_sources(urdf: Urdf, paths: Sequence[Path], base: Path | None = None) -> list[MeshSource]:
+    """Per package (or scheme) of the meshes ``urdf`` names, where they were found."""
+    names = mesh_uris(urdf)
+    groups: dict[str, list[str]] = {}
+    for m in names:
+        groups.setdefault(_origin(m), []).append(m)
+    out = []
+    for origin, uris in groups.items():
+        hits = [p for u in uris if (p := resolve_uri(u, paths, base)) is not None and p.is_file()]
+        folder: Path | None = None
+        if origin.startswith(_SCHEMES):
+            folder = find_package(origin.partition("://")[2], paths)
+        elif hits:
+            folder = Path(os.path.commonpath([str(p.parent) for p in hits]))
+        out.append(MeshSource(origin, folder, len(hits), len(uris)))
+    return out
+
+
+def mesh_report(urdf: Urdf, paths: Sequence[Path], base: Path | None = None) -> str | None:
+    """One line on the meshes the description names that are not here (None: all found,
+    or no mesh named). Meshes are for the viewer and the surface; the dynamics never need
+    them, so a missing one is a note, never an error."""
+    names = mesh_uris(urdf)
     missing = [m for m in names if (p := resolve_uri(m, paths, base)) is None or not p.is_file()]
     if not missing:
         return None

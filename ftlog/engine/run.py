@@ -857,6 +857,7 @@ def analyze_blocks(
             head.recording.frame_note,
             head.recording.mesh_note,
             unwrapped,
+            mesh_sources=head.recording.mesh_sources,
         )
         analysis = Analysis(
             rec,

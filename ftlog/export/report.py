@@ -70,6 +70,7 @@ def render(
         "- meshes: "
         + (rec.mesh_note or "every mesh the description names was found (or none named)"),
     ]
+    out += [f"  - {line}" for line in rec.mesh_sources]
     if rec.unwrapped:
         out.append(
             "- continuous joints reported wrapped (a turn taken out at each jump of more than "

@@ -234,6 +234,8 @@ class Recording:
     mesh_note: str | None = None
     #: continuous joints reported wrapped: the wraps taken out of each (:mod:`ftlog.io.wrap`)
     unwrapped: dict[str, int] = field(default_factory=dict)
+    #: where the description's meshes came from, a line per package (report.md)
+    mesh_sources: list[str] = field(default_factory=list)
 
     @property
     def start_ns(self) -> int:
