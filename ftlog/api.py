@@ -283,6 +283,8 @@ def analyze(
     identify: bool | None = None,
     shape_tolerance_m: float = 0.01,
     wrench_scale: tuple[float, float] | None = None,
+    wrench_kind: str = "measured",
+    sensor_pose: tuple[float, float, float, float, float, float] | None = None,
     progress: Progress | None = None,
 ) -> Analysis:
     """Analyze one session, as ``ftlog analyze`` does (every option a keyword of the CLI's
@@ -331,6 +333,8 @@ def analyze(
         identify=identify,
         shape_tolerance_m=shape_tolerance_m,
         wrench_scale=wrench_scale,
+        wrench_kind=wrench_kind,
+        sensor_pose=sensor_pose,
     )
     return Analysis(_analyze(path, opts, progress))
 

@@ -101,6 +101,9 @@ class Identification:
     sessions: list[SessionFit]
     rounds: int
     warnings: list[str]
+    #: what the fit chose that the user need not act on (parameters the motion leaves
+    #: unexcited, kept near nominal)
+    notes: list[str] = field(default_factory=list)
 
     @property
     def beta_consistent(self) -> F64:
@@ -211,8 +214,9 @@ def identify_frames(
             "use longer, faster, more varied motion"
         )
     weak = [n for n, e in zip(structure.names, fit.excited, strict=True) if not e]
+    notes: list[str] = []
     if weak:
-        warnings.append(
+        notes.append(
             f"{len(weak)} of {len(weak) + int(fit.excited.sum())} base parameters not excited by "
             f"the data (kept near nominal): {', '.join(weak[:5])}{'…' if len(weak) > 5 else ''}"
         )
@@ -233,7 +237,7 @@ def identify_frames(
             )
         )
     return Identification(
-        model, cur, structure, fit, pi0, pi, scale, fitted, sessions, rounds, warnings
+        model, cur, structure, fit, pi0, pi, scale, fitted, sessions, rounds, warnings, notes
     )
 
 

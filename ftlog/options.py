@@ -55,16 +55,28 @@ class AnalyzeOptions:
     #: sensor in N and N·m (``--wrench-scale``); None: found from the readings against the
     #: predicted load (:mod:`ftlog.detect.convention`)
     wrench_scale: tuple[float, float] | None = None
+    #: what the wrench topic carries (``--wrench-kind``): ``measured``, a sensor's raw
+    #: reading (the robot's own load predicted and taken out), or ``external``, an arm's
+    #: estimate of the external wrench alone (Franka's ``F_ext``, a UR e-series' ``/wrench``:
+    #: no prediction; bias tracking, detection and localization as for a reading)
+    wrench_kind: str = "measured"
+    #: where the wrench's frame is in the ``sensor_frame`` link, (x, y, z, roll, pitch,
+    #: yaw) in m and rad (``--sensor-pose``), for a frame neither the URDF nor TF knows
+    sensor_pose: tuple[float, float, float, float, float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.wrench_scale is not None:  # (a list, from JSON)
             f, m = self.wrench_scale
             self.wrench_scale = (float(f), float(m))
+        if self.sensor_pose is not None:  # (a list, from JSON)
+            x, y, z, r, p, w = (float(v) for v in self.sensor_pose)
+            self.sensor_pose = (x, y, z, r, p, w)
         if self.sensor_frame:  # ``/ft_sensor`` names the link ``ft_sensor``, as in TF
             self.sensor_frame = self.sensor_frame.lstrip("/") or None
 
 
 METHODS = ("ftlog", "paper")
+WRENCH_KINDS = ("measured", "external")
 Payload = str | tuple[float, float, float, float] | None
 
 

@@ -20,6 +20,7 @@ from ftlog.contact.localize import (
     LocalizeSettings,
     assign_link,
     localize_many,
+    nothing_beyond,
     shape_misfit,
 )
 from ftlog.contact.paper import PAIRS, localize_paper, spread_stride
@@ -70,7 +71,7 @@ from ftlog.io.frames import WRENCH_COLS, Frames, build_frames
 from ftlog.io.recording import Recording
 from ftlog.io.session import Paths, read_session, session_paths
 from ftlog.metrics.score import Score, load_truth, score
-from ftlog.options import METHODS, AnalyzeOptions
+from ftlog.options import METHODS, WRENCH_KINDS, AnalyzeOptions
 from ftlog.parallel import even_parts, map_forked, threads
 from ftlog.robot import load_model, scale_wrench, wrench_chooser
 from ftlog.rows import finite_rows, row_norms
@@ -85,6 +86,9 @@ Progress = Callable[[str], None]
 #: the default identifies the robot when the collision-free residual is this many times the
 #: sensor's white noise, and keeps the identified model when it brings that excess (the
 #: larger of force's and moment's) below ``IDENTIFY_GAIN`` of the nominal's
+#: a collision-free residual this many times the sensor's noise, with the model in use,
+#: is a warning: the robot's own load is not explained, and weaker contacts are not seen
+FAR_EXCESS = 10.0
 IDENTIFY_EXCESS = 3.0
 IDENTIFY_GAIN = 0.8
 #: the shapes are taken as this many times farther from the contacts than their tolerance
@@ -209,6 +213,9 @@ class Analysis:
     held_magnitude: F64 | None = None
     #: the factors the recorded force and moment were taken with (:mod:`ftlog.detect.convention`)
     wrench_scale: WrenchScale = field(default_factory=WrenchScale)
+    #: the collision-free residual over the sensor's own noise with the model used (NaN:
+    #: not known; an external estimate has none)
+    model_excess_x: float = float("nan")
 
     def head_text(self) -> str:
         """Where the session-level choices come from, for the report and the CLI."""
@@ -746,10 +753,29 @@ def analyze(
     )
 
 
+def far_residual(excess: float, f_rms: float, m_rms: float, thr: Thresholds) -> str:
+    """The warning for a model that leaves ``excess`` × the sensor's noise unexplained."""
+    return (
+        f"the model leaves a collision-free residual of {f_rms:.3g} N / {m_rms:.3g} N·m per "
+        f"axis ({excess:.0f}× the sensor's noise) that identification did not remove: "
+        f"the detection's on-level is {thr.on_n:.3g} N, so weaker contacts could not be seen "
+        "(check the URDF against the robot, its tool (--payload) and the sensor frame)"
+    )
+
+
 def check_options(opts: AnalyzeOptions) -> None:
     """Refuse an unknown method or pair choice (one line each)."""
     if opts.method not in METHODS:
         raise AnalysisError(f"unknown method {opts.method!r}; choose from {', '.join(METHODS)}")
+    if opts.wrench_kind not in WRENCH_KINDS:
+        raise AnalysisError(
+            f"unknown wrench kind {opts.wrench_kind!r}; choose from {', '.join(WRENCH_KINDS)}"
+        )
+    if opts.wrench_kind == "external" and opts.identify:
+        raise AnalysisError(
+            "--identify needs a measured wrench: an external estimate carries nothing of the "
+            "robot's own load to identify"
+        )
     if opts.paper_pairs not in PAIRS:
         raise AnalysisError(
             f"unknown paper pairs {opts.paper_pairs!r}; choose from {', '.join(PAIRS)}"
@@ -773,6 +799,9 @@ def analyze_recording(
     timings: dict[str, float] = {}
     t0 = time.perf_counter() - read_s
     model, urdf_source = load_model(rec, opts)
+    beyond = nothing_beyond(model)
+    if beyond is not None and beyond not in rec.notes:
+        rec.notes.append(beyond)
     warnings = list(rec.warnings)
     extra = sorted(rec.joints.name_set() - set(model.joint_names))
     if extra:
@@ -826,7 +855,7 @@ def analyze_recording(
     scale = WrenchScale() if opts.wrench_scale is None else WrenchScale(*opts.wrench_scale)
     if scale.applied:
         scale = replace(scale, source="given")
-    elif opts.wrench_scale is None:  # a reversed reading, or N·mm: from the predicted load
+    elif opts.wrench_scale is None and not model.external:  # reversed, N·mm: from the load
         fit_rows = usable(frames.wrench, pred, frames.valid)
         scale = fit_convention(frames.wrench, pred, fit_rows)
         unsure = ambiguity_warning(scale)
@@ -845,6 +874,7 @@ def analyze_recording(
         ident = identify_here(model)
         model = ident.model
         warnings.extend(ident.warnings)
+        rec.notes.extend(n for n in ident.notes if n not in rec.notes)
         pred = sensor_wrench(model, frames.q, frames.dq, frames.ddq)
 
     def shift_joints(delta_s: float) -> tuple[Frames, F64]:
@@ -858,7 +888,7 @@ def analyze_recording(
 
     t2 = time.perf_counter()
     coarse = 0.0
-    if opts.time_offset_s is None:  # clocks a large part of a second apart, or seconds
+    if opts.time_offset_s is None and not model.external:  # clocks apart by up to seconds
         found = coarse_offset(frames.t_ns, frames.wrench, pred, frames.valid)
         if found is not None:
             coarse = found
@@ -866,7 +896,13 @@ def analyze_recording(
             frames, pred = shift_joints(coarse)
     comp = _compensate(frames, pred, opts, ident)
     tool = None
-    if opts.payload is None and opts.tool_estimate and ident is None and tool_only(model):
+    if (
+        opts.payload is None
+        and opts.tool_estimate
+        and ident is None
+        and not model.external
+        and tool_only(model)
+    ):
         # the tool's weight from the poses the session visits (a URDF without the tool's mass)
         nominal, raw = model, frames.wrench - pred
         for _ in range(3):  # the contacts found change once the tool is known: refit
@@ -905,7 +941,7 @@ def analyze_recording(
     clock = ClockOffset(0.0, 0.0, False, "none")
     if opts.time_offset_s is not None:
         clock = ClockOffset(opts.time_offset_s, 0.0, True, "given")
-    else:
+    elif not model.external:  # (an external estimate has no prediction to time it by)
         total = coarse
         if coarse:
             clock = ClockOffset(coarse, COARSE_STEP_S, True, "estimated")
@@ -925,7 +961,7 @@ def analyze_recording(
             if abs(delta) < 0.05 * abs(total):
                 break
     model_note = None
-    if opts.identify is None and ident is None:
+    if opts.identify is None and ident is None and not model.external:
         # the default: identify when the nominal model leaves more than the sensor's noise
         f_rms, f_floor, m_rms, m_floor = model_excess(comp.ext, comp.free)
         f_floor, m_floor = max(f_floor, FLOOR_MIN[0]), max(m_floor, FLOOR_MIN[1])
@@ -945,6 +981,7 @@ def analyze_recording(
             if after < IDENTIFY_GAIN * excess:
                 ident, model, pred, comp = trial, trial.model, t_pred, t_comp
                 warnings.extend(ident.warnings)
+                rec.notes.extend(n for n in ident.notes if n not in rec.notes)
                 model_note = (
                     f"the URDF's model left a collision-free residual of {before} "
                     f"({excess:.1f}× the sensor's noise): identified the robot on the session, "
@@ -959,18 +996,33 @@ def analyze_recording(
                     "parameters, or the error is not the model's), so the URDF's is kept and "
                     "the points are less sure by about that residual over the contact force"
                 )
+    excess_now = float("nan")
+    if not model.external:
+        f_rms, f_floor, m_rms, m_floor = model_excess(comp.ext, comp.free)
+        f_floor, m_floor = max(f_floor, FLOOR_MIN[0]), max(m_floor, FLOOR_MIN[1])
+        excess_now = max(f_rms / f_floor, m_rms / m_floor)
+        if excess_now > FAR_EXCESS:
+            warnings.append(far_residual(excess_now, f_rms, m_rms, comp.thr))
     warnings.extend(frame_warnings)
     # the joint samples now live on the wrench clock; their per-message arrays are not needed
     rec.joints.position = rec.joints.position[:0]
     rec.joints.velocity = rec.joints.velocity[:0]
     ext, bias, events, thr, mag, ok = comp.ext, comp.bias, comp.events, comp.thr, comp.mag, comp.ok
-    if sum(b.mass for b in model.bodies) <= 0:  # (an applied tool estimate has a mass)
+    if not model.external and sum(b.mass for b in model.bodies) <= 0:  # (a tool's has)
+        massless = all(
+            lk.inertial is None or lk.inertial.mass <= 0 for lk in model.urdf.links.values()
+        )
         warnings.append(
-            f"the URDF gives no mass to anything the sensor {model.sensor} carries; "
+            "no link of the URDF has a mass (<inertial>): the description carries no "
+            "dynamics (a xacro may need an argument for them, franka_description's "
+            "gazebo:=true), so nothing of the robot's own load is predicted"
+            if massless
+            else f"the URDF gives no mass to anything the sensor {model.sensor} carries; "
             "give the tool's with --payload MASS,CX,CY,CZ"
         )
     warnings.extend(bias.notes)
-    warnings.extend(_unit_checks(model, frames, pred, comp.free))
+    if not model.external:  # (the readings' units against the predicted load)
+        warnings.extend(_unit_checks(model, frames, pred, comp.free))
     timings["detect"] = time.perf_counter() - t2
 
     if comp is not shown:
@@ -1039,6 +1091,7 @@ def analyze_recording(
         localize_note=exact_shape_hint(results, surfaces, ev_settings),
         held_magnitude=comp.held,
         wrench_scale=scale,
+        model_excess_x=excess_now,
     )
     score_events(analysis)
     timings["total"] = time.perf_counter() - t0

@@ -11,7 +11,7 @@ import numpy as np
 from ftlog.dynamics.model import RobotModel, build_model
 from ftlog.dynamics.resources import mesh_report, mesh_sources, package_paths
 from ftlog.dynamics.sensor_link import likely_link
-from ftlog.dynamics.urdf import Urdf, load_urdf, parse_urdf
+from ftlog.dynamics.urdf import Pose, Urdf, load_urdf, parse_urdf, rpy_to_matrix
 from ftlog.dynamics.xacro_run import expand, is_xacro
 from ftlog.errors import FtlogError, ModelError
 from ftlog.io.recording import Recording
@@ -79,7 +79,10 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
     paths = package_paths(opts.package_paths)
     rec.mesh_note = mesh_report(urdf, paths, base)
     rec.mesh_sources = [s.line() for s in mesh_sources(urdf, paths, base)]
-    return build_model(urdf, sensor, payload=opts.payload), source
+    model = build_model(urdf, sensor, payload=opts.payload)
+    if opts.wrench_kind == "external":
+        model = replace(model, external=True)
+    return model, source
 
 
 def _where_the_sensor_is(rec: Recording, urdf: Urdf) -> str | None:
@@ -111,14 +114,22 @@ def apply_layout(
     continuous joints reported wrapped unwrapped (counted in ``rec.unwrapped``; ``carry``:
     a long session's blocks', see :func:`ftlog.io.wrap.unwrap_continuous`); the wrench
     scaled by ``opts.wrench_scale`` when given. Returns the sensor link."""
-    if sensor not in urdf.links:
+    pose = opts.sensor_pose if opts is not None else None
+    if pose is not None and sensor in urdf.links:
+        _at_given_pose(rec, sensor, pose)
+    elif pose is not None:
+        raise ModelError(
+            f"--sensor-pose places the wrench's frame in a URDF link: --sensor-frame "
+            f"{sensor!r} is not one (links: {', '.join(list(urdf.links)[:8])}…)"
+        )
+    elif sensor not in urdf.links:
         sensor = _through_tf(rec, urdf, sensor)
     if opts is not None and opts.wrench_scale is not None and opts.wrench_scale != (1.0, 1.0):
         scale_wrench(rec, opts.wrench_scale)
-    note = rec.joints.map_unnamed(urdf.moving_joints())
+    held = opts.fixed_joints if opts is not None else {}
+    note = rec.joints.map_unnamed([j for j in urdf.moving_joints() if j not in held])
     if note:
         rec.warnings.append(note)
-    held = opts.fixed_joints if opts is not None else {}
     note = rec.joints.map_prefixed(
         [j for j in urdf.moving_joints() if j not in held],
         opts.joint_prefix if opts is not None else None,
@@ -137,6 +148,23 @@ def scale_wrench(rec: Recording, factors: tuple[float, float]) -> None:
     w = rec.wrench
     k = np.repeat(np.asarray(factors, dtype=np.float64), 3)
     rec.wrench = replace(w, wrench=w.wrench * k)
+
+
+def _at_given_pose(
+    rec: Recording, link: str, pose: tuple[float, float, float, float, float, float]
+) -> None:
+    """The wrench, measured in a frame at ``pose`` (x, y, z, roll, pitch, yaw) in ``link``,
+    expressed in ``link`` (``rec.wrench`` changed, ``rec.frame_note`` set)."""
+    link_T_frame = Pose(rpy_to_matrix(*pose[3:]), np.asarray(pose[:3], dtype=float))
+    rec.wrench.wrench = wrench_in(link_T_frame, rec.wrench.wrench)
+    frame = rec.wrench.frame_id or "(none)"
+    xyz = ", ".join(f"{v:.4g}" for v in pose[:3])
+    rpy = ", ".join(f"{v:.4g}" for v in pose[3:])
+    rec.frame_note = (
+        f"the wrench's frame `{frame}` placed by --sensor-pose in link `{link}` at ({xyz}) m, "
+        f"roll-pitch-yaw ({rpy}) rad; the wrench is expressed in `{link}` (moments about its "
+        "origin)"
+    )
 
 
 def _through_tf(rec: Recording, urdf: Urdf, frame: str) -> str:

@@ -94,6 +94,18 @@ def _wrench_scale(text: str) -> tuple[float, float] | None:
     return scale
 
 
+def _sensor_pose(text: str) -> tuple[float, float, float, float, float, float]:
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        v = ()
+    if len(v) != 6 or not all(math.isfinite(x) for x in v):
+        raise argparse.ArgumentTypeError(
+            f"expected X,Y,Z,ROLL,PITCH,YAW (m and rad, six numbers), got {text!r}"
+        )
+    return (v[0], v[1], v[2], v[3], v[4], v[5])
+
+
 def _urdf_out(text: str) -> Path:
     if not text.lower().endswith(".urdf"):
         raise argparse.ArgumentTypeError(f"give the identified model a .urdf name, got {text!r}")
@@ -340,6 +352,23 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
         "sensor in N and N·m: -1,-1 for a sensor that reports the reaction, 1,0.001 for "
         "moments in N·mm; auto (default): found from the readings against the robot's "
         "predicted load, applied when the motion shows it",
+    )
+    p.add_argument(
+        "--wrench-kind",
+        choices=("measured", "external"),
+        default="measured",
+        help="measured (default): a sensor's raw reading, compensated for the robot's own "
+        "load; external: an arm's estimate of the external wrench alone (Franka's F_ext, a "
+        "UR e-series' /wrench), taken as it is: no prediction, bias tracking and detection "
+        "as for a reading, contacts on the links beyond its frame",
+    )
+    p.add_argument(
+        "--sensor-pose",
+        type=_sensor_pose,
+        default=None,
+        metavar="X,Y,Z,ROLL,PITCH,YAW",
+        help="the wrench's frame in the --sensor-frame link (m, rad), for a frame neither "
+        "the URDF nor TF knows (Franka's panda_K)",
     )
     p.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
     p.add_argument(
@@ -784,6 +813,8 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         "tool_estimate": tool_estimate,
         "time_offset_s": args.time_offset,
         "wrench_scale": args.wrench_scale,
+        "wrench_kind": args.wrench_kind,
+        "sensor_pose": args.sensor_pose,
         "identify": args.identify,
         "shape_tolerance_m": args.shape_tolerance,
         "detection": {
@@ -826,7 +857,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     _close_bars()
     for w in result.warnings:
         print(f"ftlog: warning: {w}", file=sys.stderr)
-    for note in (result.model_note, result.localize_note):
+    for note in (*result.recording.notes, result.model_note, result.localize_note):
         if note:
             print(f"ftlog: note: {note}", file=sys.stderr)
     if result.block_s:
@@ -879,6 +910,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     paths, notes = write_identification(ident, args.out)
     for w in [*warnings, *ident.warnings, *notes]:
         print(f"ftlog: warning: {w}", file=sys.stderr)
+    for n in ident.notes:
+        print(f"ftlog: note: {n}", file=sys.stderr)
     f = ident.fit
     before = max(s.rms_nominal[1] for s in ident.sessions)
     after = max(s.rms_identified[1] for s in ident.sessions)

@@ -38,7 +38,7 @@ from ftlog.contact.lines import Fit, LineSet, SetFit, _dot, fit_line_sets, fit_t
 from ftlog.contact.surface import Surfaces, mesh_entry
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.rnea import link_poses
-from ftlog.dynamics.urdf import Urdf
+from ftlog.dynamics.urdf import Pose, Urdf
 from ftlog.parallel import even_parts, pipelined
 from ftlog.rows import row_norms
 
@@ -144,9 +144,64 @@ def _has_substance(urdf: Urdf, link: str) -> bool:
     )
 
 
+def _pose(model: RobotModel, body: int, link: str) -> Pose:
+    """``body_T_link``; the identity for the sensor link itself on body 0 (the side a
+    contact is put on when the URDF carries nothing beyond the sensor)."""
+    pose = model.bodies[body].body_T_link.get(link)
+    return pose if pose is not None else Pose()
+
+
+def _pose_links(model: RobotModel) -> list[str]:
+    """The links of body 0 that have substance (a contact can be on them)."""
+    return [ln for ln in model.bodies[0].body_T_link if _substantial(model.urdf, ln)]
+
+
+def nothing_beyond(model: RobotModel) -> str | None:
+    """A note when the URDF carries nothing a contact could be on beyond the sensor (its
+    frame on the last link, no tool described); None otherwise."""
+    if len(model.bodies) > 1 or _pose_links(model):
+        return None
+    return (
+        f"the URDF has nothing beyond the sensor link `{model.sensor}` (no link with a mass "
+        "or shape): contacts are reported on its side, at the point their lines of action "
+        "meet in its frame; describe the tool in the URDF to have them placed on its surface"
+    )
+
+
+#: the radius of a 3-D normal's 95 % ball in its standard deviations (chi, 3 dof)
+R95_SIGMAS = 2.7955
+
+
+def _beyond_the_sensor(
+    model: RobotModel, fit: Fit, frames: int, settings: LocalizeSettings, cands: list[Candidate]
+) -> Localization:
+    """A contact where the URDF has nothing (the sensor on its last link, no tool): on the
+    sensor link's side, at the point its lines of action meet in the sensor frame (on no
+    surface); localized when that point is sure to ``max_r95_m``."""
+    p = np.asarray(fit.p[0], dtype=float)
+    sigma = float(fit.sigma_m[0])
+    r95 = R95_SIGMAS * sigma
+    sure = bool(np.isfinite(p).all() and np.isfinite(r95) and r95 <= settings.max_r95_m)
+    return Localization(
+        model.sensor,
+        p.copy(),
+        p.copy(),
+        float(fit.residual_m[0]),
+        float(fit.cond[0]),
+        sigma,
+        frames,
+        sure,
+        "beyond the sensor, where the URDF has no body: the point the lines of action meet"
+        + ("" if sure else f", uncertain (r95 {r95 * 1e3:.0f} mm)"),
+        cands,
+        r95_m=r95,
+        share=1.0,
+    )
+
+
 def _nearest_link(model: RobotModel, body: int, p_body: F64) -> tuple[str, float]:
     links = model.bodies[body].body_T_link
-    best = (next(iter(links)), float("inf"))
+    best = (next(iter(links), model.sensor), float("inf"))
     for ln, pose in links.items():
         if not _substantial(model.urdf, ln):
             continue
@@ -161,7 +216,9 @@ def candidate_bodies(model: RobotModel) -> list[int]:
     """Bodies a contact can be on: every moving one, and the links fixed below the sensor when
     they have substance (a base sensor's robot base can be hit too)."""
     first = 0 if any(_substantial(model.urdf, ln) for ln in model.bodies[0].body_T_link) else 1
-    return list(range(first, len(model.bodies)))
+    # nothing beyond the sensor (its frame on the last link, no tool in the URDF): a contact
+    # there is on the sensor link's side, whatever the URDF lacks
+    return list(range(first, len(model.bodies))) or [0]
 
 
 def body_poses(model: RobotModel, q: F64, bodies: list[int]) -> dict[int, tuple[F64, F64]]:
@@ -190,7 +247,7 @@ def assign_link(model: RobotModel, q: F64, p_sensor: F64) -> tuple[str, F64, flo
         p_body = r[0].T @ (p_sensor - t[0])
         link, dist = _nearest_link(model, b, p_body)
         if dist < best[2]:
-            pose = model.bodies[b].body_T_link[link]
+            pose = _pose(model, b, link)
             best = (link, pose.rotation.T @ (p_body - pose.translation), dist)
     return best
 
@@ -314,7 +371,7 @@ def _room(
     mesh of overlapping shells, or a neighbouring link), where no obstacle can touch it."""
     assert h.normal_link is not None
     r, t = at_peak[h.body]
-    pose = model.bodies[h.body].body_T_link[h.link]
+    pose = _pose(model, h.body, h.link)
     m = r @ pose.rotation
     o_s = m @ h.p_link + r @ pose.translation + t
     n_s = m @ h.normal_link
@@ -337,7 +394,7 @@ def _room(
 def _in_sensor(model: RobotModel, h: Hypothesis, r: F64, t: F64) -> tuple[F64, F64]:
     """A hypothesis' point and covariance in the sensor frame at the pose ``(r, t)``
     (``sensor_T_body``, shapes (3, 3) and (3,))."""
-    pose = model.bodies[h.body].body_T_link[h.link]
+    pose = _pose(model, h.body, h.link)
     m = r @ pose.rotation
     return m @ h.p_link + r @ pose.translation + t, m @ h.cov_link @ m.T
 
@@ -524,7 +581,7 @@ def _decide(
     cands: list[Candidate] = []
     for i, b in enumerate(bodies):  # each body's own fit, for the report (no meshes needed)
         link, dist = _nearest_link(model, b, fit.p[i])
-        pose = model.bodies[b].body_T_link[link]
+        pose = _pose(model, b, link)
         p_l = pose.rotation.T @ (fit.p[i] - pose.translation)
         cands.append(
             Candidate(
@@ -548,6 +605,8 @@ def _decide(
         surf,
         settings,
     )
+    if not hyps and bodies == [0] and not _pose_links(model):
+        return _beyond_the_sensor(model, fit, lines.frames, settings, cands)
     if not hyps:
         return Localization(
             None,
@@ -644,8 +703,8 @@ def shape_misfit(
         if not fits:
             continue
         c = fits[0]
-        pc = model.bodies[c.body].body_T_link[c.link]
-        pl = model.bodies[c.body].body_T_link[loc.link]
+        pc = _pose(model, c.body, c.link)
+        pl = _pose(model, c.body, loc.link)
         p_body = pc.rotation @ c.p_body + pc.translation
         p = pl.rotation.T @ (p_body - pl.translation)
         mesh_d = surfaces.distance(loc.link, p)

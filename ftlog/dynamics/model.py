@@ -83,6 +83,10 @@ class RobotModel:
         sensor frame.
     gravity_root : ndarray, shape (3,)
         Gravity in the URDF root frame, m/s².
+    external : bool
+        The wrench is an estimate of the external wrench alone (``--wrench-kind
+        external``): the reading predicted with no contact is zero
+        (:func:`ftlog.dynamics.rnea.sensor_wrench`).
     """
 
     urdf: Urdf
@@ -93,6 +97,7 @@ class RobotModel:
     upstream: list[Step]
     upstream_T_sensor: Pose
     gravity_root: NDArray[np.float64]
+    external: bool = False
 
     @property
     def n_joints(self) -> int:

@@ -86,6 +86,7 @@ def with_params(model: RobotModel, pi: F64) -> RobotModel:
         model.upstream,
         model.upstream_T_sensor,
         model.gravity_root,
+        model.external,
     )
 
 

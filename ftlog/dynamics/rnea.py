@@ -246,6 +246,10 @@ def sensor_wrench(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int | Non
         sensor origin.
     """
     q, dq, ddq = (np.asarray(x, dtype=np.float64) for x in (q, dq, ddq))
+    if model.external:  # an external wrench's estimate: nothing to predict
+        known = np.isfinite(np.hstack((q, dq, ddq))).all(axis=1, keepdims=True)
+        zero: F64 = np.where(known, 0.0, np.nan) * np.ones((1, 6))
+        return zero
     tape = _tape(model)
     n, nj = q.shape[0], model.n_joints
     out = np.empty((n, 6))

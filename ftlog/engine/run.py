@@ -643,6 +643,8 @@ def analyze_blocks(
         raw(None, first, head_end), opts.wrench_topic, opts.joints_topic, wrench_chooser(opts)
     )
     wt, jt = head_rec.wrench.topic, head_rec.joints.topic
+    vt = head_rec.joints.velocity_topic  # velocities recorded apart, joined to jt's
+    streams = [wt, jt] + ([vt] if vt else [])
     sensor_name = opts.sensor_frame or head_rec.wrench.frame_id
     tf, description = head_rec.tf, head_rec.robot_description
     _slice_streams(head_rec, first, head_end)
@@ -650,8 +652,8 @@ def analyze_blocks(
     head_lo, still_note = _head_with_motion(reading, raw, head_rec, wt, jt, first, st)
     if head_lo != first:  # the robot was still: the head is where it moves
         head_end = head_lo + int(st.head_s * 1e9)
-        reading.until(head_end + int((st.margin_s + SLACK_S) * 1e9), [wt, jt])
-        head_rec = _to_recording(raw(None, head_lo, head_end), wt, jt)
+        reading.until(head_end + int((st.margin_s + SLACK_S) * 1e9), streams)
+        head_rec = _to_recording(raw(None, head_lo, head_end), wt, jt, velocities_topic=vt)
         _slice_streams(head_rec, head_lo, head_end)
     head = analyze_recording(head_rec, paths[0].stem, opts, say)
     if opts.wrench_scale is None:  # the head's convention, for every block
@@ -697,16 +699,16 @@ def analyze_blocks(
         while True:
             t1 = time.perf_counter()
             b = a + b_ns
-            reading.until(b + m_ns + pad, [wt, jt])
+            reading.until(b + m_ns + pad, streams)
             last = reading.end is not None and all(
-                reading.buffer.frontier.get(tp, -1) < b + m_ns + pad for tp in (wt, jt)
+                reading.buffer.frontier.get(tp, -1) < b + m_ns + pad for tp in streams
             )
             lo, hi = a - m_ns, (b + m_ns if not last else np.iinfo(np.int64).max)
-            rs = reading.buffer.raw(name, fmt, [wt, jt], lo - pad, hi)
+            rs = reading.buffer.raw(name, fmt, streams, lo - pad, hi)
             fr = None
-            if wt in rs.topics and jt in rs.topics:
+            if all(tp in rs.topics for tp in streams):
                 try:
-                    blk = _to_recording(rs, wt, jt)
+                    blk = _to_recording(rs, wt, jt, velocities_topic=vt)
                     blk.tf, blk.robot_description = tf, description
                     apply_layout(blk, model.urdf, sensor_name, unwrap_carry, opts)
                     for jn, k in blk.unwrapped.items():
@@ -843,7 +845,8 @@ def analyze_blocks(
             warnings.insert(0, end.partial)
         view = _view(blocks, bias, thr, ok, results, model.joint_names, head.frames)
         frames, pred, ext, mag, held, in_contact, local = view
-        warnings.extend(w for w in _unit_checks(model, frames, pred) if w not in warnings)
+        if not model.external:  # (the readings' units against the predicted load)
+            warnings.extend(w for w in _unit_checks(model, frames, pred) if w not in warnings)
         rec = Recording(
             name,
             fmt,
@@ -858,6 +861,7 @@ def analyze_blocks(
             head.recording.mesh_note,
             unwrapped,
             mesh_sources=head.recording.mesh_sources,
+            notes=head.recording.notes,
         )
         analysis = Analysis(
             rec,
@@ -892,6 +896,7 @@ def analyze_blocks(
             exact_shape_hint(results, surfaces, ev_settings),
             held,
             head.wrench_scale,
+            head.model_excess_x,
         )
         score_events(analysis)
         timings["total"] = time.perf_counter() - t0

@@ -75,7 +75,7 @@ def _item(topic: str, typ: str, enc: str, log: NDArray[np.int64], batch: Batch) 
 
 
 def _decoded_item(topic: str, typ: str, enc: str, log: NDArray[np.int64], d: Decoded) -> Item:
-    st = _stamps(d, log)[d.ok] if len(log) else log
+    st = _stamps(d, log, topic, [])[d.ok] if len(log) else log  # (the reader warns)
     lo, hi = (int(st.min()), int(st.max())) if len(st) else (0, -1)
     return Item(topic, typ, enc, log, d, None, lo, hi)
 

@@ -182,6 +182,8 @@ def render(ident: Identification, urdf_name: str | None, notes: list[str]) -> st
     ]
     if ident.warnings or notes:
         out += ["## Warnings", ""] + [f"- {w}" for w in [*ident.warnings, *notes]] + [""]
+    if ident.notes:
+        out += ["## Notes", ""] + [f"- {n}" for n in ident.notes] + [""]
     return "\n".join(out)
 
 

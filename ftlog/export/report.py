@@ -11,7 +11,7 @@ import polars as pl
 from ftlog import __version__
 from ftlog.export.atomic import write_text
 from ftlog.export.markdown import md_table
-from ftlog.pipeline import Analysis
+from ftlog.pipeline import FAR_EXCESS, Analysis
 
 
 def _vec(v: np.ndarray, fmt: str = "{:.4g}") -> str:
@@ -25,6 +25,31 @@ CAPTIONS = {
     "residual.png": "the collision-free residual against the noise model",
     "errors.png": "position error against distance and force",
 }
+
+
+def _detectable(a: Analysis) -> list[str]:
+    """What the analysis could and could not have detected, before anything else."""
+    thr = a.thresholds
+    out = [
+        "## What this analysis could detect",
+        "",
+        f"- contacts whose |F_ext| rose above the on-level, {thr.on_n:.3g} N (the "
+        f"residual's noise {thr.noise_n:.3g} N); anything weaker was not seen",
+    ]
+    x = a.model_excess_x
+    if np.isfinite(x):
+        out.append(
+            f"- the model's collision-free residual is {x:.1f}× the sensor's own noise"
+            + (
+                ": **the robot's own load is not explained** — the on-level is that high "
+                "because of it, and the points are less sure (see the warnings)"
+                if x > FAR_EXCESS
+                else ""
+            )
+        )
+    elif a.model.external:
+        out.append("- the wrench is an external estimate: its own noise sets the on-level")
+    return [*out, ""]
 
 
 def render(
@@ -41,6 +66,7 @@ def render(
         "",
         f"ftlog {__version__}; {len(a.events)} events in {dur:.3f} s.",
         "",
+        *_detectable(a),
     ]
     out += [
         "## Session",
@@ -51,6 +77,14 @@ def render(
         + (f"; {rec.frame_note}" if rec.frame_note else ""),
         f"- joints: `{rec.joints.topic}`",
         f"- wrench convention: {a.wrench_scale.summary()}",
+        "- wrench kind: "
+        + (
+            "external (an estimate of the external wrench alone, taken as it is: no model "
+            "prediction; bias tracked, contacts on the links beyond its frame)"
+            if a.model.external
+            else "measured (the sensor's reading; the robot's own load predicted and taken out)"
+        ),
+        *(f"- note: {n}" for n in rec.notes),
         "",
     ]
     rows = []

@@ -17,13 +17,18 @@ from numpy.typing import NDArray
 from ftlog.io.recording import ANY_WRENCH_TYPES, JOINT_TYPES
 from ftlog.io.session import (
     Paths,
+    RawSession,
     RawTopic,
     _log,
     decoded,
+    description_text,
+    joint_topic_shape,
     kind_of,
     merge_raw,
     read_raw,
     session_paths,
+    tf_edges,
+    urdf_links,
 )
 
 GAP_PERIODS = 5.0
@@ -92,6 +97,8 @@ def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
         out["constant_runs"] = int(sum(r[0] for r in runs))
         out["constant_run_samples"] = int(sum(r[1] for r in runs))
     elif kind == "joints":
+        unnamed = [li for li, lay in enumerate(d.layouts) if not lay.names and lay.arrays[0][1]]
+        out["unnamed_messages"] = int((np.isin(d.layout_id, unnamed) & d.ok).sum())
         out["joint_orders"] = len({lay.names for lay in d.layouts})
         out["joints"] = sorted({n for lay in d.layouts for n in lay.names})
         n_nan = 0
@@ -101,6 +108,56 @@ def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
                 if v.shape[1]:
                     n_nan += int((~np.isfinite(v[rows])).any(axis=1).sum())
         out["nan_inf"] = n_nan
+    return out
+
+
+def _quality(raw: RawSession, rows: list[dict[str, Any]]) -> list[str]:
+    """What would stop ``ftlog analyze``, or change how it reads the recording: a line each
+    (empty joint names, stamps of 0, a wrench frame neither the recorded description nor TF
+    knows, several JointState topics or none)."""
+    out: list[str] = []
+    joints = [r for r in rows if r["type"] in JOINT_TYPES]
+    wrenches = [r for r in rows if r["type"] in ANY_WRENCH_TYPES]
+    if not joints:
+        out.append("no sensor_msgs/JointState topic: analyze needs the joints' positions")
+    if not wrenches:
+        out.append("no wrench topic (geometry_msgs/WrenchStamped or Wrench): nothing to analyze")
+    if len(joints) > 1:
+        shapes = "; ".join(joint_topic_shape(raw.topics[r["topic"]]).text() for r in joints)
+        out.append(
+            f"several JointState topics: {shapes}; analyze joins a positions-only and a "
+            "velocities-only topic of the same joints, else choose one with --joints-topic"
+        )
+    for r in joints:
+        if r.get("unnamed_messages"):
+            out.append(
+                f"{r['topic']}: {r['unnamed_messages']} messages carry positions without joint "
+                "names: analyze maps them onto the URDF's movable joints in order (those not "
+                "held by --fixed-joint)"
+            )
+    for r in joints + wrenches:
+        if r.get("zero_stamps"):
+            out.append(
+                f"{r['topic']}: {r['zero_stamps']} messages stamped 0: timed by their log time"
+            )
+    desc = description_text(raw)
+    links = urdf_links(desc) if desc else None
+    tf = {e.child for e in tf_edges(raw, [])} | {e.parent for e in tf_edges(raw, [])}
+    for r in wrenches:
+        for frame in r.get("frame_id", []):
+            name = frame.lstrip("/")
+            if not name:
+                out.append(f"{r['topic']}: the wrench names no frame: give --sensor-frame")
+            elif links is None:
+                out.append(
+                    f"{r['topic']}: frame `{name}`, and no /robot_description to find it in: "
+                    "give the URDF with --urdf"
+                )
+            elif name not in links and name not in tf:
+                out.append(
+                    f"{r['topic']}: frame `{name}` is neither a link of the recorded "
+                    "description nor a TF frame: give --sensor-frame LINK (and --sensor-pose)"
+                )
     return out
 
 
@@ -129,6 +186,7 @@ def session_info(path: Paths) -> dict[str, Any]:
     return {
         "path": raw.path,
         "format": raw.format,
+        "quality": _quality(raw, topics),
         "start_ns": min(starts) if starts else None,
         "end_ns": max(ends) if ends else None,
         "duration_s": (max(ends) - min(starts)) * 1e-9 if starts else 0.0,
@@ -149,6 +207,8 @@ def render_info(info: dict[str, Any]) -> str:
         lines.append(f"  {info['partial']}")
     for p in info["problems"]:
         lines.append(f"  problem: {p}")
+    for q in info["quality"]:
+        lines.append(f"  check: {q}")
     for t in info["topics"]:
         rate = f"{t['rate_hz']:.1f} Hz" if t.get("rate_hz") else "-"
         line = f"  {t['topic']}  {t['type']}  {t['count']} msgs  {rate}  gaps {t['gaps']}"

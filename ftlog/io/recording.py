@@ -81,6 +81,9 @@ class JointStream:
     #: the tick of a clock coarser than the messages, ns, whose runs of equal stamps the
     #: reader spread evenly (0.0: the stamps were distinct)
     coarse_tick_ns: float = 0.0
+    #: the topic the velocities were joined from, when not ``topic`` (positions and
+    #: velocities recorded apart, :func:`ftlog.io.session.read_session`)
+    velocity_topic: str | None = None
 
     def name_set(self) -> set[str]:
         """Every joint name any message carries."""
@@ -99,10 +102,15 @@ class JointStream:
         if not unnamed:
             return None
         if len(unnamed) != len(movable):
+            hint = (
+                "hold the joints the recording does not carry with --fixed-joint NAME=VALUE"
+                if len(unnamed) < len(movable)
+                else "give the matching URDF with --urdf"
+            )
             raise ModelError(
                 f"{self.topic}: messages carry {len(unnamed)} positions and no joint names, "
-                f"and the URDF has {len(movable)} movable joints ({', '.join(movable[:8])}); "
-                "they cannot be mapped: record the names, or give the matching URDF with --urdf"
+                f"and the URDF has {len(movable)} movable joints not held by --fixed-joint "
+                f"({', '.join(movable)}); they cannot be mapped: {hint}, or record the names"
             )
         order = sorted(unnamed, key=lambda n: int(n[len(UNNAMED) :]))
         target = dict(zip(order, movable, strict=True))
@@ -125,7 +133,7 @@ class JointStream:
             self.velocity = self.velocity[:, keep]
         return (
             f"{self.topic}: {len(unnamed)} joint positions arrive without names; mapped in the "
-            f"URDF's movable-joint order ({', '.join(movable[:8])})"
+            f"URDF's movable-joint order ({', '.join(movable)})"
         )
 
     def map_prefixed(self, movable: list[str], prefix: str | None = None) -> str | None:
@@ -236,6 +244,9 @@ class Recording:
     unwrapped: dict[str, int] = field(default_factory=dict)
     #: where the description's meshes came from, a line per package (report.md)
     mesh_sources: list[str] = field(default_factory=list)
+    #: what ftlog did with the recording's layout that the user should know but need not
+    #: act on (topics joined, what the URDF lacks): printed as notes, never warnings
+    notes: list[str] = field(default_factory=list)
 
     @property
     def start_ns(self) -> int:

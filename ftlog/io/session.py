@@ -9,6 +9,7 @@ of every format go through the same bulk decoders (:mod:`ftlog.io.decode`).
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Callable, Sequence
@@ -243,8 +244,23 @@ def _pick(kind: str, found: list[str], wanted: str | None, option: str) -> str:
     return found[0]
 
 
-def _stamps(d: Decoded, log: NDArray[np.int64]) -> NDArray[np.int64]:
-    out: NDArray[np.int64] = np.where(d.stamp_ns == 0, log, d.stamp_ns)
+def _stamps(
+    d: Decoded, log: NDArray[np.int64], topic: str, warnings: list[str]
+) -> NDArray[np.int64]:
+    """The messages' header stamps; the log time where a stamp is 0 (a driver that leaves
+    the header empty, as Franka's state controller does; or a type without a header),
+    with a warning for a stamped type."""
+    zero = d.stamp_ns == 0
+    if not zero.any():
+        return d.stamp_ns
+    stamped = any(lay.stamp_off >= 0 for lay in d.layouts)
+    n_zero = int((zero & d.ok).sum())
+    if stamped and n_zero:
+        warnings.append(
+            f"{topic}: {n_zero} of {int(d.ok.sum())} messages are stamped 0 (an empty header): "
+            "timed by their log time instead"
+        )
+    out: NDArray[np.int64] = np.where(zero, log, d.stamp_ns)
     return out
 
 
@@ -286,7 +302,7 @@ def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
         for li in range(len(d.layouts)):
             rows = d.layout_id == li
             w[rows] = d.values[li][0][rows]
-    t = _stamps(d, log)
+    t = _stamps(d, log, rt.topic, warnings)
     # NaN and ±inf propagate through the sum; unlike ftlog.rows.finite_rows, finite values
     # whose sum overflows (~1e308: no sensor's) are masked too, as they would overflow the
     # detection's running sums
@@ -447,7 +463,7 @@ def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
             f"{rt.topic}: the joint names or their order change "
             f"({len({ln for ln in lay_names if ln})} orders); mapped by name"
         )
-    t, lid = _stamps(d, log), d.layout_id
+    t, lid = _stamps(d, log, rt.topic, warnings), d.layout_id
     if not keep.all():
         t, pos, vel, lid = t[keep], pos[keep], vel[keep], lid[keep]
     declared = np.zeros(pos.shape, bool)  # the message names the joint
@@ -653,6 +669,27 @@ def _description(raw: RawSession, warnings: list[str]) -> str | None:
         return None
 
 
+def description_text(raw: RawSession) -> str | None:
+    """The recorded ``/robot_description`` (None: none, or it did not decode)."""
+    return _description(raw, [])
+
+
+def urdf_links(description: str) -> set[str] | None:
+    """The link names a description declares, read without parsing it as XML (a look for
+    ``ftlog info``; the analysis parses it safely); None when it declares none."""
+    found = set(_LINK.findall(description[:MAX_DESCRIPTION_CHARS]))
+    return found or None
+
+
+_LINK = re.compile(r"<link\s+name\s*=\s*[\"']([^\"']+)[\"']")
+MAX_DESCRIPTION_CHARS = 1 << 24
+
+
+def tf_edges(raw: RawSession, warnings: list[str]) -> list[TfEdge]:
+    """Every transform of ``/tf_static`` and the first ``MAX_TF_MESSAGES`` of ``/tf``."""
+    return _tf_edges(raw, warnings)
+
+
 def _tf_edges(raw: RawSession, warnings: list[str]) -> list[TfEdge]:
     """Every transform of ``/tf_static`` and the first ``MAX_TF_MESSAGES`` of ``/tf``."""
     edges: list[TfEdge] = []
@@ -681,7 +718,11 @@ def _to_recording(
     wrench_topic: str | None,
     joints_topic: str | None,
     choose_wrench: WrenchChooser | None = None,
+    velocities_topic: str | None = None,
 ) -> Recording:
+    """The recording of a raw session: the wrench and joint streams picked (or joined:
+    ``velocities_topic`` joins the velocities of that topic to ``joints_topic``'s
+    positions), the description and TF."""
     warnings = list(raw.problems)
     if raw.partial:
         warnings.insert(0, raw.partial)
@@ -695,14 +736,22 @@ def _to_recording(
             raise ReaderError(f"several wrench topics ({listed}); choose one with --wrench-topic")
         wrench_topic = pick
     wt = _pick("wrench", found, wrench_topic, "--wrench-topic")
-    jt = _pick(
-        "JointState",
-        [t for t, r in raw.topics.items() if r.type in JOINT_TYPES],
-        joints_topic,
-        "--joints-topic",
-    )
+    joint_topics = [t for t, r in raw.topics.items() if r.type in JOINT_TYPES]
+    if not joint_topics and joints_topic is None:
+        held = ", ".join(f"{t} ({r.type})" for t, r in list(raw.topics.items())[:8])
+        raise ReaderError(
+            "the recording has no sensor_msgs/JointState topic: ftlog needs the joints' "
+            f"positions (it holds: {held or 'no topics'})"
+        )
+    notes: list[str] = []
     wstream = _wrench(raw.topics[wt], warnings)
-    jstream = _joints(raw.topics[jt], warnings)
+    if joints_topic is None and len(joint_topics) > 1:
+        jstream = _joined_joints(raw, joint_topics, warnings, notes)
+    elif joints_topic is not None and velocities_topic is not None:
+        jstream = _joined_joints(raw, [joints_topic, velocities_topic], warnings, notes)
+    else:
+        jt = _pick("JointState", joint_topics, joints_topic, "--joints-topic")
+        jstream = _joints(raw.topics[jt], warnings)
     return Recording(
         raw.path,
         raw.format,
@@ -713,7 +762,118 @@ def _to_recording(
         raw.metadata,
         warnings,
         _tf_edges(raw, warnings),
+        notes=notes,
     )
 
 
-__all__ = ["ChannelInfo", "RawSession", "RawTopic", "merge_raw", "read_raw", "read_session"]
+@dataclass(frozen=True)
+class JointTopicShape:
+    """What a JointState topic's messages carry: ``messages``, and the most ``positions``,
+    ``velocities`` and joint ``names`` any of them has."""
+
+    topic: str
+    messages: int
+    positions: int
+    velocities: int
+    names: int
+
+    def text(self) -> str:
+        vel = f"{self.velocities} velocities" if self.velocities else "no velocities"
+        named = f"{self.names} names" if self.names else "no names"
+        return (
+            f"{self.topic} ({self.messages} messages: {self.positions} positions, {vel}, {named})"
+        )
+
+
+def joint_topic_shape(rt: RawTopic) -> JointTopicShape:
+    """:class:`JointTopicShape` of one JointState topic (decoded, or decoded now)."""
+    d = decoded(rt, "joints")
+    lays = [lay for li, lay in enumerate(d.layouts) if (d.ok & (d.layout_id == li)).any()]
+    return JointTopicShape(
+        rt.topic,
+        int(d.ok.sum()),
+        max((lay.arrays[0][1] for lay in lays), default=0),
+        max((lay.arrays[1][1] for lay in lays), default=0),
+        max((len(lay.names) for lay in lays), default=0),
+    )
+
+
+#: joined topics' messages pair up when their times are within this fraction of the
+#: positions' median period, for at least ``JOIN_SHARE`` of the positions' messages
+JOIN_PERIODS = 0.5
+JOIN_SHARE = 0.95
+
+
+def _joined_joints(
+    raw: RawSession, topics: list[str], warnings: list[str], notes: list[str]
+) -> JointStream:
+    """Several JointState topics and none named: positions on one and velocities on another
+    (as Franka's state controller records them), of the same joints at the same instants,
+    joined into one stream (a note in ``notes``); anything else is an error that names each
+    topic and how to choose."""
+    missing = [t for t in topics if t not in raw.topics]
+    if missing:
+        raise ReaderError(f"no JointState topic {missing[0]} in the recording")
+    shapes = [joint_topic_shape(raw.topics[t]) for t in topics]
+    listed = "; ".join(s.text() for s in shapes)
+    refuse = ReaderError(
+        f"several JointState topics: {listed}; choose one with --joints-topic "
+        "(ftlog joins two only when one carries the positions and the other the velocities "
+        "of the same joints at the same instants)"
+    )
+    pos = [s for s in shapes if s.positions and not s.velocities]
+    vel = [s for s in shapes if s.velocities and not s.positions]
+    if len(shapes) != 2 or len(pos) != 1 or len(vel) != 1:
+        raise refuse
+    if pos[0].positions != vel[0].velocities:
+        raise refuse
+    js = _joints(raw.topics[pos[0].topic], warnings)
+    rv = raw.topics[vel[0].topic]
+    d, log = _decode_topic(rv, "joints", warnings)
+    t = _stamps(d, log, rv.topic, warnings)
+    n = len(js.names)
+    v = np.full((len(t), n), np.nan)
+    for li, lay in enumerate(d.layouts):
+        nvel = lay.arrays[1][1]
+        names = lay.names or tuple(f"{UNNAMED}{i}" for i in range(nvel))
+        if nvel != len(names) or set(names) != set(js.names):
+            raise refuse
+        rows = np.flatnonzero(d.ok & (d.layout_id == li))
+        cols = np.array([js.names.index(x) for x in names], np.intp)
+        v[np.ix_(rows, cols)] = d.values[li][1][rows]
+    good = np.isfinite(v).all(axis=1)
+    order = np.argsort(t[good], kind="stable")
+    t, v = t[good][order], v[good][order]
+    if len(t) < 2:
+        raise refuse
+    k = np.clip(np.searchsorted(t, js.t_ns), 1, len(t) - 1)
+    k = np.where(np.abs(t[k - 1] - js.t_ns) <= np.abs(t[k] - js.t_ns), k - 1, k)
+    gap = np.abs(t[k] - js.t_ns)
+    period = float(np.median(np.diff(js.t_ns)))
+    near = gap <= JOIN_PERIODS * period
+    if near.mean() < JOIN_SHARE:
+        raise refuse
+    js.velocity = np.full_like(js.position, np.nan)
+    js.velocity[near] = v[k[near]]
+    js.velocity_topic = rv.topic
+    notes.append(
+        f"joint positions from {pos[0].topic} and velocities from {vel[0].topic} joined "
+        f"({int(near.sum())} of {len(near)} messages paired within "
+        f"{float(gap[near].max()) * 1e-6:.3g} ms; --joints-topic to use one alone)"
+    )
+    return js
+
+
+__all__ = [
+    "ChannelInfo",
+    "JointTopicShape",
+    "RawSession",
+    "RawTopic",
+    "description_text",
+    "joint_topic_shape",
+    "merge_raw",
+    "read_raw",
+    "read_session",
+    "tf_edges",
+    "urdf_links",
+]

@@ -13,7 +13,10 @@ a source without them; its twin is the session without velocities), a sensor tha
 the reaction (every sign reversed) or its moments in N·mm, ``joint_state_publisher`` started
 beside the driver (its zeros for the same joints at 10 Hz between the driver's messages, or
 after every one of them), a sensor mounted turned by 30° about its z axis against the URDF's
-frame.
+frame, or as Franka's state controller records an arm (``franka-state``: the arm's
+positions and velocities on two JointState topics without names and stamped 0, its fingers
+not published, the estimated external wrench ``F_ext`` in ``panda_K``, a frame neither the
+URDF nor TF knows).
 Every layout carries exactly the plain session's samples (up to whole turns; the last four
 with what a driver or a launch file adds), so the analysis of each must give its twin's
 events.
@@ -54,7 +57,16 @@ LAYOUTS = (
     "joint-state-publisher",
     "joint-state-publisher-fast",
     "turned-sensor",
+    "franka-state",
 )
+#: the ``franka-state`` layout's topics and its wrench frame, ``panda_K`` at Franka's
+#: default end effector: 0.1034 m along the flange's z, turned -45° about it
+FRANKA_POSITIONS = "/franka_state_controller/joint_position"
+FRANKA_VELOCITIES = "/franka_state_controller/joint_velocity"
+FRANKA_WRENCH = "/franka_state_controller/F_ext"
+FRANKA_FRAME = "panda_K"
+FRANKA_K_XYZ = (0.0, 0.0, 0.1034)
+FRANKA_K_RPY = (0.0, 0.0, -math.pi / 4)
 #: the driver frame of the ``tf-frame`` layout: a non-trivial fixed transform from the
 #: URDF's sensor link (xyz, rpy)
 TF_FRAME = "ft_sensor_driver"
@@ -87,6 +99,8 @@ class Streams:
     urdf_text: str
     t0_ns: int
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: joints held still that a driver does not publish (``franka-state``: the fingers)
+    held: tuple[str, ...] = ()
 
 
 def driver_T_link() -> tuple[F64, F64]:
@@ -94,9 +108,10 @@ def driver_T_link() -> tuple[F64, F64]:
     return rpy_to_matrix(*TF_RPY), np.asarray(TF_XYZ, dtype=float)
 
 
-def _in_driver_frame(wrench: F64) -> F64:
-    """A wrench (N, 6) in the sensor link's frame expressed in the driver frame."""
-    r, p = driver_T_link()  # link_T_driver: x_link = r x_driver + p
+def _in_driver_frame(wrench: F64, link_T_frame: tuple[F64, F64] | None = None) -> F64:
+    """A wrench (N, 6) in the sensor link's frame expressed in the driver frame (or in
+    the frame ``link_T_frame``, (rotation, translation), places in the link)."""
+    r, p = link_T_frame or driver_T_link()  # link_T_driver: x_link = r x_driver + p
     f_l, m_l = wrench[:, :3], wrench[:, 3:]
     f_d = f_l @ r  # r.T @ f for each row
     m_d = (m_l - np.cross(p, f_l)) @ r
@@ -183,7 +198,25 @@ def _joint_msg(stamp: int, names: list[str], q: list[float], dq: list[float]) ->
     }
 
 
+def _franka_joints(out: _Out, s: Streams) -> None:
+    """The arm's positions and velocities on two topics, no names, stamped 0 (the log time
+    is the only clock), the held joints (fingers) left out."""
+    arm = [i for i, n in enumerate(s.joint_names) if n not in s.held]
+    for k, t in enumerate(s.j_ns):
+        log = int(t) + TRANSPORT_NS
+        q = [float(s.q[k, i]) for i in arm]
+        dq = [] if s.dq is None else [float(s.dq[k, i]) for i in arm]
+        msg = _joint_msg(0, [], q, [])
+        out.add(log, FRANKA_POSITIONS, "sensor_msgs/msg/JointState", msg)
+        if dq:
+            msg = _joint_msg(0, [], [], dq)
+            out.add(log + 20_000, FRANKA_VELOCITIES, "sensor_msgs/msg/JointState", msg)
+
+
 def _add_joints(out: _Out, s: Streams, layout: str, topic: str) -> None:
+    if layout == "franka-state":
+        _franka_joints(out, s)
+        return
     names = list(s.joint_names)
     n = len(names)
     perm = list(range(n))
@@ -239,6 +272,10 @@ def _add_wrench(out: _Out, s: Streams, layout: str, topic: str) -> None:
     if layout == "turned-sensor":  # its axes turned 30° about z against the URDF's frame
         turn = rpy_to_matrix(0.0, 0.0, math.radians(TURN_DEG))
         wrench = np.hstack((wrench[:, :3] @ turn.T, wrench[:, 3:] @ turn.T))
+    if layout == "franka-state":  # in panda_K, which neither the URDF nor TF knows
+        frame, topic = FRANKA_FRAME, FRANKA_WRENCH
+        k_pose = (rpy_to_matrix(*FRANKA_K_RPY), np.asarray(FRANKA_K_XYZ, dtype=float))
+        wrench = _in_driver_frame(s.wrench, k_pose)
     if layout == "tf-frame":
         frame, wrench = TF_FRAME, _in_driver_frame(s.wrench)
         r = {"translation": dict(zip("xyz", TF_XYZ, strict=True)), "rotation": _quat(TF_RPY)}

@@ -348,14 +348,23 @@ def light_push(seed: int = 4, duration_s: float = 20.0, **kw: Any) -> tuple[Sess
 
 
 def _any_trajectory(
-    urdf: Any, names: list[str], duration_s: float, rng: np.random.Generator, motion: str
+    urdf: Any,
+    names: list[str],
+    duration_s: float,
+    rng: np.random.Generator,
+    motion: str,
+    held: dict[str, float] | None = None,
 ) -> Trajectory:
     """Sums of sines about the middle of each joint's limits (0 without limits), a fifth of
-    its range (at most 0.5 rad or 5 cm) each; rests as :func:`_ur5_trajectory`'s."""
+    its range (at most 0.5 rad or 5 cm) each, the ``held`` joints still at their values;
+    rests as :func:`_ur5_trajectory`'s."""
     _check_motion(motion)
     n = len(names)
     q0, reach = np.zeros(n), np.zeros(n)
     for i, name in enumerate(names):
+        if held and name in held:
+            q0[i] = held[name]
+            continue
         j = urdf.joints[name]
         cap = 0.05 if j.type == "prismatic" else 0.5
         if math.isfinite(j.lower) and math.isfinite(j.upper) and j.upper > j.lower:
@@ -381,6 +390,7 @@ def any_robot(
     turn: bool = True,
     no_turn_share: float = 0.0,
     package_paths: list[Path] | None = None,
+    held_joints: dict[str, float] | None = None,
     **kw: Any,
 ) -> tuple[SessionSpec, list[str]]:
     """Any robot description (``robot_urdf``) on a sensor at its root link (or at
@@ -399,8 +409,9 @@ def any_robot(
     sensor = sensor_link or urdf.root
     names = urdf.moving_joints()
     rng = np.random.default_rng(seed)
-    traj = _any_trajectory(urdf, names, duration_s, rng, motion)
-    spec = SessionSpec("any-robot", text, sensor, traj, seed=seed, **kw)
+    held = dict(held_joints or {})
+    traj = _any_trajectory(urdf, names, duration_s, rng, motion, held)
+    spec = SessionSpec("any-robot", text, sensor, traj, seed=seed, held_joints=held, **kw)
     if sensor == urdf.root:  # the links the revolute joints carry
         carried = [urdf.joints[n].child for n in names if urdf.joints[n].type != "prismatic"]
     else:  # the links the sensor carries: the tool's

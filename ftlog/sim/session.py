@@ -72,6 +72,12 @@ class SessionSpec:
     joint_stamp_delay_s: float = 0.0
     recorded_urdf: str | None = None  # the description written (default: urdf_text)
     layout: str = "plain"  # how the recording is laid out (ftlog.sim.layout.LAYOUTS)
+    #: ``measured``: the sensor's reading; ``external``: an arm's estimate of the external
+    #: wrench alone (the contacts' wrench, with the sensor's bias and noise)
+    wrench_kind: str = "measured"
+    #: joints the trajectory holds still and a driver does not publish (a gripper's
+    #: fingers beside Franka's arm state), name to value
+    held_joints: dict[str, float] = field(default_factory=dict)
 
 
 def _pin() -> Any:
@@ -241,6 +247,16 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
     q, dq, ddq = spec.trajectory.state(t_w)
     forces = [(c.link, c.p_link, c.force(t_w)) for c in spec.contacts]
     wrench = phys.wrench(joint_names, q, dq, ddq, forces)
+    if spec.wrench_kind == "external":  # the contacts' wrench alone
+        touched = np.zeros(len(t_w), bool)
+        for _, _, f in forces:
+            touched |= np.any(f != 0.0, axis=1)
+        free = phys.wrench(joint_names, q[touched], dq[touched], ddq[touched], [])
+        external = np.zeros_like(wrench)
+        external[touched] = wrench[touched] - free
+        wrench = external
+    elif spec.wrench_kind != "measured":
+        raise SimulationError(f"unknown wrench kind {spec.wrench_kind!r}: measured or external")
     bias = np.asarray(nz.bias) + np.outer(t_w, nz.drift_per_s)
     sig = np.array([nz.force_sigma_n] * 3 + [nz.moment_sigma_nm] * 3)
     measured = wrench + bias + rng.normal(0.0, 1.0, wrench.shape) * sig
@@ -275,6 +291,7 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
         "joint_update_hz": spec.joint_update_hz,
         "joint_stamp_delay_s": spec.joint_stamp_delay_s,
         "layout": spec.layout,
+        "wrench_kind": spec.wrench_kind,
         "contacts": [],
     }
     if spec.mass_error or spec.com_error_m:
@@ -319,6 +336,7 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
         spec.recorded_urdf or spec.urdf_text,
         T0_NS,
         {GROUND_TRUTH_METADATA: {"json": json.dumps(truth)}},
+        held=tuple(spec.held_joints),
     )
     write_recording(out, streams, spec.layout, spec.wrench_topic, spec.joints_topic)
     return truth
