@@ -34,6 +34,7 @@ import pytest
 import ftlog
 from ftlog.cli.main import main
 from ftlog.dynamics.xacro_run import expand
+from ftlog.errors import SimulationError
 
 from .conftest import DATA, ROOT
 
@@ -261,3 +262,9 @@ def test_the_xacro_expands_the_same_from_the_installed_share(
     text = expand(colcon_share / "franka_description" / XACRO, FRANKA_ARGS, [colcon_share])
     comment = re.compile(r"<!--.*?-->", re.S)
     assert comment.sub("", text) == comment.sub("", franka_urdf.read_text(encoding="utf-8"))
+
+
+def test_the_simulator_asks_for_the_expanded_xacro(tmp_path: Path) -> None:
+    # not "URDF: no <link> element": the xacro's arguments are the user's to give
+    with pytest.raises(SimulationError, match=r"panda\.urdf\.xacro is a xacro: expand it first"):
+        ftlog.simulate("any-robot", tmp_path / "s.mcap", robot_urdf=FRANKA / XACRO)

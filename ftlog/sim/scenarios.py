@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ftlog.dynamics.urdf import parse_urdf
+from ftlog.dynamics.xacro_run import is_xacro
 from ftlog.errors import SimulationError
 from ftlog.sim.motion import ContactSpec, SineTrajectory, Trajectory, ptp_moves
 from ftlog.sim.session import SessionSpec, _Physics, simulate
@@ -391,6 +392,11 @@ def any_robot(
     obstacle can reach them, else a few cm off their axes."""
     if robot_urdf is None:
         raise SimulationError("any-robot needs the robot's description: --robot-urdf FILE")
+    if is_xacro(Path(robot_urdf)):  # its arguments are the user's to give (Franka's gazebo:=true)
+        raise SimulationError(
+            f"{robot_urdf} is a xacro: expand it first (xacro FILE NAME:=VALUE … > robot.urdf)"
+            " and give the URDF"
+        )
     try:
         text = Path(robot_urdf).read_text(encoding="utf-8")
     except OSError as exc:
