@@ -756,10 +756,10 @@ def analyze(
 def far_residual(excess: float, f_rms: float, m_rms: float, thr: Thresholds) -> str:
     """The warning for a model that leaves ``excess`` × the sensor's noise unexplained."""
     return (
-        f"the model leaves a collision-free residual of {f_rms:.3g} N / {m_rms:.3g} N·m per "
-        f"axis ({excess:.0f}× the sensor's noise) that identification did not remove: "
-        f"the detection's on-level is {thr.on_n:.3g} N, so weaker contacts could not be seen "
-        "(check the URDF against the robot, its tool (--payload) and the sensor frame)"
+        f"the model in use leaves a collision-free residual of {f_rms:.3g} N / {m_rms:.3g} N·m "
+        f"per axis ({excess:.0f}× the sensor's noise): the robot's own load is not explained, "
+        f"and the detection's on-level is {thr.on_n:.3g} N, so weaker contacts could not be "
+        "seen (check the URDF against the robot, its tool (--payload) and the sensor frame)"
     )
 
 

@@ -239,7 +239,9 @@ def test_analyze_identify_on_the_session_itself(tmp_path: Path) -> None:
     assert "## Identification" in (tmp_path / "report.md").read_text()
 
 
-def test_the_default_identifies_when_the_model_leaves_a_residual(tmp_path: Path) -> None:
+def test_the_default_identifies_when_the_model_leaves_a_residual(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """#15: default options identify the robot on a session whose URDF's model leaves more
     than the sensor's noise (3 %/3 mm of model error), and say so; --no-identify keeps the
     URDF's; a session the nominal model explains is not identified."""
@@ -251,8 +253,10 @@ def test_the_default_identifies_when_the_model_leaves_a_residual(tmp_path: Path)
     assert analyze(MOVING_ERR, AnalyzeOptions(identify=False)).identification is None
     exact = analyze(Path(__file__).parents[1] / "fixtures" / "moving_6dof.mcap")
     assert exact.identification is None and exact.model_note is None
+    capsys.readouterr()
     rc = main(["analyze", str(MOVING_ERR), "--out", str(tmp_path / "d"), "-q", "--no-rrd"])
-    assert rc == 0
+    assert rc == 0  # the identification's notes (#34: about ftlog's own choice) exit 0
+    assert "ftlog: warning" not in capsys.readouterr().err
     assert "## The robot's model" in (tmp_path / "d" / "report.md").read_text()
     a = analyze(MOVING_ERR, AnalyzeOptions(identify=True))
     assert a.identification is not None

@@ -291,7 +291,8 @@ def link_poses(
     model : RobotModel
     q : ndarray, shape (N, n_joints)
     links : list of str, optional
-        Default: every link beyond the sensor.
+        Default: every link beyond the sensor (the sensor link itself, at the identity,
+        only when named).
 
     Returns
     -------
@@ -327,6 +328,10 @@ def link_poses(
         r = _times_fixed(rs[bi], b_T_l.rotation).transpose(2, 0, 1)
         p = (ps[bi] + np.einsum("ijn,j->in", rs[bi], b_T_l.translation)).T
         out[ln] = (np.ascontiguousarray(r), np.ascontiguousarray(p))
+    if links is not None and model.sensor in links and model.sensor not in out:
+        # the sensor link itself (where a contact beyond it is put when the URDF carries
+        # nothing there): the identity
+        out[model.sensor] = (np.repeat(np.eye(3)[None], n, axis=0), np.zeros((n, 3)))
     return out
 
 
