@@ -303,13 +303,13 @@ def analyze(
     Examples
     --------
     >>> import ftlog, polars as pl
-    >>> a = ftlog.analyze("fixtures/moving_6dof.mcap", merge_gap=0.2)
+    >>> a = ftlog.analyze("fixtures/moving_6dof.mcap", package_paths=["fixtures/share"])
     >>> len(a.events), bool(a.events["localized"].all())
     (9, True)
     >>> a.errors["pos_err_m"].median() < 0.002
     True
     >>> a.events.filter(pl.col("peak_force_n") > 85)["link"].to_list()
-    ['upper_arm_link', 'forearm_link', 'upper_arm_link']
+    ['wrist_1_link', 'wrist_3_link', 'forearm_link', 'wrist_2_link', 'upper_arm_link']
     """
     opts = _options(
         urdf=urdf,

@@ -101,6 +101,7 @@ def _run(folder: Path, spec: dict[str, Any]) -> tuple[dict[str, dict[str, Any]],
         method=o.get("method", "ftlog"),
         identify=o.get("identify"),
         paper_pairs=o.get("paper_pairs", "spread"),
+        package_paths=[folder / p for p in o.get("package_paths", [])],
     )
     results = {s: _summary(analyze(folder / s, opts)) for s in spec["sessions"]}
     return results, _omega(results)
