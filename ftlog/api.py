@@ -226,9 +226,12 @@ class Analysis:
         """Seconds per stage."""
         return self.engine.timings_s
 
-    def save(self, out_dir: str | Path, rrd: bool = True, figures: bool = False) -> list[Path]:
+    def save(
+        self, out_dir: str | Path, rrd: bool = True, figures: bool = False
+    ) -> list[Path] | list[str]:
         """Write what ``ftlog analyze --out out_dir`` writes (``figures``: with
-        ``--figures``); returns the paths.
+        ``--figures``); returns the paths (the URLs, for a URL: each object whole or not at
+        all).
 
         Examples
         --------
@@ -238,7 +241,15 @@ class Analysis:
         ['errors.csv', 'events.csv', 'frames.parquet', 'report.md']
         """
         from ftlog.export.session import write_outputs
+        from ftlog.storage.url import is_url
 
+        if is_url(out_dir):
+            from ftlog.storage.outputs import output_dir
+            from ftlog.storage.url import join
+
+            with output_dir(out_dir) as local:
+                written = write_outputs(self.engine, local, rrd, figures)
+            return [join(str(out_dir), *p.relative_to(local).parts) for p in written]
         return write_outputs(self.engine, Path(out_dir), rrd, figures)
 
     def plot(self, out_dir: str | Path | None = None) -> list[Any]:
@@ -361,6 +372,8 @@ def identify(
     40
     """
     from ftlog.identification import identify_sessions
+    from ftlog.storage.outputs import output_file
+    from ftlog.storage.url import is_url
 
     opts = _options(
         urdf=urdf,
@@ -368,11 +381,13 @@ def identify(
         payload="auto" if payload is None else payload,
         fixed_joints=fixed_joints,
     )
-    ident, _ = identify_sessions([Path(p) for p in paths], opts, None, progress)
+    sources = [str(p) if is_url(p) else Path(p) for p in paths]
+    ident, _ = identify_sessions(sources, opts, None, progress)
     if out is not None:
         from ftlog.export.identified import write_identification
 
-        write_identification(ident, Path(out))
+        with output_file(out) as local:
+            write_identification(ident, local)
     return ident
 
 
@@ -405,10 +420,11 @@ def batch(
     (['paper_exp2_p01', 'paper_exp2_p02'], 0)
     """
     from ftlog.fleet import run_batch
+    from ftlog.storage.url import is_url
 
     detection = {_DETECTION[k]: options.pop(k) for k in list(options) if k in _DETECTION}
     opts: dict[str, Any] = {**options, "detection": detection, "rrd": rrd}
-    return run_batch(inputs, Path(out), opts, jobs, progress=progress)
+    return run_batch(inputs, out if is_url(out) else Path(out), opts, jobs, progress=progress)
 
 
 def simulate(scenario: str, out: str | Path, **options: Any) -> dict[str, Any]:

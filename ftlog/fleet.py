@@ -13,7 +13,10 @@ most a partial last line, which the next run ignores (that session is redone); a
 batch compacts the journal to one line per session, atomically.
 
 On a cluster, every worker must see the sessions and the output folder at the same paths
-(a shared file system).
+(a shared file system), or they are URLs of an object store (``s3://bucket/fleet/``): each
+worker then reads its sessions from the store and writes its outputs there itself (nothing
+goes through the batch process but the summaries), and the manifest is kept in the store,
+one object per finished session beside ``manifest.jsonl``.
 """
 
 from __future__ import annotations
@@ -35,6 +38,9 @@ from ftlog import __version__
 from ftlog.errors import FtlogError
 from ftlog.export.atomic import write_text
 from ftlog.io.paths import is_recording, recordings_in
+from ftlog.storage.url import is_url, redact
+from ftlog.storage.url import join as url_join
+from ftlog.storage.url import stem as url_stem
 
 Progress = Callable[[str], None]
 
@@ -43,12 +49,17 @@ class BatchError(FtlogError):
     """A batch cannot start (no session, bad folder, no scheduler)."""
 
 
-def find_sessions(inputs: Iterable[str | Path]) -> list[Path]:
+def find_sessions(inputs: Iterable[str | Path]) -> list[Path | str]:
     """Sessions named, or found in named folders: ``*.mcap``, ``*.bag``, ROS 2 bag folders,
     and folders holding the several files of one session (split bags, or joints and wrench
     recorded apart: read together, see :func:`ftlog.io.session.session_files`)."""
-    out: list[Path] = []
+    out: list[Path | str] = []
     for item in inputs:
+        if is_url(item):
+            from ftlog.storage.sessions import find_urls
+
+            out += find_urls(str(item))
+            continue
         p = Path(item)
         if p.is_dir() and not (p / "metadata.yaml").exists():
             out += sorted(
@@ -63,8 +74,14 @@ def find_sessions(inputs: Iterable[str | Path]) -> list[Path]:
     return out
 
 
-def content_hash(p: Path) -> str:
-    """sha256 of a session file, or of every file of a bag folder."""
+def content_hash(p: Path | str) -> str:
+    """sha256 of a session file, or of every file of a bag folder; of a URL, of the
+    objects' names, sizes and checksums (ETags) as the store gives them (nothing read)."""
+    if is_url(p):
+        from ftlog.storage.remote import identity
+
+        return identity(str(p))
+    p = Path(p)
     h = hashlib.sha256()
     files = [p] if p.is_file() else sorted(q for q in p.rglob("*") if q.is_file())
     for f in files:
@@ -171,9 +188,18 @@ def _noop() -> None:
     """A task that only makes the pool start a worker."""
 
 
-def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str, Any]:
+def analyze_one(
+    session: str, out_dir: str, options: dict[str, Any], storage: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """Analyze one session into ``out_dir`` and return its summary (never raises for a bad
-    session: the error is in the summary)."""
+    session: the error is in the summary). ``storage``: the storage options of URLs."""
+    from ftlog.storage.url import using
+
+    with using(storage):
+        return _analyze_one(session, out_dir, options)
+
+
+def _analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str, Any]:
     from ftlog.detect.events import DetectionSettings
     from ftlog.export.session import analyze_to
     from ftlog.options import AnalyzeOptions
@@ -185,7 +211,9 @@ def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str
 
         tune_heap(session_bytes([session]))
     try:
-        base["sha256"] = content_hash(Path(session))
+        from ftlog.storage.outputs import output_dir
+
+        base["sha256"] = content_hash(session if is_url(session) else Path(session))
         opts = dict(options)
         rrd = bool(opts.pop("rrd", True))
         figs = bool(opts.pop("figures", False))
@@ -193,16 +221,22 @@ def analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str
         if opts.get("urdf"):
             opts["urdf"] = Path(opts["urdf"])
         opts["package_paths"] = [Path(p) for p in opts.get("package_paths", [])]
-        a = analyze_to(
-            session, Path(out_dir), AnalyzeOptions(detection=det, **opts), rrd=rrd, figures=figs
-        )
+        with output_dir(out_dir) as local:
+            a = analyze_to(
+                session, local, AnalyzeOptions(detection=det, **opts), rrd=rrd, figures=figs
+            )
     except FtlogError as exc:
-        return {**base, "status": "error", "error": str(exc), "seconds": time.perf_counter() - t0}
+        return {
+            **base,
+            "status": "error",
+            "error": redact(str(exc)),
+            "seconds": time.perf_counter() - t0,
+        }
     except Exception as exc:  # a bug: still a row of the report, not a dead batch
         return {
             **base,
             "status": "error",
-            "error": f"internal error ({type(exc).__name__}: {exc})",
+            "error": redact(f"internal error ({type(exc).__name__}: {exc})"),
             "seconds": time.perf_counter() - t0,
         }
     contacts = []
@@ -256,11 +290,14 @@ class BatchResult:
         return [s for s in self.summaries if s.get("status") != "ok"]
 
 
-def _stems(sessions: list[Path]) -> list[str]:
+def _stems(sessions: list[Path | str]) -> list[str]:
     seen: dict[str, int] = {}
     out = []
     for p in sessions:
-        stem = p.stem if p.is_file() else p.name
+        if isinstance(p, str):  # a URL: an object by its suffix, else a prefix
+            stem = url_stem(p) if p.endswith((".mcap", ".bag")) else p.rstrip("/").rsplit("/")[-1]
+        else:
+            stem = p.stem if p.is_file() else p.name
         n = seen.get(stem, 0)
         seen[stem] = n + 1
         out.append(stem if n == 0 else f"{stem}_{n}")
@@ -269,23 +306,33 @@ def _stems(sessions: list[Path]) -> list[str]:
 
 def run_batch(
     inputs: Iterable[str | Path],
-    out: Path,
+    out: Path | str,
     options: dict[str, Any],
     jobs: int | None = None,
     scheduler: str | None = None,
     client: Any = None,
     progress: Progress | None = None,
+    storage: dict[str, Any] | None = None,
 ) -> BatchResult:
     """Analyze every session of ``inputs`` into ``out/<stem>/`` and write the fleet report.
 
     ``jobs`` worker processes locally (default: the core count), or the Dask cluster at
-    ``scheduler`` (``tcp://host:8786``), or an existing ``client``.
+    ``scheduler`` (``tcp://host:8786``), or an existing ``client``. Sessions and ``out``
+    may be URLs; ``storage``: their storage options (given to the workers, recorded
+    nowhere).
     """
     say = progress or (lambda _m: None)
     sessions = find_sessions(inputs)
-    out.mkdir(parents=True, exist_ok=True)
+    from ftlog.storage import journal as store
+
+    url = str(out) if is_url(out) else None  # the outputs and the manifest in a store
+    out = Path(out) if url is None else Path(".")
     manifest_path = out / MANIFEST
-    manifest = read_manifest(manifest_path)
+    if url is not None:
+        manifest = store.read(url)
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        manifest = read_manifest(manifest_path)
     okey = options_key(options)
     stems = _stems(sessions)
     local = client is None and scheduler is None
@@ -307,9 +354,9 @@ def run_batch(
         # at the first): start them now, so that their imports overlap the manifest check below
         for _ in range(workers):
             pool.submit(_noop)
-    journal = None
+    journal: Any = None
     try:
-        todo: list[tuple[Path, str, str | None]] = []
+        todo: list[tuple[Path | str, str, str | None]] = []
         result = BatchResult()
         for p, stem in zip(sessions, stems, strict=True):
             entry = manifest.get(stem)
@@ -328,12 +375,16 @@ def run_batch(
             todo.append((p, stem, digest))
         say(f"{len(sessions)} sessions: {len(result.skipped)} already done, {len(todo)} to analyze")
 
-        try:
-            journal = fh = open(manifest_path, "a", encoding="utf-8")  # noqa: SIM115
-        except OSError as exc:
-            raise BatchError(f"cannot write {manifest_path}: {exc.strerror or exc}") from None
-        if fh.tell() and not manifest_path.read_bytes().endswith(b"\n"):
-            fh.write("\n")  # end a partial line a killed batch left
+        fh: Any
+        if url is not None:
+            journal = fh = store.Journal(url)
+        else:
+            try:
+                journal = fh = open(manifest_path, "a", encoding="utf-8")  # noqa: SIM115
+            except OSError as exc:
+                raise BatchError(f"cannot write {manifest_path}: {exc.strerror or exc}") from None
+            if fh.tell() and not manifest_path.read_bytes().endswith(b"\n"):
+                fh.write("\n")  # end a partial line a killed batch left
 
         def record(stem: str, digest: str | None, summary: dict[str, Any]) -> None:
             manifest[stem] = {
@@ -349,7 +400,10 @@ def run_batch(
             status = "ok" if summary["status"] == "ok" else f"failed: {summary['error']}"
             say(f"[{len(result.ran)}/{len(todo)}] {stem}: {status}")
 
-        args = [(str(p), str(out / stem), options) for p, stem, _ in todo]
+        args = [
+            (str(p), url_join(url, stem) if url else str(out / stem), options, storage)
+            for p, stem, _ in todo
+        ]
         meta = {str(p): (stem, digest) for p, stem, digest in todo}
         if todo and pool is None:
             _run_dask(args, meta, record, client, scheduler)
@@ -366,16 +420,22 @@ def run_batch(
     # compact: one line per session, in the sessions' order, then those of earlier batches
     now = set(stems)
     order = [s for s in stems if s in manifest] + [s for s in manifest if s not in now]
-    write_text(manifest_path, "".join(_manifest_line(manifest[s]) for s in order))
+    text = "".join(_manifest_line(manifest[s]) for s in order)
+    if url is not None:
+        store.compact(url, text)
+    else:
+        write_text(manifest_path, text)
     result.summaries = [manifest[s]["summary"] for s in stems if s in manifest]
     from ftlog.export.fleet import write_fleet_report
+    from ftlog.storage.outputs import output_dir
 
-    write_fleet_report(result.summaries, out)
+    with output_dir(url or out) as folder:
+        write_fleet_report(result.summaries, folder)
     return result
 
 
 def _run_dask(
-    args: list[tuple[str, str, dict[str, Any]]],
+    args: list[tuple[str, str, dict[str, Any], dict[str, Any] | None]],
     meta: dict[str, tuple[str, str | None]],
     record: Callable[[str, str | None, dict[str, Any]], None],
     client: Any,

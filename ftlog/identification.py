@@ -11,7 +11,7 @@ and then the physically consistent parameters nearest the nominal that reproduce
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -46,6 +46,7 @@ from ftlog.io.session import read_session
 from ftlog.options import AnalyzeOptions
 from ftlog.robot import load_model, wrench_chooser
 from ftlog.rows import finite_rows
+from ftlog.storage import url
 
 F64 = NDArray[np.float64]
 Progress = Callable[[str], None]
@@ -314,7 +315,7 @@ def identification_frames(
 
 
 def identify_sessions(
-    paths: list[Path],
+    paths: Sequence[Path | str],
     opts: AnalyzeOptions,
     settings: IdentifySettings | None = None,
     progress: Progress | None = None,
@@ -333,7 +334,7 @@ def identify_sessions(
         say(f"reading {path}")
         rec = read_session(path, opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts))
         m, _ = load_model(rec, opts)
-        warnings.extend(f"{path.name}: {w}" for w in rec.warnings)
+        warnings.extend(f"{url.name(path)}: {w}" for w in rec.warnings)
         if model is None:
             model = m
         elif m.sensor != model.sensor or m.joint_names != model.joint_names:
@@ -348,11 +349,14 @@ def identify_sessions(
     return ident, warnings
 
 
-def session_names(paths: list[Path]) -> list[str]:
+def session_names(paths: Sequence[Path | str]) -> list[str]:
     """Session names for the report: file stems, made unique."""
     out: list[str] = []
     for p in paths:
-        nm = p.stem if p.is_file() else p.name
+        if isinstance(p, str):  # a URL
+            nm = url.stem(p) if p.endswith((".mcap", ".bag")) else url.name(p)
+        else:
+            nm = p.stem if p.is_file() else p.name
         k, base = 1, nm
         while nm in out:
             k += 1

@@ -16,6 +16,10 @@ from typing import Any
 
 from ftlog import __version__
 from ftlog.errors import FtlogError
+from ftlog.storage.url import is_url, nest, options, redact, set_options
+from ftlog.storage.url import join as url_join
+from ftlog.storage.url import name as url_name
+from ftlog.storage.url import stem as url_stem
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_WARNINGS = 0, 1, 2, 3
 
@@ -94,10 +98,39 @@ def _wrench_scale(text: str) -> tuple[float, float] | None:
     return scale
 
 
-def _urdf_out(text: str) -> Path:
+def _urdf_out(text: str) -> Path | str:
     if not text.lower().endswith(".urdf"):
         raise argparse.ArgumentTypeError(f"give the identified model a .urdf name, got {text!r}")
-    return Path(text)
+    return location(text)
+
+
+def location(text: str) -> Path | str:
+    """A path, or a URL (``s3://bucket/key``, kept as it is: a path would fold its ``//``)."""
+    from ftlog.storage.url import is_url
+
+    return text if is_url(text) else Path(text)
+
+
+def _storage_option(text: str) -> tuple[str, Any]:
+    from ftlog.storage.url import parse_option
+
+    try:
+        return parse_option(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _storage_args(p: argparse.ArgumentParser) -> None:
+    """``--storage-option``, for the commands that take URLs."""
+    p.add_argument(
+        "--storage-option",
+        type=_storage_option,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an option of the URLs' file system (fsspec's: endpoint_url=http://host:9000, "
+        "anon=true, profile=NAME, client_kwargs.region_name=…); repeatable",
+    )
 
 
 def _frames(text: str) -> int:
@@ -367,13 +400,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     a.add_argument(
         "session",
-        type=Path,
+        type=location,
         nargs="+",
         help="the recording (.mcap, .bag, ROS 2 bag folder), or several files of one session "
         "(split bags, joints and wrench recorded apart: merged by time), or a folder of them",
     )
-    a.add_argument("--out", type=Path, help="output folder (default reports/<first stem>/)")
+    a.add_argument("--out", type=location, help="output folder (default reports/<first stem>/)")
     _analysis_args(a)
+    _storage_args(a)
     a.add_argument(
         "--memory-limit",
         type=memory_size,
@@ -401,8 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=BATCH_EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    bt.add_argument("sessions", nargs="+", type=Path, help="sessions or folders of sessions")
-    bt.add_argument("--out", type=Path, required=True, help="output folder")
+    bt.add_argument("sessions", nargs="+", type=location, help="sessions or folders of sessions")
+    bt.add_argument("--out", type=location, required=True, help="output folder")
     bt.add_argument("--jobs", type=int, help="worker processes (default: the core count)")
     bt.add_argument(
         "--scheduler",
@@ -410,6 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="a Dask scheduler, tcp://host:8786 (pip install 'ftlog[dask]')",
     )
     _analysis_args(bt)
+    _storage_args(bt)
     bt.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
     s = sub.add_parser(
@@ -600,11 +635,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     i.add_argument(
         "session",
-        type=Path,
+        type=location,
         nargs="+",
         help="an MCAP file, ROS 1 bag or ROS 2 bag folder (several: each is described)",
     )
     i.add_argument("--json", action="store_true", help="print one JSON object")
+    _storage_args(i)
 
     v = sub.add_parser(
         "convert",
@@ -614,11 +650,14 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=CONVERT_EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    v.add_argument("session", type=Path, nargs="+", help="the recording, or one session's files")
-    v.add_argument("--out", type=Path, required=True, help="the .parquet to write")
+    v.add_argument(
+        "session", type=location, nargs="+", help="the recording, or one session's files"
+    )
+    v.add_argument("--out", type=location, required=True, help="the .parquet to write")
     v.add_argument("--urdf", type=Path, help="robot model (to order the joints; optional)")
     v.add_argument("--wrench-topic")
     v.add_argument("--joints-topic")
+    _storage_args(v)
     v.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
     d = sub.add_parser(
@@ -636,7 +675,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument(
         "sessions",
         nargs="+",
-        type=Path,
+        type=location,
         help="recordings of one robot and sensor (a folder of files: one session in parts)",
     )
     d.add_argument("--out", type=_urdf_out, required=True, help="the identified .urdf to write")
@@ -685,6 +724,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="prior std of each centre-of-mass coordinate, m (default 0.01)",
     )
     d.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    _storage_args(d)
 
     c = sub.add_parser(
         "check",
@@ -694,13 +734,14 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=CHECK_EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    c.add_argument("folder", type=Path, help="the fixtures folder")
+    c.add_argument("folder", type=location, help="the fixtures folder")
     c.add_argument(
         "--update",
         action="store_true",
         help="rewrite the expected results from this version's analysis",
     )
     c.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    _storage_args(c)
     return p
 
 
@@ -795,6 +836,19 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def _reads_note() -> None:
+    """One line per object read from a store: the bytes read against its size."""
+    from ftlog.io.remote import reads
+
+    for url, got, size in reads(clear=True):
+        share = f" ({100 * got / size:.1f} %)" if size else ""
+        print(
+            f"ftlog: note: {redact(url)}: read {got / 2**20:.2f} of {size / 2**20:.2f} MiB"
+            f"{share}",
+            file=sys.stderr,
+        )
+
+
 def cmd_analyze(args: argparse.Namespace) -> int:
     from ftlog.detect.events import DetectionSettings
     from ftlog.export.session import analyze_to
@@ -807,23 +861,31 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     opts = AnalyzeOptions(detection=det, **o)
     session = args.session[0] if len(args.session) == 1 else args.session
     first = args.session[0]
-    out = args.out or Path("reports") / (first.stem if first.is_file() else first.name)
+    if args.out is not None:
+        out = args.out
+    elif is_url(first):
+        out = Path("reports") / url_stem(first)
+    else:
+        out = Path("reports") / (first.stem if first.is_file() else first.name)
     from ftlog.engine.run import EngineSettings
     from ftlog.export.session import default_memory_limit
+    from ftlog.storage.outputs import output_dir
 
     engine = EngineSettings(
         block_s=args.block_seconds, memory_limit=args.memory_limit or default_memory_limit()
     )
-    result = analyze_to(
-        session,
-        out,
-        opts,
-        _progress(args.quiet),
-        rrd=not args.no_rrd,
-        figures=args.figures,
-        engine=engine,
-    )
+    with output_dir(out) as local:
+        result = analyze_to(
+            session,
+            local,
+            opts,
+            _progress(args.quiet),
+            rrd=not args.no_rrd,
+            figures=args.figures,
+            engine=engine,
+        )
     _close_bars()
+    _reads_note()
     for w in result.warnings:
         print(f"ftlog: warning: {w}", file=sys.stderr)
     for note in (result.model_note, result.localize_note):
@@ -840,7 +902,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     n_loc = sum(e.loc.localized for e in result.events)
     r = result.residual
     line = (
-        f"ftlog: {' + '.join(p.name for p in args.session)}: {len(result.events)} events "
+        f"ftlog: {' + '.join(url_name(p) for p in args.session)}: {len(result.events)} events "
         f"({n_loc} localized), "
         f"residual RMS {r.force_rms_n:.3g} N / {r.moment_rms_nm:.3g} N·m"
     )
@@ -874,9 +936,15 @@ def cmd_identify(args: argparse.Namespace) -> int:
     settings = IdentifySettings(
         max_frames=args.max_frames, prior_mass=args.prior_mass, prior_com_m=args.prior_com
     )
+    from ftlog.storage.outputs import output_file
+
     ident, warnings = identify_sessions(args.sessions, opts, settings, _progress(args.quiet))
     _close_bars()
-    paths, notes = write_identification(ident, args.out)
+    with output_file(args.out) as local:
+        paths, notes = write_identification(ident, local)
+    written = [str(p) for p in paths]
+    if is_url(args.out):
+        written = [url_join(str(args.out).rsplit("/", 1)[0], p.name) for p in paths]
     for w in [*warnings, *ident.warnings, *notes]:
         print(f"ftlog: warning: {w}", file=sys.stderr)
     f = ident.fit
@@ -885,7 +953,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     print(
         f"ftlog: identified {len(f.beta)} base parameters ({int(f.excited.sum())} excited) on "
         f"{f.n_frames} frames of {len(ident.sessions)} session(s); collision-free moment "
-        f"residual RMS {before:.3g} -> {after:.3g} N·m; wrote {', '.join(str(p) for p in paths)}",
+        f"residual RMS {before:.3g} -> {after:.3g} N·m; wrote {', '.join(written)}",
         file=sys.stderr,
     )
     return EXIT_WARNINGS if warnings or ident.warnings or notes else EXIT_OK
@@ -899,7 +967,13 @@ def cmd_batch(args: argparse.Namespace) -> int:
     if args.figures:  # only then: the options' key (the manifest's) stays as it was
         opts["figures"] = True
     res = run_batch(
-        args.sessions, args.out, opts, args.jobs, args.scheduler, progress=_progress(args.quiet)
+        args.sessions,
+        args.out,
+        opts,
+        args.jobs,
+        args.scheduler,
+        progress=_progress(args.quiet),
+        storage=options(),
     )
     _close_bars()
     for s in res.failed:
@@ -907,7 +981,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     ok = len(res.summaries) - len(res.failed)
     print(
         f"ftlog: batch: {ok} of {len(res.summaries)} sessions analyzed ({len(res.ran)} now, "
-        f"{len(res.skipped)} already done); fleet report in {args.out / 'fleet.md'}",
+        f"{len(res.skipped)} already done); fleet report in {url_join(str(args.out), 'fleet.md')}",
         file=sys.stderr,
     )
     return EXIT_WARNINGS if res.failed else EXIT_OK
@@ -1020,9 +1094,20 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from ftlog.check import check
+    from ftlog.check import CheckError, check
 
-    report = check(args.folder, args.update, _progress(args.quiet))
+    if is_url(args.folder):
+        if args.update:
+            raise CheckError("--update rewrites the expected results: give a local folder")
+        import tempfile
+
+        from ftlog.storage.remote import download_tree
+
+        with tempfile.TemporaryDirectory(prefix="ftlog-check-") as tmp:
+            download_tree(str(args.folder), Path(tmp))
+            report = check(Path(tmp), False, _progress(args.quiet))
+    else:
+        report = check(args.folder, args.update, _progress(args.quiet))
     for line in report.diffs:
         print(line)
     if report.diffs:
@@ -1041,6 +1126,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     from ftlog.io.info import render_info, session_info
 
     info = session_info(args.session)  # several files: one session, merged
+    _reads_note()
     print(json.dumps(info) if args.json else render_info(info))
     for line in ([info["partial"]] if info["partial"] else []) + info["problems"]:
         print(f"ftlog: warning: {line}", file=sys.stderr)
@@ -1049,16 +1135,19 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def cmd_convert(args: argparse.Namespace) -> int:
     from ftlog.convert import convert
+    from ftlog.storage.outputs import output_file
 
-    warnings = convert(
-        args.session,
-        args.out,
-        args.urdf,
-        args.wrench_topic,
-        args.joints_topic,
-        _progress(args.quiet),
-    )
+    with output_file(args.out) as local:
+        warnings = convert(
+            args.session,
+            local,
+            args.urdf,
+            args.wrench_topic,
+            args.joints_topic,
+            _progress(args.quiet),
+        )
     _close_bars()
+    _reads_note()
     for w in warnings:
         print(f"ftlog: warning: {w}", file=sys.stderr)
     print(f"ftlog: wrote {args.out}", file=sys.stderr)
@@ -1102,6 +1191,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for var in BLAS_THREADS:  # (read when numpy loads: the commands import it later)
         os.environ.setdefault(var, "1")
     args = build_parser().parse_args(argv)
+    set_options(nest(dict(getattr(args, "storage_option", []))))
     _tune_heap(args)
     try:
         try:
@@ -1109,7 +1199,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         finally:
             _close_bars()  # also before an error line
     except FtlogError as exc:
-        print(f"ftlog: error: {exc}", file=sys.stderr)
+        print(f"ftlog: error: {redact(str(exc))}", file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:
         print("ftlog: error: interrupted", file=sys.stderr)
@@ -1118,7 +1208,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if os.environ.get("FTLOG_DEBUG"):
             raise
         print(
-            f"ftlog: error: internal error ({type(exc).__name__}: {exc}); "
+            f"ftlog: error: internal error ({type(exc).__name__}: {redact(str(exc))}); "
             "rerun with FTLOG_DEBUG=1 for a traceback and please report it",
             file=sys.stderr,
         )

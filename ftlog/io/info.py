@@ -23,7 +23,7 @@ from ftlog.io.session import (
     kind_of,
     merge_raw,
     read_raw,
-    session_paths,
+    session_sources,
 )
 
 GAP_PERIODS = 5.0
@@ -106,7 +106,7 @@ def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
 
 def session_info(path: Paths) -> dict[str, Any]:
     """The ``ftlog info --json`` object of a recording (or of one session's files, merged)."""
-    raw = merge_raw([read_raw(p) for p in session_paths(path)])
+    raw = merge_raw([read_raw(p) for p in session_sources(path)])
     topics = []
     starts, ends = [], []
     for rt in raw.topics.values():

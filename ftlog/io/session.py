@@ -47,6 +47,7 @@ from ftlog.io.recording import (
 )
 from ftlog.io.sniff import sniff
 from ftlog.io.tf import MAX_TF_MESSAGES, TF_TOPICS, TF_TYPES, TfEdge, decode_tf
+from ftlog.storage.url import is_url, redact
 
 ROBOT_DESCRIPTION = "/robot_description"
 Progress = Callable[[str], None]
@@ -106,7 +107,7 @@ def _wanted(topic: str, msgtype: str) -> bool:
     )
 
 
-def _read_mcap(p: Path, say: Progress) -> RawSession:
+def _read_mcap(p: str | Path, say: Progress, scan: Callable[..., Any] = scan_mcap) -> RawSession:
     def prog(pos: int, size: int) -> None:
         say(f"read {pos / 2**20:.0f} of {size / 2**20:.0f} MiB")
 
@@ -123,7 +124,7 @@ def _read_mcap(p: Path, say: Progress) -> RawSession:
         decoded.setdefault(ch.id, []).append(result)
         return True
 
-    res = scan_mcap(p, lambda c: _wanted(c.topic, c.schema_name), prog, sink, predecode)
+    res = scan(p, lambda c: _wanted(c.topic, c.schema_name), prog, sink, predecode)
     topics: dict[str, RawTopic] = {}
     for cid, ch in res.channels.items():
         rt = topics.setdefault(
@@ -208,9 +209,15 @@ def _read_rosbags(p: Path, kind: str, say: Progress) -> RawSession:
 
 
 def read_raw(path: str | Path, progress: Progress | None = None) -> RawSession:
-    """Read every topic of a recording (payloads of the ones ftlog decodes)."""
-    p = Path(path)
+    """Read every topic of a recording (payloads of the ones ftlog decodes); a URL through
+    :mod:`ftlog.io.remote`."""
     say = progress or (lambda _m: None)
+    if is_url(path):
+        from ftlog.io.remote import read_raw_url
+
+        raw: RawSession = read_raw_url(str(path), say)
+        return raw
+    p = Path(path)
     kind = sniff(p)
     if kind == "mcap":
         return _read_mcap(p, say)
@@ -537,6 +544,21 @@ def session_paths(path: Paths) -> list[Path]:
     return out
 
 
+def session_sources(path: Paths) -> list[str | Path]:
+    """:func:`session_paths`, where any of them may be a URL (a recording, or a prefix
+    holding the several files of one session, see :func:`ftlog.io.remote.session_urls`)."""
+    if is_url(path):
+        from ftlog.io.remote import session_urls
+
+        return list(session_urls(str(path)))
+    if isinstance(path, str | Path):
+        return list(session_paths(path))
+    items = list(path)
+    if len(items) == 1 or not any(is_url(p) for p in items):
+        return session_sources(items[0]) if len(items) == 1 else list(session_paths(items))
+    return [str(p) if is_url(p) else Path(p) for p in items]
+
+
 def session_files(path: Path) -> Path | list[Path]:
     """A session given as one path: a recording, or a folder holding the several files of
     one session (a folder that is not a ROS 2 bag: split ROS 1 bags, or joints and wrench
@@ -607,7 +629,7 @@ def read_session(
     ReaderError
         One line naming the file and what is wrong with it.
     """
-    paths = session_paths(path)
+    paths = session_sources(path)
     p = paths[0]
     try:
         raws = []
@@ -621,7 +643,9 @@ def read_session(
     except Exception as exc:  # a damaged file must never escape as a traceback
         if os.environ.get("FTLOG_DEBUG"):
             raise
-        raise ReaderError(f"{p}: damaged recording ({type(exc).__name__}: {exc})") from None
+        raise ReaderError(
+            redact(f"{p}: damaged recording ({type(exc).__name__}: {exc})")
+        ) from None
 
 
 def _frame_id(rt: RawTopic) -> str:

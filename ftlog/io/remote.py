@@ -1,0 +1,224 @@
+"""Recordings at a URL (``s3://``, ``gs://``, ``az://``, ``http(s)://``, ``file://``).
+
+- MCAP: by its summary and chunk index, then only the chunks in use
+  (:mod:`ftlog.io.mcap_ranged`); an object without summary, index or footer (a recording cut
+  short) in one streaming pass into a local temporary file, then read as a local file is (a
+  truncated object salvaged as a truncated file).
+- ROS 1 bags: rosbags' reader on a ranged file (:class:`~ftlog.storage.remote.RangedFile`):
+  the index, then the chunks of the wanted connections, fetched ahead several at once; the
+  other connections' log times come from the index.
+- ROS 2 bag folders (``metadata.yaml`` and its files under a prefix): copied into a local
+  temporary folder (SQLite reads local files only), then read as a local folder.
+
+Every read is counted: :func:`reads` gives ``(url, bytes read, object size)`` per object.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ftlog.errors import ReaderError
+from ftlog.io.batch import Batch
+from ftlog.io.sniff import MCAP_MAGIC
+from ftlog.storage.remote import RangedFile, RemoteObject, exists, isdir, listing
+from ftlog.storage.url import join, name
+
+Progress = Callable[[str], None]
+SESSION_SUFFIXES = (".mcap", ".bag")
+
+_READS: list[tuple[str, int, int]] = []
+
+
+def reads(clear: bool = False) -> list[tuple[str, int, int]]:
+    """``(url, bytes read, object size)`` of every object read in this process so far
+    (since the last ``clear``)."""
+    out = list(_READS)
+    if clear:
+        _READS.clear()
+    return out
+
+
+def _count(obj: RemoteObject) -> None:
+    _READS.append((obj.url, obj.bytes_read, obj.size))
+
+
+def sniff_url(url: str) -> str:
+    """As :func:`ftlog.io.sniff.sniff`, for a URL (an object, or a prefix)."""
+    if isdir(url):
+        if exists(join(url, "metadata.yaml")):
+            return "a ROS 2 bag folder"
+        return "a folder"
+    obj = RemoteObject(url)
+    head = obj.read(0, 16)
+    if not head:
+        return "an empty file"
+    if head.startswith(MCAP_MAGIC):
+        return "mcap"
+    if head.startswith(b"#ROSBAG V2.0"):
+        return "a ROS 1 bag"
+    return "of an unknown kind"
+
+
+def is_recording_url(url: str, kind: str) -> bool:
+    """A listed object or prefix that is a recording (by name and layout, as
+    :func:`ftlog.io.paths.is_recording`)."""
+    if kind == "file":
+        return url.endswith(SESSION_SUFFIXES)
+    return exists(join(url, "metadata.yaml"))
+
+
+def recordings_at(url: str) -> list[str]:
+    """The recordings directly under a prefix: objects first, then bag folders, each
+    sorted."""
+    items = [(u, k) for u, k in listing(url) if is_recording_url(u, k)]
+    return [u for u, k in items if k == "file"] + [u for u, k in items if k != "file"]
+
+
+def session_urls(url: str) -> list[str]:
+    """A session given as one URL: the recording, or the recordings of a prefix that holds
+    the several files of one session (as :func:`ftlog.io.session.session_files`)."""
+    if not isdir(url) or exists(join(url, "metadata.yaml")):
+        return [url]
+    found = recordings_at(url)
+    if not found:
+        raise ReaderError(f"{url}: a prefix with no recording (.mcap, .bag, ROS 2 bag folder)")
+    return found
+
+
+def read_raw_url(url: str, say: Progress) -> Any:
+    """:func:`ftlog.io.session.read_raw` of a URL (a :class:`~ftlog.io.session.RawSession`)."""
+    from ftlog.io import session as s
+
+    kind = sniff_url(url)
+    if kind == "mcap":
+        return _mcap(url, say)
+    if kind == "a ROS 1 bag":
+        return _bag1(url, say)
+    if kind == "a ROS 2 bag folder":
+        with tempfile.TemporaryDirectory(prefix="ftlog-bag-") as tmp:
+            from ftlog.storage.remote import download_tree
+
+            local = Path(tmp) / name(url)
+            download_tree(url, local)
+            raw = s._read_rosbags(local, "rosbag2", say)
+        raw.path = url
+        raw.problems = [p.replace(str(local), url) for p in raw.problems]
+        return raw
+    if kind == "a folder":
+        raise ReaderError(f"{url}: is a prefix, not a recording")
+    raise ReaderError(
+        f"{url}: is {kind}, not a recording (ftlog reads MCAP files, ROS 1 bags "
+        "and ROS 2 bag folders)"
+    )
+
+
+def _mcap(url: str, say: Progress) -> Any:
+    from ftlog.io import session as s
+    from ftlog.io.mcap_container import scan_mcap
+    from ftlog.io.mcap_ranged import scan_object
+
+    obj = RemoteObject(url)
+    spooled: list[Path] = []
+
+    def scan(_p: object, want: Any, prog: Any, sink: Any, predecode: Any) -> Any:
+        res = scan_object(obj, want, prog, sink, predecode)
+        if res is not None:
+            return res
+        # no summary or index, or cut short: one streaming pass into a local file
+        say(f"{url}: no summary and chunk index (or cut short): read in one pass")
+        tmp = tempfile.NamedTemporaryFile(prefix="ftlog-", suffix=".mcap", delete=False)  # noqa: SIM115
+        tmp.close()
+        spooled.append(Path(tmp.name))
+        obj.spool(spooled[0])
+        res = scan_mcap(spooled[0], want, prog, sink, predecode)
+        res.bytes_read = obj.bytes_read
+        return res
+
+    try:
+        raw = s._read_mcap(url, say, scan)
+    finally:
+        for f in spooled:  # the mapping of its pages, if any, stays valid
+            f.unlink(missing_ok=True)
+        _count(obj)
+    raw.partial = raw.partial and raw.partial.replace("file cut", "object cut")
+    return raw
+
+
+class _ObjectPath:
+    """What rosbags' ROS 1 reader asks of a path, for an object."""
+
+    def __init__(self, obj: RemoteObject) -> None:
+        self.obj = obj
+        self.file = RangedFile(obj)
+
+    def exists(self) -> bool:
+        return True
+
+    def open(self, *args: Any, **kwargs: Any) -> RangedFile:
+        return self.file
+
+    def __str__(self) -> str:
+        return self.obj.url
+
+
+def _bag1(url: str, say: Progress) -> Any:
+    from rosbags.rosbag1 import Reader as Reader1
+
+    from ftlog.io import session as s
+
+    obj = RemoteObject(url)
+    where = _ObjectPath(obj)
+    topics: dict[str, Any] = {}
+    problems: list[str] = []
+    logs: dict[str, list[Any]] = {}  # log times from the index (connections not read)
+    payloads: dict[str, list[bytes]] = {}
+    times: dict[str, list[int]] = {}
+    try:
+        try:
+            reader = Reader1(where)  # type: ignore[arg-type]
+            reader.open()
+        except Exception as exc:
+            raise ReaderError(
+                f"{url}: cannot open the bag ({type(exc).__name__}: {exc})"
+            ) from None
+        try:
+            conns = list(reader.connections)
+            want = [c for c in conns if s._wanted(c.topic, c.msgtype)]
+            ids = {c.id for c in want}
+            for c in conns:
+                topics.setdefault(c.topic, s.RawTopic(c.topic, c.msgtype, "ros1"))
+                payloads.setdefault(c.topic, [])
+                times.setdefault(c.topic, [])
+                logs.setdefault(c.topic, [])
+                if c.id not in ids:
+                    idx = reader.indexes.get(c.id, [])
+                    logs[c.topic].append(np.fromiter((e.time for e in idx), np.int64, len(idx)))
+            # the chunks of the wanted connections, fetched ahead in file order
+            need = sorted({e.chunk_pos for c in want for e in reader.indexes.get(c.id, [])})
+            heads = [reader.chunks[p] for p in need]
+            where.file.prefetch([(h.datapos, h.datapos + h.datasize) for h in heads])
+            if want:
+                for n, (c, ts, raw) in enumerate(reader.messages(connections=want), 1):
+                    times[c.topic].append(int(ts))
+                    payloads[c.topic].append(bytes(raw))
+                    if n % 500_000 == 0:
+                        say(f"read {n} messages")
+        finally:
+            reader.close()
+    except ReaderError:
+        raise
+    except Exception as exc:
+        problems.append(f"the bag could not be read to its end ({type(exc).__name__}: {exc})")
+    finally:
+        _count(obj)
+    for t, rt in topics.items():
+        own = np.asarray(times.get(t, []), np.int64)
+        rt.log_ns = [np.concatenate([own, *logs.get(t, [])]).astype(np.int64)]
+        if payloads.get(t):
+            rt.batches = [Batch.from_payloads(payloads[t], times[t])]
+    return s.RawSession(url, "ros1-bag", topics, {}, problems)
