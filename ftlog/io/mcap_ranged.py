@@ -149,8 +149,12 @@ def scan_object(
     reported = obj.bytes_read
     for a, b in metas:
         _metadata(obj.read(a, b), res)
-    # ranges inside the tail already read are taken from it (a short recording: all)
-    fetched = obj.fetch([r for r in ranges if r[0] < base])
+    # what the tail already read holds is taken from it (a short recording: all of it)
+    ends = dict(ranges)
+    fetched = (
+        (a, data if ends[a] <= base else memoryview(bytes(data) + tail[: ends[a] - base]))
+        for a, data in obj.fetch([(a, min(b, base)) for a, b in ranges if a < base])
+    )
     held = ((a, memoryview(tail)[a - base : b - base]) for a, b in ranges if a >= base)
     for start, data in itertools.chain(fetched, held):
         if whole[start]:

@@ -31,12 +31,13 @@ BACKOFF_S = 0.25
 BACKOFF_MAX_S = 4.0
 #: ranged reads in flight at once (threads; the store's client releases the interpreter)
 IN_FLIGHT = 4
-#: reads of neighbouring ranges are joined when the gap between them is at most this (bytes)
-JOIN_GAP = 1 << 20
+#: reads of neighbouring ranges are joined when the gap between them is at most this (bytes:
+#: a skipped stretch longer than this costs more to read than one more request in flight)
+JOIN_GAP = 128 << 10
 #: ...up to this many bytes a read (one range longer than this is read alone)
 MAX_READ = 8 << 20
 #: the block a small read fetches (file-like reading: a bag's index)
-BLOCK = 256 << 10
+BLOCK = 16 << 10
 
 _FINAL = (FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError)
 
@@ -50,6 +51,8 @@ def retrying(fn: Callable[[], T], what: str) -> T:
         except _FINAL as exc:
             raise ReaderError(f"{redact(what)}: {_why(exc)}") from None
         except Exception as exc:
+            if "Credential" in type(exc).__name__:  # botocore's: no retry mends them
+                raise ReaderError(f"{redact(what)}: {_why(exc)}") from None
             if attempt == RETRIES:
                 raise ReaderError(
                     f"{redact(what)}: failed after {RETRIES + 1} attempts ({_why(exc)})"
@@ -249,19 +252,27 @@ class RangedFile:
         self.close()
 
 
-def exists(url: str) -> bool:
+def _fresh(url: str) -> tuple[Any, str]:
+    """The file system of ``url`` with no listing cached (another process may have written
+    there since: a batch's workers)."""
     fs, path = filesystem(url)
+    fs.invalidate_cache()
+    return fs, path
+
+
+def exists(url: str) -> bool:
+    fs, path = _fresh(url)
     return bool(retrying(lambda: fs.exists(path), url))
 
 
 def isdir(url: str) -> bool:
-    fs, path = filesystem(url)
+    fs, path = _fresh(url)
     return bool(retrying(lambda: fs.isdir(path), url))
 
 
 def listing(url: str) -> list[tuple[str, str]]:
     """``(url, "file" | "directory")`` of what is directly under the prefix ``url``."""
-    fs, path = filesystem(url)
+    fs, path = _fresh(url)
     proto = url.split("://", 1)[0]
     entries: list[dict[str, Any]] = retrying(lambda: fs.ls(path, detail=True), url)
     out = []
