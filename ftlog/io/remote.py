@@ -183,9 +183,7 @@ def _bag1(url: str, say: Progress) -> Any:
             reader = Reader1(where)  # type: ignore[arg-type]
             reader.open()
         except Exception as exc:
-            raise ReaderError(
-                f"{url}: cannot open the bag ({type(exc).__name__}: {exc})"
-            ) from None
+            raise ReaderError(f"{url}: cannot open the bag ({type(exc).__name__}: {exc})") from None
         try:
             conns = list(reader.connections)
             want = [c for c in conns if s._wanted(c.topic, c.msgtype)]

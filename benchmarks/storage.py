@@ -1,0 +1,170 @@
+"""Reading a session from object storage against reading it from disk, side by side.
+
+Makes (or takes) a zstd ROS 2 MCAP of ``--minutes`` at 1 kHz (benchmarks/session_gen.py),
+starts moto's S3 server on 127.0.0.1 in a process of its own, uploads the session, and reads
+it with ``ftlog.io.session.read_session`` from the local file and from ``s3://``: each read in
+a fresh process (so that each one's peak RSS is its own, the server's not counted), best of
+``--repeat``. Prints, per source, the time, the bytes read against the file's size and the
+peak RSS, then the ratios. With ``--extra-mib N`` the session carries N MiB more of a topic
+ftlog does not use, recorded before the robot's data (chunks of its own: what the index lets
+the remote read skip).
+
+Run: ``python benchmarks/storage.py [--minutes 10] [--session FILE] [--extra-mib 0]``
+(needs the test extra: moto[server], s3fs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).parent
+BUCKET = "ftlog-bench"
+ENV = {
+    "AWS_ACCESS_KEY_ID": "bench",
+    "AWS_SECRET_ACCESS_KEY": "bench-secret",
+    "AWS_DEFAULT_REGION": "us-east-1",
+}
+
+
+def child(source: str) -> None:
+    """Read ``source`` once and print time, bytes read and peak RSS as one JSON line."""
+    from ftlog.heap import session_bytes, tune_heap
+
+    tune_heap(session_bytes([source]))  # as `ftlog analyze` does
+    from ftlog.io import remote
+    from ftlog.io.session import read_session
+
+    t = time.perf_counter()
+    rec = read_session(source)
+    seconds = time.perf_counter() - t
+    got = remote.reads()
+    nbytes = got[0][1] if got else os.stat(source).st_size  # a local file is walked whole
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    print(json.dumps({"s": seconds, "bytes": nbytes, "rss": peak, "n": len(rec.wrench.t_ns)}))
+
+
+def _run(source: str, env: dict[str, str]) -> dict[str, float]:
+    out = subprocess.run(
+        [sys.executable, __file__, "--child", source],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=600,
+    )
+    result: dict[str, float] = json.loads(out.stdout.strip().splitlines()[-1])
+    return result
+
+
+def _with_extra(src: Path, dst: Path, mib: int) -> Path:
+    """``src`` rewritten by mcap's writer with ``mib`` MiB of an unused topic first."""
+    import base64
+
+    import numpy as np
+
+    sys.path.insert(0, str(HERE.parent))
+    from tests import formats
+
+    msgs = formats.load(src)
+    t0 = min(m[2] for m in msgs)
+    blob = formats.TS2.types["std_msgs/msg/String"]
+    rng = np.random.default_rng(0)
+    dump = []
+    for k in range(mib):
+        text = base64.b64encode(rng.bytes(3 << 18)).decode()
+        payload = bytes(formats.TS2.serialize_cdr(blob(text), "std_msgs/msg/String"))
+        dump.append(("/camera/dump", "std_msgs/msg/String", t0 - 10**9 + k, payload))
+    return formats.write_mcap(dump + msgs, dst, chunk_size=1 << 20)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--session", type=Path, help="an MCAP to read (default: one made)")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--extra-mib", type=int, default=0)
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.child:
+        child(a.child)
+        return
+    import boto3
+
+    with tempfile.TemporaryDirectory(prefix="ftlog-bench-") as tmp:
+        session = a.session
+        if session is None:
+            sys.path.insert(0, str(HERE))
+            from session_gen import write_session
+
+            session = write_session(Path(tmp) / "session.mcap", a.minutes)
+        if a.extra_mib:
+            session = _with_extra(session, Path(tmp) / "extra.mcap", a.extra_mib)
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = int(s.getsockname()[1])
+        endpoint = f"http://127.0.0.1:{port}"
+        server = subprocess.Popen(
+            [
+                str(Path(sys.executable).with_name("moto_server")),
+                "-H",
+                "127.0.0.1",
+                "-p",
+                str(port),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        try:
+            for _ in range(200):  # bounded: 10 s
+                try:
+                    socket.create_connection(("127.0.0.1", port), timeout=0.1).close()
+                    break
+                except OSError:
+                    time.sleep(0.05)
+            env = {**os.environ, **ENV, "AWS_ENDPOINT_URL": endpoint}
+            client = boto3.client(
+                "s3",
+                endpoint_url=endpoint,
+                aws_access_key_id=ENV["AWS_ACCESS_KEY_ID"],
+                aws_secret_access_key=ENV["AWS_SECRET_ACCESS_KEY"],
+                region_name="us-east-1",
+            )
+            client.create_bucket(Bucket=BUCKET)
+            client.upload_file(str(session), BUCKET, "fleet/session.mcap")
+            url = f"s3://{BUCKET}/fleet/session.mcap"
+            size = session.stat().st_size
+            rows = {}
+            for name, source in (("disk", str(session)), ("s3 (moto, 127.0.0.1)", url)):
+                runs = [_run(source, env) for _ in range(a.repeat)]
+                rows[name] = min(runs, key=lambda r: r["s"])
+                rows[name]["rss"] = max(r["rss"] for r in runs)
+        finally:
+            server.terminate()
+            server.wait(timeout=20)
+    print(
+        f"session: {size / 2**20:.1f} MiB, {rows['disk']['n']:.0f} wrench samples "
+        f"({a.minutes:g} min{f', + {a.extra_mib} MiB unused topic' if a.extra_mib else ''}); "
+        f"best of {a.repeat}, each read in a fresh process"
+    )
+    head = ("source", "time (s)", "bytes read (MiB)", "of size", "peak RSS (MiB)")
+    print(f"{head[0]:<22}{head[1]:>10}{head[2]:>19}{head[3]:>9}{head[4]:>16}")
+    for name, r in rows.items():
+        print(
+            f"{name:<22}{r['s']:>10.2f}{r['bytes'] / 2**20:>19.1f}"
+            f"{100 * r['bytes'] / size:>8.1f}%{r['rss'] / 2**20:>16.0f}"
+        )
+    d, s3 = rows["disk"], rows["s3 (moto, 127.0.0.1)"]
+    print(f"ratio s3/disk: time {s3['s'] / d['s']:.2f}×, peak RSS {s3['rss'] / d['rss']:.2f}×")
+
+
+if __name__ == "__main__":
+    main()
