@@ -9,6 +9,10 @@ peak RSS, then the ratios. With ``--extra-mib N`` the session carries N MiB more
 ftlog does not use, recorded before the robot's data (chunks of its own: what the index lets
 the remote read skip).
 
+moto's server copies the whole stored object for every GET, ranged or not (its
+``FakeKey.value``), so the time of the S3 row grows with requests × object size: it is
+moto's cost, not a store's (the ``requests`` column says how many there were).
+
 Run: ``python benchmarks/storage.py [--minutes 10] [--session FILE] [--extra-mib 0]``
 (needs the test extra: moto[server], s3fs).
 """
@@ -48,8 +52,10 @@ def child(source: str) -> None:
     seconds = time.perf_counter() - t
     got = remote.reads()
     nbytes = got[0][1] if got else os.stat(source).st_size  # a local file is walked whole
+    requests = got[0][3] if got else 0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    print(json.dumps({"s": seconds, "bytes": nbytes, "rss": peak, "n": len(rec.wrench.t_ns)}))
+    n = len(rec.wrench.t_ns)
+    print(json.dumps({"s": seconds, "bytes": nbytes, "rss": peak, "n": n, "req": requests}))
 
 
 def _run(source: str, env: dict[str, str]) -> dict[str, float]:
@@ -155,12 +161,12 @@ def main() -> None:
         f"({a.minutes:g} min{f', + {a.extra_mib} MiB unused topic' if a.extra_mib else ''}); "
         f"best of {a.repeat}, each read in a fresh process"
     )
-    head = ("source", "time (s)", "bytes read (MiB)", "of size", "peak RSS (MiB)")
-    print(f"{head[0]:<22}{head[1]:>10}{head[2]:>19}{head[3]:>9}{head[4]:>16}")
+    head = ("source", "time (s)", "bytes read (MiB)", "of size", "requests", "peak RSS (MiB)")
+    print(f"{head[0]:<22}{head[1]:>10}{head[2]:>19}{head[3]:>9}{head[4]:>10}{head[5]:>16}")
     for name, r in rows.items():
         print(
             f"{name:<22}{r['s']:>10.2f}{r['bytes'] / 2**20:>19.1f}"
-            f"{100 * r['bytes'] / size:>8.1f}%{r['rss'] / 2**20:>16.0f}"
+            f"{100 * r['bytes'] / size:>8.1f}%{r['req'] or '-':>10}{r['rss'] / 2**20:>16.0f}"
         )
     d, s3 = rows["disk"], rows["s3 (moto, 127.0.0.1)"]
     print(f"ratio s3/disk: time {s3['s'] / d['s']:.2f}×, peak RSS {s3['rss'] / d['rss']:.2f}×")

@@ -254,13 +254,8 @@ def test_errors_name_no_secret_and_write_nothing(
     s3: tuple[Server, Any], capsys: pytest.CaptureFixture[str]
 ) -> None:
     _, client = s3
-    storage_url.set_options({"secret": SECRET})
-    try:
-        assert f"https://user:{SECRET}@host/x" not in storage_url.redact(
-            f"https://user:{SECRET}@host/x?sig={SECRET}"
-        )
-    finally:
-        storage_url.set_options({})
+    shown = storage_url.redact(f"https://user:{SECRET}@host/x.mcap?sig={SECRET[::-1]} {SECRET}")
+    assert shown == "https://***@host/x.mcap?*** ***"  # the environment's secret too
     url = f"s3://{BUCKET}/fleet/nothing.mcap"
     out = f"s3://{BUCKET}/reports/failed"
     assert main(["analyze", url, "--out", out, f"--storage-option=secret={SECRET}", "-q"]) == 1

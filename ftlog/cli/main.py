@@ -840,7 +840,7 @@ def _reads_note() -> None:
     """One line per object read from a store: the bytes read against its size."""
     from ftlog.io.remote import reads
 
-    for url, got, size in reads(clear=True):
+    for url, got, size, _ in reads(clear=True):
         share = f" ({100 * got / size:.1f} %)" if size else ""
         print(
             f"ftlog: note: {redact(url)}: read {got / 2**20:.2f} of {size / 2**20:.2f} MiB"

@@ -10,7 +10,8 @@
 - ROS 2 bag folders (``metadata.yaml`` and its files under a prefix): copied into a local
   temporary folder (SQLite reads local files only), then read as a local folder.
 
-Every read is counted: :func:`reads` gives ``(url, bytes read, object size)`` per object.
+Every read is counted: :func:`reads` gives ``(url, bytes read, object size, requests)`` per
+object.
 """
 
 from __future__ import annotations
@@ -25,18 +26,17 @@ import numpy as np
 from ftlog.errors import ReaderError
 from ftlog.io.batch import Batch
 from ftlog.io.sniff import MCAP_MAGIC
-from ftlog.storage.remote import RangedFile, RemoteObject, exists, isdir, listing
-from ftlog.storage.url import join, name
+from ftlog.storage.remote import RangedFile, RemoteObject, exists, isdir
+from ftlog.storage.url import join, name, redact
 
 Progress = Callable[[str], None]
-SESSION_SUFFIXES = (".mcap", ".bag")
 
-_READS: list[tuple[str, int, int]] = []
+_READS: list[tuple[str, int, int, int]] = []
 
 
-def reads(clear: bool = False) -> list[tuple[str, int, int]]:
-    """``(url, bytes read, object size)`` of every object read in this process so far
-    (since the last ``clear``)."""
+def reads(clear: bool = False) -> list[tuple[str, int, int, int]]:
+    """``(url, bytes read, object size, requests)`` of every object read in this process so
+    far (since the last ``clear``)."""
     out = list(_READS)
     if clear:
         _READS.clear()
@@ -44,7 +44,7 @@ def reads(clear: bool = False) -> list[tuple[str, int, int]]:
 
 
 def _count(obj: RemoteObject) -> None:
-    _READS.append((obj.url, obj.bytes_read, obj.size))
+    _READS.append((obj.url, obj.bytes_read, obj.size, obj.reads))
 
 
 def sniff_url(url: str) -> str:
@@ -64,26 +64,13 @@ def sniff_url(url: str) -> str:
     return "of an unknown kind"
 
 
-def is_recording_url(url: str, kind: str) -> bool:
-    """A listed object or prefix that is a recording (by name and layout, as
-    :func:`ftlog.io.paths.is_recording`)."""
-    if kind == "file":
-        return url.endswith(SESSION_SUFFIXES)
-    return exists(join(url, "metadata.yaml"))
-
-
-def recordings_at(url: str) -> list[str]:
-    """The recordings directly under a prefix: objects first, then bag folders, each
-    sorted."""
-    items = [(u, k) for u, k in listing(url) if is_recording_url(u, k)]
-    return [u for u, k in items if k == "file"] + [u for u, k in items if k != "file"]
-
-
 def session_urls(url: str) -> list[str]:
     """A session given as one URL: the recording, or the recordings of a prefix that holds
     the several files of one session (as :func:`ftlog.io.session.session_files`)."""
     if not isdir(url) or exists(join(url, "metadata.yaml")):
         return [url]
+    from ftlog.storage.sessions import recordings_at
+
     found = recordings_at(url)
     if not found:
         raise ReaderError(f"{url}: a prefix with no recording (.mcap, .bag, ROS 2 bag folder)")
@@ -92,9 +79,14 @@ def session_urls(url: str) -> list[str]:
 
 def read_raw_url(url: str, say: Progress) -> Any:
     """:func:`ftlog.io.session.read_raw` of a URL (a :class:`~ftlog.io.session.RawSession`)."""
+    raw = _read(url, sniff_url(url), say)
+    raw.path = redact(url)  # a URL's user info or query (a signature) in no output
+    return raw
+
+
+def _read(url: str, kind: str, say: Progress) -> Any:
     from ftlog.io import session as s
 
-    kind = sniff_url(url)
     if kind == "mcap":
         return _mcap(url, say)
     if kind == "a ROS 1 bag":

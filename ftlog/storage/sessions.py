@@ -3,14 +3,21 @@ and layout only, as :func:`ftlog.fleet.find_sessions` finds them in a folder."""
 
 from __future__ import annotations
 
+from ftlog.io.paths import SESSION_SUFFIXES
 from ftlog.storage.remote import exists, isdir, listing
 from ftlog.storage.url import StorageError, join, redact
-
-SESSION_SUFFIXES = (".mcap", ".bag")
 
 
 def _is_bag_folder(url: str) -> bool:
     return exists(join(url, "metadata.yaml"))
+
+
+def recordings_at(url: str) -> list[str]:
+    """The recordings directly under a prefix (as :func:`ftlog.io.paths.recordings_in`):
+    objects first, then bag folders, each sorted."""
+    items = listing(url)
+    files = [u for u, k in items if k == "file" and u.endswith(SESSION_SUFFIXES)]
+    return files + [u for u, k in items if k != "file" and _is_bag_folder(u)]
 
 
 def find_urls(url: str) -> list[str]:
@@ -28,9 +35,6 @@ def find_urls(url: str) -> list[str]:
         if kind == "file":
             if child.endswith(SESSION_SUFFIXES):
                 out.append(child)
-        elif _is_bag_folder(child) or any(
-            (k == "file" and c.endswith(SESSION_SUFFIXES)) or _is_bag_folder(c)
-            for c, k in listing(child)
-        ):
+        elif _is_bag_folder(child) or recordings_at(child):
             out.append(child)
     return sorted(out)

@@ -10,6 +10,7 @@ roles; ``AWS_ENDPOINT_URL`` for an on-premises S3), and from ``--storage-option 
 from __future__ import annotations
 
 import contextlib
+import os
 import re
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -135,9 +136,17 @@ def redact(text: str) -> str:
     options, replaced by ``***``."""
     text = re.sub(r"([a-zA-Z][a-zA-Z0-9+.-]+://)[^/@\s]*@", r"\1***@", text)
     text = re.sub(r"([a-zA-Z][a-zA-Z0-9+.-]+://[^\s?]*)\?[^\s'\"]*", r"\1?***", text)
-    for value in _secrets(_OPTIONS):
+    for value in [*_secrets(_OPTIONS), *_env_secrets()]:
         text = text.replace(value, "***")
     return text
+
+
+def _env_secrets() -> Iterator[str]:
+    """The values of the environment's credentials (``AWS_SECRET_ACCESS_KEY``…)."""
+    for k, v in os.environ.items():
+        words = ("SECRET", "TOKEN", "PASSWORD", "ACCOUNT_KEY", "ACCESS_KEY", "SAS")
+        if any(w in k.upper() for w in words) and len(v) >= 8:
+            yield v
 
 
 def _secrets(opts: Mapping[str, Any], secret: bool = False) -> Iterator[str]:
