@@ -250,6 +250,34 @@ def test_cli_analyze_to_the_bucket_same_outputs_no_secret(
         assert SECRET not in text and KEY_ID not in text
 
 
+def test_identify_and_check_take_urls(
+    s3: tuple[Server, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _, client = s3
+    url = f"s3://{BUCKET}/fleet/paper_exp2_p01.mcap"
+    local = main(["identify", str(EXP2[0]), "--out", str(tmp_path / "id.urdf"), "-q"])
+    assert main(["identify", url, "--out", f"s3://{BUCKET}/ident/id.urdf", "-q"]) == local
+    assert _keys(client, "ident/") == ["ident/id.md", "ident/id.params.csv", "ident/id.urdf"]
+    for name in ("id.urdf", "id.params.csv"):
+        got = client.get_object(Bucket=BUCKET, Key=f"ident/{name}")["Body"].read()
+        assert got == (tmp_path / name).read_bytes()
+    # check: a fixtures prefix (its expected results made here for one session)
+    fx = tmp_path / "fx"
+    (fx / "expected").mkdir(parents=True)
+    shutil.copy(EXP2[0], fx)
+    from ftlog.check import _omega
+
+    full = json.loads((FIXTURES / "expected" / "paper_exp2.json").read_text())
+    one = {EXP2[0].name: full["results"][EXP2[0].name]}
+    spec = {**full, "sessions": list(one), "results": one, "omega": _omega(one)}
+    (fx / "expected" / "one.json").write_text(json.dumps(spec))
+    prefix = _put(client, fx, "fixtures")
+    capsys.readouterr()
+    assert main(["check", prefix, "-q"]) == 0
+    assert "ok: one.json" in capsys.readouterr().err
+    assert main(["check", prefix, "--update", "-q"]) == 1  # the store is not rewritten
+
+
 def test_errors_name_no_secret_and_write_nothing(
     s3: tuple[Server, Any], capsys: pytest.CaptureFixture[str]
 ) -> None:
