@@ -219,7 +219,9 @@ def _analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[st
         figs = bool(opts.pop("figures", False))
         det = DetectionSettings(**opts.pop("detection", {}))
         if opts.get("urdf"):
-            opts["urdf"] = Path(opts["urdf"])
+            from ftlog.storage.remote import local_copy
+
+            opts["urdf"] = local_copy(opts["urdf"]) if is_url(opts["urdf"]) else Path(opts["urdf"])
         opts["package_paths"] = [Path(p) for p in opts.get("package_paths", [])]
         with output_dir(out_dir) as local:
             a = analyze_to(

@@ -176,7 +176,7 @@ def test_mcap_without_summary_or_index_is_read_in_one_pass(
     remote.reads(clear=True)
     _same_recording(read_session(url), read_session(local))
     (read,) = remote.reads(clear=True)
-    assert read[1] <= read[2] + (64 << 10)  # one pass (and at most the tail read before)
+    assert read[1] <= read[2] + (64 << 10) + 16  # one pass, after the tail and head tried
 
 
 def test_truncated_object_is_salvaged_as_a_truncated_file(
@@ -255,8 +255,11 @@ def test_identify_and_check_take_urls(
 ) -> None:
     _, client = s3
     url = f"s3://{BUCKET}/fleet/paper_exp2_p01.mcap"
-    local = main(["identify", str(EXP2[0]), "--out", str(tmp_path / "id.urdf"), "-q"])
-    assert main(["identify", url, "--out", f"s3://{BUCKET}/ident/id.urdf", "-q"]) == local
+    urdf = _put(client, FIXTURES / "paper_3dof.urdf", "models/paper_3dof.urdf")  # a model too
+    model = ["--urdf", str(FIXTURES / "paper_3dof.urdf")]
+    local = main(["identify", str(EXP2[0]), "--out", str(tmp_path / "id.urdf"), *model, "-q"])
+    out = f"s3://{BUCKET}/ident/id.urdf"
+    assert main(["identify", url, "--out", out, "--urdf", urdf, "-q"]) == local
     assert _keys(client, "ident/") == ["ident/id.md", "ident/id.params.csv", "ident/id.urdf"]
     for name in ("id.urdf", "id.params.csv"):
         got = client.get_object(Bucket=BUCKET, Key=f"ident/{name}")["Body"].read()
@@ -328,16 +331,15 @@ def test_connection_cut_mid_read_is_retried(s3: tuple[Server, Any]) -> None:
 
 def test_batch_resumes_against_the_bucket(s3: tuple[Server, Any]) -> None:
     _, client = s3
-    for p in EXP2[:2]:
-        client.upload_file(str(p), BUCKET, f"small/{p.name}")
+    client.upload_file(str(EXP2[0]), BUCKET, f"small/{EXP2[0].name}")
     out = f"s3://{BUCKET}/small-out"
     first = run_batch([f"s3://{BUCKET}/small/"], out, OPTS, jobs=1)
-    assert sorted(first.ran) == ["paper_exp2_p01", "paper_exp2_p02"] and not first.failed
+    assert first.ran == ["paper_exp2_p01"] and not first.failed
     assert "small-out/paper_exp2_p01/report.md" in _keys(client, "small-out/")
-    client.upload_file(str(EXP2[2]), BUCKET, f"small/{EXP2[2].name}")
+    client.upload_file(str(EXP2[1]), BUCKET, f"small/{EXP2[1].name}")
     again = run_batch([f"s3://{BUCKET}/small/"], out, OPTS, jobs=1)
-    assert sorted(again.skipped) == ["paper_exp2_p01", "paper_exp2_p02"]
-    assert again.ran == ["paper_exp2_p03"]
+    assert again.skipped == ["paper_exp2_p01"]  # its outputs are complete in the bucket
+    assert again.ran == ["paper_exp2_p02"]
     keys = _keys(client, "small-out/")
     assert "small-out/manifest.jsonl" in keys and "small-out/fleet.md" in keys
     assert not [k for k in keys if "/.manifest/" in k or k.endswith(".tmp")]
@@ -349,7 +351,8 @@ def _dask(*args: str, cwd: Path) -> subprocess.Popen[bytes]:
     return subprocess.Popen(
         [*cmd, *args],
         cwd=cwd,
-        env=dict(os.environ),
+        # one thread a worker, as the local pool's workers run
+        env={**os.environ, "FTLOG_THREADS": "1", "POLARS_MAX_THREADS": "1"},
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
     )

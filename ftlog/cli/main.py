@@ -224,7 +224,7 @@ def _analysis_args(p: argparse.ArgumentParser) -> None:
     """The options shared by ``analyze`` and ``batch``."""
     p.add_argument(
         "--urdf",
-        type=Path,
+        type=location,
         help="robot model, URDF or xacro (.urdf.xacro, .xacro; wins over /robot_description)",
     )
     p.add_argument(
@@ -654,7 +654,7 @@ def build_parser() -> argparse.ArgumentParser:
         "session", type=location, nargs="+", help="the recording, or one session's files"
     )
     v.add_argument("--out", type=location, required=True, help="the .parquet to write")
-    v.add_argument("--urdf", type=Path, help="robot model (to order the joints; optional)")
+    v.add_argument("--urdf", type=location, help="robot model (to order the joints; optional)")
     v.add_argument("--wrench-topic")
     v.add_argument("--joints-topic")
     _storage_args(v)
@@ -679,7 +679,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="recordings of one robot and sensor (a folder of files: one session in parts)",
     )
     d.add_argument("--out", type=_urdf_out, required=True, help="the identified .urdf to write")
-    d.add_argument("--urdf", type=Path, help="nominal model (default: the first session's)")
+    d.add_argument("--urdf", type=location, help="nominal model (default: the first session's)")
     d.add_argument("--wrench-topic", help="WrenchStamped topic (default: the only one)")
     d.add_argument("--joints-topic", help="JointState topic (default: the only one)")
     d.add_argument("--sensor-frame", help="URDF link of the sensor (default: header.frame_id)")
@@ -1192,6 +1192,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.environ.setdefault(var, "1")
     args = build_parser().parse_args(argv)
     set_options(nest(dict(getattr(args, "storage_option", []))))
+    if is_url(getattr(args, "urdf", None)) and args.command != "batch":
+        from ftlog.storage.remote import local_copy
+
+        try:  # the model's parser reads a file (a batch's workers copy it for themselves)
+            args.urdf = local_copy(args.urdf)
+        except FtlogError as exc:
+            print(f"ftlog: error: {redact(str(exc))}", file=sys.stderr)
+            return EXIT_ERROR
     _tune_heap(args)
     try:
         try:

@@ -26,7 +26,7 @@ import numpy as np
 from ftlog.errors import ReaderError
 from ftlog.io.batch import Batch
 from ftlog.io.sniff import MCAP_MAGIC
-from ftlog.storage.remote import RangedFile, RemoteObject, exists, isdir
+from ftlog.storage.remote import RangedFile, RemoteObject, exists, stat
 from ftlog.storage.url import join, name, redact
 
 Progress = Callable[[str], None]
@@ -47,13 +47,13 @@ def _count(obj: RemoteObject) -> None:
     _READS.append((obj.url, obj.bytes_read, obj.size, obj.reads))
 
 
-def sniff_url(url: str) -> str:
-    """As :func:`ftlog.io.sniff.sniff`, for a URL (an object, or a prefix)."""
-    if isdir(url):
+def sniff_url(url: str, obj: RemoteObject | None = None) -> str:
+    """As :func:`ftlog.io.sniff.sniff`, for a URL: ``obj`` is the object at it, None for a
+    prefix (see :meth:`RemoteObject.at`)."""
+    if obj is None:
         if exists(join(url, "metadata.yaml")):
             return "a ROS 2 bag folder"
         return "a folder"
-    obj = RemoteObject(url)
     head = obj.read(0, 16)
     if not head:
         return "an empty file"
@@ -67,7 +67,7 @@ def sniff_url(url: str) -> str:
 def session_urls(url: str) -> list[str]:
     """A session given as one URL: the recording, or the recordings of a prefix that holds
     the several files of one session (as :func:`ftlog.io.session.session_files`)."""
-    if not isdir(url) or exists(join(url, "metadata.yaml")):
+    if stat(url).get("type") != "directory" or exists(join(url, "metadata.yaml")):
         return [url]
     from ftlog.storage.sessions import recordings_at
 
@@ -79,18 +79,19 @@ def session_urls(url: str) -> list[str]:
 
 def read_raw_url(url: str, say: Progress) -> Any:
     """:func:`ftlog.io.session.read_raw` of a URL (a :class:`~ftlog.io.session.RawSession`)."""
-    raw = _read(url, sniff_url(url), say)
+    obj = RemoteObject.at(url)
+    raw = _read(url, obj, sniff_url(url, obj), say)
     raw.path = redact(url)  # a URL's user info or query (a signature) in no output
     return raw
 
 
-def _read(url: str, kind: str, say: Progress) -> Any:
+def _read(url: str, obj: RemoteObject | None, kind: str, say: Progress) -> Any:
     from ftlog.io import session as s
 
-    if kind == "mcap":
-        return _mcap(url, say)
-    if kind == "a ROS 1 bag":
-        return _bag1(url, say)
+    if kind == "mcap" and obj is not None:
+        return _mcap(obj, say)
+    if kind == "a ROS 1 bag" and obj is not None:
+        return _bag1(obj, say)
     if kind == "a ROS 2 bag folder":
         with tempfile.TemporaryDirectory(prefix="ftlog-bag-") as tmp:
             from ftlog.storage.remote import download_tree
@@ -109,12 +110,12 @@ def _read(url: str, kind: str, say: Progress) -> Any:
     )
 
 
-def _mcap(url: str, say: Progress) -> Any:
+def _mcap(obj: RemoteObject, say: Progress) -> Any:
     from ftlog.io import session as s
     from ftlog.io.mcap_container import scan_mcap
     from ftlog.io.mcap_ranged import scan_object
 
-    obj = RemoteObject(url)
+    url = obj.url
     spooled: list[Path] = []
 
     def scan(_p: object, want: Any, prog: Any, sink: Any, predecode: Any) -> Any:
@@ -158,12 +159,12 @@ class _ObjectPath:
         return self.obj.url
 
 
-def _bag1(url: str, say: Progress) -> Any:
+def _bag1(obj: RemoteObject, say: Progress) -> Any:
     from rosbags.rosbag1 import Reader as Reader1
 
     from ftlog.io import session as s
 
-    obj = RemoteObject(url)
+    url = obj.url
     where = _ObjectPath(obj)
     topics: dict[str, Any] = {}
     problems: list[str] = []

@@ -32,10 +32,6 @@ def put_file(local: Path, url: str) -> None:
         with contextlib.suppress(Exception):
             fs.rm(tmp)
         raise ExportError(f"cannot write {redact(url)}: {redact(str(exc))}") from None
-    finally:
-        with contextlib.suppress(Exception):
-            if fs.exists(tmp):
-                fs.rm(tmp)
 
 
 def put_text(url: str, text: str) -> None:

@@ -82,6 +82,12 @@ class RemoteObject:
         self.reads = 0
         self._lock = threading.Lock()
 
+    @classmethod
+    def at(cls, url: str) -> RemoteObject | None:
+        """The object at ``url``, or None where ``url`` is a prefix (one request)."""
+        info = stat(url)
+        return None if info.get("type") == "directory" else cls(url, int(info["size"]))
+
     def _size(self) -> int:
         info = self.fs.info(self.path)
         if info.get("type") == "directory":
@@ -260,14 +266,16 @@ def _fresh(url: str) -> tuple[Any, str]:
     return fs, path
 
 
+def stat(url: str) -> dict[str, Any]:
+    """What the store says of ``url`` (``type``: ``file`` or ``directory``, ``size``)."""
+    fs, path = _fresh(url)
+    info: dict[str, Any] = retrying(lambda: fs.info(path), url)
+    return info
+
+
 def exists(url: str) -> bool:
     fs, path = _fresh(url)
     return bool(retrying(lambda: fs.exists(path), url))
-
-
-def isdir(url: str) -> bool:
-    fs, path = _fresh(url)
-    return bool(retrying(lambda: fs.isdir(path), url))
 
 
 def listing(url: str) -> list[tuple[str, str]]:
@@ -294,10 +302,11 @@ def identity(url: str) -> str:
     fs, path = filesystem(url)
 
     def infos() -> list[dict[str, Any]]:
-        if fs.isdir(path):
+        info: dict[str, Any] = fs.info(path)
+        if info.get("type") == "directory":
             found: dict[str, dict[str, Any]] = fs.find(path, detail=True)
             return [found[k] for k in sorted(found)]
-        return [fs.info(path)]
+        return [info]
 
     h = hashlib.sha256()
     for info in retrying(infos, url):
@@ -321,5 +330,20 @@ def download_tree(url: str, target: Path) -> None:
             RemoteObject(child).spool(dest)
 
 
-def clear(target: Path) -> None:
-    shutil.rmtree(target, ignore_errors=True)
+_COPIES: dict[str, Path] = {}
+
+
+def local_copy(url: str) -> Path:
+    """A local copy of the object ``url`` under its own name (a robot description: the
+    model's parser reads a file), made once per process in a temporary folder removed at
+    exit."""
+    if url not in _COPIES:
+        import atexit
+        import tempfile
+
+        folder = Path(tempfile.mkdtemp(prefix="ftlog-copy-"))
+        atexit.register(shutil.rmtree, folder, True)
+        target = folder / url.rstrip("/").rsplit("/", 1)[-1]
+        RemoteObject(url).spool(target)
+        _COPIES[url] = target
+    return _COPIES[url]

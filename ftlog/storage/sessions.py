@@ -3,8 +3,9 @@ and layout only, as :func:`ftlog.fleet.find_sessions` finds them in a folder."""
 
 from __future__ import annotations
 
+from ftlog.errors import FtlogError
 from ftlog.io.paths import SESSION_SUFFIXES
-from ftlog.storage.remote import exists, isdir, listing
+from ftlog.storage.remote import exists, listing, stat
 from ftlog.storage.url import StorageError, join, redact
 
 
@@ -24,10 +25,11 @@ def find_urls(url: str) -> list[str]:
     """The sessions of ``url``: itself when it names an object or a ROS 2 bag folder; else
     every recording and ROS 2 bag folder under it, and each prefix there that holds the
     several files of one session."""
-    if not isdir(url):
-        if not exists(url):
-            raise StorageError(f"{redact(url)}: no such session or prefix")
-        return [url]
+    try:
+        if stat(url).get("type") != "directory":
+            return [url]
+    except FtlogError:
+        raise StorageError(f"{redact(url)}: no such session or prefix") from None
     if _is_bag_folder(url):
         return [url]
     out = []
