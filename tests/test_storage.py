@@ -163,6 +163,21 @@ def test_mcap_is_read_by_its_index_only_the_chunks_in_use(
     assert {t.topic: t.count for t in got.topics}["/calibration/dump"] == 12
 
 
+def test_http_and_file_urls(s3: tuple[Server, Any]) -> None:
+    """The same reader through fsspec's HTTP file system (the server answers plain ranged
+    GETs) and its local one (``file://``)."""
+    server, client = s3
+    pytest.importorskip("aiohttp")
+    key = f"public/{EXP2[0].name}"  # readable without credentials, as a web server's
+    client.upload_file(str(EXP2[0]), BUCKET, key, ExtraArgs={"ACL": "public-read"})
+    want = read_session(EXP2[0])
+    remote.reads(clear=True)
+    _same_recording(read_session(f"{server.endpoint}/{BUCKET}/{key}"), want)
+    _same_recording(read_session(EXP2[0].resolve().as_uri()), want)
+    sizes = [r[2] for r in remote.reads(clear=True)]
+    assert sizes == [EXP2[0].stat().st_size] * 2
+
+
 @pytest.mark.parametrize(
     "layout", [{"summary": False}, {"chunked": False}, {"indexes": False, "summary": False}]
 )
