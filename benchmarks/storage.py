@@ -4,10 +4,11 @@ Makes (or takes) a zstd ROS 2 MCAP of ``--minutes`` at 1 kHz (benchmarks/session
 starts moto's S3 server on 127.0.0.1 in a process of its own, uploads the session, and reads
 it with ``ftlog.io.session.read_session`` from the local file and from ``s3://``: each read in
 a fresh process (so that each one's peak RSS is its own, the server's not counted), best of
-``--repeat``. Prints, per source, the time, the bytes read against the file's size and the
-peak RSS, then the ratios. With ``--extra-mib N`` the session carries N MiB more of a topic
-ftlog does not use, recorded before the robot's data (chunks of its own: what the index lets
-the remote read skip).
+``--repeat``. Prints, per source, the time, the bytes read against the file's size, the
+requests and the peak RSS (and the RSS before reading: the imports and, for S3, the store's
+client, ~28 MiB of s3fs/aiobotocore), then the ratios. With ``--extra-mib N`` the session
+carries N MiB more of a topic ftlog does not use, recorded before the robot's data (chunks
+of its own: what the index lets the remote read skip).
 
 moto's server copies the whole stored object for every GET, ranged or not (its
 ``FakeKey.value``), so the time of the S3 row grows with requests × object size: it is
@@ -39,6 +40,12 @@ ENV = {
 }
 
 
+def _rss_now() -> int:
+    """This process's resident memory now, bytes (Linux)."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
 def child(source: str) -> None:
     """Read ``source`` once and print time, bytes read and peak RSS as one JSON line."""
     from ftlog.heap import session_bytes, tune_heap
@@ -46,7 +53,11 @@ def child(source: str) -> None:
     tune_heap(session_bytes([source]))  # as `ftlog analyze` does
     from ftlog.io import remote
     from ftlog.io.session import read_session
+    from ftlog.storage.url import filesystem, is_url
 
+    if is_url(source):
+        filesystem(source)  # the store's client imported and made: in the baseline
+    base = _rss_now()
     t = time.perf_counter()
     rec = read_session(source)
     seconds = time.perf_counter() - t
@@ -55,7 +66,8 @@ def child(source: str) -> None:
     requests = got[0][3] if got else 0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     n = len(rec.wrench.t_ns)
-    print(json.dumps({"s": seconds, "bytes": nbytes, "rss": peak, "n": n, "req": requests}))
+    out = {"s": seconds, "bytes": nbytes, "rss": peak, "base": base, "n": n, "req": requests}
+    print(json.dumps(out))
 
 
 def _run(source: str, env: dict[str, str]) -> dict[str, float]:
@@ -153,6 +165,7 @@ def main() -> None:
                 runs = [_run(source, env) for _ in range(a.repeat)]
                 rows[name] = min(runs, key=lambda r: r["s"])
                 rows[name]["rss"] = max(r["rss"] for r in runs)
+                rows[name]["base"] = max(r["base"] for r in runs)
         finally:
             server.terminate()
             server.wait(timeout=20)
@@ -162,14 +175,22 @@ def main() -> None:
         f"best of {a.repeat}, each read in a fresh process"
     )
     head = ("source", "time (s)", "bytes read (MiB)", "of size", "requests", "peak RSS (MiB)")
-    print(f"{head[0]:<22}{head[1]:>10}{head[2]:>19}{head[3]:>9}{head[4]:>10}{head[5]:>16}")
+    print(
+        f"{head[0]:<22}{head[1]:>10}{head[2]:>19}{head[3]:>9}{head[4]:>10}{head[5]:>16}"
+        "  (before reading: imports, the store's client)"
+    )
     for name, r in rows.items():
         print(
             f"{name:<22}{r['s']:>10.2f}{r['bytes'] / 2**20:>19.1f}"
             f"{100 * r['bytes'] / size:>8.1f}%{r['req'] or '-':>10}{r['rss'] / 2**20:>16.0f}"
+            f"  ({r['base'] / 2**20:.0f})"
         )
     d, s3 = rows["disk"], rows["s3 (moto, 127.0.0.1)"]
-    print(f"ratio s3/disk: time {s3['s'] / d['s']:.2f}×, peak RSS {s3['rss'] / d['rss']:.2f}×")
+    grow = (s3["rss"] - s3["base"]) / (d["rss"] - d["base"])
+    print(
+        f"ratio s3/disk: time {s3['s'] / d['s']:.2f}×, peak RSS {s3['rss'] / d['rss']:.2f}×, "
+        f"peak RSS beyond the baseline (the read's own) {grow:.2f}×"
+    )
 
 
 if __name__ == "__main__":

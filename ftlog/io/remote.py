@@ -128,7 +128,10 @@ def _mcap(obj: RemoteObject, say: Progress) -> Any:
         tmp.close()
         spooled.append(Path(tmp.name))
         obj.spool(spooled[0])
-        res = scan_mcap(spooled[0], want, prog, sink, predecode)
+        try:
+            res = scan_mcap(spooled[0], want, prog, sink, predecode)
+        except ReaderError as exc:  # named by its URL, not the local copy
+            raise ReaderError(str(exc).replace(str(spooled[0]), url)) from None
         res.bytes_read = obj.bytes_read
         return res
 
