@@ -26,7 +26,7 @@ from ftlog.io.session import (
     kind_of,
     merge_raw,
     read_raw,
-    session_paths,
+    session_sources,
     tf_edges,
     urdf_links,
 )
@@ -163,7 +163,7 @@ def _quality(raw: RawSession, rows: list[dict[str, Any]]) -> list[str]:
 
 def session_info(path: Paths) -> dict[str, Any]:
     """The ``ftlog info --json`` object of a recording (or of one session's files, merged)."""
-    raw = merge_raw([read_raw(p) for p in session_paths(path)])
+    raw = merge_raw([read_raw(p) for p in session_sources(path)])
     topics = []
     starts, ends = [], []
     for rt in raw.topics.values():
