@@ -423,9 +423,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "scenario",
-        help="moving-6dof, free-6dof, wrist-probe, light-push, any-robot (the robot of "
-        "--robot-urdf), paper-exp1 or paper-exp2 (ten sessions OUT_p01.mcap … OUT_p10.mcap, "
-        "or one with --point)",
+        help="moving-6dof, free-6dof, wrist-probe, light-push, tool-translate (the probe on a "
+        "flange that only translates), any-robot (the robot of --robot-urdf), paper-exp1 or "
+        "paper-exp2 (ten sessions OUT_p01.mcap … OUT_p10.mcap, or one with --point)",
     )
     s.add_argument("--out", type=Path, required=True, help="the .mcap to write")
     s.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
@@ -530,7 +530,10 @@ def build_parser() -> argparse.ArgumentParser:
         "steps at every start and stop)",
     )
     s.add_argument(
-        "--tool-mass", type=_positive, metavar="KG", help="wrist-probe: the real probe's mass"
+        "--tool-mass",
+        type=_positive,
+        metavar="KG",
+        help="wrist-probe, tool-translate: the real probe's mass",
     )
     s.add_argument(
         "--package-path",
@@ -555,7 +558,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--urdf-tool-mass",
         type=float,
         metavar="KG",
-        help="wrist-probe: the mass the recorded URDF gives the probe (0: none)",
+        help="wrist-probe, tool-translate: the mass the recorded URDF gives the probe (0: none)",
     )
     s.add_argument(
         "--layout",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import polars as pl
@@ -25,6 +26,17 @@ CAPTIONS = {
     "residual.png": "the collision-free residual against the noise model",
     "errors.png": "position error against distance and force",
 }
+
+
+def _true_tool(truth: dict[str, Any] | None) -> tuple[float, np.ndarray] | None:
+    """The ground truth's tool (mass, kg; centre of mass (3,), sensor frame), when it has a
+    well-formed one (a recording's content is untrusted)."""
+    try:
+        known = (truth or {})["tool"]
+        mass, com = float(known["mass_kg"]), np.asarray(known["com_sensor_m"], float)
+    except (KeyError, TypeError, ValueError):
+        return None
+    return (mass, com) if com.shape == (3,) and mass > 0 else None
 
 
 def render(
@@ -160,6 +172,15 @@ def render(
         if a.tool.applied and pay:
             line += f" (as `--payload {pay}`)"
         out.append(line)
+        known = _true_tool(a.truth)
+        if known is not None:  # the simulator's tool, which the recorded URDF gives otherwise
+            m_true, c_true = known
+            off = float(np.linalg.norm(a.tool.com_m - c_true))
+            out.append(
+                f"  - ground truth: {m_true:.4g} kg, centre of mass {_vec(c_true)} m; mass "
+                f"error {100 * (a.tool.mass_kg - m_true) / m_true:+.2f} %, centre "
+                f"{off * 1e3:.2f} mm off"
+            )
     out += [f"- bias: {how}"]
     for (w0, w1), v in zip(b.windows_ns, b.values, strict=True):
         out.append(

@@ -14,7 +14,7 @@ import numpy as np
 
 from ftlog.dynamics.urdf import parse_urdf
 from ftlog.errors import SimulationError
-from ftlog.sim.motion import ContactSpec, SineTrajectory, Trajectory, ptp_moves
+from ftlog.sim.motion import ContactSpec, PtpTrajectory, SineTrajectory, Trajectory, ptp_moves
 from ftlog.sim.session import SessionSpec, _Physics, simulate
 
 UR5_JOINTS = [
@@ -347,6 +347,68 @@ def light_push(seed: int = 4, duration_s: float = 20.0, **kw: Any) -> tuple[Sess
     return wrist_probe(seed, duration_s, light=True, **kw)
 
 
+#: the bundled probe's centre of mass in the sensor frame (``ur5_wrist_probe.urdf``), m
+PROBE_COM_SENSOR_M = (0.0, 0.0, 0.095)
+
+
+def _translating(duration_s: float, rng: np.random.Generator) -> PtpTrajectory:
+    """Trapezoidal point-to-point moves of the UR5's shoulder-lift and elbow joints, the
+    first wrist joint turning back by their sum: the three axes are parallel, so the wrist
+    keeps its orientation and the flange only translates (in a vertical plane, 10–30 cm),
+    holding 0–0.6 s between moves (a robot that never tilts its tool)."""
+    q0 = np.array([0.2, -1.3, 1.5, -1.4, -1.5, 0.3])
+    reach = np.array([0.0, 0.6, 0.8, 0.0, 0.0, 0.0])
+    traj = ptp_moves(q0, reach, duration_s, rng)
+    wp = traj.waypoints.copy()
+    wp[:, 3] = q0[1] + q0[2] + q0[3] - wp[:, 1] - wp[:, 2]
+    return replace(traj, waypoints=wp)
+
+
+def tool_translate(
+    seed: int = 5,
+    duration_s: float = 90.0,
+    tool_mass: float | None = None,
+    urdf_tool_mass: float | None = 0.0,
+    **kw: Any,
+) -> tuple[SessionSpec, list[str]]:
+    """The UR5 wrist probe on a robot that never turns it (:func:`_translating`); pushes of
+    3–15 N, 150–400 ms, turning 8–30°, on the probe's side, one every 11 s.
+
+    ``tool_mass``: the real probe's mass (kg; default drawn in 0.4–1.2); ``urdf_tool_mass``:
+    the mass the recorded URDF gives it (default 0: a tool modelled massless; None: the
+    real one)."""
+    rng = np.random.default_rng(seed)
+    mass = float(rng.uniform(0.4, 1.2)) if tool_mass is None else tool_mass
+    text = _probe_mass(bundled_urdf("ur5_wrist_probe.urdf"), mass)
+    recorded = None
+    if urdf_tool_mass is not None:
+        recorded = _probe_mass(bundled_urdf("ur5_wrist_probe.urdf"), urdf_tool_mass)
+    traj = _translating(duration_s, rng)
+    tool = (mass, PROBE_COM_SENSOR_M) if recorded is not None else None
+    spec = SessionSpec(
+        "tool-translate",
+        text,
+        "ft_wrist",
+        traj,
+        seed=seed,
+        recorded_urdf=recorded,
+        tool=tool,
+        **kw,
+    )
+    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    contacts = []
+    for t0 in np.arange(4.0, duration_s - 3.0, 11.0):
+        dur = rng.uniform(0.15, 0.40)
+        ang = rng.uniform(0, 2 * np.pi)
+        radial = np.array([np.cos(ang), np.sin(ang), 0.0])
+        p_link = radial * 0.012 + np.array([0.0, 0.0, rng.uniform(0.04, 0.15)])
+        qp, _, _ = traj.state(np.array([t0 + dur / 2]))
+        r, _ = phys.link_pose(UR5_JOINTS, qp[0], "probe")
+        contacts.append(_push("probe", p_link, float(t0), dur, r, radial, (3.0, 15.0), rng))
+    spec.contacts = contacts
+    return spec, UR5_JOINTS
+
+
 def _any_trajectory(
     urdf: Any, names: list[str], duration_s: float, rng: np.random.Generator, motion: str
 ) -> Trajectory:
@@ -436,6 +498,7 @@ SCENARIOS: dict[str, Callable[..., tuple[SessionSpec, list[str]]]] = {
     "free-6dof": free_6dof,
     "wrist-probe": wrist_probe,
     "light-push": light_push,
+    "tool-translate": tool_translate,
 }
 
 

@@ -72,6 +72,9 @@ class SessionSpec:
     joint_stamp_delay_s: float = 0.0
     recorded_urdf: str | None = None  # the description written (default: urdf_text)
     layout: str = "plain"  # how the recording is laid out (ftlog.sim.layout.LAYOUTS)
+    #: the tool the sensor carries in truth, for the ground truth: mass (kg) and centre of
+    #: mass (m, sensor frame), when the recorded URDF gives it otherwise
+    tool: tuple[float, tuple[float, float, float]] | None = None
 
 
 def _pin() -> Any:
@@ -277,6 +280,8 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
         "layout": spec.layout,
         "contacts": [],
     }
+    if spec.tool is not None:
+        truth["tool"] = {"mass_kg": spec.tool[0], "com_sensor_m": list(spec.tool[1])}
     if spec.mass_error or spec.com_error_m:
         truth["robot_seed"] = spec.robot_seed
         truth["robot_params"] = phys.moving_params()
