@@ -3,8 +3,9 @@
 - ``force.png``: |F_ext| over the session with the on/off levels, each event shaded and
   numbered (a long session is drawn as its min–max envelope per pixel column);
 - ``events.png``: per event (up to 12) its force profile, |F| and the three components;
-- ``points.png``: per localized event (up to 8) its point and the lines of action of its
-  frames in the link's frame, in two projections (x–y and x–z);
+- ``points.png``: per event (every one) its point and the lines of action of its frames in
+  the link's frame (its likeliest link's when it is not localized), the link's shapes
+  behind them, in two projections (x–y and x–z);
 - ``residual.png``: the collision-free external force per axis against the noise model
   (a normal of the measured robust σ);
 - ``errors.png`` (with ground truth): position error against the contact's distance from
@@ -24,11 +25,10 @@ from numpy.typing import NDArray
 from ftlog.dynamics.rnea import link_poses
 from ftlog.errors import ExportError
 from ftlog.export.atomic import atomic_path
-from ftlog.pipeline import Analysis
+from ftlog.pipeline import Analysis, EventResult
 
 F64 = NDArray[np.float64]
 MAX_EVENTS = 12
-MAX_POINTS = 8
 COLUMNS = 4000  # envelope columns of the session plot
 
 
@@ -99,35 +99,87 @@ def _events(a: Analysis, plt: Any) -> Any:
     return fig
 
 
+def _panel_link(e: EventResult) -> str | None:
+    """The link whose frame an event's panel is drawn in: the chosen one, else that of its
+    likeliest hypothesis (None: the sensor's frame)."""
+    if e.loc.link:
+        return e.loc.link
+    hyps = e.loc.hypotheses
+    return max(hyps, key=lambda h: h.share).link if hyps else None
+
+
+def _lines_in_link(a: Analysis, e: EventResult, link: str | None) -> tuple[F64, F64]:
+    """The lines of action of up to 20 of the event's frames (those of at least 30 % of its
+    peak force) in ``link``'s frame (the sensor's for None): the point of each nearest the
+    sensor origin, F × M / |F|², (L, 3), and the force's direction (L, 3)."""
+    sl = slice(e.event.start, e.event.end)
+    f, m = a.external[sl, :3], a.external[sl, 3:]
+    fn = np.linalg.norm(f, axis=1)
+    ok = np.isfinite(fn) & (fn > 0)
+    use = np.flatnonzero(ok & (fn >= 0.3 * np.max(fn, initial=0.0, where=ok)))
+    use = use[:: max(1, len(use) // 20)]
+    if link is not None and link in a.model.link_body():
+        r, p = link_poses(a.model, a.frames.q[sl][use], [link])[link]
+    else:
+        r, p = np.broadcast_to(np.eye(3), (len(use), 3, 3)), np.zeros((len(use), 3))
+    foot = np.cross(f[use], m[use]) / (fn[use] ** 2)[:, None]
+    good = np.isfinite(r).all(axis=(1, 2))
+    foot_l = np.einsum("nji,nj->ni", r[good], (foot - p)[good])
+    dir_l = np.einsum("nji,nj->ni", r[good], (f[use] / fn[use][:, None])[good])
+    return foot_l, dir_l
+
+
+def _nearest_to_lines(foot: F64, d: F64) -> F64:
+    """The point nearest (least squares) lines through ``foot`` (L, 3) along unit ``d``
+    (L, 3); their mean foot when they are parallel."""
+    if not len(foot):
+        return np.zeros(3)
+    proj = np.eye(3)[None] - d[:, :, None] * d[:, None, :]
+    a, b = proj.sum(axis=0), np.einsum("nij,nj->i", proj, foot)
+    if np.linalg.cond(a) > 1e6:
+        return foot.mean(axis=0)  # type: ignore[no-any-return]
+    return np.linalg.solve(a, b)
+
+
 def _points(a: Analysis, plt: Any) -> Any:
-    evs = [e for e in a.events if e.loc.localized and e.loc.link][:MAX_POINTS]
+    """Every event, in the frame of its link (its likeliest one when it is not localized):
+    the link's shapes in grey behind the lines of action of its frames and its point."""
+    from matplotlib.collections import PolyCollection
+
+    evs = a.events
     n = max(1, len(evs))
-    fig, axes = plt.subplots(2, n, figsize=(2.6 * n, 5.0), squeeze=False)
-    bodies = a.model.link_body()
+    cols = min(n, 6 if n <= 48 else 12)
+    rows = -(-n // cols)
+    size = 2.6 if n <= 6 else (2.2 if n <= 48 else 1.6)
+    fig, axes = plt.subplots(2 * rows, cols, figsize=(size * cols, size * 2 * rows), squeeze=False)
+    for k in range(len(evs), rows * cols):
+        for row in (0, 1):
+            axes[2 * (k // cols) + row, k % cols].set_visible(False)
+    span = 0.1
     for k, e in enumerate(evs):
-        link = e.loc.link or ""
-        sl = slice(e.event.start, e.event.end)
-        f, m = a.external[sl, :3], a.external[sl, 3:]
-        fn = np.linalg.norm(f, axis=1)
-        use = np.flatnonzero(fn >= 0.3 * fn.max())[:: max(1, len(fn) // 20)]
-        if link in bodies:
-            r, p = link_poses(a.model, a.frames.q[sl][use], [link])[link]
-        else:
-            r, p = np.broadcast_to(np.eye(3), (len(use), 3, 3)), np.zeros((len(use), 3))
-        # the line of action of each frame, in the link's frame: the point nearest the
-        # sensor origin, F × M / |F|², and the force's direction
-        foot = np.cross(f[use], m[use]) / (fn[use] ** 2)[:, None]
-        foot_l = np.einsum("nji,nj->ni", r, foot - p)
-        dir_l = np.einsum("nji,nj->ni", r, f[use] / fn[use][:, None])
-        pt = e.loc.p_link
-        span = 0.1
+        link = _panel_link(e)
+        foot_l, dir_l = _lines_in_link(a, e, link)
+        hyp = max(e.loc.hypotheses, key=lambda h: h.share) if e.loc.hypotheses else None
+        pt = e.loc.p_link if e.loc.localized else (hyp.p_link if hyp is not None else None)
+        if pt is None or not np.isfinite(pt).all():
+            pt = _nearest_to_lines(foot_l, dir_l)
+        mesh = a.surfaces.surface(link) if a.surfaces is not None and link else None
         for row, (i, j) in enumerate(((0, 1), (0, 2))):
-            ax = axes[row, k]
+            ax = axes[2 * (k // cols) + row, k % cols]
+            if mesh is not None:  # the link's shapes, seen along the third axis
+                ax.add_collection(
+                    PolyCollection(
+                        list(mesh.tri[:, :, [i, j]]), facecolor="0.82", edgecolor="none", zorder=0
+                    )
+                )
             for o, d in zip(foot_l, dir_l, strict=True):
                 lam = (pt - o) @ d
                 seg = np.array([o + (lam - span) * d, o + (lam + span) * d])
-                ax.plot(seg[:, i], seg[:, j], color="tab:blue", lw=0.5, alpha=0.6)
-            ax.plot(pt[i], pt[j], "o", color="tab:red", ms=4)
+                ax.plot(seg[:, i], seg[:, j], color="tab:blue", lw=0.5, alpha=0.6, zorder=1)
+            if e.loc.localized:
+                ax.plot(pt[i], pt[j], "o", color="tab:red", ms=4, zorder=2)
+            elif hyp is not None:
+                ax.plot(pt[i], pt[j], "o", mfc="none", color="tab:red", ms=4, zorder=2)
             ax.set_xlim(pt[i] - span, pt[i] + span)
             ax.set_ylim(pt[j] - span, pt[j] + span)
             ax.set_aspect("equal")
@@ -135,10 +187,16 @@ def _points(a: Analysis, plt: Any) -> Any:
             ax.set_xlabel("xyz"[i] + " (m)", fontsize=7)
             ax.set_ylabel("xyz"[j] + " (m)", fontsize=7)
             if row == 0:
-                ax.set_title(f"event {e.event_id}: {link}", fontsize=7)
+                where = link or "sensor frame"
+                what = "" if e.loc.localized else " (not localized)"
+                ax.set_title(f"event {e.event_id}: {where}{what}", fontsize=7)
     if not evs:
-        axes[0, 0].text(0.5, 0.5, "no localized event", ha="center")
-    fig.suptitle("Contact points and lines of action in the link's frame", fontsize=9)
+        axes[0, 0].text(0.5, 0.5, "no event", ha="center")
+    fig.suptitle(
+        "Lines of action and point of each event in its link's frame (grey: the link's shapes;"
+        " a hollow point: the likeliest, not localized)",
+        fontsize=9,
+    )
     fig.tight_layout()
     return fig
 
