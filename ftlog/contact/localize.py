@@ -35,7 +35,7 @@ from ftlog.contact.evidence import (
 )
 from ftlog.contact.geometry import distance_to_link
 from ftlog.contact.lines import Fit, LineSet, SetFit, _dot, fit_line_sets, fit_terms
-from ftlog.contact.surface import Surfaces, mesh_entry
+from ftlog.contact.surface import Surfaces, mesh_distance, mesh_entry
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import Urdf
@@ -107,6 +107,9 @@ class Localization:
         The best hypothesis on another link.
     on_surface : bool
         Whether the point lies on the link's surface (its shapes or meshes).
+    note : str
+        For a point localized: what was done to it (the lines met outside every shape of
+        its link by more than their tolerance, and the point was moved onto the surface).
     """
 
     link: str | None
@@ -124,6 +127,8 @@ class Localization:
     runner_up: RunnerUp | None = None
     on_surface: bool = False
     hypotheses: list[Hypothesis] = field(default_factory=list)
+    #: what was done to a point localized (moved onto its link's surface), else ""
+    note: str = ""
 
 
 def _substantial(urdf: Urdf, link: str) -> bool:
@@ -587,6 +592,42 @@ def _decide(
         o = min(others, key=lambda j: hyps[j].score)
         runner = RunnerUp(hyps[o].link, hyps[o].p_link, in_s[o][0], link_share[hyps[o].link])
     sigma = float(np.sqrt(max(float(np.linalg.eigvalsh(chosen.cov_link).max()), 0.0)))
+    # never a point in free air: one outside every shape of its link by more than their
+    # tolerance (an off-surface fit, or a surface point updated along a face's plane past
+    # the face's end) goes where the line of action through it enters the shapes, its r95
+    # grown by the move (it covers where the lines met); nowhere when the line enters none
+    p_link, on_surface, outside, moved = chosen.p_link, chosen.on_surface, "", ""
+    pose = model.bodies[chosen.body].body_T_link[chosen.link]
+    beyond = _beyond_shapes(surf, chosen.link, chosen.p_link, es)
+    if beyond is not None:
+        gap, tol = beyond
+        outside = f"the lines meet {gap * 1e3:.0f} mm outside {chosen.link}'s shapes "
+        outside += f"(tolerance {tol * 1e3:g} mm)"
+        onto = _line_entry(surf, chosen.link, chosen.p_link, pose.rotation.T @ directions[ci])
+        if onto is None:
+            return Localization(
+                None,
+                nan3,
+                nan3,
+                float(fit.residual_m[ci]),
+                float(fit.cond[ci]),
+                sigma,
+                lines.frames,
+                False,
+                f"off the body: {outside}, and their line of action enters no surface of it",
+                cands,
+                r95,
+                link_share[chosen.link],
+                runner,
+                False,
+                hyps,
+            )
+        shift = onto - chosen.p_link
+        r_s, _ = at_peak[chosen.body]
+        p_link, on_surface = onto, True
+        p_sensor = p_sensor + r_s @ pose.rotation @ shift
+        r95 += float(np.linalg.norm(shift))
+        moved = f"moved {np.linalg.norm(shift) * 1e3:.0f} mm onto its surface"
     reason = ""
     if chosen.on_surface and chosen.d2 > es.consistent_d2:
         reason = (
@@ -605,11 +646,13 @@ def _decide(
             if runner is not None and runner.share > 0.01
             else ""
         )
+        if outside:
+            what = f"{outside}; {moved}"
         reason = f"uncertain: r95 {r95 * 1e3:.0f} mm ({what}{alt})"
     ok = not reason
     return Localization(
         chosen.link if ok else None,
-        chosen.p_link if ok else nan3,
+        p_link if ok else nan3,
         p_sensor if ok else nan3,
         float(fit.residual_m[ci]),
         float(fit.cond[ci]),
@@ -621,9 +664,43 @@ def _decide(
         r95,
         link_share[chosen.link],
         runner,
-        chosen.on_surface,
+        on_surface,
         hyps,
+        f"{outside}: {moved}" if ok and outside else "",
     )
+
+
+def _beyond_shapes(
+    surf: Surfaces, link: str, p_link: F64, es: EvidenceSettings
+) -> tuple[float, float] | None:
+    """How far ``p_link`` (3,), link frame, lies outside every shape of ``link``, and the
+    shapes' tolerance (``surface_sigma_m`` for a link with meshes, ``primitive_sigma_m``
+    for one of boxes, cylinders and spheres), when farther than that; None for a point on
+    or within its shapes, or on a link without any (its skeleton stands for it)."""
+    mesh = surf.surface(link)
+    if mesh is None:
+        return None
+    tol = es.surface_sigma_m if surf.meshed(link) else es.primitive_sigma_m
+    gap = mesh_distance(mesh, p_link)
+    if gap <= tol:
+        return None
+    # inside when a ray from the point first crosses a face outwards
+    hit = mesh_entry(mesh, p_link, np.array([0.0, 0.0, 1.0]), exits=True)
+    if hit is not None and float(hit[1][2]) > 0:
+        return None
+    return gap, tol
+
+
+def _line_entry(surf: Surfaces, link: str, p_link: F64, d_link: F64) -> F64 | None:
+    """Where the line through ``p_link`` along the force's unit direction ``d_link`` (3,),
+    link frame, enters ``link``'s shapes (an obstacle pushing along it meets the body
+    there first: followed from 2 m against the force); None when it enters none."""
+    mesh = surf.surface(link)
+    if mesh is None or not np.isfinite(d_link).all():
+        return None
+    d = d_link / np.linalg.norm(d_link)
+    hit = mesh_entry(mesh, p_link - 2.0 * d, d)
+    return None if hit is None else p_link + (hit[0] - 2.0) * d
 
 
 def shape_misfit(

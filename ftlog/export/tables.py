@@ -62,7 +62,7 @@ def events_frame(a: Analysis) -> pl.DataFrame:
                 "n_frames": loc.n_frames,
                 "localized": loc.localized,
                 "touches_gap": ev.touches_gap,
-                "note": loc.reason,
+                "note": loc.reason or loc.note,
             }
         )
         rows.append(row)

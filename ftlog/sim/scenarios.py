@@ -132,6 +132,22 @@ def _probe_mass(text: str, mass: float) -> str:
     )
 
 
+def _probe_length(text: str, length: float) -> str:
+    """``ur5_wrist_probe.urdf`` with the probe's collision cylinder ``length`` (m) long from
+    the same base (a description whose tool is shorter than the real one)."""
+    old = (
+        '<collision>\n      <origin rpy="0 0 0" xyz="0 0 0.075"/>\n'
+        '      <geometry><cylinder radius="0.012" length="0.15"/></geometry>'
+    )
+    if old not in text:
+        raise SimulationError("the probe's cylinder is not where the bundled URDF keeps it")
+    return text.replace(
+        old,
+        f'<collision>\n      <origin rpy="0 0 0" xyz="0 0 {length / 2:.9g}"/>\n'
+        f'      <geometry><cylinder radius="0.012" length="{length:.9g}"/></geometry>',
+    )
+
+
 def _on_mesh(
     surfaces: Any, link: str, rng: np.random.Generator, primitives: bool = False
 ) -> tuple[np.ndarray, np.ndarray] | None:
@@ -283,28 +299,35 @@ def wrist_probe(
     light: bool = False,
     turn: bool = True,
     no_turn_share: float = 0.0,
+    near_end: bool = False,
+    urdf_probe_length: float | None = None,
     **kw: Any,
 ) -> tuple[SessionSpec, list[str]]:
     """UR5 with a six-axis sensor at the wrist carrying a 150 mm probe, moving; nine contacts
-    of 10–40 N, 150–400 ms, turning 8–30°, at points on the probe's surface.
+    of 10–40 N, 150–400 ms, turning 8–30°, at points on the probe's surface (``near_end``:
+    within 15 mm of its free end).
 
     ``tool_mass``: the real probe's mass (kg; default the URDF's 0.35); ``urdf_tool_mass``:
     the mass the recorded URDF gives it (0: a tool the URDF gives no mass). ``light``:
     pushes of 1–2 N lasting 3 s whose force oscillates at 10 Hz (stick-slip), one every 8 s.
     ``turn`` False: pushes whose direction never turns (an obstacle pushing steadily).
+    ``urdf_probe_length``: the probe's length in the recorded URDF (m; the real one is
+    0.15): shorter, the pushes near its end are outside its recorded shape.
     """
     rng = np.random.default_rng(seed)
     text = bundled_urdf("ur5_wrist_probe.urdf")
     recorded = None
     if urdf_tool_mass is not None:
         recorded = _probe_mass(text, urdf_tool_mass)
+    if urdf_probe_length is not None:
+        recorded = _probe_length(recorded or text, urdf_probe_length)
     if tool_mass is not None:
         text = _probe_mass(text, tool_mass)
     traj = _ur5_trajectory(duration_s, rng, motion)
     name = "light-push" if light else "wrist-probe"
     spec = SessionSpec(name, text, "ft_wrist", traj, seed=seed, recorded_urdf=recorded, **kw)
     if light:
-        spec.contacts = _light_pushes(traj, duration_s, rng, spec)
+        spec.contacts = _light_pushes(traj, duration_s, rng, spec, near_end)
         return spec, UR5_JOINTS
     phys = _Physics(spec, np.random.default_rng(seed + 1000))
     n = max(1, int((duration_s - 6.0) // 3.0) + 1)
@@ -314,7 +337,8 @@ def wrist_probe(
         dur = rng.uniform(0.15, 0.40)
         ang = rng.uniform(0, 2 * np.pi)
         radial = np.array([np.cos(ang), np.sin(ang), 0.0])
-        p_link = radial * 0.012 + np.array([0.0, 0.0, rng.uniform(0.04, 0.15)])
+        z = rng.uniform(0.04, 0.15) if not near_end else rng.uniform(0.135, 0.15)
+        p_link = radial * 0.012 + np.array([0.0, 0.0, z])
         qp, _, _ = traj.state(np.array([t0 + dur / 2]))
         r, _ = phys.link_pose(UR5_JOINTS, qp[0], "probe")
         c = _push("probe", p_link, t0, dur, r, radial, (10.0, 40.0), rng)
@@ -325,16 +349,22 @@ def wrist_probe(
 
 
 def _light_pushes(
-    traj: Trajectory, duration_s: float, rng: np.random.Generator, spec: SessionSpec
+    traj: Trajectory,
+    duration_s: float,
+    rng: np.random.Generator,
+    spec: SessionSpec,
+    near_end: bool = False,
 ) -> list[ContactSpec]:
     """Pushes of 1–2 N on the probe, 3 s long, oscillating at 10 Hz between half and all of
-    their peak (a finger or a soft object sticking and slipping), one every 8 s."""
+    their peak (a finger or a soft object sticking and slipping), one every 8 s; with
+    ``near_end``, within 15 mm of the probe's free end."""
     phys = _Physics(spec, np.random.default_rng(spec.seed + 1000))
     out = []
+    along = (0.135, 0.15) if near_end else (0.06, 0.15)
     for t0 in np.arange(3.5, duration_s - 4.0, 8.0):
         ang = rng.uniform(0, 2 * np.pi)
         radial = np.array([np.cos(ang), np.sin(ang), 0.0])
-        p_link = radial * 0.012 + np.array([0.0, 0.0, rng.uniform(0.06, 0.15)])
+        p_link = radial * 0.012 + np.array([0.0, 0.0, rng.uniform(*along)])
         qp, _, _ = traj.state(np.array([t0 + 1.5]))
         r, _ = phys.link_pose(UR5_JOINTS, qp[0], "probe")
         c = _push("probe", p_link, float(t0), 3.0, r, radial, (2.0, 2.0), rng)
