@@ -555,6 +555,17 @@ def build_parser() -> argparse.ArgumentParser:
         "obstacle): all of them, or that share of them (0-1, drawn at random)",
     )
     s.add_argument(
+        "--near-end",
+        action="store_true",
+        help="wrist-probe, light-push: pushes within 15 mm of the probe's free end",
+    )
+    s.add_argument(
+        "--urdf-probe-length",
+        type=_positive,
+        metavar="M",
+        help="wrist-probe: the probe's length in the recorded URDF (the real one: 0.15)",
+    )
+    s.add_argument(
         "--urdf-tool-mass",
         type=float,
         metavar="KG",
@@ -973,6 +984,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         "motion",
         "tool_mass",
         "urdf_tool_mass",
+        "urdf_probe_length",
     ):
         if getattr(args, key) is not None:
             opts[key] = getattr(args, key)
@@ -988,6 +1000,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         opts["sensor_link"] = args.sensor_link
     if args.no_velocities:
         opts["joint_velocities"] = False
+    if args.near_end:
+        opts["near_end"] = True
     if args.no_turn >= 1.0:
         opts["turn"] = False
     elif args.no_turn > 0.0:
