@@ -39,6 +39,56 @@ def _true_tool(truth: dict[str, Any] | None) -> tuple[float, np.ndarray] | None:
     return (mass, com) if com.shape == (3,) and mass > 0 else None
 
 
+def _calibration_section(a: Analysis) -> list[str]:
+    """The reliability of the localized contacts' shares and r95 against the ground truth
+    (:mod:`ftlog.metrics.calibration`); nothing when none is localized."""
+    from ftlog.metrics.calibration import LocalizedContact, calibration
+
+    if a.score is None:
+        return []
+    by_id = {e.event_id: e for e in a.events}
+    found = []
+    for c in a.score.contacts:
+        ev = by_id.get(c.event_id) if c.event_id is not None else None
+        if ev is None or not ev.loc.localized or c.errors is None:
+            continue
+        if np.isfinite(ev.loc.share) and np.isfinite(ev.loc.r95_m):
+            found.append(
+                LocalizedContact(ev.loc.share, ev.loc.r95_m, c.link_ok, c.errors.pos_err_m)
+            )
+    if not found:
+        return []
+    rows = [
+        (
+            r.label,
+            r.n,
+            f"{r.right}/{r.n}",
+            f"{r.within}/{r.n}",
+            f"{r.within3}/{r.n}",
+            f"{r.worst:.2f}",
+        )
+        for r in calibration(found)
+    ]
+    cols = (
+        "localized contacts",
+        "n",
+        "right link",
+        "within r95",
+        "within 3× r95",
+        "worst error / r95",
+    )
+    return [
+        "### Calibration of shares and r95",
+        "",
+        md_table(cols, rows),
+        "",
+        "A share of 0.9 or more should be on the right link at least 95 % of the time; r95 "
+        "should hold the true point for 95 % of the contacts (90 % over a session's few), "
+        "and 3× r95 every one.",
+        "",
+    ]
+
+
 def render(
     a: Analysis,
     events: pl.DataFrame,
@@ -266,6 +316,7 @@ def render(
             "pos_pct_paper",
         )
         out += [md_table(ecols, errors.select(ecols).rows()), ""]
+        out += _calibration_section(a)
     if a.identification is not None:
         idf = a.identification
         sf = idf.sessions[0]
