@@ -439,6 +439,43 @@ def tool_translate(
     return spec, UR5_JOINTS
 
 
+def hand_guided(
+    seed: int = 7, duration_s: float = 60.0, motion: str = "sine", **kw: Any
+) -> tuple[SessionSpec, list[str]]:
+    """UR5 on a base sensor, moving, a person's hand on its last link for 70 % of the session
+    (three holds, each 7/30 of it, of 6–15 N swelling and easing at 0.1–0.2 Hz, turning
+    10–40°), and 16 pushes of 12–25 N, 150–400 ms, on links past the first, in the gaps
+    between the holds."""
+    rng = np.random.default_rng(seed)
+    text = bundled_urdf("ur5_ft.urdf")
+    traj = _ur5_trajectory(duration_s, rng, motion)
+    spec = SessionSpec("hand-guided", text, "ft_sensor", traj, seed=seed, **kw)
+    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    hold, gap = 0.7 * duration_s / 3, 0.3 * duration_s / 4
+    holds = [gap + k * (hold + gap) for k in range(3)]
+    hands = _contacts(text, traj, ["wrist_3_link"] * 3, holds, rng, phys, UR5_JOINTS)
+    hands = [
+        replace(
+            c,
+            duration_s=hold,
+            peak_n=15.0,
+            plateau=True,
+            osc_hz=float(rng.uniform(0.1, 0.2)),
+            osc_depth=0.6,
+            turn_rad=math.radians(rng.uniform(10.0, 40.0)),
+        )
+        for c in hands
+    ]
+    # four pushes in each gap between the holds (and before the first, after the last)
+    starts = [k * (hold + gap) for k in range(4)]
+    times = [t0 + gap * (i + 0.5) / 4.2 for t0 in starts for i in range(4)]
+    links = [UR5_CONTACT_LINKS[i % len(UR5_CONTACT_LINKS)] for i in range(len(times))]
+    pushes = _contacts(text, traj, links, times, rng, phys, UR5_JOINTS)
+    pushes = [replace(c, peak_n=float(rng.uniform(12.0, 25.0))) for c in pushes]
+    spec.contacts = sorted(hands + pushes, key=lambda c: c.t_start_s)
+    return spec, UR5_JOINTS
+
+
 def _any_trajectory(
     urdf: Any, names: list[str], duration_s: float, rng: np.random.Generator, motion: str
 ) -> Trajectory:
@@ -529,6 +566,7 @@ SCENARIOS: dict[str, Callable[..., tuple[SessionSpec, list[str]]]] = {
     "wrist-probe": wrist_probe,
     "light-push": light_push,
     "tool-translate": tool_translate,
+    "hand-guided": hand_guided,
 }
 
 
