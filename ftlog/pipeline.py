@@ -416,6 +416,7 @@ def event_results(
                     w.ext[idx, 3:],
                     peak_local,
                     offset_sigma(w.ext, w.free, w.t_ns, s, end),
+                    w.t_ns[idx],
                 )
             )
         heads.append(

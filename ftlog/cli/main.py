@@ -425,8 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
         "scenario",
         help="moving-6dof, free-6dof, wrist-probe, light-push, tool-translate (the probe on a "
         "flange that only translates), hand-guided (a hand on the last link 70 %% of the "
-        "time), any-robot (the robot of --robot-urdf), paper-exp1 or "
-        "paper-exp2 (ten sessions OUT_p01.mcap … OUT_p10.mcap, or one with --point)",
+        "time), sliding (contacts that slide 4-6 cm along their links), any-robot (the "
+        "robot of --robot-urdf), paper-exp1 or paper-exp2 (ten sessions OUT_p01.mcap … "
+        "OUT_p10.mcap, or one with --point)",
     )
     s.add_argument("--out", type=Path, required=True, help="the .mcap to write")
     s.add_argument("--seed", type=int, help="random seed (default: the scenario's)")

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -356,6 +356,18 @@ class ContactFrames:
     moment: F64
     peak: int
     offset: tuple[float, float] | None = None
+    #: the frames' stamps (K,), ns: a contact that lasts is also fitted in windows of time,
+    #: to see whether its point slides (None: it is not)
+    t_ns: NDArray[np.int64] | None = None
+
+
+#: a contact whose loaded frames span this long (s) is also fitted in SLIDE_WINDOWS windows
+#: of time; where two of them put the point on its link farther apart than SLIDE_MIN_M and
+#: than their r95 together (the two 95 % balls apart), or on other links, it slides, and no
+#: one point stands for it
+SLIDE_SPAN_S = 0.4
+SLIDE_WINDOWS = 3
+SLIDE_MIN_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -420,7 +432,81 @@ def localize_many(
     """:func:`localize` of every contact, their bodies posed in one call and their lines
     fitted together (:func:`ftlog.contact.lines.fit_line_sets`: a few large array operations
     for a session's contacts instead of thousands of small ones); each result is what
-    :func:`localize` gives the contact alone."""
+    :func:`localize` gives the contact alone. A contact with stamps that lasts
+    :data:`SLIDE_SPAN_S` is also fitted in windows of time (:func:`_unless_sliding`)."""
+    windows = [_windows(c, settings) for c in contacts]
+    flat = [*contacts, *(w for ws in windows for w in ws)]
+    locs = _localize_all(model, flat, settings, sigma_f, sigma_m, surfaces)
+    out, k = locs[: len(contacts)], len(contacts)
+    for i, ws in enumerate(windows):
+        if ws:
+            out[i] = _unless_sliding(out[i], locs[k : k + len(ws)])
+            k += len(ws)
+    return out
+
+
+def _windows(c: ContactFrames, settings: LocalizeSettings) -> list[ContactFrames]:
+    """The contact's loaded frames in :data:`SLIDE_WINDOWS` consecutive windows of time,
+    when they span :data:`SLIDE_SPAN_S` or more (none otherwise)."""
+    use = _frames_used(c, settings)
+    if c.t_ns is None or isinstance(use, Localization):
+        return []
+    if (int(c.t_ns[use[-1]]) - int(c.t_ns[use[0]])) * 1e-9 < SLIDE_SPAN_S:
+        return []
+    out = []
+    for part in np.array_split(use, SLIDE_WINDOWS):
+        peak = int(np.argmax(row_norms(c.force[part])))
+        out.append(ContactFrames(c.q[part], c.force[part], c.moment[part], peak, c.offset))
+    return out
+
+
+def _unless_sliding(whole: Localization, windows: list[Localization]) -> Localization:
+    """``whole`` unlocalized when the windows of its time put its point on other links, or
+    on its link at places farther apart than :data:`SLIDE_MIN_M` and than their r95
+    together: a contact that slides (the lines of a
+    point that moves while the force turns can meet near one virtual point far from the
+    contact, with a small residual)."""
+    if not whole.localized:
+        return whole
+    found = [w for w in windows if w.localized]
+    others = sorted({w.link for w in found if w.link is not None and w.link != whole.link})
+    same = [w for w in found if w.link == whole.link]
+    far, gap = None, 0.0
+    for i, a in enumerate(same):
+        for b in same[i + 1 :]:
+            d = float(np.linalg.norm(a.p_link - b.p_link))
+            if d > max(SLIDE_MIN_M, a.r95_m + b.r95_m) and d > gap:
+                far, gap = (a, b), d
+    fitted = f"slides: fitted in {len(windows)} windows of its time, "
+    if others:
+        why = f"{fitted}its point moves from {whole.link} to {', '.join(others)}"
+    elif far is not None:
+        why = (
+            f"{fitted}its point moves {gap * 1e3:.0f} mm on {whole.link} (r95 "
+            f"{far[0].r95_m * 1e3:.0f} and {far[1].r95_m * 1e3:.0f} mm)"
+        )
+    else:
+        return whole
+    nan3 = np.full(3, np.nan)
+    return replace(
+        whole,
+        link=None,
+        p_link=nan3,
+        p_sensor=nan3,
+        localized=False,
+        reason=f"{why}: no one point stands for it",
+    )
+
+
+def _localize_all(
+    model: RobotModel,
+    contacts: Sequence[ContactFrames],
+    settings: LocalizeSettings,
+    sigma_f: float,
+    sigma_m: float,
+    surfaces: Surfaces | None,
+) -> list[Localization]:
+    """:func:`localize_many` of every contact as it is (no windows)."""
     bodies = candidate_bodies(model)
     uses = [_frames_used(c, settings) for c in contacts]
     # the bodies' poses at every contact's frames used (and its peak) in one call

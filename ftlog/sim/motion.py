@@ -201,6 +201,18 @@ class ContactSpec:
     osc_hz: float = 0.0  # the magnitude oscillates at this rate (stick-slip)…
     osc_depth: float = 0.0  # …between (1 − depth) and 1 of its envelope
     plateau: bool = False  # the envelope rises and falls over 0.2 s, flat between
+    #: the point slides by this much (link frame, m) from the contact's start to its end,
+    #: through ``p_link`` at the peak (None: a fixed point)
+    slide: F64 | None = None
+
+    def points(self, t: F64) -> F64:
+        """The point on the link (link frame, m) at times ``t`` (N,): shape (N, 3)."""
+        t = np.asarray(t, dtype=float)
+        if self.slide is None:
+            return np.broadcast_to(self.p_link, (len(t), 3))
+        u = np.clip((t - self.t_start_s) / self.duration_s, 0.0, 1.0)
+        out: F64 = self.p_link[None] + (u - 0.5)[:, None] * self.slide[None]
+        return out
 
     @property
     def t_peak_s(self) -> float:

@@ -439,6 +439,39 @@ def tool_translate(
     return spec, UR5_JOINTS
 
 
+def sliding(
+    seed: int = 8, duration_s: float = 60.0, motion: str = "sine", **kw: Any
+) -> tuple[SessionSpec, list[str]]:
+    """UR5 on a base sensor, moving; contacts of 30–150 N on links past the first that
+    last 1–2.5 s and slide 4–6 cm along their links (a hand wiping along an arm) while the
+    force turns 8–30°, one every 3.5 s."""
+    rng = np.random.default_rng(seed)
+    text = bundled_urdf("ur5_ft.urdf")
+    traj = _ur5_trajectory(duration_s, rng, motion)
+    spec = SessionSpec("sliding", text, "ft_sensor", traj, seed=seed, **kw)
+    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    n = max(1, int((duration_s - 6.0) // 3.5) + 1)
+    times = [2.0 + 3.5 * i for i in range(n)]
+    links = [UR5_CONTACT_LINKS[i % len(UR5_CONTACT_LINKS)] for i in range(n)]
+    contacts = _contacts(text, traj, links, times, rng, phys, UR5_JOINTS)
+    urdf = parse_urdf(text)
+    out = []
+    for c in contacts:
+        kids = urdf.child_joints.get(c.link, [])
+        end = urdf.joints[kids[0]].parent_T_joint.translation if kids else np.zeros(3)
+        axis = _unit(end) if np.linalg.norm(end) > 1e-6 else np.array([0.0, 0.0, 1.0])
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        out.append(
+            replace(
+                c,
+                duration_s=float(rng.uniform(1.0, 2.5)),
+                slide=sign * axis * rng.uniform(0.04, 0.06),
+            )
+        )
+    spec.contacts = out
+    return spec, UR5_JOINTS
+
+
 def hand_guided(
     seed: int = 7, duration_s: float = 60.0, motion: str = "sine", **kw: Any
 ) -> tuple[SessionSpec, list[str]]:
@@ -567,6 +600,7 @@ SCENARIOS: dict[str, Callable[..., tuple[SessionSpec, list[str]]]] = {
     "light-push": light_push,
     "tool-translate": tool_translate,
     "hand-guided": hand_guided,
+    "sliding": sliding,
 }
 
 

@@ -179,7 +179,8 @@ class _Physics:
     def wrench(
         self, names: list[str], q: F64, dq: F64, ddq: F64, forces: list[tuple[str, F64, F64]]
     ) -> F64:
-        """Sensor reading per frame, (N, 6); ``forces`` = (link, p_link (3,), f (N, 3))."""
+        """Sensor reading per frame, (N, 6); ``forces`` = (link, p_link (3,) or per frame
+        (N, 3), f (N, 3))."""
         pin, m, d = self.pin, self.model, self.data
         _, iv = self.joint_index(names)
         frames = [(m.frames[m.getFrameId(ln)], p, f) for ln, p, f in forces]
@@ -197,7 +198,7 @@ class _Physics:
                     if not np.any(f[k]):
                         continue
                     o_joint = d.oMi[fr.parentJoint]
-                    p_joint = fr.placement.act(p_link)
+                    p_joint = fr.placement.act(p_link if p_link.ndim == 1 else p_link[k])
                     f_joint = o_joint.rotation.T @ f[k]
                     fext[fr.parentJoint] += pin.Force(f_joint, np.cross(p_joint, f_joint))
             tau = pin.rnea(m, d, qq, vv, aa, fext)
@@ -242,7 +243,10 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
     t_j = _stamps(dur, spec.joint_hz, 0.0 if regular else nz.stamp_jitter_s, rng)
 
     q, dq, ddq = spec.trajectory.state(t_w)
-    forces = [(c.link, c.p_link, c.force(t_w)) for c in spec.contacts]
+    forces = [
+        (c.link, c.p_link if c.slide is None else c.points(t_w), c.force(t_w))
+        for c in spec.contacts
+    ]
     wrench = phys.wrench(joint_names, q, dq, ddq, forces)
     bias = np.asarray(nz.bias) + np.outer(t_w, nz.drift_per_s)
     sig = np.array([nz.force_sigma_n] * 3 + [nz.moment_sigma_nm] * 3)
@@ -305,6 +309,8 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
                 "turn_deg": math.degrees(c.turn_rad),
             }
         )
+        if c.slide is not None:  # the path, link frame: from the start to the end
+            truth["contacts"][-1]["slide_link_m"] = [float(x) for x in c.slide]
 
     w_ns = T0_NS + np.round(t_w * 1e9).astype(np.int64)
     # the joint states are stamped by their own clock, which runs clock_offset_s ahead
