@@ -8,6 +8,7 @@ the fitted mass within 5 % and its centre within millimetres, in report.md."""
 from __future__ import annotations
 
 import re
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -93,3 +94,29 @@ def test_the_tools_mass_and_centre_from_its_inertia(
     assert np.abs(com - truth["tool"]["com_sensor_m"]).max() <= 0.005
     assert "; used (as `--payload" in report
     assert re.search(r"  - ground truth: [0-9.]+ kg, .* mass error [-+][0-9.]+ %", report)
+
+
+def test_light_pushes_that_last_are_not_taken_for_the_tool(tmp_path: Path) -> None:
+    """Light pushes (1–2 N, 3 s each, 30 % of the session) on a probe the URDF gives no mass,
+    at 100 Hz: before the tool is known the detection sees none of them, so the tool's fit
+    had them in its collision-free frames and took them for the tool (0.344 kg for 0.4, its
+    centre 17 mm off the axis; then none of the pushes was found). Stretches whose mean
+    residual steps are left out of the fit."""
+    sim = {"wrench_hz": 100.0, "joint_hz": 79.0, "joint_velocities": False}
+    run_scenario(
+        "light-push",
+        tmp_path / "s.mcap",
+        seed=2,
+        duration_s=30.0,
+        tool_mass=0.4,
+        urdf_tool_mass=0.0,
+        **sim,
+    )
+    out = tmp_path / "out"
+    assert main(["analyze", str(tmp_path / "s.mcap"), "--out", str(out), "--no-rrd", "-q"]) == 0
+    errors = pl.read_csv(out / "errors.csv")
+    assert len(errors) == 3 and errors["detected"].all()
+    assert len(pl.read_csv(out / "events.csv")) == 3
+    report = (out / "report.md").read_text()
+    m = re.search(r"the tool's mass from the session: ([0-9.]+) ± ", report)
+    assert m is not None and abs(float(m[1]) - 0.4) <= 0.02

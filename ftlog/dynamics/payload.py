@@ -9,12 +9,16 @@ residual ``r = measured − predicted`` as the wrench of a point mass ``Δm`` wi
     F = Δm F₁ + Σ_k Δh_k (F_{e_k} − F₁)       M = Δh × F₁
 
 where ``F₁`` is the reading a unit mass at the sensor origin would add (its weight and
-inertia in the sensor's own motion, from the batch RNEA) and ``F_{e_k}`` that of a unit mass
-one metre along axis k. Gravity dominates ``F₁``, so the fit needs the sensor to turn
-(force_torque_tools' calibration, from whatever poses the session visits); the rotational
-inertia of the tool is not identified (a point mass). The fit is linear least squares on
-collision-free frames (frames beyond 5 robust σ dropped), weighted by the channels' noise,
-with a covariance inflated by the residuals' integrated autocorrelation time.
+inertia in the sensor's own motion, ``m·(a − g)`` from the batch RNEA) and ``F_{e_k}`` that of
+a unit mass one metre along axis k. The weight is told from the sensor's bias where the
+sensor turns (force_torque_tools' calibration, from whatever poses the session visits), the
+inertia where it accelerates: a tool that never turns is weighed by its moves (issue 35:
+the flange only translating, 0.4–1.2 kg within 1 %); the rotational inertia of the tool is
+not identified (a point mass). The fit is linear least squares on collision-free frames,
+frames beyond 5 robust σ dropped and, with their neighbours, stretches of 0.25 s whose mean
+residual steps beyond 5 robust σ of the stretches' means (a light push that lasts, which
+the detection missed before the tool was known), weighted by the channels' noise, with a
+covariance inflated by the residuals' integrated autocorrelation time.
 """
 
 from __future__ import annotations
@@ -120,6 +124,38 @@ def _correlation_time(res: F64, max_lag: int = 400) -> float:
     return float(np.clip(np.median(taus), 1.0, 1e4))
 
 
+#: the residual's means are compared over stretches of this long (s), and a stretch beyond
+#: STEP_Z robust σ of them is left out with its neighbours
+STRETCH_S = 0.25
+STEP_Z = 5.0
+
+
+def _stretches(t_ns: NDArray[np.int64]) -> NDArray[np.intp]:
+    """The stretch of :data:`STRETCH_S` each stamp (n,) falls in, numbered from 0."""
+    k = (t_ns - t_ns[0]) // max(1, round(STRETCH_S * 1e9))
+    out: NDArray[np.intp] = np.unique(k, return_inverse=True)[1]
+    return out
+
+
+def _stepped(res: F64, stretch: NDArray[np.intp]) -> NDArray[np.bool_]:
+    """Frames (n,) of the stretches whose mean residual (n, 6; weighted) lies beyond
+    :data:`STEP_Z` robust σ of the stretches' means on some channel, with the stretches on
+    either side: a residual that steps on and off for a while is a contact, not the tool
+    (robust while contacts fill fewer than half the stretches)."""
+    m = int(stretch.max()) + 1
+    if m < 8:
+        return np.zeros(len(res), bool)
+    count = np.bincount(stretch, minlength=m).astype(float)
+    sums: F64 = np.stack([np.bincount(stretch, res[:, c], m) for c in range(6)], axis=1)
+    means = sums / np.maximum(count, 1.0)[:, None]
+    full = count > 0
+    dev = np.abs(means - np.median(means[full], axis=0))
+    scale = 1.4826 * np.median(dev[full], axis=0)
+    out = (dev > STEP_Z * np.maximum(scale, 1e-12)).any(axis=1) & full
+    out = out | np.r_[out[1:], False] | np.r_[False, out[:-1]]
+    return out[stretch]  # type: ignore[no-any-return]
+
+
 def estimate_payload(
     model: RobotModel,
     t_ns: NDArray[np.int64],
@@ -152,11 +188,13 @@ def estimate_payload(
     a = (x * w[None, :, None]).reshape(n * 6, 16)
     b = (residual[idx] * w[None]).reshape(n * 6)
     keep = np.ones(n * 6, bool)
-    for _ in range(3):  # least squares, then without the frames beyond 5 robust σ (contacts
-        coef, *_ = np.linalg.lstsq(a[keep], b[keep], rcond=None)  # the detection missed)
-        res = (b - a @ coef).reshape(n, 6)
-        scale = 1.4826 * np.median(np.abs(res), axis=0)
-        bad = (np.abs(res) > 5 * np.maximum(scale, 1e-12)).any(axis=1)
+    stretch = _stretches(t_ns[idx])
+    for _ in range(5):  # least squares, then without the frames beyond 5 robust σ, and the
+        coef, *_ = np.linalg.lstsq(a[keep], b[keep], rcond=None)  # stretches whose mean is
+        res = (b - a @ coef).reshape(n, 6)  # (contacts the detection missed: a light push
+        scale = 1.4826 * np.median(np.abs(res), axis=0)  # that lasts is under the frames'
+        bad = (np.abs(res) > 5 * np.maximum(scale, 1e-12)).any(axis=1)  # 5σ but steps its
+        bad |= _stepped(res, stretch)  # stretches' means)
         new = np.repeat(~bad, 6)
         if (new == keep).all():
             break
