@@ -110,6 +110,9 @@ class Localization:
     note : str
         For a point localized: what was done to it (the lines met outside every shape of
         its link by more than their tolerance, and the point was moved onto the surface).
+    track : list of TrackPoint
+        A contact found to slide (then unlocalized): its point in each window of its time
+        that localized it.
     """
 
     link: str | None
@@ -129,6 +132,34 @@ class Localization:
     hypotheses: list[Hypothesis] = field(default_factory=list)
     #: what was done to a point localized (moved onto its link's surface), else ""
     note: str = ""
+    #: a contact that slides: its point in each window of its time that localized it
+    track: list[TrackPoint] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class TrackPoint:
+    """A sliding contact's point fitted on one window of its time.
+
+    Attributes
+    ----------
+    window : int
+        The window's place in time (0 first).
+    t_ns : int
+        The window's peak frame's stamp.
+    link : str
+    p_link : ndarray, shape (3,)
+        Link frame, m.
+    p_sensor : ndarray, shape (3,)
+        Sensor frame at the window's peak, m.
+    r95_m : float
+    """
+
+    window: int
+    t_ns: int
+    link: str
+    p_link: F64
+    p_sensor: F64
+    r95_m: float
 
 
 def _substantial(urdf: Urdf, link: str) -> bool:
@@ -440,7 +471,10 @@ def localize_many(
     out, k = locs[: len(contacts)], len(contacts)
     for i, ws in enumerate(windows):
         if ws:
-            out[i] = _unless_sliding(out[i], locs[k : k + len(ws)])
+            t_ns = contacts[i].t_ns
+            assert t_ns is not None  # (windows only of contacts with stamps)
+            peaks = [int(w.t_ns[w.peak]) if w.t_ns is not None else -1 for w in ws]
+            out[i] = _unless_sliding(out[i], locs[k : k + len(ws)], peaks)
             k += len(ws)
     return out
 
@@ -456,16 +490,21 @@ def _windows(c: ContactFrames, settings: LocalizeSettings) -> list[ContactFrames
     out = []
     for part in np.array_split(use, SLIDE_WINDOWS):
         peak = int(np.argmax(row_norms(c.force[part])))
-        out.append(ContactFrames(c.q[part], c.force[part], c.moment[part], peak, c.offset))
+        out.append(
+            ContactFrames(c.q[part], c.force[part], c.moment[part], peak, c.offset, c.t_ns[part])
+        )
     return out
 
 
-def _unless_sliding(whole: Localization, windows: list[Localization]) -> Localization:
+def _unless_sliding(
+    whole: Localization, windows: list[Localization], peaks_ns: list[int]
+) -> Localization:
     """``whole`` unlocalized when the windows of its time put its point on other links, or
     on its link at places farther apart than :data:`SLIDE_MIN_M` and than their r95
     together: a contact that slides (the lines of a
     point that moves while the force turns can meet near one virtual point far from the
-    contact, with a small residual)."""
+    contact, with a small residual); its track is then the windows' points (their peaks
+    stamped ``peaks_ns``)."""
     if not whole.localized:
         return whole
     found = [w for w in windows if w.localized]
@@ -488,13 +527,19 @@ def _unless_sliding(whole: Localization, windows: list[Localization]) -> Localiz
     else:
         return whole
     nan3 = np.full(3, np.nan)
+    track = [
+        TrackPoint(k, peaks_ns[k], w.link, w.p_link, w.p_sensor, w.r95_m)
+        for k, w in enumerate(windows)
+        if w.localized and w.link is not None
+    ]
     return replace(
         whole,
         link=None,
         p_link=nan3,
         p_sensor=nan3,
         localized=False,
-        reason=f"{why}: no one point stands for it",
+        reason=f"{why}: no one point stands for it (its track: tracks.parquet)",
+        track=track,
     )
 
 

@@ -39,6 +39,35 @@ def _true_tool(truth: dict[str, Any] | None) -> tuple[float, np.ndarray] | None:
     return (mass, com) if com.shape == (3,) and mass > 0 else None
 
 
+def _tracks_section(a: Analysis) -> list[str]:
+    """The contacts that slide: each one's point per window of its time (``tracks.parquet``);
+    nothing when none does."""
+    rows = [
+        (
+            e.event_id,
+            tp.window,
+            f"{(tp.t_ns - a.recording.start_ns) * 1e-9:.3f}",
+            tp.link,
+            _vec(tp.p_link * 1e3, "{:.1f}"),
+            f"{tp.r95_m * 1e3:.1f}",
+        )
+        for e in a.events
+        for tp in e.loc.track
+    ]
+    if not rows:
+        return []
+    cols = ("event_id", "window", "t (s)", "link", "point, link frame (mm)", "r95 (mm)")
+    return [
+        "### Contacts that slide",
+        "",
+        "Each is unlocalized (no one point stands for it); its point fitted on each window of "
+        "its time (`tracks.parquet`):",
+        "",
+        md_table(cols, rows),
+        "",
+    ]
+
+
 def _calibration_section(a: Analysis) -> list[str]:
     """The reliability of the localized contacts' shares and r95 against the ground truth
     (:mod:`ftlog.metrics.calibration`); nothing when none is localized."""
@@ -289,6 +318,7 @@ def render(
         ]
         if a.localize_note:
             out += [a.localize_note, ""]
+        out += _tracks_section(a)
     else:
         out += ["No event.", ""]
     if a.score is not None and errors is not None:

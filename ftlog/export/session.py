@@ -16,8 +16,10 @@ from ftlog.export.tables import (
     errors_frame,
     events_frame,
     frame_table,
+    tracks_frame,
     write_columns_parquet,
     write_csv,
+    write_parquet,
     write_parquet_batches,
 )
 from ftlog.io.session import Paths, session_paths
@@ -230,6 +232,12 @@ def _write_rest(
     if err is not None:
         write_csv(err, out / "errors.csv")
         written.append(out / "errors.csv")
+    tracks = tracks_frame(a)
+    if tracks is not None:  # contacts that slide: a point per window of their time
+        write_parquet(tracks, out / "tracks.parquet")
+        written.append(out / "tracks.parquet")
+    else:  # not an earlier run's
+        (out / "tracks.parquet").unlink(missing_ok=True)
     if a.identification is not None:
         from ftlog.export.identified import write_identification
 

@@ -1,8 +1,9 @@
-"""CSV and parquet tables of an analysis: ``events.csv``, ``errors.csv``, ``frames.parquet``.
+"""CSV and parquet tables of an analysis: ``events.csv``, ``errors.csv``, ``frames.parquet``,
+``tracks.parquet`` (when a contact slides).
 
-Column layouts are documented in ``schemas/events.json``, ``schemas/errors.json`` and
-``schemas/frame_table.json``. Missing values (an unlocalized point, a missed contact) are
-empty cells, never NaN.
+Column layouts are documented in ``schemas/events.json``, ``schemas/errors.json``,
+``schemas/frame_table.json`` and ``schemas/tracks.json``. Missing values (an unlocalized
+point, a missed contact) are empty cells, never NaN.
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ def events_frame(a: Analysis) -> pl.DataFrame:
                 "n_frames": loc.n_frames,
                 "localized": loc.localized,
                 "touches_gap": ev.touches_gap,
+                "slides": bool(loc.track),
                 "note": loc.reason or loc.note,
             }
         )
@@ -95,9 +97,52 @@ def events_frame(a: Analysis) -> pl.DataFrame:
         "n_frames": pl.Int64,
         "localized": pl.Boolean,
         "touches_gap": pl.Boolean,
+        "slides": pl.Boolean,
         "note": pl.String,
     }
     return pl.DataFrame(rows, schema=schema, orient="row")
+
+
+def tracks_frame(a: Analysis) -> pl.DataFrame | None:
+    """One row per window of each sliding contact (``schemas/tracks.json``); None when no
+    contact slides."""
+    rows = [
+        {
+            "event_id": ev.event_id,
+            "window": tp.window,
+            "t_ns": tp.t_ns,
+            "link": tp.link,
+            **dict(
+                zip(("link_px_m", "link_py_m", "link_pz_m"), map(float, tp.p_link), strict=True)
+            ),
+            **dict(zip(("px_m", "py_m", "pz_m"), map(float, tp.p_sensor), strict=True)),
+            "r95_m": _f(tp.r95_m),
+        }
+        for ev in a.events
+        for tp in ev.loc.track
+    ]
+    if not rows:
+        return None
+    schema = {
+        "event_id": pl.Int64,
+        "window": pl.Int64,
+        "t_ns": pl.Int64,
+        "link": pl.String,
+        "link_px_m": pl.Float64,
+        "link_py_m": pl.Float64,
+        "link_pz_m": pl.Float64,
+        "px_m": pl.Float64,
+        "py_m": pl.Float64,
+        "pz_m": pl.Float64,
+        "r95_m": pl.Float64,
+    }
+    return pl.DataFrame(rows, schema=schema, orient="row")
+
+
+def write_parquet(df: pl.DataFrame, path: Path) -> None:
+    """``df`` as a parquet file at ``path``, atomically."""
+    with atomic_path(path) as tmp:
+        df.write_parquet(tmp)
 
 
 def errors_frame(a: Analysis) -> pl.DataFrame | None:
