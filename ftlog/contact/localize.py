@@ -134,6 +134,8 @@ class Localization:
     note: str = ""
     #: a contact that slides: its point in each window of its time that localized it
     track: list[TrackPoint] = field(default_factory=list)
+    #: the link whose shapes the lines met outside of, by more than their tolerance
+    outside_link: str | None = None
 
 
 @dataclass(frozen=True)
@@ -752,6 +754,7 @@ def _decide(
                 runner,
                 False,
                 hyps,
+                outside_link=chosen.link,
             )
         shift = onto - chosen.p_link
         r_s, _ = at_peak[chosen.body]
@@ -798,6 +801,7 @@ def _decide(
         on_surface,
         hyps,
         f"{outside}: {moved}" if ok and outside else "",
+        outside_link=chosen.link if outside else None,
     )
 
 
@@ -824,14 +828,22 @@ def _beyond_shapes(
 
 def _line_entry(surf: Surfaces, link: str, p_link: F64, d_link: F64) -> F64 | None:
     """Where the line through ``p_link`` along the force's unit direction ``d_link`` (3,),
-    link frame, enters ``link``'s shapes (an obstacle pushing along it meets the body
-    there first: followed from 2 m against the force); None when it enters none."""
+    link frame, enters ``link``'s shapes nearest the point (an obstacle pushing along it
+    meets the body there): the first entry ahead of the point, or the last one behind it
+    (the first face behind it, when the line enters through that face), whichever is
+    nearer; None when it enters none."""
     mesh = surf.surface(link)
     if mesh is None or not np.isfinite(d_link).all():
         return None
     d = d_link / np.linalg.norm(d_link)
-    hit = mesh_entry(mesh, p_link - 2.0 * d, d)
-    return None if hit is None else p_link + (hit[0] - 2.0) * d
+    ahead = mesh_entry(mesh, p_link, d)
+    behind = mesh_entry(mesh, p_link, -d, exits=True)
+    steps = [] if ahead is None else [ahead[0]]
+    if behind is not None and float(behind[1] @ d) < 0:  # a face the line enters through
+        steps.append(-behind[0])
+    if not steps:
+        return None
+    return p_link + min(steps, key=abs) * d
 
 
 def shape_misfit(
@@ -843,19 +855,22 @@ def shape_misfit(
     None with fewer than ``least`` such contacts."""
     d = []
     for loc in locs:
-        if not loc.localized or loc.link is None or surfaces is None:
+        # (a contact left unlocalized for lying outside its link's shapes counts: it is
+        # what shows them off)
+        link = loc.link if loc.localized else loc.outside_link
+        if link is None or surfaces is None:
             continue
-        if surfaces.surface(loc.link) is None:  # a skeleton is no surface to miss
+        if surfaces.surface(link) is None:  # a skeleton is no surface to miss
             continue
-        body = model.link_body()[loc.link][0]
+        body = model.link_body()[link][0]
         fits = [c for c in loc.candidates if c.body == body and c.sigma_m < 0.003]
         if not fits:
             continue
         c = fits[0]
         pc = model.bodies[c.body].body_T_link[c.link]
-        pl = model.bodies[c.body].body_T_link[loc.link]
+        pl = model.bodies[c.body].body_T_link[link]
         p_body = pc.rotation @ c.p_body + pc.translation
         p = pl.rotation.T @ (p_body - pl.translation)
-        mesh_d = surfaces.distance(loc.link, p)
-        d.append(mesh_d if mesh_d is not None else distance_to_link(model.urdf, loc.link, p)[0])
+        mesh_d = surfaces.distance(link, p)
+        d.append(mesh_d if mesh_d is not None else distance_to_link(model.urdf, link, p)[0])
     return float(np.median(d)) if len(d) >= least else None
