@@ -473,8 +473,6 @@ def localize_many(
     out, k = locs[: len(contacts)], len(contacts)
     for i, ws in enumerate(windows):
         if ws:
-            t_ns = contacts[i].t_ns
-            assert t_ns is not None  # (windows only of contacts with stamps)
             peaks = [int(w.t_ns[w.peak]) if w.t_ns is not None else -1 for w in ws]
             out[i] = _unless_sliding(out[i], locs[k : k + len(ws)], peaks)
             k += len(ws)
@@ -503,10 +501,9 @@ def _unless_sliding(
 ) -> Localization:
     """``whole`` unlocalized when the windows of its time put its point on other links, or
     on its link at places farther apart than :data:`SLIDE_MIN_M` and than their r95
-    together: a contact that slides (the lines of a
-    point that moves while the force turns can meet near one virtual point far from the
-    contact, with a small residual); its track is then the windows' points (their peaks
-    stamped ``peaks_ns``)."""
+    together: a contact that slides (the lines of a point that moves while the force turns
+    can meet near one virtual point far from the contact, with a small residual); its
+    track is then the windows' points (their peaks stamped ``peaks_ns``)."""
     if not whole.localized:
         return whole
     found = [w for w in windows if w.localized]

@@ -12,6 +12,7 @@ import polars as pl
 from ftlog import __version__
 from ftlog.export.atomic import write_text
 from ftlog.export.markdown import md_table
+from ftlog.metrics.calibration import LocalizedContact, calibration
 from ftlog.pipeline import Analysis
 
 
@@ -71,8 +72,6 @@ def _tracks_section(a: Analysis) -> list[str]:
 def _calibration_section(a: Analysis) -> list[str]:
     """The reliability of the localized contacts' shares and r95 against the ground truth
     (:mod:`ftlog.metrics.calibration`); nothing when none is localized."""
-    from ftlog.metrics.calibration import LocalizedContact, calibration
-
     if a.score is None:
         return []
     by_id = {e.event_id: e for e in a.events}
