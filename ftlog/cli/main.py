@@ -487,9 +487,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "scenario",
-        help="moving-6dof, free-6dof, wrist-probe, light-push, any-robot (the robot of "
-        "--robot-urdf), paper-exp1 or paper-exp2 (ten sessions OUT_p01.mcap … OUT_p10.mcap, "
-        "or one with --point)",
+        help="moving-6dof, free-6dof, wrist-probe, light-push, tool-translate (the probe on a "
+        "flange that only translates), hand-guided (a hand on the last link 70 %% of the "
+        "time), sliding (contacts that slide 4-6 cm along their links), any-robot (the "
+        "robot of --robot-urdf), paper-exp1 or paper-exp2 (ten sessions OUT_p01.mcap … "
+        "OUT_p10.mcap, or one with --point)",
     )
     s.add_argument("--out", type=Path, required=True, help="the .mcap to write")
     s.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
@@ -594,7 +596,10 @@ def build_parser() -> argparse.ArgumentParser:
         "steps at every start and stop)",
     )
     s.add_argument(
-        "--tool-mass", type=_positive, metavar="KG", help="wrist-probe: the real probe's mass"
+        "--tool-mass",
+        type=_positive,
+        metavar="KG",
+        help="wrist-probe, tool-translate: the real probe's mass",
     )
     s.add_argument(
         "--package-path",
@@ -616,10 +621,21 @@ def build_parser() -> argparse.ArgumentParser:
         "obstacle): all of them, or that share of them (0-1, drawn at random)",
     )
     s.add_argument(
+        "--near-end",
+        action="store_true",
+        help="wrist-probe, light-push: pushes within 15 mm of the probe's free end",
+    )
+    s.add_argument(
+        "--urdf-probe-length",
+        type=_positive,
+        metavar="M",
+        help="wrist-probe: the probe's length in the recorded URDF (the real one: 0.15)",
+    )
+    s.add_argument(
         "--urdf-tool-mass",
         type=float,
         metavar="KG",
-        help="wrist-probe: the mass the recorded URDF gives the probe (0: none)",
+        help="wrist-probe, tool-translate: the mass the recorded URDF gives the probe (0: none)",
     )
     s.add_argument(
         "--layout",
@@ -874,8 +890,7 @@ def _reads_note() -> None:
     for url, got, size, _ in reads(clear=True):
         share = f" ({100 * got / size:.1f} %)" if size else ""
         print(
-            f"ftlog: note: {redact(url)}: read {got / 2**20:.2f} of {size / 2**20:.2f} MiB"
-            f"{share}",
+            f"ftlog: note: {redact(url)}: read {got / 2**20:.2f} of {size / 2**20:.2f} MiB{share}",
             file=sys.stderr,
         )
 
@@ -1077,6 +1092,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         "motion",
         "tool_mass",
         "urdf_tool_mass",
+        "urdf_probe_length",
     ):
         if getattr(args, key) is not None:
             opts[key] = getattr(args, key)
@@ -1092,6 +1108,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         opts["sensor_link"] = args.sensor_link
     if args.no_velocities:
         opts["joint_velocities"] = False
+    if args.near_end:
+        opts["near_end"] = True
     if args.no_turn >= 1.0:
         opts["turn"] = False
     elif args.no_turn > 0.0:

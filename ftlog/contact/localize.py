@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,7 +35,7 @@ from ftlog.contact.evidence import (
 )
 from ftlog.contact.geometry import distance_to_link
 from ftlog.contact.lines import Fit, LineSet, SetFit, _dot, fit_line_sets, fit_terms
-from ftlog.contact.surface import Surfaces, mesh_entry
+from ftlog.contact.surface import Surfaces, mesh_distance, mesh_entry
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import Pose, Urdf
@@ -107,6 +107,12 @@ class Localization:
         The best hypothesis on another link.
     on_surface : bool
         Whether the point lies on the link's surface (its shapes or meshes).
+    note : str
+        For a point localized: what was done to it (the lines met outside every shape of
+        its link by more than their tolerance, and the point was moved onto the surface).
+    track : list of TrackPoint
+        A contact found to slide (then unlocalized): its point in each window of its time
+        that localized it.
     """
 
     link: str | None
@@ -124,6 +130,38 @@ class Localization:
     runner_up: RunnerUp | None = None
     on_surface: bool = False
     hypotheses: list[Hypothesis] = field(default_factory=list)
+    #: what was done to a point localized (moved onto its link's surface), else ""
+    note: str = ""
+    #: a contact that slides: its point in each window of its time that localized it
+    track: list[TrackPoint] = field(default_factory=list)
+    #: the link whose shapes the lines met outside of, by more than their tolerance
+    outside_link: str | None = None
+
+
+@dataclass(frozen=True)
+class TrackPoint:
+    """A sliding contact's point fitted on one window of its time.
+
+    Attributes
+    ----------
+    window : int
+        The window's place in time (0 first).
+    t_ns : int
+        The window's peak frame's stamp.
+    link : str
+    p_link : ndarray, shape (3,)
+        Link frame, m.
+    p_sensor : ndarray, shape (3,)
+        Sensor frame at the window's peak, m.
+    r95_m : float
+    """
+
+    window: int
+    t_ns: int
+    link: str
+    p_link: F64
+    p_sensor: F64
+    r95_m: float
 
 
 def _substantial(urdf: Urdf, link: str) -> bool:
@@ -408,6 +446,18 @@ class ContactFrames:
     moment: F64
     peak: int
     offset: tuple[float, float] | None = None
+    #: the frames' stamps (K,), ns: a contact that lasts is also fitted in windows of time,
+    #: to see whether its point slides (None: it is not)
+    t_ns: NDArray[np.int64] | None = None
+
+
+#: a contact whose loaded frames span this long (s) is also fitted in SLIDE_WINDOWS windows
+#: of time; where two of them put the point on its link farther apart than SLIDE_MIN_M and
+#: than their r95 together (the two 95 % balls apart), or on other links, it slides, and no
+#: one point stands for it
+SLIDE_SPAN_S = 0.4
+SLIDE_WINDOWS = 3
+SLIDE_MIN_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -472,7 +522,92 @@ def localize_many(
     """:func:`localize` of every contact, their bodies posed in one call and their lines
     fitted together (:func:`ftlog.contact.lines.fit_line_sets`: a few large array operations
     for a session's contacts instead of thousands of small ones); each result is what
-    :func:`localize` gives the contact alone."""
+    :func:`localize` gives the contact alone. A contact with stamps that lasts
+    :data:`SLIDE_SPAN_S` is also fitted in windows of time (:func:`_unless_sliding`)."""
+    windows = [_windows(c, settings) for c in contacts]
+    flat = [*contacts, *(w for ws in windows for w in ws)]
+    locs = _localize_all(model, flat, settings, sigma_f, sigma_m, surfaces)
+    out, k = locs[: len(contacts)], len(contacts)
+    for i, ws in enumerate(windows):
+        if ws:
+            peaks = [int(w.t_ns[w.peak]) if w.t_ns is not None else -1 for w in ws]
+            out[i] = _unless_sliding(out[i], locs[k : k + len(ws)], peaks)
+            k += len(ws)
+    return out
+
+
+def _windows(c: ContactFrames, settings: LocalizeSettings) -> list[ContactFrames]:
+    """The contact's loaded frames in :data:`SLIDE_WINDOWS` consecutive windows of time,
+    when they span :data:`SLIDE_SPAN_S` or more (none otherwise)."""
+    use = _frames_used(c, settings)
+    if c.t_ns is None or isinstance(use, Localization):
+        return []
+    if (int(c.t_ns[use[-1]]) - int(c.t_ns[use[0]])) * 1e-9 < SLIDE_SPAN_S:
+        return []
+    out = []
+    for part in np.array_split(use, SLIDE_WINDOWS):
+        peak = int(np.argmax(row_norms(c.force[part])))
+        out.append(
+            ContactFrames(c.q[part], c.force[part], c.moment[part], peak, c.offset, c.t_ns[part])
+        )
+    return out
+
+
+def _unless_sliding(
+    whole: Localization, windows: list[Localization], peaks_ns: list[int]
+) -> Localization:
+    """``whole`` unlocalized when the windows of its time put its point on other links, or
+    on its link at places farther apart than :data:`SLIDE_MIN_M` and than their r95
+    together: a contact that slides (the lines of a point that moves while the force turns
+    can meet near one virtual point far from the contact, with a small residual); its
+    track is then the windows' points (their peaks stamped ``peaks_ns``)."""
+    if not whole.localized:
+        return whole
+    found = [w for w in windows if w.localized]
+    others = sorted({w.link for w in found if w.link is not None and w.link != whole.link})
+    same = [w for w in found if w.link == whole.link]
+    far, gap = None, 0.0
+    for i, a in enumerate(same):
+        for b in same[i + 1 :]:
+            d = float(np.linalg.norm(a.p_link - b.p_link))
+            if d > max(SLIDE_MIN_M, a.r95_m + b.r95_m) and d > gap:
+                far, gap = (a, b), d
+    fitted = f"slides: fitted in {len(windows)} windows of its time, "
+    if others:
+        why = f"{fitted}its point moves from {whole.link} to {', '.join(others)}"
+    elif far is not None:
+        why = (
+            f"{fitted}its point moves {gap * 1e3:.0f} mm on {whole.link} (r95 "
+            f"{far[0].r95_m * 1e3:.0f} and {far[1].r95_m * 1e3:.0f} mm)"
+        )
+    else:
+        return whole
+    nan3 = np.full(3, np.nan)
+    track = [
+        TrackPoint(k, peaks_ns[k], w.link, w.p_link, w.p_sensor, w.r95_m)
+        for k, w in enumerate(windows)
+        if w.localized and w.link is not None
+    ]
+    return replace(
+        whole,
+        link=None,
+        p_link=nan3,
+        p_sensor=nan3,
+        localized=False,
+        reason=f"{why}: no one point stands for it (its track: tracks.parquet)",
+        track=track,
+    )
+
+
+def _localize_all(
+    model: RobotModel,
+    contacts: Sequence[ContactFrames],
+    settings: LocalizeSettings,
+    sigma_f: float,
+    sigma_m: float,
+    surfaces: Surfaces | None,
+) -> list[Localization]:
+    """:func:`localize_many` of every contact as it is (no windows)."""
     bodies = candidate_bodies(model)
     uses = [_frames_used(c, settings) for c in contacts]
     # the bodies' poses at every contact's frames used (and its peak) in one call
@@ -646,6 +781,43 @@ def _decide(
         o = min(others, key=lambda j: hyps[j].score)
         runner = RunnerUp(hyps[o].link, hyps[o].p_link, in_s[o][0], link_share[hyps[o].link])
     sigma = float(np.sqrt(max(float(np.linalg.eigvalsh(chosen.cov_link).max()), 0.0)))
+    # never a point in free air: one outside every shape of its link by more than their
+    # tolerance (an off-surface fit, or a surface point updated along a face's plane past
+    # the face's end) goes where the line of action through it enters the shapes, its r95
+    # grown by the move (it covers where the lines met); nowhere when the line enters none
+    p_link, on_surface, outside, moved = chosen.p_link, chosen.on_surface, "", ""
+    pose = _pose(model, chosen.body, chosen.link)
+    beyond = _beyond_shapes(surf, chosen.link, chosen.p_link, es)
+    if beyond is not None:
+        gap, tol = beyond
+        outside = f"the lines meet {gap * 1e3:.0f} mm outside {chosen.link}'s shapes "
+        outside += f"(tolerance {tol * 1e3:g} mm)"
+        onto = _line_entry(surf, chosen.link, chosen.p_link, pose.rotation.T @ directions[ci])
+        if onto is None:
+            return Localization(
+                None,
+                nan3,
+                nan3,
+                float(fit.residual_m[ci]),
+                float(fit.cond[ci]),
+                sigma,
+                lines.frames,
+                False,
+                f"off the body: {outside}, and their line of action enters no surface of it",
+                cands,
+                r95,
+                link_share[chosen.link],
+                runner,
+                False,
+                hyps,
+                outside_link=chosen.link,
+            )
+        shift = onto - chosen.p_link
+        r_s, _ = at_peak[chosen.body]
+        p_link, on_surface = onto, True
+        p_sensor = p_sensor + r_s @ pose.rotation @ shift
+        r95 += float(np.linalg.norm(shift))
+        moved = f"moved {np.linalg.norm(shift) * 1e3:.0f} mm onto its surface"
     reason = ""
     if chosen.on_surface and chosen.d2 > es.consistent_d2:
         reason = (
@@ -664,11 +836,13 @@ def _decide(
             if runner is not None and runner.share > 0.01
             else ""
         )
+        if outside:
+            what = f"{outside}; {moved}"
         reason = f"uncertain: r95 {r95 * 1e3:.0f} mm ({what}{alt})"
     ok = not reason
     return Localization(
         chosen.link if ok else None,
-        chosen.p_link if ok else nan3,
+        p_link if ok else nan3,
         p_sensor if ok else nan3,
         float(fit.residual_m[ci]),
         float(fit.cond[ci]),
@@ -680,9 +854,52 @@ def _decide(
         r95,
         link_share[chosen.link],
         runner,
-        chosen.on_surface,
+        on_surface,
         hyps,
+        f"{outside}: {moved}" if ok and outside else "",
+        outside_link=chosen.link if outside else None,
     )
+
+
+def _beyond_shapes(
+    surf: Surfaces, link: str, p_link: F64, es: EvidenceSettings
+) -> tuple[float, float] | None:
+    """How far ``p_link`` (3,), link frame, lies outside every shape of ``link``, and the
+    shapes' tolerance (``surface_sigma_m`` for a link with meshes, ``primitive_sigma_m``
+    for one of boxes, cylinders and spheres), when farther than that; None for a point on
+    or within its shapes, or on a link without any (its skeleton stands for it)."""
+    mesh = surf.surface(link)
+    if mesh is None:
+        return None
+    tol = es.surface_sigma_m if surf.meshed(link) else es.primitive_sigma_m
+    gap = mesh_distance(mesh, p_link)
+    if gap <= tol:
+        return None
+    # inside when a ray from the point first crosses a face outwards
+    hit = mesh_entry(mesh, p_link, np.array([0.0, 0.0, 1.0]), exits=True)
+    if hit is not None and float(hit[1][2]) > 0:
+        return None
+    return gap, tol
+
+
+def _line_entry(surf: Surfaces, link: str, p_link: F64, d_link: F64) -> F64 | None:
+    """Where the line through ``p_link`` along the force's unit direction ``d_link`` (3,),
+    link frame, enters ``link``'s shapes nearest the point (an obstacle pushing along it
+    meets the body there): the first entry ahead of the point, or the last one behind it
+    (the first face behind it, when the line enters through that face), whichever is
+    nearer; None when it enters none."""
+    mesh = surf.surface(link)
+    if mesh is None or not np.isfinite(d_link).all():
+        return None
+    d = d_link / np.linalg.norm(d_link)
+    ahead = mesh_entry(mesh, p_link, d)
+    behind = mesh_entry(mesh, p_link, -d, exits=True)
+    steps = [] if ahead is None else [ahead[0]]
+    if behind is not None and float(behind[1] @ d) < 0:  # a face the line enters through
+        steps.append(-behind[0])
+    if not steps:
+        return None
+    return p_link + min(steps, key=abs) * d
 
 
 def shape_misfit(
@@ -694,19 +911,22 @@ def shape_misfit(
     None with fewer than ``least`` such contacts."""
     d = []
     for loc in locs:
-        if not loc.localized or loc.link is None or surfaces is None:
+        # (a contact left unlocalized for lying outside its link's shapes counts: it is
+        # what shows them off)
+        link = loc.link if loc.localized else loc.outside_link
+        if link is None or surfaces is None:
             continue
-        if surfaces.surface(loc.link) is None:  # a skeleton is no surface to miss
+        if surfaces.surface(link) is None:  # a skeleton is no surface to miss
             continue
-        body = model.link_body()[loc.link][0]
+        body = model.link_body()[link][0]
         fits = [c for c in loc.candidates if c.body == body and c.sigma_m < 0.003]
         if not fits:
             continue
         c = fits[0]
         pc = _pose(model, c.body, c.link)
-        pl = _pose(model, c.body, loc.link)
+        pl = _pose(model, c.body, link)
         p_body = pc.rotation @ c.p_body + pc.translation
         p = pl.rotation.T @ (p_body - pl.translation)
-        mesh_d = surfaces.distance(loc.link, p)
-        d.append(mesh_d if mesh_d is not None else distance_to_link(model.urdf, loc.link, p)[0])
+        mesh_d = surfaces.distance(link, p)
+        d.append(mesh_d if mesh_d is not None else distance_to_link(model.urdf, link, p)[0])
     return float(np.median(d)) if len(d) >= least else None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import polars as pl
@@ -11,6 +12,7 @@ import polars as pl
 from ftlog import __version__
 from ftlog.export.atomic import write_text
 from ftlog.export.markdown import md_table
+from ftlog.metrics.calibration import LocalizedContact, calibration
 from ftlog.pipeline import FAR_EXCESS, Analysis
 
 
@@ -50,6 +52,94 @@ def _detectable(a: Analysis) -> list[str]:
     elif a.model.external:
         out.append("- the wrench is an external estimate: its own noise sets the on-level")
     return [*out, ""]
+
+
+def _true_tool(truth: dict[str, Any] | None) -> tuple[float, np.ndarray] | None:
+    """The ground truth's tool (mass, kg; centre of mass (3,), sensor frame), when it has a
+    well-formed one (a recording's content is untrusted)."""
+    try:
+        known = (truth or {})["tool"]
+        mass, com = float(known["mass_kg"]), np.asarray(known["com_sensor_m"], float)
+    except (KeyError, TypeError, ValueError):
+        return None
+    return (mass, com) if com.shape == (3,) and mass > 0 else None
+
+
+def _tracks_section(a: Analysis) -> list[str]:
+    """The contacts that slide: each one's point per window of its time (``tracks.parquet``);
+    nothing when none does."""
+    rows = [
+        (
+            e.event_id,
+            tp.window,
+            f"{(tp.t_ns - a.recording.start_ns) * 1e-9:.3f}",
+            tp.link,
+            _vec(tp.p_link * 1e3, "{:.1f}"),
+            f"{tp.r95_m * 1e3:.1f}",
+        )
+        for e in a.events
+        for tp in e.loc.track
+    ]
+    if not rows:
+        return []
+    cols = ("event_id", "window", "t (s)", "link", "point, link frame (mm)", "r95 (mm)")
+    return [
+        "### Contacts that slide",
+        "",
+        "Each is unlocalized (no one point stands for it); its point fitted on each window of "
+        "its time (`tracks.parquet`):",
+        "",
+        md_table(cols, rows),
+        "",
+    ]
+
+
+def _calibration_section(a: Analysis) -> list[str]:
+    """The reliability of the localized contacts' shares and r95 against the ground truth
+    (:mod:`ftlog.metrics.calibration`); nothing when none is localized."""
+    if a.score is None:
+        return []
+    by_id = {e.event_id: e for e in a.events}
+    found = []
+    for c in a.score.contacts:
+        ev = by_id.get(c.event_id) if c.event_id is not None else None
+        if ev is None or not ev.loc.localized or c.errors is None:
+            continue
+        if np.isfinite(ev.loc.share) and np.isfinite(ev.loc.r95_m):
+            found.append(
+                LocalizedContact(ev.loc.share, ev.loc.r95_m, c.link_ok, c.errors.pos_err_m)
+            )
+    if not found:
+        return []
+    rows = [
+        (
+            r.label,
+            r.n,
+            f"{r.right}/{r.n}",
+            f"{r.within}/{r.n}",
+            f"{r.within3}/{r.n}",
+            f"{r.worst:.2f}",
+        )
+        for r in calibration(found)
+    ]
+    cols = (
+        "localized contacts",
+        "n",
+        "right link",
+        "within r95",
+        "within 3× r95",
+        "worst error / r95",
+    )
+    return [
+        "### Calibration of shares and r95",
+        "",
+        md_table(cols, rows),
+        "",
+        "A share of 0.9 or more should be on the right link at least 95 % of the time; r95 "
+        "should hold the true point for 95 % of the contacts (90 % over a session's few), "
+        "and 3× r95 every one.",
+        "",
+    ]
 
 
 def render(
@@ -195,6 +285,15 @@ def render(
         if a.tool.applied and pay:
             line += f" (as `--payload {pay}`)"
         out.append(line)
+        known = _true_tool(a.truth)
+        if known is not None:  # the simulator's tool, which the recorded URDF gives otherwise
+            m_true, c_true = known
+            off = float(np.linalg.norm(a.tool.com_m - c_true))
+            out.append(
+                f"  - ground truth: {m_true:.4g} kg, centre of mass {_vec(c_true)} m; mass "
+                f"error {100 * (a.tool.mass_kg - m_true) / m_true:+.2f} %, centre "
+                f"{off * 1e3:.2f} mm off"
+            )
     out += [f"- bias: {how}"]
     for (w0, w1), v in zip(b.windows_ns, b.values, strict=True):
         out.append(
@@ -253,6 +352,7 @@ def render(
         ]
         if a.localize_note:
             out += [a.localize_note, ""]
+        out += _tracks_section(a)
     else:
         out += ["No event.", ""]
     if a.score is not None and errors is not None:
@@ -280,6 +380,7 @@ def render(
             "pos_pct_paper",
         )
         out += [md_table(ecols, errors.select(ecols).rows()), ""]
+        out += _calibration_section(a)
     if a.identification is not None:
         idf = a.identification
         sf = idf.sessions[0]

@@ -659,9 +659,7 @@ def read_session(
     except Exception as exc:  # a damaged file must never escape as a traceback
         if os.environ.get("FTLOG_DEBUG"):
             raise
-        raise ReaderError(
-            redact(f"{p}: damaged recording ({type(exc).__name__}: {exc})")
-        ) from None
+        raise ReaderError(redact(f"{p}: damaged recording ({type(exc).__name__}: {exc})")) from None
 
 
 def _frame_id(rt: RawTopic) -> str:

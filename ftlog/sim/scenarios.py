@@ -15,7 +15,7 @@ import numpy as np
 from ftlog.dynamics.urdf import parse_urdf
 from ftlog.dynamics.xacro_run import is_xacro
 from ftlog.errors import SimulationError
-from ftlog.sim.motion import ContactSpec, SineTrajectory, Trajectory, ptp_moves
+from ftlog.sim.motion import ContactSpec, PtpTrajectory, SineTrajectory, Trajectory, ptp_moves
 from ftlog.sim.session import SessionSpec, _Physics, simulate
 
 UR5_JOINTS = [
@@ -130,6 +130,22 @@ def _probe_mass(text: str, mass: float) -> str:
         f'<inertia ixx="{0.00066885 * k:.9g}" ixy="0" ixz="0" iyy="{0.00066885 * k:.9g}" '
         f'iyz="0" izz="{2.52e-05 * k:.9g}"/>',
         out,
+    )
+
+
+def _probe_length(text: str, length: float) -> str:
+    """``ur5_wrist_probe.urdf`` with the probe's collision cylinder ``length`` (m) long from
+    the same base (a description whose tool is shorter than the real one)."""
+    old = (
+        '<collision>\n      <origin rpy="0 0 0" xyz="0 0 0.075"/>\n'
+        '      <geometry><cylinder radius="0.012" length="0.15"/></geometry>'
+    )
+    if old not in text:
+        raise SimulationError("the probe's cylinder is not where the bundled URDF keeps it")
+    return text.replace(
+        old,
+        f'<collision>\n      <origin rpy="0 0 0" xyz="0 0 {length / 2:.9g}"/>\n'
+        f'      <geometry><cylinder radius="0.012" length="{length:.9g}"/></geometry>',
     )
 
 
@@ -284,28 +300,35 @@ def wrist_probe(
     light: bool = False,
     turn: bool = True,
     no_turn_share: float = 0.0,
+    near_end: bool = False,
+    urdf_probe_length: float | None = None,
     **kw: Any,
 ) -> tuple[SessionSpec, list[str]]:
     """UR5 with a six-axis sensor at the wrist carrying a 150 mm probe, moving; nine contacts
-    of 10–40 N, 150–400 ms, turning 8–30°, at points on the probe's surface.
+    of 10–40 N, 150–400 ms, turning 8–30°, at points on the probe's surface (``near_end``:
+    within 15 mm of its free end).
 
     ``tool_mass``: the real probe's mass (kg; default the URDF's 0.35); ``urdf_tool_mass``:
     the mass the recorded URDF gives it (0: a tool the URDF gives no mass). ``light``:
     pushes of 1–2 N lasting 3 s whose force oscillates at 10 Hz (stick-slip), one every 8 s.
     ``turn`` False: pushes whose direction never turns (an obstacle pushing steadily).
+    ``urdf_probe_length``: the probe's length in the recorded URDF (m; the real one is
+    0.15): shorter, the pushes near its end are outside its recorded shape.
     """
     rng = np.random.default_rng(seed)
     text = bundled_urdf("ur5_wrist_probe.urdf")
     recorded = None
     if urdf_tool_mass is not None:
         recorded = _probe_mass(text, urdf_tool_mass)
+    if urdf_probe_length is not None:
+        recorded = _probe_length(recorded or text, urdf_probe_length)
     if tool_mass is not None:
         text = _probe_mass(text, tool_mass)
     traj = _ur5_trajectory(duration_s, rng, motion)
     name = "light-push" if light else "wrist-probe"
     spec = SessionSpec(name, text, "ft_wrist", traj, seed=seed, recorded_urdf=recorded, **kw)
     if light:
-        spec.contacts = _light_pushes(traj, duration_s, rng, spec)
+        spec.contacts = _light_pushes(traj, duration_s, rng, spec, near_end)
         return spec, UR5_JOINTS
     phys = _Physics(spec, np.random.default_rng(seed + 1000))
     n = max(1, int((duration_s - 6.0) // 3.0) + 1)
@@ -315,7 +338,8 @@ def wrist_probe(
         dur = rng.uniform(0.15, 0.40)
         ang = rng.uniform(0, 2 * np.pi)
         radial = np.array([np.cos(ang), np.sin(ang), 0.0])
-        p_link = radial * 0.012 + np.array([0.0, 0.0, rng.uniform(0.04, 0.15)])
+        z = rng.uniform(0.04, 0.15) if not near_end else rng.uniform(0.135, 0.15)
+        p_link = radial * 0.012 + np.array([0.0, 0.0, z])
         qp, _, _ = traj.state(np.array([t0 + dur / 2]))
         r, _ = phys.link_pose(UR5_JOINTS, qp[0], "probe")
         c = _push("probe", p_link, t0, dur, r, radial, (10.0, 40.0), rng)
@@ -326,16 +350,22 @@ def wrist_probe(
 
 
 def _light_pushes(
-    traj: Trajectory, duration_s: float, rng: np.random.Generator, spec: SessionSpec
+    traj: Trajectory,
+    duration_s: float,
+    rng: np.random.Generator,
+    spec: SessionSpec,
+    near_end: bool = False,
 ) -> list[ContactSpec]:
     """Pushes of 1–2 N on the probe, 3 s long, oscillating at 10 Hz between half and all of
-    their peak (a finger or a soft object sticking and slipping), one every 8 s."""
+    their peak (a finger or a soft object sticking and slipping), one every 8 s; with
+    ``near_end``, within 15 mm of the probe's free end."""
     phys = _Physics(spec, np.random.default_rng(spec.seed + 1000))
     out = []
+    along = (0.135, 0.15) if near_end else (0.06, 0.15)
     for t0 in np.arange(3.5, duration_s - 4.0, 8.0):
         ang = rng.uniform(0, 2 * np.pi)
         radial = np.array([np.cos(ang), np.sin(ang), 0.0])
-        p_link = radial * 0.012 + np.array([0.0, 0.0, rng.uniform(0.06, 0.15)])
+        p_link = radial * 0.012 + np.array([0.0, 0.0, rng.uniform(*along)])
         qp, _, _ = traj.state(np.array([t0 + 1.5]))
         r, _ = phys.link_pose(UR5_JOINTS, qp[0], "probe")
         c = _push("probe", p_link, float(t0), 3.0, r, radial, (2.0, 2.0), rng)
@@ -346,6 +376,138 @@ def _light_pushes(
 def light_push(seed: int = 4, duration_s: float = 20.0, **kw: Any) -> tuple[SessionSpec, list[str]]:
     """The wrist probe pushed lightly (1–2 N, 3 s, oscillating at 10 Hz)."""
     return wrist_probe(seed, duration_s, light=True, **kw)
+
+
+#: the bundled probe's centre of mass in the sensor frame (``ur5_wrist_probe.urdf``), m
+PROBE_COM_SENSOR_M = (0.0, 0.0, 0.095)
+
+
+def _translating(duration_s: float, rng: np.random.Generator) -> PtpTrajectory:
+    """Trapezoidal point-to-point moves of the UR5's shoulder-lift and elbow joints, the
+    first wrist joint turning back by their sum: the three axes are parallel, so the wrist
+    keeps its orientation and the flange only translates (in a vertical plane, 10–30 cm),
+    holding 0–0.6 s between moves (a robot that never tilts its tool)."""
+    q0 = np.array([0.2, -1.3, 1.5, -1.4, -1.5, 0.3])
+    reach = np.array([0.0, 0.6, 0.8, 0.0, 0.0, 0.0])
+    traj = ptp_moves(q0, reach, duration_s, rng)
+    wp = traj.waypoints.copy()
+    wp[:, 3] = q0[1] + q0[2] + q0[3] - wp[:, 1] - wp[:, 2]
+    return replace(traj, waypoints=wp)
+
+
+def tool_translate(
+    seed: int = 5,
+    duration_s: float = 90.0,
+    tool_mass: float | None = None,
+    urdf_tool_mass: float | None = 0.0,
+    **kw: Any,
+) -> tuple[SessionSpec, list[str]]:
+    """The UR5 wrist probe on a robot that never turns it (:func:`_translating`); pushes of
+    3–15 N, 150–400 ms, turning 8–30°, on the probe's side, one every 11 s.
+
+    ``tool_mass``: the real probe's mass (kg; default drawn in 0.4–1.2); ``urdf_tool_mass``:
+    the mass the recorded URDF gives it (default 0: a tool modelled massless; None: the
+    real one)."""
+    rng = np.random.default_rng(seed)
+    mass = float(rng.uniform(0.4, 1.2)) if tool_mass is None else tool_mass
+    text = _probe_mass(bundled_urdf("ur5_wrist_probe.urdf"), mass)
+    recorded = None
+    if urdf_tool_mass is not None:
+        recorded = _probe_mass(bundled_urdf("ur5_wrist_probe.urdf"), urdf_tool_mass)
+    traj = _translating(duration_s, rng)
+    tool = (mass, PROBE_COM_SENSOR_M) if recorded is not None else None
+    spec = SessionSpec(
+        "tool-translate",
+        text,
+        "ft_wrist",
+        traj,
+        seed=seed,
+        recorded_urdf=recorded,
+        tool=tool,
+        **kw,
+    )
+    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    contacts = []
+    for t0 in np.arange(4.0, duration_s - 3.0, 11.0):
+        dur = rng.uniform(0.15, 0.40)
+        ang = rng.uniform(0, 2 * np.pi)
+        radial = np.array([np.cos(ang), np.sin(ang), 0.0])
+        p_link = radial * 0.012 + np.array([0.0, 0.0, rng.uniform(0.04, 0.15)])
+        qp, _, _ = traj.state(np.array([t0 + dur / 2]))
+        r, _ = phys.link_pose(UR5_JOINTS, qp[0], "probe")
+        contacts.append(_push("probe", p_link, float(t0), dur, r, radial, (3.0, 15.0), rng))
+    spec.contacts = contacts
+    return spec, UR5_JOINTS
+
+
+def sliding(
+    seed: int = 8, duration_s: float = 60.0, motion: str = "sine", **kw: Any
+) -> tuple[SessionSpec, list[str]]:
+    """UR5 on a base sensor, moving; contacts of 30–150 N on links past the first that
+    last 1–2.5 s and slide 4–6 cm along their links (a hand wiping along an arm) while the
+    force turns 8–30°, one every 3.5 s."""
+    rng = np.random.default_rng(seed)
+    text = bundled_urdf("ur5_ft.urdf")
+    traj = _ur5_trajectory(duration_s, rng, motion)
+    spec = SessionSpec("sliding", text, "ft_sensor", traj, seed=seed, **kw)
+    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    n = max(1, int((duration_s - 6.0) // 3.5) + 1)
+    times = [2.0 + 3.5 * i for i in range(n)]
+    links = [UR5_CONTACT_LINKS[i % len(UR5_CONTACT_LINKS)] for i in range(n)]
+    contacts = _contacts(text, traj, links, times, rng, phys, UR5_JOINTS)
+    urdf = parse_urdf(text)
+    out = []
+    for c in contacts:
+        kids = urdf.child_joints.get(c.link, [])
+        end = urdf.joints[kids[0]].parent_T_joint.translation if kids else np.zeros(3)
+        axis = _unit(end) if np.linalg.norm(end) > 1e-6 else np.array([0.0, 0.0, 1.0])
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        out.append(
+            replace(
+                c,
+                duration_s=float(rng.uniform(1.0, 2.5)),
+                slide=sign * axis * rng.uniform(0.04, 0.06),
+            )
+        )
+    spec.contacts = out
+    return spec, UR5_JOINTS
+
+
+def hand_guided(
+    seed: int = 7, duration_s: float = 60.0, motion: str = "sine", **kw: Any
+) -> tuple[SessionSpec, list[str]]:
+    """UR5 on a base sensor, moving, a person's hand on its last link for 70 % of the session
+    (three holds, each 7/30 of it, of 6–15 N swelling and easing at 0.1–0.2 Hz, turning
+    10–40°), and 16 pushes of 12–25 N, 150–400 ms, on links past the first, in the gaps
+    between the holds."""
+    rng = np.random.default_rng(seed)
+    text = bundled_urdf("ur5_ft.urdf")
+    traj = _ur5_trajectory(duration_s, rng, motion)
+    spec = SessionSpec("hand-guided", text, "ft_sensor", traj, seed=seed, **kw)
+    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    hold, gap = 0.7 * duration_s / 3, 0.3 * duration_s / 4
+    holds = [gap + k * (hold + gap) for k in range(3)]
+    hands = _contacts(text, traj, ["wrist_3_link"] * 3, holds, rng, phys, UR5_JOINTS)
+    hands = [
+        replace(
+            c,
+            duration_s=hold,
+            peak_n=15.0,
+            plateau=True,
+            osc_hz=float(rng.uniform(0.1, 0.2)),
+            osc_depth=0.6,
+            turn_rad=math.radians(rng.uniform(10.0, 40.0)),
+        )
+        for c in hands
+    ]
+    # four pushes in each gap between the holds (and before the first, after the last)
+    starts = [k * (hold + gap) for k in range(4)]
+    times = [t0 + gap * (i + 0.5) / 4.2 for t0 in starts for i in range(4)]
+    links = [UR5_CONTACT_LINKS[i % len(UR5_CONTACT_LINKS)] for i in range(len(times))]
+    pushes = _contacts(text, traj, links, times, rng, phys, UR5_JOINTS)
+    pushes = [replace(c, peak_n=float(rng.uniform(12.0, 25.0))) for c in pushes]
+    spec.contacts = sorted(hands + pushes, key=lambda c: c.t_start_s)
+    return spec, UR5_JOINTS
 
 
 def _any_trajectory(
@@ -453,6 +615,9 @@ SCENARIOS: dict[str, Callable[..., tuple[SessionSpec, list[str]]]] = {
     "free-6dof": free_6dof,
     "wrist-probe": wrist_probe,
     "light-push": light_push,
+    "tool-translate": tool_translate,
+    "hand-guided": hand_guided,
+    "sliding": sliding,
 }
 
 
