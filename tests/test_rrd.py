@@ -70,18 +70,28 @@ class SdkSink:
         return t_ns is None
 
     def line_strips(
-        self, entity: str, segments: Sequence[np.ndarray], radius: float, t_ns: int | None = None
+        self,
+        entity: str,
+        segments: Sequence[np.ndarray],
+        radius: float,
+        t_ns: int | None = None,
+        color: Any = None,
     ) -> None:
         static = self._at(t_ns)
-        rr.log(entity, rr.LineStrips3D(segments, radii=radius), static=static, recording=self.rec)
+        arch = rr.LineStrips3D(segments, radii=radius, colors=None if color is None else [color])
+        rr.log(entity, arch, static=static, recording=self.rec)
 
     def box(self, entity: str, center: Any, half_size: Any, quat_xyzw: Any) -> None:
         arch = rr.Boxes3D(centers=[center], half_sizes=[half_size], quaternions=[quat_xyzw])
         rr.log(entity, arch, static=True, recording=self.rec)
 
-    def ellipsoid(self, entity: str, center: Any, half_sizes: Any, t_ns: int | None = None) -> None:
+    def ellipsoid(
+        self, entity: str, center: Any, half_sizes: Any, t_ns: int | None = None, color: Any = None
+    ) -> None:
         static = self._at(t_ns)
-        arch = rr.Ellipsoids3D(centers=[center], half_sizes=[half_sizes])
+        arch = rr.Ellipsoids3D(
+            centers=[center], half_sizes=[half_sizes], colors=None if color is None else [color]
+        )
         rr.log(entity, arch, static=static, recording=self.rec)
 
     def cylinder(self, entity: str, length: float, radius: float, center: Any, quat: Any) -> None:
@@ -99,10 +109,21 @@ class SdkSink:
         )
         rr.log(entity, arch, static=True, recording=self.rec)
 
-    def arrow(self, entity: str, t_ns: int, origin: Any, vector: Any, label: str) -> None:
+    def arrow(
+        self, entity: str, t_ns: int, origin: Any, vector: Any, label: str, color: Any
+    ) -> None:
         self._at(t_ns)
-        arch = rr.Arrows3D(origins=[origin], vectors=[vector], labels=[label])
+        arch = rr.Arrows3D(origins=[origin], vectors=[vector], labels=[label], colors=[color])
         rr.log(entity, arch, recording=self.rec)
+
+    def points(self, entity: str, t_ns: int, positions: Any, radius: float, color: Any) -> None:
+        self._at(t_ns)
+        arch = rr.Points3D(positions, radii=radius, colors=[color])
+        rr.log(entity, arch, recording=self.rec)
+
+    def clear(self, entity: str, archetype: str, t_ns: int) -> None:
+        self._at(t_ns)
+        rr.log(entity, getattr(rr, archetype).cleared(), recording=self.rec)
 
     def close(self) -> None:
         self.rec.flush()

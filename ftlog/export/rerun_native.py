@@ -35,6 +35,7 @@ STRIP = pa.list_(pa.field("item", VEC3, nullable=False))
 
 # (archetype, field) -> component type, as rerun's generated archetypes declare them
 COMPONENT_TYPES = {
+    ("Arrows3D", "colors"): "Color",
     ("Arrows3D", "labels"): "Text",
     ("Arrows3D", "origins"): "Position3D",
     ("Arrows3D", "vectors"): "Vector3D",
@@ -46,19 +47,69 @@ COMPONENT_TYPES = {
     ("Cylinders3D", "quaternions"): "RotationQuat",
     ("Cylinders3D", "radii"): "Radius",
     ("Ellipsoids3D", "centers"): "Translation3D",
+    ("Ellipsoids3D", "colors"): "Color",
     ("Ellipsoids3D", "half_sizes"): "HalfSize3D",
+    ("LineStrips3D", "colors"): "Color",
     ("LineStrips3D", "radii"): "Radius",
     ("Mesh3D", "albedo_factor"): "AlbedoFactor",
     ("Mesh3D", "triangle_indices"): "TriangleIndices",
     ("Mesh3D", "vertex_normals"): "Vector3D",
     ("Mesh3D", "vertex_positions"): "Position3D",
     ("LineStrips3D", "strips"): "LineStrip3D",
+    ("Points3D", "colors"): "Color",
+    ("Points3D", "positions"): "Position3D",
+    ("Points3D", "radii"): "Radius",
     ("Scalars", "scalars"): "Scalar",
     ("SeriesLines", "names"): "Name",
     ("TextLog", "level"): "TextLogLevel",
     ("TextLog", "text"): "Text",
     ("Transform3D", "quaternion"): "RotationQuat",
     ("Transform3D", "translation"): "Translation3D",
+}
+
+_ROTATION_AXIS_ANGLE = pa.struct(
+    [pa.field("axis", pa.list_(_F32, 3), nullable=False), pa.field("angle", pa.float32(), False)]
+)
+_COLOR, _RADIUS, _TEXT, _SHOW, _CLASS = (
+    ("Color", pa.uint32()),
+    ("Radius", pa.float32()),
+    ("Text", pa.string()),
+    ("ShowLabels", pa.bool_()),
+    ("ClassId", pa.uint16()),
+)
+#: every field of the archetypes ftlog clears, (field, component type, Arrow type), as the
+#: SDK's ``Archetype.cleared()`` logs them: each an empty array, so that a latest-at query
+#: (the viewer's, the dataframe API's) finds nothing there from that time on
+CLEARED: dict[str, tuple[tuple[str, str, pa.DataType], ...]] = {
+    "Arrows3D": (
+        ("vectors", "Vector3D", VEC3),
+        ("origins", "Position3D", VEC3),
+        ("radii", *_RADIUS),
+        ("colors", *_COLOR),
+        ("labels", *_TEXT),
+        ("show_labels", *_SHOW),
+        ("class_ids", *_CLASS),
+    ),
+    "LineStrips3D": (
+        ("strips", "LineStrip3D", STRIP),
+        ("radii", *_RADIUS),
+        ("colors", *_COLOR),
+        ("labels", *_TEXT),
+        ("show_labels", *_SHOW),
+        ("class_ids", *_CLASS),
+    ),
+    "Ellipsoids3D": (
+        ("half_sizes", "HalfSize3D", VEC3),
+        ("centers", "Translation3D", VEC3),
+        ("rotation_axis_angles", "RotationAxisAngle", _ROTATION_AXIS_ANGLE),
+        ("quaternions", "RotationQuat", VEC4),
+        ("colors", *_COLOR),
+        ("line_radii", *_RADIUS),
+        ("fill_mode", "FillMode", pa.uint8()),
+        ("labels", *_TEXT),
+        ("show_labels", *_SHOW),
+        ("class_ids", *_CLASS),
+    ),
 }
 
 
@@ -252,24 +303,32 @@ class NativeSink:
         self._pending = 0  # bytes sent since the last flush
 
     # the native calls
-    def _components(self, archetype: str, fields: dict[str, pa.Array]) -> dict[Any, pa.Array]:
+    def _components(
+        self, archetype: str, fields: dict[str, pa.Array], types: dict[str, str] | None = None
+    ) -> dict[Any, pa.Array]:
         return {
             self._b.ComponentDescriptor(
                 f"{archetype}:{name}",
                 archetype=f"rerun.archetypes.{archetype}",
-                component_type=f"rerun.components.{COMPONENT_TYPES[archetype, name]}",
+                component_type="rerun.components."
+                + (COMPONENT_TYPES[archetype, name] if types is None else types[name]),
             ): arr
             for name, arr in fields.items()
         }
 
     def _log(
-        self, entity: str, archetype: str, fields: dict[str, pa.Array], t_ns: int | None
+        self,
+        entity: str,
+        archetype: str,
+        fields: dict[str, pa.Array],
+        t_ns: int | None,
+        types: dict[str, str] | None = None,
     ) -> None:
         if t_ns is not None:
             self._b.set_time_timestamp_nanos_since_epoch(TIMELINE, int(t_ns), recording=self._rec)
         self._b.log_arrow_msg(
             entity,
-            components=self._components(archetype, fields),
+            components=self._components(archetype, fields, types),
             static_=t_ns is None,
             recording=self._rec,
         )
@@ -330,9 +389,13 @@ class NativeSink:
         segments: Sequence[NDArray[np.float64]],
         radius: float,
         t_ns: int | None = None,
+        color: Sequence[int] | None = None,
     ) -> None:
-        """Line strips (each (k, 3)) of one ``radius``; static unless ``t_ns`` is given."""
+        """Line strips (each (k, 3)) of one ``radius`` and, when given, one 8-bit RGBA
+        ``color``; static unless ``t_ns`` is given."""
         fields = {"strips": strips(segments), "radii": floats([radius])}
+        if color is not None:
+            fields["colors"] = rgba(color)
         self._log(entity, "LineStrips3D", fields, t_ns)
 
     def box(
@@ -356,11 +419,14 @@ class NativeSink:
         center: NDArray[np.float64],
         half_sizes: NDArray[np.float64],
         t_ns: int | None = None,
+        color: Sequence[int] | None = None,
     ) -> None:
-        """An ellipsoid (a sphere: three equal half sizes), static or at time ``t_ns``."""
-        self._log(
-            entity, "Ellipsoids3D", {"half_sizes": vec(half_sizes), "centers": vec(center)}, t_ns
-        )
+        """An ellipsoid (a sphere: three equal half sizes), static or at time ``t_ns``, of
+        one 8-bit RGBA ``color`` when given."""
+        fields = {"half_sizes": vec(half_sizes), "centers": vec(center)}
+        if color is not None:
+            fields["colors"] = rgba(color)
+        self._log(entity, "Ellipsoids3D", fields, t_ns)
 
     def cylinder(
         self,
@@ -404,14 +470,35 @@ class NativeSink:
         origin: NDArray[np.float64],
         vector: NDArray[np.float64],
         label: str,
+        color: Sequence[int],
     ) -> None:
-        """An arrow at time ``t_ns``."""
+        """An arrow at time ``t_ns`` of one 8-bit RGBA ``color``."""
         fields = {
             "vectors": vec(vector),
             "origins": vec(origin),
+            "colors": rgba(color),
             "labels": pa.array([label], pa.string()),
         }
         self._log(entity, "Arrows3D", fields, t_ns)
+
+    def points(
+        self,
+        entity: str,
+        t_ns: int,
+        positions: NDArray[np.float64],
+        radius: float,
+        color: Sequence[int],
+    ) -> None:
+        """Points ``positions`` (M, 3) at time ``t_ns``, of one ``radius`` and one 8-bit RGBA
+        ``color``."""
+        fields = {"positions": vec(positions), "radii": floats([radius]), "colors": rgba(color)}
+        self._log(entity, "Points3D", fields, t_ns)
+
+    def clear(self, entity: str, archetype: str, t_ns: int) -> None:
+        """Nothing of ``archetype`` (one of :data:`CLEARED`) at ``entity`` from ``t_ns`` on."""
+        spec = CLEARED[archetype]
+        fields = {name: pa.array([], typ) for name, _, typ in spec}
+        self._log(entity, archetype, fields, t_ns, {name: ct for name, ct, _ in spec})
 
     def close(self) -> None:
         """Flush everything to the file and end the stream."""

@@ -15,11 +15,15 @@ Entities:
 - ``wrench/external/norm`` with ``wrench/threshold/{on,off}``: the detection signal;
   ``wrench/external/held`` with ``wrench/threshold/{held_on,held_off}``: the same averaged
   over the sustained scale (0.1 s), which finds light pushes that last.
-- ``events``: one text log entry per event; ``contact/<id>``: at each event's peak the
-  force arrow at the estimated point on the surface (0.002 m per N), a sphere of radius
-  ``r95_m`` about it, the runner-up's
-  arrow (another link's best point, labelled with its share of the evidence) and the
-  contact's lines of action.
+- ``events``: one text log entry per event, at its peak.
+- ``contact/<id>``: the contact of that moment, from the event's start to its end (cleared
+  then, so that the 3D view shows only the contacts of its time): the force at the peak as
+  an arrow (0.002 m per N) ending at the estimated point on the surface, labelled with the
+  event, its force and its link, a sphere of radius ``r95_m`` about the point, the
+  runner-up's arrow (another link's best point, labelled with its share of the evidence)
+  and the event's lines of action.
+- ``robot/<link>/contacts``: the points of the contacts on that link that have ended, as
+  small marks that move with the link (``contact/ended`` for a link not posed).
 """
 
 from __future__ import annotations
@@ -45,6 +49,12 @@ POSE_BLOCK = 32_768  # link poses computed and sent this many frames at a time
 SERIES_BLOCK = 32_768  # rows of a time series sent at a time (:func:`_scalars`)
 MAX_VIEW_FACES = 400_000  # a link's mesh larger than this is left out of the viewer
 MESH_RGBA = (170, 176, 186, 255)
+SKELETON_RGBA = (96, 102, 112, 255)  # grey: no contact's colour
+CONTACT_RGBA = (228, 26, 28, 255)  # the contact's force arrow and its r95 sphere
+RUNNER_UP_RGBA = (55, 126, 184, 255)
+LINES_RGBA = (255, 127, 0, 255)  # the lines of action
+MARK_RGBA = (152, 0, 67, 255)  # the contacts that have ended, on their links
+MARK_RADIUS_M = 0.008
 F64 = NDArray[np.float64]
 
 
@@ -129,11 +139,21 @@ class Sink(Protocol):
         self, entity: str, t_ns: NDArray[np.int64], texts: Sequence[str], level: str
     ) -> None: ...
     def line_strips(
-        self, entity: str, segments: Sequence[F64], radius: float, t_ns: int | None = None
+        self,
+        entity: str,
+        segments: Sequence[F64],
+        radius: float,
+        t_ns: int | None = None,
+        color: Sequence[int] | None = None,
     ) -> None: ...
     def box(self, entity: str, center: F64, half_size: F64, quat_xyzw: F64) -> None: ...
     def ellipsoid(
-        self, entity: str, center: F64, half_sizes: F64, t_ns: int | None = None
+        self,
+        entity: str,
+        center: F64,
+        half_sizes: F64,
+        t_ns: int | None = None,
+        color: Sequence[int] | None = None,
     ) -> None: ...
     def cylinder(
         self, entity: str, length: float, radius: float, center: F64, quat_xyzw: F64
@@ -141,7 +161,13 @@ class Sink(Protocol):
     def mesh(
         self, entity: str, vertices: F64, index: NDArray[np.int64], normals: F64, color: Any
     ) -> None: ...
-    def arrow(self, entity: str, t_ns: int, origin: F64, vector: F64, label: str) -> None: ...
+    def arrow(
+        self, entity: str, t_ns: int, origin: F64, vector: F64, label: str, color: Sequence[int]
+    ) -> None: ...
+    def points(
+        self, entity: str, t_ns: int, positions: F64, radius: float, color: Sequence[int]
+    ) -> None: ...
+    def clear(self, entity: str, archetype: str, t_ns: int) -> None: ...
     def close(self) -> None: ...
 
 
@@ -262,7 +288,7 @@ def _log_robot(s: RobotSeries, rec: Sink, pose_hz: float) -> None:
     links = list(s.model.link_body())
     for ln in links:
         segs = [np.stack((p0, p1)) for p0, p1 in skeleton(urdf, ln)]
-        rec.line_strips(f"robot/{ln}/skeleton", segs, 0.008)
+        rec.line_strips(f"robot/{ln}/skeleton", segs, 0.008, None, SKELETON_RGBA)
         for k, g in enumerate(urdf.links[ln].collisions):
             ent = f"robot/{ln}/collision_{k}"
             tr = g.link_T_geom.translation
@@ -296,6 +322,8 @@ def _log_meshes(a: Analysis, rec: Sink) -> None:
 
 
 def _log_events(a: Analysis, rec: Sink) -> None:
+    """The events: log entries, each contact over its event (cleared at its end) and the
+    marks of the contacts that have ended on their links."""
     if not a.events:
         return
     texts = []
@@ -312,34 +340,64 @@ def _log_events(a: Analysis, rec: Sink) -> None:
     t_peak = np.array([ev.t_peak_ns for ev in a.events], np.int64)
     rec.text_log("events", t_peak, texts, "WARN")
     for ev in a.events:
-        if ev.loc.localized:
-            p = ev.loc.p_sensor
+        _log_contact(a, ev, rec)
+    _log_marks(a.events, set(a.model.link_body()), rec)
+
+
+def _log_contact(a: Analysis, ev: EventResult, rec: Sink) -> None:
+    """``contact/<id>`` over ``[t_start, t_end)`` of the event: shown from its start,
+    cleared at its end."""
+    t0, t1 = ev.t_start_ns, ev.t_end_ns
+    ent = f"contact/{ev.event_id}"
+    shown: list[tuple[str, str]] = []  # (entity, archetype) to clear at the end
+    loc = ev.loc
+    if loc.localized:
+        p = loc.p_sensor
+        rec.arrow(
+            f"{ent}/force",
+            t0,
+            p - ev.force * ARROW_M_PER_N,
+            ev.force * ARROW_M_PER_N,
+            f"event {ev.event_id}: {ev.peak_force_n:.0f} N on {loc.link}",
+            CONTACT_RGBA,
+        )
+        shown.append((f"{ent}/force", "Arrows3D"))
+        if np.isfinite(loc.r95_m):  # where the point is, 95 %
+            rec.ellipsoid(f"{ent}/r95", p, np.full(3, loc.r95_m), t0, CONTACT_RGBA)
+            shown.append((f"{ent}/r95", "Ellipsoids3D"))
+        ru = loc.runner_up
+        if ru is not None and ru.share >= 0.01:
             rec.arrow(
-                f"contact/{ev.event_id}/force",
-                ev.t_peak_ns,
-                p - ev.force * ARROW_M_PER_N,
-                ev.force * ARROW_M_PER_N,
-                f"{ev.peak_force_n:.0f} N",
-            )
-        if ev.loc.localized and np.isfinite(ev.loc.r95_m):  # where the point is, 95 %
-            rec.ellipsoid(
-                f"contact/{ev.event_id}/r95",
-                ev.loc.p_sensor,
-                np.full(3, ev.loc.r95_m),
-                ev.t_peak_ns,
-            )
-        ru = ev.loc.runner_up
-        if ev.loc.localized and ru is not None and ru.share >= 0.01:
-            rec.arrow(
-                f"contact/{ev.event_id}/runner_up",
-                ev.t_peak_ns,
+                f"{ent}/runner_up",
+                t0,
                 ru.p_sensor - ev.force * ARROW_M_PER_N,
                 ev.force * ARROW_M_PER_N,
                 f"runner-up: {ru.link} {ru.share:.0%}",
+                RUNNER_UP_RGBA,
             )
-        lines = _lines_of_action(a, ev)
-        if lines:
-            rec.line_strips(f"contact/{ev.event_id}/lines", lines, 0.001, ev.t_peak_ns)
+            shown.append((f"{ent}/runner_up", "Arrows3D"))
+    lines = _lines_of_action(a, ev)
+    if lines:
+        rec.line_strips(f"{ent}/lines", lines, 0.001, t0, LINES_RGBA)
+        shown.append((f"{ent}/lines", "LineStrips3D"))
+    for e, arch in shown:
+        rec.clear(e, arch, t1)
+
+
+def _log_marks(events: Sequence[EventResult], posed: set[str], rec: Sink) -> None:
+    """``robot/<link>/contacts``: at each localized event's end, the points (link frame) of
+    every contact on its link that has ended by then; on a link the recording does not pose
+    (``posed``: those it does), ``contact/ended`` in the sensor frame at the peak."""
+    done: dict[str, list[F64]] = {}
+    for ev in sorted(events, key=lambda e: e.t_end_ns):
+        link = ev.loc.link
+        if not ev.loc.localized or link is None:
+            continue
+        on_link = link in posed
+        ent = f"robot/{link}/contacts" if on_link else "contact/ended"
+        done.setdefault(ent, []).append(ev.loc.p_link if on_link else ev.loc.p_sensor)
+        pts = np.array(done[ent], np.float64)
+        rec.points(ent, ev.t_end_ns, pts, MARK_RADIUS_M, MARK_RGBA)
 
 
 def _lines_of_action(
