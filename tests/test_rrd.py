@@ -110,10 +110,23 @@ class SdkSink:
         rr.log(entity, arch, static=True, recording=self.rec)
 
     def arrow(
-        self, entity: str, t_ns: int, origin: Any, vector: Any, label: str, color: Any
+        self,
+        entity: str,
+        t_ns: int,
+        origin: Any,
+        vector: Any,
+        label: str | None,
+        color: Any,
+        radius: float,
     ) -> None:
         self._at(t_ns)
-        arch = rr.Arrows3D(origins=[origin], vectors=[vector], labels=[label], colors=[color])
+        arch = rr.Arrows3D(
+            origins=[origin],
+            vectors=[vector],
+            radii=radius,
+            labels=None if label is None else [label],
+            colors=[color],
+        )
         rr.log(entity, arch, recording=self.rec)
 
     def points(self, entity: str, t_ns: int, positions: Any, radius: float, color: Any) -> None:
@@ -239,8 +252,20 @@ def test_every_archetype_field_equals_rerun_sdk() -> None:
             },
         ),
         "LineStrips3D": (
-            rr.LineStrips3D(segs, radii=0.002),
-            {"strips": rn.strips(segs), "radii": rn.floats([0.002])},
+            rr.LineStrips3D(segs, radii=0.002, colors=[(255, 127, 0, 255)]),
+            {
+                "strips": rn.strips(segs),
+                "radii": rn.floats([0.002]),
+                "colors": rn.rgba((255, 127, 0, 255)),
+            },
+        ),
+        "Points3D": (
+            rr.Points3D(segs[1], radii=0.008, colors=[(152, 0, 67, 255)]),
+            {
+                "positions": rn.vec(segs[1]),
+                "radii": rn.floats([0.008]),
+                "colors": rn.rgba((152, 0, 67, 255)),
+            },
         ),
         "Mesh3D": (
             rr.Mesh3D(
@@ -267,6 +292,22 @@ def test_every_archetype_field_equals_rerun_sdk() -> None:
             assert b.as_arrow_array().type == arr.type and b.as_arrow_array().equals(arr), f
 
 
+def test_cleared_is_the_sdks() -> None:
+    """What NativeSink.clear logs is, field for field, what the SDK's ``cleared()`` does."""
+    from ftlog.export import rerun_native as rn
+
+    for arch, spec in rn.CLEARED.items():
+        batches = {
+            b.component_descriptor().component: b
+            for b in getattr(rr, arch).cleared().as_component_batches()
+        }
+        assert set(batches) == {f"{arch}:{name}" for name, _, _ in spec}
+        for name, ctype, typ in spec:
+            b = batches[f"{arch}:{name}"]
+            assert b.component_descriptor().component_type == f"rerun.components.{ctype}"
+            assert b.as_arrow_array().type == typ and len(b.as_arrow_array()) == 0, name
+
+
 def _sdk_blueprint_calls() -> list[tuple[str, dict[tuple[str, str, str], list[object]]]]:
     """What rerun's SDK logs for ftlog's layout, built with rerun.blueprint."""
     import rerun.blueprint as rrb
@@ -290,7 +331,15 @@ def _sdk_blueprint_calls() -> list[tuple[str, dict[tuple[str, str, str], list[ob
 
     kinds = {"3D": rrb.Spatial3DView, "TimeSeries": rrb.TimeSeriesView, "TextLog": rrb.TextLogView}
     views = [kinds[c](name=n, origin=o, contents=list(q)) for n, c, o, q in VIEWS]
-    bp = rrb.Blueprint(rrb.Horizontal(views[0], rrb.Vertical(*views[1:]), column_shares=[3, 2]))
+    from ftlog.export.rerun_native import COLLAPSED, PANELS
+
+    assert [p for p, _ in PANELS] == ["blueprint_panel", "selection_panel"]
+    assert all(state == COLLAPSED for _, state in PANELS)
+    bp = rrb.Blueprint(
+        rrb.Horizontal(views[0], rrb.Vertical(*views[1:]), column_shares=[3, 2]),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )
     rerun_bindings.log_arrow_msg = spy
     try:
         rrb.api.create_in_memory_blueprint(application_id="ftlog", blueprint=bp)

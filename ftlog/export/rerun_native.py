@@ -38,6 +38,7 @@ COMPONENT_TYPES = {
     ("Arrows3D", "colors"): "Color",
     ("Arrows3D", "labels"): "Text",
     ("Arrows3D", "origins"): "Position3D",
+    ("Arrows3D", "radii"): "Radius",
     ("Arrows3D", "vectors"): "Vector3D",
     ("Boxes3D", "centers"): "Translation3D",
     ("Boxes3D", "half_sizes"): "HalfSize3D",
@@ -169,6 +170,10 @@ VIEWS = (
     ("events", "TextLog", "/events", ("/events",)),
 )
 HORIZONTAL, VERTICAL = 2, 3  # rerun.blueprint.components.ContainerKind
+COLLAPSED = 2  # rerun.blueprint.components.PanelState
+#: the side panels (the blueprint's tree, the selection) start collapsed, so that the 3D
+#: view has the room (each opens from the viewer's top bar)
+PANELS = (("blueprint_panel", COLLAPSED), ("selection_panel", COLLAPSED))
 
 
 def _uuid(k: int) -> str:
@@ -251,6 +256,10 @@ def blueprint_calls() -> list[tuple[str, dict[tuple[str, str, str], pa.Array]]]:
             },
         )
     )
+    for panel, state in PANELS:
+        arch = f"{bp}.archetypes.PanelBlueprint"
+        key = ("PanelBlueprint:state", arch, f"{bp}.components.PanelState")
+        out.append((panel, {key: pa.array([state], pa.uint8())}))
     return out
 
 
@@ -469,16 +478,20 @@ class NativeSink:
         t_ns: int,
         origin: NDArray[np.float64],
         vector: NDArray[np.float64],
-        label: str,
+        label: str | None,
         color: Sequence[int],
+        radius: float,
     ) -> None:
-        """An arrow at time ``t_ns`` of one 8-bit RGBA ``color``."""
+        """An arrow at time ``t_ns`` of one 8-bit RGBA ``color`` and ``radius``, with a
+        ``label`` when given."""
         fields = {
             "vectors": vec(vector),
             "origins": vec(origin),
+            "radii": floats([radius]),
             "colors": rgba(color),
-            "labels": pa.array([label], pa.string()),
         }
+        if label is not None:
+            fields["labels"] = pa.array([label], pa.string())
         self._log(entity, "Arrows3D", fields, t_ns)
 
     def points(

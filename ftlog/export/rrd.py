@@ -19,9 +19,9 @@ Entities:
 - ``contact/<id>``: the contact of that moment, from the event's start to its end (cleared
   then, so that the 3D view shows only the contacts of its time): the force at the peak as
   an arrow (0.002 m per N) ending at the estimated point on the surface, labelled with the
-  event, its force and its link, a sphere of radius ``r95_m`` about the point, the
-  runner-up's arrow (another link's best point, labelled with its share of the evidence)
-  and the event's lines of action.
+  event, its force, its link and the runner-up's link with its share of the evidence, a
+  sphere of radius ``r95_m`` about the point, the runner-up's arrow (another link's best
+  point) and the event's lines of action.
 - ``robot/<link>/contacts``: the points of the contacts on that link that have ended, as
   small marks that move with the link (``contact/ended`` for a link not posed).
 """
@@ -162,7 +162,14 @@ class Sink(Protocol):
         self, entity: str, vertices: F64, index: NDArray[np.int64], normals: F64, color: Any
     ) -> None: ...
     def arrow(
-        self, entity: str, t_ns: int, origin: F64, vector: F64, label: str, color: Sequence[int]
+        self,
+        entity: str,
+        t_ns: int,
+        origin: F64,
+        vector: F64,
+        label: str | None,
+        color: Sequence[int],
+        radius: float,
     ) -> None: ...
     def points(
         self, entity: str, t_ns: int, positions: F64, radius: float, color: Sequence[int]
@@ -353,28 +360,22 @@ def _log_contact(a: Analysis, ev: EventResult, rec: Sink) -> None:
     loc = ev.loc
     if loc.localized:
         p = loc.p_sensor
-        rec.arrow(
-            f"{ent}/force",
-            t0,
-            p - ev.force * ARROW_M_PER_N,
-            ev.force * ARROW_M_PER_N,
-            f"event {ev.event_id}: {ev.peak_force_n:.0f} N on {loc.link}",
-            CONTACT_RGBA,
-        )
+        ru = loc.runner_up
+        if ru is None or ru.share < 0.01:
+            ru = None
+        # one label (the runner-up's beside it would overlap: the two points are close)
+        label = f"event {ev.event_id}: {ev.peak_force_n:.0f} N on {loc.link}"
+        if ru is not None:
+            label += f"\nrunner-up (blue): {ru.link} {ru.share:.0%}"
+        vector = ev.force * ARROW_M_PER_N
+        rec.arrow(f"{ent}/force", t0, p - vector, vector, label, CONTACT_RGBA, 0.005)
         shown.append((f"{ent}/force", "Arrows3D"))
         if np.isfinite(loc.r95_m):  # where the point is, 95 %
             rec.ellipsoid(f"{ent}/r95", p, np.full(3, loc.r95_m), t0, CONTACT_RGBA)
             shown.append((f"{ent}/r95", "Ellipsoids3D"))
-        ru = loc.runner_up
-        if ru is not None and ru.share >= 0.01:
-            rec.arrow(
-                f"{ent}/runner_up",
-                t0,
-                ru.p_sensor - ev.force * ARROW_M_PER_N,
-                ev.force * ARROW_M_PER_N,
-                f"runner-up: {ru.link} {ru.share:.0%}",
-                RUNNER_UP_RGBA,
-            )
+        if ru is not None:
+            origin = ru.p_sensor - vector
+            rec.arrow(f"{ent}/runner_up", t0, origin, vector, None, RUNNER_UP_RGBA, 0.003)
             shown.append((f"{ent}/runner_up", "Arrows3D"))
     lines = _lines_of_action(a, ev)
     if lines:
