@@ -25,6 +25,9 @@ rr = pytest.importorskip("rerun")
 import rerun_bindings  # noqa: E402
 
 CAPTURED = ("send_arrow_chunk", "log_arrow_msg", "set_time_timestamp_nanos_since_epoch")
+#: the entities of the default blueprint (a stream of its own, checked in
+#: test_blueprint_is_the_sdks)
+BLUEPRINT = ("view/", "container/", "viewport", "blueprint_panel", "selection_panel")
 
 
 class SdkSink:
@@ -201,7 +204,7 @@ def test_native_recording_equals_rerun_sdk(
     write_rrd(a, tmp_path / "native.rrd")
     # the default blueprint's calls (a stream of their own) are checked against the SDK's
     # in test_blueprint_is_the_sdks
-    native = [c for c in capture if not str(c[1]).startswith(("view/", "container/", "viewport"))]
+    native = [c for c in capture if not str(c[1]).startswith(BLUEPRINT)]
     assert len(native) == len(sdk) > 10
     for x, y in zip(native, sdk, strict=True):
         _equal(x, y)
@@ -417,10 +420,10 @@ def test_the_recording_logged_while_localizing_is_write_rrds(
     monkeypatch.setenv("FTLOG_THREADS", "2")
     opts = AnalyzeOptions(package_paths=[ROOT / "tests" / "data"])
     a = analyze_to(ROOT / "fixtures" / "moving_6dof.mcap", tmp_path / "o", opts)
-    overlapped = [c for c in capture if not str(c[1]).startswith(("view/", "container/"))]
+    overlapped = [c for c in capture if not str(c[1]).startswith(BLUEPRINT)]
     capture.clear()
     write_rrd(a, tmp_path / "after.rrd")
-    after = [c for c in capture if not str(c[1]).startswith(("view/", "container/"))]
+    after = [c for c in capture if not str(c[1]).startswith(BLUEPRINT)]
     assert len(overlapped) == len(after) > 10
     for x, y in zip(overlapped, after, strict=True):
         _equal(x, y)
@@ -465,8 +468,7 @@ def test_outputs_given_before_a_check_changed_them_are_made_again(
         assert a.identification is not None and not a.clock.corrected
 
     def logged(rec: Any) -> list[tuple[Any, ...]]:
-        views = ("view/", "container/", "viewport")
-        return [c for r, c in calls if r is rec and not str(c[1]).startswith(views)]
+        return [c for r, c in calls if r is rec and not str(c[1]).startswith(BLUEPRINT)]
 
     def recordings() -> list[Any]:  # (each with its blueprint's stream beside it)
         return [r for r in dict.fromkeys(r for r, _ in calls) if logged(r)]
