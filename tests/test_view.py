@@ -11,6 +11,9 @@ viewer.
 
 from __future__ import annotations
 
+import os
+import shutil
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -125,3 +128,15 @@ def test_the_meshes_found_are_drawn(recorded: tuple[Analysis, Any]) -> None:
                 want[f"/robot/{ln}/mesh_{k}"] = 3 * len(m.tri)
     assert len(want) >= 6  # the UR5's collision meshes, found in tests/data
     assert drawn == want
+
+
+@pytest.mark.skipif(
+    not os.environ.get("FTLOG_VIEWER_SHOTS") or shutil.which("chromium") is None,
+    reason="minutes of WebGL on the software rasterizer: set FTLOG_VIEWER_SHOTS=1 (and "
+    "install Debian's chromium) to run tests/viewer_shots.py here",
+)
+def test_the_web_viewer_shows_it(tmp_path: Path) -> None:
+    from .viewer_shots import main
+
+    assert main(["--out", str(tmp_path)]) == 0
+    assert len(list(tmp_path.glob("*.png"))) == 4

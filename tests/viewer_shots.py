@@ -2,9 +2,11 @@
 
 The recording is served by rerun's own CLI (``rerun --serve-web``, on 127.0.0.1 only) and
 opened in headless Chromium (Debian's ``chromium``), driven over the DevTools protocol on a
-pipe (``--remote-debugging-pipe``: no port, no client library). Each shot opens the viewer
-with its time cursor at one moment (the viewer URL's ``#when=time@…`` fragment), waits for
-the page to stop changing and saves it as PNG.
+pipe (``--remote-debugging-pipe``: no port, no client library). The viewer is opened once;
+for each shot its time cursor is put at one moment through the viewer's own control API
+(``window._handle.viewer_control``, the request the JavaScript ``WebViewer.setTime`` sends;
+the viewer URL's ``#when=`` fragment did not move it for a proxied recording in 0.41), and
+the page is saved as PNG once it has stopped changing.
 
 By default it analyzes the bundled session (``fixtures/moving_6dof.mcap`` with the UR5's
 collision meshes, ``--package-path tests/data``) and shoots the 3D view at the peak of two
@@ -14,9 +16,10 @@ contacts that have ended are there after the first. Run from the repository root
 
     python -m tests.viewer_shots --out /tmp/shots
 
-It takes about a minute a shot on two cores (WebGL on the software rasterizer), so it is a
-script, not part of the test suite (``tests/test_view.py`` checks the same from the
-recording's data).
+WebGL runs on the software rasterizer: on two busy cores the viewer takes 1–4 minutes to
+open and each shot about 30 s, so this is a script, not part of the test suite
+(``tests/test_view.py`` checks the same from the recording's data). It exits 1 when a
+picture does not show what it should.
 """
 
 from __future__ import annotations
