@@ -25,6 +25,9 @@ rr = pytest.importorskip("rerun")
 import rerun_bindings  # noqa: E402
 
 CAPTURED = ("send_arrow_chunk", "log_arrow_msg", "set_time_timestamp_nanos_since_epoch")
+#: the entities of the default blueprint (a stream of its own, checked in
+#: test_blueprint_is_the_sdks)
+BLUEPRINT = ("view/", "container/", "viewport", "blueprint_panel", "selection_panel")
 
 
 class SdkSink:
@@ -70,18 +73,28 @@ class SdkSink:
         return t_ns is None
 
     def line_strips(
-        self, entity: str, segments: Sequence[np.ndarray], radius: float, t_ns: int | None = None
+        self,
+        entity: str,
+        segments: Sequence[np.ndarray],
+        radius: float,
+        t_ns: int | None = None,
+        color: Any = None,
     ) -> None:
         static = self._at(t_ns)
-        rr.log(entity, rr.LineStrips3D(segments, radii=radius), static=static, recording=self.rec)
+        arch = rr.LineStrips3D(segments, radii=radius, colors=None if color is None else [color])
+        rr.log(entity, arch, static=static, recording=self.rec)
 
     def box(self, entity: str, center: Any, half_size: Any, quat_xyzw: Any) -> None:
         arch = rr.Boxes3D(centers=[center], half_sizes=[half_size], quaternions=[quat_xyzw])
         rr.log(entity, arch, static=True, recording=self.rec)
 
-    def ellipsoid(self, entity: str, center: Any, half_sizes: Any, t_ns: int | None = None) -> None:
+    def ellipsoid(
+        self, entity: str, center: Any, half_sizes: Any, t_ns: int | None = None, color: Any = None
+    ) -> None:
         static = self._at(t_ns)
-        arch = rr.Ellipsoids3D(centers=[center], half_sizes=[half_sizes])
+        arch = rr.Ellipsoids3D(
+            centers=[center], half_sizes=[half_sizes], colors=None if color is None else [color]
+        )
         rr.log(entity, arch, static=static, recording=self.rec)
 
     def cylinder(self, entity: str, length: float, radius: float, center: Any, quat: Any) -> None:
@@ -99,10 +112,34 @@ class SdkSink:
         )
         rr.log(entity, arch, static=True, recording=self.rec)
 
-    def arrow(self, entity: str, t_ns: int, origin: Any, vector: Any, label: str) -> None:
+    def arrow(
+        self,
+        entity: str,
+        t_ns: int,
+        origin: Any,
+        vector: Any,
+        label: str | None,
+        color: Any,
+        radius: float,
+    ) -> None:
         self._at(t_ns)
-        arch = rr.Arrows3D(origins=[origin], vectors=[vector], labels=[label])
+        arch = rr.Arrows3D(
+            origins=[origin],
+            vectors=[vector],
+            radii=radius,
+            labels=None if label is None else [label],
+            colors=[color],
+        )
         rr.log(entity, arch, recording=self.rec)
+
+    def points(self, entity: str, t_ns: int, positions: Any, radius: float, color: Any) -> None:
+        self._at(t_ns)
+        arch = rr.Points3D(positions, radii=radius, colors=[color])
+        rr.log(entity, arch, recording=self.rec)
+
+    def clear(self, entity: str, archetype: str, t_ns: int) -> None:
+        self._at(t_ns)
+        rr.log(entity, getattr(rr, archetype).cleared(), recording=self.rec)
 
     def close(self) -> None:
         self.rec.flush()
@@ -167,7 +204,7 @@ def test_native_recording_equals_rerun_sdk(
     write_rrd(a, tmp_path / "native.rrd")
     # the default blueprint's calls (a stream of their own) are checked against the SDK's
     # in test_blueprint_is_the_sdks
-    native = [c for c in capture if not str(c[1]).startswith(("view/", "container/", "viewport"))]
+    native = [c for c in capture if not str(c[1]).startswith(BLUEPRINT)]
     assert len(native) == len(sdk) > 10
     for x, y in zip(native, sdk, strict=True):
         _equal(x, y)
@@ -218,8 +255,20 @@ def test_every_archetype_field_equals_rerun_sdk() -> None:
             },
         ),
         "LineStrips3D": (
-            rr.LineStrips3D(segs, radii=0.002),
-            {"strips": rn.strips(segs), "radii": rn.floats([0.002])},
+            rr.LineStrips3D(segs, radii=0.002, colors=[(255, 127, 0, 255)]),
+            {
+                "strips": rn.strips(segs),
+                "radii": rn.floats([0.002]),
+                "colors": rn.rgba((255, 127, 0, 255)),
+            },
+        ),
+        "Points3D": (
+            rr.Points3D(segs[1], radii=0.008, colors=[(152, 0, 67, 255)]),
+            {
+                "positions": rn.vec(segs[1]),
+                "radii": rn.floats([0.008]),
+                "colors": rn.rgba((152, 0, 67, 255)),
+            },
         ),
         "Mesh3D": (
             rr.Mesh3D(
@@ -246,6 +295,22 @@ def test_every_archetype_field_equals_rerun_sdk() -> None:
             assert b.as_arrow_array().type == arr.type and b.as_arrow_array().equals(arr), f
 
 
+def test_cleared_is_the_sdks() -> None:
+    """What NativeSink.clear logs is, field for field, what the SDK's ``cleared()`` does."""
+    from ftlog.export import rerun_native as rn
+
+    for arch, spec in rn.CLEARED.items():
+        batches = {
+            b.component_descriptor().component: b
+            for b in getattr(rr, arch).cleared().as_component_batches()
+        }
+        assert set(batches) == {f"{arch}:{name}" for name, _, _ in spec}
+        for name, ctype, typ in spec:
+            b = batches[f"{arch}:{name}"]
+            assert b.component_descriptor().component_type == f"rerun.components.{ctype}"
+            assert b.as_arrow_array().type == typ and len(b.as_arrow_array()) == 0, name
+
+
 def _sdk_blueprint_calls() -> list[tuple[str, dict[tuple[str, str, str], list[object]]]]:
     """What rerun's SDK logs for ftlog's layout, built with rerun.blueprint."""
     import rerun.blueprint as rrb
@@ -269,7 +334,15 @@ def _sdk_blueprint_calls() -> list[tuple[str, dict[tuple[str, str, str], list[ob
 
     kinds = {"3D": rrb.Spatial3DView, "TimeSeries": rrb.TimeSeriesView, "TextLog": rrb.TextLogView}
     views = [kinds[c](name=n, origin=o, contents=list(q)) for n, c, o, q in VIEWS]
-    bp = rrb.Blueprint(rrb.Horizontal(views[0], rrb.Vertical(*views[1:]), column_shares=[3, 2]))
+    from ftlog.export.rerun_native import COLLAPSED, PANELS
+
+    assert [p for p, _ in PANELS] == ["blueprint_panel", "selection_panel"]
+    assert all(state == COLLAPSED for _, state in PANELS)
+    bp = rrb.Blueprint(
+        rrb.Horizontal(views[0], rrb.Vertical(*views[1:]), column_shares=[3, 2]),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )
     rerun_bindings.log_arrow_msg = spy
     try:
         rrb.api.create_in_memory_blueprint(application_id="ftlog", blueprint=bp)
@@ -347,10 +420,10 @@ def test_the_recording_logged_while_localizing_is_write_rrds(
     monkeypatch.setenv("FTLOG_THREADS", "2")
     opts = AnalyzeOptions(package_paths=[ROOT / "tests" / "data"])
     a = analyze_to(ROOT / "fixtures" / "moving_6dof.mcap", tmp_path / "o", opts)
-    overlapped = [c for c in capture if not str(c[1]).startswith(("view/", "container/"))]
+    overlapped = [c for c in capture if not str(c[1]).startswith(BLUEPRINT)]
     capture.clear()
     write_rrd(a, tmp_path / "after.rrd")
-    after = [c for c in capture if not str(c[1]).startswith(("view/", "container/"))]
+    after = [c for c in capture if not str(c[1]).startswith(BLUEPRINT)]
     assert len(overlapped) == len(after) > 10
     for x, y in zip(overlapped, after, strict=True):
         _equal(x, y)
@@ -395,8 +468,7 @@ def test_outputs_given_before_a_check_changed_them_are_made_again(
         assert a.identification is not None and not a.clock.corrected
 
     def logged(rec: Any) -> list[tuple[Any, ...]]:
-        views = ("view/", "container/", "viewport")
-        return [c for r, c in calls if r is rec and not str(c[1]).startswith(views)]
+        return [c for r, c in calls if r is rec and not str(c[1]).startswith(BLUEPRINT)]
 
     def recordings() -> list[Any]:  # (each with its blueprint's stream beside it)
         return [r for r in dict.fromkeys(r for r, _ in calls) if logged(r)]
