@@ -439,12 +439,21 @@ def reproduce_paper(
         )
     head4 = ["", "paper, Table 4: exp. 1", "exp. 2", *[f"{m}: exp. 1 / exp. 2" for m in methods]]
     maxima = {m: max(_col_max(t2, m, "pos_pct"), _col_max(t3, m, "pos_pct")) for m in methods}
+    # rows ftlog leaves unlocalized: their true point lies outside paper_3dof.urdf's shapes
+    # (cylinders of our choosing: the paper gives no geometry) by more than their tolerance,
+    # and ftlog places no point in free air
+    ours = [t.filter(pl.col("method") == "ftlog (noisy)")["pos_pct"].to_numpy() for t in (t2, t3)]
+    theirs = [
+        t.filter(pl.col("method") == "paper (reported)")["pos_pct"].to_numpy() for t in (t2, t3)
+    ]
+    unplaced = [
+        f"{label} row {k + 1}"
+        for label, o in zip(("Table 2", "Table 3"), ours, strict=True)
+        for k in np.flatnonzero(~np.isfinite(o))
+    ]
     better = all(
-        (
-            t.filter(pl.col("method") == "ftlog (noisy)")["pos_pct"].to_numpy()
-            < t.filter(pl.col("method") == "paper (reported)")["pos_pct"].to_numpy()
-        ).all()
-        for t in (t2, t3)
+        bool((o[np.isfinite(o)] < p[np.isfinite(o)]).all())
+        for o, p in zip(ours, theirs, strict=True)
     )
     text = [
         "# Reproduction of the paper's experiments",
@@ -474,8 +483,16 @@ def reproduce_paper(
         "",
         "- worst position error (Eq. 39) over both experiments: "
         + "; ".join(f"{m} {_fmt(maxima[m], 3)} %" for m in methods),
-        f"- ftlog's position error is below the paper's in every row of Tables 2 and 3: "
-        f"{'yes' if better else 'no'}",
+        f"- ftlog's position error is below the paper's in every row of Tables 2 and 3 it "
+        f"localizes: {'yes' if better else 'no'}"
+        + (
+            f"; not localized: {', '.join(unplaced)} (the true point lies outside "
+            "`paper_3dof.urdf`'s stand-in cylinders by more than `--shape-tolerance`: the paper "
+            "gives no link geometry, and ftlog places no point in free air; "
+            "`--shape-tolerance 0.03` places them)"
+            if unplaced
+            else ""
+        ),
         "",
         _table_md(
             t2,
@@ -506,6 +523,7 @@ def reproduce_paper(
     return {
         "max_pos_pct": maxima,
         "ftlog_better_every_row": better,
+        "ftlog_not_localized": unplaced,
         "omega": {"exp1": om1, "exp2": om2},
         "noise": asdict(noise),
     }

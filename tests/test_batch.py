@@ -28,8 +28,11 @@ def sessions(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return d
 
 
-def _strip(summaries: list[dict]) -> list[dict]:  # type: ignore[type-arg]
-    return [{k: v for k, v in s.items() if k not in ("seconds", "out")} for s in summaries]
+def _strip(summaries: list[dict]) -> str:  # type: ignore[type-arg]
+    """The summaries less their timings, as JSON (a session with no localized contact has a
+    NaN median, which is equal to itself only so)."""
+    rows = [{k: v for k, v in s.items() if k not in ("seconds", "out")} for s in summaries]
+    return json.dumps(rows, sort_keys=True)
 
 
 def test_dask_local_cluster_gives_the_local_pool_results(sessions: Path, tmp_path: Path) -> None:

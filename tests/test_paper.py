@@ -100,6 +100,9 @@ def test_reproduce_paper_beats_the_paper(tmp_path: Path) -> None:
 
     res = reproduce_paper(tmp_path)
     assert res["ftlog_better_every_row"] is True
+    # #35: never a point in free air: experiment 2's p04 and p06 lie 25.0 and 23.6 mm outside
+    # the stand-in cylinder of link 2 (the paper gives no geometry; the cylinders are ours)
+    assert res["ftlog_not_localized"] == ["Table 3 row 4", "Table 3 row 6"]
     worst = res["max_pos_pct"]
     assert isinstance(worst, dict)
     assert worst["ftlog (noisy)"] < 8.712

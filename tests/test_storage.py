@@ -437,9 +437,9 @@ def test_fleet_on_a_dask_cluster_with_only_the_bucket_shared(
     local = run_batch([copies], tmp_path / "local", OPTS, jobs=2)
     assert len(res.ran) == 6 and not res.failed
 
-    def strip(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    def strip(rows: list[dict[str, Any]]) -> str:  # (JSON: NaN medians compare equal)
         drop = ("seconds", "out", "session", "sha256")
-        return [{k: v for k, v in r.items() if k not in drop} for r in rows]
+        return json.dumps([{k: v for k, v in r.items() if k not in drop} for r in rows])
 
     assert strip(res.summaries) == strip(local.summaries)
     fleet = client.get_object(Bucket=BUCKET, Key="dask-out/fleet.md")["Body"].read().decode()
