@@ -58,9 +58,11 @@ from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 from ftlog.io.savgol import correlate_valid
+from ftlog.io.sliding import running_min
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
@@ -225,7 +227,7 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
         return none
     offs = _near(half)
     centre = half // 2  # the offset δ = 0 among them
-    cubic, acc_u = _junction(half, 3, _STEP, offs)
+    acc_u = _junction(half, 3, _STEP, offs)[1]
     _, smooth_u = _junction(half, 3, _SMOOTH, offs)
     centred = acc_u[centre : centre + 1]
     s2 = np.maximum(sigma, SIGMA_FLOOR) ** 2
@@ -241,8 +243,8 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     peaks, hidden = _peaks(cand, g, half), _peaks(cand, g, half // 2)
     by_step = _peaks(cand, g, max(1, half // 4))
 
-    def acc_score(w: NDArray[np.intp]) -> F64:  # the step at each window's centre
-        return _pooled(x, s2, w, cubic, centred)[0][..., 0]
+    def acc_score(c: NDArray[np.intp]) -> F64:  # the step at each window's centre
+        return _pooled(x, s2, c, half, centred)[0][..., 0]
 
     def judged(p: I64) -> tuple[I64, F64, I64, F64]:
         """Candidates ``p`` (centres in the gain's index) climbed to where a centred step
@@ -250,10 +252,9 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
         windows, not the FFT's rounding, decide); where they are, what the step explains,
         and the best smooth junction's offset and what it explains."""
         at = _climb(acc_score, p + half, half, half // 2, n)
-        win = at[:, None] + np.arange(-half, half + 1)[None, :]
-        (by_smooth,) = _pooled(x, s2, win, cubic, smooth_u)
+        (by_smooth,) = _pooled(x, s2, at, half, smooth_u)
         best = np.argmax(by_smooth, axis=1)
-        return at, acc_score(win), best, by_smooth[np.arange(len(at)), best]
+        return at, acc_score(at), best, by_smooth[np.arange(len(at)), best]
 
     at, top, smooth_best, smooth_top = judged(peaks)
     step = (top > chi2_quantile(nj, P_FALSE)) & (top > smooth_top + MARGIN)
@@ -317,26 +318,25 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     for h, rows in ((half, lone), (_short(half), ~lone)):
         if not rows.any():
             continue
-        poly, one = _junction(h, 3, _STEP, (0.0,))
+        one = _junction(h, 3, _STEP, (0.0,))[1]
         if h != half:  # placed in the short windows, which see each step alone
             at[rows] = _climb(_centred_step(x, s2, h), at[rows], h, h // 2, n)
             where[rows] = at[rows]
-        win = at[rows, None] - h + np.arange(2 * h + 1)[None, :]
         frac = _junction(h, 3, _STEP, _SIXTEENTHS)[1]
-        (by_frac,) = _pooled(x, s2, win, poly, frac)
+        by_frac, mine = _by_joint(x, s2, at[rows], h, frac, one)
+        by_frac = by_frac.sum(axis=1)
         where[rows] += _sixteenth(by_frac)
         spread[rows] = _spread(by_frac)
-        for c in range(nj):
-            (mine,) = _pooled(x[:, c : c + 1], s2[c : c + 1], win, poly, one)
-            joint_ok[c, rows] = mine[:, 0] > chi2_quantile(1, P_JOINT)
+        passed = mine[:, :, 0] > chi2_quantile(1, P_JOINT)  # (k, J)
+        joint_ok[:, rows] = passed.T
     return Junctions([where[ok] for ok in joint_ok], kinks_at, [spread[ok] for ok in joint_ok])
 
 
 def _centred_step(x: F64, s2: F64, h: int) -> Callable[[NDArray[np.intp]], F64]:
     """What a step at the centre of each ±``h`` window explains beyond a cubic, pooled over
-    the joints ``x`` in noise units (:func:`_pooled`), for windows ``(…, 2h + 1)``."""
-    cubic, one = _junction(h, 3, _STEP, (0.0,))
-    return lambda w: _pooled(x, s2, w, cubic, one)[0][..., 0]
+    the joints ``x`` in noise units (:func:`_pooled`), for the windows centred on (…)."""
+    one = _junction(h, 3, _STEP, (0.0,))[1]
+    return lambda c: _pooled(x, s2, c, h, one)[0][..., 0]
 
 
 def _short(half: int) -> int:
@@ -358,7 +358,7 @@ def _close_steps(x: F64, s2: F64, at: I64, half: int) -> tuple[I64, NDArray[np.b
         return np.zeros(0, np.int64), paired
     score = _centred_step(x, s2, h)
     pos = np.clip(at[:, None] + np.arange(-half, half + 1)[None, :], h, n - h - 1)
-    got = score(pos[:, :, None] + np.arange(-h, h + 1)[None, None, :])
+    got = score(pos)
     got = np.where(got > chi2_quantile(nj, P_FALSE), got, 0.0)
     reach = h // 2
     pad = np.pad(got, ((0, 0), (reach, reach)))
@@ -395,7 +395,7 @@ def _paired_with(x: F64, s2: F64, cand: I64, steps: I64, taken: I64, half: int) 
         cand = cand[distance(n, others)[cand] > h]
         if climbed:
             cand = _climb(score, cand, h, h // 2, n)
-        cand = cand[score(cand[:, None] + np.arange(-h, h + 1)[None, :]) > thr]
+        cand = cand[score(cand) > thr]
     keep = distance(n, others)[cand] > h
     out = []
     for c in np.unique(cand[keep]):  # a loop over the peaks by a step, a few a minute
@@ -450,9 +450,8 @@ def _unexplained(rows: F64, basis: F64) -> float:
 def _peaks(cand: I64, g: F64, reach: int) -> I64:
     """The candidates ``cand`` where ``g`` (zero elsewhere) is highest within ``reach``
     samples, the first of a flat top's twins."""
-    pad = np.concatenate((np.zeros(reach), g, np.zeros(reach)))
-    around = pad[cand[:, None] + np.arange(2 * reach + 1)[None, :]]
-    peaks: I64 = cand[g[cand] >= around.max(axis=1)]
+    around = -running_min(-g, 2 * reach + 1)  # (the sliding maximum: g is never negative)
+    peaks: I64 = cand[g[cand] >= around[cand]]
     if len(peaks) > 1:
         peaks = peaks[np.concatenate(([True], np.diff(peaks) > reach))]
     return peaks
@@ -460,13 +459,23 @@ def _peaks(cand: I64, g: F64, reach: int) -> I64:
 
 def _climb(score: Callable[[NDArray[np.intp]], F64], at: I64, half: int, reach: int, n: int) -> I64:
     """Each of ``at`` (samples) moved, ``reach`` samples at a time at most, to the local
-    maximum of ``score`` (the pooled evidence of a window of ±``half`` centred on each
-    sample it is given, (…, 2·half + 1) indices); kept ``half`` from the ends."""
+    maximum of ``score`` (the pooled evidence of the window of ±``half`` centred on each
+    sample it is given); kept ``half`` from the ends. Each centre's
+    score is computed once (the candidates' reaches overlap, and so do a climb's steps)."""
     at = np.clip(at, half, n - half - 1)
     offs = np.arange(-reach, reach + 1)
+    known = np.zeros(0, np.int64)  # centres scored so far, ascending, and their scores
+    value = np.zeros(0)
     for _ in range(8):
         cand = np.clip(at[:, None] + offs[None, :], half, n - half - 1)
-        got = score(cand[:, :, None] + np.arange(-half, half + 1)[None, None, :])
+        new = np.setdiff1d(cand, known)
+        if len(new):
+            got_new = score(new)
+            known = np.concatenate((known, new))
+            value = np.concatenate((value, got_new))
+            order = np.argsort(known, kind="stable")
+            known, value = known[order], value[order]
+        got = value[np.searchsorted(known, cand)]
         moved = cand[np.arange(len(at)), np.argmax(got, axis=1)]
         if (moved == at).all():
             break
@@ -485,35 +494,41 @@ def _apart(at: F64, strength: F64, gap: int) -> F64:
     return np.sort(np.array(kept, np.float64))
 
 
-def _explained(resid: F64, basis: F64) -> F64:
-    """How much of each residual window ``resid`` (…, r) each orthonormal basis of
-    ``basis`` (D, r, K) explains: the squared norm of its projection (…, D), by one matrix
-    product (BLAS) over every basis at once."""
-    d, r, k = basis.shape
-    flat = resid.reshape(-1, r) @ basis.transpose(1, 0, 2).reshape(r, d * k)
-    out: F64 = (flat.reshape(-1, d, k) ** 2).sum(axis=2).reshape((*resid.shape[:-1], d))
-    return out
+#: the most window samples (candidates × window × joints) gathered at once
+_GATHER = 1 << 21
 
 
-def _pooled(x: F64, s2: F64, win: NDArray[np.intp], poly: F64, *bases: F64) -> list[F64]:
-    """For the joints ``x`` (n, J) with noise variances ``s2`` (J,), in the windows ``win``
-    (…, r): how much each of ``bases`` (D, r, K) explains beyond the polynomials ``poly``
-    (r, P), in noise units, summed over the joints (…, D) each."""
-    got = [np.zeros((*win.shape[:-1], b.shape[0])) for b in bases]
-    for c in range(x.shape[1]):
-        rows = _windows(x, win, c)
-        resid = rows - (rows @ poly) @ poly.T
-        for g, b in zip(got, bases, strict=True):
-            g += _explained(resid, b) / s2[c]
-    return got
+def _by_joint(x: F64, s2: F64, at: NDArray[np.intp], w: int, *bases: F64) -> list[F64]:
+    """For the joints ``x`` (n, J) with noise variances ``s2`` (J,), in the windows of
+    ±``w`` samples centred on ``at`` (…): how much each of ``bases`` (D, 2w + 1, K)
+    explains, in noise units, per joint (…, J, D) each. Each basis is orthonormal and
+    orthogonal to the polynomials of its window (:func:`_junction`), so what it explains of
+    a window is what it explains beyond them: the squared norm of the window's projection
+    on it, by one matrix product (BLAS) over every joint and basis at once, a bounded block
+    of windows at a time."""
+    r = 2 * w + 1
+    nj = x.shape[1]
+    flat_at = np.asarray(at).reshape(-1)
+    k = len(flat_at)
+    mats = [b.transpose(1, 0, 2).reshape(r, -1) for b in bases]
+    got = [np.empty((k, nj, b.shape[0])) for b in bases]
+    view = sliding_window_view(x, r, axis=0)  # (n − 2w, J, r): the window from each sample
+    step = max(1, _GATHER // max(1, r * nj))
+    for s in range(0, k, step):
+        rows = view[flat_at[s : s + step] - w]  # (k, J, r)
+        rows -= rows[:, :, w : w + 1]  # less the centre: the same in a block as in the whole
+        flat = rows.reshape(-1, r)
+        for g, m, b in zip(got, mats, bases, strict=True):
+            prod = flat @ m
+            np.square(prod, out=prod)
+            g[s : s + step] = prod.reshape(-1, nj, b.shape[0], b.shape[2]).sum(axis=3)
+    shape = np.shape(at)
+    return [(g / s2[None, :, None]).reshape((*shape, nj, g.shape[2])) for g in got]
 
 
-def _windows(x: F64, win: NDArray[np.intp], c: int) -> F64:
-    """Joint ``c``'s samples at ``win`` (k, w) less each window's centre sample: what a
-    window's fit sees, the same in a block of a long session as in the whole."""
-    rows: F64 = x[win, c]
-    mid = rows.shape[-1] // 2
-    return rows - rows[..., mid : mid + 1]
+def _pooled(x: F64, s2: F64, at: NDArray[np.intp], w: int, *bases: F64) -> list[F64]:
+    """:func:`_by_joint`, summed over the joints (…, D) each."""
+    return [g.sum(axis=-2) for g in _by_joint(x, s2, at, w, *bases)]
 
 
 def _is_step(v: _Verdict, least: float) -> NDArray[np.bool_]:
@@ -576,8 +591,8 @@ def _look_in(x: F64, s2: F64, at: I64, half: int, wide: int, climb: bool) -> _Ve
     lo, hi = wide + wide // 2, n - wide - wide // 2
     inside = (at >= lo) & (at < hi)
     offs = _near(half)  # the offsets within half a short window
-    poly, c2 = _junction(wide, 5, _KINK, offs)
-    _, c1 = _junction(wide, 5, _KINK_STEP, offs)
+    c2 = _junction(wide, 5, _KINK, offs)[1]
+    c1 = _junction(wide, 5, _KINK_STEP, offs)[1]
     offs_n = np.asarray(offs, np.int64)
     k = len(at)
     out = _Verdict(inside, np.zeros(k), at.copy(), np.zeros(k), at.astype(np.float64))
@@ -587,10 +602,9 @@ def _look_in(x: F64, s2: F64, at: I64, half: int, wide: int, climb: bool) -> _Ve
 
     if climb:
         centred = _junction(wide, 5, _KINK, (0.0,))[1]
-        pos = _climb(lambda w: _pooled(x, s2, w, poly, centred)[0][..., 0], pos, wide, half // 2, n)
+        pos = _climb(lambda c: _pooled(x, s2, c, wide, centred)[0][..., 0], pos, wide, half // 2, n)
         pos = np.clip(pos, lo, hi - 1)
-    win = pos[:, None] + np.arange(-wide, wide + 1)[None, :]
-    kink, step = _pooled(x, s2, win, poly, c2, c1)
+    kink, step = _pooled(x, s2, pos, wide, c2, c1)
     rows_at = np.arange(len(pos))
     bk, bs = np.argmax(kink, axis=1), np.argmax(step, axis=1)
     out.step_by[inside] = step[rows_at, bs] - kink[rows_at, bk]
@@ -598,9 +612,8 @@ def _look_in(x: F64, s2: F64, at: I64, half: int, wide: int, climb: bool) -> _Ve
     out.kink_by[inside] = kink[rows_at, bk]
     kink_at = np.clip(pos + offs_n[bk], lo, hi - 1)
     # to a sixteenth of a sample: a junction at that instant, in the window centred on it
-    kw = kink_at[:, None] + np.arange(-wide, wide + 1)[None, :]
     frac = _junction(wide, 5, _KINK, _SIXTEENTHS)[1]
-    out.kink_at[inside] = kink_at + _sixteenth(_pooled(x, s2, kw, poly, frac)[0])
+    out.kink_at[inside] = kink_at + _sixteenth(_pooled(x, s2, kink_at, wide, frac)[0])
     return out
 
 
