@@ -98,6 +98,7 @@ SUBSTEPS = 16
 SIGMA_FLOOR = 1e-8
 
 
+@lru_cache(maxsize=256)
 def chi2_quantile(dof: int, p: float) -> float:
     """χ²'s upper ``p`` quantile with ``dof`` degrees of freedom (no scipy at run time):
     bisection on the survival function, in closed form for whole degrees of freedom."""
@@ -297,7 +298,8 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     here = _wide_look(x, s2, start, half, False)  # a step where the candidate is
     late_step = here.inside & _is_step(here, step_sure + MARGIN)
     late = _climb(acc_score, here.step_at[late_step], half, half // 2, n)
-    look = _wide_look(x, s2, start[~late_step], half, True)  # else a kink near it
+    # else a kink near it (the windows the climb stays in judged above already)
+    look = _wide_look(x, s2, start[~late_step], half, True, None, here.take(~late_step))
     keep_kink = look.inside & (look.kink_by > kink_sure)
     kinks.append(look.kink_at[keep_kink])
     strength.append(look.kink_by[keep_kink])
@@ -429,22 +431,25 @@ def _two_steps(x: F64, s2: F64, two: I64, half: int) -> bool:
     if alone - by_steps < chi2_quantile(x.shape[1], P_FALSE):
         return False
     cubic = np.stack([tau**j for j in range(4)], axis=1)
-    by_smooth = min(
-        _unexplained(
-            rows,
-            np.concatenate((cubic, np.clip(tau[:, None] - d / w, 0.0, None) ** _SMOOTH_P), 1),
-        )
-        for d in range(int(two[0]) - mid, int(two[1]) - mid + 1)
-    )
+    d = np.arange(int(two[0]) - mid, int(two[1]) - mid + 1) / w  # the junction at each
+    smooth = np.clip(tau[None, :, None] - d[:, None, None], 0.0, None) ** _SMOOTH_P
+    bases = np.concatenate((np.broadcast_to(cubic, (len(d), *cubic.shape)), smooth), 2)
+    by_smooth = min(_unexplained_each(rows, bases))
     return by_smooth > by_steps + MARGIN
 
 
 def _unexplained(rows: F64, basis: F64) -> float:
     """The residual sum of squares of the columns of ``rows`` (r, J) after a least-squares
     fit of ``basis`` (r, K), summed over the columns."""
-    q, _ = np.linalg.qr(basis)
-    resid = rows - q @ (q.T @ rows)
-    return float(np.sum(resid * resid))
+    return _unexplained_each(rows, basis[None])[0]
+
+
+def _unexplained_each(rows: F64, bases: F64) -> list[float]:
+    """:func:`_unexplained` for each of ``bases`` (D, r, K): one QR and one matrix product
+    a basis, all in one call each."""
+    q, _ = np.linalg.qr(bases)
+    resid = rows[None] - q @ (q.transpose(0, 2, 1) @ rows[None])
+    return [float(np.sum(r * r)) for r in resid]
 
 
 def _peaks(cand: I64, g: F64, reach: int) -> I64:
@@ -547,9 +552,25 @@ class _Verdict(NamedTuple):
     kink_by: F64  # how much a kink lowers the residual of a quintic through the window
     kink_at: F64  # where the kink would be, grid positions (to a sixteenth)
 
+    def take(self, sel: NDArray[np.intp] | NDArray[np.bool_]) -> _Verdict:
+        """The verdicts on the candidates ``sel``."""
+        return _Verdict(
+            self.inside[sel],
+            self.step_by[sel],
+            self.step_at[sel],
+            self.kink_by[sel],
+            self.kink_at[sel],
+        )
+
 
 def _wide_look(
-    x: F64, s2: F64, at: I64, half: int, climb: bool, steps: I64 | None = None
+    x: F64,
+    s2: F64,
+    at: I64,
+    half: int,
+    climb: bool,
+    steps: I64 | None = None,
+    prior: _Verdict | None = None,
 ) -> _Verdict:
     """For each candidate ``at`` (grid samples): the wide window's verdict (see
     :func:`find_junctions`). With ``climb``, each is first moved to where a junction at the
@@ -559,14 +580,18 @@ def _wide_look(
     ``steps`` (samples): the short window's steps. A candidate's window stops short of every
     other one (a short move's cruise, 0.17 s between its two steps, put both inside each
     other's ±0.2 s window, where a quintic and one junction explain neither: both passed for
-    kinks, 20 ms off), down to the short window's ``half``."""
+    kinks, 20 ms off), down to the short window's ``half``.
+
+    ``prior``: the verdicts without the climb on these same candidates (and ``steps``),
+    taken as they are where the climb stays put (the same window: the same verdict)."""
     wide = KINK_WIDTH * half
     k = len(at)
     out = _Verdict(np.zeros(k, bool), np.zeros(k), at.copy(), np.zeros(k), at.astype(np.float64))
     widths = _room(at, np.zeros(0, np.int64) if steps is None else steps, half, wide)
     for w in np.unique(widths):
         mine = np.flatnonzero(widths == w)
-        got = _look_in(x, s2, at[mine], half, int(w), climb)
+        before = None if prior is None else prior.take(mine)
+        got = _look_in(x, s2, at[mine], half, int(w), climb, before)
         for column, value in zip(out, got, strict=True):
             column[mine] = value
     return out
@@ -585,7 +610,9 @@ def _room(at: I64, steps: I64, half: int, wide: int) -> I64:
     return out
 
 
-def _look_in(x: F64, s2: F64, at: I64, half: int, wide: int, climb: bool) -> _Verdict:
+def _look_in(
+    x: F64, s2: F64, at: I64, half: int, wide: int, climb: bool, prior: _Verdict | None = None
+) -> _Verdict:
     """:func:`_wide_look` for candidates that all take the half-width ``wide``."""
     n = x.shape[0]
     lo, hi = wide + wide // 2, n - wide - wide // 2
@@ -604,6 +631,15 @@ def _look_in(x: F64, s2: F64, at: I64, half: int, wide: int, climb: bool) -> _Ve
         centred = _junction(wide, 5, _KINK, (0.0,))[1]
         pos = _climb(lambda c: _pooled(x, s2, c, wide, centred)[0][..., 0], pos, wide, half // 2, n)
         pos = np.clip(pos, lo, hi - 1)
+    if prior is not None:  # where the climb stayed, the window's verdict is the prior's
+        stay = (pos == at[inside]) & prior.inside[inside]
+        if stay.any():
+            fresh = _look_in(x, s2, pos[~stay], half, wide, False)
+            for column, old, new in zip(out, prior, fresh, strict=True):
+                if column is not out.inside:
+                    column[np.flatnonzero(inside)[stay]] = old[inside][stay]
+                    column[np.flatnonzero(inside)[~stay]] = new
+            return out
     kink, step = _pooled(x, s2, pos, wide, c2, c1)
     rows_at = np.arange(len(pos))
     bk, bs = np.argmax(kink, axis=1), np.argmax(step, axis=1)
@@ -728,10 +764,34 @@ def fit_across(
                 vel[mid[part]] = np.einsum("ij,ij->i", rows, kv[inv[part]])
 
 
-def _kink_taps(wide: int, offsets: I64, deriv: int, period_s: float) -> F64:
+#: the kinks' taps computed so far, by (half-width, derivative, offset): unscaled (the
+#: offsets are sixteenths of a sample, so a few thousand at a rate; every joint's kinks and
+#: every block's take the same ones)
+_KINK_TAPS: dict[tuple[int, int, float], F64] = {}
+#: the most taps kept (then the table starts afresh)
+_KINK_TAPS_MAX = 1 << 14
+
+
+def _kink_taps(wide: int, offsets: F64, deriv: int, period_s: float) -> F64:
     """Taps (k, 2·wide + 1) giving the ``deriv``-th derivative at the centre of the
     least-squares quintic through the ±``wide`` window joined at each offset (k,) (samples
-    from the centre) to another whose jerk may step there (``(τ − δ)₊³, ⁴, ⁵``)."""
+    from the centre) to another whose jerk may step there (``(τ − δ)₊³, ⁴, ⁵``); each
+    offset's computed once (:data:`_KINK_TAPS`)."""
+    offsets = np.asarray(offsets, np.float64)
+    missing = [o for o in dict.fromkeys(offsets.tolist()) if (wide, deriv, o) not in _KINK_TAPS]
+    if missing:
+        if len(_KINK_TAPS) + len(missing) > _KINK_TAPS_MAX:
+            _KINK_TAPS.clear()
+        for o, taps in zip(missing, _kink_taps_new(wide, np.array(missing), deriv), strict=True):
+            _KINK_TAPS[(wide, deriv, o)] = taps
+    out: F64 = np.stack([_KINK_TAPS[(wide, deriv, o)] for o in offsets.tolist()])
+    out /= (wide * period_s) ** deriv
+    return out
+
+
+def _kink_taps_new(wide: int, offsets: F64, deriv: int) -> F64:
+    """:func:`_kink_taps`' taps for ``offsets`` (k,), in units of the window (not yet
+    divided by ``(wide · period)^deriv``)."""
     tau = np.arange(-wide, wide + 1) / wide
     d = offsets / wide
     k = len(d)
@@ -744,7 +804,7 @@ def _kink_taps(wide: int, offsets: I64, deriv: int, period_s: float) -> F64:
     for j, m in enumerate((3, 4, 5)):
         cols[:, :, 6 + j] = np.clip(tau[None, :] - d[:, None], 0.0, None) ** m
         row[:, 6 + j] = math.factorial(m) / math.factorial(m - deriv) * past ** (m - deriv)
-    out: F64 = np.einsum("kc,kcr->kr", row, np.linalg.pinv(cols)) / (wide * period_s) ** deriv
+    out: F64 = np.einsum("kc,kcr->kr", row, np.linalg.pinv(cols))
     return out
 
 
