@@ -82,7 +82,7 @@ class _Arrays:
             self.tj.append(st.sec * 1_000_000_000 + st.nanosec)
             idx = [list(msg.name).index(j) for j in UR5_JOINTS]
             self.q.append([msg.position[i] for i in idx])
-            self.dq.append([msg.velocity[i] for i in idx])
+            self.dq.append([msg.velocity[i] for i in idx] if len(msg.velocity) else [])
 
     def arrays(self):  # type: ignore[no-untyped-def]
         return tuple(np.array(x) for x in (self.tw, self.w, self.tj, self.q, self.dq))
@@ -144,6 +144,8 @@ def per_message_pipeline(path: Path) -> int:
     model = pin.buildModelFromXML(bundled_urdf("ur5_ft.urdf"), pin.JointModelFreeFlyer())
     model.gravity.linear = np.array([0.0, 0.0, -G0])
     data = model.createData()
+    if dq.shape[1] == 0:  # messages without velocities: the positions' differences
+        dq = np.gradient(q, tj * 1e-9, axis=0)
     qi = np.array([np.interp(tw, tj, q[:, k]) for k in range(6)]).T
     dqi = np.array([np.interp(tw, tj, dq[:, k]) for k in range(6)]).T
     ddq = np.gradient(dqi, tw * 1e-9, axis=0)
