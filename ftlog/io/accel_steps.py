@@ -749,8 +749,11 @@ def fit_across(
         mid = idx[sel]
         if m:
             offs = np.stack([steps[lo[sel] + j] - mid for j in range(m)], axis=1)
-            keys, inv = np.unique(offs, axis=0, return_inverse=True)
-            inv = inv.reshape(-1)
+            # the distinct offsets, as np.unique(offs, axis=0) orders them, by one integer
+            # each (rows of offsets within the window sort as their codes do)
+            code = (offs + half) @ (2 * half + 1) ** np.arange(m - 1, -1, -1)
+            _, at_first, inv = np.unique(code, return_index=True, return_inverse=True)
+            keys, inv = offs[at_first], inv.reshape(-1)
         else:  # no step inside the window: the plain quadratic
             keys, inv = np.zeros((1, 0), np.int64), np.zeros(len(mid), np.intp)
         ka = _taps(half, keys, 2, period_s)
@@ -868,12 +871,19 @@ def side_of_step(
     lo = np.searchsorted(t_frames, t_grid[k - 1], side="right")
     hi = np.searchsorted(t_frames, t_grid[k + 1], side="left")
     sd = np.zeros(len(at)) if spread is None or not len(spread) else spread * period
-    for j in range(len(k)):  # a loop over steps (a few a second), not over frames
-        seg = slice(lo[j], hi[j])
-        before, after = acc_grid[k[j] - 1], acc_grid[k[j] + 1]
-        if sd[j] > 0:
-            z = (t_frames[seg] - t_step[j]) / (sd[j] * math.sqrt(2.0))
-            past = 0.5 * np.array([math.erfc(-v) for v in z])
-            acc_frames[seg] = before + past * (after - before)
-        else:
-            acc_frames[seg] = np.where(t_frames[seg] < t_step[j], before, after)
+    # every step's frames at once; a frame two steps reach takes the later one's
+    counts = np.maximum(hi - lo, 0)
+    if not counts.sum():
+        return
+    j_of = np.repeat(np.arange(len(k)), counts)
+    first = np.repeat(np.cumsum(counts) - counts, counts)
+    idx = np.repeat(lo, counts) + (np.arange(len(j_of)) - first)
+    last = len(idx) - 1 - np.unique(idx[::-1], return_index=True)[1]
+    j, i = j_of[last], idx[last]
+    before, after = acc_grid[k[j] - 1], acc_grid[k[j] + 1]
+    soft = sd[j] > 0
+    js, ih = j[soft], i[~soft]
+    z = (t_frames[i[soft]] - t_step[js]) / (sd[js] * math.sqrt(2.0))
+    past = 0.5 * np.array([math.erfc(-v) for v in z.tolist()])
+    acc_frames[i[soft]] = before[soft] + past * (after[soft] - before[soft])
+    acc_frames[ih] = np.where(t_frames[ih] < t_step[j[~soft]], before[~soft], after[~soft])
