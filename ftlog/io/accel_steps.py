@@ -741,7 +741,7 @@ def fit_across(
     lo = np.searchsorted(steps, idx - half + 1)
     hi = np.searchsorted(steps, idx + half - 1, side="right")
     count = hi - lo
-    win = np.arange(-half, half + 1)
+    view = sliding_window_view(x, 2 * half + 1)  # (the window from each sample)
     for m in (0, 1, 2):
         sel = count == m
         if not sel.any():
@@ -758,13 +758,33 @@ def fit_across(
             keys, inv = np.zeros((1, 0), np.int64), np.zeros(len(mid), np.intp)
         ka = _taps(half, keys, 2, period_s)
         kv = _taps(half, keys, 1, period_s) if vel is not None else None
-        for chunk in range(0, len(mid), 4096):
+        # the samples of an offset many share, by its taps alone; the others with theirs
+        many = np.bincount(inv)[inv] >= _SHARED
+        order = np.argsort(inv[many], kind="stable")
+        by_key = mid[many][order]
+        counts = np.bincount(inv[many], minlength=len(keys))
+        starts = np.cumsum(counts) - counts
+        for key in np.flatnonzero(counts):  # a loop over offsets (at most a window's)
+            samples = by_key[starts[key] : starts[key] + counts[key]]
+            for chunk in range(0, len(samples), 4096):
+                at_ = samples[chunk : chunk + 4096]
+                rows = view[at_ - half]  # (x[at_ + win], row by row)
+                rows -= rows[:, half : half + 1]  # (the taps ignore a constant)
+                acc[at_] = np.einsum("ij,j->i", rows, ka[key])
+                if vel is not None and kv is not None:
+                    vel[at_] = np.einsum("ij,j->i", rows, kv[key])
+        few, inv_few = mid[~many], inv[~many]
+        for chunk in range(0, len(few), 4096):
             part = slice(chunk, chunk + 4096)
-            rows = x[mid[part, None] + win[None, :]]
-            rows = rows - rows[:, half : half + 1]  # (the taps ignore a constant)
-            acc[mid[part]] = np.einsum("ij,ij->i", rows, ka[inv[part]])
+            rows = view[few[part] - half]
+            rows -= rows[:, half : half + 1]  # (the taps ignore a constant)
+            acc[few[part]] = np.einsum("ij,ij->i", rows, ka[inv_few[part]])
             if vel is not None and kv is not None:
-                vel[mid[part]] = np.einsum("ij,ij->i", rows, kv[inv[part]])
+                vel[few[part]] = np.einsum("ij,ij->i", rows, kv[inv_few[part]])
+
+
+#: an offset from the steps this many samples share is applied by its taps alone
+_SHARED = 64
 
 
 #: the kinks' taps computed so far, by (half-width, derivative, offset): unscaled (the
@@ -837,8 +857,8 @@ def fit_kinks(
     ok = (idx >= wide) & (idx < n - wide)
     idx, off = idx[ok], off[ok]
     keys, inv = np.unique(off, return_inverse=True)
-    rows = x[idx[:, None] + np.arange(-wide, wide + 1)[None, :]]
-    rows = rows - rows[:, wide : wide + 1]  # (the taps ignore a constant)
+    rows = sliding_window_view(x, 2 * wide + 1)[idx - wide]  # (x[idx + (−wide … wide)])
+    rows -= rows[:, wide : wide + 1]  # (the taps ignore a constant)
     acc[idx] = np.einsum("ij,ij->i", rows, _kink_taps(wide, keys, 2, period_s)[inv.ravel()])
     if vel is not None:
         vel[idx] = np.einsum("ij,ij->i", rows, _kink_taps(wide, keys, 1, period_s)[inv.ravel()])
