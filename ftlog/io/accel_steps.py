@@ -51,6 +51,7 @@ finds what the whole finds.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -422,34 +423,37 @@ def _two_steps(x: F64, s2: F64, two: I64, half: int) -> bool:
     rows = (x[mid - w : mid + w + 1] - x[mid]) / np.sqrt(s2)[None, :]
     tau = np.arange(-w, w + 1) / w
     knots = (two - mid) / w
-    quad = np.stack([tau**j for j in range(3)], axis=1)
+    # what a quadratic leaves, less what each step's column explains of it (orthogonal to
+    # the quadratic; the second's made orthogonal to the first's too, for both together)
+    qq, _ = np.linalg.qr(np.stack([tau**j for j in range(3)], axis=1))
+    left_q = rows - qq @ (qq.T @ rows)  # (r, J)
     ramps = np.clip(tau[:, None] - knots[None, :], 0.0, None) ** 2
-    by_steps = _unexplained(rows, np.concatenate((quad, ramps), 1))
+    ramps -= qq @ (qq.T @ ramps)
+    unit = ramps / np.linalg.norm(ramps, axis=0)
+    second = ramps[:, 1] - unit[:, 0] * (unit[:, 0] @ ramps[:, 1])
+    second /= np.linalg.norm(second)
+    rss_q = float(np.sum(left_q * left_q))
+    by_one = ((unit.T @ left_q) ** 2).sum(axis=1)  # (2,): each step alone
+    by_steps = rss_q - float(by_one[0]) - float(((second @ left_q) ** 2).sum())
     # each step needed: the other alone leaves more than noise would (a sidelobe paired
     # with a step adds nothing to it)
-    alone = min(_unexplained(rows, np.concatenate((quad, ramps[:, k : k + 1]), 1)) for k in (0, 1))
+    alone = rss_q - float(by_one.max())
     if alone - by_steps < chi2_quantile(x.shape[1], P_FALSE):
         return False
-    cubic = np.stack([tau**j for j in range(4)], axis=1)
-    d = np.arange(int(two[0]) - mid, int(two[1]) - mid + 1) / w  # the junction at each
-    smooth = np.clip(tau[None, :, None] - d[:, None, None], 0.0, None) ** _SMOOTH_P
-    bases = np.concatenate((np.broadcast_to(cubic, (len(d), *cubic.shape)), smooth), 2)
-    by_smooth = min(_unexplained_each(rows, bases))
-    return by_smooth > by_steps + MARGIN
-
-
-def _unexplained(rows: F64, basis: F64) -> float:
-    """The residual sum of squares of the columns of ``rows`` (r, J) after a least-squares
-    fit of ``basis`` (r, K), summed over the columns."""
-    return _unexplained_each(rows, basis[None])[0]
-
-
-def _unexplained_each(rows: F64, bases: F64) -> list[float]:
-    """:func:`_unexplained` for each of ``bases`` (D, r, K): one QR and one matrix product
-    a basis, all in one call each."""
-    q, _ = np.linalg.qr(bases)
-    resid = rows[None] - q @ (q.transpose(0, 2, 1) @ rows[None])
-    return [float(np.sum(r * r)) for r in resid]
+    # a cubic joined to a smooth junction at each sample between them: what the cubic
+    # leaves, less what the junction's two columns explain of it (made orthonormal and
+    # orthogonal to the cubic, every junction at once)
+    qc, _ = np.linalg.qr(np.stack([tau**j for j in range(4)], axis=1))
+    left = rows - qc @ (qc.T @ rows)  # (r, J)
+    d = np.arange(int(two[0]) - mid, int(two[1]) - mid + 1) / w
+    cols = np.clip(tau[None, :, None] - d[:, None, None], 0.0, None) ** _SMOOTH_P  # (D, r, 2)
+    cols -= qc @ (qc.T @ cols)
+    a, b = cols[:, :, 0], cols[:, :, 1]
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b -= a * np.einsum("dr,dr->d", a, b)[:, None]
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    by_smooth = float(np.sum(left * left)) - ((a @ left) ** 2 + (b @ left) ** 2).sum(axis=1)
+    return float(by_smooth.min()) > by_steps + MARGIN
 
 
 def _peaks(cand: I64, g: F64, reach: int) -> I64:
@@ -469,18 +473,13 @@ def _climb(score: Callable[[NDArray[np.intp]], F64], at: I64, half: int, reach: 
     score is computed once (the candidates' reaches overlap, and so do a climb's steps)."""
     at = np.clip(at, half, n - half - 1)
     offs = np.arange(-reach, reach + 1)
-    known = np.zeros(0, np.int64)  # centres scored so far, ascending, and their scores
-    value = np.zeros(0)
+    value = np.full(n, np.nan)  # each centre's score, once scored
     for _ in range(8):
         cand = np.clip(at[:, None] + offs[None, :], half, n - half - 1)
-        new = np.setdiff1d(cand, known)
+        new = np.unique(cand[np.isnan(value[cand])])
         if len(new):
-            got_new = score(new)
-            known = np.concatenate((known, new))
-            value = np.concatenate((value, got_new))
-            order = np.argsort(known, kind="stable")
-            known, value = known[order], value[order]
-        got = value[np.searchsorted(known, cand)]
+            value[new] = score(new)
+        got = value[cand]
         moved = cand[np.arange(len(at)), np.argmax(got, axis=1)]
         if (moved == at).all():
             break
@@ -492,11 +491,13 @@ def _climb(score: Callable[[NDArray[np.intp]], F64], at: I64, half: int, reach: 
 def _apart(at: F64, strength: F64, gap: int) -> F64:
     """Of the positions ``at`` (k,), those no stronger one lies within ``gap`` samples of
     (two candidates climbed onto one kink, or near it), ascending."""
-    kept: list[float] = []
+    kept: list[float] = []  # ascending
     for i in np.argsort(-strength, kind="stable"):  # a loop over kinks, a few a minute
-        if all(abs(at[i] - k) >= gap for k in kept):
-            kept.append(float(at[i]))
-    return np.sort(np.array(kept, np.float64))
+        a = float(at[i])
+        j = bisect.bisect_left(kept, a)  # the nearest kept ones are either side of it
+        if all(abs(a - kept[m]) >= gap for m in (j - 1, j) if 0 <= m < len(kept)):
+            kept.insert(j, a)
+    return np.array(kept, np.float64)
 
 
 #: the most window samples (candidates × window × joints) gathered at once
