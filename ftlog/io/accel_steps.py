@@ -742,7 +742,6 @@ def fit_across(
     lo = np.searchsorted(steps, idx - half + 1)
     hi = np.searchsorted(steps, idx + half - 1, side="right")
     count = hi - lo
-    view = sliding_window_view(x, 2 * half + 1)  # (the window from each sample)
     for m in (0, 1, 2):
         sel = count == m
         if not sel.any():
@@ -759,33 +758,49 @@ def fit_across(
             keys, inv = np.zeros((1, 0), np.int64), np.zeros(len(mid), np.intp)
         ka = _taps(half, keys, 2, period_s)
         kv = _taps(half, keys, 1, period_s) if vel is not None else None
-        # the samples of an offset many share, by its taps alone; the others with theirs
-        many = np.bincount(inv)[inv] >= _SHARED
-        order = np.argsort(inv[many], kind="stable")
-        by_key = mid[many][order]
-        counts = np.bincount(inv[many], minlength=len(keys))
-        starts = np.cumsum(counts) - counts
-        for key in np.flatnonzero(counts):  # a loop over offsets (at most a window's)
-            samples = by_key[starts[key] : starts[key] + counts[key]]
-            for chunk in range(0, len(samples), 4096):
-                at_ = samples[chunk : chunk + 4096]
-                rows = view[at_ - half]  # (x[at_ + win], row by row)
-                rows -= rows[:, half : half + 1]  # (the taps ignore a constant)
-                acc[at_] = np.einsum("ij,j->i", rows, ka[key])
-                if vel is not None and kv is not None:
-                    vel[at_] = np.einsum("ij,j->i", rows, kv[key])
-        few, inv_few = mid[~many], inv[~many]
-        for chunk in range(0, len(few), 4096):
-            part = slice(chunk, chunk + 4096)
-            rows = view[few[part] - half]
-            rows -= rows[:, half : half + 1]  # (the taps ignore a constant)
-            acc[few[part]] = np.einsum("ij,ij->i", rows, ka[inv_few[part]])
+        _apply_taps(x, mid, inv, half, ka, kv, acc, vel)
+
+
+#: an offset from the junctions this many samples share is applied by its taps alone
+_SHARED = 16
+
+
+def _apply_taps(
+    x: F64,
+    at: I64,
+    inv: NDArray[np.intp],
+    w: int,
+    ka: F64,
+    kv: F64 | None,
+    acc: F64,
+    vel: F64 | None,
+) -> None:
+    """``acc[at]`` (and ``vel[at]``): the taps ``ka[inv]`` (``kv[inv]``; (K, 2w + 1) each)
+    applied to the ±``w`` windows of ``x`` (n,) about each of ``at`` (k,), less each
+    window's centre sample (the taps ignore a constant). The samples that share a row of
+    taps with many others take it by itself, the rest each their own copy."""
+    view = sliding_window_view(x, 2 * w + 1)  # (the window from each sample)
+    many = np.bincount(inv, minlength=len(ka))[inv] >= _SHARED
+    by_key = at[many][np.argsort(inv[many], kind="stable")]
+    counts = np.bincount(inv[many], minlength=len(ka))
+    starts = np.cumsum(counts) - counts
+    for key in np.flatnonzero(counts):  # a loop over offsets (at most a few thousand)
+        samples = by_key[starts[key] : starts[key] + counts[key]]
+        for chunk in range(0, len(samples), 4096):
+            part = samples[chunk : chunk + 4096]
+            rows = view[part - w]  # (x[part + (−w … w)], row by row)
+            rows -= rows[:, w : w + 1]
+            acc[part] = np.einsum("ij,j->i", rows, ka[key])
             if vel is not None and kv is not None:
-                vel[few[part]] = np.einsum("ij,ij->i", rows, kv[inv_few[part]])
-
-
-#: an offset from the steps this many samples share is applied by its taps alone
-_SHARED = 64
+                vel[part] = np.einsum("ij,j->i", rows, kv[key])
+    few, inv_few = at[~many], inv[~many]
+    for chunk in range(0, len(few), 4096):
+        part, keys = few[chunk : chunk + 4096], inv_few[chunk : chunk + 4096]
+        rows = view[part - w]
+        rows -= rows[:, w : w + 1]
+        acc[part] = np.einsum("ij,ij->i", rows, ka[keys])
+        if vel is not None and kv is not None:
+            vel[part] = np.einsum("ij,ij->i", rows, kv[keys])
 
 
 #: the kinks' taps computed so far, by (half-width, derivative, offset): unscaled (the
@@ -858,11 +873,9 @@ def fit_kinks(
     ok = (idx >= wide) & (idx < n - wide)
     idx, off = idx[ok], off[ok]
     keys, inv = np.unique(off, return_inverse=True)
-    rows = sliding_window_view(x, 2 * wide + 1)[idx - wide]  # (x[idx + (−wide … wide)])
-    rows -= rows[:, wide : wide + 1]  # (the taps ignore a constant)
-    acc[idx] = np.einsum("ij,ij->i", rows, _kink_taps(wide, keys, 2, period_s)[inv.ravel()])
-    if vel is not None:
-        vel[idx] = np.einsum("ij,ij->i", rows, _kink_taps(wide, keys, 1, period_s)[inv.ravel()])
+    ka = _kink_taps(wide, keys, 2, period_s)
+    kv = _kink_taps(wide, keys, 1, period_s) if vel is not None else None
+    _apply_taps(x, idx, inv.ravel(), wide, ka, kv, acc, vel)
 
 
 def side_of_step(
