@@ -425,7 +425,7 @@ def _two_steps(x: F64, s2: F64, two: I64, half: int) -> bool:
     knots = (two - mid) / w
     # what a quadratic leaves, less what each step's column explains of it (orthogonal to
     # the quadratic; the second's made orthogonal to the first's too, for both together)
-    qq, _ = np.linalg.qr(np.stack([tau**j for j in range(3)], axis=1))
+    qq = _poly_basis(w, 2)
     left_q = rows - qq @ (qq.T @ rows)  # (r, J)
     ramps = np.clip(tau[:, None] - knots[None, :], 0.0, None) ** 2
     ramps -= qq @ (qq.T @ ramps)
@@ -443,7 +443,7 @@ def _two_steps(x: F64, s2: F64, two: I64, half: int) -> bool:
     # a cubic joined to a smooth junction at each sample between them: what the cubic
     # leaves, less what the junction's two columns explain of it (made orthonormal and
     # orthogonal to the cubic, every junction at once)
-    qc, _ = np.linalg.qr(np.stack([tau**j for j in range(4)], axis=1))
+    qc = _poly_basis(w, 3)
     left = rows - qc @ (qc.T @ rows)  # (r, J)
     d = np.arange(int(two[0]) - mid, int(two[1]) - mid + 1) / w
     cols = np.clip(tau[None, :, None] - d[:, None, None], 0.0, None) ** _SMOOTH_P  # (D, r, 2)
@@ -454,6 +454,16 @@ def _two_steps(x: F64, s2: F64, two: I64, half: int) -> bool:
     b /= np.linalg.norm(b, axis=1, keepdims=True)
     by_smooth = float(np.sum(left * left)) - ((a @ left) ** 2 + (b @ left) ** 2).sum(axis=1)
     return float(by_smooth.min()) > by_steps + MARGIN
+
+
+@lru_cache(maxsize=64)
+def _poly_basis(w: int, degree: int) -> F64:
+    """The polynomials of ``degree`` over the ±``w`` window as an orthonormal basis
+    (2w + 1, degree + 1), by QR. Read-only, cached."""
+    tau = np.arange(-w, w + 1) / w
+    q: F64 = np.linalg.qr(np.stack([tau**j for j in range(degree + 1)], axis=1))[0]
+    q.setflags(write=False)
+    return q
 
 
 def _peaks(cand: I64, g: F64, reach: int) -> I64:
