@@ -31,7 +31,7 @@ output) against the per-frame Pinocchio pipeline (both peers from ``read.py``); 
 analyze's peak RSS.
 
 Run: ``python benchmarks/motion.py [--minutes 10] [--kinds sines,ptp] [--rates 1000,100]
-[--no-peers]``.
+[--peers each|sines|none]``.
 """
 
 from __future__ import annotations
@@ -280,18 +280,19 @@ class _Stages:
         frames_mod.find_junctions = self._orig
 
 
-def frame_table(path: Path) -> tuple[float, float, float]:
-    """Best of three: (read, junction search, the rest of the frame building), s."""
-    best = (float("inf"), 0.0, 0.0)
+def frame_table(path: Path) -> tuple[float, float, float, float]:
+    """Best of three: (read, junction search, the rest of the frame building, the CPU
+    seconds of all three), s."""
+    best = (float("inf"), 0.0, 0.0, 0.0)
     for _ in range(3):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         rec = read_session(path)
         t1 = time.perf_counter()
         with _Stages() as st:
             build_frames(rec.wrench, rec.joints, UR5_JOINTS)
         t2 = time.perf_counter()
-        if t2 - t0 < sum(best):
-            best = (t1 - t0, st.junctions, t2 - t1 - st.junctions)
+        if t2 - t0 < sum(best[:3]):
+            best = (t1 - t0, st.junctions, t2 - t1 - st.junctions, time.process_time() - c0)
     return best
 
 
@@ -344,7 +345,13 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--kinds", default=",".join(KINDS))
     ap.add_argument("--rates", default="1000,100", help="1000 (1 kHz/500 Hz), 100 (100/79 Hz)")
-    ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument(
+        "--peers",
+        choices=("each", "sines", "none"),
+        default="each",
+        help="run the peers on every row, or on the sines row of each rate only (their cost "
+        "is per message and per frame: the rows of a rate have the same counts)",
+    )
     ap.add_argument("--keep", type=Path, help="keep the sessions in this folder")
     args = ap.parse_args()
     tmp = tempfile.TemporaryDirectory()
@@ -354,13 +361,14 @@ def main() -> None:
     for rate in (int(r) for r in args.rates.split(",")):
         w_hz, j_hz, vel = RATES[rate]
         sines_per_min = None
+        peers: tuple[float, float] | None = None
         for kind in args.kinds.split(","):
             path = where / f"{kind}_{rate}.mcap"
             if not path.exists():
                 make = KINDS[kind]
                 motion = make(args.minutes * 60.0, np.random.default_rng(7)) if make else None
                 write_session(path, args.minutes, 0, 0, motion, w_hz, j_hz, vel, JOINT_NOISE)
-            t_read, t_junc, t_rest = frame_table(path)
+            t_read, t_junc, t_rest, cpu = frame_table(path)
             per_min = (t_read + t_junc + t_rest) / args.minutes
             if kind == "sines" or sines_per_min is None:
                 sines_per_min = per_min
@@ -380,10 +388,14 @@ def main() -> None:
                 "convert": t_conv,
                 "analyze": t_an,
                 "rss": rss,
+                "cpu_per_min": cpu / args.minutes,
             }
-            if not args.no_peers:
+            if args.peers == "each" or (args.peers == "sines" and kind == "sines"):
                 row["mcap_ros2"], _ = timed(lambda p=path: mcap_ros2_arrays(p))
                 row["pipeline"], _ = timed(lambda p=path: per_message_pipeline(p))
+                peers = (row["mcap_ros2"], row["pipeline"])
+            elif args.peers == "sines" and peers is not None:
+                row["mcap_ros2"], row["pipeline"] = peers
             rows.append(row)
             print(_line(row), flush=True)
     print(f"\n{args.minutes:g}-minute sessions; the sensor's moment floor {FLOOR_NM:.4f} N·m\n")
@@ -393,8 +405,9 @@ def main() -> None:
 
 
 _HEAD = (
-    "| motion | rates | frame table s/min | read / junctions / rest | × sines | residual N·m "
-    "(× floor) | convert s (× mcap_ros2) | analyze s (× pipeline) | analyze RSS MiB |\n"
+    "| motion | rates | frame table s/min (CPU s/min) | read / junctions / rest | × sines "
+    "| residual N·m (× floor) | convert s (× mcap_ros2) | analyze s (× pipeline) "
+    "| analyze RSS MiB |\n"
     "|---|---|---|---|---|---|---|---|---|"
 )
 
@@ -408,7 +421,8 @@ def _line(r: dict) -> str:  # type: ignore[type-arg]
         conv += f" ({r['mcap_ros2'] / r['convert']:.1f}×)"
         an += f" ({r['pipeline'] / r['analyze']:.1f}×)"
     return (
-        f"| {r['motion']} | {r['rates']} | {r['table_s_per_min']:.3f} | {shares} | "
+        f"| {r['motion']} | {r['rates']} | {r['table_s_per_min']:.3f} ({r['cpu_per_min']:.3f}) | "
+        f"{shares} | "
         f"{r['vs_sines']:.2f} | {r['residual']:.4f} ({r['residual'] / FLOOR_NM:.2f}×) | "
         f"{conv} | {an} | {r['rss']:.0f} |"
     )
