@@ -26,7 +26,12 @@ def _analyze(
 ) -> tuple[int, pl.DataFrame, pl.DataFrame | None, str, str]:
     session = tmp / f"{name}.mcap"
     run_scenario(scenario, session, **sim)
-    out = tmp / name
+    return _analyze_session(session, tmp / name, *args)
+
+
+def _analyze_session(
+    session: Path, out: Path, *args: str
+) -> tuple[int, pl.DataFrame, pl.DataFrame | None, str, str]:
     rc = main(["analyze", str(session), "--out", str(out), "--no-rrd", "-q", *args])
     events = pl.read_csv(out / "events.csv")
     errs = out / "errors.csv"
@@ -81,7 +86,15 @@ MATRIX = [
 ]
 
 
-@pytest.mark.parametrize(("name", "sim"), MATRIX, ids=[m[0] for m in MATRIX])
+#: the matrix's cases that take longest: long end-to-end runs, CI's (-m long)
+_LONG_MATRIX = ("ptp_jnoise", "ptp_w125", "bits16", "w50_j20")
+
+
+@pytest.mark.parametrize(
+    ("name", "sim"),
+    [pytest.param(*m, marks=pytest.mark.long) if m[0] in _LONG_MATRIX else m for m in MATRIX],
+    ids=[m[0] for m in MATRIX],
+)
 def test_matrix_every_contact_is_one_event(tmp_path: Path, name: str, sim: dict[str, Any]) -> None:
     """Contacts on the UR5's collision meshes, analyzed with them (as a robot's description
     comes): every contact one event, and at 100 Hz and up localized within its r95."""
@@ -253,13 +266,30 @@ def test_an_unmodelled_tool_is_weighed_from_the_session(tmp_path: Path) -> None:
     assert f <= 1.2 * NOISE_FLOOR_F
 
 
-@pytest.mark.parametrize("offset_s", [0.008, 1.5, -0.4])
-def test_a_clock_offset_is_found_and_corrected(tmp_path: Path, offset_s: float) -> None:
+OFFSETS_S = (0.008, 1.5, -0.4)
+
+
+@pytest.fixture(scope="module")
+def clocks(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One session (seed 12, 13 s) with the streams' clocks together, and with each of
+    :data:`OFFSETS_S` between them; the first analyzed (``plain/``)."""
+    root = tmp_path_factory.mktemp("clocks")
+    for offset_s in (0.0, *OFFSETS_S):
+        session = root / f"offset_{offset_s:g}.mcap"
+        run_scenario("moving-6dof", session, seed=12, duration_s=13.0, clock_offset_s=offset_s)
+    _analyze_session(root / "offset_0.mcap", root / "plain")
+    return root
+
+
+@pytest.mark.parametrize("offset_s", OFFSETS_S)
+def test_a_clock_offset_is_found_and_corrected(
+    clocks: Path, tmp_path: Path, offset_s: float
+) -> None:
     """8 ms (two machines' clocks), and clocks a large part of a second or seconds apart
     (no common time), which the first-order estimate alone missed (1.5 s: 12.8 N·m left)."""
-    _, ev0, err0, _, _ = _analyze(tmp_path, "plain", "moving-6dof", seed=12, duration_s=13.0)
-    rc, events, errors, report, _ = _analyze(
-        tmp_path, "offset", "moving-6dof", seed=12, duration_s=13.0, clock_offset_s=offset_s
+    err0 = pl.read_csv(clocks / "plain" / "errors.csv")
+    rc, events, errors, report, _ = _analyze_session(
+        clocks / f"offset_{offset_s:g}.mcap", tmp_path / "offset"
     )
     assert rc == 0
     m = re.search(r"clock offset \(joints ahead of the wrench\) ([-0-9.]+) ± ([0-9.]+) ms", report)
@@ -268,20 +298,12 @@ def test_a_clock_offset_is_found_and_corrected(tmp_path: Path, offset_s: float) 
     assert errors is not None and err0 is not None
     assert errors["pos_err_m"].median() <= err0["pos_err_m"].median() + 0.0005
     # and no offset, none found
-    assert "not significant, not corrected" in (tmp_path / "plain" / "report.md").read_text()
-    del ev0
+    assert "not significant, not corrected" in (clocks / "plain" / "report.md").read_text()
 
 
-def test_given_time_offset(tmp_path: Path) -> None:
-    rc, _, errors, report, _ = _analyze(
-        tmp_path,
-        "given",
-        "moving-6dof",
-        "--time-offset",
-        "0.008",
-        seed=12,
-        duration_s=13.0,
-        clock_offset_s=0.008,
+def test_given_time_offset(clocks: Path, tmp_path: Path) -> None:
+    rc, _, errors, report, _ = _analyze_session(
+        clocks / "offset_0.008.mcap", tmp_path / "given", "--time-offset", "0.008"
     )
     assert rc == 0 and "clock offset 8.000 ms given (--time-offset)" in report
     assert errors is not None and errors["detected"].all()
@@ -415,6 +437,7 @@ def test_a_steady_push_on_the_ur5_meshes(tmp_path: Path) -> None:
     del out
 
 
+@pytest.mark.long
 def test_a_coarse_encoder_gives_few_false_events(tmp_path: Path) -> None:
     """A 13-bit encoder (the joint crosses about one quantum a sample): every contact found,
     at most one false event (six before the filter knew the quantum's sawtooth)."""

@@ -28,6 +28,7 @@ def corpus(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
     return make_corpus(ROOT / "fixtures" / "moving_6dof.mcap", tmp_path_factory.mktemp("bad"))
 
 
+@pytest.mark.long
 def test_corpus_runs_clean(corpus: list[Path]) -> None:
     before = {p: _digest(p) for p in corpus}
     report = run_json_script("_run_corpus.py", [str(URDF), *map(str, corpus)], timeout=1200)

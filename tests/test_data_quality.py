@@ -117,7 +117,11 @@ def base() -> list[Msg]:
     return formats.load(SRC, UNTIL)
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
+@pytest.mark.parametrize(
+    # (joint states in degrees: the longest, a long end-to-end run, CI's: -m long)
+    "name",
+    [pytest.param(c, marks=pytest.mark.long) if c == "degrees" else c for c in sorted(CASES)],
+)
 def test_fault_is_reported_and_the_rest_analyzed(
     name: str, base: list[Msg], tmp_path: Path
 ) -> None:

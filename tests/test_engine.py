@@ -76,6 +76,7 @@ def _same(whole: Analysis, blocked: Analysis, blocks: Any) -> None:
             np.testing.assert_array_equal(b, v, err_msg=k)
 
 
+@pytest.mark.long
 @pytest.mark.parametrize(("name", "options"), CASES)
 def test_fixtures_alike_in_random_blocks(name: str, options: dict[str, Any]) -> None:
     path = FIXTURES / name
@@ -354,37 +355,54 @@ def test_bags_alike_in_blocks(tmp_path: Path, kind: str) -> None:
         blocks.store.close()
 
 
+#: the variety's cases that take longest (a coarse encoder, a drifting minute, 50 Hz and
+#: 5 kHz): long end-to-end runs, CI's (-m long)
+_LONG_VARIETY = [
+    ["--encoder-bits", "13"],
+    ["--motion", "continuous", "--drift-scale", "30"],
+    ["--wrench-hz", "50", "--joint-hz", "20", "--no-velocities"],
+    ["--wrench-hz", "5000", "--joint-hz", "1000", "--joint-noise", "2e-5"],
+]
+
+
+def _long_where(cases: list[tuple[list[str], dict[str, Any]]]) -> list[Any]:
+    """The cases, those of :data:`_LONG_VARIETY` marked long."""
+    return [pytest.param(*c, marks=pytest.mark.long) if c[0] in _LONG_VARIETY else c for c in cases]
+
+
 @pytest.mark.parametrize(
     ("extra", "options"),
-    [
-        (["--layout", "unstamped-wrench"], {"sensor_frame": "ft_sensor"}),
-        (["--layout", "two-wrench-topics"], {"wrench_topic": "/ft_sensor/wrench"}),
-        (
-            ["--wrench-hz", "50", "--joint-hz", "20", "--no-velocities"],
-            {"bias_window_s": (0.2, 1.4)},
-        ),
-    ]
-    + [
-        (x, {})
-        for x in [
-            ["--layout", "split-publishers"],  # two joint time lines, each its own grid anchor
-            ["--layout", "empty-names"],
-            ["--layout", "shuffled-names"],
-            ["--layout", "tf-frame"],  # the wrench's frame only in TF: re-expressed per block
-            ["--wrench-hz", "50", "--joint-hz", "20", "--no-velocities"],
-            ["--wrench-hz", "5000", "--joint-hz", "1000", "--joint-noise", "2e-5"],
-            ["--motion", "continuous", "--drift-scale", "30"],  # no rest after the start
-            ["--no-turn", "1"],
-            ["--encoder-bits", "13"],  # a coarse encoder: the head's filters say so
-            ["--layout", "reaction-wrench"],  # the head's convention, applied to every block
-            ["--layout", "moments-in-nmm"],
-            ["--layout", "zero-velocities"],  # the head's answer: differentiated in every block
-            ["--layout", "joint-state-publisher"],
-            ["--layout", "joint-state-publisher-fast"],
-            # point-to-point moves: each block finds the acceleration steps the whole does
-            ["--motion", "ptp", "--joint-noise", "2e-5"],
+    _long_where(
+        [
+            (["--layout", "unstamped-wrench"], {"sensor_frame": "ft_sensor"}),
+            (["--layout", "two-wrench-topics"], {"wrench_topic": "/ft_sensor/wrench"}),
+            (
+                ["--wrench-hz", "50", "--joint-hz", "20", "--no-velocities"],
+                {"bias_window_s": (0.2, 1.4)},
+            ),
         ]
-    ],
+        + [
+            (x, {})
+            for x in [
+                ["--layout", "split-publishers"],  # two joint time lines, each its own grid anchor
+                ["--layout", "empty-names"],
+                ["--layout", "shuffled-names"],
+                ["--layout", "tf-frame"],  # the wrench's frame only in TF: re-expressed per block
+                ["--wrench-hz", "50", "--joint-hz", "20", "--no-velocities"],
+                ["--wrench-hz", "5000", "--joint-hz", "1000", "--joint-noise", "2e-5"],
+                ["--motion", "continuous", "--drift-scale", "30"],  # no rest after the start
+                ["--no-turn", "1"],
+                ["--encoder-bits", "13"],  # a coarse encoder: the head's filters say so
+                ["--layout", "reaction-wrench"],  # the head's convention, applied to every block
+                ["--layout", "moments-in-nmm"],
+                ["--layout", "zero-velocities"],  # the head's answer: differentiated in every block
+                ["--layout", "joint-state-publisher"],
+                ["--layout", "joint-state-publisher-fast"],
+                # point-to-point moves: each block finds the acceleration steps the whole does
+                ["--motion", "ptp", "--joint-noise", "2e-5"],
+            ]
+        ]
+    ),
     ids=lambda x: "_".join(x).strip("-") if isinstance(x, list) else "",
 )
 def test_variety_alike_in_blocks(tmp_path: Path, extra: list[str], options: dict[str, Any]) -> None:
@@ -697,6 +715,7 @@ def wrong_urdf(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return p
 
 
+@pytest.mark.long
 def test_a_robot_identified_on_its_head_is_identified_again_on_a_spread_sample(
     wrong_urdf: Path,
 ) -> None:
@@ -727,6 +746,7 @@ def test_a_robot_identified_on_its_head_is_identified_again_on_a_spread_sample(
     assert runs[16.0][1] >= sum(e.loc.localized for e in whole.events) > runs[0.0][1]
 
 
+@pytest.mark.long
 def test_a_spread_window_the_joints_left_is_skipped(wrong_urdf: Path, tmp_path: Path) -> None:
     """The joint publisher stopped over the second window (15–21 s): the robot is identified
     on the other two, and the gap is said as it is without a spread sample."""

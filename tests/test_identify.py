@@ -188,6 +188,7 @@ def _strip_inertials(text: str) -> str:
     return re.sub(r"<inertial>.*?</inertial>", "<inertial/>", text, flags=re.S)
 
 
+@pytest.mark.long
 def test_identify_cli_writes_a_urdf_that_changes_only_inertials(tmp_path: Path) -> None:
     out = tmp_path / "robot_identified.urdf"
     assert main(["identify", str(CALIB), "--out", str(out), "-q"]) == 0
@@ -214,6 +215,7 @@ def test_identify_cli_writes_a_urdf_that_changes_only_inertials(tmp_path: Path) 
     assert params.filter(pl.col("kind") == "drift_per_s").height == 6
 
 
+@pytest.mark.long
 def test_calibrate_on_one_session_analyze_another(tmp_path: Path) -> None:
     """The issue's target: residual RMS at least 4× lower than with the nominal URDF, at most
     0.1 N·m; contacts on the model-error session localized within 5 mm."""
@@ -239,6 +241,7 @@ def test_analyze_identify_on_the_session_itself(tmp_path: Path) -> None:
     assert "## Identification" in (tmp_path / "report.md").read_text()
 
 
+@pytest.mark.long
 def test_the_default_identifies_when_the_model_leaves_a_residual(tmp_path: Path) -> None:
     """#15: default options identify the robot on a session whose URDF's model leaves more
     than the sensor's noise (3 %/3 mm of model error), and say so; --no-identify keeps the

@@ -115,6 +115,7 @@ def test_zero_velocities_analyze_as_no_velocities(
     )
 
 
+@pytest.mark.long
 def test_a_wrench_convention_is_said_and_can_be_refused(
     sessions: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -151,6 +152,7 @@ def test_a_wrench_convention_is_said_and_can_be_refused(
     )
 
 
+@pytest.mark.long
 def test_a_sensor_turned_against_its_urdf_frame_is_said(
     sessions: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

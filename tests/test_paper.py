@@ -63,6 +63,7 @@ def test_paper_urdf_copies_are_equal() -> None:
     ).read_text()
 
 
+@pytest.mark.long
 def test_check_fixtures_passes() -> None:
     assert main(["check", str(ROOT / "fixtures"), "-q"]) == 0
 
@@ -92,6 +93,7 @@ def test_check_reports_a_moved_result(tmp_path: Path, capsys: pytest.CaptureFixt
     assert out.err.strip() == "ftlog: error: 2 results moved past their tolerance"
 
 
+@pytest.mark.long
 def test_reproduce_paper_beats_the_paper(tmp_path: Path) -> None:
     """Issue 4's acceptance: ftlog's default method has a smaller position error than the
     paper reports in every row of Tables 2 and 3, and its worst is below 8.712 %."""
