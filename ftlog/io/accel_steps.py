@@ -51,6 +51,7 @@ finds what the whole finds.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -58,9 +59,11 @@ from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 from ftlog.io.savgol import correlate_valid
+from ftlog.io.sliding import running_min
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
@@ -96,6 +99,7 @@ SUBSTEPS = 16
 SIGMA_FLOOR = 1e-8
 
 
+@lru_cache(maxsize=256)
 def chi2_quantile(dof: int, p: float) -> float:
     """χ²'s upper ``p`` quantile with ``dof`` degrees of freedom (no scipy at run time):
     bisection on the survival function, in closed form for whole degrees of freedom."""
@@ -225,7 +229,7 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
         return none
     offs = _near(half)
     centre = half // 2  # the offset δ = 0 among them
-    cubic, acc_u = _junction(half, 3, _STEP, offs)
+    acc_u = _junction(half, 3, _STEP, offs)[1]
     _, smooth_u = _junction(half, 3, _SMOOTH, offs)
     centred = acc_u[centre : centre + 1]
     s2 = np.maximum(sigma, SIGMA_FLOOR) ** 2
@@ -241,8 +245,8 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     peaks, hidden = _peaks(cand, g, half), _peaks(cand, g, half // 2)
     by_step = _peaks(cand, g, max(1, half // 4))
 
-    def acc_score(w: NDArray[np.intp]) -> F64:  # the step at each window's centre
-        return _pooled(x, s2, w, cubic, centred)[0][..., 0]
+    def acc_score(c: NDArray[np.intp]) -> F64:  # the step at each window's centre
+        return _pooled(x, s2, c, half, centred)[0][..., 0]
 
     def judged(p: I64) -> tuple[I64, F64, I64, F64]:
         """Candidates ``p`` (centres in the gain's index) climbed to where a centred step
@@ -250,10 +254,9 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
         windows, not the FFT's rounding, decide); where they are, what the step explains,
         and the best smooth junction's offset and what it explains."""
         at = _climb(acc_score, p + half, half, half // 2, n)
-        win = at[:, None] + np.arange(-half, half + 1)[None, :]
-        (by_smooth,) = _pooled(x, s2, win, cubic, smooth_u)
+        (by_smooth,) = _pooled(x, s2, at, half, smooth_u)
         best = np.argmax(by_smooth, axis=1)
-        return at, acc_score(win), best, by_smooth[np.arange(len(at)), best]
+        return at, acc_score(at), best, by_smooth[np.arange(len(at)), best]
 
     at, top, smooth_best, smooth_top = judged(peaks)
     step = (top > chi2_quantile(nj, P_FALSE)) & (top > smooth_top + MARGIN)
@@ -296,7 +299,8 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     here = _wide_look(x, s2, start, half, False)  # a step where the candidate is
     late_step = here.inside & _is_step(here, step_sure + MARGIN)
     late = _climb(acc_score, here.step_at[late_step], half, half // 2, n)
-    look = _wide_look(x, s2, start[~late_step], half, True)  # else a kink near it
+    # else a kink near it (the windows the climb stays in judged above already)
+    look = _wide_look(x, s2, start[~late_step], half, True, None, here.take(~late_step))
     keep_kink = look.inside & (look.kink_by > kink_sure)
     kinks.append(look.kink_at[keep_kink])
     strength.append(look.kink_by[keep_kink])
@@ -317,26 +321,25 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
     for h, rows in ((half, lone), (_short(half), ~lone)):
         if not rows.any():
             continue
-        poly, one = _junction(h, 3, _STEP, (0.0,))
+        one = _junction(h, 3, _STEP, (0.0,))[1]
         if h != half:  # placed in the short windows, which see each step alone
             at[rows] = _climb(_centred_step(x, s2, h), at[rows], h, h // 2, n)
             where[rows] = at[rows]
-        win = at[rows, None] - h + np.arange(2 * h + 1)[None, :]
         frac = _junction(h, 3, _STEP, _SIXTEENTHS)[1]
-        (by_frac,) = _pooled(x, s2, win, poly, frac)
+        by_frac, mine = _by_joint(x, s2, at[rows], h, frac, one)
+        by_frac = by_frac.sum(axis=1)
         where[rows] += _sixteenth(by_frac)
         spread[rows] = _spread(by_frac)
-        for c in range(nj):
-            (mine,) = _pooled(x[:, c : c + 1], s2[c : c + 1], win, poly, one)
-            joint_ok[c, rows] = mine[:, 0] > chi2_quantile(1, P_JOINT)
+        passed = mine[:, :, 0] > chi2_quantile(1, P_JOINT)  # (k, J)
+        joint_ok[:, rows] = passed.T
     return Junctions([where[ok] for ok in joint_ok], kinks_at, [spread[ok] for ok in joint_ok])
 
 
 def _centred_step(x: F64, s2: F64, h: int) -> Callable[[NDArray[np.intp]], F64]:
     """What a step at the centre of each ±``h`` window explains beyond a cubic, pooled over
-    the joints ``x`` in noise units (:func:`_pooled`), for windows ``(…, 2h + 1)``."""
-    cubic, one = _junction(h, 3, _STEP, (0.0,))
-    return lambda w: _pooled(x, s2, w, cubic, one)[0][..., 0]
+    the joints ``x`` in noise units (:func:`_pooled`), for the windows centred on (…)."""
+    one = _junction(h, 3, _STEP, (0.0,))[1]
+    return lambda c: _pooled(x, s2, c, h, one)[0][..., 0]
 
 
 def _short(half: int) -> int:
@@ -358,7 +361,7 @@ def _close_steps(x: F64, s2: F64, at: I64, half: int) -> tuple[I64, NDArray[np.b
         return np.zeros(0, np.int64), paired
     score = _centred_step(x, s2, h)
     pos = np.clip(at[:, None] + np.arange(-half, half + 1)[None, :], h, n - h - 1)
-    got = score(pos[:, :, None] + np.arange(-h, h + 1)[None, None, :])
+    got = score(pos)
     got = np.where(got > chi2_quantile(nj, P_FALSE), got, 0.0)
     reach = h // 2
     pad = np.pad(got, ((0, 0), (reach, reach)))
@@ -395,7 +398,7 @@ def _paired_with(x: F64, s2: F64, cand: I64, steps: I64, taken: I64, half: int) 
         cand = cand[distance(n, others)[cand] > h]
         if climbed:
             cand = _climb(score, cand, h, h // 2, n)
-        cand = cand[score(cand[:, None] + np.arange(-h, h + 1)[None, :]) > thr]
+        cand = cand[score(cand) > thr]
     keep = distance(n, others)[cand] > h
     out = []
     for c in np.unique(cand[keep]):  # a loop over the peaks by a step, a few a minute
@@ -420,39 +423,54 @@ def _two_steps(x: F64, s2: F64, two: I64, half: int) -> bool:
     rows = (x[mid - w : mid + w + 1] - x[mid]) / np.sqrt(s2)[None, :]
     tau = np.arange(-w, w + 1) / w
     knots = (two - mid) / w
-    quad = np.stack([tau**j for j in range(3)], axis=1)
+    # what a quadratic leaves, less what each step's column explains of it (orthogonal to
+    # the quadratic; the second's made orthogonal to the first's too, for both together)
+    qq = _poly_basis(w, 2)
+    left_q = rows - qq @ (qq.T @ rows)  # (r, J)
     ramps = np.clip(tau[:, None] - knots[None, :], 0.0, None) ** 2
-    by_steps = _unexplained(rows, np.concatenate((quad, ramps), 1))
+    ramps -= qq @ (qq.T @ ramps)
+    unit = ramps / np.linalg.norm(ramps, axis=0)
+    second = ramps[:, 1] - unit[:, 0] * (unit[:, 0] @ ramps[:, 1])
+    second /= np.linalg.norm(second)
+    rss_q = float(np.sum(left_q * left_q))
+    by_one = ((unit.T @ left_q) ** 2).sum(axis=1)  # (2,): each step alone
+    by_steps = rss_q - float(by_one[0]) - float(((second @ left_q) ** 2).sum())
     # each step needed: the other alone leaves more than noise would (a sidelobe paired
     # with a step adds nothing to it)
-    alone = min(_unexplained(rows, np.concatenate((quad, ramps[:, k : k + 1]), 1)) for k in (0, 1))
+    alone = rss_q - float(by_one.max())
     if alone - by_steps < chi2_quantile(x.shape[1], P_FALSE):
         return False
-    cubic = np.stack([tau**j for j in range(4)], axis=1)
-    by_smooth = min(
-        _unexplained(
-            rows,
-            np.concatenate((cubic, np.clip(tau[:, None] - d / w, 0.0, None) ** _SMOOTH_P), 1),
-        )
-        for d in range(int(two[0]) - mid, int(two[1]) - mid + 1)
-    )
-    return by_smooth > by_steps + MARGIN
+    # a cubic joined to a smooth junction at each sample between them: what the cubic
+    # leaves, less what the junction's two columns explain of it (made orthonormal and
+    # orthogonal to the cubic, every junction at once)
+    qc = _poly_basis(w, 3)
+    left = rows - qc @ (qc.T @ rows)  # (r, J)
+    d = np.arange(int(two[0]) - mid, int(two[1]) - mid + 1) / w
+    cols = np.clip(tau[None, :, None] - d[:, None, None], 0.0, None) ** _SMOOTH_P  # (D, r, 2)
+    cols -= qc @ (qc.T @ cols)
+    a, b = cols[:, :, 0], cols[:, :, 1]
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b -= a * np.einsum("dr,dr->d", a, b)[:, None]
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    by_smooth = float(np.sum(left * left)) - ((a @ left) ** 2 + (b @ left) ** 2).sum(axis=1)
+    return float(by_smooth.min()) > by_steps + MARGIN
 
 
-def _unexplained(rows: F64, basis: F64) -> float:
-    """The residual sum of squares of the columns of ``rows`` (r, J) after a least-squares
-    fit of ``basis`` (r, K), summed over the columns."""
-    q, _ = np.linalg.qr(basis)
-    resid = rows - q @ (q.T @ rows)
-    return float(np.sum(resid * resid))
+@lru_cache(maxsize=64)
+def _poly_basis(w: int, degree: int) -> F64:
+    """The polynomials of ``degree`` over the ±``w`` window as an orthonormal basis
+    (2w + 1, degree + 1), by QR. Read-only, cached."""
+    tau = np.arange(-w, w + 1) / w
+    q: F64 = np.linalg.qr(np.stack([tau**j for j in range(degree + 1)], axis=1))[0]
+    q.setflags(write=False)
+    return q
 
 
 def _peaks(cand: I64, g: F64, reach: int) -> I64:
     """The candidates ``cand`` where ``g`` (zero elsewhere) is highest within ``reach``
     samples, the first of a flat top's twins."""
-    pad = np.concatenate((np.zeros(reach), g, np.zeros(reach)))
-    around = pad[cand[:, None] + np.arange(2 * reach + 1)[None, :]]
-    peaks: I64 = cand[g[cand] >= around.max(axis=1)]
+    around = -running_min(-g, 2 * reach + 1)  # (the sliding maximum: g is never negative)
+    peaks: I64 = cand[g[cand] >= around[cand]]
     if len(peaks) > 1:
         peaks = peaks[np.concatenate(([True], np.diff(peaks) > reach))]
     return peaks
@@ -460,13 +478,18 @@ def _peaks(cand: I64, g: F64, reach: int) -> I64:
 
 def _climb(score: Callable[[NDArray[np.intp]], F64], at: I64, half: int, reach: int, n: int) -> I64:
     """Each of ``at`` (samples) moved, ``reach`` samples at a time at most, to the local
-    maximum of ``score`` (the pooled evidence of a window of ±``half`` centred on each
-    sample it is given, (…, 2·half + 1) indices); kept ``half`` from the ends."""
+    maximum of ``score`` (the pooled evidence of the window of ±``half`` centred on each
+    sample it is given); kept ``half`` from the ends. Each centre's
+    score is computed once (the candidates' reaches overlap, and so do a climb's steps)."""
     at = np.clip(at, half, n - half - 1)
     offs = np.arange(-reach, reach + 1)
+    value = np.full(n, np.nan)  # each centre's score, once scored
     for _ in range(8):
         cand = np.clip(at[:, None] + offs[None, :], half, n - half - 1)
-        got = score(cand[:, :, None] + np.arange(-half, half + 1)[None, None, :])
+        new = np.unique(cand[np.isnan(value[cand])])
+        if len(new):
+            value[new] = score(new)
+        got = value[cand]
         moved = cand[np.arange(len(at)), np.argmax(got, axis=1)]
         if (moved == at).all():
             break
@@ -478,42 +501,50 @@ def _climb(score: Callable[[NDArray[np.intp]], F64], at: I64, half: int, reach: 
 def _apart(at: F64, strength: F64, gap: int) -> F64:
     """Of the positions ``at`` (k,), those no stronger one lies within ``gap`` samples of
     (two candidates climbed onto one kink, or near it), ascending."""
-    kept: list[float] = []
+    kept: list[float] = []  # ascending
     for i in np.argsort(-strength, kind="stable"):  # a loop over kinks, a few a minute
-        if all(abs(at[i] - k) >= gap for k in kept):
-            kept.append(float(at[i]))
-    return np.sort(np.array(kept, np.float64))
+        a = float(at[i])
+        j = bisect.bisect_left(kept, a)  # the nearest kept ones are either side of it
+        if all(abs(a - kept[m]) >= gap for m in (j - 1, j) if 0 <= m < len(kept)):
+            kept.insert(j, a)
+    return np.array(kept, np.float64)
 
 
-def _explained(resid: F64, basis: F64) -> F64:
-    """How much of each residual window ``resid`` (…, r) each orthonormal basis of
-    ``basis`` (D, r, K) explains: the squared norm of its projection (…, D), by one matrix
-    product (BLAS) over every basis at once."""
-    d, r, k = basis.shape
-    flat = resid.reshape(-1, r) @ basis.transpose(1, 0, 2).reshape(r, d * k)
-    out: F64 = (flat.reshape(-1, d, k) ** 2).sum(axis=2).reshape((*resid.shape[:-1], d))
-    return out
+#: the most window samples (candidates × window × joints) gathered at once
+_GATHER = 1 << 21
 
 
-def _pooled(x: F64, s2: F64, win: NDArray[np.intp], poly: F64, *bases: F64) -> list[F64]:
-    """For the joints ``x`` (n, J) with noise variances ``s2`` (J,), in the windows ``win``
-    (…, r): how much each of ``bases`` (D, r, K) explains beyond the polynomials ``poly``
-    (r, P), in noise units, summed over the joints (…, D) each."""
-    got = [np.zeros((*win.shape[:-1], b.shape[0])) for b in bases]
-    for c in range(x.shape[1]):
-        rows = _windows(x, win, c)
-        resid = rows - (rows @ poly) @ poly.T
-        for g, b in zip(got, bases, strict=True):
-            g += _explained(resid, b) / s2[c]
-    return got
+def _by_joint(x: F64, s2: F64, at: NDArray[np.intp], w: int, *bases: F64) -> list[F64]:
+    """For the joints ``x`` (n, J) with noise variances ``s2`` (J,), in the windows of
+    ±``w`` samples centred on ``at`` (…): how much each of ``bases`` (D, 2w + 1, K)
+    explains, in noise units, per joint (…, J, D) each. Each basis is orthonormal and
+    orthogonal to the polynomials of its window (:func:`_junction`), so what it explains of
+    a window is what it explains beyond them: the squared norm of the window's projection
+    on it, by one matrix product (BLAS) over every joint and basis at once, a bounded block
+    of windows at a time."""
+    r = 2 * w + 1
+    nj = x.shape[1]
+    flat_at = np.asarray(at).reshape(-1)
+    k = len(flat_at)
+    mats = [b.transpose(1, 0, 2).reshape(r, -1) for b in bases]
+    got = [np.empty((k, nj, b.shape[0])) for b in bases]
+    view = sliding_window_view(x, r, axis=0)  # (n − 2w, J, r): the window from each sample
+    step = max(1, _GATHER // max(1, r * nj))
+    for s in range(0, k, step):
+        rows = view[flat_at[s : s + step] - w]  # (k, J, r)
+        rows -= rows[:, :, w : w + 1]  # less the centre: the same in a block as in the whole
+        flat = rows.reshape(-1, r)
+        for g, m, b in zip(got, mats, bases, strict=True):
+            prod = flat @ m
+            np.square(prod, out=prod)
+            g[s : s + step] = prod.reshape(-1, nj, b.shape[0], b.shape[2]).sum(axis=3)
+    shape = np.shape(at)
+    return [(g / s2[None, :, None]).reshape((*shape, nj, g.shape[2])) for g in got]
 
 
-def _windows(x: F64, win: NDArray[np.intp], c: int) -> F64:
-    """Joint ``c``'s samples at ``win`` (k, w) less each window's centre sample: what a
-    window's fit sees, the same in a block of a long session as in the whole."""
-    rows: F64 = x[win, c]
-    mid = rows.shape[-1] // 2
-    return rows - rows[..., mid : mid + 1]
+def _pooled(x: F64, s2: F64, at: NDArray[np.intp], w: int, *bases: F64) -> list[F64]:
+    """:func:`_by_joint`, summed over the joints (…, D) each."""
+    return [g.sum(axis=-2) for g in _by_joint(x, s2, at, w, *bases)]
 
 
 def _is_step(v: _Verdict, least: float) -> NDArray[np.bool_]:
@@ -532,9 +563,25 @@ class _Verdict(NamedTuple):
     kink_by: F64  # how much a kink lowers the residual of a quintic through the window
     kink_at: F64  # where the kink would be, grid positions (to a sixteenth)
 
+    def take(self, sel: NDArray[np.intp] | NDArray[np.bool_]) -> _Verdict:
+        """The verdicts on the candidates ``sel``."""
+        return _Verdict(
+            self.inside[sel],
+            self.step_by[sel],
+            self.step_at[sel],
+            self.kink_by[sel],
+            self.kink_at[sel],
+        )
+
 
 def _wide_look(
-    x: F64, s2: F64, at: I64, half: int, climb: bool, steps: I64 | None = None
+    x: F64,
+    s2: F64,
+    at: I64,
+    half: int,
+    climb: bool,
+    steps: I64 | None = None,
+    prior: _Verdict | None = None,
 ) -> _Verdict:
     """For each candidate ``at`` (grid samples): the wide window's verdict (see
     :func:`find_junctions`). With ``climb``, each is first moved to where a junction at the
@@ -544,14 +591,18 @@ def _wide_look(
     ``steps`` (samples): the short window's steps. A candidate's window stops short of every
     other one (a short move's cruise, 0.17 s between its two steps, put both inside each
     other's ±0.2 s window, where a quintic and one junction explain neither: both passed for
-    kinks, 20 ms off), down to the short window's ``half``."""
+    kinks, 20 ms off), down to the short window's ``half``.
+
+    ``prior``: the verdicts without the climb on these same candidates (and ``steps``),
+    taken as they are where the climb stays put (the same window: the same verdict)."""
     wide = KINK_WIDTH * half
     k = len(at)
     out = _Verdict(np.zeros(k, bool), np.zeros(k), at.copy(), np.zeros(k), at.astype(np.float64))
     widths = _room(at, np.zeros(0, np.int64) if steps is None else steps, half, wide)
     for w in np.unique(widths):
         mine = np.flatnonzero(widths == w)
-        got = _look_in(x, s2, at[mine], half, int(w), climb)
+        before = None if prior is None else prior.take(mine)
+        got = _look_in(x, s2, at[mine], half, int(w), climb, before)
         for column, value in zip(out, got, strict=True):
             column[mine] = value
     return out
@@ -570,14 +621,16 @@ def _room(at: I64, steps: I64, half: int, wide: int) -> I64:
     return out
 
 
-def _look_in(x: F64, s2: F64, at: I64, half: int, wide: int, climb: bool) -> _Verdict:
+def _look_in(
+    x: F64, s2: F64, at: I64, half: int, wide: int, climb: bool, prior: _Verdict | None = None
+) -> _Verdict:
     """:func:`_wide_look` for candidates that all take the half-width ``wide``."""
     n = x.shape[0]
     lo, hi = wide + wide // 2, n - wide - wide // 2
     inside = (at >= lo) & (at < hi)
     offs = _near(half)  # the offsets within half a short window
-    poly, c2 = _junction(wide, 5, _KINK, offs)
-    _, c1 = _junction(wide, 5, _KINK_STEP, offs)
+    c2 = _junction(wide, 5, _KINK, offs)[1]
+    c1 = _junction(wide, 5, _KINK_STEP, offs)[1]
     offs_n = np.asarray(offs, np.int64)
     k = len(at)
     out = _Verdict(inside, np.zeros(k), at.copy(), np.zeros(k), at.astype(np.float64))
@@ -587,10 +640,18 @@ def _look_in(x: F64, s2: F64, at: I64, half: int, wide: int, climb: bool) -> _Ve
 
     if climb:
         centred = _junction(wide, 5, _KINK, (0.0,))[1]
-        pos = _climb(lambda w: _pooled(x, s2, w, poly, centred)[0][..., 0], pos, wide, half // 2, n)
+        pos = _climb(lambda c: _pooled(x, s2, c, wide, centred)[0][..., 0], pos, wide, half // 2, n)
         pos = np.clip(pos, lo, hi - 1)
-    win = pos[:, None] + np.arange(-wide, wide + 1)[None, :]
-    kink, step = _pooled(x, s2, win, poly, c2, c1)
+    if prior is not None:  # where the climb stayed, the window's verdict is the prior's
+        stay = (pos == at[inside]) & prior.inside[inside]
+        if stay.any():
+            fresh = _look_in(x, s2, pos[~stay], half, wide, False)
+            for column, old, new in zip(out, prior, fresh, strict=True):
+                if column is not out.inside:
+                    column[np.flatnonzero(inside)[stay]] = old[inside][stay]
+                    column[np.flatnonzero(inside)[~stay]] = new
+            return out
+    kink, step = _pooled(x, s2, pos, wide, c2, c1)
     rows_at = np.arange(len(pos))
     bk, bs = np.argmax(kink, axis=1), np.argmax(step, axis=1)
     out.step_by[inside] = step[rows_at, bs] - kink[rows_at, bk]
@@ -598,9 +659,8 @@ def _look_in(x: F64, s2: F64, at: I64, half: int, wide: int, climb: bool) -> _Ve
     out.kink_by[inside] = kink[rows_at, bk]
     kink_at = np.clip(pos + offs_n[bk], lo, hi - 1)
     # to a sixteenth of a sample: a junction at that instant, in the window centred on it
-    kw = kink_at[:, None] + np.arange(-wide, wide + 1)[None, :]
     frac = _junction(wide, 5, _KINK, _SIXTEENTHS)[1]
-    out.kink_at[inside] = kink_at + _sixteenth(_pooled(x, s2, kw, poly, frac)[0])
+    out.kink_at[inside] = kink_at + _sixteenth(_pooled(x, s2, kink_at, wide, frac)[0])
     return out
 
 
@@ -692,7 +752,6 @@ def fit_across(
     lo = np.searchsorted(steps, idx - half + 1)
     hi = np.searchsorted(steps, idx + half - 1, side="right")
     count = hi - lo
-    win = np.arange(-half, half + 1)
     for m in (0, 1, 2):
         sel = count == m
         if not sel.any():
@@ -700,25 +759,88 @@ def fit_across(
         mid = idx[sel]
         if m:
             offs = np.stack([steps[lo[sel] + j] - mid for j in range(m)], axis=1)
-            keys, inv = np.unique(offs, axis=0, return_inverse=True)
-            inv = inv.reshape(-1)
+            # the distinct offsets, as np.unique(offs, axis=0) orders them, by one integer
+            # each (rows of offsets within the window sort as their codes do)
+            code = (offs + half) @ (2 * half + 1) ** np.arange(m - 1, -1, -1)
+            _, at_first, inv = np.unique(code, return_index=True, return_inverse=True)
+            keys, inv = offs[at_first], inv.reshape(-1)
         else:  # no step inside the window: the plain quadratic
             keys, inv = np.zeros((1, 0), np.int64), np.zeros(len(mid), np.intp)
         ka = _taps(half, keys, 2, period_s)
         kv = _taps(half, keys, 1, period_s) if vel is not None else None
-        for chunk in range(0, len(mid), 4096):
-            part = slice(chunk, chunk + 4096)
-            rows = x[mid[part, None] + win[None, :]]
-            rows = rows - rows[:, half : half + 1]  # (the taps ignore a constant)
-            acc[mid[part]] = np.einsum("ij,ij->i", rows, ka[inv[part]])
+        _apply_taps(x, mid, inv, half, ka, kv, acc, vel)
+
+
+#: an offset from the junctions this many samples share is applied by its taps alone
+_SHARED = 16
+
+
+def _apply_taps(
+    x: F64,
+    at: I64,
+    inv: NDArray[np.intp],
+    w: int,
+    ka: F64,
+    kv: F64 | None,
+    acc: F64,
+    vel: F64 | None,
+) -> None:
+    """``acc[at]`` (and ``vel[at]``): the taps ``ka[inv]`` (``kv[inv]``; (K, 2w + 1) each)
+    applied to the ±``w`` windows of ``x`` (n,) about each of ``at`` (k,), less each
+    window's centre sample (the taps ignore a constant). The samples that share a row of
+    taps with many others take it by itself, the rest each their own copy."""
+    view = sliding_window_view(x, 2 * w + 1)  # (the window from each sample)
+    many = np.bincount(inv, minlength=len(ka))[inv] >= _SHARED
+    by_key = at[many][np.argsort(inv[many], kind="stable")]
+    counts = np.bincount(inv[many], minlength=len(ka))
+    starts = np.cumsum(counts) - counts
+    for key in np.flatnonzero(counts):  # a loop over offsets (at most a few thousand)
+        samples = by_key[starts[key] : starts[key] + counts[key]]
+        for chunk in range(0, len(samples), 4096):
+            part = samples[chunk : chunk + 4096]
+            rows = view[part - w]  # (x[part + (−w … w)], row by row)
+            rows -= rows[:, w : w + 1]
+            acc[part] = np.einsum("ij,j->i", rows, ka[key])
             if vel is not None and kv is not None:
-                vel[mid[part]] = np.einsum("ij,ij->i", rows, kv[inv[part]])
+                vel[part] = np.einsum("ij,j->i", rows, kv[key])
+    few, inv_few = at[~many], inv[~many]
+    for chunk in range(0, len(few), 4096):
+        part, keys = few[chunk : chunk + 4096], inv_few[chunk : chunk + 4096]
+        rows = view[part - w]
+        rows -= rows[:, w : w + 1]
+        acc[part] = np.einsum("ij,ij->i", rows, ka[keys])
+        if vel is not None and kv is not None:
+            vel[part] = np.einsum("ij,ij->i", rows, kv[keys])
 
 
-def _kink_taps(wide: int, offsets: I64, deriv: int, period_s: float) -> F64:
+#: the kinks' taps computed so far, by (half-width, derivative, offset): unscaled (the
+#: offsets are sixteenths of a sample, so a few thousand at a rate; every joint's kinks and
+#: every block's take the same ones)
+_KINK_TAPS: dict[tuple[int, int, float], F64] = {}
+#: the most taps kept (then the table starts afresh)
+_KINK_TAPS_MAX = 1 << 14
+
+
+def _kink_taps(wide: int, offsets: F64, deriv: int, period_s: float) -> F64:
     """Taps (k, 2·wide + 1) giving the ``deriv``-th derivative at the centre of the
     least-squares quintic through the ±``wide`` window joined at each offset (k,) (samples
-    from the centre) to another whose jerk may step there (``(τ − δ)₊³, ⁴, ⁵``)."""
+    from the centre) to another whose jerk may step there (``(τ − δ)₊³, ⁴, ⁵``); each
+    offset's computed once (:data:`_KINK_TAPS`)."""
+    offsets = np.asarray(offsets, np.float64)
+    missing = [o for o in dict.fromkeys(offsets.tolist()) if (wide, deriv, o) not in _KINK_TAPS]
+    if missing:
+        if len(_KINK_TAPS) + len(missing) > _KINK_TAPS_MAX:
+            _KINK_TAPS.clear()
+        for o, taps in zip(missing, _kink_taps_new(wide, np.array(missing), deriv), strict=True):
+            _KINK_TAPS[(wide, deriv, o)] = taps
+    out: F64 = np.stack([_KINK_TAPS[(wide, deriv, o)] for o in offsets.tolist()])
+    out /= (wide * period_s) ** deriv
+    return out
+
+
+def _kink_taps_new(wide: int, offsets: F64, deriv: int) -> F64:
+    """:func:`_kink_taps`' taps for ``offsets`` (k,), in units of the window (not yet
+    divided by ``(wide · period)^deriv``)."""
     tau = np.arange(-wide, wide + 1) / wide
     d = offsets / wide
     k = len(d)
@@ -731,7 +853,7 @@ def _kink_taps(wide: int, offsets: I64, deriv: int, period_s: float) -> F64:
     for j, m in enumerate((3, 4, 5)):
         cols[:, :, 6 + j] = np.clip(tau[None, :] - d[:, None], 0.0, None) ** m
         row[:, 6 + j] = math.factorial(m) / math.factorial(m - deriv) * past ** (m - deriv)
-    out: F64 = np.einsum("kc,kcr->kr", row, np.linalg.pinv(cols)) / (wide * period_s) ** deriv
+    out: F64 = np.einsum("kc,kcr->kr", row, np.linalg.pinv(cols))
     return out
 
 
@@ -761,11 +883,9 @@ def fit_kinks(
     ok = (idx >= wide) & (idx < n - wide)
     idx, off = idx[ok], off[ok]
     keys, inv = np.unique(off, return_inverse=True)
-    rows = x[idx[:, None] + np.arange(-wide, wide + 1)[None, :]]
-    rows = rows - rows[:, wide : wide + 1]  # (the taps ignore a constant)
-    acc[idx] = np.einsum("ij,ij->i", rows, _kink_taps(wide, keys, 2, period_s)[inv.ravel()])
-    if vel is not None:
-        vel[idx] = np.einsum("ij,ij->i", rows, _kink_taps(wide, keys, 1, period_s)[inv.ravel()])
+    ka = _kink_taps(wide, keys, 2, period_s)
+    kv = _kink_taps(wide, keys, 1, period_s) if vel is not None else None
+    _apply_taps(x, idx, inv.ravel(), wide, ka, kv, acc, vel)
 
 
 def side_of_step(
@@ -795,12 +915,19 @@ def side_of_step(
     lo = np.searchsorted(t_frames, t_grid[k - 1], side="right")
     hi = np.searchsorted(t_frames, t_grid[k + 1], side="left")
     sd = np.zeros(len(at)) if spread is None or not len(spread) else spread * period
-    for j in range(len(k)):  # a loop over steps (a few a second), not over frames
-        seg = slice(lo[j], hi[j])
-        before, after = acc_grid[k[j] - 1], acc_grid[k[j] + 1]
-        if sd[j] > 0:
-            z = (t_frames[seg] - t_step[j]) / (sd[j] * math.sqrt(2.0))
-            past = 0.5 * np.array([math.erfc(-v) for v in z])
-            acc_frames[seg] = before + past * (after - before)
-        else:
-            acc_frames[seg] = np.where(t_frames[seg] < t_step[j], before, after)
+    # every step's frames at once; a frame two steps reach takes the later one's
+    counts = np.maximum(hi - lo, 0)
+    if not counts.sum():
+        return
+    j_of = np.repeat(np.arange(len(k)), counts)
+    first = np.repeat(np.cumsum(counts) - counts, counts)
+    idx = np.repeat(lo, counts) + (np.arange(len(j_of)) - first)
+    last = len(idx) - 1 - np.unique(idx[::-1], return_index=True)[1]
+    j, i = j_of[last], idx[last]
+    before, after = acc_grid[k[j] - 1], acc_grid[k[j] + 1]
+    soft = sd[j] > 0
+    js, ih = j[soft], i[~soft]
+    z = (t_frames[i[soft]] - t_step[js]) / (sd[js] * math.sqrt(2.0))
+    past = 0.5 * np.array([math.erfc(-v) for v in z.tolist()])
+    acc_frames[i[soft]] = before[soft] + past * (after[soft] - before[soft])
+    acc_frames[ih] = np.where(t_frames[ih] < t_step[j[~soft]], before[~soft], after[~soft])
