@@ -265,6 +265,7 @@ def test_cli_analyze_to_the_bucket_same_outputs_no_secret(
         assert SECRET not in text and KEY_ID not in text
 
 
+@pytest.mark.long
 def test_identify_and_check_take_urls(
     s3: tuple[Server, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -373,6 +374,7 @@ def _dask(*args: str, cwd: Path) -> subprocess.Popen[bytes]:
     )
 
 
+@pytest.mark.long
 def test_fleet_on_a_dask_cluster_with_only_the_bucket_shared(
     s3: tuple[Server, Any], tmp_path: Path
 ) -> None:
