@@ -86,11 +86,11 @@ Progress = Callable[[str], None]
 #: the default identifies the robot when the collision-free residual is this many times the
 #: sensor's white noise, and keeps the identified model when it brings that excess (the
 #: larger of force's and moment's) below ``IDENTIFY_GAIN`` of the nominal's
+IDENTIFY_EXCESS = 3.0
+IDENTIFY_GAIN = 0.8
 #: a collision-free residual this many times the sensor's noise, with the model in use,
 #: is a warning: the robot's own load is not explained, and weaker contacts are not seen
 FAR_EXCESS = 10.0
-IDENTIFY_EXCESS = 3.0
-IDENTIFY_GAIN = 0.8
 #: the shapes are taken as this many times farther from the contacts than their tolerance
 #: says when the contacts' own points show it (:func:`ftlog.contact.localize.shape_misfit`)
 SHAPE_MISFIT = 3.0
@@ -754,6 +754,15 @@ def analyze(
     )
 
 
+def floored_excess(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float, float, float, float]:
+    """:func:`~ftlog.detect.residual.model_excess` of ``ext`` (N, 6) over the ``free`` (N,)
+    frames with its floors held at ``FLOOR_MIN`` at least: (excess, the larger of force's and
+    moment's RMS over their floor; force RMS; force floor; moment RMS; moment floor)."""
+    f_rms, f_floor, m_rms, m_floor = model_excess(ext, free)
+    f_floor, m_floor = max(f_floor, FLOOR_MIN[0]), max(m_floor, FLOOR_MIN[1])
+    return max(f_rms / f_floor, m_rms / m_floor), f_rms, f_floor, m_rms, m_floor
+
+
 def far_residual(excess: float, f_rms: float, m_rms: float, thr: Thresholds) -> str:
     """The warning for a model that leaves ``excess`` × the sensor's noise unexplained."""
     return (
@@ -962,11 +971,11 @@ def analyze_recording(
             if abs(delta) < 0.05 * abs(total):
                 break
     model_note = None
+    seen: tuple[_Compensated, float, float, float] | None = None  # (comp, excess, f, m RMS)
     if opts.identify is None and ident is None and not model.external:
         # the default: identify when the nominal model leaves more than the sensor's noise
-        f_rms, f_floor, m_rms, m_floor = model_excess(comp.ext, comp.free)
-        f_floor, m_floor = max(f_floor, FLOOR_MIN[0]), max(m_floor, FLOOR_MIN[1])
-        excess = max(f_rms / f_floor, m_rms / m_floor)
+        excess, f_rms, f_floor, m_rms, m_floor = floored_excess(comp.ext, comp.free)
+        seen = (comp, excess, f_rms, m_rms)
         trial = None
         if excess > IDENTIFY_EXCESS:
             try:
@@ -998,10 +1007,11 @@ def analyze_recording(
                     "the points are less sure by about that residual over the contact force"
                 )
     excess_now = float("nan")
-    if not model.external:
-        f_rms, f_floor, m_rms, m_floor = model_excess(comp.ext, comp.free)
-        f_floor, m_floor = max(f_floor, FLOOR_MIN[0]), max(m_floor, FLOOR_MIN[1])
-        excess_now = max(f_rms / f_floor, m_rms / m_floor)
+    if not model.external:  # with the model kept (measured above when it is the nominal)
+        if seen is not None and seen[0] is comp:
+            _, excess_now, f_rms, m_rms = seen
+        else:
+            excess_now, f_rms, _, m_rms, _ = floored_excess(comp.ext, comp.free)
         if excess_now > FAR_EXCESS:
             warnings.append(far_residual(excess_now, f_rms, m_rms, comp.thr))
     warnings.extend(frame_warnings)

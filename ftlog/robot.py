@@ -127,13 +127,11 @@ def apply_layout(
     if opts is not None and opts.wrench_scale is not None and opts.wrench_scale != (1.0, 1.0):
         scale_wrench(rec, opts.wrench_scale)
     held = opts.fixed_joints if opts is not None else {}
-    note = rec.joints.map_unnamed([j for j in urdf.moving_joints() if j not in held])
+    moving = [j for j in urdf.moving_joints() if j not in held]
+    note = rec.joints.map_unnamed(moving)
     if note:
         rec.warnings.append(note)
-    note = rec.joints.map_prefixed(
-        [j for j in urdf.moving_joints() if j not in held],
-        opts.joint_prefix if opts is not None else None,
-    )
+    note = rec.joints.map_prefixed(moving, opts.joint_prefix if opts is not None else None)
     if note:
         rec.warnings.append(note)
     continuous = [n for n, j in urdf.joints.items() if j.type == "continuous"]

@@ -23,7 +23,7 @@ from __future__ import annotations
 import os
 import re
 import sysconfig
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -99,14 +99,20 @@ def find_package(name: str, paths: Sequence[Path]) -> Path | None:
     return None
 
 
-def resolve_uri(uri: str, paths: Sequence[Path], base: Path | None = None) -> Path | None:
+def resolve_uri(
+    uri: str,
+    paths: Sequence[Path],
+    base: Path | None = None,
+    find: Callable[[str, Sequence[Path]], Path | None] = find_package,
+) -> Path | None:
     """The local file a description's URI names: ``package://NAME/rel`` (or
     ``model://``), ``file:///abs``, or a path (relative to ``base``, the description's
-    folder); None when it cannot be said."""
+    folder); None when it cannot be said. ``find`` looks packages up (a memo of
+    :func:`find_package` for many URIs)."""
     for scheme in _SCHEMES:
         if uri.startswith(scheme):
             name, _, rel = uri[len(scheme) :].partition("/")
-            folder = find_package(name, paths)
+            folder = find(name, paths)
             return None if folder is None else folder / rel
     if uri.startswith("file://"):
         p = Path(uri[len("file://") :])
@@ -153,18 +159,37 @@ def _origin(uri: str) -> str:
     return "file://" if uri.startswith("file://") else "relative"
 
 
+def _found(
+    urdf: Urdf, paths: Sequence[Path], base: Path | None
+) -> tuple[dict[str, Path | None], Callable[[str, Sequence[Path]], Path | None]]:
+    """Each mesh URI ``urdf`` names and the file it resolves to (None: not here), each
+    package looked up once (and that lookup, to ask again)."""
+    packages: dict[str, Path | None] = {}
+
+    def find(name: str, where: Sequence[Path]) -> Path | None:
+        if name not in packages:
+            packages[name] = find_package(name, where)
+        return packages[name]
+
+    files = {}
+    for uri in mesh_uris(urdf):
+        p = resolve_uri(uri, paths, base, find)
+        files[uri] = p if p is not None and p.is_file() else None
+    return files, find
+
+
 def mesh_sources(urdf: Urdf, paths: Sequence[Path], base: Path | None = None) -> list[MeshSource]:
     """Per package (or scheme) of the meshes ``urdf`` names, where they were found."""
-    names = mesh_uris(urdf)
+    files, find = _found(urdf, paths, base)
     groups: dict[str, list[str]] = {}
-    for m in names:
+    for m in files:
         groups.setdefault(_origin(m), []).append(m)
     out = []
     for origin, uris in groups.items():
-        hits = [p for u in uris if (p := resolve_uri(u, paths, base)) is not None and p.is_file()]
+        hits = [p for u in uris if (p := files[u]) is not None]
         folder: Path | None = None
         if origin.startswith(_SCHEMES):
-            folder = find_package(origin.partition("://")[2], paths)
+            folder = find(origin.partition("://")[2], paths)
         elif hits:
             folder = Path(os.path.commonpath([str(p.parent) for p in hits]))
         out.append(MeshSource(origin, folder, len(hits), len(uris)))
@@ -175,12 +200,12 @@ def mesh_report(urdf: Urdf, paths: Sequence[Path], base: Path | None = None) -> 
     """One line on the meshes the description names that are not here (None: all found,
     or no mesh named). Meshes are for the viewer and the surface; the dynamics never need
     them, so a missing one is a note, never an error."""
-    names = mesh_uris(urdf)
-    missing = [m for m in names if (p := resolve_uri(m, paths, base)) is None or not p.is_file()]
+    files, _ = _found(urdf, paths, base)
+    missing = [m for m, p in files.items() if p is None]
     if not missing:
         return None
     shown = ", ".join(missing[:3]) + ("…" if len(missing) > 3 else "")
     return (
-        f"{len(missing)} of {len(names)} meshes the robot description names are not found "
+        f"{len(missing)} of {len(files)} meshes the robot description names are not found "
         f"({shown}); give their package folders with --package-path (or ROS_PACKAGE_PATH)"
     )

@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.dynamics.urdf import parse_urdf
+from ftlog.errors import ModelError
 from ftlog.io.recording import ANY_WRENCH_TYPES, JOINT_TYPES
 from ftlog.io.session import (
     Paths,
@@ -28,7 +30,6 @@ from ftlog.io.session import (
     read_raw,
     session_sources,
     tf_edges,
-    urdf_links,
 )
 
 GAP_PERIODS = 5.0
@@ -140,9 +141,15 @@ def _quality(raw: RawSession, rows: list[dict[str, Any]]) -> list[str]:
             out.append(
                 f"{r['topic']}: {r['zero_stamps']} messages stamped 0: timed by their log time"
             )
-    desc = description_text(raw)
-    links = urdf_links(desc) if desc else None
-    tf = {e.child for e in tf_edges(raw, [])} | {e.parent for e in tf_edges(raw, [])}
+    desc = description_text(raw, [])
+    links: set[str] | None = None
+    unread = ""
+    if desc:
+        try:
+            links = set(parse_urdf(desc, "/robot_description").links)
+        except ModelError as exc:
+            unread = f" (the recorded one does not read: {exc})"
+    tf = {f for e in tf_edges(raw, []) for f in (e.child, e.parent)}
     for r in wrenches:
         for frame in r.get("frame_id", []):
             name = frame.lstrip("/")
@@ -150,8 +157,8 @@ def _quality(raw: RawSession, rows: list[dict[str, Any]]) -> list[str]:
                 out.append(f"{r['topic']}: the wrench names no frame: give --sensor-frame")
             elif links is None:
                 out.append(
-                    f"{r['topic']}: frame `{name}`, and no /robot_description to find it in: "
-                    "give the URDF with --urdf"
+                    f"{r['topic']}: frame `{name}`, and no /robot_description to find it "
+                    f"in{unread}: give the URDF with --urdf"
                 )
             elif name not in links and name not in tf:
                 out.append(

@@ -9,7 +9,6 @@ of every format go through the same bulk decoders (:mod:`ftlog.io.decode`).
 from __future__ import annotations
 
 import os
-import re
 import shutil
 import tempfile
 from collections.abc import Callable, Sequence
@@ -286,10 +285,11 @@ def decoded(rt: RawTopic, kind: str) -> Decoded:
 
 
 def _decode_topic(
-    rt: RawTopic, kind: str, warnings: list[str]
+    rt: RawTopic, kind: str, warnings: list[str], d: Decoded | None = None
 ) -> tuple[Decoded, NDArray[np.int64]]:
-    """The topic decoded, its log times, and a warning for what did not decode."""
-    d = decoded(rt, kind)
+    """The topic decoded (``d``, when it already is), its log times, and a warning for what
+    did not decode."""
+    d = decoded(rt, kind) if d is None else d
     if not d.ok.all():
         warnings.append(
             f"{rt.topic}: {int((~d.ok).sum())} messages did not decode and were skipped"
@@ -422,8 +422,8 @@ def _merge_stamps(
     return t[new], p_out, v_out, dups
 
 
-def _joints(rt: RawTopic, warnings: list[str]) -> JointStream:
-    d, log = _decode_topic(rt, "joints", warnings)
+def _joints(rt: RawTopic, warnings: list[str], d: Decoded | None = None) -> JointStream:
+    d, log = _decode_topic(rt, "joints", warnings, d)
     lay_names = [_layout_names(lay) for lay in d.layouts]
     names: list[str] = []
     for ln in lay_names:
@@ -679,7 +679,7 @@ def _frame_id(rt: RawTopic) -> str:
     return ""
 
 
-def _description(raw: RawSession, warnings: list[str]) -> str | None:
+def description_text(raw: RawSession, warnings: list[str]) -> str | None:
     rd = raw.topics.get(ROBOT_DESCRIPTION)
     if rd is None or rd.type not in STRING_TYPES or not rd.batches:
         return None
@@ -691,28 +691,7 @@ def _description(raw: RawSession, warnings: list[str]) -> str | None:
         return None
 
 
-def description_text(raw: RawSession) -> str | None:
-    """The recorded ``/robot_description`` (None: none, or it did not decode)."""
-    return _description(raw, [])
-
-
-def urdf_links(description: str) -> set[str] | None:
-    """The link names a description declares, read without parsing it as XML (a look for
-    ``ftlog info``; the analysis parses it safely); None when it declares none."""
-    found = set(_LINK.findall(description[:MAX_DESCRIPTION_CHARS]))
-    return found or None
-
-
-_LINK = re.compile(r"<link\s+name\s*=\s*[\"']([^\"']+)[\"']")
-MAX_DESCRIPTION_CHARS = 1 << 24
-
-
 def tf_edges(raw: RawSession, warnings: list[str]) -> list[TfEdge]:
-    """Every transform of ``/tf_static`` and the first ``MAX_TF_MESSAGES`` of ``/tf``."""
-    return _tf_edges(raw, warnings)
-
-
-def _tf_edges(raw: RawSession, warnings: list[str]) -> list[TfEdge]:
     """Every transform of ``/tf_static`` and the first ``MAX_TF_MESSAGES`` of ``/tf``."""
     edges: list[TfEdge] = []
     bad = 0
@@ -748,7 +727,7 @@ def _to_recording(
     warnings = list(raw.problems)
     if raw.partial:
         warnings.insert(0, raw.partial)
-    desc = _description(raw, warnings)
+    desc = description_text(raw, warnings)
     found = [t for t, r in raw.topics.items() if r.type in ANY_WRENCH_TYPES]
     if wrench_topic is None and len(found) > 1:
         cands = [(t, _frame_id(raw.topics[t])) for t in found]
@@ -783,7 +762,7 @@ def _to_recording(
         desc,
         raw.metadata,
         warnings,
-        _tf_edges(raw, warnings),
+        tf_edges(raw, warnings),
         notes=notes,
     )
 
@@ -807,9 +786,10 @@ class JointTopicShape:
         )
 
 
-def joint_topic_shape(rt: RawTopic) -> JointTopicShape:
-    """:class:`JointTopicShape` of one JointState topic (decoded, or decoded now)."""
-    d = decoded(rt, "joints")
+def joint_topic_shape(rt: RawTopic, d: Decoded | None = None) -> JointTopicShape:
+    """:class:`JointTopicShape` of one JointState topic (``d``: its messages decoded; by
+    default decoded now, or taken from the reading)."""
+    d = decoded(rt, "joints") if d is None else d
     lays = [lay for li, lay in enumerate(d.layouts) if (d.ok & (d.layout_id == li)).any()]
     return JointTopicShape(
         rt.topic,
@@ -836,7 +816,8 @@ def _joined_joints(
     missing = [t for t in topics if t not in raw.topics]
     if missing:
         raise ReaderError(f"no JointState topic {missing[0]} in the recording")
-    shapes = [joint_topic_shape(raw.topics[t]) for t in topics]
+    decs = {t: decoded(raw.topics[t], "joints") for t in topics}
+    shapes = [joint_topic_shape(raw.topics[t], decs[t]) for t in topics]
     listed = "; ".join(s.text() for s in shapes)
     refuse = ReaderError(
         f"several JointState topics: {listed}; choose one with --joints-topic "
@@ -849,9 +830,9 @@ def _joined_joints(
         raise refuse
     if pos[0].positions != vel[0].velocities:
         raise refuse
-    js = _joints(raw.topics[pos[0].topic], warnings)
+    js = _joints(raw.topics[pos[0].topic], warnings, decs[pos[0].topic])
     rv = raw.topics[vel[0].topic]
-    d, log = _decode_topic(rv, "joints", warnings)
+    d, log = _decode_topic(rv, "joints", warnings, decs[rv.topic])
     t = _stamps(d, log, rv.topic, warnings)
     n = len(js.names)
     v = np.full((len(t), n), np.nan)
@@ -897,5 +878,4 @@ __all__ = [
     "read_raw",
     "read_session",
     "tf_edges",
-    "urdf_links",
 ]
