@@ -56,10 +56,10 @@ sys.path.insert(0, str(Path(__file__).parent))
 from read import mcap_ros2_arrays, per_message_pipeline, timed
 from session_gen import CONTACT_EVERY_S, CONTACT_FIRST_S, CONTACT_S, Q0, Motion, write_session
 
-import ftlog.io.frames as frames_mod
-from ftlog.io.frames import build_frames
+import ftlog.timeline.frames as frames_mod
 from ftlog.io.session import read_session
 from ftlog.sim.scenarios import UR5_JOINTS
+from ftlog.timeline.frames import build_frames
 
 F = np.ndarray
 State = tuple[F, F, F]

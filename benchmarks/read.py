@@ -41,9 +41,9 @@ from session_gen import write_session
 from ftlog.dynamics.model import G0
 from ftlog.export.session import analyze_to
 from ftlog.heap import tune_heap
-from ftlog.io.frames import build_frames
 from ftlog.io.session import read_session
 from ftlog.sim.scenarios import UR5_JOINTS, bundled_urdf
+from ftlog.timeline.frames import build_frames
 
 
 def timed(fn, repeat: int = 1):  # type: ignore[no-untyped-def]

@@ -31,7 +31,6 @@ from ftlog.detect.events import DetectionSettings
 from ftlog.detect.residual import ResidualStats
 from ftlog.dynamics.model import RobotModel
 from ftlog.errors import AnalysisError
-from ftlog.io.frames import build_frames
 from ftlog.io.recording import Recording
 from ftlog.io.session import Paths, read_session
 from ftlog.options import AnalyzeOptions, parse_payload
@@ -39,6 +38,7 @@ from ftlog.pipeline import Analysis as _Engine
 from ftlog.pipeline import Progress
 from ftlog.pipeline import analyze as _analyze
 from ftlog.robot import load_model, wrench_chooser
+from ftlog.timeline.frames import build_frames
 
 __all__ = ["Analysis", "Session", "analyze", "batch", "identify", "read", "simulate"]
 
@@ -448,7 +448,7 @@ def simulate(scenario: str, out: str | Path, **options: Any) -> dict[str, Any]:
     from ftlog.sim.scenarios import PAPER_SCENARIOS, run_scenario
 
     if scenario in PAPER_SCENARIOS:
-        from ftlog.sim.paper import simulate_paper
+        from ftlog.paper.experiments import simulate_paper
 
         paths = simulate_paper(scenario, Path(out), **options)
         return {"sessions": [str(p) for p in paths]}

@@ -9,8 +9,8 @@ from ftlog.dynamics.model import build_model
 from ftlog.dynamics.urdf import load_urdf, parse_urdf
 from ftlog.errors import FtlogError
 from ftlog.export.tables import write_columns_parquet
-from ftlog.io.frames import build_frames
 from ftlog.io.session import Paths, read_session
+from ftlog.timeline.frames import build_frames
 
 
 def convert(

@@ -40,13 +40,13 @@ from ftlog.dynamics.parameter_fit import (
 from ftlog.dynamics.regressor import N_PARAMS, model_params, with_params
 from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.errors import AnalysisError
-from ftlog.io.frames import Frames, build_frames
 from ftlog.io.recording import Recording
 from ftlog.io.session import read_session
 from ftlog.options import AnalyzeOptions
 from ftlog.robot import load_model, wrench_chooser
 from ftlog.rows import finite_rows
 from ftlog.storage import url
+from ftlog.timeline.frames import Frames, build_frames
 
 F64 = NDArray[np.float64]
 Progress = Callable[[str], None]
@@ -140,7 +140,7 @@ def identify_frames(
     model : RobotModel
         The nominal robot (its kinematics are kept).
     frames : list of Frames
-        Aligned sessions (:func:`ftlog.io.frames.build_frames` with ``model.joint_names``).
+        Aligned sessions (:func:`ftlog.timeline.frames.build_frames` with ``model.joint_names``).
     names : list of str
         A name per session (for the report).
     """

@@ -23,7 +23,6 @@ from ftlog.contact.localize import (
     nothing_beyond,
     shape_misfit,
 )
-from ftlog.contact.paper import PAIRS, localize_paper, spread_stride
 from ftlog.contact.surface import Surfaces
 from ftlog.detect.clock import (
     COARSE_STEP_S,
@@ -67,14 +66,15 @@ from ftlog.dynamics.resources import package_paths
 from ftlog.dynamics.rnea import accel_sensitivity, link_poses, sensor_wrench
 from ftlog.dynamics.sensor_link import better_links
 from ftlog.errors import AnalysisError, FtlogError
-from ftlog.io.frames import WRENCH_COLS, Frames, build_frames
 from ftlog.io.recording import Recording
 from ftlog.io.session import Paths, read_session, session_paths
 from ftlog.metrics.score import Score, load_truth, score
 from ftlog.options import METHODS, WRENCH_KINDS, AnalyzeOptions
+from ftlog.paper.method import PAIRS, localize_paper, spread_stride
 from ftlog.parallel import even_parts, map_forked, threads
 from ftlog.robot import load_model, scale_wrench, wrench_chooser
 from ftlog.rows import finite_rows, row_norms
+from ftlog.timeline.frames import WRENCH_COLS, Frames, build_frames
 
 if TYPE_CHECKING:
     from ftlog.identification import Identification
@@ -239,7 +239,7 @@ class Analysis:
 
 def predicted_accel_noise(model: RobotModel, frames: Frames) -> tuple[float, float] | None:
     """RMS |F| and |M| of the wrench error that each joint's predicted acceleration error
-    (:class:`~ftlog.io.accel.JointFilter`) causes, over up to 200 evenly spread frames."""
+    (:class:`~ftlog.timeline.accel.JointFilter`) causes, over up to 200 evenly spread frames."""
     err = np.array(
         [
             frames.accel.joints[j].accel_error if j in frames.accel.joints else 0.0

@@ -17,8 +17,8 @@ from ftlog.errors import FtlogError, ModelError
 from ftlog.io.recording import Recording
 from ftlog.io.session import WrenchChooser
 from ftlog.io.tf import resolve, wrench_in
-from ftlog.io.wrap import unwrap_continuous
 from ftlog.options import AnalyzeOptions
+from ftlog.timeline.wrap import unwrap_continuous
 
 
 def session_urdf(description: str | None, fmt: str, opts: AnalyzeOptions) -> tuple[Urdf, str]:
@@ -88,7 +88,7 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
 def _where_the_sensor_is(rec: Recording, urdf: Urdf) -> str | None:
     """A hint of the sensor's link from its readings (:func:`likely_link`), or None when
     the recording cannot say (joints the URDF does not name, too few frames)."""
-    from ftlog.io.frames import build_frames
+    from ftlog.timeline.frames import build_frames
 
     try:
         joints = urdf.moving_joints()  # (link_fits builds the root's model itself)
@@ -112,7 +112,7 @@ def apply_layout(
     TF); joint positions recorded without names, or under a prefix (``opts.joint_prefix``
     where there are several), mapped onto the movable joints (notes in ``rec.warnings``);
     continuous joints reported wrapped unwrapped (counted in ``rec.unwrapped``; ``carry``:
-    a long session's blocks', see :func:`ftlog.io.wrap.unwrap_continuous`); the wrench
+    a long session's blocks', see :func:`ftlog.timeline.wrap.unwrap_continuous`); the wrench
     scaled by ``opts.wrench_scale`` when given. Returns the sensor link."""
     pose = opts.sensor_pose if opts is not None else None
     if pose is not None and sensor in urdf.links:

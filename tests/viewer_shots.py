@@ -18,7 +18,7 @@ contacts that have ended are there after the first. Run from the repository root
 
 WebGL runs on the software rasterizer: on two busy cores the viewer takes 1–4 minutes to
 open and each shot about 30 s, so this is a script, not part of the test suite
-(``tests/test_view.py`` checks the same from the recording's data). It exits 1 when a
+(``tests/export/test_view.py`` checks the same from the recording's data). It exits 1 when a
 picture does not show what it should.
 """
 

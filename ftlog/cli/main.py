@@ -1062,7 +1062,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from ftlog.sim.scenarios import PAPER_SCENARIOS, run_scenario
 
     if args.scenario in PAPER_SCENARIOS:
-        from ftlog.sim.paper import simulate_paper
+        from ftlog.paper.experiments import simulate_paper
 
         kw: dict[str, object] = {"point": args.point} if args.point else {}
         if args.seed is not None:
@@ -1130,7 +1130,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from ftlog.reproduce import reproduce_paper
+    from ftlog.paper.reproduce import reproduce_paper
 
     res = reproduce_paper(args.out, _progress(args.quiet), args.sessions)
     worst = res["max_pos_pct"]

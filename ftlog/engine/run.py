@@ -68,7 +68,6 @@ from ftlog.engine.sample import SpreadSample
 from ftlog.engine.source import Buffer, End, Item, session_items
 from ftlog.engine.store import Store
 from ftlog.errors import AnalysisError, FtlogError, ReaderError
-from ftlog.io.frames import FramePlan, Frames, build_frames
 from ftlog.io.recording import JointStream, Recording, TopicInfo, WrenchStream
 from ftlog.io.session import (
     Paths,
@@ -102,6 +101,7 @@ from ftlog.pipeline import (
 )
 from ftlog.robot import apply_layout, wrench_chooser
 from ftlog.rows import finite_rows
+from ftlog.timeline.frames import FramePlan, Frames, build_frames
 
 if TYPE_CHECKING:
     from ftlog.dynamics.model import RobotModel
@@ -112,7 +112,7 @@ F64 = NDArray[np.float64]
 #: the head the session-level choices are made on, s
 HEAD_S = 300.0
 #: how far each block is read beyond its edges, s: the joint samples' clock reaches 2 s
-#: (:data:`ftlog.io.joint_clock.ENVELOPE_S`), the longest filter window 0.6 s beyond
+#: (:data:`ftlog.timeline.joint_clock.ENVELOPE_S`), the longest filter window 0.6 s beyond
 MARGIN_S = 3.0
 #: extra log time waited for beyond a window's end (stamps lag log times), s
 SLACK_S = 2.0
@@ -907,7 +907,7 @@ def analyze_blocks(
         raise
 
 
-#: the whole analysis' lines about joint states missing (:func:`ftlog.io.frames.build_frames`)
+#: the whole analysis' lines about joint states missing (:func:`ftlog.timeline.frames.build_frames`)
 LOSS_LINE = re.compile(r"^(\S+: \d+ gaps longer than |\d+ wrench samples lie outside the joint)")
 
 
@@ -915,7 +915,7 @@ def _joint_loss(
     valid: NDArray[np.bool_], topic: str, gap_periods: float, period_s: float, joint_s: float
 ) -> list[str]:
     """The whole session's lines about wrench frames without a joint state (``valid`` (N,)
-    False), as :func:`ftlog.io.frames.build_frames` says them for a session held whole: the
+    False), as :func:`ftlog.timeline.frames.build_frames` says them for a session held whole: the
     gaps inside the session, and the frames outside the joint states, less those within a
     joint period of either end (two streams' normal start-up offset)."""
     inv = ~valid

@@ -5,7 +5,7 @@ the blueprint API and the viewer client); its native module ``rerun_bindings``, 
 the encoding and the writing, 6 ms. A one-minute ``ftlog analyze`` took 1.3 s in all, and
 every worker of ``ftlog batch`` paid the import again. ftlog logs a dozen archetypes, so it
 builds their Arrow components itself: the same arrays and component descriptors as rerun's
-own SDK makes of the same data (``tests/test_rrd.py`` captures both at the native boundary
+own SDK makes of the same data (``tests/export/test_rrd.py`` captures both at the native boundary
 and compares them call by call), handed to the same native functions. Both come from one
 wheel, ``rerun-sdk``, whose version pyproject pins to the minor release this was checked on.
 
@@ -182,7 +182,8 @@ def _uuid(k: int) -> str:
 
 def blueprint_calls() -> list[tuple[str, dict[tuple[str, str, str], pa.Array]]]:
     """The blueprint as (entity, {(component, archetype, component type): array}) calls,
-    as rerun's ``create_in_memory_blueprint`` logs them (checked in ``tests/test_rrd.py``)."""
+    as rerun's ``create_in_memory_blueprint`` logs them (checked in
+    ``tests/export/test_rrd.py``)."""
     bp = "rerun.blueprint"
     out: list[tuple[str, dict[tuple[str, str, str], pa.Array]]] = []
     view_ids = [_uuid(k) for k in range(len(VIEWS))]

@@ -240,7 +240,7 @@ class Recording:
     frame_note: str | None = None
     #: which meshes of the robot description are missing here (None: all found)
     mesh_note: str | None = None
-    #: continuous joints reported wrapped: the wraps taken out of each (:mod:`ftlog.io.wrap`)
+    #: continuous joints reported wrapped: the wraps taken out of each (:mod:`ftlog.timeline.wrap`)
     unwrapped: dict[str, int] = field(default_factory=dict)
     #: where the description's meshes came from, a line per package (report.md)
     mesh_sources: list[str] = field(default_factory=list)

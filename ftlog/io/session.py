@@ -30,7 +30,6 @@ from ftlog.io.decode import (
     decode_batch,
     decode_string,
 )
-from ftlog.io.joint_clock import repeats, spread_equal_stamps
 from ftlog.io.mcap_container import ChannelInfo, scan_mcap
 from ftlog.io.paths import recordings_in
 from ftlog.io.recording import (
@@ -46,6 +45,7 @@ from ftlog.io.recording import (
     WrenchStream,
 )
 from ftlog.io.sniff import sniff
+from ftlog.io.stamps import repeats, spread_equal_stamps
 from ftlog.io.tf import MAX_TF_MESSAGES, TF_TOPICS, TF_TYPES, TfEdge, decode_tf
 from ftlog.storage.url import is_url, redact
 
@@ -357,7 +357,7 @@ def _recorded_once(
     """One publisher's samples in stamp order (``t`` (M,) sorted, ``values`` (M, …) each):
     those recorded twice (the stamp and every value again; NaN equal to NaN) dropped, and
     runs of equal stamps that remain spread up to the next stamp
-    (:func:`ftlog.io.joint_clock.spread_equal_stamps`). Returns the stamps, the values, how
+    (:func:`ftlog.io.stamps.spread_equal_stamps`). Returns the stamps, the values, how
     many were recorded twice and the coarse clock's tick (ns; 0.0: none)."""
     again = np.zeros(len(t), bool)
     again[1:] = t[1:] == t[:-1]
