@@ -36,8 +36,6 @@ STAGES: dict[Any, tuple[str, ...]] = {
         "estimate_offset",
         "model_excess",
         "_unit_checks",
-        "residual_stats",
-        "_robust_sigma",
         "localize_many",
         "localize_checked",
     ),

@@ -37,7 +37,7 @@ from ftlog.options import AnalyzeOptions, parse_payload
 from ftlog.pipeline import Analysis as _Engine
 from ftlog.pipeline import Progress
 from ftlog.pipeline import analyze as _analyze
-from ftlog.robot import load_model, wrench_chooser
+from ftlog.robot import session_model, wrench_chooser
 from ftlog.timeline.frames import build_frames
 
 __all__ = ["Analysis", "Session", "analyze", "batch", "identify", "read", "simulate"]
@@ -146,7 +146,7 @@ def read(
     robot: RobotModel | None = None
     joints = list(rec.joints.names)
     if opts.urdf is not None or rec.robot_description:
-        robot, _ = load_model(rec, opts)
+        robot, _, rec = session_model(rec, opts)
         joints = robot.joint_names
         warnings = list(rec.warnings)
     fr = build_frames(

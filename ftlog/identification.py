@@ -43,7 +43,7 @@ from ftlog.errors import AnalysisError
 from ftlog.io.recording import Recording
 from ftlog.io.session import read_session
 from ftlog.options import AnalyzeOptions
-from ftlog.robot import load_model, wrench_chooser
+from ftlog.robot import session_model, wrench_chooser
 from ftlog.rows import finite_rows
 from ftlog.storage import url
 from ftlog.timeline.frames import Frames, build_frames
@@ -337,7 +337,7 @@ def identify_sessions(
     for path in paths:
         say(f"reading {path}")
         rec = read_session(path, opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts))
-        m, _ = load_model(rec, opts)
+        m, _, rec = session_model(rec, opts)
         warnings.extend(f"{url.name(path)}: {w}" for w in rec.warnings)
         if model is None:
             model = m

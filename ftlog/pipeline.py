@@ -6,7 +6,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
-from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -31,13 +30,7 @@ from ftlog.detect.clock import (
     estimate_offset,
     significant,
 )
-from ftlog.detect.compensate import (
-    KNOT_S,
-    BiasEstimate,
-    estimate_bias,
-    rest_windows,
-    split_windows,
-)
+from ftlog.detect.compensate import BiasEstimate, at_rest
 from ftlog.detect.convention import (
     WrenchScale,
     ambiguity_warning,
@@ -47,19 +40,9 @@ from ftlog.detect.convention import (
     mount_warning,
     usable,
 )
-from ftlog.detect.events import (
-    Event,
-    Thresholds,
-    detect,
-    margin_frames,
-    median_period_s,
-    near_events,
-    robust_sigma,
-    smooth,
-    thin,
-    window_ns,
-)
-from ftlog.detect.residual import ResidualStats, model_excess, offset_sigma, residual_stats
+from ftlog.detect.events import Event, Thresholds, median_period_s, near_events, thin, window_ns
+from ftlog.detect.passes import Compensation, PassSettings, Residual, compensate
+from ftlog.detect.residual import ResidualStats, model_excess, offset_sigma
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.payload import PayloadEstimate, estimate_payload, tool_only, with_payload
 from ftlog.dynamics.resources import package_paths
@@ -72,9 +55,10 @@ from ftlog.metrics.score import Score, load_truth, score
 from ftlog.options import METHODS, WRENCH_KINDS, AnalyzeOptions
 from ftlog.paper.method import PAIRS, localize_paper, spread_stride
 from ftlog.parallel import even_parts, map_forked, threads
-from ftlog.robot import load_model, scale_wrench, wrench_chooser
+from ftlog.robot import scaled, session_model, wrench_chooser
 from ftlog.rows import finite_rows, row_norms
 from ftlog.timeline.frames import WRENCH_COLS, Frames, build_frames
+from ftlog.timeline.store import MemoryStore
 
 if TYPE_CHECKING:
     from ftlog.identification import Identification
@@ -564,15 +548,6 @@ def score_events(analysis: Analysis) -> None:
     analysis.score = score(analysis.truth, rows)
 
 
-def _robust_sigma(ext: F64, free: NDArray[np.bool_]) -> tuple[float, float]:
-    """Per-axis noise of the external force and moment (mean over axes of 1.4826·MAD)."""
-    idx = np.flatnonzero(free)
-    if len(idx) < 10:
-        return 0.2, 0.01
-    mad = robust_sigma(ext[thin(idx)])
-    return float(np.mean(mad[:3])), float(np.mean(mad[3:]))
-
-
 def frame_columns(
     frames: Frames, predicted: F64, external: F64, in_contact: NDArray[np.bool_]
 ) -> dict[str, NDArray[np.generic]]:
@@ -586,127 +561,40 @@ def frame_columns(
     return frames.columns(extra)
 
 
-@dataclass
-class _Compensated:
-    """External wrench, tare and detection of one pass."""
-
-    ext: F64
-    bias: BiasEstimate
-    events: list[Event]
-    thr: Thresholds
-    mag: F64
-    ok: NDArray[np.bool_]
-    free: NDArray[np.bool_]  # ok and farther than the margin from every event
-    held: F64  # (N,) |F_ext| averaged over the sustained scale
-
-    @cached_property
-    def sigma(self) -> tuple[float, float]:
-        """The external wrench's noise on the collision-free frames (:func:`_robust_sigma`),
-        asked for by several checks of one pass."""
-        return _robust_sigma(self.ext, self.free)
+def pass_settings(opts: AnalyzeOptions) -> PassSettings:
+    """What the compensation's passes take of the options."""
+    return PassSettings(opts.bias_window_s, opts.bias_mode, opts.detection, opts.free_margin_s)
 
 
-def _same_tare(a: BiasEstimate, b: BiasEstimate, noise_n: float) -> bool:
-    """Two tares at the same knots whose forces differ by less than 1 % of the noise: the
-    detection on either is the same (a second detection pass would change nothing)."""
-    if a.windows_ns != b.windows_ns or a.values.shape != b.values.shape:
-        return False
-    return float(np.abs(a.values[:, :3] - b.values[:, :3]).max()) < 0.01 * noise_n
+def identified_of(ident: Identification | None) -> Callable[[Any], BiasEstimate] | None:
+    """The identified bias and drift as a tare for stamps, when the robot was identified."""
+    if ident is None:
+        return None
+    from ftlog.identification import identified_bias
+
+    return lambda t: identified_bias(ident, t)
+
+
+def in_memory(frames: Frames, pred: F64) -> Residual:
+    """A session's frames and their prediction (N, 6) held whole, for the passes."""
+    t = frames.t_ns
+    store = MemoryStore(
+        t,
+        {
+            "wrench": frames.wrench,
+            "pred": pred,
+            "rest": at_rest(frames.dq, frames.ddq, frames.valid),
+        },
+    )
+    ok = frames.valid & finite_rows(frames.wrench - pred)
+    return Residual(store, frames.valid, ok, int(t[0]) if len(t) else 0, median_period_s(t))
 
 
 def _compensate(
     frames: Frames, pred: F64, opts: AnalyzeOptions, ident: Identification | None
-) -> _Compensated:
-    """Tare the residual ``measured − predicted`` and detect contacts on it: a first pass on
-    every frame, and a second that tares on collision-free frames only when a contact
-    touches what the tare used."""
-    t, v, n = frames.t_ns, frames.valid, len(frames.t_ns)
-    ext = frames.wrench - pred  # the residual; the bias is then taken off in place
-    wins = (
-        []
-        if opts.bias_window_s is not None
-        else split_windows(rest_windows(t, frames.dq, frames.ddq, v), t)
-    )
-    bias = first_tare(t, ext, v, wins, opts, ident)
-    bias.subtract_from(ext, t, out=ext)
-    ok = v & finite_rows(ext)
-    sm = smooth(t, ext[:, :3], ok, opts.detection)
-    events, thr, mag = detect(t, sm, ok, opts.detection)
-    margin = margin_frames(median_period_s(t), opts.free_margin_s)
-    free = ~near_events(events, n, margin)
-    if retare(bias, events, wins, free):
-        # second pass: tare only where the robot is *free* of the detected contacts
-        bias.subtract_from(ext, t, out=ext, sign=-1.0)  # back to the residual
-        first = bias
-        bias = estimate_bias(t, ext, wins, opts.bias_mode, v, free)
-        bias.subtract_from(ext, t, out=ext)
-        ok = v & finite_rows(ext)
-        if not _same_tare(first, bias, thr.noise_n):
-            sm = smooth(t, ext[:, :3], ok, opts.detection)
-            events, thr, mag = detect(t, sm, ok, opts.detection)
-            free = ~near_events(events, n, margin)
-    if events:  # the noise again, away from the contacts found (see quieter)
-        again = detect(t, sm, ok, opts.detection, ok & free)
-        if quieter(again[1], thr):
-            events, thr, mag = again
-            free = ~near_events(events, n, margin)
-    return _Compensated(ext, bias, events, thr, mag, ok, ok & free, sm.sustained_magnitude)
-
-
-#: the noise measured away from the contacts found sets the levels when it is this much less
-QUIETER = 0.9
-
-
-def quieter(again: Thresholds, first: Thresholds) -> bool:
-    """Whether the levels from the noise away from the first pass's contacts are to be used:
-    their noise is under :data:`QUIETER` of the first's and the on level lower. Contacts
-    filling a large part of a session (up to half its stretches) lift the first estimate;
-    the second detects with what the sensor and the compensation leave alone."""
-    return again.noise_n < QUIETER * first.noise_n and again.on_n < first.on_n
-
-
-def first_tare(
-    t: Any,
-    resid: Any,
-    valid: NDArray[np.bool_],
-    wins: list[tuple[int, int]],
-    opts: AnalyzeOptions,
-    ident: Identification | None,
-) -> BiasEstimate:
-    """The first pass's tare of ``resid`` (N, 6) at stamps ``t`` (N,): each an array, or
-    the block engine's column read on demand. Over ``--bias-window`` when given; the
-    identified bias and drift for a short session without rest windows; else from the rest
-    windows ``wins``."""
-    if opts.bias_window_s is not None:
-        a_s, b_s = opts.bias_window_s
-        t0 = int(t[0])
-        # the rows within a microsecond of the window, then the test on seconds, as given
-        edges = [t0 + int(a_s * 1e9) - 1000, t0 + int(b_s * 1e9) + 1000]
-        lo, hi = (int(x) for x in np.atleast_1d(t.searchsorted(edges)))
-        t_rel = (np.asarray(t[lo:hi]) - t0) * 1e-9
-        idx = np.flatnonzero((t_rel >= a_s) & (t_rel < b_s) & valid[lo:hi]) + lo
-        if idx.size < 10:
-            raise AnalysisError(
-                f"--bias-window {a_s:g}:{b_s:g} holds {idx.size} valid frames; need at least 10"
-            )
-        return estimate_bias(t, resid, [(int(idx[0]), int(idx[-1]) + 1)], "given")
-    short = (int(t[-1]) - int(t[0])) * 1e-9 < 1.5 * KNOT_S
-    if ident is not None and not wins and short:
-        from ftlog.identification import identified_bias
-
-        return identified_bias(ident, t)
-    return estimate_bias(t, resid, wins, opts.bias_mode, valid)
-
-
-def retare(
-    bias: BiasEstimate, events: list[Event], wins: list[tuple[int, int]], free: NDArray[np.bool_]
-) -> bool:
-    """Whether the tare is made again on collision-free frames only: a contact touches a
-    rest window it used, or it tracks the bias through the motion; never a tare given or
-    identified."""
-    if bias.mode in ("identified", "given"):
-        return False
-    return any(not free[a:b].all() for a, b in wins) or (bias.mode == "tracked" and bool(events))
+) -> Compensation:
+    """:func:`~ftlog.detect.passes.compensate` of a session held whole."""
+    return compensate(in_memory(frames, pred), pass_settings(opts), identified_of(ident))
 
 
 def analyze(
@@ -741,9 +629,8 @@ def analyze(
     say = progress or (lambda _msg: None)
     say(f"reading {path}")
     t0 = time.perf_counter()
-    rec = read_session(path, opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts))
-    return analyze_recording(
-        rec,
+    return analyze_recording(  # (the recording is held by the analysis alone: see there)
+        read_session(path, opts.wrench_topic, opts.joints_topic, say, wrench_chooser(opts)),
         session_paths(path)[0].stem,
         opts,
         progress,
@@ -808,7 +695,7 @@ def analyze_recording(
     say = progress or (lambda _msg: None)
     timings: dict[str, float] = {}
     t0 = time.perf_counter() - read_s
-    model, urdf_source = load_model(rec, opts)
+    model, urdf_source, rec = session_model(rec, opts)
     beyond = nothing_beyond(model)
     if beyond is not None and beyond not in rec.notes:
         rec.notes.append(beyond)
@@ -818,17 +705,22 @@ def analyze_recording(
         warnings.append(
             f"{rec.joints.topic}: joints not in the URDF are ignored: {', '.join(extra[:6])}"
         )
-    shift_ns = 0
+    shift_ns = 0  # how far the joints' stamps are moved back onto the wrench clock
     if opts.time_offset_s is not None:  # the user's: the joints' clock runs this far ahead
         shift_ns = round(opts.time_offset_s * 1e9)
-        rec.joints.t_ns = rec.joints.t_ns - shift_ns
     frame_warnings: list[str] = []  # the frame table's: replaced when the clock is corrected
+
+    def shifted() -> Recording:
+        """The recording with the joints' stamps moved back by ``shift_ns`` (new stamps)."""
+        if not shift_ns:
+            return rec
+        return replace(rec, joints=replace(rec.joints, t_ns=rec.joints.t_ns - shift_ns))
 
     def frame_table() -> Frames:
         frame_warnings.clear()
         return build_frames(
             rec.wrench,
-            rec.joints,
+            shifted().joints,
             model.joint_names,
             opts.gap_periods,
             opts.accel_window_s,
@@ -849,7 +741,7 @@ def analyze_recording(
         if max_frames is not None:
             settings = replace(settings, max_frames=max_frames)
         id_frames = identification_frames(
-            rec, base, opts.gap_periods, settings, opts.fixed_joints, max_frames
+            shifted(), base, opts.gap_periods, settings, opts.fixed_joints, max_frames
         )
         out = identify_frames(base, [id_frames], [name], settings, say)
         timings["identify"] = time.perf_counter() - t_id
@@ -877,7 +769,7 @@ def analyze_recording(
         if mount is not None:
             warnings.append(mount)
         if scale.applied:
-            scale_wrench(rec, (scale.force, scale.moment))
+            rec = replace(rec, wrench=scaled(rec.wrench, (scale.force, scale.moment)))
             frames = replace(frames, wrench=rec.wrench.wrench)
             warnings.append(describe(scale))
     if opts.identify:  # (on the readings as the convention has them)
@@ -891,7 +783,6 @@ def analyze_recording(
         """The joints' stamps moved back by ``delta_s`` (their clock ran that far ahead):
         the frame table and the prediction (of the model as it is then) again."""
         nonlocal shift_ns
-        rec.joints.t_ns = rec.joints.t_ns - round(delta_s * 1e9)
         shift_ns += round(delta_s * 1e9)
         fr = frame_table()
         return fr, sensor_wrench(model, fr.q, fr.dq, fr.ddq)
@@ -932,9 +823,9 @@ def analyze_recording(
             comp = _compensate(frames, pred, opts, ident)
             if done:
                 break
-    shown: _Compensated | None = None  # what the hooks were given
+    shown: Compensation | None = None  # what the hooks were given
 
-    def show(fr: Frames, pr: F64, c: _Compensated) -> None:
+    def show(fr: Frames, pr: F64, c: Compensation) -> None:
         """The frame table and the series to the hooks: from here on they are written
         while the checks below run and the contacts are localized (given again when a
         check changes them: a clock offset, a model identified on the session)."""
@@ -945,7 +836,7 @@ def analyze_recording(
         if series_ready is not None:
             windows = [window_ns(fr.t_ns, e.start, e.end) for e in c.events]
             stem = Path(rec.path).stem
-            series_ready(Series(fr, pr, c.ext, c.mag, c.thr, c.held, windows, model, stem))
+            series_ready(Series(fr, pr, c.ext, c.mag, c.thresholds, c.held, windows, model, stem))
 
     show(frames, pred, comp)
     clock = ClockOffset(0.0, 0.0, False, "none")
@@ -971,7 +862,7 @@ def analyze_recording(
             if abs(delta) < 0.05 * abs(total):
                 break
     model_note = None
-    seen: tuple[_Compensated, float, float, float] | None = None  # (comp, excess, f, m RMS)
+    seen: tuple[Compensation, float, float, float] | None = None  # (comp, excess, f, m RMS)
     if opts.identify is None and ident is None and not model.external:
         # the default: identify when the nominal model leaves more than the sensor's noise
         excess, f_rms, f_floor, m_rms, m_floor = floored_excess(comp.ext, comp.free)
@@ -1013,12 +904,20 @@ def analyze_recording(
         else:
             excess_now, f_rms, _, m_rms, _ = floored_excess(comp.ext, comp.free)
         if excess_now > FAR_EXCESS:
-            warnings.append(far_residual(excess_now, f_rms, m_rms, comp.thr))
+            warnings.append(far_residual(excess_now, f_rms, m_rms, comp.thresholds))
     warnings.extend(frame_warnings)
     # the joint samples now live on the wrench clock; their per-message arrays are not needed
-    rec.joints.position = rec.joints.position[:0]
+    rec = shifted()
+    rec.joints = replace(rec.joints, position=rec.joints.position[:0])
     rec.joints.velocity = rec.joints.velocity[:0]
-    ext, bias, events, thr, mag, ok = comp.ext, comp.bias, comp.events, comp.thr, comp.mag, comp.ok
+    ext, bias, events, thr, mag, ok = (
+        comp.ext,
+        comp.bias,
+        comp.events,
+        comp.thresholds,
+        comp.mag,
+        comp.ok,
+    )
     if not model.external and sum(b.mass for b in model.bodies) <= 0:  # (a tool's has)
         massless = all(
             lk.inertial is None or lk.inertial.mass <= 0 for lk in model.urdf.links.values()
@@ -1040,8 +939,7 @@ def analyze_recording(
         show(frames, pred, comp)
     in_contact = near_events(events, n, 0)
     free = comp.free  # collision-free: valid, and farther than a margin from every event
-    stats = residual_stats(ext, free)
-    sigma_f, sigma_m = comp.sigma
+    stats, (sigma_f, sigma_m) = comp.noise
 
     say(f"localizing {len(events)} events")
     t3 = time.perf_counter()

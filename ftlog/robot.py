@@ -14,7 +14,7 @@ from ftlog.dynamics.sensor_link import likely_link
 from ftlog.dynamics.urdf import Pose, Urdf, load_urdf, parse_urdf, rpy_to_matrix
 from ftlog.dynamics.xacro_run import expand, is_xacro
 from ftlog.errors import FtlogError, ModelError
-from ftlog.io.recording import Recording
+from ftlog.io.recording import UNNAMED, JointStream, Recording, WrenchStream
 from ftlog.io.session import WrenchChooser
 from ftlog.io.tf import resolve, wrench_in
 from ftlog.options import AnalyzeOptions
@@ -59,13 +59,36 @@ def wrench_chooser(opts: AnalyzeOptions) -> WrenchChooser:
     return choose
 
 
-def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
-    """The robot model of a session: ``opts.urdf`` or the recorded ``/robot_description``,
-    cut at ``opts.sensor_frame`` or the wrench's ``frame_id``; and where it came from.
-    Joint positions recorded without names are mapped onto the URDF's movable joints here
-    (a warning in ``rec.warnings``)."""
-    urdf, source = session_urdf(rec.robot_description, rec.format, opts)
-    sensor = opts.sensor_frame or rec.wrench.frame_id
+def load_model(
+    urdf: Urdf,
+    sensor: str,
+    payload: tuple[float, float, float, float] | None = None,
+    external: bool = False,
+) -> RobotModel:
+    """The robot model cut at the ``sensor`` link, with a tool ``payload`` (kg and its centre
+    of mass in the sensor frame, m) the URDF does not describe; ``external``: the wrench is
+    an arm's estimate of the external wrench alone (nothing of the robot's load predicted)."""
+    model = build_model(urdf, sensor, payload=payload)
+    return replace(model, external=True) if external else model
+
+
+def normalize(
+    rec: Recording,
+    urdf: Urdf,
+    opts: AnalyzeOptions,
+    carry: dict[str, tuple[int, float]] | None = None,
+    sensor: str | None = None,
+) -> tuple[Recording, str]:
+    """The recording in the URDF's terms, as a new :class:`Recording` (new streams where
+    they change: the one given is left as it was), and the sensor link: the wrench in the
+    link its frame hangs from (through TF, or at ``--sensor-pose``), joints recorded
+    without names or under a prefix mapped onto the movable joints, continuous joints
+    reported wrapped unwrapped (``carry``: a long session's blocks', see
+    :func:`ftlog.timeline.wrap.unwrap_continuous`), the wrench scaled by
+    ``--wrench-scale`` when given; the description's meshes' report. ``sensor``: the
+    link's name when known (a block of a long session), else ``--sensor-frame`` or the
+    wrench's ``frame_id``."""
+    sensor = sensor or opts.sensor_frame or rec.wrench.frame_id
     if not sensor:
         links = ", ".join(list(urdf.links)[:12])
         hint = _where_the_sensor_is(rec, urdf)
@@ -74,15 +97,42 @@ def load_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str]:
             f"sensor link with --sensor-frame (the URDF's links: {links})"
             + (f"; {hint}" if hint else "")
         )
-    sensor = apply_layout(rec, urdf, sensor, opts=opts)
-    base = opts.urdf.parent if opts.urdf is not None else None
-    paths = package_paths(opts.package_paths)
-    rec.mesh_note = mesh_report(urdf, paths, base)
-    rec.mesh_sources = [s.line() for s in mesh_sources(urdf, paths, base)]
-    model = build_model(urdf, sensor, payload=opts.payload)
-    if opts.wrench_kind == "external":
-        model = replace(model, external=True)
-    return model, source
+    out = replace(
+        rec,
+        wrench=replace(rec.wrench),
+        joints=_own_joints(rec.joints, urdf),
+        warnings=list(rec.warnings),
+        unwrapped=dict(rec.unwrapped),
+        notes=list(rec.notes),
+    )
+    sensor = _layout(out, urdf, sensor, carry, opts)
+    if carry is None:  # (a block of a long session: the head's report stands)
+        base = opts.urdf.parent if opts.urdf is not None else None
+        paths = package_paths(opts.package_paths)
+        out.mesh_note = mesh_report(urdf, paths, base)
+        out.mesh_sources = [s.line() for s in mesh_sources(urdf, paths, base)]
+    return out, sensor
+
+
+def session_model(rec: Recording, opts: AnalyzeOptions) -> tuple[RobotModel, str, Recording]:
+    """A session's robot: the model (:func:`load_model` of ``--urdf`` or the recorded
+    description), where it came from, and the recording :func:`normalize`-d to it."""
+    urdf, source = session_urdf(rec.robot_description, rec.format, opts)
+    rec, sensor = normalize(rec, urdf, opts)
+    return load_model(urdf, sensor, opts.payload, opts.wrench_kind == "external"), source, rec
+
+
+def _own_joints(joints: JointStream, urdf: Urdf) -> JointStream:
+    """A copy of ``joints`` that :func:`_layout` may change in place: its names always,
+    its arrays where positions are to be mapped (recorded without names) or unwrapped."""
+    names = list(joints.names)
+    mapped = any(n.startswith(UNNAMED) for n in names)
+    wraps = any(j.type == "continuous" and n in names for n, j in urdf.joints.items())
+    if mapped or wraps:
+        return replace(
+            joints, names=names, position=joints.position.copy(), velocity=joints.velocity.copy()
+        )
+    return replace(joints, names=names)
 
 
 def _where_the_sensor_is(rec: Recording, urdf: Urdf) -> str | None:
@@ -101,20 +151,16 @@ def _where_the_sensor_is(rec: Recording, urdf: Urdf) -> str | None:
         return None
 
 
-def apply_layout(
+def _layout(
     rec: Recording,
     urdf: Urdf,
     sensor: str,
-    carry: dict[str, tuple[int, float]] | None = None,
-    opts: AnalyzeOptions | None = None,
+    carry: dict[str, tuple[int, float]] | None,
+    opts: AnalyzeOptions,
 ) -> str:
-    """Put ``rec`` in the URDF's terms: the wrench in the link its frame hangs from (through
-    TF); joint positions recorded without names, or under a prefix (``opts.joint_prefix``
-    where there are several), mapped onto the movable joints (notes in ``rec.warnings``);
-    continuous joints reported wrapped unwrapped (counted in ``rec.unwrapped``; ``carry``:
-    a long session's blocks', see :func:`ftlog.timeline.wrap.unwrap_continuous`); the wrench
-    scaled by ``opts.wrench_scale`` when given. Returns the sensor link."""
-    pose = opts.sensor_pose if opts is not None else None
+    """Put ``rec`` in the URDF's terms, in place (:func:`normalize` gives it its own copy
+    first); returns the sensor link. See :func:`normalize`."""
+    pose = opts.sensor_pose
     if pose is not None and sensor in urdf.links:
         _at_given_pose(rec, sensor, pose)
     elif pose is not None:
@@ -124,14 +170,13 @@ def apply_layout(
         )
     elif sensor not in urdf.links:
         sensor = _through_tf(rec, urdf, sensor)
-    if opts is not None and opts.wrench_scale is not None and opts.wrench_scale != (1.0, 1.0):
-        scale_wrench(rec, opts.wrench_scale)
-    held = opts.fixed_joints if opts is not None else {}
-    moving = [j for j in urdf.moving_joints() if j not in held]
+    if opts.wrench_scale is not None and opts.wrench_scale != (1.0, 1.0):
+        rec.wrench = scaled(rec.wrench, opts.wrench_scale)
+    moving = [j for j in urdf.moving_joints() if j not in opts.fixed_joints]
     note = rec.joints.map_unnamed(moving)
     if note:
         rec.warnings.append(note)
-    note = rec.joints.map_prefixed(moving, opts.joint_prefix if opts is not None else None)
+    note = rec.joints.map_prefixed(moving, opts.joint_prefix)
     if note:
         rec.warnings.append(note)
     continuous = [n for n, j in urdf.joints.items() if j.type == "continuous"]
@@ -140,12 +185,11 @@ def apply_layout(
     return sensor
 
 
-def scale_wrench(rec: Recording, factors: tuple[float, float]) -> None:
-    """The recorded wrench's forces and moments multiplied by ``factors`` (a new array: the
-    reader's may be shared)."""
-    w = rec.wrench
+def scaled(w: WrenchStream, factors: tuple[float, float]) -> WrenchStream:
+    """The wrench stream with its forces and moments multiplied by ``factors`` (a new
+    stream and array)."""
     k = np.repeat(np.asarray(factors, dtype=np.float64), 3)
-    rec.wrench = replace(w, wrench=w.wrench * k)
+    return replace(w, wrench=w.wrench * k)
 
 
 def _at_given_pose(

@@ -27,12 +27,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.parallel import run_blocks
+from ftlog.timeline.store import FrameStore, MemoryStore, column
 
 F64 = NDArray[np.float64]
 
@@ -216,54 +217,19 @@ def noise_of_sample(f: F64, t_ns: NDArray[np.int64]) -> float:
     return float(np.sqrt(np.sum(sig**2)))
 
 
-class Smoothed(NamedTuple):
-    """The force detection looks at: smoothed (N, 3) and its magnitude (N,), 0 where not ok;
-    the same averaged over the sustained scale (``sustain_s``, ``n_l`` frames)."""
-
-    force: F64
-    magnitude: F64
-    n_s: int
-    sustained: F64
-    sustained_magnitude: F64
-    n_l: int
-
-
-def smooth(
-    t_ns: NDArray[np.int64], force: F64, ok: NDArray[np.bool_], settings: DetectionSettings
-) -> Smoothed:
-    """``force`` (N, 3) smoothed over ``smooth_s`` and over ``sustain_s``, with their
-    magnitudes, for :func:`detect`."""
-    period_s = median_period_s(t_ns)
-    n_s, n_l = smooth_samples(period_s, settings), sustain_samples(period_s, settings)
-    every = bool(ok.all())
-    f = force if every else np.where(ok[:, None], force, 0.0)
-    fs, fl = moving_averages(f, [n_s, n_l])
-    mags = [fs, fl]
-
-    def norm(k: int) -> None:  # both at once
-        mags[k] = magnitude(mags[k])
-
-    run_blocks(norm, range(2))
-    ms, ml = mags
-    if not every:
-        ms[~ok] = 0.0
-        ml[~ok] = 0.0
-    return Smoothed(fs, ms, n_s, fl, ml, n_l)
-
-
 def detect(
     t_ns: NDArray[np.int64],
-    force: F64 | Smoothed,
+    force: F64,
     ok: NDArray[np.bool_],
     settings: DetectionSettings,
     quiet: NDArray[np.bool_] | None = None,
 ) -> tuple[list[Event], Thresholds, F64]:
-    """Find contacts.
+    """Find contacts in arrays held whole: :func:`detect_in` over them as one block.
 
     Parameters
     ----------
     t_ns : (N,) int64
-    force : (N, 3), external force in the sensor frame, or it already :func:`smooth`-ed
+    force : (N, 3), external force in the sensor frame
     ok : (N,) bool, frames that may be analyzed (NaN-free, joint state known)
     quiet : (N,) bool, optional
         The frames the noise is measured on (default ``ok``): those away from the
@@ -275,26 +241,150 @@ def detect(
     thresholds : Thresholds
     magnitude : (N,) smoothed |F|, 0 where not ok
     """
-    sm = force if isinstance(force, Smoothed) else smooth(t_ns, force, ok, settings)
-    where = ok if quiet is None else quiet
+    store = MemoryStore(t_ns, {})
+    events, thr = detect_in(
+        store, lambda a, b: force[a:b], ok, median_period_s(t_ns), settings, quiet
+    )
+    return events, thr, store.read("mag", 0, len(t_ns))
+
+
+def spread_rows(mask: NDArray[np.bool_], max_rows: int) -> Callable[[int, int], Any]:
+    """The rows of ``mask`` (N,) that :func:`thin` of its indices keeps (every k-th), asked
+    for a block ``[a, b)`` at a time and in order."""
+    total = int(np.count_nonzero(mask))
+    k = max(1, -(-total // max_rows))
+    state = {"seen": 0}
+
+    def rows(a: int, b: int) -> NDArray[np.intp]:
+        local = np.flatnonzero(mask[a:b])
+        rank = state["seen"] + np.arange(local.size)
+        state["seen"] += local.size
+        return local[rank % k == 0] + a  # type: ignore[no-any-return]
+
+    return rows
+
+
+def runs_in(
+    store: FrameStore, mask_of: Callable[[int, int], NDArray[np.bool_]]
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Starts and ends (half-open, rows of the store) of the runs of True of a per-frame
+    mask given a block at a time (``mask_of(a, b)``: rows ``[a, b)``)."""
+    blocks = store.blocks()
+    if len(blocks) == 1:
+        a, b = blocks[0]
+        s, e = true_runs(mask_of(a, b))
+        return (s + a).astype(np.intp), (e + a).astype(np.intp)
+    starts: list[NDArray[np.intp]] = []
+    ends: list[NDArray[np.intp]] = []
+    prev = 0
+    for a, b in blocks:
+        m = mask_of(a, b).astype(np.int8)
+        d = np.diff(np.concatenate(([prev], m)))
+        starts.append(np.flatnonzero(d == 1) + a)
+        ends.append(np.flatnonzero(d == -1) + a)
+        prev = int(m[-1]) if m.size else prev
+    if prev:
+        ends.append(np.array([store.n]))
+    s = np.concatenate(starts) if starts else np.zeros(0, np.intp)
+    e = np.concatenate(ends) if ends else np.zeros(0, np.intp)
+    return s.astype(np.intp), e.astype(np.intp)
+
+
+def detect_in(
+    store: FrameStore,
+    force_of: Callable[[int, int], F64],
+    ok: NDArray[np.bool_],
+    period_s: float,
+    settings: DetectionSettings,
+    quiet: NDArray[np.bool_] | None = None,
+) -> tuple[list[Event], Thresholds]:
+    """Find contacts in the external force of a store's frames, a block at a time, at both
+    scales: the smoothing read with a halo, the noise from the same evenly spread frames of
+    ``quiet`` (default ``ok``), the runs carried across blocks.
+
+    Parameters
+    ----------
+    store : the frames (their ``t_ns``); the smoothed magnitudes are put in it as columns
+        ``mag`` and ``mag_l`` (N,), 0 where not ok
+    force_of : rows ``[a, b)`` of the external force, sensor frame: (b - a, 3) or more
+        columns, of which the first three are taken
+    ok : (N,) bool, frames that may be analyzed (NaN-free, joint state known)
+    period_s : the frames' median period, s
+    quiet : (N,) bool, optional
+        The frames the noise is measured on: those away from the contacts a first pass
+        found. With it, the magnitudes a pass without it stored (the same force) are used
+        as they are.
+    """
+    st = settings
+    n_s, n_l = smooth_samples(period_s, st), sustain_samples(period_s, st)
+    h = max(n_s, n_l) // 2
+    n = store.n
+    pick = spread_rows(ok if quiet is None else quiet, 100_000)
+    sample: list[tuple[F64, F64]] = []
+    t_sample: list[NDArray[np.int64]] = []
+    for i, (a, b) in enumerate(store.blocks()):
+        lo, hi = max(0, a - h), min(n, b + h)
+        f = force_of(lo, hi)[:, :3]
+        okb = ok[lo:hi]
+        if not okb.all():
+            f = np.where(okb[:, None], f, 0.0)
+        fs, fl = (x[a - lo : a - lo + (b - a)] for x in moving_averages(f, [n_s, n_l]))
+        if quiet is None:  # a pass for the noise alone finds the magnitudes stored already
+            for key, x in (("mag", fs), ("mag_l", fl)):
+                store.put(key, np.where(ok[a:b], magnitude(x), 0.0), i == 0)
+        rows = pick(a, b) - a
+        sample.append((fs[rows], fl[rows]))
+        t_sample.append(store.read("t_ns", a, b)[rows])
+    t_s = np.concatenate(t_sample) if t_sample else np.zeros(0, np.int64)
+    t = column(store, "t_ns")
     noises = [0.0, 0.0]
 
     def measure(k: int) -> None:  # both scales' noise at once (sorts: without the GIL)
-        noises[k] = noise_level((sm.force, sm.sustained)[k], where, t_ns)
+        f_s = np.concatenate([x[k] for x in sample]) if sample else np.zeros((0, 3))
+        noises[k] = noise_of_sample(f_s, t_s)
 
     run_blocks(measure, range(2))
     noise, noise_l = noises
-    on, off = levels(noise, settings)
+    on, off = levels(noise, st)
+    on_l, off_l = sustained_levels(noise_l, st)
     n_ok = int(ok.sum())
-    events = _events_above(t_ns, sm.magnitude, on, off, n_ok, settings)
-    on_l, off_l = sustained_levels(noise_l, settings)
-    held = _events_above(t_ns, sm.sustained_magnitude, on_l, off_l, n_ok, sustained(settings))
-    mag = sm.magnitude
-    thr = thresholds(settings, (on, off, noise, sm.n_s), (on_l, off_l, noise_l, sm.n_l))
+    events = events_in(store, t, "mag", n_ok, on, off, st)
+    held = events_in(store, t, "mag_l", n_ok, on_l, off_l, sustained(st))
+    thr = thresholds(st, (on, off, noise, n_s), (on_l, off_l, noise_l, n_l))
     events = with_sustained(
-        t_ns, events, held, sm.n_l // 2, settings.merge_s, lambda a, b: mag[a:b], thr
+        t, events, held, n_l // 2, st.merge_s, lambda a, b: store.read("mag", a, b), thr
     )
-    return events, thr, mag
+    return events, thr
+
+
+def events_in(
+    store: FrameStore,
+    t: Any,
+    key: str,
+    n_ok: int,
+    on: float,
+    off: float,
+    settings: DetectionSettings,
+) -> list[Event]:
+    """The events of the store's magnitude column ``key`` (stamps ``t``: its ``t_ns``
+    column): runs above ``off`` that reach ``on`` (``n_ok``: the frames that may be
+    analyzed, for :func:`reaching`)."""
+    starts, ends = runs_in(store, lambda a, b: store.read(key, a, b) > off)
+    if not starts.size:
+        return []
+    if store.whole:
+        mag = store.read(key, 0, store.n)
+        cmax = np.maximum.reduceat(mag, starts)
+        peaks = np.array([a + np.argmax(mag[a:b]) for a, b in zip(starts, ends, strict=True)])
+    else:
+        runs = [store.read(key, a, b) for a, b in zip(starts, ends, strict=True)]
+        cmax = np.array([r.max() for r in runs])
+        peaks = np.array(
+            [a + int(np.argmax(r)) for a, r in zip(starts, runs, strict=True)], np.intp
+        )
+    keep = reaching(t, starts, ends, cmax, on, settings.merge_s, n_ok)
+    starts, ends, cmax, peaks = starts[keep], ends[keep], cmax[keep], peaks[keep]
+    return events_of_runs(t, starts, ends, cmax, peaks, settings)
 
 
 def thresholds(
@@ -307,25 +397,6 @@ def thresholds(
     when that is lower (set by the user)."""
     floor = min(short[0], settings.on_min_n)
     return Thresholds(*short, *held, settings.sustain_s, settings.sustain_min_s, floor)
-
-
-def _events_above(
-    t_ns: NDArray[np.int64],
-    mag: F64,
-    on: float,
-    off: float,
-    n_ok: int,
-    settings: DetectionSettings,
-) -> list[Event]:
-    """The events of the magnitude ``mag`` (N,): runs above ``off`` that reach ``on``."""
-    starts, ends = true_runs(mag > off)
-    if not starts.size:
-        return []
-    cmax = np.maximum.reduceat(mag, starts)
-    keep = reaching(t_ns, starts, ends, cmax, on, settings.merge_s, n_ok)
-    starts, ends, cmax = starts[keep], ends[keep], cmax[keep]
-    peaks = np.array([a + np.argmax(mag[a:b]) for a, b in zip(starts, ends, strict=True)])
-    return events_of_runs(t_ns, starts, ends, cmax, peaks, settings)
 
 
 def sustain_samples(period_s: float, settings: DetectionSettings) -> int:

@@ -26,47 +26,18 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ftlog.detect.compensate import (
-    BiasEstimate,
-    at_rest,
-    estimate_bias,
-    split_windows,
-    windows_of_runs,
-)
-from ftlog.detect.events import (
-    DetectionSettings,
-    Event,
-    Thresholds,
-    events_of_runs,
-    levels,
-    magnitude,
-    margin_frames,
-    median_period_s,
-    moving_averages,
-    near_events,
-    noise_of_sample,
-    reaching,
-    robust_sigma,
-    smooth_samples,
-    sustain_samples,
-    sustained,
-    sustained_levels,
-    thin,
-    thresholds,
-    true_runs,
-    with_sustained,
-)
-from ftlog.detect.residual import ResidualStats
+from ftlog.detect.compensate import BiasEstimate, at_rest
+from ftlog.detect.events import Event, Thresholds, median_period_s, thin, true_runs
+from ftlog.detect.passes import Residual, compensate
 from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.dynamics.urdf import Urdf
 from ftlog.engine.sample import SpreadSample
 from ftlog.engine.source import Buffer, End, Item, session_items
-from ftlog.engine.store import Store
 from ftlog.errors import AnalysisError, FtlogError, ReaderError
 from ftlog.io.recording import JointStream, Recording, TopicInfo, WrenchStream
 from ftlog.io.session import (
@@ -87,21 +58,20 @@ from ftlog.pipeline import (
     EventResult,
     EventWindow,
     Progress,
-    _same_tare,
     _unit_checks,
     analyze_recording,
     event_results,
     exact_shape_hint,
-    first_tare,
+    identified_of,
     localize_checked,
     localize_in_parts,
-    quieter,
-    retare,
+    pass_settings,
     score_events,
 )
-from ftlog.robot import apply_layout, wrench_chooser
+from ftlog.robot import normalize, wrench_chooser
 from ftlog.rows import finite_rows
 from ftlog.timeline.frames import FramePlan, Frames, build_frames
+from ftlog.timeline.store import Store
 
 if TYPE_CHECKING:
     from ftlog.dynamics.model import RobotModel
@@ -136,253 +106,16 @@ class EngineSettings:
     sample_window_s: float = 30.0
 
 
-class Column:
-    """A column of the store as far as indexing goes: ``c[i]``, ``c[a:b]``, ``c[idx]``,
-    ``len(c)`` and ``c.searchsorted(x)``, each read from disk."""
-
-    def __init__(self, store: Store, read: Callable[[int, int], NDArray[Any]]) -> None:
-        self.store, self._read = store, read
-
-    def __len__(self) -> int:
-        return self.store.n
-
-    def __getitem__(self, key: Any) -> Any:
-        n = self.store.n
-        if isinstance(key, slice):
-            a, b, step = key.indices(n)
-            return self._read(a, b)[::step]
-        if isinstance(key, (int, np.integer)):
-            k = int(key) + (n if int(key) < 0 else 0)
-            return self._read(k, k + 1)[0]
-        idx = np.asarray(key, np.intp)
-        idx = np.where(idx < 0, idx + n, idx)
-        if idx.size == 0:
-            return self._read(0, 0)
-        out = None
-        for a, b in self.store.blocks():
-            sel = np.flatnonzero((idx >= a) & (idx < b))
-            if not sel.size:
-                continue
-            lo, hi = int(idx[sel].min()), int(idx[sel].max()) + 1
-            part = self._read(lo, hi)[idx[sel] - lo]
-            if out is None:
-                out = np.empty((idx.size, *part.shape[1:]), part.dtype)
-            out[sel] = part
-        return out
-
-    def searchsorted(self, x: Any, side: Literal["left", "right"] = "left") -> NDArray[np.intp]:
-        return self.store.rows_at(np.atleast_1d(np.asarray(x, np.int64)), side)
-
-
 @dataclass
-class Blocks:
-    """A session's frames on disk (whether the robot is at rest too: column ``rest``), with
-    two masks held in memory (a byte a frame each)."""
+class Blocks(Residual):
+    """A session's frames on disk (:class:`~ftlog.detect.passes.Residual` over a
+    :class:`~ftlog.timeline.store.Store`; whether the robot is at rest too: column
+    ``rest``), with two masks held in memory (a byte a frame each); once analyzed, the
+    events detected (rows of the session), the tare, and the events localized."""
 
-    store: Store
-    valid: NDArray[np.bool_]
-    ok: NDArray[np.bool_]  # valid, and measured − predicted finite
-    origin_ns: int
-    #: once analyzed: the events detected (rows of the session), the tare, and the events
-    #: localized
     events: list[Event] = field(default_factory=list)
     bias: BiasEstimate | None = None
     results: list[EventResult] = field(default_factory=list)
-
-    def t(self) -> Column:
-        return Column(self.store, lambda a, b: self.store.read("t_ns", a, b))
-
-    def residual(self, a: int, b: int) -> F64:
-        """measured − predicted, rows ``[a, b)`` (N, 6)."""
-        out: F64 = self.store.read("wrench", a, b) - self.store.read("pred", a, b)
-        return out
-
-    def external(self, bias: BiasEstimate, a: int, b: int) -> F64:
-        """The external wrench (residual less the tare), rows ``[a, b)``."""
-        r = self.residual(a, b)
-        return bias.subtract_from(r, self.store.read("t_ns", a, b), out=r, origin_ns=self.origin_ns)
-
-
-def _blockwise_sample(mask: NDArray[np.bool_], max_rows: int) -> Callable[[int, int], Any]:
-    """The rows of ``mask`` that :func:`~ftlog.detect.events.thin` of its indices keeps
-    (every k-th), asked for a block ``[a, b)`` at a time and in order."""
-    total = int(np.count_nonzero(mask))
-    k = max(1, -(-total // max_rows))
-    state = {"seen": 0}
-
-    def rows(a: int, b: int) -> NDArray[np.intp]:
-        local = np.flatnonzero(mask[a:b])
-        rank = state["seen"] + np.arange(local.size)
-        state["seen"] += local.size
-        return local[rank % k == 0] + a  # type: ignore[no-any-return]
-
-    return rows
-
-
-def _runs(
-    blocks: Blocks, mask_of: Callable[[int, int], NDArray[np.bool_]]
-) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Starts and ends of the runs of True of a per-frame mask given a block at a time."""
-    starts: list[NDArray[np.intp]] = []
-    ends: list[NDArray[np.intp]] = []
-    prev = 0
-    for a, b in blocks.store.blocks():
-        m = mask_of(a, b).astype(np.int8)
-        d = np.diff(np.concatenate(([prev], m)))
-        starts.append(np.flatnonzero(d == 1) + a)
-        ends.append(np.flatnonzero(d == -1) + a)
-        prev = int(m[-1]) if m.size else prev
-    if prev:
-        ends.append(np.array([blocks.store.n]))
-    s = np.concatenate(starts) if starts else np.zeros(0, np.intp)
-    e = np.concatenate(ends) if ends else np.zeros(0, np.intp)
-    return s.astype(np.intp), e.astype(np.intp)
-
-
-def _detect(
-    blocks: Blocks,
-    bias: BiasEstimate,
-    ok: NDArray[np.bool_],
-    period_s: float,
-    opts: AnalyzeOptions,
-    quiet: NDArray[np.bool_] | None = None,
-) -> tuple[list[Event], Thresholds]:
-    """:func:`ftlog.detect.events.detect` a block at a time (the smoothing read with a halo;
-    the noise from the same evenly spread frames of ``quiet``, default ``ok``; runs carried
-    across the blocks), at both scales. With ``quiet``, the magnitudes a pass without it
-    stored (the same tare and frames) are used as they are."""
-    st = opts.detection
-    n_s, n_l = smooth_samples(period_s, st), sustain_samples(period_s, st)
-    h = max(n_s, n_l) // 2
-    n = blocks.store.n
-    pick = _blockwise_sample(ok if quiet is None else quiet, 100_000)
-    sample: list[tuple[F64, F64]] = []
-    t_sample: list[NDArray[np.int64]] = []
-    for i, (a, b) in enumerate(blocks.store.blocks()):
-        lo, hi = max(0, a - h), min(n, b + h)
-        f = blocks.external(bias, lo, hi)[:, :3]
-        okb = ok[lo:hi]
-        if not okb.all():
-            f = np.where(okb[:, None], f, 0.0)
-        fs, fl = (x[a - lo : a - lo + (b - a)] for x in moving_averages(f, [n_s, n_l]))
-        if quiet is None:  # a pass for the noise alone finds the magnitudes stored already
-            for key, x in (("mag", fs), ("mag_l", fl)):
-                blocks.store.put(key, np.where(ok[a:b], magnitude(x), 0.0), i == 0)
-        rows = pick(a, b) - a
-        sample.append((fs[rows], fl[rows]))
-        t_sample.append(blocks.store.read("t_ns", a, b)[rows])
-    t_s = np.concatenate(t_sample) if t_sample else np.zeros(0, np.int64)
-
-    def scale(
-        k: int,
-        key: str,
-        level: Callable[[float, DetectionSettings], tuple[float, float]],
-        settings: DetectionSettings,
-    ) -> tuple[list[Event], float, float, float]:
-        f_s = np.concatenate([x[k] for x in sample]) if sample else np.zeros((0, 3))
-        noise = noise_of_sample(f_s, t_s)
-        on, off = level(noise, st)
-        return _events_of(blocks, key, ok, on, off, settings), noise, on, off
-
-    events, noise, on, off = scale(0, "mag", levels, st)
-    held, noise_l, on_l, off_l = scale(1, "mag_l", sustained_levels, sustained(st))
-    thr = thresholds(st, (on, off, noise, n_s), (on_l, off_l, noise_l, n_l))
-    events = with_sustained(
-        blocks.t(),
-        events,
-        held,
-        n_l // 2,
-        st.merge_s,
-        lambda a, b: blocks.store.read("mag", a, b),
-        thr,
-    )
-    return events, thr
-
-
-def _events_of(
-    blocks: Blocks,
-    key: str,
-    ok: NDArray[np.bool_],
-    on: float,
-    off: float,
-    settings: DetectionSettings,
-) -> list[Event]:
-    """The events of the stored magnitude ``key``: runs above ``off`` that reach ``on``."""
-    starts, ends = _runs(blocks, lambda a, b: blocks.store.read(key, a, b) > off)
-    runs = [blocks.store.read(key, a, b) for a, b in zip(starts, ends, strict=True)]
-    cmax = np.array([r.max() for r in runs])
-    keep = reaching(blocks.t(), starts, ends, cmax, on, settings.merge_s, int(ok.sum()))
-    peaks = np.array([a + int(np.argmax(r)) for a, r in zip(starts, runs, strict=True)], np.intp)
-    starts, ends, cmax, peaks = starts[keep], ends[keep], cmax[keep], peaks[keep]
-    return events_of_runs(blocks.t(), starts, ends, cmax, peaks, settings)
-
-
-def _compensate(
-    blocks: Blocks, period_s: float, opts: AnalyzeOptions, ident: Identification | None
-) -> tuple[BiasEstimate, list[Event], Thresholds, NDArray[np.bool_]]:
-    """The whole-session :func:`ftlog.pipeline._compensate` over the blocks: the tare, the
-    events, the thresholds and ``free``."""
-    t, v = blocks.t(), blocks.valid
-    n = blocks.store.n
-    wins: list[tuple[int, int]] = []
-    if opts.bias_window_s is None:
-        rs, re = _runs(blocks, lambda a, b: blocks.store.read("rest", a, b))
-        wins = split_windows(windows_of_runs(t, rs, re), t)  # type: ignore[arg-type]
-    resid: Any = Column(blocks.store, blocks.residual)  # measured − predicted, read on demand
-    bias = first_tare(t, resid, v, wins, opts, ident)
-    ok = blocks.ok
-    events, thr = _detect(blocks, bias, ok, period_s, opts)
-    detected_on = bias  # the tare the stored magnitude and the events were taken with
-    margin = margin_frames(period_s, opts.free_margin_s)
-    free = ~near_events(events, n, margin)
-    if retare(bias, events, wins, free):
-        first = bias
-        bias = estimate_bias(t, resid, wins, opts.bias_mode, v, free)  # type: ignore[arg-type]
-        if not _same_tare(first, bias, thr.noise_n):
-            events, thr = _detect(blocks, bias, ok, period_s, opts)
-            detected_on = bias
-            free = ~near_events(events, n, margin)
-    if events:  # the noise again, away from the contacts found, on the same smoothed force
-        again = _detect(blocks, detected_on, ok, period_s, opts, ok & free)
-        if quieter(again[1], thr):
-            events, thr = again
-            free = ~near_events(events, n, margin)
-    free &= ok
-    return bias, events, thr, free
-
-
-def _stats(
-    blocks: Blocks, bias: BiasEstimate, free: NDArray[np.bool_]
-) -> tuple[ResidualStats, tuple[float, float]]:
-    """:func:`~ftlog.detect.residual.residual_stats` and the pipeline's per-axis noise over
-    the free frames, a block at a time."""
-    ms = np.zeros(6)
-    count = 0
-    pick = _blockwise_sample(free, 200_000)
-    sample = []
-    for a, b in blocks.store.blocks():
-        e = blocks.external(bias, a, b)
-        fr = free[a:b]
-        ef = e[fr]
-        ms += np.einsum("ij,ij->j", ef, ef)
-        count += len(ef)
-        sample.append(e[pick(a, b) - a])
-    if count == 0:
-        nan3 = np.full(3, np.nan)
-        stats = ResidualStats(0, float("nan"), float("nan"), nan3, nan3)
-    else:
-        ms /= count
-        stats = ResidualStats(
-            count,
-            float(np.sqrt(ms[:3].sum())),
-            float(np.sqrt(ms[3:].sum())),
-            np.sqrt(ms[:3]),
-            np.sqrt(ms[3:]),
-        )
-    if count < 10:
-        return stats, (0.2, 0.01)
-    mad = robust_sigma(np.concatenate(sample))
-    return stats, (float(np.mean(mad[:3])), float(np.mean(mad[3:])))
 
 
 def _window(
@@ -484,7 +217,7 @@ def _unjointed(
         w = _wrench(rs.topics[wt], warns)
         empty = JointStream("", np.zeros(0, np.int64), [], np.zeros((0, 0)), np.zeros((0, 0)))
         rec = Recording(rs.path, rs.format, [], w, empty, None, {}, warns, tf)
-        apply_layout(rec, urdf, sensor, opts=opts)  # the wrench as in other blocks
+        rec, _ = normalize(rec, urdf, opts, {}, sensor)  # the wrench as in other blocks
     except ReaderError as exc:
         notes.add(str(exc))
         return None
@@ -710,7 +443,7 @@ def analyze_blocks(
                 try:
                     blk = _to_recording(rs, wt, jt, velocities_topic=vt)
                     blk.tf, blk.robot_description = tf, description
-                    apply_layout(blk, model.urdf, sensor_name, unwrap_carry, opts)
+                    blk, _ = normalize(blk, model.urdf, opts, unwrap_carry, sensor_name)
                     for jn, k in blk.unwrapped.items():
                         unwrapped[jn] = unwrapped.get(jn, 0) + k
                     blk.joints.t_ns = blk.joints.t_ns - shift
@@ -799,15 +532,16 @@ def analyze_blocks(
                     f"the session (every {sample.spacing_s:g} s): that model is used"
                 )
             timings["identify"] = time.perf_counter() - t5
-        blocks = Blocks(store, valid, ok_all, origin)
+        blocks = Blocks(store, valid, ok_all, origin, period_s)
 
         t3 = time.perf_counter()
-        bias, events, thr, free = _compensate(blocks, period_s, opts, ident)
+        comp = compensate(blocks, pass_settings(opts), identified_of(ident))
+        bias, events, thr, free = comp.bias, comp.events, comp.thresholds, comp.free
         ok = blocks.ok
         blocks.events, blocks.bias = events, bias
         if table_ready is not None:  # final from here: written while the events are localized
             table_ready(table_batches(blocks, head.frames))
-        stats, sigma = _stats(blocks, bias, free)
+        stats, sigma = comp.noise
         timings["detect"] = time.perf_counter() - t3
 
         say(f"localizing {len(events)} events")

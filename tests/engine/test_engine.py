@@ -17,14 +17,14 @@ import pytest
 
 from ftlog.cli.main import main, memory_size
 from ftlog.engine.run import (
-    Column,
     EngineSettings,
     _spread,
     analyze_blocks,
     block_frames,
     table_batches,
 )
-from ftlog.engine.store import Store
+from ftlog.timeline.store import Store
+from ftlog.timeline.store import StoreColumn as Column
 from ftlog.io.recording import JointStream, Recording, WrenchStream
 from ftlog.options import AnalyzeOptions
 from ftlog.pipeline import Analysis, analyze, frame_columns
