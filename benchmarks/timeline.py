@@ -20,25 +20,29 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import ftlog.engine.analyze as analyze
+import ftlog.engine.checks as checks
+import ftlog.engine.decide as decide
+import ftlog.engine.localize as localize
 import ftlog.export.rrd as rrd
 import ftlog.export.session as session
-import ftlog.pipeline as pipeline
 
 STAGES: dict[Any, tuple[str, ...]] = {
-    pipeline: (
-        "read_session",
+    analyze: ("read_session",),
+    decide: (
+        "session_model",
         "build_frames",
         "sensor_wrench",
         "fit_convention",
         "fit_mount",
         "coarse_offset",
-        "_compensate",
+        "compensate",
         "estimate_offset",
         "model_excess",
-        "_unit_checks",
-        "localize_many",
-        "localize_checked",
+        "unit_checks",
     ),
+    checks: ("better_links",),
+    localize: ("localize_many", "localize_checked"),
     session: ("write_columns_parquet", "_write_rest"),
     rrd: ("_log_series", "_log_robot"),
 }

@@ -30,13 +30,13 @@ from ftlog.contact.localize import LocalizeSettings
 from ftlog.detect.events import DetectionSettings
 from ftlog.detect.residual import ResidualStats
 from ftlog.dynamics.model import RobotModel
+from ftlog.engine.analyze import analyze as _analyze
+from ftlog.engine.decide import Progress
+from ftlog.engine.result import Analysis as _Engine
 from ftlog.errors import AnalysisError
 from ftlog.io.recording import Recording
 from ftlog.io.session import Paths, read_session
 from ftlog.options import AnalyzeOptions, parse_payload
-from ftlog.pipeline import Analysis as _Engine
-from ftlog.pipeline import Progress
-from ftlog.pipeline import analyze as _analyze
 from ftlog.robot import session_model, wrench_chooser
 from ftlog.timeline.frames import build_frames
 
@@ -177,7 +177,7 @@ class Analysis:
 
     Attributes
     ----------
-    engine : ftlog.pipeline.Analysis
+    engine : ftlog.engine.result.Analysis
         Everything the exporters use (numpy arrays, the model, the bias, the thresholds).
     """
 

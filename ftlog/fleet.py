@@ -158,10 +158,6 @@ def _warm(threads: int | None = None, parent: int | None = None, rrd: bool = Tru
     if rrd:
         import rerun_bindings  # noqa: F401
 
-        import ftlog.export.rerun_native
-    import ftlog.export.session
-    import ftlog.pipeline  # noqa: F401
-
 
 _POOL_WORKER = False  # set by _warm: this process is a worker of ftlog's own pool
 

@@ -1,6 +1,6 @@
 """Identification of a robot from its own recordings: ``ftlog identify`` and ``--identify``.
 
-For one or more sessions of the same robot: read and align them as :func:`ftlog.pipeline.analyze`
+For one or more sessions of the same robot: read and align them as an analysis does
 does, then alternate detection and identification. The first fit uses every valid frame
 (contacts fall to the fit's outlier rejection); each following one drops the frames near the
 contacts detected on the residual of the previous model, until the collision-free frames no

@@ -1,7 +1,7 @@
 """A long session analyzed in blocks: read once, frames and dynamics a block at a time onto
 disk, then tare, detection, localization and statistics in passes over those blocks.
 
-What the whole-session analysis (:func:`ftlog.pipeline.analyze`) decides from all of the
+What the whole-session analysis (:func:`ftlog.engine.analyze.analyze`) decides from all of the
 session, the engine decides on its head (the first ``head_s`` seconds, analyzed whole; where
 the robot is still there, ``head_s`` seconds from where it starts to move): the robot model
 (the tool's mass, identification), the clock offset, each joint's acceleration filter and
@@ -32,12 +32,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.detect.compensate import BiasEstimate, at_rest
-from ftlog.detect.events import Event, Thresholds, median_period_s, thin, true_runs
+from ftlog.detect.events import Event, median_period_s, thin, true_runs
 from ftlog.detect.passes import Residual, compensate
 from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.dynamics.urdf import Urdf
+from ftlog.engine.analyze import score_events
+from ftlog.engine.checks import predicted_accel_noise, unit_checks
+from ftlog.engine.decide import (
+    AUTO_IDENTIFY_FRAMES,
+    Decided,
+    Progress,
+    decide,
+    identified_of,
+    pass_settings,
+)
+from ftlog.engine.localize import EventWindow, exact_shape_hint, localize_all, surfaces_of
+from ftlog.engine.result import Analysis, EventResult
 from ftlog.engine.sample import SpreadSample
 from ftlog.engine.source import Buffer, End, Item, session_items
+from ftlog.engine.view import _view, table_batches
 from ftlog.errors import AnalysisError, FtlogError, ReaderError
 from ftlog.io.recording import JointStream, Recording, TopicInfo, WrenchStream
 from ftlog.io.session import (
@@ -52,22 +65,6 @@ from ftlog.io.session import (
 from ftlog.io.tf import MAX_TF_MESSAGES, TfEdge
 from ftlog.metrics.score import load_truth
 from ftlog.options import AnalyzeOptions
-from ftlog.pipeline import (
-    AUTO_IDENTIFY_FRAMES,
-    Analysis,
-    EventResult,
-    EventWindow,
-    Progress,
-    _unit_checks,
-    analyze_recording,
-    event_results,
-    exact_shape_hint,
-    identified_of,
-    localize_checked,
-    localize_in_parts,
-    pass_settings,
-    score_events,
-)
 from ftlog.robot import normalize, wrench_chooser
 from ftlog.rows import finite_rows
 from ftlog.timeline.frames import FramePlan, Frames, build_frames
@@ -88,8 +85,6 @@ MARGIN_S = 3.0
 SLACK_S = 2.0
 #: bytes of working memory per frame of a block (frames, dynamics, their temporaries)
 BLOCK_BYTES_PER_FRAME = 2048
-#: rows of the time series the viewer gets (every row within 0.5 s of an event besides)
-VIEW_POINTS = 200_000
 
 
 @dataclass(frozen=True)
@@ -388,7 +383,7 @@ def analyze_blocks(
         reading.until(head_end + int((st.margin_s + SLACK_S) * 1e9), streams)
         head_rec = _to_recording(raw(None, head_lo, head_end), wt, jt, velocities_topic=vt)
         _slice_streams(head_rec, head_lo, head_end)
-    head = analyze_recording(head_rec, paths[0].stem, opts, say)
+    head = decide(head_rec, paths[0].stem, opts, say)  # the choices, on the head
     if opts.wrench_scale is None:  # the head's convention, for every block
         opts = replace(opts, wrench_scale=(head.wrench_scale.force, head.wrench_scale.moment))
     if still_note:
@@ -546,30 +541,23 @@ def analyze_blocks(
 
         say(f"localizing {len(events)} events")
         t4 = time.perf_counter()
-        surfaces = head.surfaces  # the links' shapes, its meshes read on first use
-        assert surfaces is not None  # analyze_recording always sets them
+        surfaces = surfaces_of(model, opts)  # the links' shapes, its meshes read on first use
         # the head's data-loss lines give way to the whole session's too (the blocks' own
         # were per block, with counts of their own)
         lost = _joint_loss(valid, jt, opts.gap_periods, period_s, head.frames.joint_period_s)
         warnings = [w for w in head.warnings if w not in superseded and not LOSS_LINE.match(w)]
         warnings += lost + spread_warnings
 
-        def localize_events(ls: Any) -> list[EventResult]:
-            def some(idx: list[int]) -> list[EventResult]:
-                # each event's frames read back when it comes (a window at a time in memory)
-                return event_results(
-                    ((i, events[i], _window(blocks, bias, ok, free, events[i], 2.0)) for i in idx),
-                    model,
-                    opts,
-                    ls,
-                    sigma,
-                    surfaces,
-                    thr,
-                )
-
-            return localize_in_parts(some, [e.end - e.start for e in events], model, surfaces)
-
-        results, ev_settings = localize_checked(localize_events, model, opts, surfaces, warnings)
+        results, ev_settings = localize_all(
+            events,
+            lambda e: _window(blocks, bias, ok, free, e, 2.0),  # read back as each comes
+            model,
+            opts,
+            sigma,
+            surfaces,
+            thr,
+            warnings,
+        )
         timings["localize"] = time.perf_counter() - t4
 
         end = reading.end or End(fmt)
@@ -580,7 +568,7 @@ def analyze_blocks(
         view = _view(blocks, bias, thr, ok, results, model.joint_names, head.frames)
         frames, pred, ext, mag, held, in_contact, local = view
         if not model.external:  # (the readings' units against the predicted load)
-            warnings.extend(w for w in _unit_checks(model, frames, pred) if w not in warnings)
+            warnings.extend(w for w in unit_checks(model, frames, pred) if w not in warnings)
         rec = Recording(
             name,
             fmt,
@@ -598,39 +586,39 @@ def analyze_blocks(
             notes=head.recording.notes,
         )
         analysis = Analysis(
-            rec,
-            model,
-            head.urdf_source,
-            frames,
-            pred,
-            ext,
-            bias,
-            thr,
-            mag,
-            in_contact,
-            local,
-            stats,
-            warnings,
-            load_truth(end.metadata),
-            None,
-            timings,
-            ident,
-            head.predicted_noise,
-            head.tool,
-            head.clock,
-            model_note,
-            surfaces,
-            shift,
-            ev_settings,
-            store.n,
-            int(blocks.valid.sum()),
-            block_s,
-            min(st.head_s, (store.last_ns[-1] - max(origin, head_lo)) * 1e-9),
-            (head_lo - first) * 1e-9,
-            exact_shape_hint(results, surfaces, ev_settings),
-            held,
-            head.wrench_scale,
-            head.model_excess_x,
+            recording=rec,
+            model=model,
+            urdf_source=head.urdf_source,
+            frames=frames,
+            predicted=pred,
+            external=ext,
+            bias=bias,
+            thresholds=thr,
+            magnitude=mag,
+            in_contact=in_contact,
+            events=local,
+            residual=stats,
+            warnings=warnings,
+            truth=load_truth(end.metadata),
+            score=None,
+            timings_s=timings,
+            identification=ident,
+            predicted_noise=predicted_accel_noise(head.model, head.frames),
+            tool=head.tool,
+            clock=head.clock,
+            model_note=model_note,
+            surfaces=surfaces,
+            joint_shift_ns=shift,
+            evidence=ev_settings,
+            n_frames=store.n,
+            n_valid=int(blocks.valid.sum()),
+            block_s=block_s,
+            head_s=min(st.head_s, (store.last_ns[-1] - max(origin, head_lo)) * 1e-9),
+            head_from_s=(head_lo - first) * 1e-9,
+            localize_note=exact_shape_hint(results, surfaces, ev_settings),
+            held_magnitude=held,
+            wrench_scale=head.wrench_scale,
+            model_excess_x=head.model_excess_x,
         )
         score_events(analysis)
         timings["total"] = time.perf_counter() - t0
@@ -683,7 +671,7 @@ SPREAD_LEAST_FRAMES = 200
 
 def _identify_spread(
     sample: SpreadSample,
-    head: Analysis,
+    head: Decided,
     on_head: Identification,
     opts: AnalyzeOptions,
     say: Progress,
@@ -743,130 +731,4 @@ def _predict_again(store: Store, model: RobotModel) -> NDArray[np.bool_]:
     return np.concatenate(finite) if finite else np.zeros(0, bool)
 
 
-def _spread(lo: NDArray[np.intp], hi: NDArray[np.intp], most: int) -> NDArray[np.intp]:
-    """Every k-th row of the union of the row ranges ``[lo, hi)``, k the least that keeps at
-    most ``most`` of them (built range by range: no per-frame array)."""
-    if not lo.size:
-        return np.zeros(0, np.intp)
-    order = np.argsort(lo, kind="stable")
-    lo, hi = lo[order], hi[order]
-    ends = np.maximum.accumulate(hi)
-    new = np.concatenate(([True], lo[1:] > ends[:-1]))  # merged ranges start where a gap is
-    mlo = lo[new]
-    mhi = np.maximum.reduceat(ends, np.flatnonzero(new))
-    size = np.maximum(mhi - mlo, 0)
-    k = max(1, math.ceil(int(size.sum()) / max(most, 1)))
-    before = np.concatenate(([0], np.cumsum(size)[:-1]))
-    parts = [np.arange(a + (-int(c)) % k, b, k) for a, b, c in zip(mlo, mhi, before, strict=True)]
-    return np.concatenate(parts).astype(np.intp)
-
-
-def _view(
-    blocks: Blocks,
-    bias: BiasEstimate,
-    thr: Thresholds,
-    ok: NDArray[np.bool_],
-    results: list[EventResult],
-    joint_names: list[str],
-    head: Frames,
-) -> tuple[Frames, F64, F64, F64, F64, NDArray[np.bool_], list[EventResult]]:
-    """The rows the viewer and the report get, at most about three times
-    :data:`VIEW_POINTS` at any session length and number of events: every k-th row of the
-    session, every k'-th row within 0.5 s of an event (all of them when they are few), and
-    each event's first, last and peak rows; the events renumbered onto them. Returns the
-    frames, their predicted and external wrench, both scales' magnitudes, which rows are
-    in contact, and the events."""
-    n = blocks.store.n
-    step = max(1, math.ceil(n / VIEW_POINTS))
-    t = blocks.t()
-    if results:
-        edges = t.searchsorted(
-            np.array(
-                [[r.t_start_ns - 500_000_000, r.t_end_ns + 500_000_000] for r in results],
-                np.int64,
-            ).ravel()
-        ).reshape(-1, 2)
-        ev = np.array([(r.event.start, r.event.end, r.event.peak) for r in results], np.intp)
-        lo = np.minimum(edges[:, 0], ev[:, 0])
-        hi = np.maximum(edges[:, 1], ev[:, 1])
-        near = _spread(lo.astype(np.intp), hi.astype(np.intp), VIEW_POINTS)
-        marks = np.concatenate((ev[:, 0], ev[:, 1] - 1, ev[:, 2]))
-    else:
-        ev = np.zeros((0, 3), np.intp)
-        near = marks = np.zeros(0, np.intp)
-    rows = np.union1d(np.union1d(np.arange(0, n, step), near), marks).astype(np.intp)
-    nj = len(joint_names)
-    cat: dict[str, NDArray[Any]] = {  # filled a block at a time: no list of parts beside the result
-        "t_ns": np.empty(len(rows), np.int64),
-        "mag": np.empty(len(rows)),
-        "mag_l": np.empty(len(rows)),
-        **{k: np.empty((len(rows), 6)) for k in ("wrench", "pred", "e")},
-        **{k: np.empty((len(rows), nj)) for k in ("q", "dq", "ddq")},
-    }
-    for a, b in blocks.store.blocks():
-        i, j = int(np.searchsorted(rows, a)), int(np.searchsorted(rows, b))
-        if i == j:
-            continue
-        sel = rows[i:j] - a
-        for name in ("t_ns", "wrench", "q", "dq", "ddq", "pred", "mag", "mag_l"):
-            cat[name][i:j] = blocks.store.read(name, a, b)[sel]
-        cat["e"][i:j] = blocks.external(bias, a, b)[sel]
-    # the view's rows inside each event, from the events' row ranges
-    span = np.searchsorted(rows, ev[:, :2]) if len(ev) else np.zeros((0, 2), np.intp)
-    cover = np.zeros(len(rows) + 1, np.int32)
-    np.add.at(cover, span[:, 0], 1)
-    np.add.at(cover, span[:, 1], -1)
-    in_contact = np.cumsum(cover[:-1]) > 0
-    frames = Frames(
-        list(joint_names),
-        cat["t_ns"],
-        cat["wrench"],
-        cat["q"],
-        cat["dq"],
-        cat["ddq"],
-        blocks.valid[rows],
-        head.accel,
-        head.velocity_source,
-        head.joint_period_s,
-        head.n_gaps,
-        head.sources,
-        head.periods_ns,
-    )
-    local = []
-    for r in results:
-        e = r.event
-        s, en, pk = np.searchsorted(rows, [e.start, e.end, e.peak])
-        local.append(replace(r, event=Event(int(s), int(en), int(pk))))
-    return frames, cat["pred"], cat["e"], cat["mag"], cat["mag_l"], in_contact, local
-
-
 __all__ = ["Blocks", "EngineSettings", "analyze_blocks", "block_frames", "thin"]
-
-
-def table_batches(blocks: Blocks, like: Frames) -> Iterator[dict[str, NDArray[Any]]]:
-    """The whole frame table (``schemas/frame_table.json``), a block at a time, as
-    :func:`ftlog.pipeline.frame_columns` names its columns (``like``: frames of the session,
-    for the joints' names): final once the blocks' events and tare are, before
-    localization."""
-    from ftlog.pipeline import frame_columns
-
-    bias, st = blocks.bias, blocks.store
-    assert bias is not None, "table_batches of blocks not yet analyzed"
-    ev = np.array([(e.start, e.end) for e in blocks.events], np.intp).reshape(-1, 2)
-    last_end = np.maximum.accumulate(ev[:, 1]) if len(ev) else ev[:, 1]  # (events sorted)
-    for a0, b0 in st.blocks():
-        fr = replace(
-            like,
-            t_ns=st.read("t_ns", a0, b0),
-            wrench=st.read("wrench", a0, b0),
-            q=st.read("q", a0, b0),
-            dq=st.read("dq", a0, b0),
-            ddq=st.read("ddq", a0, b0),
-            valid=blocks.valid[a0:b0],
-        )
-        contact = np.zeros(b0 - a0, bool)
-        # the events that reach into [a0, b0): started before b0, not all ended by a0
-        first = int(np.searchsorted(last_end, a0, side="right"))
-        for s0, e0 in ev[first : int(np.searchsorted(ev[:, 0], b0))]:
-            contact[max(s0, a0) - a0 : max(min(e0, b0) - a0, 0)] = True
-        yield frame_columns(fr, st.read("pred", a0, b0), blocks.external(bias, a0, b0), contact)

@@ -23,9 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.dynamics.rnea import link_poses
+from ftlog.engine.result import Analysis, EventResult
 from ftlog.errors import ExportError
 from ftlog.export.atomic import atomic_path
-from ftlog.pipeline import Analysis, EventResult
 
 F64 = NDArray[np.float64]
 MAX_EVENTS = 12

@@ -10,10 +10,11 @@ import numpy as np
 import polars as pl
 
 from ftlog import __version__
+from ftlog.engine.checks import FAR_EXCESS
+from ftlog.engine.result import Analysis
 from ftlog.export.atomic import write_text
 from ftlog.export.markdown import md_table
 from ftlog.metrics.calibration import LocalizedContact, calibration
-from ftlog.pipeline import FAR_EXCESS, Analysis
 
 
 def _vec(v: np.ndarray, fmt: str = "{:.4g}") -> str:

@@ -39,8 +39,8 @@ from ftlog.contact.geometry import skeleton
 from ftlog.contact.surface import Mesh, normals
 from ftlog.detect.events import median_period_s
 from ftlog.dynamics.rnea import link_poses
+from ftlog.engine.result import Analysis, EventResult, RobotSeries, Series
 from ftlog.export.atomic import AtomicFile
-from ftlog.pipeline import Analysis, EventResult, RobotSeries, Series
 from ftlog.rows import finite_rows
 
 AXES = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")

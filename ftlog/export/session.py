@@ -8,6 +8,9 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from ftlog.engine.analyze import analyze
+from ftlog.engine.decide import Hooks, Progress
+from ftlog.engine.result import Analysis, RobotSeries, Series
 from ftlog.engine.run import Blocks, EngineSettings, analyze_blocks
 from ftlog.errors import ReaderError
 from ftlog.export.report import write_report
@@ -25,7 +28,6 @@ from ftlog.export.tables import (
 from ftlog.io.session import Paths, session_paths
 from ftlog.options import AnalyzeOptions
 from ftlog.parallel import threads
-from ftlog.pipeline import Analysis, Progress, RobotSeries, Series, analyze
 
 # From this many frames (17 minutes at 1 kHz) the frame table's encoding, which holds a few
 # hundred MB of Arrow buffers, is waited for before the rerun recording, which holds as many:
@@ -106,7 +108,7 @@ def analyze_to(
     figures: bool = False,
     engine: EngineSettings | None = None,
 ) -> Analysis:
-    """``ftlog analyze``: :func:`ftlog.pipeline.analyze` and :func:`write_outputs`, with the
+    """``ftlog analyze``: :func:`ftlog.engine.analyze.analyze` and :func:`write_outputs`, with the
     frame table written on another thread from the moment it is final (localization and the
     other outputs go on meanwhile). The same files as ``write_outputs(analyze(path), out)``.
 
@@ -189,7 +191,7 @@ def analyze_to(
             if blocked:  # one row group a block, read back from the blocks on disk
                 a, blocks = analyze_blocks(path, opts, engine, progress, batches_ready)
             else:
-                a = analyze(path, opts, progress, ready, series_ready, robot_ready)
+                a = analyze(path, opts, progress, Hooks(ready, series_ready, robot_ready))
                 if _table_first(a):
                     for f in futs:
                         f.result()

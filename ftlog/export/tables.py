@@ -16,8 +16,9 @@ from typing import Any
 import numpy as np
 import polars as pl
 
+from ftlog.engine.result import Analysis
+from ftlog.engine.view import frame_columns
 from ftlog.export.atomic import atomic_path
-from ftlog.pipeline import Analysis, frame_columns
 
 WRENCH = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 

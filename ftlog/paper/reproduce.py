@@ -17,13 +17,13 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from ftlog.engine.analyze import analyze
 from ftlog.export.atomic import atomic_path, write_text
 from ftlog.export.markdown import md_table
 from ftlog.metrics.errors import accuracy_factor, contact_errors
 from ftlog.options import AnalyzeOptions
 from ftlog.paper.experiments import simulate_paper
 from ftlog.paper.tables import TABLE2, TABLE3, TABLE4, PaperRow
-from ftlog.pipeline import analyze
 from ftlog.sim.session import SensorNoise
 
 Progress = Callable[[str], None]

@@ -237,8 +237,10 @@ def test_events_localized_in_processes_as_in_one(monkeypatch: pytest.MonkeyPatch
     together, in other company than in one process)."""
     from pathlib import Path
 
-    from ftlog import parallel, pipeline
-    from ftlog.pipeline import analyze
+    import ftlog.engine.analyze as stages
+    import ftlog.engine.localize as localize
+    from ftlog import parallel
+    from ftlog.engine.analyze import analyze
 
     parts: list[int] = []
 
@@ -248,8 +250,8 @@ def test_events_localized_in_processes_as_in_one(monkeypatch: pytest.MonkeyPatch
 
     session = Path(__file__).parents[2] / "fixtures" / "moving_6dof.mcap"
     monkeypatch.setenv("FTLOG_THREADS", "2")
-    monkeypatch.setattr(pipeline, "FORK_EVENTS_WHOLE", 8)
-    monkeypatch.setattr(pipeline, "map_forked", forking)
+    monkeypatch.setattr(stages, "FORK_EVENTS_WHOLE", 8)
+    monkeypatch.setattr(localize, "map_forked", forking)
     forked = analyze(session)
     assert len(forked.events) >= 8 and parallel._TASK is None and parts and parts[0] == 2
     monkeypatch.setenv("FTLOG_THREADS", "1")

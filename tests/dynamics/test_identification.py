@@ -29,12 +29,12 @@ from ftlog.dynamics.regressor import (
 )
 from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.dynamics.urdf import load_urdf, parse_urdf
+from ftlog.engine.analyze import analyze
 from ftlog.export.urdf import identified_urdf
 from ftlog.identification import IdentifySettings, identify_sessions
 from ftlog.io.session import read_session
 from ftlog.metrics.score import load_truth
 from ftlog.options import AnalyzeOptions
-from ftlog.pipeline import analyze
 from ftlog.sim.scenarios import bundled_urdf
 from tests.conftest import DATA, ROOT, random_states, with_base_sensor
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ftlog.engine.analyze import analyze
 from ftlog.options import AnalyzeOptions
-from ftlog.pipeline import analyze
 from tests import formats
 from tests.conftest import ROOT, run_json_script
 

@@ -16,18 +16,14 @@ import polars as pl
 import pytest
 
 from ftlog.cli.main import main, memory_size
-from ftlog.engine.run import (
-    EngineSettings,
-    _spread,
-    analyze_blocks,
-    block_frames,
-    table_batches,
-)
-from ftlog.timeline.store import Store
-from ftlog.timeline.store import StoreColumn as Column
+from ftlog.engine.analyze import analyze
+from ftlog.engine.result import Analysis
+from ftlog.engine.run import EngineSettings, analyze_blocks, block_frames
+from ftlog.engine.view import _spread, frame_columns, table_batches
 from ftlog.io.recording import JointStream, Recording, WrenchStream
 from ftlog.options import AnalyzeOptions
-from ftlog.pipeline import Analysis, analyze, frame_columns
+from ftlog.timeline.store import Store
+from ftlog.timeline.store import StoreColumn as Column
 
 FIXTURES = Path(__file__).parents[2] / "fixtures"
 RNG = np.random.default_rng(20261215)
@@ -309,8 +305,7 @@ def test_failure_leaves_nothing(
     leaves no frame table and no blocks on disk, in blocks and whole."""
     import tempfile
 
-    import ftlog.engine.run as engine_run
-    import ftlog.pipeline as pipeline
+    import ftlog.engine.localize as localize
     from ftlog.errors import AnalysisError
     from ftlog.export.session import analyze_to
 
@@ -321,7 +316,7 @@ def test_failure_leaves_nothing(
     def fail(*_a: Any, **_k: Any) -> Any:
         raise AnalysisError("localization failed")
 
-    monkeypatch.setattr(engine_run if block_s else pipeline, "localize_checked", fail)
+    monkeypatch.setattr(localize, "localize_checked", fail)
     out = tmp_path / "out"
     with pytest.raises(AnalysisError, match="localization failed"):
         analyze_to(FIXTURES / "moving_6dof.mcap", out, engine=EngineSettings(block_s=block_s))

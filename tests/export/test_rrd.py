@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from ftlog.engine.analyze import analyze
 from ftlog.export.rrd import write_rrd
-from ftlog.pipeline import analyze
 from tests.conftest import ROOT
 
 rr = pytest.importorskip("rerun")
@@ -442,8 +442,8 @@ def test_outputs_given_before_a_check_changed_them_are_made_again(
     import polars as pl
 
     import ftlog
+    from ftlog.engine.view import frame_columns
     from ftlog.export.session import analyze_to
-    from ftlog.pipeline import frame_columns
 
     calls: list[tuple[Any, tuple[Any, ...]]] = []
     for name in CAPTURED:

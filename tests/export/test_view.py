@@ -20,9 +20,10 @@ import numpy as np
 import pytest
 
 from ftlog.contact.surface import Mesh
+from ftlog.engine.analyze import analyze
+from ftlog.engine.result import Analysis
 from ftlog.export.rrd import ARROW_M_PER_N, MAX_VIEW_FACES, write_rrd
 from ftlog.options import AnalyzeOptions
-from ftlog.pipeline import Analysis, analyze
 from tests.conftest import ROOT
 
 pytest.importorskip("rerun")

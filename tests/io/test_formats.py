@@ -10,8 +10,8 @@ import pytest
 from mcap.writer import CompressionType
 
 from ftlog.cli.main import main
+from ftlog.engine.analyze import analyze
 from ftlog.options import AnalyzeOptions
-from ftlog.pipeline import analyze
 from tests import formats
 from tests.conftest import ROOT
 
