@@ -66,7 +66,7 @@ def _one(job: tuple[str, int, Path]) -> dict[str, Any]:
         sim = dict(sim)
         meshes = [DATA] if sim.pop("on_mesh", True) else None
         ftlog.simulate(scenario, path, seed=seed, package_paths=meshes, **sim)
-    a = ftlog.analyze(path, package_paths=[DATA], **opts)
+    a = ftlog.analyze(path, package_path=[DATA], **opts)
     err = a.errors
     if err is None:
         return {"row": row, "seed": seed, "n": 0}

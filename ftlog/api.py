@@ -20,55 +20,112 @@ line that says what is wrong), as the CLI prints it.
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
+from warnings import warn
 
 import polars as pl
 
-from ftlog.contact.localize import LocalizeSettings
-from ftlog.detect.events import DetectionSettings
 from ftlog.detect.residual import ResidualStats
 from ftlog.dynamics.model import RobotModel
 from ftlog.errors import AnalysisError
 from ftlog.io.recording import Recording
 from ftlog.io.session import Paths, read_session
-from ftlog.options import AnalyzeOptions, parse_payload
+from ftlog.option_schema import BY_KEYWORD, IDENTIFY, NAMES, docs, settings
+from ftlog.options import AnalyzeOptions, analyze_options
 from ftlog.pipeline import Analysis as _Engine
 from ftlog.pipeline import Progress
 from ftlog.pipeline import analyze as _analyze
 from ftlog.robot import load_model, wrench_chooser
+from ftlog.storage.url import StorageError, nest, parse_option, using
+from ftlog.storage.url import options as storage_options
 from ftlog.timeline.frames import build_frames
 
 __all__ = ["Analysis", "Session", "analyze", "batch", "identify", "read", "simulate"]
 
-
-def _options(**kw: Any) -> AnalyzeOptions:
-    """:class:`AnalyzeOptions` from the keywords of the API functions (the CLI's names)."""
-    det = {k: kw.pop(k) for k in list(kw) if k in _DETECTION}
-    detection = DetectionSettings(**{_DETECTION[k]: v for k, v in det.items() if v is not None})
-    loc = kw.pop("localize", None)
-    if kw.get("urdf") is not None:
-        kw["urdf"] = Path(kw["urdf"])
-    kw["package_paths"] = [Path(p) for p in kw.get("package_paths") or []]
-    kw["fixed_joints"] = dict(kw.get("fixed_joints") or {})
-    kw["xacro_args"] = dict(kw.get("xacro_args") or {})
-    try:
-        kw["payload"], kw["tool_estimate"] = parse_payload(kw.pop("payload", "auto"))
-    except ValueError as exc:
-        raise AnalysisError(str(exc)) from None
-    unknown = sorted(set(kw) - set(AnalyzeOptions.__dataclass_fields__))
-    if unknown:
-        raise AnalysisError(f"unknown option(s): {', '.join(unknown)}")
-    return AnalyzeOptions(detection=detection, localize=loc or LocalizeSettings(), **kw)
-
-
-_DETECTION = {
-    "on_threshold": "on_n",
-    "off_threshold": "off_n",
-    "min_duration": "min_duration_s",
-    "merge_gap": "merge_s",
+#: the keywords named otherwise than their flags in 0.1 (``bias_mode`` for ``--bias``):
+#: still taken for one more release, with a DeprecationWarning naming the new one
+RENAMED = {
+    "fixed_joints": "fixed_joint",
+    "xacro_args": "xacro_arg",
+    "package_paths": "package_path",
+    "bias_mode": "bias",
+    "bias_window_s": "bias_window",
+    "accel_window_s": "accel_window",
+    "time_offset_s": "time_offset",
+    "shape_tolerance_m": "shape_tolerance",
 }
+#: the options :func:`read` takes (those of reading a session and its model)
+READ = (
+    "urdf",
+    "xacro_arg",
+    "package_path",
+    "wrench_topic",
+    "joints_topic",
+    "sensor_frame",
+    "fixed_joint",
+    "joint_prefix",
+    "accel_window",
+)
+StorageOption = Mapping[str, Any] | Sequence[str] | None
+STORAGE_DOC = """storage_option : dict or list of str, optional
+    The URLs' storage options, as ``--storage-option KEY=VALUE`` gives them (fsspec's
+    keyword arguments of the store's file system; ``a.b`` nests), for this call; default:
+    those of :func:`ftlog.storage.url.set_options`."""
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _takes(names: Sequence[str]) -> Callable[[_F], _F]:
+    """The decorated function takes the options ``names`` as keywords (its ``**options``),
+    and ``storage_option``: its signature shows them, with their defaults, and its
+    docstring's ``{options}`` lists them, both from :mod:`ftlog.option_schema`."""
+
+    def deco(fn: _F) -> _F:
+        sig = inspect.signature(fn)
+        params = [p for p in sig.parameters.values() if p.kind is not p.VAR_KEYWORD]
+        at = next((i for i, p in enumerate(params) if p.kind is p.KEYWORD_ONLY), len(params))
+        kw = inspect.Parameter.KEYWORD_ONLY
+        options = [inspect.Parameter(n, kw, default=BY_KEYWORD[n].default) for n in names]
+        fn.__signature__ = sig.replace(  # type: ignore[attr-defined]
+            parameters=[*params[:at], *options, *params[at:]]
+        )
+        text = f"{docs(names)}\n{STORAGE_DOC}"
+        fn.__doc__ = (fn.__doc__ or "").replace("{options}", text.replace("\n", "\n    "))
+        return fn
+
+    return deco
+
+
+def _renamed(options: Mapping[str, Any]) -> dict[str, Any]:
+    """``options`` with the keywords of :data:`RENAMED` under their new names (warned)."""
+    out = dict(options)
+    for old, new in RENAMED.items():
+        if old not in out:
+            continue
+        if new in out:
+            raise AnalysisError(f"{old}= and {new}= are one option: give {new}= only")
+        warn(
+            f"{old}= is deprecated: use {new}= (the name of --{new.replace('_', '-')})",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+        out[new] = out.pop(old)
+    return out
+
+
+def _storage(given: StorageOption) -> dict[str, Any] | None:
+    """The storage options of ``storage_option`` (None: the process')."""
+    if given is None:
+        return None
+    try:
+        pairs = given.items() if isinstance(given, Mapping) else [parse_option(t) for t in given]
+    except ValueError as exc:
+        raise StorageError(f"storage_option: {exc}") from None
+    return nest(dict(pairs))
 
 
 @dataclass
@@ -97,26 +154,15 @@ class Session:
     recording: Recording
 
 
-def read(
-    path: Paths,
-    *,
-    urdf: str | Path | None = None,
-    wrench_topic: str | None = None,
-    joints_topic: str | None = None,
-    sensor_frame: str | None = None,
-    fixed_joints: dict[str, float] | None = None,
-    xacro_args: dict[str, str] | None = None,
-    package_paths: list[str | Path] | None = None,
-    accel_window_s: float | None = None,
-) -> Session:
+@_takes(READ)
+def read(path: Paths, *, storage_option: StorageOption = None, **options: Any) -> Session:
     """Read a recording (or one session's files) into the frame table.
 
     Parameters
     ----------
     path : a recording (MCAP, ROS 1 bag, ROS 2 bag folder), several files of one session,
         or a folder of them
-    urdf, wrench_topic, joints_topic, sensor_frame, fixed_joints, xacro_args,
-    package_paths, accel_window_s : as the CLI's options of the same names
+    {options}
 
     Returns
     -------
@@ -131,16 +177,12 @@ def read(
     >>> s.topics["topic"].to_list()
     ['/robot_description', '/joint_states', '/ft_sensor/wrench']
     """
-    opts = _options(
-        urdf=urdf,
-        wrench_topic=wrench_topic,
-        joints_topic=joints_topic,
-        sensor_frame=sensor_frame,
-        fixed_joints=fixed_joints,
-        xacro_args=xacro_args,
-        package_paths=package_paths,
-        accel_window_s=accel_window_s,
-    )
+    opts = analyze_options(_renamed(options), READ)
+    with using(_storage(storage_option)):
+        return _read(path, opts)
+
+
+def _read(path: Paths, opts: AnalyzeOptions) -> Session:
     rec = read_session(path, opts.wrench_topic, opts.joints_topic, None, wrench_chooser(opts))
     warnings = list(rec.warnings)
     robot: RobotModel | None = None
@@ -270,40 +312,23 @@ class Analysis:
         return figs
 
 
+@_takes(NAMES)
 def analyze(
     path: Paths,
     *,
-    urdf: str | Path | None = None,
-    wrench_topic: str | None = None,
-    joints_topic: str | None = None,
-    sensor_frame: str | None = None,
-    fixed_joints: dict[str, float] | None = None,
-    xacro_args: dict[str, str] | None = None,
-    package_paths: list[str | Path] | None = None,
-    bias_mode: str = "interpolated",
-    bias_window_s: tuple[float, float] | None = None,
-    on_threshold: float | None = None,
-    off_threshold: float | None = None,
-    min_duration: float | None = None,
-    merge_gap: float | None = None,
-    accel_window_s: float | None = None,
-    method: str = "ftlog",
-    paper_pairs: str = "spread",
-    payload: str | tuple[float, float, float, float] = "auto",
-    time_offset_s: float | None = None,
-    identify: bool | None = None,
-    shape_tolerance_m: float = 0.01,
-    wrench_scale: tuple[float, float] | None = None,
-    wrench_kind: str = "measured",
-    sensor_pose: tuple[float, float, float, float, float, float] | None = None,
     progress: Progress | None = None,
+    storage_option: StorageOption = None,
+    **options: Any,
 ) -> Analysis:
-    """Analyze one session, as ``ftlog analyze`` does (every option a keyword of the CLI's
-    name: ``--on-threshold`` is ``on_threshold``, ``--payload none`` is ``payload="none"``).
+    """Analyze one session, as ``ftlog analyze`` does: each of its options is a keyword of
+    the flag's name (``--on-threshold 3`` is ``on_threshold=3``, ``--bias first`` is
+    ``bias="first"``, a repeatable flag's values a list or a dict), which takes the flag's
+    text too (``bias_window="0:1.5"``, ``payload="none"``).
 
     Parameters
     ----------
     path : a recording, several files of one session, or a folder of them
+    {options}
     progress : callable, optional
         Called with a short line at each stage.
 
@@ -314,7 +339,7 @@ def analyze(
     Examples
     --------
     >>> import ftlog, polars as pl
-    >>> a = ftlog.analyze("fixtures/moving_6dof.mcap", package_paths=["fixtures/share"])
+    >>> a = ftlog.analyze("fixtures/moving_6dof.mcap", package_path=["fixtures/share"])
     >>> len(a.events), bool(a.events["localized"].all())
     (9, True)
     >>> a.errors["pos_err_m"].median() < 0.002
@@ -322,46 +347,36 @@ def analyze(
     >>> a.events.filter(pl.col("peak_force_n") > 85)["link"].to_list()
     ['wrist_1_link', 'wrist_3_link', 'forearm_link', 'wrist_2_link', 'upper_arm_link']
     """
-    opts = _options(
-        urdf=urdf,
-        wrench_topic=wrench_topic,
-        joints_topic=joints_topic,
-        sensor_frame=sensor_frame,
-        fixed_joints=fixed_joints,
-        xacro_args=xacro_args,
-        package_paths=package_paths,
-        bias_mode=bias_mode,
-        bias_window_s=bias_window_s,
-        on_threshold=on_threshold,
-        off_threshold=off_threshold,
-        min_duration=min_duration,
-        merge_gap=merge_gap,
-        accel_window_s=accel_window_s,
-        method=method,
-        paper_pairs=paper_pairs,
-        payload=payload,
-        time_offset_s=time_offset_s,
-        identify=identify,
-        shape_tolerance_m=shape_tolerance_m,
-        wrench_scale=wrench_scale,
-        wrench_kind=wrench_kind,
-        sensor_pose=sensor_pose,
-    )
-    return Analysis(_analyze(path, opts, progress))
+    opts = analyze_options(_renamed(options))
+    with using(_storage(storage_option)):
+        return Analysis(_analyze(path, opts, progress))
 
 
+@_takes(IDENTIFY)
 def identify(
     paths: list[str | Path],
     *,
     out: str | Path | None = None,
-    urdf: str | Path | None = None,
-    sensor_frame: str | None = None,
-    payload: tuple[float, float, float, float] | None = None,
-    fixed_joints: dict[str, float] | None = None,
+    max_frames: int | None = None,
+    prior_mass: float | None = None,
+    prior_com: float | None = None,
     progress: Progress | None = None,
+    storage_option: StorageOption = None,
+    **options: Any,
 ) -> Any:
     """Identify the robot from its sessions, as ``ftlog identify`` does; with ``out`` (a
     ``.urdf`` path) the identified URDF, ``.params.csv`` and ``.md`` are written.
+
+    Parameters
+    ----------
+    paths : recordings of one robot and sensor
+    {options}
+    out : str or Path, optional
+        The identified ``.urdf`` to write.
+    max_frames, prior_mass, prior_com : optional
+        As ``ftlog identify``'s options of the same names (default: theirs).
+    progress : callable, optional
+        Called with a short line at each stage.
 
     Returns
     -------
@@ -375,37 +390,58 @@ def identify(
     >>> len(ident.fit.beta)
     40
     """
-    from ftlog.identification import identify_sessions
+    from ftlog.identification import IdentifySettings, identify_sessions
     from ftlog.storage.outputs import output_file
     from ftlog.storage.url import is_url
 
-    opts = _options(
-        urdf=urdf,
-        sensor_frame=sensor_frame,
-        payload="auto" if payload is None else payload,
-        fixed_joints=fixed_joints,
-    )
+    opts = analyze_options(_renamed(options), IDENTIFY)
+    given: dict[str, Any] = {
+        "max_frames": max_frames,
+        "prior_mass": prior_mass,
+        "prior_com_m": prior_com,
+    }
+    st = IdentifySettings(**{k: v for k, v in given.items() if v is not None})
     sources = [str(p) if is_url(p) else Path(p) for p in paths]
-    ident, _ = identify_sessions(sources, opts, None, progress)
-    if out is not None:
-        from ftlog.export.identified import write_identification
+    with using(_storage(storage_option)):
+        ident, _ = identify_sessions(sources, opts, st, progress)
+        if out is not None:
+            from ftlog.export.identified import write_identification
 
-        with output_file(out) as local:
-            write_identification(ident, local)
+            with output_file(out) as local:
+                write_identification(ident, local)
     return ident
 
 
+@_takes(NAMES)
 def batch(
     inputs: list[str | Path],
     out: str | Path,
     *,
     jobs: int | None = None,
+    scheduler: str | None = None,
     rrd: bool = True,
+    figures: bool = False,
     progress: Progress | None = None,
+    storage_option: StorageOption = None,
     **options: Any,
 ) -> Any:
     """Analyze many sessions into ``out/<stem>/`` and write the fleet report, as ``ftlog
-    batch`` does (``options``: the keywords of :func:`analyze` that are plain data).
+    batch`` does, with the options of :func:`analyze` (a rerun with the same options skips
+    the sessions the CLI's batch did, and the other way round).
+
+    Parameters
+    ----------
+    inputs : sessions, or folders of them
+    out : the output folder
+    {options}
+    jobs : int, optional
+        Worker processes (default: the core count).
+    scheduler : str, optional
+        A Dask scheduler, ``tcp://host:8786``, instead of local processes.
+    rrd, figures : bool
+        Write each session's rerun recording (``--no-rrd``: False), its report's figures.
+    progress : callable, optional
+        Called with a short line per session.
 
     Returns
     -------
@@ -423,12 +459,20 @@ def batch(
     >>> sorted(res.ran), len(res.failed)
     (['paper_exp2_p01', 'paper_exp2_p02'], 0)
     """
-    from ftlog.fleet import run_batch
+    from ftlog.fleet import batch_options, run_batch
     from ftlog.storage.url import is_url
 
-    detection = {_DETECTION[k]: options.pop(k) for k in list(options) if k in _DETECTION}
-    opts: dict[str, Any] = {**options, "detection": detection, "rrd": rrd}
-    return run_batch(inputs, out if is_url(out) else Path(out), opts, jobs, progress=progress)
+    opts = batch_options(settings(_renamed(options)), rrd, figures)
+    with using(_storage(storage_option)):
+        return run_batch(
+            inputs,
+            out if is_url(out) else Path(out),
+            opts,
+            jobs,
+            scheduler,
+            progress=progress,
+            storage=storage_options(),
+        )
 
 
 def simulate(scenario: str, out: str | Path, **options: Any) -> dict[str, Any]:

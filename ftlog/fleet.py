@@ -121,6 +121,18 @@ def _manifest_line(entry: dict[str, Any]) -> str:
     return json.dumps(entry, default=str, separators=(",", ":")) + "\n"
 
 
+def batch_options(
+    settings: dict[str, Any], rrd: bool = True, figures: bool = False
+) -> dict[str, Any]:
+    """A batch's options: the analysis' settings (:func:`ftlog.option_schema.settings`)
+    and what each session writes (``figures`` only when True: without it, the options' key
+    in the manifest stays as it was)."""
+    out = {**settings, "rrd": rrd}
+    if figures:
+        out["figures"] = True
+    return out
+
+
 def options_key(options: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(options, sort_keys=True, default=str).encode()).hexdigest()
 
@@ -200,9 +212,8 @@ def analyze_one(
 
 
 def _analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[str, Any]:
-    from ftlog.detect.events import DetectionSettings
     from ftlog.export.session import analyze_to
-    from ftlog.options import AnalyzeOptions
+    from ftlog.options import from_settings
 
     t0 = time.perf_counter()
     base: dict[str, Any] = {"session": session, "out": out_dir}
@@ -217,16 +228,12 @@ def _analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[st
         opts = dict(options)
         rrd = bool(opts.pop("rrd", True))
         figs = bool(opts.pop("figures", False))
-        det = DetectionSettings(**opts.pop("detection", {}))
-        if opts.get("urdf"):
+        if is_url(opts.get("urdf")):
             from ftlog.storage.remote import local_copy
 
-            opts["urdf"] = local_copy(opts["urdf"]) if is_url(opts["urdf"]) else Path(opts["urdf"])
-        opts["package_paths"] = [Path(p) for p in opts.get("package_paths", [])]
+            opts["urdf"] = str(local_copy(opts["urdf"]))
         with output_dir(out_dir) as local:
-            a = analyze_to(
-                session, local, AnalyzeOptions(detection=det, **opts), rrd=rrd, figures=figs
-            )
+            a = analyze_to(session, local, from_settings(opts), rrd=rrd, figures=figs)
     except FtlogError as exc:
         return {
             **base,

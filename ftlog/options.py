@@ -2,16 +2,22 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ftlog.contact.localize import LocalizeSettings
 from ftlog.detect.events import DetectionSettings
+from ftlog.option_schema import METHODS, NAMES, WRENCH_KINDS, settings
+
+__all__ = ["METHODS", "WRENCH_KINDS", "AnalyzeOptions", "analyze_options", "from_settings"]
 
 
 @dataclass
 class AnalyzeOptions:
-    """Options of ``ftlog analyze`` (see its ``--help``)."""
+    """Options of ``ftlog analyze`` (see its ``--help``; each flag's field is in
+    :data:`ftlog.option_schema.OPTIONS`)."""
 
     urdf: Path | None = None
     wrench_topic: str | None = None
@@ -75,20 +81,27 @@ class AnalyzeOptions:
             self.sensor_frame = self.sensor_frame.lstrip("/") or None
 
 
-METHODS = ("ftlog", "paper")
-WRENCH_KINDS = ("measured", "external")
-Payload = str | tuple[float, float, float, float] | None
+def from_settings(data: Mapping[str, Any]) -> AnalyzeOptions:
+    """The options of :func:`ftlog.option_schema.settings`' plain data (the missing at
+    their defaults)."""
+    s = dict(data)
+    urdf = s.pop("urdf", None)
+    return AnalyzeOptions(
+        urdf=Path(urdf) if urdf else None,
+        package_paths=[Path(p) for p in s.pop("package_paths", [])],
+        detection=DetectionSettings(**s.pop("detection", {})),
+        **s,
+    )
 
 
-def parse_payload(payload: Payload) -> tuple[tuple[float, float, float, float] | None, bool]:
-    """What ``--payload`` stands for, as (``payload``, ``tool_estimate``): ``auto`` (or None)
-    estimates the tool from the session, ``none`` keeps the URDF's as it is, a
-    (mass, cx, cy, cz) adds that point mass."""
-    if payload is None or payload == "auto":
-        return None, True
-    if payload == "none":
-        return None, False
-    if isinstance(payload, str):
-        raise ValueError(f"payload {payload!r}: auto, none or (mass, cx, cy, cz)")
-    m, cx, cy, cz = (float(x) for x in payload)
-    return (m, cx, cy, cz), True
+def analyze_options(values: Mapping[str, Any], names: Sequence[str] = NAMES) -> AnalyzeOptions:
+    """The options of ``ftlog analyze``'s arguments, or the API's keywords, by keyword
+    (``bias``, ``fixed_joint``: see :mod:`ftlog.option_schema`; the missing at their
+    defaults): the one way from either to :class:`AnalyzeOptions`.
+
+    Raises
+    ------
+    AnalysisError
+        For an option not of ``names``, or a value its flag would refuse.
+    """
+    return from_settings(settings(values, names))

@@ -6,7 +6,6 @@ Exit codes (as the mcap CLI): 0 ok, 1 error, 2 usage, 3 finished with data loss 
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import re
 import sys
@@ -16,6 +15,8 @@ from typing import Any
 
 from ftlog import __version__
 from ftlog.errors import FtlogError
+from ftlog.option_schema import IDENTIFY, add_arguments, location, namespace_values, positive
+from ftlog.option_schema import settings as option_settings
 from ftlog.storage.url import is_url, nest, options, redact, set_options
 from ftlog.storage.url import join as url_join
 from ftlog.storage.url import name as url_name
@@ -31,96 +32,10 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USAGE)
 
 
-def _window(text: str) -> tuple[float, float]:
-    try:
-        a, b = (float(x) for x in text.split(":"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected START:END in seconds, got {text!r}") from None
-    if not b > a >= 0:
-        raise argparse.ArgumentTypeError(f"expected 0 <= START < END, got {text!r}")
-    return a, b
-
-
-def _payload(text: str) -> tuple[float, float, float, float] | str:
-    if text in ("auto", "none"):
-        return text
-    try:
-        m, cx, cy, cz = (float(x) for x in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected MASS,CX,CY,CZ, got {text!r}") from None
-    if not m > 0:
-        raise argparse.ArgumentTypeError(f"the payload mass must be positive, got {text!r}")
-    return m, cx, cy, cz
-
-
-def _fixed_joint(text: str) -> tuple[str, float]:
-    name, sep, value = text.partition("=")
-    try:
-        v = float(value)
-    except ValueError:
-        v = float("nan")
-    if not sep or not name or not v == v:
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE (rad or m), got {text!r}")
-    return name, v
-
-
-def _xacro_arg(text: str) -> tuple[str, str]:
-    name, sep, value = text.partition(":=")
-    if not sep or not name:
-        raise argparse.ArgumentTypeError(f"expected NAME:=VALUE, got {text!r}")
-    return name, value
-
-
-def _time_offset(text: str) -> float | None:
-    if text == "auto":
-        return None
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected auto or seconds, got {text!r}") from None
-    if not abs(v) < 3600:
-        raise argparse.ArgumentTypeError(f"an offset of {text!r} s is not a clock offset")
-    return v
-
-
-def _wrench_scale(text: str) -> tuple[float, float] | None:
-    if text == "auto":
-        return None
-    f, sep, m = text.partition(",")
-    try:
-        scale = (float(f), float(m if sep else f))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected auto or FORCE,MOMENT factors (-1,-1; 1,0.001), got {text!r}"
-        ) from None
-    if not all(math.isfinite(x) for x in scale) or 0.0 in scale:
-        raise argparse.ArgumentTypeError(f"factors of {text!r} would not keep the wrench")
-    return scale
-
-
-def _sensor_pose(text: str) -> tuple[float, float, float, float, float, float]:
-    try:
-        v = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        v = ()
-    if len(v) != 6 or not all(math.isfinite(x) for x in v):
-        raise argparse.ArgumentTypeError(
-            f"expected X,Y,Z,ROLL,PITCH,YAW (m and rad, six numbers), got {text!r}"
-        )
-    return (v[0], v[1], v[2], v[3], v[4], v[5])
-
-
 def _urdf_out(text: str) -> Path | str:
     if not text.lower().endswith(".urdf"):
         raise argparse.ArgumentTypeError(f"give the identified model a .urdf name, got {text!r}")
     return location(text)
-
-
-def location(text: str) -> Path | str:
-    """A path, or a URL (``s3://bucket/key``, kept as it is: a path would fold its ``//``)."""
-    from ftlog.storage.url import is_url
-
-    return text if is_url(text) else Path(text)
 
 
 def _storage_option(text: str) -> tuple[str, Any]:
@@ -152,16 +67,6 @@ def _frames(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
     if v < 100:
         raise argparse.ArgumentTypeError(f"need at least 100 frames, got {text!r}")
-    return v
-
-
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
     return v
 
 
@@ -233,176 +138,8 @@ example:
 
 
 def _analysis_args(p: argparse.ArgumentParser) -> None:
-    """The options shared by ``analyze`` and ``batch``."""
-    p.add_argument(
-        "--urdf",
-        type=location,
-        help="robot model, URDF or xacro (.urdf.xacro, .xacro; wins over /robot_description)",
-    )
-    p.add_argument(
-        "--xacro-arg",
-        type=_xacro_arg,
-        action="append",
-        default=[],
-        metavar="NAME:=VALUE",
-        help="an argument of a xacro --urdf; repeatable",
-    )
-    p.add_argument(
-        "--package-path",
-        type=Path,
-        action="append",
-        default=[],
-        metavar="DIR",
-        help="a folder holding ROS packages, for package:// and $(find); repeatable, before "
-        "ROS_PACKAGE_PATH",
-    )
-    p.add_argument("--wrench-topic", help="WrenchStamped topic (default: the only one)")
-    p.add_argument("--joints-topic", help="JointState topic (default: the only one)")
-    p.add_argument("--sensor-frame", help="URDF link of the sensor (default: header.frame_id)")
-    p.add_argument(
-        "--fixed-joint",
-        type=_fixed_joint,
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="a URDF joint the recording does not carry, held at VALUE (rad or m); repeatable",
-    )
-    p.add_argument(
-        "--joint-prefix",
-        metavar="PREFIX",
-        help="the prefix the recording's joint names carry beyond the URDF's (a driver's "
-        "tf_prefix), where several do (two arms on one topic); a single one is found alone",
-    )
-    p.add_argument(
-        "--bias",
-        choices=("interpolated", "first"),
-        default="interpolated",
-        help="tare from every rest window, interpolated in time (default), or "
-        "from the first only (the paper)",
-    )
-    p.add_argument(
-        "--bias-window",
-        type=_window,
-        metavar="START:END",
-        help="tare window, seconds from the session start (robot at rest, free)",
-    )
-    p.add_argument(
-        "--on-threshold",
-        type=_positive,
-        metavar="N",
-        help="detection on level, N (default: from the noise)",
-    )
-    p.add_argument(
-        "--off-threshold",
-        type=_positive,
-        metavar="N",
-        help="detection off level, N (default: half the on level)",
-    )
-    p.add_argument(
-        "--min-duration",
-        type=_positive,
-        default=0.02,
-        metavar="S",
-        help="shortest event, s (default 0.02)",
-    )
-    p.add_argument(
-        "--merge-gap",
-        type=_positive,
-        default=0.2,
-        metavar="S",
-        help="events closer than this merge into one contact, s (default 0.2)",
-    )
-    p.add_argument(
-        "--accel-window",
-        type=_positive,
-        metavar="S",
-        help="a fixed Savitzky–Golay window for accelerations, s (default: each joint's "
-        "order and window chosen from its own noise and motion)",
-    )
-    p.add_argument(
-        "--payload",
-        type=_payload,
-        metavar="MASS,CX,CY,CZ",
-        help="a tool the URDF does not describe, fixed to the sensor: kg, and its centre of "
-        "mass in the sensor frame, m; auto (default): estimated from the session when the "
-        "sensor carries a tool only; none: the URDF's as it is",
-    )
-    p.add_argument(
-        "--method",
-        choices=("ftlog", "paper"),
-        default="ftlog",
-        help="localization: ftlog's link-frame least squares (default) or the "
-        "paper's projection method with least-error search (Eqs. 5-13)",
-    )
-    p.add_argument(
-        "--paper-pairs",
-        choices=("spread", "adjacent"),
-        default="spread",
-        help="--method paper: its least-error search over pairs across the contact, where "
-        "their lines are well conditioned (default), or over adjacent frames",
-    )
-    ident = p.add_mutually_exclusive_group()
-    ident.add_argument(
-        "--identify",
-        action="store_const",
-        const=True,
-        default=None,
-        help="identify the robot's inertial parameters, bias and drift on the session "
-        "itself before compensating (see ftlog identify); by default this is done when the "
-        "nominal model leaves a residual over 3× the sensor's noise and identification "
-        "lowers it",
-    )
-    ident.add_argument(
-        "--no-identify",
-        dest="identify",
-        action="store_const",
-        const=False,
-        help="compensate with the URDF's model as it is",
-    )
-    p.add_argument(
-        "--shape-tolerance",
-        type=_positive,
-        default=0.01,
-        metavar="M",
-        help="how closely the URDF's boxes, cylinders and spheres follow the real surface, "
-        "m (default 0.01: stand-ins; a tool modelled exactly: 0.001); meshes are taken to "
-        "within 1.5 mm",
-    )
-    p.add_argument(
-        "--time-offset",
-        type=_time_offset,
-        default=None,
-        metavar="auto|S",
-        help="how far the joint states' clock runs ahead of the wrench's, s; auto (default): "
-        "estimated from the free motion and corrected when significant",
-    )
-    p.add_argument(
-        "--wrench-scale",
-        type=_wrench_scale,
-        default=None,
-        metavar="auto|F,M",
-        help="factors that make the recorded force and moment the robot's wrench on the "
-        "sensor in N and N·m: -1,-1 for a sensor that reports the reaction, 1,0.001 for "
-        "moments in N·mm; auto (default): found from the readings against the robot's "
-        "predicted load, applied when the motion shows it",
-    )
-    p.add_argument(
-        "--wrench-kind",
-        choices=("measured", "external"),
-        default="measured",
-        help="measured (default): a sensor's raw reading, compensated for the robot's own "
-        "load; external: an arm's estimate of the external wrench alone (Franka's F_ext, a "
-        "UR e-series' /wrench), taken as it is: no prediction, bias tracking and detection "
-        "as for a reading, contacts on the links beyond its frame",
-    )
-    p.add_argument(
-        "--sensor-pose",
-        type=_sensor_pose,
-        default=None,
-        metavar="X,Y,Z,ROLL,PITCH,YAW",
-        help="the wrench's frame in the --sensor-frame link (m, rad), for a frame neither "
-        "the URDF nor TF knows (Franka's panda_K)",
-    )
+    """The options shared by ``analyze`` and ``batch``: the schema's, and what to write."""
+    add_arguments(p)
     p.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
     p.add_argument(
         "--figures",
@@ -447,7 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     a.add_argument(
         "--block-seconds",
-        type=_positive,
+        type=positive,
         metavar="S",
         help="analyze in blocks of S seconds of frames whatever the recording's size "
         "(default: whole when it fits --memory-limit, else blocks sized from it)",
@@ -495,7 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--out", type=Path, required=True, help="the .mcap to write")
     s.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
-    s.add_argument("--duration", type=_positive, metavar="S", help="session length, s")
+    s.add_argument("--duration", type=positive, metavar="S", help="session length, s")
     s.add_argument(
         "--mass-error",
         type=float,
@@ -517,8 +254,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="which generating robot the model error draws (the same K, the same robot in "
         "every session: calibrate on one, analyze another)",
     )
-    s.add_argument("--wrench-hz", type=_positive, help="wrench rate, Hz (default 1000)")
-    s.add_argument("--joint-hz", type=_positive, help="joint-state rate, Hz (default 500)")
+    s.add_argument("--wrench-hz", type=positive, help="wrench rate, Hz (default 1000)")
+    s.add_argument("--joint-hz", type=positive, help="joint-state rate, Hz (default 500)")
     s.add_argument(
         "--force-sigma",
         type=float,
@@ -574,7 +311,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--joint-update-hz",
-        type=_positive,
+        type=positive,
         metavar="HZ",
         help="the robot controller updates its joint positions at this rate and its driver "
         "publishes the latest update at --joint-hz (sample and hold: updates republished "
@@ -582,7 +319,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--joint-stamp-delay",
-        type=_positive,
+        type=positive,
         metavar="S",
         help="the joint states stamped on arrival: sampled on the controller's regular clock, "
         "each stamp late by an exponential delay of this mean, s (e.g. 0.0005)",
@@ -597,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--tool-mass",
-        type=_positive,
+        type=positive,
         metavar="KG",
         help="wrist-probe, tool-translate: the real probe's mass",
     )
@@ -627,7 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--urdf-probe-length",
-        type=_positive,
+        type=positive,
         metavar="M",
         help="wrist-probe: the probe's length in the recorded URDF (the real one: 0.15)",
     )
@@ -699,9 +436,15 @@ def build_parser() -> argparse.ArgumentParser:
         "session", type=location, nargs="+", help="the recording, or one session's files"
     )
     v.add_argument("--out", type=location, required=True, help="the .parquet to write")
-    v.add_argument("--urdf", type=location, help="robot model (to order the joints; optional)")
-    v.add_argument("--wrench-topic")
-    v.add_argument("--joints-topic")
+    add_arguments(
+        v,
+        ("urdf", "wrench_topic", "joints_topic"),
+        {
+            "urdf": "robot model (to order the joints; optional)",
+            "wrench_topic": None,
+            "joints_topic": None,
+        },
+    )
     _storage_args(v)
     v.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
@@ -724,28 +467,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="recordings of one robot and sensor (a folder of files: one session in parts)",
     )
     d.add_argument("--out", type=_urdf_out, required=True, help="the identified .urdf to write")
-    d.add_argument("--urdf", type=location, help="nominal model (default: the first session's)")
-    d.add_argument("--wrench-topic", help="WrenchStamped topic (default: the only one)")
-    d.add_argument("--joints-topic", help="JointState topic (default: the only one)")
-    d.add_argument("--sensor-frame", help="URDF link of the sensor (default: header.frame_id)")
-    d.add_argument(
-        "--fixed-joint",
-        type=_fixed_joint,
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="a URDF joint the recordings do not carry, held at VALUE; repeatable",
-    )
-    d.add_argument(
-        "--joint-prefix",
-        metavar="PREFIX",
-        help="the prefix the recordings' joint names carry beyond the URDF's, where several do",
-    )
-    d.add_argument(
-        "--payload",
-        type=_payload,
-        metavar="MASS,CX,CY,CZ",
-        help="a tool the URDF does not describe, fixed to the sensor (as in analyze)",
+    add_arguments(
+        d,
+        IDENTIFY,
+        {
+            "urdf": "nominal model (default: the first session's)",
+            "fixed_joint": "a URDF joint the recordings do not carry, held at VALUE; repeatable",
+            "joint_prefix": "the prefix the recordings' joint names carry beyond the URDF's, "
+            "where several do",
+            "payload": "a tool the URDF does not describe, fixed to the sensor (as in analyze)",
+        },
     )
     d.add_argument(
         "--max-frames",
@@ -756,14 +487,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument(
         "--prior-mass",
-        type=_positive,
+        type=positive,
         default=0.1,
         metavar="REL",
         help="prior std of each body's mass, relative to the nominal (default 0.1)",
     )
     d.add_argument(
         "--prior-com",
-        type=_positive,
+        type=positive,
         default=0.01,
         metavar="M",
         help="prior std of each centre-of-mass coordinate, m (default 0.01)",
@@ -845,44 +576,6 @@ def _close_bars() -> None:
         _BARS.pop().close()
 
 
-def _options(args: argparse.Namespace) -> dict[str, Any]:
-    """The analysis options of ``analyze``/``batch`` as plain data (JSON, picklable).
-
-    ``--payload`` is read here as :func:`ftlog.options.parse_payload` reads it, without
-    importing it: the batch process must not load the analysis (numpy)."""
-    payload = args.payload if isinstance(args.payload, tuple) else None
-    tool_estimate = args.payload != "none"
-    return {
-        "urdf": str(args.urdf) if args.urdf else None,
-        "wrench_topic": args.wrench_topic,
-        "joints_topic": args.joints_topic,
-        "sensor_frame": args.sensor_frame,
-        "fixed_joints": dict(args.fixed_joint),
-        "joint_prefix": args.joint_prefix,
-        "xacro_args": dict(args.xacro_arg),
-        "package_paths": [str(p) for p in args.package_path],
-        "bias_mode": args.bias,
-        "bias_window_s": args.bias_window,
-        "accel_window_s": args.accel_window,
-        "method": args.method,
-        "paper_pairs": args.paper_pairs,
-        "payload": payload,
-        "tool_estimate": tool_estimate,
-        "time_offset_s": args.time_offset,
-        "wrench_scale": args.wrench_scale,
-        "wrench_kind": args.wrench_kind,
-        "sensor_pose": args.sensor_pose,
-        "identify": args.identify,
-        "shape_tolerance_m": args.shape_tolerance,
-        "detection": {
-            "on_n": args.on_threshold,
-            "off_n": args.off_threshold,
-            "min_duration_s": args.min_duration,
-            "merge_s": args.merge_gap,
-        },
-    }
-
-
 def _reads_note() -> None:
     """One line per object read from a store: the bytes read against its size."""
     from ftlog.io.remote import reads
@@ -896,15 +589,10 @@ def _reads_note() -> None:
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
-    from ftlog.detect.events import DetectionSettings
     from ftlog.export.session import analyze_to
-    from ftlog.options import AnalyzeOptions
+    from ftlog.options import analyze_options
 
-    o = _options(args)
-    det = DetectionSettings(**o.pop("detection"))
-    o["urdf"] = args.urdf
-    o["package_paths"] = list(args.package_path)
-    opts = AnalyzeOptions(detection=det, **o)
+    opts = analyze_options(namespace_values(args))
     session = args.session[0] if len(args.session) == 1 else args.session
     first = args.session[0]
     if args.out is not None:
@@ -968,17 +656,9 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 def cmd_identify(args: argparse.Namespace) -> int:
     from ftlog.export.identified import write_identification
     from ftlog.identification import IdentifySettings, identify_sessions
-    from ftlog.options import AnalyzeOptions, parse_payload
+    from ftlog.options import analyze_options
 
-    opts = AnalyzeOptions(
-        urdf=args.urdf,
-        wrench_topic=args.wrench_topic,
-        joints_topic=args.joints_topic,
-        sensor_frame=args.sensor_frame,
-        payload=parse_payload(args.payload)[0],
-        fixed_joints=dict(args.fixed_joint),
-        joint_prefix=args.joint_prefix,
-    )
+    opts = analyze_options(namespace_values(args))
     settings = IdentifySettings(
         max_frames=args.max_frames, prior_mass=args.prior_mass, prior_com_m=args.prior_com
     )
@@ -1008,12 +688,11 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
-    from ftlog.fleet import run_batch
+    from ftlog.fleet import batch_options, run_batch
 
-    opts = _options(args)
-    opts["rrd"] = not args.no_rrd
-    if args.figures:  # only then: the options' key (the manifest's) stays as it was
-        opts["figures"] = True
+    opts = batch_options(
+        option_settings(namespace_values(args)), rrd=not args.no_rrd, figures=args.figures
+    )
     res = run_batch(
         args.sessions,
         args.out,

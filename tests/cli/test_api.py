@@ -49,7 +49,7 @@ def test_api_bad_input_is_an_ftlog_error(tmp_path: Path) -> None:
     with pytest.raises(FtlogError, match=r"x\.mcap: is "):
         ftlog.analyze(tmp_path / "x.mcap")
     with pytest.raises(FtlogError, match="unknown option"):
-        ftlog.api._options(no_such_option=1)
+        ftlog.analyze(MOVING, no_such_option=1)
 
 
 def test_api_read_gives_the_frame_table() -> None:

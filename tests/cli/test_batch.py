@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from ftlog.cli.main import _options, build_parser, main
-from ftlog.fleet import read_manifest, run_batch
+from ftlog.cli.main import build_parser, main
+from ftlog.fleet import batch_options, read_manifest, run_batch
+from ftlog.option_schema import namespace_values, settings
 from tests.conftest import ROOT
 
 OPTS = {"rrd": False, "detection": {}}
@@ -116,7 +117,8 @@ def test_killed_batch_redoes_only_the_unfinished(sessions: Path, tmp_path: Path)
     done = set(read_manifest(manifest))
     assert 2 <= len(done) < 6
     args = build_parser().parse_args(["batch", str(sessions), "--out", str(out), "--no-rrd"])
-    res = run_batch([sessions], out, {**_options(args), "rrd": False}, jobs=1)
+    opts = batch_options(settings(namespace_values(args)), rrd=False)
+    res = run_batch([sessions], out, opts, jobs=1)
     assert set(res.skipped) == done
     assert set(res.ran) == {p.stem for p in sessions.glob("*.mcap")} - done
     assert not list(out.rglob(".*.tmp"))  # the kill left no half-written output
@@ -169,7 +171,8 @@ def test_a_failing_session_does_not_stop_the_batch(
     assert "## Failed sessions" in fleet and "7 sessions (6 analyzed, 1 failed)" in fleet
     # a rerun skips the six, retries the broken one
     args = build_parser().parse_args(["batch", str(bad), "--out", "x", "--no-rrd"])
-    res = run_batch([bad], tmp_path / "o", {**_options(args), "rrd": False}, jobs=1)
+    opts = batch_options(settings(namespace_values(args)), rrd=False)
+    res = run_batch([bad], tmp_path / "o", opts, jobs=1)
     assert len(res.skipped) == 6 and res.ran == ["broken"]
 
 

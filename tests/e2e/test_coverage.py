@@ -43,7 +43,7 @@ def variety(tmp_path_factory: pytest.TempPathFactory) -> pl.DataFrame:
     for name, seed, sim in VARIETY:
         path = tmp / f"{name}.mcap"
         ftlog.simulate("moving-6dof", path, seed=seed, duration_s=20.0, package_paths=[DATA], **sim)
-        a = ftlog.analyze(path, package_paths=[DATA])
+        a = ftlog.analyze(path, package_path=[DATA])
         assert a.errors is not None
         j = a.errors.join(a.events, on="event_id", how="left").with_columns(row=pl.lit(name))
         rows.append(
