@@ -12,14 +12,18 @@ signal an encoder gives (2^-20 rev quantization ≈ 1.7e-6 rad RMS, against ~2e-
 a reported velocity). The filter is symmetric, so its delay is zero (the analysis is offline);
 its noise gain is reported as ``AccelFilter.noise_gain`` (rad/s² per rad of position noise).
 Velocities missing from the messages come from the same filter's first derivative.
+
+:func:`build_frames` runs, on each of the joints' time lines in turn, the steps of
+:mod:`ftlog.timeline.joint_lines` (second publishers and a driver's repeats dropped, the
+stamps on the controller's clock, the period, the gaps), then :func:`estimate_line` (each
+gap-free segment onto its uniform grid, filtered, and onto the wrench clock:
+:mod:`ftlog.timeline.resample`), and assembles the :class:`Frames` of them all.
 """
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import partial
 
 import numpy as np
 import polars as pl
@@ -27,8 +31,7 @@ from numpy.typing import NDArray
 
 from ftlog.errors import ReaderError
 from ftlog.io.recording import JointStream, WrenchStream
-from ftlog.io.stamps import repeats
-from ftlog.parallel import block_size, run_blocks
+from ftlog.parallel import run_blocks
 from ftlog.timeline.accel import (
     JointFilter,
     choose_filter,
@@ -47,11 +50,32 @@ from ftlog.timeline.accel_steps import (
 )
 from ftlog.timeline.accel_steps import distance as step_distance
 from ftlog.timeline.accel_steps import half_width as steps_half
-from ftlog.timeline.joint_clock import regular_times, republished, smoother
-from ftlog.timeline.joint_intruders import fixed_pose, intruders
-from ftlog.timeline.joint_intruders import steps as joint_steps
-from ftlog.timeline.joint_velocity import WINDOW_S, velocities_follow
+from ftlog.timeline.joint_lines import (
+    FramePlan,
+    TimeLine,
+    check_velocities,
+    describe,
+    drop_repeats,
+    drop_second_publisher,
+    find_gaps,
+    measure_period,
+    split_time_lines,
+    to_controller_clock,
+)
+from ftlog.timeline.resample import JointStates, Segment, interp_weights, segment_on_grid
 from ftlog.timeline.savgol import edge_rows, savgol_coeffs, savgol_filter
+
+__all__ = [
+    "WRENCH_COLS",
+    "AccelFilter",
+    "FramePlan",
+    "FrameSettings",
+    "Frames",
+    "LineEstimate",
+    "build_frames",
+    "estimate_line",
+    "noise_gain",
+]
 
 WRENCH_COLS = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 
@@ -152,184 +176,312 @@ class Frames:
         return cols
 
 
-@dataclass
-class FramePlan:
-    """What a block of a long session takes from the whole session instead of its own data
-    (:mod:`ftlog.engine`): each joint's filter, each time line's period, and the start of
-    the gap-free segment each time line is in, so that a block's uniform grid is the
-    session's own.
+@dataclass(frozen=True)
+class FrameSettings:
+    """How the frame table is built (the options of ``ftlog analyze`` it takes).
 
     Attributes
     ----------
-    filters : dict of str to JointFilter
-        Per moving joint (chosen on the session's head).
-    period_ns : dict of tuple of str to float
-        Per time line (its joints' names), the median joint period.
-    anchor_ns : dict of tuple of str to int
-        Per time line, the first sample of the segment the next block starts in; updated by
-        :func:`build_frames` for the block after (``next_from_ns``).
-    next_from_ns : int
-        The next block's first joint stamps are at or after this.
-    republished, retimed : set of tuple of str
-        The time lines whose driver republishes, and those put on the controller's clock
-        (:mod:`ftlog.timeline.joint_clock`).
-    unfollowed : set of tuple of str
-        The time lines whose messages' velocities are differentiated instead
-        (:mod:`ftlog.timeline.joint_velocity`).
+    gap_periods : float
+        A joint-sample interval longer than this many median periods (of that joint's own
+        time line) is a gap.
+    accel_window_s : float, optional
+        A fixed Savitzky–Golay window, seconds (``--accel-window``); by default each joint's
+        order and window are chosen from its own noise and motion (:mod:`ftlog.timeline.accel`).
+    accel_order : int, optional
+        The fixed filter's polynomial order (default 3).
     """
 
-    filters: dict[str, JointFilter]
-    period_ns: dict[tuple[str, ...], float]
-    anchor_ns: dict[tuple[str, ...], int] = field(default_factory=dict)
-    #: per time line, the last sample before ``next_from_ns`` (a gap after it starts a segment)
-    last_ns: dict[tuple[str, ...], int] = field(default_factory=dict)
-    next_from_ns: int = 0
-    #: the time lines whose repeated messages are dropped (the session's answer)
-    republished: set[tuple[str, ...]] = field(default_factory=set)
-    #: the time lines put on the controller's clock (the session's answer)
-    retimed: set[tuple[str, ...]] = field(default_factory=set)
-    #: the time lines whose messages' velocities are not used (the session's answer)
-    unfollowed: set[tuple[str, ...]] = field(default_factory=set)
+    gap_periods: float = 5.0
+    accel_window_s: float | None = None
+    accel_order: int | None = None
+
+    @property
+    def mode(self) -> str:
+        """The :class:`AccelFilter`'s mode: ``auto`` or ``fixed``."""
+        return "auto" if self.accel_window_s is None else "fixed"
 
 
-INTERP_BLOCKS = (8192, 32_768)  # rows per block on one thread (cache-sized), on several
+def build_frames(
+    wrench: WrenchStream,
+    joints: JointStream,
+    joint_names: list[str],
+    gap_periods: float = 5.0,
+    accel_window_s: float | None = None,
+    warnings: list[str] | None = None,
+    accel_order: int | None = None,
+    fixed: dict[str, float] | None = None,
+    plan: FramePlan | None = None,
+    *,
+    settings: FrameSettings | None = None,
+    joint_shift_ns: int = 0,
+) -> Frames:
+    """Align the joint stream to the wrench clock and estimate accelerations.
+
+    Parameters
+    ----------
+    wrench, joints : the decoded streams
+    joint_names : list of str
+        The model's joints, in column order.
+    gap_periods, accel_window_s, accel_order
+        The :class:`FrameSettings`' (given one by one, or as ``settings``).
+    warnings : list of str, optional
+        Appended to with one line per data problem.
+    fixed : dict of str to float, optional
+        Joints the recording does not carry, held at a value (``--fixed-joint``).
+    plan : FramePlan, optional
+        The session's filters, periods and segment starts, for one block of a long
+        session (its anchors are moved on for the next block).
+    settings : FrameSettings, optional
+        In place of ``gap_periods``, ``accel_window_s`` and ``accel_order``.
+    joint_shift_ns : int
+        How far the joints' clock runs ahead of the wrench's, ns: the joints' stamps are
+        taken as ``joints.t_ns - joint_shift_ns`` (``joints`` is left as it is).
+    """
+    warn = warnings if warnings is not None else []
+    cfg = _settings(settings, gap_periods, accel_window_s, accel_order)
+    fixed = fixed or {}
+    tw = wrench.t_ns
+    span = int(tw[0]), int(tw[-1])  # the wrench clock's first and last stamps
+    t_joints = joints.t_ns - joint_shift_ns if joint_shift_ns else joints.t_ns
+    states = JointStates.held(len(tw), joint_names, fixed)
+    moving = [j for j in joint_names if j not in fixed]
+    cols = [joint_names.index(j) for j in moving]
+    lines = split_time_lines(t_joints, joints, moving, cols) if moving else []
+    estimates = []
+    for line in lines:
+        warn.extend(drop_second_publisher(line, plan))
+        warn.extend(check_velocities(line, plan))
+        same = drop_repeats(line, plan)
+        update_ns = to_controller_clock(line, same, joints.coarse_tick_ns > 0, plan)
+        measure_period(line, update_ns, plan)
+        warn.extend(find_gaps(line, cfg.gap_periods, plan))
+        part = states.part(line.cols, alone=len(lines) == 1)
+        estimates.append(estimate_line(line, tw, part, cfg, plan))
+        states.put(line.cols, part)
+    valid = _mark_invalid(states, estimates, tw, t_joints)
+    warn.extend(_unused_wrench(tw, valid, span, lines))
+    return _assemble(wrench, joint_names, states, valid, lines, estimates, cfg)
 
 
-def _weights(
-    t: NDArray[np.int64] | NDArray[np.float64],
-    t_out: NDArray[np.int64],
-    period: float | None = None,
-) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
-    """Interpolation indices ``k`` and weights ``w`` (len(t_out),): ``y(t_out) = y[k-1] (1-w)
-    + y[k] w``. A uniform ``t`` (``period`` given) needs no search."""
-    if period is not None:
-        k = np.floor((t_out - t[0]) / period).astype(np.intp) + 1
-        np.clip(k, 1, len(t) - 1, out=k)
-    else:
-        k = np.clip(np.searchsorted(t, t_out, side="right"), 1, len(t) - 1)
-    w = (t_out - t[k - 1]) / (t[k] - t[k - 1]).astype(np.float64)
-    return k, w
-
-
-def _apply(
-    y: NDArray[np.float64],
-    k: NDArray[np.intp],
-    w: NDArray[np.float64],
-    out: NDArray[np.float64],
-) -> None:
-    """``out = y[k-1] + w (y[k] - y[k-1])`` for the rows of ``y`` (M, J) (row-major), into
-    ``out`` (n, J) (contiguous). ``take`` with ``clip`` (k is in range): fancy indexing
-    would cost twice as much."""
-    km = k - 1
-    np.take(y, km, axis=0, out=out, mode="clip")
-    step = np.take(y, k, axis=0, mode="clip")
-    step -= out
-    step *= w[:, None]
-    out += step
-
-
-class _Segment:
-    """One gap-free stretch of joint samples: its positions on a uniform grid (for the filter)
-    and, once filtered, everything put onto the wrench clock. Both go block by block, and the
-    blocks are independent (threads may share them)."""
-
-    def __init__(
-        self,
-        q_j: NDArray[np.float64],
-        dq_j: NDArray[np.float64],
-        ts: NDArray[np.int64],
-        tu: NDArray[np.float64],
-        period_ns: float,
-    ) -> None:
-        # row-major: the interpolation takes whole rows (the decoder's arrays are by column)
-        q_j, dq_j = np.ascontiguousarray(q_j), np.ascontiguousarray(dq_j)
-        self.q_j, self.dq_j, self.ts, self.tu, self.period_ns = q_j, dq_j, ts, tu, period_ns
-        self.block = block_size(*INTERP_BLOCKS)
-        self.qu = np.empty((len(tu), q_j.shape[1]))
-        self.acc = self.qu
-        self.vel_u: NDArray[np.float64] | None = None  # None: the messages' velocities
-
-    def filtered(self, acc: NDArray[np.float64], vel_u: NDArray[np.float64] | None) -> None:
-        """Set the filter's accelerations (and velocities, when the messages have none)."""
-        self.acc, self.vel_u = acc, vel_u
-
-    def to_grid(self, u0: int) -> None:
-        """Rows ``[u0, u0 + self.block)`` of the positions on the uniform grid."""
-        u1 = min(len(self.tu), u0 + self.block)
-        t = self.tu[u0:u1]
-        _apply(self.q_j, *_weights(self.ts, t), self.qu[u0:u1])  # type: ignore[arg-type]
-
-    def onto(
-        self,
-        tw: NDArray[np.int64],
-        hi: int,
-        q: NDArray[np.float64],
-        dq: NDArray[np.float64],
-        ddq: NDArray[np.float64],
-        s0: int,
-    ) -> None:
-        """Rows ``[s0, min(hi, s0 + self.block))`` of ``q``, ``dq`` and ``ddq``."""
-        s1 = min(hi, s0 + self.block)
-        t_blk = tw[s0:s1]
-        if len(self.ts) > 1:
-            kj, wj = _weights(self.ts, t_blk)
-            _apply(self.q_j, kj, wj, q[s0:s1])
-            if self.vel_u is None:
-                _apply(self.dq_j, kj, wj, dq[s0:s1])
-        else:
-            q[s0:s1] = self.q_j[0]
-            dq[s0:s1] = self.dq_j[0]
-        if len(self.tu) > 1:
-            ku, wu = _weights(self.tu, t_blk, self.period_ns)
-            _apply(self.acc, ku, wu, ddq[s0:s1])
-            if self.vel_u is not None:
-                _apply(self.vel_u, ku, wu, dq[s0:s1])
-        else:
-            ddq[s0:s1] = self.acc[0]
-            if self.vel_u is not None:
-                dq[s0:s1] = self.vel_u[0]
-
-
-def _segments(t: NDArray[np.int64], max_gap_ns: float) -> list[tuple[int, int]]:
-    cuts = np.flatnonzero(np.diff(t) > max_gap_ns) + 1
-    bounds = np.concatenate(([0], cuts, [len(t)]))
-    return [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+def _settings(
+    settings: FrameSettings | None,
+    gap_periods: float,
+    accel_window_s: float | None,
+    accel_order: int | None,
+) -> FrameSettings:
+    """``settings``, or the settings given one by one (not both)."""
+    if settings is None:
+        return FrameSettings(gap_periods, accel_window_s, accel_order)
+    if (gap_periods, accel_window_s, accel_order) != (5.0, None, None):
+        raise TypeError(
+            "build_frames: give settings or gap_periods, accel_window_s and accel_order, not both"
+        )
+    return settings
 
 
 @dataclass
-class _Group:
-    """Joints sampled on one time line (one publisher): model columns, stamps, states."""
+class LineEstimate:
+    """What :func:`estimate_line` found on one time line.
 
-    cols: list[int]
-    t: NDArray[np.int64]
-    q: NDArray[np.float64]  # (M, len(cols))
-    dq: NDArray[np.float64]
-    message_velocity: bool
+    Attributes
+    ----------
+    valid : ndarray, shape (N,), bool
+        The wrench samples inside one of its segments.
+    filters : dict of str to JointFilter
+        Per joint, its filter (none when no segment was filtered).
+    still_ns : int
+        Time where every joint of it was still, ns.
+    steps_ns : dict of str to ndarray of int64
+        Per joint, the instants of its acceleration steps, ns.
+    kinks_ns : list of ndarray of int64
+        Per segment with any, the instants of its kinks, ns.
+    """
+
+    valid: NDArray[np.bool_]
+    filters: dict[str, JointFilter] = field(default_factory=dict)
+    still_ns: int = 0
+    steps_ns: dict[str, NDArray[np.int64]] = field(default_factory=dict)
+    kinks_ns: list[NDArray[np.int64]] = field(default_factory=list)
+
+    def add_junctions(
+        self, names: list[str], found: Junctions, t0: float, period_ns: float
+    ) -> None:
+        """A segment's steps and kinks (grid positions, its grid from ``t0``, ns), in ns."""
+        for c, jn in enumerate(names):
+            if len(found.steps[c]):
+                at = np.round(t0 + found.steps[c] * period_ns).astype(np.int64)
+                self.steps_ns[jn] = np.concatenate((self.steps_ns.get(jn, at[:0]), at))
+        if len(found.kinks):
+            self.kinks_ns.append(np.round(t0 + found.kinks * period_ns).astype(np.int64))
 
 
-def _groups(
-    t: NDArray[np.int64], q_j: NDArray[np.float64], dq_j: NDArray[np.float64]
-) -> list[_Group]:
-    """Split the model's joints by the messages that carry them: joints published together
-    share a time line, each other set has its own (several drivers on one topic)."""
-    avail = np.isfinite(q_j)
-    if avail.all():
-        cols = list(range(q_j.shape[1]))
-        return [_Group(cols, t, q_j, dq_j, bool(np.isfinite(dq_j).all()))]
-    patterns: dict[bytes, list[int]] = {}
-    for c in range(q_j.shape[1]):
-        patterns.setdefault(np.packbits(avail[:, c]).tobytes(), []).append(c)
-    out = []
-    for cols in patterns.values():
-        rows = np.flatnonzero(avail[:, cols[0]])
-        ci = np.asarray(cols, np.intp)
-        qg, dqg = q_j[np.ix_(rows, ci)], dq_j[np.ix_(rows, ci)]
-        out.append(_Group(cols, t[rows], qg, dqg, bool(np.isfinite(dqg).all())))
-    return out
+def estimate_line(
+    line: TimeLine,
+    tw: NDArray[np.int64],
+    out: JointStates,
+    cfg: FrameSettings,
+    plan: FramePlan | None,
+) -> LineEstimate:
+    """A time line's joint states on the wrench clock ``tw`` (N,), into ``out`` (N, J): each
+    gap-free segment onto its uniform grid, filtered, and onto the wrench samples within
+    it (:func:`_estimate_segment`). The filters are the plan's in a block of a long session,
+    else chosen on the longest segment (:func:`_choose`)."""
+    est = LineEstimate(np.zeros(len(tw), bool))
+    chosen = None if plan is None else [plan.filters[jn] for jn in line.names]
+    segs = line.segments
+    for i in sorted(range(len(segs)), key=lambda i: segs[i][0] - segs[i][1]):  # longest first
+        a, b = segs[i]
+        seg = segment_on_grid(
+            line.t[a:b], line.q[a:b], line.dq[a:b], line.anchors_ns[i], line.period_ns, tw
+        )
+        if seg is None:
+            continue
+        if chosen is None:
+            chosen = _choose(seg, line.period_ns * 1e-9, cfg.accel_window_s, cfg.accel_order)
+        _estimate_segment(seg, chosen, line, tw, out, est)
+    if chosen is not None:
+        est.filters = dict(zip(line.names, chosen, strict=True))
+    return est
+
+
+def _estimate_segment(
+    seg: Segment,
+    filters: list[JointFilter],
+    line: TimeLine,
+    tw: NDArray[np.int64],
+    out: JointStates,
+    est: LineEstimate,
+) -> None:
+    """One segment (its positions on its grid, (n_u, J)) filtered (:func:`_filter_segment`)
+    and put onto the wrench samples ``tw[seg.lo:seg.hi]``: rows of ``out`` (N, J); the
+    frames near an acceleration step take its side (:func:`side_of_step`). Its stillness,
+    steps and kinks are added to ``est``."""
+    period_ns = line.period_ns
+    acc, vel_u, still, found = _filter_segment(
+        seg.qu, period_ns * 1e-9, filters, not line.message_velocity
+    )
+    est.still_ns += int(still.sum() * period_ns)
+    est.add_junctions(line.names, found, seg.tu[0], period_ns)
+    seg.to_wrench_clock(acc, vel_u, tw, out)
+    lo, hi = seg.lo, seg.hi
+    for c in range(len(line.names)):
+        side_of_step(
+            tw[lo:hi],
+            out.ddq[lo:hi, c],
+            seg.tu,
+            acc[:, c],
+            found.steps[c],
+            period_ns,
+            found.spread[c],
+        )
+    est.valid[lo:hi] = True
+
+
+def _mark_invalid(
+    states: JointStates,
+    estimates: list[LineEstimate],
+    tw: NDArray[np.int64],
+    t_joints: NDArray[np.int64],
+) -> NDArray[np.bool_]:
+    """The rows (N,) inside a segment of every time line; the others' states set to NaN.
+
+    Raises
+    ------
+    ReaderError
+        No row is.
+    """
+    valid = np.ones(len(tw), bool)
+    for est in estimates:
+        valid &= est.valid
+    states.q[~valid] = np.nan
+    states.dq[~valid] = np.nan
+    states.ddq[~valid] = np.nan
+    if not valid.any():
+        raise ReaderError(
+            "no wrench sample falls inside the joint states' time range (wrench "
+            f"{_span(tw)}, joints {_span(t_joints)}): do the recordings overlap in time?"
+        )
+    return valid
+
+
+def _periods_s(lines: list[TimeLine]) -> list[float]:
+    """Each time line's period, s (a zero for none)."""
+    return [line.period_ns * 1e-9 for line in lines] or [0.0]
+
+
+def _unused_wrench(
+    tw: NDArray[np.int64],
+    valid: NDArray[np.bool_],
+    span: tuple[int, int],
+    lines: list[TimeLine],
+) -> list[str]:
+    """The warning on the wrench samples (N,) not analyzed: before the first or after the
+    last joint state by more than a period (less is the normal start-up offset of two
+    streams), or in a gap."""
+    first = max([span[0]] + [int(line.t[0]) for line in lines])
+    last = min([span[1]] + [int(line.t[-1]) for line in lines])
+    tol = max(_periods_s(lines)) * 1e9
+    edge = (tw < first - tol) | (tw > last + tol)
+    n_out = int((~valid & (edge | (tw >= first) & (tw <= last))).sum())
+    if not n_out:
+        return []
+    return [
+        f"{n_out} wrench samples lie outside the joint states (before the first, "
+        "after the last, or in a gap) and are not analyzed"
+    ]
+
+
+def _assemble(
+    wrench: WrenchStream,
+    joint_names: list[str],
+    states: JointStates,
+    valid: NDArray[np.bool_],
+    lines: list[TimeLine],
+    estimates: list[LineEstimate],
+    cfg: FrameSettings,
+) -> Frames:
+    """The :class:`Frames` of the time lines and their estimates."""
+    filters: dict[str, JointFilter] = {}
+    steps_ns: dict[str, NDArray[np.int64]] = {}
+    kinks_ns: list[NDArray[np.int64]] = []
+    for est in estimates:
+        filters.update(est.filters)
+        steps_ns.update(est.steps_ns)
+        kinks_ns += est.kinks_ns
+    accel = AccelFilter(
+        cfg.mode,
+        filters,
+        min((est.still_ns * 1e-9 for est in estimates), default=0.0),
+        steps_ns=steps_ns,
+        kinks_ns=np.sort(np.concatenate(kinks_ns)) if kinks_ns else np.zeros(0, np.int64),
+    )
+    return Frames(
+        list(joint_names),
+        wrench.t_ns,
+        wrench.wrench,
+        states.q,
+        states.dq,
+        states.ddq,
+        valid,
+        accel,
+        "message" if all(line.message_velocity for line in lines) else "savitzky-golay",
+        max(_periods_s(lines)),
+        sum(len(line.segments) - 1 for line in lines),
+        [describe(line) for line in lines],
+        {line.key: line.period_ns for line in lines},
+        {line.key: line.n_republished for line in lines},
+        {line.key: line.retimed for line in lines if line.retimed is not None},
+        {line.key: line.unfollowed for line in lines if line.unfollowed is not None},
+    )
+
+
+def _span(t: NDArray[np.int64]) -> str:
+    return f"{int(t[0])}…{int(t[-1])} ns" if len(t) else "empty"
 
 
 def _choose(
-    seg: _Segment, p_s: float, window_s: float | None, order: int | None
+    seg: Segment, p_s: float, window_s: float | None, order: int | None
 ) -> list[JointFilter]:
     """Each column's filter: chosen from the data on the segment's uniform grid (the message
     values give the encoder's quantum; the grid's interpolation weights, how the noise was
@@ -337,7 +489,7 @@ def _choose(
     qu = seg.qu
     steps = [quantum(seg.q_j[: 1 << 16, c]) for c in range(qu.shape[1])]
     grid = np.round(seg.tu[: 1 << 15]).astype(np.int64)
-    _, u = _weights(seg.ts, grid)
+    _, u = interp_weights(seg.ts, grid)
     beta = float(np.mean(u * (1.0 - u))) if len(u) else 0.0
     out: list[JointFilter | None] = [None] * qu.shape[1]
 
@@ -409,10 +561,8 @@ def _filter_segment(
     qu: NDArray[np.float64], p_s: float, filters: list[JointFilter], want_velocity: bool
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.bool_], Junctions]:
     """Accelerations (and velocities) of one gap-free segment ``qu`` (n, J) on its uniform
-    grid, each column with its own filter (columns on threads: the FFTs let go of the
-    interpreter); zero where the joint is still (the acceleration's RMS over the window
-    within :data:`STILL_RMS` of its noise, each output's own, see :func:`noise_gain`; the
-    velocity there within three standard deviations).
+    grid, each column with its own filter (:func:`_filter_column`; columns on threads: the
+    FFTs let go of the interpreter).
     Near an acceleration step (a trapezoidal profile's start, cruise or stop) no window
     crosses it: see :mod:`ftlog.timeline.accel_steps`.
     Returns (ddq, dq or None, still (n,): every joint still, the junctions found (grid
@@ -421,13 +571,34 @@ def _filter_segment(
     acc = np.zeros_like(qu)
     vel = np.zeros_like(qu) if want_velocity else None
     quiet_all = np.zeros((qu.shape[1], n_u), bool)  # by joint: the reduction below is fast
-    # the joints' steps and kinks, found together (a move starts and stops every joint at
-    # once); not where the window was fixed, nor for a coarse encoder (its error is no
-    # white noise)
     half = steps_half(p_s)
+    pooled, found = _junctions(qu, filters, half)
+
+    def column(c: int) -> None:
+        x = np.ascontiguousarray(qu[:, c])  # (differences of a strided column cost 3×)
+        kinks = found.kinks if c in pooled else None
+        a, v, quiet = _filter_column(x, p_s, filters[c], found.steps[c], kinks, half, want_velocity)
+        acc[:, c] = a
+        if vel is not None and v is not None:
+            vel[:, c] = v
+        quiet_all[c] = quiet
+
+    _per_column(column, qu)
+    still: NDArray[np.bool_] = np.logical_and.reduce(quiet_all, axis=0)
+    return acc, vel, still, found
+
+
+def _junctions(
+    qu: NDArray[np.float64], filters: list[JointFilter], half: int
+) -> tuple[list[int], Junctions]:
+    """The steps and kinks of a segment's joints ``qu`` (n, J), found together (a move
+    starts and stops every joint at once): not where the window was fixed, nor for a coarse
+    encoder (its error is no white noise). Returns the columns searched, and the junctions
+    of every column (none for the others)."""
+    nj = qu.shape[1]
     pooled = [c for c, f in enumerate(filters) if f.adaptive and not f.coarse_quantum]
-    steps: list[NDArray[np.float64]] = [np.zeros(0)] * qu.shape[1]
-    spread: list[NDArray[np.float64]] = [np.zeros(0)] * qu.shape[1]
+    steps: list[NDArray[np.float64]] = [np.zeros(0)] * nj
+    spread: list[NDArray[np.float64]] = [np.zeros(0)] * nj
     kinks = np.zeros(0)
     if pooled:
         found = find_junctions(qu[:, pooled], np.array([filters[c].noise for c in pooled]), half)
@@ -435,339 +606,59 @@ def _filter_segment(
         for c, f, sd in zip(pooled, found.steps, spreads, strict=True):
             steps[c], spread[c] = f, sd
         kinks = found.kinks
-
-    def column(c: int) -> None:
-        jf = filters[c]
-        w = min(jf.window, n_u - (1 - n_u % 2))
-        order = jf.order
-        while order > 3 and w < min_window(order):
-            order -= 2
-        x = np.ascontiguousarray(qu[:, c])
-        if w < min_window(order):  # too short to filter: no acceleration, plain differences
-            if vel is not None:
-                vel[:, c] = np.gradient(x, p_s) if n_u > 1 else 0.0
-            return
-        if jf.adaptive:
-            ws = [k for k in ladder(jf, n_u) if k >= min_window(order)] or [w]
-            found = steps[c]
-            a, v = ici_derivatives(
-                x,
-                p_s,
-                order,
-                ws,
-                jf.noise,
-                vel is not None,
-                w if w in ws else ws[0],
-                jf.coarse_quantum,
-                step_distance(n_u, found) if len(found) else None,
-            )
-            if len(kinks) and c in pooled:
-                fit_kinks(x, kinks, found, half, p_s, a, v)
-            if len(found):
-                fit_across(x, found, half, half, p_s, a, v)
-        else:
-            a = savgol_filter(x, w, order, deriv=2, delta=p_s)
-            v = savgol_filter(x, w, order, deriv=1, delta=p_s) if vel is not None else None
-        # a joint whose acceleration is nothing but noise for a whole window: no inertial
-        # term from it there (a quantum of 1e-9 is the floor when no noise was measured)
-        sig = max(jf.noise, 1e-9)
-        quiet = _within_noise(a, sig * noise_gain(n_u, w, order, 2, p_s), w)
-        a[quiet] = 0.0
-        acc[:, c] = a
-        if vel is not None and v is not None:
-            g1 = noise_gain(n_u, w, order, 1, p_s)
-            v[quiet & (np.abs(v) <= 3 * g1 * sig)] = 0.0
-            vel[:, c] = v
-        quiet_all[c] = quiet
-
-    _per_column(column, qu)
-    still: NDArray[np.bool_] = np.logical_and.reduce(quiet_all, axis=0)
-    return acc, vel, still, Junctions(steps, kinks, spread)
+    return pooled, Junctions(steps, kinks, spread)
 
 
-def build_frames(
-    wrench: WrenchStream,
-    joints: JointStream,
-    joint_names: list[str],
-    gap_periods: float = 5.0,
-    accel_window_s: float | None = None,
-    warnings: list[str] | None = None,
-    accel_order: int | None = None,
-    fixed: dict[str, float] | None = None,
-    plan: FramePlan | None = None,
-) -> Frames:
-    """Align the joint stream to the wrench clock and estimate accelerations.
-
-    Parameters
-    ----------
-    wrench, joints : the decoded streams
-    joint_names : list of str
-        The model's joints, in column order.
-    gap_periods : float
-        A joint-sample interval longer than this many median periods (of that joint's own
-        time line) is a gap.
-    accel_window_s : float, optional
-        A fixed Savitzky–Golay window, seconds (``--accel-window``); by default each joint's
-        order and window are chosen from its own noise and motion (:mod:`ftlog.timeline.accel`).
-    warnings : list of str, optional
-        Appended to with one line per data problem.
-    accel_order : int, optional
-        The fixed filter's polynomial order (default 3).
-    fixed : dict of str to float, optional
-        Joints the recording does not carry, held at a value (``--fixed-joint``).
-    plan : FramePlan, optional
-        The session's filters, periods and segment starts, for one block of a long
-        session (its anchors are moved on for the next block).
-    """
-    warn = warnings if warnings is not None else []
-    fixed = fixed or {}
-    moving = [j for j in joint_names if j not in fixed]
-    tw = wrench.t_ns
-    n, nj = len(tw), len(joint_names)
-    q = np.empty((n, nj))
-    dq = np.empty((n, nj))
-    ddq = np.empty((n, nj))
-    valid = np.ones(n, bool)
-    for c, j in enumerate(joint_names):
-        if j in fixed:
-            q[:, c], dq[:, c], ddq[:, c] = fixed[j], 0.0, 0.0
-    col_of = [joint_names.index(j) for j in moving]
-    filters: dict[str, JointFilter] = {}
-    sources: list[str] = []
-    msg_v_all = True
-    n_gaps = 0
-    periods: list[float] = []
-    periods_ns: dict[tuple[str, ...], float] = {}
-    n_republished: dict[tuple[str, ...], int] = {}
-    retimed: dict[tuple[str, ...], tuple[float, float]] = {}  # the stamps' delays, s
-    unfollowed: dict[tuple[str, ...], float] = {}
-    still_s: list[float] = []  # per time line: seconds where every joint of it is still
-    steps_ns: dict[str, NDArray[np.int64]] = {}  # per joint: its acceleration steps
-    kinks_ns: list[NDArray[np.int64]] = []  # per segment: its time line's kinks
-    first, last = int(tw[0]), int(tw[-1])
-    groups = _groups(joints.t_ns, *joints.matrices(moving)[:2]) if moving else []
-    for g in groups:
-        names = [moving[c] for c in g.cols]
-        cols = [col_of[c] for c in g.cols]
-        tj, q_j, dq_j = g.t, g.q, g.dq
-        label = ", ".join(names[:4]) + ("…" if len(names) > 4 else "")
-        key = tuple(names)
-        n_msgs = len(tj)
-        # a second publisher of these joints (joint_state_publisher's defaults), or glitches
-        step = joint_steps(q_j)  # (both tests start from the messages' steps)
-        for find, what in (
-            (fixed_pose, "carry one and the same pose, scattered among the others"),
-            (intruders, "leave the poses before and after them and come back"),
-        ):
-            extra = find(q_j, step)
-            if extra.any():
-                tj, q_j, dq_j = tj[~extra], q_j[~extra], dq_j[~extra]
-                step = joint_steps(q_j)
-                g.message_velocity = bool(np.isfinite(dq_j).all())
-                if plan is None:
-                    warn.append(
-                        f"{joints.topic}: {int(extra.sum())} messages ({label}) {what} (a "
-                        "second publisher of these joints, such as joint_state_publisher's "
-                        "defaults, or glitches): dropped"
-                    )
-        if g.message_velocity:  # velocities that are not the positions' derivative: not used
-            follow, misfit = (
-                velocities_follow(tj, q_j, dq_j)
-                if plan is None
-                else (key not in plan.unfollowed, 0.0)
-            )
-            if not follow:
-                g.message_velocity = False
-                unfollowed[key] = misfit
-                if plan is None:
-                    warn.append(
-                        f"{joints.topic}: the messages' velocities ({label}) do not follow "
-                        f"their positions (their integral misses the positions' change by "
-                        f"{misfit:.0%} over {WINDOW_S:g} s: zeros, or another unit?); "
-                        "differentiated from the positions instead"
-                    )
-        same = repeats(q_j)
-        drop = (
-            republished(tj, q_j, same=same)
-            if plan is None
-            else republished(tj, q_j, plan.period_ns.get(key), key in plan.republished, same)
+def _filter_column(
+    x: NDArray[np.float64],
+    p_s: float,
+    jf: JointFilter,
+    steps: NDArray[np.float64],
+    kinks: NDArray[np.float64] | None,
+    half: int,
+    want_velocity: bool,
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.bool_]]:
+    """One joint's positions ``x`` (n,) on a uniform grid ``p_s`` apart through its filter
+    ``jf``: its acceleration and velocity (n,) (None when not wanted) and where it is still
+    (n,). Adaptive filters fit across the joint's ``steps`` and the time line's ``kinks``
+    (grid positions; None: not searched for this joint). Zero where the joint is still
+    (the acceleration's RMS over the window within :data:`STILL_RMS` of its noise, each
+    output's own, see :func:`noise_gain`; the velocity there within three standard
+    deviations). Too short for a filter: no acceleration, plain differences."""
+    n_u = len(x)
+    w = min(jf.window, n_u - (1 - n_u % 2))
+    order = jf.order
+    while order > 3 and w < min_window(order):
+        order -= 2
+    if w < min_window(order):
+        v0 = (np.gradient(x, p_s) if n_u > 1 else np.zeros(n_u)) if want_velocity else None
+        return np.zeros(n_u), v0, np.zeros(n_u, bool)
+    if jf.adaptive:
+        ws = [k for k in ladder(jf, n_u) if k >= min_window(order)] or [w]
+        a, v = ici_derivatives(
+            x,
+            p_s,
+            order,
+            ws,
+            jf.noise,
+            want_velocity,
+            w if w in ws else ws[0],
+            jf.coarse_quantum,
+            step_distance(n_u, steps) if len(steps) else None,
         )
-        if drop.any():  # a driver's repeats of the controller's last update: no new samples
-            keep = ~drop
-            tj, q_j, dq_j = tj[keep], q_j[keep], dq_j[keep]
-            same = repeats(q_j)
-        n_republished[key] = int(drop.sum())
-        # stamps that carry the messages' delays: the samples on the controller's clock
-        update_ns = None
-        if plan is None or key in plan.retimed:
-            clock, fitted_ns, keep = regular_times(
-                tj, ~same, None if plan is None else plan.period_ns.get(key)
-            )
-            # (stamps of a coarse clock, spread over their runs, are on no controller's clock)
-            coarse = joints.coarse_tick_ns > 0
-            if plan is not None or coarse or smoother(tj, clock, q_j, keep):
-                delays = (tj - clock) * 1e-9
-                retimed[key] = (float(np.median(delays)), float(np.percentile(delays, 99)))
-                tj, q_j, dq_j = clock[keep], q_j[keep], dq_j[keep]
-                update_ns = fitted_ns
-        if tj.size < 4:
-            raise ReaderError(
-                f"{joints.topic}: fewer than four usable JointState messages for {label}"
-            )
-        period_ns = (
-            (update_ns or float(np.median(np.diff(tj))))
-            if plan is None
-            else plan.period_ns.get(key, 0.0)
-        ) or float(np.median(np.diff(tj)))
-        periods.append(period_ns * 1e-9)
-        periods_ns[key] = period_ns
-        segs = _segments(tj, gap_periods * period_ns)
-        starts = [int(tj[a]) for a, _ in segs]  # the segments' first samples (grid anchors)
-        if plan is not None:
-            prev = plan.last_ns.get(key)
-            if prev is not None and tj[0] - prev <= gap_periods * period_ns:
-                starts[0] = min(plan.anchor_ns.get(key, starts[0]), starts[0])
-            nxt = int(np.searchsorted(tj, plan.next_from_ns))
-            if nxt > 0:
-                plan.last_ns[key] = int(tj[nxt - 1])
-            plan.anchor_ns[key] = max(
-                (s for s in starts if s <= int(tj[min(nxt, len(tj) - 1)])), default=starts[0]
-            )
-        if len(segs) > 1:
-            warn.append(
-                f"{joints.topic}: {len(segs) - 1} gaps longer than {gap_periods:g} periods "
-                f"({label}); frames inside them are not interpolated"
-            )
-        n_gaps += len(segs) - 1
-        msg_v_all &= g.message_velocity
-        repeated = (
-            f" ({n_republished[key]} repeat the update before: republished by the driver, dropped)"
-            if n_republished[key]
-            else ""
-        )
-        timing = ""
-        if key in retimed:
-            med, p99 = retimed[key]
-            timing = (
-                f"; stamped late by {med * 1e3:.2f} ms (median; 99th percentile "
-                f"{p99 * 1e3:.2f} ms): timed on the controller's clock"
-            )
-        sources.append(
-            f"{label}: {n_msgs} messages{repeated}, {1e9 / period_ns:.4g} Hz, velocities "
-            + ("from the messages" if g.message_velocity else "differentiated")
-            + (" (the messages' do not follow their positions)" if key in unfollowed else "")
-            + timing
-        )
-        one = len(groups) == 1 and cols == list(range(nj))
-        qo, dqo, ddqo = (q, dq, ddq) if one else (np.empty((n, len(cols))) for _ in range(3))
-        vg = np.zeros(n, bool)
-        p_s = period_ns * 1e-9
-        chosen: list[JointFilter] | None = None
-        still_ns = 0
-        # the filter is chosen on the longest gap-free segment
-        if plan is not None:
-            chosen = [plan.filters[jn] for jn in names]
-        for a, b in sorted(segs, key=lambda ab: ab[0] - ab[1]):
-            ts = tj[a:b]
-            if b - a < 2:
-                continue
-            lo = int(np.searchsorted(tw, ts[0], side="left"))
-            hi = int(np.searchsorted(tw, ts[-1], side="right"))
-            if hi <= lo:
-                continue
-            # the filter works on a uniform grid at the median period, from the segment's
-            # first sample (in a block of a long session: from the session's segment's)
-            anchor = starts[segs.index((a, b))]
-            k0 = -(-int(ts[0] - anchor) // round(period_ns)) if anchor < ts[0] else 0
-            while k0 > 0 and anchor + (k0 - 1) * period_ns >= ts[0]:
-                k0 -= 1
-            while anchor + k0 * period_ns < ts[0]:
-                k0 += 1
-            n_u = int((ts[-1] - anchor) // period_ns) + 1 - k0
-            if n_u < 1:
-                continue
-            tu = np.asarray(anchor + (k0 + np.arange(n_u)) * period_ns, np.float64)
-            seg = _Segment(q_j[a:b], dq_j[a:b], ts, tu, period_ns)
-            run_blocks(seg.to_grid, range(0, n_u, seg.block))
-            if chosen is None:
-                chosen = _choose(seg, p_s, accel_window_s, accel_order)
-            acc, vel_u, still, found = _filter_segment(seg.qu, p_s, chosen, not g.message_velocity)
-            still_ns += int(still.sum() * period_ns)
-
-            for c, jn in enumerate(names):
-                if len(found.steps[c]):
-                    at = np.round(tu[0] + found.steps[c] * period_ns).astype(np.int64)
-                    steps_ns[jn] = np.concatenate((steps_ns.get(jn, at[:0]), at))
-            if len(found.kinks):
-                kinks_ns.append(np.round(tu[0] + found.kinks * period_ns).astype(np.int64))
-            # onto the wrench clock, a block of frames at a time (bounded temporaries)
-            seg.filtered(acc, vel_u)
-            run_blocks(partial(seg.onto, tw, hi, qo, dqo, ddqo), range(lo, hi, seg.block))
-            for c in range(len(names)):
-                side_of_step(
-                    tw[lo:hi],
-                    ddqo[lo:hi, c],
-                    tu,
-                    acc[:, c],
-                    found.steps[c],
-                    period_ns,
-                    found.spread[c],
-                )
-            vg[lo:hi] = True
-        for c, jn in enumerate(names):
-            if chosen is not None:
-                filters[jn] = chosen[c]
-        if not one:
-            q[:, cols], dq[:, cols], ddq[:, cols] = qo, dqo, ddqo
-        valid &= vg
-        still_s.append(still_ns * 1e-9)
-        first, last = max(first, int(tj[0])), min(last, int(tj[-1]))
-    if not groups:
-        periods.append(0.0)
-    q[~valid] = np.nan
-    dq[~valid] = np.nan
-    ddq[~valid] = np.nan
-    if not valid.any():
-        raise ReaderError(
-            "no wrench sample falls inside the joint states' time range (wrench "
-            f"{_span(tw)}, joints {_span(joints.t_ns)}): do the recordings overlap in time?"
-        )
-    # samples before the first or after the last joint state by less than a period are the
-    # normal start-up offset of two streams; anything more is data the analysis cannot use
-    tol = max(periods) * 1e9
-    edge = (tw < first - tol) | (tw > last + tol)
-    n_out = int((~valid & (edge | (tw >= first) & (tw <= last))).sum())
-    if n_out:
-        warn.append(
-            f"{n_out} wrench samples lie outside the joint states (before the first, "
-            "after the last, or in a gap) and are not analyzed"
-        )
-    mode = "auto" if accel_window_s is None else "fixed"
-    return Frames(
-        list(joint_names),
-        tw,
-        wrench.wrench,
-        q,
-        dq,
-        ddq,
-        valid,
-        AccelFilter(
-            mode,
-            filters,
-            min(still_s, default=0.0),
-            steps_ns=steps_ns,
-            kinks_ns=np.sort(np.concatenate(kinks_ns)) if kinks_ns else np.zeros(0, np.int64),
-        ),
-        "message" if msg_v_all else "savitzky-golay",
-        max(periods),
-        n_gaps,
-        sources,
-        periods_ns,
-        n_republished,
-        retimed,
-        unfollowed,
-    )
-
-
-def _span(t: NDArray[np.int64]) -> str:
-    return f"{int(t[0])}…{int(t[-1])} ns" if len(t) else "empty"
+        if kinks is not None and len(kinks):
+            fit_kinks(x, kinks, steps, half, p_s, a, v)
+        if len(steps):
+            fit_across(x, steps, half, half, p_s, a, v)
+    else:
+        a = savgol_filter(x, w, order, deriv=2, delta=p_s)
+        v = savgol_filter(x, w, order, deriv=1, delta=p_s) if want_velocity else None
+    # a joint whose acceleration is nothing but noise for a whole window: no inertial
+    # term from it there (a quantum of 1e-9 is the floor when no noise was measured)
+    sig = max(jf.noise, 1e-9)
+    quiet = _within_noise(a, sig * noise_gain(n_u, w, order, 2, p_s), w)
+    a[quiet] = 0.0
+    if want_velocity and v is not None:
+        g1 = noise_gain(n_u, w, order, 1, p_s)
+        v[quiet & (np.abs(v) <= 3 * g1 * sig)] = 0.0
+    return a, v, quiet
