@@ -87,7 +87,11 @@ def _summary(a: Analysis) -> dict[str, Any]:
     return out
 
 
-def _omega(results: dict[str, dict[str, Any]]) -> float | None:
+def results_omega(results: dict[str, dict[str, Any]]) -> float | None:
+    """The accuracy factor (:func:`~ftlog.metrics.errors.accuracy_factor`, rounded to 6
+    places) of the position errors (``score.pos_pct``) of every scored contact in
+    ``results`` (an expected-results file's: session name to its result); None for fewer
+    than two."""
     vals = [
         v for r in results.values() for v in r.get("score", {}).get("pos_pct", []) if v is not None
     ]
@@ -104,7 +108,7 @@ def _run(folder: Path, spec: dict[str, Any]) -> tuple[dict[str, dict[str, Any]],
         package_paths=[folder / p for p in o.get("package_paths", [])],
     )
     results = {s: _summary(analyze(folder / s, opts)) for s in spec["sessions"]}
-    return results, _omega(results)
+    return results, results_omega(results)
 
 
 def _close(exp: Any, got: Any, tol: float) -> bool:

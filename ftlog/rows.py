@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = ["finite_rows", "row_dots", "row_norms", "rows_within"]
+
 
 def finite_rows(x: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Rows of ``x`` (N, C) whose every value is finite: (N,) bool (all, for C = 0).
@@ -38,11 +40,27 @@ def rows_within(x: NDArray[np.float64], limit: float) -> NDArray[np.bool_]:
     return out
 
 
+def row_dots(x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Dot products ``x · y`` of 3-vectors over the last axis, in three products instead of a
+    reduction over the short axis.
+
+    Parameters
+    ----------
+    x, y : ndarray, shape (..., 3)
+        Vectors in one frame; their leading shapes broadcast.
+
+    Returns
+    -------
+    ndarray, shape (...,)
+        ``x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]``.
+    """
+    out: NDArray[np.float64] = x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
+    return out
+
+
 def row_norms(x: NDArray[np.float64]) -> NDArray[np.float64]:
     """Lengths of the vectors ``x`` (..., 3): (...,), summed as ``np.linalg.norm(x,
     axis=-1)`` sums them (to the bit), in three products instead of its reduction over the
     short axis (3.8 against 7.4 ms on 200 000 gathered rows; 20 against 94 µs on (7, 600, 3))."""
-    out: NDArray[np.float64] = np.sqrt(
-        x[..., 0] * x[..., 0] + x[..., 1] * x[..., 1] + x[..., 2] * x[..., 2]
-    )
+    out: NDArray[np.float64] = np.sqrt(row_dots(x, x))
     return out

@@ -29,6 +29,8 @@ from typing import NamedTuple, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from ftlog.rows import row_dots
+
 F64 = NDArray[np.float64]
 T = TypeVar("T")
 
@@ -106,12 +108,6 @@ def _vm(x: F64, m: F64) -> F64:
         + x[..., 1, None] * m[..., 1, :]
         + x[..., 2, None] * m[..., 2, :]
     )
-    return out
-
-
-def _dot(x: F64, y: F64) -> F64:
-    """``x · y`` over the last axis (3) of vectors that broadcast: (...,)."""
-    out: F64 = x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
     return out
 
 
@@ -285,7 +281,7 @@ def _fit_points(
     nb, k = rot.shape[0], rot.shape[1]
     force = np.broadcast_to(force, (nb, k, 3))
     moment = np.broadcast_to(moment, (nb, k, 3))
-    fn = np.sqrt(_dot(force, force))  # (B, K)
+    fn = np.sqrt(row_dots(force, force))  # (B, K)
     a = -skew(force) @ rot  # (B, K, 3, 3); matmul: einsum here is 5× slower
     b = moment - np.cross(trans, force)  # (B, K, 3)
     if mask is not None:  # (B, K): frames a candidate leaves out weigh nothing
@@ -318,7 +314,7 @@ def _fit_points(
         # W = w_perp 1 + (w_par - w_perp) u uᵀ, applied without forming it
         gu = (w_par - w_perp)[..., None] * u
         aw = w_perp[..., None, None] * a + gu[..., :, None] * _vm(u, a)[..., None, :]
-        bw = w_perp[..., None] * b + gu * _dot(u, b)[..., None]
+        bw = w_perp[..., None] * b + gu * row_dots(u, b)[..., None]
         ata, atb = normal(aw, bw)
         # the noise term of W = w_perp² 1 + (w_par² − w_perp²) u uᵀ: tr(W) 1 − W
         c_iso = mk * (w_perp**2 + w_par**2)
@@ -388,7 +384,7 @@ def block_jackknife(
     """
     nr, k = valid.shape
     used = valid.sum(axis=1)
-    fn = np.sqrt(_dot(force, force))
+    fn = np.sqrt(row_dots(force, force))
     m = valid.astype(np.float64)
     a = (-skew(force) @ rot) * m[..., None, None]  # (R, K, 3, 3)
     b = (moment - np.cross(trans, force)) * m[..., None]
@@ -419,7 +415,7 @@ def block_jackknife(
     h = _vm(u, a[:, None])  # Aᵀu
     ch = c_u[..., None] * h
     ata = ((kf * w_perp2) @ gram).reshape(nr, blocks, 3, 3) + ch.transpose(0, 1, 3, 2) @ h
-    ub = _dot(u, b[:, None])
+    ub = row_dots(u, b[:, None])
     atb = (kf * w_perp2) @ ab + (ub[..., None, :] @ ch)[..., 0, :]
     corr, corr_b = _noise_terms(c_iso, c_u, u, rot[:, None], trans[:, None], rt[:, None], sigma_f)
     p = _solve_flat(ata, atb, corr, corr_b)
@@ -433,7 +429,7 @@ def _levers(rot: F64, trans: F64, p: F64) -> tuple[F64, F64, F64]:
     (shapes that broadcast: ``rot`` (…, 3, 3), ``trans`` and ``p`` (…, 3)): ``P_k``, its
     squared length and its unit direction — the lever arm the frame's weight depends on."""
     pk = _mv(rot, p) + trans
-    n2 = _dot(pk, pk)
+    n2 = row_dots(pk, pk)
     return pk, n2, pk / np.sqrt(np.maximum(n2, 1e-18))[..., None]
 
 
@@ -450,7 +446,7 @@ def _noise_terms(
     corr = sigma_f**2 * (
         np.sum(c_iso, axis=-1)[..., None, None] * np.eye(3) - np.swapaxes(cv, -1, -2) @ v
     )
-    ut = _dot(u, trans)
+    ut = row_dots(u, trans)
     corr_b = sigma_f**2 * (
         (c_iso[..., None, :] @ rt)[..., 0, :] - (ut[..., None, :] @ cv)[..., 0, :]
     )
@@ -564,9 +560,9 @@ def common_chi2(
     r = np.cross(pk, force[:, None]) - moment[:, None]
     with warnings.catch_warnings():  # (a failed fit's NaN points: its χ² NaN)
         warnings.simplefilter("ignore", RuntimeWarning)
-        n2 = np.nanmedian(_dot(pk, pk), axis=1)  # (E, K)
+        n2 = np.nanmedian(row_dots(pk, pk), axis=1)  # (E, K)
     lever = sigma_m**2 + sigma_f**2 * n2
-    r2 = _dot(r, r) / lever[:, None]
+    r2 = row_dots(r, r) / lever[:, None]
     if mask is not None:
         r2 = r2 * mask[:, None, :]
     out: F64 = np.sum(r2, axis=2)

@@ -34,13 +34,13 @@ from ftlog.contact.evidence import (
     weigh,
 )
 from ftlog.contact.geometry import distance_to_link
-from ftlog.contact.lines import Fit, LineSet, SetFit, _dot, fit_line_sets, fit_terms
+from ftlog.contact.lines import Fit, LineSet, SetFit, fit_line_sets, fit_terms
 from ftlog.contact.surface import Surfaces, mesh_distance, mesh_entry
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import Pose, Urdf
 from ftlog.parallel import even_parts, pipelined
-from ftlog.rows import row_norms
+from ftlog.rows import row_dots, row_norms
 
 F64 = NDArray[np.float64]
 
@@ -326,7 +326,7 @@ def turning(r: F64, force: F64, sigma_f: float) -> tuple[NDArray[np.bool_], F64]
     pushes = norm > 0
     mean = mean / np.where(pushes, norm, 1.0)[:, None]
     c = np.cross(u, mean[:, None])
-    spread = np.sqrt(np.mean(_dot(c, c), axis=1))
+    spread = np.sqrt(np.mean(row_dots(c, c), axis=1))
     fn = row_norms(force)
     noise = float(np.sqrt(np.mean(2.0 * sigma_f**2 / fn**2)))
     samples = len(force) / TURN_FRAMES_PER_SAMPLE

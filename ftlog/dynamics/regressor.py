@@ -21,7 +21,14 @@ from numpy.typing import NDArray
 
 from ftlog.dynamics import vec3 as v3
 from ftlog.dynamics.model import Body, RobotModel
-from ftlog.dynamics.rnea import BLOCK_MANY, BLOCK_ONE, _Compiled, _Motion, _motions, _to_parent
+from ftlog.dynamics.rnea import (
+    BLOCK_MANY,
+    BLOCK_ONE,
+    CompiledModel,
+    Motion,
+    body_motions,
+    wrench_to_parent,
+)
 from ftlog.dynamics.vec3 import V3
 from ftlog.parallel import block_size, run_blocks
 
@@ -90,7 +97,7 @@ def with_params(model: RobotModel, pi: F64) -> RobotModel:
     )
 
 
-def _body_columns(m: _Motion) -> list[tuple[V3, V3]]:
+def _body_columns(m: Motion) -> list[tuple[V3, V3]]:
     """The ten (force, moment) columns of one body's wrench about its origin, body frame."""
     cols: list[tuple[V3, V3]] = [(m.a, v3.ZERO)]
     for k in range(3):
@@ -120,9 +127,9 @@ def _cat(a: V3, b: V3) -> V3:
     return x, y, z
 
 
-def _block_regressor(cm: _Compiled, q: F64, dq: F64, ddq: F64) -> F64:
+def _block_regressor(cm: CompiledModel, q: F64, dq: F64, ddq: F64) -> F64:
     nb = q.shape[1]
-    ms, trig = _motions(cm, q, dq, ddq)
+    ms, trig = body_motions(cm, q, dq, ddq)
     nbody = len(ms)
     fs: list[V3] = []
     ns: list[V3] = []
@@ -134,7 +141,7 @@ def _block_regressor(cm: _Compiled, q: F64, dq: F64, ddq: F64) -> F64:
         owners.append([k])
     for k in range(len(cm.steps) - 1, -1, -1):
         j = cm.steps[k]
-        f, n = _to_parent(j, fs[k + 1], ns[k + 1], q[j.q_index], trig[k])
+        f, n = wrench_to_parent(j, fs[k + 1], ns[k + 1], q[j.q_index], trig[k])
         p = j.parent
         fs[p] = _cat(fs[p], f)
         ns[p] = _cat(ns[p], n)
@@ -170,7 +177,7 @@ def regressor(model: RobotModel, q: F64, dq: F64, ddq: F64, block: int | None = 
         ``10 b + i`` is parameter ``PARAM_NAMES[i]`` of body ``b``.
     """
     q, dq, ddq = (np.asarray(x, dtype=np.float64) for x in (q, dq, ddq))
-    cm = _Compiled(model)
+    cm = CompiledModel(model)
     n = q.shape[0]
     out = np.empty((n, 6, N_PARAMS * len(model.bodies)))
     block = block or block_size(BLOCK_ONE, BLOCK_MANY) // 4  # 70 columns a frame: smaller

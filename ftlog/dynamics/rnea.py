@@ -48,8 +48,17 @@ def _rot_axis(axis: F64, c: F64, s: F64, u: F64) -> F64:
     return out
 
 
-class _Motion:
-    """Angular velocity, angular acceleration and linear acceleration of a frame (V3 each)."""
+class Motion:
+    """The motion of one frame, expressed in that frame.
+
+    Attributes
+    ----------
+    w, dw, a : V3
+        Angular velocity (rad/s), angular acceleration (rad/s²) and the linear acceleration
+        of the frame's origin (m/s², gravity included as the root's upward acceleration):
+        each component an (N,) array over the frames or a float (see
+        :mod:`ftlog.dynamics.vec3`).
+    """
 
     __slots__ = ("a", "dw", "w")
 
@@ -57,8 +66,21 @@ class _Motion:
         self.w, self.dw, self.a = w, dw, a
 
 
-class _Joint:
-    """A step's constants, cleaned for folding."""
+class CompiledJoint:
+    """One :class:`~ftlog.dynamics.model.Step`'s constants, cleaned for folding.
+
+    Attributes
+    ----------
+    r0, r0t : list of list of float
+        ``parent_T_joint``'s rotation (3×3) and its transpose.
+    t0, axis : V3
+        ``parent_T_joint``'s translation (m) and the joint axis (unit, joint frame).
+    prismatic : bool
+    parent : int
+        Index of the parent body (0: the sensor's).
+    q_index : int
+        Column of the joint in ``q``.
+    """
 
     __slots__ = ("axis", "parent", "prismatic", "q_index", "r0", "r0t", "t0")
 
@@ -72,32 +94,49 @@ class _Joint:
         self.q_index = st.q_index
 
 
-class _Compiled:
-    """The model's constants in folded form (built once per call, cheap)."""
+class CompiledModel:
+    """A :class:`~ftlog.dynamics.model.RobotModel`'s constants in folded form (built once
+    per call, cheap), for the recursions over all frames.
+
+    Attributes
+    ----------
+    up : list of CompiledJoint
+        The moving joints between the URDF root and the sensor, root first (none for a
+        base sensor).
+    up_end : tuple
+        ``upstream_T_sensor`` as (its rotation's transpose 3×3, its translation V3).
+    steps : list of CompiledJoint
+        The steps the sensor carries, parents before children.
+    bodies : list of (float, V3, list of list of float)
+        Each body's mass (kg), centre of mass (m) and inertia about it (kg·m², 3×3), body
+        frame.
+    root : Motion
+        The root's motion: at rest, accelerating upward by gravity.
+    """
 
     def __init__(self, model: RobotModel) -> None:
-        self.up = [_Joint(st) for st in model.upstream]
+        self.up = [CompiledJoint(st) for st in model.upstream]
         self.up_end = (
             v3.clean(model.upstream_T_sensor.rotation.T),
             v3.const(model.upstream_T_sensor.translation),
         )
-        self.steps = [_Joint(st) for st in model.steps]
+        self.steps = [CompiledJoint(st) for st in model.steps]
         self.bodies = [(float(b.mass), v3.const(b.com), v3.clean(b.inertia)) for b in model.bodies]
-        self.root = _Motion(v3.ZERO, v3.ZERO, v3.const(-model.gravity_root))
+        self.root = Motion(v3.ZERO, v3.ZERO, v3.const(-model.gravity_root))
 
 
-def _const_transform(m: _Motion, rt: list[list[float]], p: V3) -> _Motion:
+def _const_transform(m: Motion, rt: list[list[float]], p: V3) -> Motion:
     """Motion of a frame attached at a constant pose (rotation transpose ``rt``, origin ``p``)
     to the frame of ``m``."""
     a = m.a
     if p != v3.ZERO:
         a = v3.vadd(a, v3.vadd(v3.cross(m.dw, p), v3.cross(m.w, v3.cross(m.w, p))))
-    return _Motion(v3.matvec(rt, m.w), v3.matvec(rt, m.dw), v3.matvec(rt, a))
+    return Motion(v3.matvec(rt, m.w), v3.matvec(rt, m.dw), v3.matvec(rt, a))
 
 
 def _step_forward(
-    m: _Motion, j: _Joint, q: F64, dq: F64, ddq: F64, cs: tuple[F64, F64] | None
-) -> _Motion:
+    m: Motion, j: CompiledJoint, q: F64, dq: F64, ddq: F64, cs: tuple[F64, F64] | None
+) -> Motion:
     """Motion of a step's child frame from its parent's motion and the joint state (N,)."""
     jm = _const_transform(m, j.r0t, j.t0)
     ax = j.axis
@@ -109,19 +148,37 @@ def _step_forward(
         dw = v3.rotate(ax, c, s, jm.dw, inverse=True)
         a = v3.rotate(ax, c, s, jm.a, inverse=True)
         wj = v3.vscale(dq, ax)
-        return _Motion(v3.vadd(w, wj), v3.vadd(v3.vadd(dw, v3.cross(w, wj)), v3.vscale(ddq, ax)), a)
+        return Motion(v3.vadd(w, wj), v3.vadd(v3.vadd(dw, v3.cross(w, wj)), v3.vscale(ddq, ax)), a)
     # prismatic: the child frame slides by q·axis, orientation unchanged
     w, dw = jm.w, jm.dw
     r = v3.vscale(q, ax)
     v = v3.vscale(2.0 * dq, ax)
     a = v3.vadd(jm.a, v3.vadd(v3.cross(dw, r), v3.cross(w, v3.cross(w, r))))
     a = v3.vadd(a, v3.vadd(v3.cross(w, v), v3.vscale(ddq, ax)))
-    return _Motion(w, dw, a)
+    return Motion(w, dw, a)
 
 
-def _to_parent(j: _Joint, f: V3, n: V3, q: F64, cs: tuple[F64, F64] | None) -> tuple[V3, V3]:
-    """Express a wrench (force ``f``, moment ``n`` about the child origin) in the parent body
-    frame, moment about the parent origin."""
+def wrench_to_parent(
+    j: CompiledJoint, f: V3, n: V3, q: F64, cs: tuple[F64, F64] | None
+) -> tuple[V3, V3]:
+    """A wrench on a step's child body, expressed on its parent body.
+
+    Parameters
+    ----------
+    j : CompiledJoint
+    f, n : V3
+        Force (N) and moment about the child origin (N·m), child frame; each component an
+        (N,) array over the frames, a float, or a (C, N) stack of columns.
+    q : ndarray, shape (N,)
+        The joint's position (rad or m).
+    cs : tuple of ndarray, shape (N,) each, or None
+        ``(cos q, sin q)`` of a revolute joint (None for a prismatic one).
+
+    Returns
+    -------
+    f, n : V3
+        The same wrench in the parent body frame, moment about the parent origin.
+    """
     if not j.prismatic:
         assert cs is not None
         c, s = cs
@@ -136,17 +193,17 @@ def _to_parent(j: _Joint, f: V3, n: V3, q: F64, cs: tuple[F64, F64] | None) -> t
     return f, n
 
 
-Trig = Callable[[_Joint], "tuple[Any, Any] | None"]
+Trig = Callable[[CompiledJoint], "tuple[Any, Any] | None"]
 
 
-def _trig(j: _Joint, q: F64) -> tuple[F64, F64] | None:
+def _trig(j: CompiledJoint, q: F64) -> tuple[F64, F64] | None:
     if j.prismatic:
         return None
     qi = q[j.q_index]
     return np.cos(qi), np.sin(qi)
 
 
-def _sensor_motion(cm: _Compiled, q: Any, dq: Any, ddq: Any, trig: Trig) -> _Motion:
+def _sensor_motion(cm: CompiledModel, q: Any, dq: Any, ddq: Any, trig: Trig) -> Motion:
     """Motion of the sensor frame; q, dq, ddq are (n_joints, N)."""
     m = cm.root
     for j in cm.up:
@@ -154,11 +211,28 @@ def _sensor_motion(cm: _Compiled, q: Any, dq: Any, ddq: Any, trig: Trig) -> _Mot
     return _const_transform(m, *cm.up_end)
 
 
-def _motions(
-    cm: _Compiled, q: Any, dq: Any, ddq: Any, trig: Trig | None = None
-) -> tuple[list[_Motion], list[tuple[F64, F64] | None]]:
-    """Outward pass: every body's motion (body frame) and every step's (cos q, sin q);
-    ``trig`` gives a joint's (cos q, sin q) (default: from ``q``)."""
+def body_motions(
+    cm: CompiledModel, q: Any, dq: Any, ddq: Any, trig: Trig | None = None
+) -> tuple[list[Motion], list[tuple[F64, F64] | None]]:
+    """The outward pass: every body's motion.
+
+    Parameters
+    ----------
+    cm : CompiledModel
+    q, dq, ddq : ndarray, shape (n_joints, N)
+        Joint positions, velocities and accelerations, rows in ``model.joint_names`` order
+        (component-major: a row per joint).
+    trig : callable, optional
+        A joint's ``(cos q, sin q)`` (None for a prismatic joint); default: from ``q``.
+
+    Returns
+    -------
+    motions : list of Motion
+        Each body's motion in its own frame, in ``cm.bodies`` order (the sensor's body
+        first).
+    trig : list of (ndarray, ndarray) or None
+        ``(cos q, sin q)`` of each step of ``cm.steps`` (None for a prismatic one).
+    """
     tr: Trig = trig or (lambda j: _trig(j, q))
     ms = [_sensor_motion(cm, q, dq, ddq, tr)]
     cs_steps = [tr(j) for j in cm.steps]
@@ -168,7 +242,7 @@ def _motions(
     return ms, cs_steps
 
 
-def _wrench_components(cm: _Compiled, q: Any, dq: Any, ddq: Any, trig: Trig) -> list[Any]:
+def _wrench_components(cm: CompiledModel, q: Any, dq: Any, ddq: Any, trig: Trig) -> list[Any]:
     """The recursion on components: the sensor reading's six, each an (N,) array, a float
     or (when traced, see :func:`_tape`) a :class:`~ftlog.dynamics.tape.Sym`."""
     # each body's wrench (about its origin, body frame) right after its motion: traced, a
@@ -176,7 +250,7 @@ def _wrench_components(cm: _Compiled, q: Any, dq: Any, ddq: Any, trig: Trig) -> 
     fs: list[V3] = []
     ns: list[V3] = []
 
-    def body(m: _Motion) -> None:
+    def body(m: Motion) -> None:
         mass, c, inertia = cm.bodies[len(fs)]
         acc = v3.vadd(m.a, v3.vadd(v3.cross(m.dw, c), v3.cross(m.w, v3.cross(m.w, c))))
         f = v3.vscale(mass, acc)
@@ -194,7 +268,7 @@ def _wrench_components(cm: _Compiled, q: Any, dq: Any, ddq: Any, trig: Trig) -> 
     # inward pass: children before parents
     for k in range(len(cm.steps) - 1, -1, -1):
         j = cm.steps[k]
-        f, n = _to_parent(j, fs[k + 1], ns[k + 1], q[j.q_index], trig_steps[k])
+        f, n = wrench_to_parent(j, fs[k + 1], ns[k + 1], q[j.q_index], trig_steps[k])
         fs[j.parent] = v3.vadd(fs[j.parent], f)
         ns[j.parent] = v3.vadd(ns[j.parent], n)
     return [v3.mul(-1.0, x) for x in (*fs[0], *ns[0])]
@@ -206,13 +280,13 @@ def _tape(model: RobotModel) -> Tape:
     cached = _TAPES.get(id(model))
     if cached is not None and cached[0] is model:
         return cached[1]
-    cm = _Compiled(model)
+    cm = CompiledModel(model)
     nj = model.n_joints
     tape = Tape(5 * nj)
     x = tape.inputs
     q, dq, ddq, cos, sin = (x[k * nj : (k + 1) * nj] for k in range(5))
 
-    def trig(j: _Joint) -> tuple[Any, Any] | None:
+    def trig(j: CompiledJoint) -> tuple[Any, Any] | None:
         return None if j.prismatic else (cos[j.q_index], sin[j.q_index])
 
     tape.finish(_wrench_components(cm, q, dq, ddq, trig))

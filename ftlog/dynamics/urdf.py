@@ -29,7 +29,9 @@ MAX_LINKS = 2000
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 
-_DTD = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
+#: A document type or entity declaration (refused in an untrusted description: entities
+#: expand, internal ones into gigabytes, external ones into files read).
+DTD_DECLARATION = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
 
 Mat3 = NDArray[np.float64]
 Vec3 = NDArray[np.float64]
@@ -292,7 +294,7 @@ def parse_urdf(text: str | bytes, source: str = "URDF") -> Urdf:
     data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
     if len(data) > MAX_URDF_BYTES:
         raise ModelError(f"{source}: {len(data)} bytes, more than the {MAX_URDF_BYTES} accepted")
-    if _DTD.search(data):
+    if DTD_DECLARATION.search(data):
         raise ModelError(f"{source}: a DOCTYPE or ENTITY declaration is not accepted in a URDF")
     try:
         root_el = ET.fromstring(data)

@@ -13,17 +13,15 @@ address space, so an expression like ``10**10**10`` ends as one error line, not 
 from __future__ import annotations
 
 import json
-import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ftlog.dynamics.urdf import MAX_URDF_BYTES
+from ftlog.dynamics.urdf import DTD_DECLARATION, MAX_URDF_BYTES
 from ftlog.errors import ModelError
 
 TIMEOUT_S = 60.0
 MEMORY_BYTES = 2 << 30
-_DTD = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.I)
 
 
 def is_xacro(path: Path) -> bool:
@@ -108,7 +106,7 @@ def _child(job: dict[str, object]) -> int:  # pragma: no cover - runs in the chi
             data = Path(xacro.os.path.join(xacro.root_dir, filename)).read_bytes()
             if len(data) > MAX_URDF_BYTES:
                 raise xacro.XacroException(f"{filename}: larger than {MAX_URDF_BYTES} bytes")
-            if _DTD.search(data):
+            if DTD_DECLARATION.search(data):
                 raise xacro.XacroException(f"{filename}: a DOCTYPE or ENTITY declaration")
             inp = data.decode("utf-8")
         return parse(inp, filename)

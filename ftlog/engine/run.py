@@ -73,10 +73,10 @@ from ftlog.io.session import (
     Paths,
     RawSession,
     RawTopic,
-    _to_recording,
-    _wrench,
     kind_of,
     session_paths,
+    to_recording,
+    wrench_stream,
 )
 from ftlog.io.tf import MAX_TF_MESSAGES, TfEdge
 from ftlog.metrics.score import load_truth
@@ -481,7 +481,7 @@ def _unjointed(
     cannot be read either."""
     warns: list[str] = []
     try:
-        w = _wrench(rs.topics[wt], warns)
+        w = wrench_stream(rs.topics[wt], warns)
         empty = JointStream("", np.zeros(0, np.int64), [], np.zeros((0, 0)), np.zeros((0, 0)))
         rec = Recording(rs.path, rs.format, [], w, empty, None, {}, warns, tf)
         apply_layout(rec, urdf, sensor, opts=opts)  # the wrench as in other blocks
@@ -564,7 +564,7 @@ def _head_with_motion(
         rs = raw([wt, jt], lo, lo + head_ns)
         if jt not in rs.topics or wt not in rs.topics:
             continue
-        win = _to_recording(rs, wt, jt).joints
+        win = to_recording(rs, wt, jt).joints
         here, at = moving_seconds(win.t_ns, win.position)
         if at is not None and here >= need:
             return max(first, at - lead), None
@@ -639,7 +639,7 @@ def analyze_blocks(
         return rs
 
     say(f"reading {name} in blocks; {st.head_s:g} s of it decide the model and filters")
-    head_rec = _to_recording(
+    head_rec = to_recording(
         raw(None, first, head_end), opts.wrench_topic, opts.joints_topic, wrench_chooser(opts)
     )
     wt, jt = head_rec.wrench.topic, head_rec.joints.topic
@@ -653,7 +653,7 @@ def analyze_blocks(
     if head_lo != first:  # the robot was still: the head is where it moves
         head_end = head_lo + int(st.head_s * 1e9)
         reading.until(head_end + int((st.margin_s + SLACK_S) * 1e9), streams)
-        head_rec = _to_recording(raw(None, head_lo, head_end), wt, jt, velocities_topic=vt)
+        head_rec = to_recording(raw(None, head_lo, head_end), wt, jt, velocities_topic=vt)
         _slice_streams(head_rec, head_lo, head_end)
     head = analyze_recording(head_rec, paths[0].stem, opts, say)
     if opts.wrench_scale is None:  # the head's convention, for every block
@@ -708,7 +708,7 @@ def analyze_blocks(
             fr = None
             if all(tp in rs.topics for tp in streams):
                 try:
-                    blk = _to_recording(rs, wt, jt, velocities_topic=vt)
+                    blk = to_recording(rs, wt, jt, velocities_topic=vt)
                     blk.tf, blk.robot_description = tf, description
                     apply_layout(blk, model.urdf, sensor_name, unwrap_carry, opts)
                     for jn, k in blk.unwrapped.items():

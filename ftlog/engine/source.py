@@ -28,11 +28,12 @@ from ftlog.io.mcap_container import OP_CHUNK, OP_MESSAGE, ChannelInfo, scan_mcap
 from ftlog.io.session import (
     RawSession,
     RawTopic,
-    _encoding,
-    _stamps,
-    _wanted,
+    header_stamps,
+    is_wanted,
     kind_of,
     open_bag,
+    payload_encoding,
+    predecode,
 )
 from ftlog.io.sniff import sniff
 
@@ -75,18 +76,14 @@ def _item(topic: str, typ: str, enc: str, log: NDArray[np.int64], batch: Batch) 
 
 
 def _decoded_item(topic: str, typ: str, enc: str, log: NDArray[np.int64], d: Decoded) -> Item:
-    st = _stamps(d, log, topic, [])[d.ok] if len(log) else log  # (the reader warns)
+    st = header_stamps(d, log, topic, [])[d.ok] if len(log) else log  # (the reader warns)
     lo, hi = (int(st.min()), int(st.max())) if len(st) else (0, -1)
     return Item(topic, typ, enc, log, d, None, lo, hi)
 
 
 def _mcap(path: Path, put: Any) -> End:
-    def predecode(ch: ChannelInfo, batch: Batch) -> Decoded | None:
-        kind = kind_of(ch.schema_name)
-        return None if kind is None else decode_batch(batch, kind, _encoding(ch.message_encoding))
-
     def sink(ch: ChannelInfo, batch: Batch, pre: Decoded | None) -> bool:
-        enc = _encoding(ch.message_encoding)
+        enc = payload_encoding(ch.message_encoding)
         if pre is not None:
             put(_decoded_item(ch.topic, ch.schema_name, enc, batch.log_ns, pre))
         else:
@@ -94,7 +91,7 @@ def _mcap(path: Path, put: Any) -> End:
         return True
 
     res = scan_mcap(
-        path, lambda c: _wanted(c.topic, c.schema_name), None, sink, predecode, keep_log=False
+        path, lambda c: is_wanted(c.topic, c.schema_name), None, sink, predecode, keep_log=False
     )
     fmt = "mcap-" + (
         "ros1"
@@ -126,7 +123,7 @@ def _bag(path: Path, kind: str, put: Any) -> End:
 
     try:
         with reader:
-            want = {c.id for c in reader.connections if _wanted(c.topic, c.msgtype)}
+            want = {c.id for c in reader.connections if is_wanted(c.topic, c.msgtype)}
             for c, ts, raw in reader.messages():
                 if c.id not in want:
                     continue

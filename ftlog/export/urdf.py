@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from ftlog.dynamics.consistency import is_consistent
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.regressor import N_PARAMS, inertial_params, params_to_inertial
-from ftlog.dynamics.urdf import _DTD, Pose
+from ftlog.dynamics.urdf import DTD_DECLARATION, Pose
 from ftlog.errors import ExportError
 
 F64 = NDArray[np.float64]
@@ -142,7 +142,7 @@ def identified_urdf(model: RobotModel, pi: F64, bodies: list[int]) -> tuple[str,
         One line per body written in a way the reader should know about.
     """
     data = model.urdf.text.encode("utf-8")
-    if not data or _DTD.search(data):
+    if not data or DTD_DECLARATION.search(data):
         raise ExportError("the nominal URDF's text is not available to write an identified copy")
     spans = _scan(data)
     edits: list[tuple[int, int, str]] = []  # [start, end) replaced by text

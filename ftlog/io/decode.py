@@ -43,8 +43,10 @@ class Layout:
     names: tuple[str, ...] = ()
 
 
-class _Reader:
-    """Sequential reads; ``base`` is where CDR alignment counts from (None: no alignment)."""
+class FieldReader:
+    """Sequential reads of a message's fields from ``buf[pos:]``, with byte order ``pre``
+    (``"<"`` or ``">"``); ``base`` is where CDR alignment counts from (None: no alignment,
+    ROS 1). A read past the end raises :class:`DecodeError`."""
 
     __slots__ = ("base", "buf", "end", "pos", "pre")
 
@@ -52,11 +54,13 @@ class _Reader:
         self.buf, self.pos, self.pre, self.base, self.end = buf, pos, pre, base, len(buf)
 
     def align(self, n: int) -> None:
+        """Skip to the next multiple of ``n`` bytes from ``base`` (CDR; nothing in ROS 1)."""
         if self.base is not None:
             rel = self.pos - self.base
             self.pos = self.base + (rel + n - 1) // n * n
 
     def take(self, fmt: str, size: int) -> int:
+        """One integer field of ``size`` bytes (:mod:`struct` format ``fmt``), aligned."""
         self.align(size)
         if self.pos + size > self.end:
             raise DecodeError("message ends inside a field")
@@ -65,6 +69,7 @@ class _Reader:
         return int(v)
 
     def string(self) -> str:
+        """A length-prefixed UTF-8 string (NUL-terminated in CDR)."""
         n = self.take("I", 4)
         cdr = self.base is not None
         if (cdr and n == 0) or self.pos + n > self.end:
@@ -79,6 +84,7 @@ class _Reader:
             raise DecodeError("string is not UTF-8") from None
 
     def f64_array(self, n: int) -> tuple[int, int]:
+        """Skip ``n`` float64 values: their (offset, count) in the payload."""
         if n:
             self.align(8)
         if self.pos + 8 * n > self.end:
@@ -88,24 +94,32 @@ class _Reader:
         return off, n
 
     def count(self, elem: int) -> int:
+        """A sequence's length, checked against the bytes left at ``elem`` bytes an
+        element."""
         n = self.take("I", 4)
         if n * elem > self.end - self.pos:
             raise DecodeError("sequence longer than the message")
         return n
 
 
-def _cdr(data: bytes) -> _Reader:
+def _cdr(data: bytes) -> FieldReader:
     if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
         raise DecodeError("not a CDR message (bad encapsulation header)")
-    return _Reader(data, 4, "<" if data[1] == 1 else ">", 4)
+    return FieldReader(data, 4, "<" if data[1] == 1 else ">", 4)
 
 
-def _finish(r: _Reader) -> None:
+def message_reader(data: bytes, encoding: str) -> FieldReader:
+    """A reader at the first field of one payload: ``cdr`` (after its encapsulation header,
+    in its byte order) or ``ros1`` (little-endian, unaligned)."""
+    return _cdr(data) if encoding == "cdr" else FieldReader(data, 0, "<", None)
+
+
+def _finish(r: FieldReader) -> None:
     if r.pos > r.end:
         raise DecodeError("message ends inside a field")
 
 
-def _frame(r: _Reader) -> str:
+def _frame(r: FieldReader) -> str:
     """A wrench's ``frame_id`` as TF names it: ROS 1 drivers often write ``/ft_sensor``
     for the link ``ft_sensor`` (tf2 drops the leading slash too)."""
     return r.string().lstrip("/")
@@ -123,7 +137,7 @@ def wrench_layout_cdr(data: bytes) -> Layout:
 
 
 def wrench_layout_ros1(data: bytes) -> Layout:
-    r = _Reader(data, 0, "<", None)
+    r = FieldReader(data, 0, "<", None)
     r.take("I", 4)  # seq
     stamp = r.pos
     r.take("I", 4)
@@ -143,13 +157,13 @@ def wrench_raw_layout_cdr(data: bytes) -> Layout:
 
 
 def wrench_raw_layout_ros1(data: bytes) -> Layout:
-    r = _Reader(data, 0, "<", None)
+    r = FieldReader(data, 0, "<", None)
     arr = r.f64_array(6)
     _finish(r)
     return Layout(len(data), "<", -1, [arr], [(arr[0], 48)])
 
 
-def _joint_body(r: _Reader, lay: Layout) -> Layout:
+def _joint_body(r: FieldReader, lay: Layout) -> Layout:
     n = r.count(4)
     names = tuple(r.string() for _ in range(n))
     arrays = [r.f64_array(r.count(8)) for _ in range(3)]
@@ -170,7 +184,7 @@ def joint_layout_cdr(data: bytes) -> Layout:
 
 
 def joint_layout_ros1(data: bytes) -> Layout:
-    r = _Reader(data, 0, "<", None)
+    r = FieldReader(data, 0, "<", None)
     r.take("I", 4)
     stamp = r.pos
     r.take("I", 4)
@@ -181,8 +195,7 @@ def joint_layout_ros1(data: bytes) -> Layout:
 
 def decode_string(data: bytes, encoding: str) -> str:
     """A std_msgs/String payload."""
-    r = _cdr(data) if encoding == "cdr" else _Reader(data, 0, "<", None)
-    return r.string()
+    return message_reader(data, encoding).string()
 
 
 LAYOUTS: dict[tuple[str, str], Callable[[bytes], Layout]] = {

@@ -21,11 +21,11 @@ from ftlog.io.session import (
     Paths,
     RawSession,
     RawTopic,
-    _log,
     decoded,
     description_text,
     joint_topic_shape,
     kind_of,
+    log_times,
     merge_raw,
     read_raw,
     session_sources,
@@ -64,7 +64,7 @@ def _runs(x: NDArray[np.float64]) -> tuple[int, int]:
 def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
     kind = kind_of(rt.type) or "joints"
     d = decoded(rt, kind)
-    log_all = _log(rt)
+    log_all = log_times(rt)
     out: dict[str, Any] = {"undecodable": int((~d.ok).sum())}
     st = d.stamp_ns[d.ok]
     log = log_all[d.ok]

@@ -85,8 +85,10 @@ class ScanResult:
     file_size: int = 0
 
 
-class _Cur:
-    """Bounded little-endian reads inside one record's content."""
+class RecordCursor:
+    """Bounded little-endian reads inside one record's content: ``buf[pos:end]`` (anything
+    :mod:`struct` reads: bytes, memoryview, mmap), ``pos`` advancing; a read past ``end``
+    raises :class:`McapFormatError`."""
 
     __slots__ = ("buf", "end", "pos")
 
@@ -220,7 +222,7 @@ class _ChunkHead:
 
     __slots__ = ("clen", "crc", "data_pos", "kind", "usize")
 
-    def __init__(self, c: _Cur) -> None:
+    def __init__(self, c: RecordCursor) -> None:
         c.u64()  # message start time
         c.u64()  # message end time
         self.usize = c.u64()
@@ -242,7 +244,27 @@ class _ChunkHead:
             )
 
 
-class _Scanner:
+class McapScanner:
+    """The walk of an MCAP file's records (:func:`scan_mcap`), and the record and chunk
+    reading that :mod:`ftlog.io.mcap_ranged` drives on the ranges it fetches.
+
+    Parameters
+    ----------
+    buf : bytes, memoryview or mmap
+        The file (or a fetched range of it).
+    size : int
+        Its length in bytes.
+    want, progress, sink, predecode
+        As :func:`scan_mcap`'s.
+
+    Attributes
+    ----------
+    res : ScanResult
+        What the walk found so far.
+    top_msgs : dict of int to list of (int, int, int)
+        Messages outside chunks per channel: (payload offset, length, log time ns).
+    """
+
     def __init__(
         self,
         buf: Any,
@@ -268,14 +290,14 @@ class _Scanner:
         self.keep_log = True
 
     # -- records shared by the data section and chunks
-    def schema(self, c: _Cur) -> None:
+    def schema(self, c: RecordCursor) -> None:
         sid = c.u16()
         name = c.string()
         enc = c.string()
         data = c.raw(c.u32())
         self.schemas[sid] = (name, enc, data)
 
-    def channel(self, c: _Cur) -> None:
+    def channel(self, c: RecordCursor) -> None:
         cid = c.u16()
         sid = c.u16()
         topic = c.string()
@@ -287,7 +309,9 @@ class _Scanner:
             if self.want(self.res.channels[cid]):
                 self.res.batches.setdefault(cid, [])
 
-    def _add(self, cid: int, batch: Batch, pre: Any = None) -> None:
+    def add_batch(self, cid: int, batch: Batch, pre: Any = None) -> None:
+        """A batch of channel ``cid``'s messages: to the sink (``pre``: its predecoded
+        result), else kept when the channel is wanted; its log times counted."""
         if cid not in self.res.channels:
             return
         if cid in self.res.batches:
@@ -310,7 +334,7 @@ class _Scanner:
             body = pos + 9
             if length > end - body:
                 raise McapFormatError("record runs past the end of its chunk")
-            c = _Cur(buf, body, body + length)
+            c = RecordCursor(buf, body, body + length)
             if op == OP_MESSAGE:
                 if length < 22:
                     raise McapFormatError("message record shorter than its header")
@@ -324,9 +348,9 @@ class _Scanner:
             pos = body + length
         for cid, rows in msgs.items():
             arr = np.array(rows, np.int64).reshape(-1, 3)
-            self._add(cid, Batch(nbuf, arr[:, 0], arr[:, 1], arr[:, 2]))
+            self.add_batch(cid, Batch(nbuf, arr[:, 0], arr[:, 1], arr[:, 2]))
 
-    def _indexes(self, pos: int) -> tuple[dict[int, NDArray[np.int64]], int]:
+    def message_indexes(self, pos: int) -> tuple[dict[int, NDArray[np.int64]], int]:
         """The message index records from ``pos`` on (those after a chunk): entries per
         channel, and where they end."""
         indexes: dict[int, NDArray[np.int64]] = {}
@@ -350,7 +374,7 @@ class _Scanner:
         nbuf = _inflate(
             head.kind, self.view[head.data_pos : head.data_pos + head.clen], head.usize, head.crc
         )
-        indexes, after = self._indexes(end)
+        indexes, after = self.message_indexes(end)
         heads = {cid: _headers(cid, ent, nbuf, head.usize) for cid, ent in indexes.items()}
         pre: dict[int, tuple[ChannelInfo, Batch, Any]] = {}
         if self.predecode is not None:
@@ -386,7 +410,7 @@ class _Scanner:
                 break
             if op == OP_CHUNK:
                 try:
-                    head = _ChunkHead(_Cur(self.buf, scan + 9, scan + 9 + length))
+                    head = _ChunkHead(RecordCursor(self.buf, scan + 9, scan + 9 + length))
                 except (McapFormatError, struct.error, ValueError):
                     break  # the main walk meets it and reports it
                 if head.usize > READ_AHEAD_MAX:
@@ -397,7 +421,7 @@ class _Scanner:
             scan += 9 + length
         self.scan = scan
 
-    def chunk(self, c: _Cur, next_pos: int) -> int:
+    def chunk(self, c: RecordCursor, next_pos: int) -> int:
         """Read a chunk and the message indexes after it; returns where reading goes on."""
         body = c.pos
         fut = self.ahead.pop(body, None)
@@ -417,9 +441,9 @@ class _Scanner:
                     continue
                 done = pre.get(cid)
                 if done is not None and done[0] is self.res.channels[cid]:
-                    self._add(cid, done[1], done[2])
+                    self.add_batch(cid, done[1], done[2])
                 else:
-                    self._add(cid, Batch(nbuf, m_off + 31, m_len - 22, m_log))
+                    self.add_batch(cid, Batch(nbuf, m_off + 31, m_len - 22, m_log))
         else:
             self.walk_records(data, 0, usize, nbuf)
         self.res.chunks += 1
@@ -481,7 +505,7 @@ class _Scanner:
                 res.truncated_at = pos
                 break
             nxt = body + length
-            c = _Cur(buf, body, nxt)
+            c = RecordCursor(buf, body, nxt)
             try:
                 if op == OP_CHUNK:
                     nxt = self.chunk(c, nxt)
@@ -506,12 +530,12 @@ class _Scanner:
                 what = "chunk" if op == OP_CHUNK else f"record (opcode {op:#x})"
                 if op == OP_CHUNK:
                     res.bad_chunks += 1
-                res.problems.append(f"{what} at byte {pos} skipped: {_why(exc)}")
+                res.problems.append(f"{what} at byte {pos} skipped: {skip_reason(exc)}")
             except Exception as exc:  # decompressors raise their own types
                 if op != OP_CHUNK:
                     raise
                 res.bad_chunks += 1
-                res.problems.append(f"chunk at byte {pos} skipped: {_why(exc)}")
+                res.problems.append(f"chunk at byte {pos} skipped: {skip_reason(exc)}")
             pos = nxt
             if pos - last_report > 64 * 1024 * 1024:
                 if self.progress:
@@ -523,12 +547,14 @@ class _Scanner:
                 last_report = pos
         for cid, rows in self.top_msgs.items():
             arr = np.array(rows, np.int64).reshape(-1, 3)
-            self._add(cid, Batch(self.np_file, arr[:, 0], arr[:, 1], arr[:, 2]))
+            self.add_batch(cid, Batch(self.np_file, arr[:, 0], arr[:, 1], arr[:, 2]))
         res.bytes_read = pos
         return res
 
 
-def _why(exc: BaseException) -> str:
+def skip_reason(exc: BaseException) -> str:
+    """Why a record was skipped, for its problem line: a format error's own text, any other
+    error's type and text."""
     text = str(exc) or type(exc).__name__
     return text if isinstance(exc, McapFormatError) else f"{type(exc).__name__}: {text}"
 
@@ -570,7 +596,7 @@ def scan_mcap(
     except OSError as exc:
         raise ReaderError(f"{p}: cannot open: {exc.strerror or exc}") from None
     try:
-        sc = _Scanner(buf, size, want, progress, sink, predecode)
+        sc = McapScanner(buf, size, want, progress, sink, predecode)
         sc.keep_log = keep_log
         return sc.run()
     except McapFormatError as exc:

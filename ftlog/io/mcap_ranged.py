@@ -3,7 +3,7 @@ channels, chunk indexes, metadata and attachment indexes) first, then only the c
 hold a wanted channel, with the message indexes after them, and of the other chunks only
 their message indexes (the log times of every topic, for counts, rates and gaps).
 
-Chunks go through :class:`ftlog.io.mcap_container._Scanner`'s own chunk reading (its checks,
+Chunks go through :class:`ftlog.io.mcap_container.McapScanner`'s own chunk reading (its checks,
 its bulk message gathering, its sink), one fetched chunk at a time, so the result is the
 scan of the local file's; ranges are read several at once (:meth:`RemoteObject.fetch`).
 An object with no summary, no chunk index or no footer (a recording cut short) is not read
@@ -30,10 +30,10 @@ from ftlog.io.mcap_container import (
     OP_SCHEMA,
     ChannelInfo,
     McapFormatError,
+    McapScanner,
+    RecordCursor,
     ScanResult,
-    _Cur,
-    _Scanner,
-    _why,
+    skip_reason,
 )
 from ftlog.io.sniff import MCAP_MAGIC
 from ftlog.storage.remote import RemoteObject
@@ -89,7 +89,7 @@ def scan_object(
     if found is None:
         return None
     summ, tail, base = found
-    sc = _Scanner(b"", 0, want, None, sink, predecode)
+    sc = McapScanner(b"", 0, want, None, sink, predecode)
     sc.keep_log = keep_log
     res = sc.res
     res.file_size = obj.size
@@ -103,7 +103,7 @@ def scan_object(
             body, nxt = pos + 9, pos + 9 + length
             if nxt > len(summ):
                 return None
-            c = _Cur(summ, body, nxt)
+            c = RecordCursor(summ, body, nxt)
             if op == OP_SCHEMA:
                 sc.schema(c)
             elif op == OP_CHANNEL:
@@ -166,7 +166,7 @@ def scan_object(
             reported = obj.bytes_read
     for cid, rows in sc.top_msgs.items():  # none in a chunked file; kept as the scan does
         arr = np.array(rows, np.int64).reshape(-1, 3)
-        sc._add(cid, Batch(sc.np_file, arr[:, 0], arr[:, 1], arr[:, 2]))
+        sc.add_batch(cid, Batch(sc.np_file, arr[:, 0], arr[:, 1], arr[:, 2]))
     res.bytes_read = obj.bytes_read
     return res
 
@@ -176,21 +176,21 @@ def _metadata(rec: bytes, res: ScanResult) -> None:
         res.problems.append("a metadata index points at no metadata record; skipped")
         return
     try:
-        c = _Cur(rec, 9, len(rec))
+        c = RecordCursor(rec, 9, len(rec))
         name = c.string()
         res.metadata[name] = c.str_map()
     except (McapFormatError, struct.error) as exc:
-        res.problems.append(f"metadata record skipped: {_why(exc)}")
+        res.problems.append(f"metadata record skipped: {skip_reason(exc)}")
 
 
-def _use(sc: _Scanner, data: memoryview) -> None:
+def _use(sc: McapScanner, data: memoryview) -> None:
     """Point the scanner at one fetched range (a chunk and its indexes, or the indexes)."""
     sc.buf, sc.size, sc.view = data, len(data), data
     sc.np_file = np.frombuffer(data, np.uint8)
     sc.scan, sc.ahead = 0, {}
 
 
-def _chunk(sc: _Scanner, data: memoryview, at: int) -> None:
+def _chunk(sc: McapScanner, data: memoryview, at: int) -> None:
     """A chunk record and the message indexes after it, as the file scan reads it (a
     damaged chunk is skipped and counted, with its offset in the object)."""
     _use(sc, data)
@@ -200,16 +200,16 @@ def _chunk(sc: _Scanner, data: memoryview, at: int) -> None:
         length = int(struct.unpack_from("<Q", data, 1)[0])
         if length > len(data) - 9:
             raise McapFormatError("chunk runs past its indexed length")
-        sc.chunk(_Cur(data, 9, 9 + length), 9 + length)
+        sc.chunk(RecordCursor(data, 9, 9 + length), 9 + length)
     except Exception as exc:  # the scan's own handling: decompressors raise their own types
         sc.res.bad_chunks += 1
-        sc.res.problems.append(f"chunk at byte {at} skipped: {_why(exc)}")
+        sc.res.problems.append(f"chunk at byte {at} skipped: {skip_reason(exc)}")
 
 
-def _index_only(sc: _Scanner, data: memoryview) -> None:
+def _index_only(sc: McapScanner, data: memoryview) -> None:
     """The message indexes of a chunk no wanted channel is in: their log times only."""
     _use(sc, data)
-    indexes, _ = sc._indexes(0)
+    indexes, _ = sc.message_indexes(0)
     for cid, ent in indexes.items():
         if cid in sc.res.channels and len(ent):
             sc.res.log_ns[cid].append(ent[np.argsort(ent[:, 1], kind="stable"), 0])

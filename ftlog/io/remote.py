@@ -98,7 +98,7 @@ def _read(url: str, obj: RemoteObject | None, kind: str, say: Progress) -> Any:
 
             local = Path(tmp) / name(url)
             download_tree(url, local)
-            raw = s._read_rosbags(local, "rosbag2", say)
+            raw = s.read_raw_bag(local, "rosbag2", say)
         raw.path = url
         raw.problems = [p.replace(str(local), url) for p in raw.problems]
         return raw
@@ -136,7 +136,7 @@ def _mcap(obj: RemoteObject, say: Progress) -> Any:
         return res
 
     try:
-        raw = s._read_mcap(url, say, scan)
+        raw = s.read_raw_mcap(url, say, scan)
     finally:
         for f in spooled:  # the mapping of its pages, if any, stays valid
             f.unlink(missing_ok=True)
@@ -182,7 +182,7 @@ def _bag1(obj: RemoteObject, say: Progress) -> Any:
             raise ReaderError(f"{url}: cannot open the bag ({type(exc).__name__}: {exc})") from None
         try:
             conns = list(reader.connections)
-            want = [c for c in conns if s._wanted(c.topic, c.msgtype)]
+            want = [c for c in conns if s.is_wanted(c.topic, c.msgtype)]
             ids = {c.id for c in want}
             for c in conns:
                 topics.setdefault(c.topic, s.RawTopic(c.topic, c.msgtype, "ros1"))

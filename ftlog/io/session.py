@@ -85,7 +85,8 @@ class RawSession:
     partial: str | None = None
 
 
-def _encoding(message_encoding: str) -> str:
+def payload_encoding(message_encoding: str) -> str:
+    """The decoders' name (``ros1`` or ``cdr``) of a channel's MCAP ``message_encoding``."""
     return "ros1" if message_encoding.startswith("ros1") else "cdr"
 
 
@@ -99,7 +100,10 @@ def kind_of(msgtype: str) -> str | None:
     return "joints" if msgtype in JOINT_TYPES else None
 
 
-def _wanted(topic: str, msgtype: str) -> bool:
+def is_wanted(topic: str, msgtype: str) -> bool:
+    """Whether ftlog reads the payloads of a topic: the wrench and joint streams (any topic
+    of their types), TF and the robot description (of their topic names and types). Of
+    the other topics only the log times are kept."""
     return (
         kind_of(msgtype) is not None
         or (topic in TF_TOPICS and msgtype in TF_TYPES)
@@ -107,15 +111,34 @@ def _wanted(topic: str, msgtype: str) -> bool:
     )
 
 
-def _read_mcap(p: str | Path, say: Progress, scan: Callable[..., Any] = scan_mcap) -> RawSession:
+def predecode(ch: ChannelInfo, batch: Batch) -> Decoded | None:
+    """A batch of an MCAP channel's messages decoded, or None for a type ftlog does not
+    decode in bulk (TF, the robot description): :func:`~ftlog.io.mcap_container.scan_mcap`'s
+    ``predecode``."""
+    kind = kind_of(ch.schema_name)
+    return (
+        None if kind is None else decode_batch(batch, kind, payload_encoding(ch.message_encoding))
+    )
+
+
+def read_raw_mcap(p: str | Path, say: Progress, scan: Callable[..., Any] = scan_mcap) -> RawSession:
+    """An MCAP recording's topics, the wanted ones' batches decoded while reading.
+
+    Parameters
+    ----------
+    p : str or Path
+        The file (or, with ``scan``, what ``scan`` reads).
+    say : callable
+        Progress lines.
+    scan : callable, optional
+        :func:`~ftlog.io.mcap_container.scan_mcap`, or one with its arguments and result
+        (:mod:`ftlog.io.remote`: an object in a store by ranged reads).
+    """
+
     def prog(pos: int, size: int) -> None:
         say(f"read {pos / 2**20:.0f} of {size / 2**20:.0f} MiB")
 
     decoded: dict[int, list[Decoded]] = {}
-
-    def predecode(ch: ChannelInfo, batch: Batch) -> Decoded | None:
-        kind = kind_of(ch.schema_name)
-        return None if kind is None else decode_batch(batch, kind, _encoding(ch.message_encoding))
 
     def sink(ch: ChannelInfo, batch: Batch, pre: Decoded | None) -> bool:
         result = pre if pre is not None else predecode(ch, batch)
@@ -124,11 +147,11 @@ def _read_mcap(p: str | Path, say: Progress, scan: Callable[..., Any] = scan_mca
         decoded.setdefault(ch.id, []).append(result)
         return True
 
-    res = scan(p, lambda c: _wanted(c.topic, c.schema_name), prog, sink, predecode)
+    res = scan(p, lambda c: is_wanted(c.topic, c.schema_name), prog, sink, predecode)
     topics: dict[str, RawTopic] = {}
     for cid, ch in res.channels.items():
         rt = topics.setdefault(
-            ch.topic, RawTopic(ch.topic, ch.schema_name, _encoding(ch.message_encoding))
+            ch.topic, RawTopic(ch.topic, ch.schema_name, payload_encoding(ch.message_encoding))
         )
         rt.log_ns += res.log_ns.get(cid, [])
         rt.batches += res.batches.get(cid, [])
@@ -163,14 +186,17 @@ def open_bag(p: Path, kind: str) -> Any:
         raise ReaderError(f"{p}: cannot open the bag ({type(exc).__name__}: {exc})") from None
 
 
-def _read_rosbags(p: Path, kind: str, say: Progress) -> RawSession:
+def read_raw_bag(p: Path, kind: str, say: Progress) -> RawSession:
+    """A ROS bag's topics through rosbags' readers: ``kind`` ``rosbag1`` (a ROS 1 bag file)
+    or ``rosbag2`` (a ROS 2 bag folder; one with a ``-wal`` file beside its database is
+    read from a temporary copy); ``say`` gets progress lines."""
     if kind == "rosbag2" and any(p.glob("*-wal")):
         # an unfinished recording: SQLite would fold the WAL into the database on opening,
         # so it is read from a temporary copy and the input stays as it is
         with tempfile.TemporaryDirectory(prefix="ftlog-bag-") as tmp:
             copy = Path(tmp) / p.name
             shutil.copytree(p, copy)
-            raw = _read_rosbags(copy, "rosbag2-copy", say)
+            raw = read_raw_bag(copy, "rosbag2-copy", say)
         raw.path = str(p)
         raw.problems.insert(
             0,
@@ -188,7 +214,7 @@ def _read_rosbags(p: Path, kind: str, say: Progress) -> RawSession:
             conns = list(reader.connections)
             for c in conns:
                 topics.setdefault(c.topic, RawTopic(c.topic, c.msgtype, enc))
-            want = {c.id for c in conns if _wanted(c.topic, c.msgtype)}
+            want = {c.id for c in conns if is_wanted(c.topic, c.msgtype)}
             payloads: dict[str, list[bytes]] = {c.topic: [] for c in conns}
             logs: dict[str, list[int]] = {c.topic: [] for c in conns}
             for n, (c, ts, raw) in enumerate(reader.messages(), 1):
@@ -220,11 +246,11 @@ def read_raw(path: str | Path, progress: Progress | None = None) -> RawSession:
     p = Path(path)
     kind = sniff(p)
     if kind == "mcap":
-        return _read_mcap(p, say)
+        return read_raw_mcap(p, say)
     if kind == "a ROS 1 bag":
-        return _read_rosbags(p, "rosbag1", say)
+        return read_raw_bag(p, "rosbag1", say)
     if kind == "a ROS 2 bag folder":
-        return _read_rosbags(p, "rosbag2", say)
+        return read_raw_bag(p, "rosbag2", say)
     if kind == "an SQLite database":
         raise ReaderError(
             f"{p}: is an SQLite database, a ROS 2 bag file? give the bag's folder "
@@ -250,12 +276,28 @@ def _pick(kind: str, found: list[str], wanted: str | None, option: str) -> str:
     return found[0]
 
 
-def _stamps(
+def header_stamps(
     d: Decoded, log: NDArray[np.int64], topic: str, warnings: list[str]
 ) -> NDArray[np.int64]:
-    """The messages' header stamps; the log time where a stamp is 0 (a driver that leaves
-    the header empty, as Franka's state controller does; or a type without a header),
-    with a warning for a stamped type."""
+    """The messages' times.
+
+    Parameters
+    ----------
+    d : Decoded
+        A topic's messages, decoded.
+    log : ndarray of int64, shape (M,)
+        Their log times (ns), in the same order.
+    topic : str
+        Its name, for the warning.
+    warnings : list of str
+        Gets a line when messages of a stamped type are stamped 0.
+
+    Returns
+    -------
+    ndarray of int64, shape (M,)
+        The header stamps (ns); the log time where a stamp is 0 (a driver that leaves the
+        header empty, as Franka's state controller does; or a type without a header).
+    """
     zero = d.stamp_ns == 0
     if not zero.any():
         return d.stamp_ns
@@ -270,7 +312,9 @@ def _stamps(
     return out
 
 
-def _log(rt: RawTopic) -> NDArray[np.int64]:
+def log_times(rt: RawTopic) -> NDArray[np.int64]:
+    """The log times (ns) of a topic's messages, in the order of its decoded messages
+    (those decoded while reading, or its batches'): shape (M,)."""
     logs = [x for x in rt.log_ns if len(x)] if rt.decoded else [b.log_ns for b in rt.batches]
     if not logs:
         return np.zeros(0, np.int64)
@@ -294,10 +338,19 @@ def _decode_topic(
         warnings.append(
             f"{rt.topic}: {int((~d.ok).sum())} messages did not decode and were skipped"
         )
-    return d, _log(rt)
+    return d, log_times(rt)
 
 
-def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
+def wrench_stream(rt: RawTopic, warnings: list[str]) -> WrenchStream:
+    """A wrench topic's samples: decoded, timed by their stamps (:func:`header_stamps`),
+    the non-finite ones masked, sorted by stamp (samples recorded twice dropped, stamps
+    that repeat in runs spread evenly), with a line in ``warnings`` for each of those.
+
+    Raises
+    ------
+    ReaderError
+        The frame_id changes, or fewer than two samples are usable.
+    """
     d, log = _decode_topic(rt, kind_of(rt.type) or "wrench", warnings)
     frames = sorted({lay.frame_id for lay in d.layouts})
     if len(frames) > 1:
@@ -309,7 +362,7 @@ def _wrench(rt: RawTopic, warnings: list[str]) -> WrenchStream:
         for li in range(len(d.layouts)):
             rows = d.layout_id == li
             w[rows] = d.values[li][0][rows]
-    t = _stamps(d, log, rt.topic, warnings)
+    t = header_stamps(d, log, rt.topic, warnings)
     # NaN and ±inf propagate through the sum; unlike ftlog.rows.finite_rows, finite values
     # whose sum overflows (~1e308: no sensor's) are masked too, as they would overflow the
     # detection's running sums
@@ -470,7 +523,7 @@ def _joints(rt: RawTopic, warnings: list[str], d: Decoded | None = None) -> Join
             f"{rt.topic}: the joint names or their order change "
             f"({len({ln for ln in lay_names if ln})} orders); mapped by name"
         )
-    t, lid = _stamps(d, log, rt.topic, warnings), d.layout_id
+    t, lid = header_stamps(d, log, rt.topic, warnings), d.layout_id
     if not keep.all():
         t, pos, vel, lid = t[keep], pos[keep], vel[keep], lid[keep]
     declared = np.zeros(pos.shape, bool)  # the message names the joint
@@ -607,7 +660,7 @@ def merge_raw(raws: list[RawSession]) -> RawSession:
                 have = topics[name] = RawTopic(name, rt.type, rt.encoding)
             if kind is not None and (rt.batches or rt.decoded):
                 have.decoded.append(decoded(rt, kind))
-                have.log_ns.append(_log(rt))
+                have.log_ns.append(log_times(rt))
             else:  # /tf_static, /robot_description: every file's messages (the last wins)
                 have.log_ns += rt.log_ns
                 have.batches = have.batches + rt.batches
@@ -651,7 +704,7 @@ def read_session(
         raws = []
         for p in paths:
             raws.append(read_raw(p, progress))
-        return _to_recording(merge_raw(raws), wrench_topic, joints_topic, choose_wrench)
+        return to_recording(merge_raw(raws), wrench_topic, joints_topic, choose_wrench)
     except ReaderError:
         raise
     except MemoryError:
@@ -714,16 +767,32 @@ def tf_edges(raw: RawSession, warnings: list[str]) -> list[TfEdge]:
     return edges
 
 
-def _to_recording(
+def to_recording(
     raw: RawSession,
     wrench_topic: str | None,
     joints_topic: str | None,
     choose_wrench: WrenchChooser | None = None,
     velocities_topic: str | None = None,
 ) -> Recording:
-    """The recording of a raw session: the wrench and joint streams picked (or joined:
-    ``velocities_topic`` joins the velocities of that topic to ``joints_topic``'s
-    positions), the description and TF."""
+    """The recording of a raw session: the wrench and joint streams picked (or joined), the
+    robot description and TF.
+
+    Parameters
+    ----------
+    raw : RawSession
+    wrench_topic, joints_topic : str or None
+        The topics to use (None: the only one of its type; several JointState topics are
+        joined when one holds the positions and the other the velocities).
+    choose_wrench : callable, optional
+        Picks among several wrench topics when ``wrench_topic`` is None.
+    velocities_topic : str, optional
+        Joins the velocities of this topic to ``joints_topic``'s positions.
+
+    Raises
+    ------
+    ReaderError
+        A topic is missing or ambiguous, or a stream is unusable.
+    """
     warnings = list(raw.problems)
     if raw.partial:
         warnings.insert(0, raw.partial)
@@ -745,7 +814,7 @@ def _to_recording(
             f"positions (it holds: {held or 'no topics'})"
         )
     notes: list[str] = []
-    wstream = _wrench(raw.topics[wt], warnings)
+    wstream = wrench_stream(raw.topics[wt], warnings)
     if joints_topic is None and len(joint_topics) > 1:
         jstream = _joined_joints(raw, joint_topics, warnings, notes)
     elif joints_topic is not None and velocities_topic is not None:
@@ -833,7 +902,7 @@ def _joined_joints(
     js = _joints(raw.topics[pos[0].topic], warnings, decs[pos[0].topic])
     rv = raw.topics[vel[0].topic]
     d, log = _decode_topic(rv, "joints", warnings, decs[rv.topic])
-    t = _stamps(d, log, rv.topic, warnings)
+    t = header_stamps(d, log, rv.topic, warnings)
     n = len(js.names)
     v = np.full((len(t), n), np.nan)
     for li, lay in enumerate(d.layouts):

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.dynamics.urdf import Pose
-from ftlog.io.decode import DecodeError, _cdr, _Reader
+from ftlog.io.decode import DecodeError, message_reader
 
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf2_msgs/TFMessage")
 TF_TOPICS = ("/tf_static", "/tf")
@@ -54,7 +54,7 @@ def quat_to_matrix(x: float, y: float, z: float, w: float) -> NDArray[np.float64
 
 def decode_tf(data: bytes, encoding: str, static: bool) -> list[TfEdge]:
     """The transforms of one TFMessage payload (``cdr`` or ``ros1``)."""
-    r = _cdr(data) if encoding == "cdr" else _Reader(data, 0, "<", None)
+    r = message_reader(data, encoding)
     n = r.count(4)
     if n > MAX_TRANSFORMS:
         raise DecodeError("too many transforms in one message")

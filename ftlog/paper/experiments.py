@@ -26,7 +26,7 @@ from ftlog.dynamics.model import RobotModel, build_model
 from ftlog.dynamics.urdf import parse_urdf
 from ftlog.paper.tables import EXP1_Q, EXP2_DDQ, TABLE2, TABLE3, PaperRow
 from ftlog.sim.motion import ContactSpec, RampTrajectory
-from ftlog.sim.scenarios import _perp, _unit, bundled_urdf
+from ftlog.sim.scenarios import bundled_urdf, random_perpendicular, unit_vector
 from ftlog.sim.session import SensorNoise, SessionSpec, simulate
 
 JOINTS = ["joint1", "joint2", "joint3"]
@@ -56,8 +56,8 @@ def _contact(
     p = np.asarray(row.p_c_mm) / 1e3
     link, p_link, _ = assign_link(model, q, p)
     f = np.asarray(row.f_c, dtype=float)
-    d = _unit(f)
-    axis = _perp(d, rng)
+    d = unit_vector(f)
+    axis = random_perpendicular(d, rng)
     peak = float(np.linalg.norm(f)) if magnitude is None else magnitude
     return ContactSpec(link, p_link, t_start, CONTACT_S, peak, d, axis, math.radians(turn_deg))
 

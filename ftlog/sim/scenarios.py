@@ -16,7 +16,7 @@ from ftlog.dynamics.urdf import parse_urdf
 from ftlog.dynamics.xacro_run import is_xacro
 from ftlog.errors import SimulationError
 from ftlog.sim.motion import ContactSpec, PtpTrajectory, SineTrajectory, Trajectory, ptp_moves
-from ftlog.sim.session import SessionSpec, _Physics, simulate
+from ftlog.sim.session import Physics, SessionSpec, simulate
 
 UR5_JOINTS = [
     "shoulder_pan_joint",
@@ -43,14 +43,17 @@ def bundled_urdf(name: str) -> str:
     return resources.files("ftlog").joinpath("data", name).read_text(encoding="utf-8")
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
+def unit_vector(v: np.ndarray) -> np.ndarray:
+    """``v`` (3,) scaled to length 1 (in the same frame)."""
     out: np.ndarray = v / np.linalg.norm(v)
     return out
 
 
-def _perp(v: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def random_perpendicular(v: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A random unit vector (3,) perpendicular to the unit vector ``v`` (3,), same frame: a
+    contact's turning axis."""
     r = rng.normal(size=3)
-    return _unit(r - (r @ v) * v)
+    return unit_vector(r - (r @ v) * v)
 
 
 def _push(
@@ -66,7 +69,7 @@ def _push(
     """A contact at ``p_link`` pushing into the link (against the outward ``off_dir``, link
     frame) with a random sideways part, turning 8–30° about a random perpendicular axis."""
     inward = -(world_R_link @ off_dir)
-    d0 = _unit(inward + 0.6 * _perp(inward, rng))
+    d0 = unit_vector(inward + 0.6 * random_perpendicular(inward, rng))
     return ContactSpec(
         link,
         p_link,
@@ -74,7 +77,7 @@ def _push(
         dur,
         rng.uniform(*peak),
         d0,
-        _perp(d0, rng),
+        random_perpendicular(d0, rng),
         math.radians(rng.uniform(8.0, 30.0)),
     )
 
@@ -133,7 +136,7 @@ def _probe_mass(text: str, mass: float) -> str:
     )
 
 
-def _probe_length(text: str, length: float) -> str:
+def with_probe_length(text: str, length: float) -> str:
     """``ur5_wrist_probe.urdf`` with the probe's collision cylinder ``length`` (m) long from
     the same base (a description whose tool is shorter than the real one)."""
     old = (
@@ -176,7 +179,7 @@ def _on_mesh(
 
 def _reachable(
     surfaces: Any,
-    physics: _Physics,
+    physics: Physics,
     names: list[str],
     q: np.ndarray,
     link: str,
@@ -208,7 +211,7 @@ def _contacts(
     links: list[str],
     times: list[float],
     rng: np.random.Generator,
-    physics: _Physics,
+    physics: Physics,
     names: list[str],
     surfaces: Any = None,
     primitives: bool = False,
@@ -221,8 +224,8 @@ def _contacts(
     for link, t0 in zip(links, times, strict=True):
         kids = urdf.child_joints.get(link, [])
         end = urdf.joints[kids[0]].parent_T_joint.translation if kids else np.zeros(3)
-        axis = _unit(end) if np.linalg.norm(end) > 1e-6 else np.array([0.0, 0.0, 1.0])
-        off_dir = _perp(axis, rng)
+        axis = unit_vector(end) if np.linalg.norm(end) > 1e-6 else np.array([0.0, 0.0, 1.0])
+        off_dir = random_perpendicular(axis, rng)
         p_link = end * rng.uniform(0.3, 0.9) + off_dir * rng.uniform(0.03, 0.06)
         on = None
         if surfaces is not None:  # a point an obstacle can reach: nothing behind it
@@ -258,7 +261,7 @@ def moving_6dof(
     n = max(1, int((duration_s - 6.0) // 3.0) + 1)
     times = [3.5 + 3.0 * i for i in range(n)]
     links = [UR5_CONTACT_LINKS[i % len(UR5_CONTACT_LINKS)] for i in range(n)]
-    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    phys = Physics(spec, np.random.default_rng(seed + 1000))
     surfaces = None
     if package_paths:  # contacts on the collision meshes, where they are found
         from ftlog.contact.surface import Surfaces
@@ -321,7 +324,7 @@ def wrist_probe(
     if urdf_tool_mass is not None:
         recorded = _probe_mass(text, urdf_tool_mass)
     if urdf_probe_length is not None:
-        recorded = _probe_length(recorded or text, urdf_probe_length)
+        recorded = with_probe_length(recorded or text, urdf_probe_length)
     if tool_mass is not None:
         text = _probe_mass(text, tool_mass)
     traj = _ur5_trajectory(duration_s, rng, motion)
@@ -330,7 +333,7 @@ def wrist_probe(
     if light:
         spec.contacts = _light_pushes(traj, duration_s, rng, spec, near_end)
         return spec, UR5_JOINTS
-    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    phys = Physics(spec, np.random.default_rng(seed + 1000))
     n = max(1, int((duration_s - 6.0) // 3.0) + 1)
     contacts = []
     for i in range(n):
@@ -359,7 +362,7 @@ def _light_pushes(
     """Pushes of 1–2 N on the probe, 3 s long, oscillating at 10 Hz between half and all of
     their peak (a finger or a soft object sticking and slipping), one every 8 s; with
     ``near_end``, within 15 mm of the probe's free end."""
-    phys = _Physics(spec, np.random.default_rng(spec.seed + 1000))
+    phys = Physics(spec, np.random.default_rng(spec.seed + 1000))
     out = []
     along = (0.135, 0.15) if near_end else (0.06, 0.15)
     for t0 in np.arange(3.5, duration_s - 4.0, 8.0):
@@ -426,7 +429,7 @@ def tool_translate(
         tool=tool,
         **kw,
     )
-    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    phys = Physics(spec, np.random.default_rng(seed + 1000))
     contacts = []
     for t0 in np.arange(4.0, duration_s - 3.0, 11.0):
         dur = rng.uniform(0.15, 0.40)
@@ -450,7 +453,7 @@ def sliding(
     text = bundled_urdf("ur5_ft.urdf")
     traj = _ur5_trajectory(duration_s, rng, motion)
     spec = SessionSpec("sliding", text, "ft_sensor", traj, seed=seed, **kw)
-    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    phys = Physics(spec, np.random.default_rng(seed + 1000))
     n = max(1, int((duration_s - 6.0) // 3.5) + 1)
     times = [2.0 + 3.5 * i for i in range(n)]
     links = [UR5_CONTACT_LINKS[i % len(UR5_CONTACT_LINKS)] for i in range(n)]
@@ -460,7 +463,7 @@ def sliding(
     for c in contacts:
         kids = urdf.child_joints.get(c.link, [])
         end = urdf.joints[kids[0]].parent_T_joint.translation if kids else np.zeros(3)
-        axis = _unit(end) if np.linalg.norm(end) > 1e-6 else np.array([0.0, 0.0, 1.0])
+        axis = unit_vector(end) if np.linalg.norm(end) > 1e-6 else np.array([0.0, 0.0, 1.0])
         sign = 1.0 if rng.random() < 0.5 else -1.0
         out.append(
             replace(
@@ -484,7 +487,7 @@ def hand_guided(
     text = bundled_urdf("ur5_ft.urdf")
     traj = _ur5_trajectory(duration_s, rng, motion)
     spec = SessionSpec("hand-guided", text, "ft_sensor", traj, seed=seed, **kw)
-    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    phys = Physics(spec, np.random.default_rng(seed + 1000))
     hold, gap = 0.7 * duration_s / 3, 0.3 * duration_s / 4
     holds = [gap + k * (hold + gap) for k in range(3)]
     hands = _contacts(text, traj, ["wrist_3_link"] * 3, holds, rng, phys, UR5_JOINTS)
@@ -596,7 +599,7 @@ def any_robot(
     times = [3.5 + 3.0 * i for i in range(n)]
     order = carried[::-1]
     links = [order[i % len(order)] for i in range(n)]
-    phys = _Physics(spec, np.random.default_rng(seed + 1000))
+    phys = Physics(spec, np.random.default_rng(seed + 1000))
     from ftlog.contact.surface import Surfaces
 
     # on the links' shapes where they have any (meshes found under package_paths, or

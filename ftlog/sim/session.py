@@ -112,12 +112,19 @@ def as_revolute(text: str, joint: str) -> str:
     )
 
 
-class _Physics:
+class Physics:
     """Pinocchio model of the generating robot.
 
     A sensor at the URDF root is the root of a free-flyer model (its first six torques are
     the base wrench). A sensor elsewhere measures what its one fixed child joint transmits:
     that joint is made revolute and held at zero, and ``data.f`` of it is the wrench.
+
+    Parameters
+    ----------
+    spec : SessionSpec
+        Its URDF and sensor frame; ``mass_error`` and ``com_error_m`` perturb the bodies,
+        the same for every session of one ``robot_seed``.
+    rng : numpy.random.Generator
     """
 
     def __init__(self, spec: SessionSpec, rng: np.random.Generator) -> None:
@@ -164,6 +171,8 @@ class _Physics:
         }
 
     def joint_index(self, names: list[str]) -> tuple[list[int], list[int]]:
+        """Where the joints ``names`` are in Pinocchio's configuration and velocity
+        vectors: (q indexes, v indexes)."""
         m = self.model
         missing = [n for n in names if not m.existJointName(n)]
         if missing:
@@ -241,7 +250,7 @@ def simulate(spec: SessionSpec, joint_names: list[str], out: Path) -> dict[str, 
             "the simulator needs mcap-ros2-support: pip install 'ftlog[sim]'"
         ) from None
     rng = np.random.default_rng(spec.seed)
-    phys = _Physics(spec, rng)
+    phys = Physics(spec, rng)
     nz = spec.noise
     dur = spec.trajectory.duration_s
     t_w = _stamps(dur, spec.wrench_hz, nz.stamp_jitter_s, rng)

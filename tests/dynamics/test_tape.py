@@ -10,7 +10,7 @@ import pytest
 
 from ftlog.dynamics import vec3 as v3
 from ftlog.dynamics.model import build_model
-from ftlog.dynamics.rnea import _Compiled, _tape, _trig, _wrench_components, sensor_wrench
+from ftlog.dynamics.rnea import CompiledModel, _tape, _trig, _wrench_components, sensor_wrench
 from ftlog.dynamics.tape import Tape
 from ftlog.dynamics.urdf import parse_urdf
 from ftlog.sim.scenarios import bundled_urdf
@@ -71,7 +71,7 @@ def test_traced_rnea_equals_the_untraced_recursion(name: str) -> None:
     rng = np.random.default_rng(4)
     q, dq, ddq = random_states(model, 301, rng)
     qt, dqt, ddqt = (np.ascontiguousarray(x.T) for x in (q, dq, ddq))
-    cm = _Compiled(model)
+    cm = CompiledModel(model)
     comps = _wrench_components(cm, qt, dqt, ddqt, lambda j: _trig(j, qt))
     direct = np.stack([np.broadcast_to(np.asarray(c, float), (301,)) for c in comps])
     traced = sensor_wrench(model, q, dq, ddq, block=64)

@@ -17,7 +17,7 @@ from ftlog.contact.localize import LocalizeSettings, localize
 from ftlog.contact.surface import Surfaces
 from ftlog.dynamics.model import RobotModel, build_model
 from ftlog.dynamics.urdf import parse_urdf
-from ftlog.sim.scenarios import _probe_length, bundled_urdf, run_scenario
+from ftlog.sim.scenarios import bundled_urdf, run_scenario, with_probe_length
 
 TOLERANCE_M = 0.01  # the primitives' default (--shape-tolerance)
 RECORDED_LENGTH_M = 0.12  # the recorded URDF's probe; the real one is 0.15 m long
@@ -46,7 +46,7 @@ def test_no_point_localized_outside_the_recorded_shapes(
 ) -> None:
     events, errors = short_probe
     assert len(errors) >= 3 and errors["detected"].all() and len(events) == len(errors)
-    urdf = parse_urdf(_probe_length(bundled_urdf("ur5_wrist_probe.urdf"), RECORDED_LENGTH_M))
+    urdf = parse_urdf(with_probe_length(bundled_urdf("ur5_wrist_probe.urdf"), RECORDED_LENGTH_M))
     for row in events.iter_rows(named=True):
         if row["localized"]:
             p = np.array([row["link_px_m"], row["link_py_m"], row["link_pz_m"]])

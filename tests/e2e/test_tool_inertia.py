@@ -17,7 +17,7 @@ import pytest
 
 from ftlog.cli.main import main
 from ftlog.sim.scenarios import UR5_JOINTS, run_scenario, tool_translate
-from ftlog.sim.session import _Physics
+from ftlog.sim.session import Physics
 
 NOISE_FLOOR_F = 0.2 * 3**0.5  # RMS |F| of the simulated sensor's white noise, N
 
@@ -54,7 +54,7 @@ def test_the_flange_only_translates() -> None:
     """The scenario's premise: the sensor's orientation never changes, so the tool's weight
     is a constant in the sensor frame (the bias's twin), while the flange moves decimetres."""
     spec, _ = tool_translate(seed=5, duration_s=20.0)
-    phys = _Physics(spec, np.random.default_rng(0))
+    phys = Physics(spec, np.random.default_rng(0))
     t = np.linspace(0.0, 20.0, 200)
     q, _, _ = spec.trajectory.state(t)
     poses = [phys.link_pose(UR5_JOINTS, qk, "ft_wrist") for qk in q]

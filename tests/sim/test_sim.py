@@ -13,7 +13,7 @@ from ftlog.sim.motion import ContactSpec, SineTrajectory
 from ftlog.sim.scenarios import UR5_JOINTS, bundled_urdf
 
 pytest.importorskip("pinocchio")
-from ftlog.sim.session import SessionSpec, _Physics
+from ftlog.sim.session import Physics, SessionSpec
 
 
 def test_contact_wrench_convention() -> None:
@@ -27,7 +27,7 @@ def test_contact_wrench_convention() -> None:
         10.0,
     )
     spec = SessionSpec("t", text, "ft_sensor", traj)
-    phys = _Physics(spec, rng)
+    phys = Physics(spec, rng)
     t = np.linspace(3.0, 3.3, 40)
     q, dq, ddq = traj.state(t)
     p_link = np.array([0.03, -0.05, 0.2])

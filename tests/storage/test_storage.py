@@ -283,11 +283,11 @@ def test_identify_and_check_take_urls(
     fx = tmp_path / "fx"
     (fx / "expected").mkdir(parents=True)
     shutil.copy(EXP2[0], fx)
-    from ftlog.check import _omega
+    from ftlog.check import results_omega
 
     full = json.loads((FIXTURES / "expected" / "paper_exp2.json").read_text())
     one = {EXP2[0].name: full["results"][EXP2[0].name]}
-    spec = {**full, "sessions": list(one), "results": one, "omega": _omega(one)}
+    spec = {**full, "sessions": list(one), "results": one, "omega": results_omega(one)}
     (fx / "expected" / "one.json").write_text(json.dumps(spec))
     prefix = _put(client, fx, "fixtures")
     capsys.readouterr()
