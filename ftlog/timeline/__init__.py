@@ -1,3 +1,23 @@
 """Time lines: estimate what the recording samples (joint clocks, velocities, accelerations
 with their steps and kinks, continuous joints unwrapped, sliding contacts) and put the joint
 states on the wrench's clock as one frame table (:func:`~ftlog.timeline.frames.build_frames`)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from ftlog._lazy import attach
+
+if TYPE_CHECKING:
+    from ftlog.timeline.frames import WRENCH_COLS, FramePlan, Frames, build_frames
+    from ftlog.timeline.wrap import unwrap_continuous
+
+__all__ = ["WRENCH_COLS", "FramePlan", "Frames", "build_frames", "unwrap_continuous"]
+
+__getattr__, __dir__ = attach(
+    __name__,
+    {
+        "frames": "WRENCH_COLS FramePlan Frames build_frames",
+        "wrap": "unwrap_continuous",
+    },
+)
