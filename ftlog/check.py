@@ -23,6 +23,8 @@ from ftlog.metrics.errors import accuracy_factor
 from ftlog.options import AnalyzeOptions
 from ftlog.pipeline import Analysis, analyze
 
+__all__ = ["TOLERANCES", "CheckError", "CheckReport", "check", "results_omega"]
+
 TOLERANCES = {
     "n_events": 0,
     "t_peak_ns": 3_000_000,

@@ -12,6 +12,8 @@ from ftlog.export.tables import write_columns_parquet
 from ftlog.io.session import Paths, read_session
 from ftlog.timeline.frames import build_frames
 
+__all__ = ["convert"]
+
 
 def convert(
     session: Paths,

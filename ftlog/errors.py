@@ -6,6 +6,15 @@ one place and prints it as one line.
 
 from __future__ import annotations
 
+__all__ = [
+    "AnalysisError",
+    "ExportError",
+    "FtlogError",
+    "ModelError",
+    "ReaderError",
+    "SimulationError",
+]
+
 
 class FtlogError(Exception):
     """Base of every error ftlog raises on purpose (bad input, bad option)."""

@@ -37,6 +37,19 @@ import sys
 from collections.abc import Iterable
 from pathlib import Path
 
+__all__ = [
+    "ARENA_MAX",
+    "BOUNDED_FROM_BYTES",
+    "M_ARENA_MAX",
+    "M_MMAP_THRESHOLD",
+    "M_TOP_PAD",
+    "M_TRIM_THRESHOLD",
+    "POLICIES",
+    "policy_for",
+    "session_bytes",
+    "tune_heap",
+]
+
 BOUNDED_FROM_BYTES = 256 << 20
 M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD, M_ARENA_MAX = -1, -2, -3, -8
 #: glibc arenas under either policy (see the module's text)

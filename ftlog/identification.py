@@ -48,6 +48,17 @@ from ftlog.rows import finite_rows
 from ftlog.storage import url
 from ftlog.timeline.frames import Frames, build_frames
 
+__all__ = [
+    "Identification",
+    "IdentifySettings",
+    "SessionFit",
+    "identification_frames",
+    "identified_bias",
+    "identify_frames",
+    "identify_sessions",
+    "session_names",
+]
+
 F64 = NDArray[np.float64]
 Progress = Callable[[str], None]
 

@@ -17,6 +17,8 @@ from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor, wait
 from typing import Any, TypeVar
 
+__all__ = ["block_size", "even_parts", "map_forked", "pipelined", "run_blocks", "threads"]
+
 T = TypeVar("T")
 R = TypeVar("R")
 S = TypeVar("S")

@@ -22,6 +22,8 @@ KNOWN_PRIVATE = {
     ("ftlog.engine.run", "ftlog.pipeline", "_same_tare"),
     ("ftlog.engine.run", "ftlog.pipeline", "_unit_checks"),
 }
+#: modules a package takes names from that have no ``__all__`` yet (being edited)
+NO_ALL_YET = {"ftlog.timeline.frames"}
 
 
 def _source(package: str) -> ast.Module:
@@ -59,7 +61,10 @@ def test_what_all_offers_resolves_from_its_module(package: str) -> None:
         if name in where and where[name] == package:  # a submodule offered as a module
             assert got is importlib.import_module(f"{package}.{name}"), (package, name)
         elif name in where:
-            assert got is getattr(importlib.import_module(where[name]), name), (package, name)
+            source = importlib.import_module(where[name])
+            assert got is getattr(source, name), (package, name)
+            # the module offers it too
+            assert where[name] in NO_ALL_YET or name in source.__all__, (where[name], name)
         sub = ROOT / Path(*package.split(".")) / f"{name}.py"
         if sub.exists():  # a name that is also a submodule's: only the submodule itself
             assert isinstance(got, types.ModuleType), (package, name)

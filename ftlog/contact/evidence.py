@@ -44,6 +44,19 @@ from numpy.typing import NDArray
 from ftlog.contact.surface import Mesh, closest_in_metric
 from ftlog.rows import row_norms
 
+__all__ = [
+    "TIE_M",
+    "EvidenceSettings",
+    "Hypothesis",
+    "distance_penalty",
+    "incidence_penalty",
+    "plane_update",
+    "radius95",
+    "room_penalty",
+    "surface_hypotheses",
+    "weigh",
+]
+
 F64 = NDArray[np.float64]
 
 

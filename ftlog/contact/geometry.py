@@ -15,6 +15,8 @@ from numpy.typing import NDArray
 
 from ftlog.dynamics.urdf import Geometry, Urdf
 
+__all__ = ["distance_to_link", "skeleton"]
+
 F64 = NDArray[np.float64]
 
 

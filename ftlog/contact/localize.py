@@ -42,6 +42,31 @@ from ftlog.dynamics.urdf import Pose, Urdf
 from ftlog.parallel import even_parts, pipelined
 from ftlog.rows import row_dots, row_norms
 
+__all__ = [
+    "PART_CELLS",
+    "R95_SIGMAS",
+    "SLIDE_MIN_M",
+    "SLIDE_SPAN_S",
+    "SLIDE_WINDOWS",
+    "TURN_FRAMES_PER_SAMPLE",
+    "TURN_SIGNIFICANT",
+    "TURN_Z",
+    "Candidate",
+    "ContactFrames",
+    "Localization",
+    "LocalizeSettings",
+    "RunnerUp",
+    "TrackPoint",
+    "assign_link",
+    "body_poses",
+    "candidate_bodies",
+    "localize",
+    "localize_many",
+    "nothing_beyond",
+    "shape_misfit",
+    "turning",
+]
+
 F64 = NDArray[np.float64]
 
 

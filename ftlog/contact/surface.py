@@ -28,6 +28,22 @@ from numpy.typing import NDArray
 from ftlog.dynamics.resources import resolve_uri
 from ftlog.dynamics.urdf import Geometry, Urdf
 
+__all__ = [
+    "ICO_SUBDIVISIONS",
+    "MAX_FACES",
+    "MAX_MESH_BYTES",
+    "SECTIONS",
+    "Mesh",
+    "Surfaces",
+    "closest_in_metric",
+    "closest_points",
+    "load_mesh",
+    "mesh_distance",
+    "mesh_entry",
+    "normals",
+    "tessellate",
+]
+
 F64 = NDArray[np.float64]
 MAX_MESH_BYTES = 64 << 20
 MAX_FACES = 2_000_000

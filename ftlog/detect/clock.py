@@ -24,6 +24,22 @@ from numpy.typing import NDArray
 from ftlog.detect.convention import usable as usable_rows
 from ftlog.detect.events import robust_sigma
 
+__all__ = [
+    "BLOCK_S",
+    "COARSE_GAIN",
+    "COARSE_GATE",
+    "COARSE_MAX_S",
+    "COARSE_ROWS",
+    "COARSE_STEP_S",
+    "MAX_FRAMES",
+    "MIN_S",
+    "SIGNIFICANT_Z",
+    "ClockOffset",
+    "coarse_offset",
+    "estimate_offset",
+    "significant",
+]
+
 F64 = NDArray[np.float64]
 
 MAX_FRAMES = 100_000

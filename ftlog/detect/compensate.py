@@ -28,6 +28,19 @@ from ftlog.errors import AnalysisError
 from ftlog.parallel import run_blocks
 from ftlog.rows import finite_rows, rows_within
 
+__all__ = [
+    "KNOT_S",
+    "MIN_KNOT_FRAMES",
+    "SUBTRACT_ROWS",
+    "BiasEstimate",
+    "at_rest",
+    "estimate_bias",
+    "motion_knots",
+    "rest_windows",
+    "split_windows",
+    "windows_of_runs",
+]
+
 F64 = NDArray[np.float64]
 
 

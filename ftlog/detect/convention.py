@@ -24,6 +24,24 @@ from numpy.typing import NDArray
 from ftlog.detect.events import robust_sigma, thin
 from ftlog.rows import finite_rows
 
+__all__ = [
+    "CANDIDATES",
+    "EXCITED",
+    "MAX_ROWS",
+    "MOUNT_GAIN",
+    "MOUNT_LAG_S",
+    "MOUNT_MIN_DEG",
+    "SPREAD",
+    "MountFit",
+    "WrenchScale",
+    "ambiguity_warning",
+    "describe",
+    "fit_convention",
+    "fit_mount",
+    "mount_warning",
+    "usable",
+]
+
 F64 = NDArray[np.float64]
 
 #: the factors a reading may carry against ftlog's convention: its sign, and a unit a

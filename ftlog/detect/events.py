@@ -34,6 +34,40 @@ from numpy.typing import NDArray
 
 from ftlog.parallel import run_blocks
 
+__all__ = [
+    "MAX_ABOVE_SHARE",
+    "NOISE_BIN_ROWS",
+    "NOISE_BIN_S",
+    "NOISE_MIN_BINS",
+    "DetectionSettings",
+    "Event",
+    "Smoothed",
+    "Thresholds",
+    "detect",
+    "events_of_runs",
+    "levels",
+    "magnitude",
+    "margin_frames",
+    "median_period_s",
+    "moving_average",
+    "moving_averages",
+    "near_events",
+    "noise_level",
+    "noise_of_sample",
+    "reaching",
+    "robust_sigma",
+    "smooth",
+    "smooth_samples",
+    "sustain_samples",
+    "sustained",
+    "sustained_levels",
+    "thin",
+    "thresholds",
+    "true_runs",
+    "window_ns",
+    "with_sustained",
+]
+
 F64 = NDArray[np.float64]
 
 

@@ -9,6 +9,8 @@ from numpy.typing import NDArray
 
 from ftlog.detect.events import robust_sigma
 
+__all__ = ["EXCESS_PAIRS", "ResidualStats", "model_excess", "offset_sigma", "residual_stats"]
+
 F64 = NDArray[np.float64]
 
 

@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = ["from_pseudo", "is_consistent", "nearest_consistent", "pseudo_inertia"]
+
 F64 = NDArray[np.float64]
 
 _TRIL = np.tril_indices(4)

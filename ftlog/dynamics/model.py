@@ -19,6 +19,8 @@ from numpy.typing import NDArray
 from ftlog.dynamics.urdf import Inertial, Pose, Urdf
 from ftlog.errors import ModelError
 
+__all__ = ["G0", "Body", "RobotModel", "Step", "build_model"]
+
 #: Standard gravity, m/s².
 G0 = 9.80665
 

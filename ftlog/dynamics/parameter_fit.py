@@ -23,6 +23,17 @@ from numpy.typing import NDArray
 from ftlog.dynamics.model import RobotModel
 from ftlog.dynamics.regressor import N_PARAMS, PARAM_NAMES, model_params, regressor
 
+__all__ = [
+    "CHANNELS",
+    "Fit",
+    "SessionData",
+    "Structure",
+    "base_structure",
+    "body_names",
+    "prior_scale",
+    "solve",
+]
+
 F64 = NDArray[np.float64]
 CHANNELS = ("fx", "fy", "fz", "mx", "my", "mz")
 

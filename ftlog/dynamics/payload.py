@@ -31,6 +31,19 @@ from numpy.typing import NDArray
 from ftlog.dynamics.model import Body, RobotModel, build_model
 from ftlog.dynamics.rnea import sensor_wrench
 
+__all__ = [
+    "MAX_FRAMES",
+    "MIN_MASS_KG",
+    "MIN_MOMENT_KGM",
+    "SIGNIFICANT_Z",
+    "STEP_Z",
+    "STRETCH_S",
+    "PayloadEstimate",
+    "estimate_payload",
+    "tool_only",
+    "with_payload",
+]
+
 F64 = NDArray[np.float64]
 
 MAX_FRAMES = 20_000

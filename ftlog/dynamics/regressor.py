@@ -32,6 +32,17 @@ from ftlog.dynamics.rnea import (
 from ftlog.dynamics.vec3 import V3
 from ftlog.parallel import block_size, run_blocks
 
+__all__ = [
+    "N_PARAMS",
+    "PARAM_NAMES",
+    "body_params",
+    "inertial_params",
+    "model_params",
+    "params_to_inertial",
+    "regressor",
+    "with_params",
+]
+
 F64 = NDArray[np.float64]
 
 #: Parameters per body, and their names in order.

@@ -29,6 +29,17 @@ from pathlib import Path
 
 from ftlog.dynamics.urdf import Urdf
 
+__all__ = [
+    "MAX_DEPTH",
+    "MeshSource",
+    "find_package",
+    "mesh_report",
+    "mesh_sources",
+    "mesh_uris",
+    "package_paths",
+    "resolve_uri",
+]
+
 MAX_DEPTH = 4
 _NAME = re.compile(rb"<name>\s*([^<\s]+)\s*</name>")
 _SCHEMES = ("package://", "model://")  # model://: Gazebo's, resolved the same way

@@ -28,6 +28,20 @@ from ftlog.dynamics.tape import Tape
 from ftlog.dynamics.vec3 import V3
 from ftlog.parallel import block_size, run_blocks
 
+__all__ = [
+    "BLOCK_MANY",
+    "BLOCK_ONE",
+    "CompiledJoint",
+    "CompiledModel",
+    "Motion",
+    "Trig",
+    "accel_sensitivity",
+    "body_motions",
+    "link_poses",
+    "sensor_wrench",
+    "wrench_to_parent",
+]
+
 F64 = NDArray[np.float64]
 BLOCK_ONE, BLOCK_MANY = 8192, 32768  # frames per block on one thread, on several
 

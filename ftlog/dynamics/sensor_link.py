@@ -23,6 +23,19 @@ from ftlog.dynamics.rnea import link_poses
 from ftlog.dynamics.urdf import Urdf
 from ftlog.errors import FtlogError
 
+__all__ = [
+    "LOAD_MATCH",
+    "MIN_ROWS",
+    "MIN_TURN",
+    "SENSORISH",
+    "WORSE",
+    "LinkFit",
+    "better_links",
+    "carried_mass",
+    "likely_link",
+    "link_fits",
+]
+
 F64 = NDArray[np.float64]
 
 #: a link's orientation must turn gravity in its frame by this much (RMS, m/s²) to be told

@@ -20,6 +20,22 @@ from numpy.typing import NDArray
 
 from ftlog.errors import ModelError
 
+__all__ = [
+    "DTD_DECLARATION",
+    "JOINT_TYPES",
+    "MAX_LINKS",
+    "MAX_URDF_BYTES",
+    "Geometry",
+    "Inertial",
+    "Joint",
+    "Link",
+    "Pose",
+    "Urdf",
+    "load_urdf",
+    "parse_urdf",
+    "rpy_to_matrix",
+]
+
 T = TypeVar("T")
 
 #: The largest URDF text accepted (bytes). Real robot descriptions are far below this.

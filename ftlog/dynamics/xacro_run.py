@@ -20,6 +20,8 @@ from pathlib import Path
 from ftlog.dynamics.urdf import DTD_DECLARATION, MAX_URDF_BYTES
 from ftlog.errors import ModelError
 
+__all__ = ["MEMORY_BYTES", "TIMEOUT_S", "expand", "is_xacro"]
+
 TIMEOUT_S = 60.0
 MEMORY_BYTES = 2 << 30
 

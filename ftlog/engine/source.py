@@ -37,6 +37,19 @@ from ftlog.io.session import (
 )
 from ftlog.io.sniff import sniff
 
+__all__ = [
+    "BAG_BATCH",
+    "FIRST_RECORD_BYTES",
+    "QUEUE_ITEMS",
+    "Buffer",
+    "End",
+    "Item",
+    "can_stream",
+    "first_log_ns",
+    "items",
+    "session_items",
+]
+
 #: decoded batches the reading thread may be ahead by
 QUEUE_ITEMS = 16
 #: messages of a topic per batch read from a bag

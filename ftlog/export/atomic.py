@@ -12,6 +12,8 @@ from pathlib import Path
 
 from ftlog.errors import ExportError
 
+__all__ = ["RELEASE_ON_THREAD_BYTES", "AtomicFile", "atomic_path", "write_text"]
+
 #: a replaced file larger than this is closed, and so freed, on a thread of its own
 RELEASE_ON_THREAD_BYTES = 16 << 20
 

@@ -27,6 +27,8 @@ from ftlog.errors import ExportError
 from ftlog.export.atomic import atomic_path
 from ftlog.pipeline import Analysis, EventResult
 
+__all__ = ["COLUMNS", "MAX_EVENTS", "NAMES", "figures"]
+
 F64 = NDArray[np.float64]
 MAX_EVENTS = 12
 COLUMNS = 4000  # envelope columns of the session plot

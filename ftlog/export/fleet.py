@@ -16,6 +16,8 @@ from typing import Any
 from ftlog.export.atomic import atomic_path, write_text
 from ftlog.export.markdown import md_table
 
+__all__ = ["FLEET_COLUMNS", "FLOAT_COLUMNS", "write_fleet_report"]
+
 FLEET_COLUMNS = (
     "session",
     "status",

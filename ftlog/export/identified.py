@@ -20,6 +20,8 @@ from ftlog.export.tables import write_csv
 from ftlog.export.urdf import identified_urdf
 from ftlog.identification import Identification
 
+__all__ = ["params_frame", "render", "write_identification"]
+
 
 def params_frame(ident: Identification) -> pl.DataFrame:
     """One row per base parameter, then per session a row per bias and drift channel."""

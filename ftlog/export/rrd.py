@@ -43,6 +43,26 @@ from ftlog.export.atomic import AtomicFile
 from ftlog.pipeline import Analysis, EventResult, RobotSeries, Series
 from ftlog.rows import finite_rows
 
+__all__ = [
+    "ARROW_M_PER_N",
+    "AXES",
+    "CONTACT_RGBA",
+    "LINES_RGBA",
+    "MARK_RADIUS_M",
+    "MARK_RGBA",
+    "MAX_VIEW_FACES",
+    "MESH_RGBA",
+    "POSE_BLOCK",
+    "RUNNER_UP_RGBA",
+    "SERIES_BLOCK",
+    "SKELETON_RGBA",
+    "RrdStream",
+    "Sink",
+    "quat_xyzw",
+    "series_of",
+    "write_rrd",
+]
+
 AXES = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 ARROW_M_PER_N = 0.002
 POSE_BLOCK = 32_768  # link poses computed and sent this many frames at a time

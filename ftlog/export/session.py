@@ -27,6 +27,16 @@ from ftlog.options import AnalyzeOptions
 from ftlog.parallel import threads
 from ftlog.pipeline import Analysis, Progress, RobotSeries, Series, analyze
 
+__all__ = [
+    "BASE_BYTES",
+    "SEQUENTIAL_FROM_FRAMES",
+    "WHOLE_BYTES_PER_FILE_BYTE",
+    "analyze_to",
+    "default_memory_limit",
+    "in_blocks",
+    "write_outputs",
+]
+
 # From this many frames (17 minutes at 1 kHz) the frame table's encoding, which holds a few
 # hundred MB of Arrow buffers, is waited for before the rerun recording, which holds as many:
 # overlapping them put an hour-long session's peak RSS over 2 GiB in one run of three.

@@ -19,6 +19,19 @@ import polars as pl
 from ftlog.export.atomic import atomic_path
 from ftlog.pipeline import Analysis, frame_columns
 
+__all__ = [
+    "STATISTICS",
+    "WRENCH",
+    "errors_frame",
+    "events_frame",
+    "frame_table",
+    "tracks_frame",
+    "write_columns_parquet",
+    "write_csv",
+    "write_parquet",
+    "write_parquet_batches",
+]
+
 WRENCH = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 
 

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = ["Batch"]
+
 U8 = NDArray[np.uint8]
 I64 = NDArray[np.int64]
 

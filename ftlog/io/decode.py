@@ -22,6 +22,24 @@ from numpy.typing import NDArray
 from ftlog.errors import ReaderError
 from ftlog.io.batch import Batch
 
+__all__ = [
+    "LAYOUTS",
+    "DecodeError",
+    "Decoded",
+    "FieldReader",
+    "Layout",
+    "combine",
+    "decode_batch",
+    "decode_string",
+    "joint_layout_cdr",
+    "joint_layout_ros1",
+    "message_reader",
+    "wrench_layout_cdr",
+    "wrench_layout_ros1",
+    "wrench_raw_layout_cdr",
+    "wrench_raw_layout_ros1",
+]
+
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
 

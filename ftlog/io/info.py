@@ -32,6 +32,8 @@ from ftlog.io.session import (
     tf_edges,
 )
 
+__all__ = ["CONSTANT_RUN", "GAP_PERIODS", "render_info", "session_info"]
+
 GAP_PERIODS = 5.0
 CONSTANT_RUN = 20
 

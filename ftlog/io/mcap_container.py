@@ -33,6 +33,31 @@ from ftlog.io.batch import Batch
 from ftlog.io.sniff import MCAP_MAGIC
 from ftlog.parallel import threads
 
+__all__ = [
+    "MAX_CHUNK",
+    "MAX_RATIO",
+    "MAX_RECORD",
+    "OP_ATTACHMENT",
+    "OP_CHANNEL",
+    "OP_CHUNK",
+    "OP_DATA_END",
+    "OP_FOOTER",
+    "OP_HEADER",
+    "OP_MESSAGE",
+    "OP_MESSAGE_INDEX",
+    "OP_METADATA",
+    "OP_SCHEMA",
+    "READ_AHEAD",
+    "READ_AHEAD_MAX",
+    "ChannelInfo",
+    "McapFormatError",
+    "McapScanner",
+    "RecordCursor",
+    "ScanResult",
+    "scan_mcap",
+    "skip_reason",
+]
+
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
 OP_MESSAGE_INDEX, OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 7, 9, 12, 15
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+__all__ = ["SESSION_SUFFIXES", "is_recording", "recordings_in"]
+
 SESSION_SUFFIXES = (".mcap", ".bag")
 
 

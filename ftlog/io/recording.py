@@ -11,6 +11,19 @@ from numpy.typing import NDArray
 from ftlog.errors import ModelError
 from ftlog.io.tf import TfEdge
 
+__all__ = [
+    "ANY_WRENCH_TYPES",
+    "JOINT_TYPES",
+    "STRING_TYPES",
+    "UNNAMED",
+    "UNSTAMPED_WRENCH_TYPES",
+    "WRENCH_TYPES",
+    "JointStream",
+    "Recording",
+    "TopicInfo",
+    "WrenchStream",
+]
+
 WRENCH_TYPES = ("geometry_msgs/msg/WrenchStamped", "geometry_msgs/WrenchStamped")
 #: an unstamped wrench: its log time is its stamp, its frame is ``--sensor-frame``
 UNSTAMPED_WRENCH_TYPES = ("geometry_msgs/msg/Wrench", "geometry_msgs/Wrench")

@@ -29,6 +29,8 @@ from ftlog.io.sniff import MCAP_MAGIC
 from ftlog.storage.remote import RangedFile, RemoteObject, exists, stat
 from ftlog.storage.url import join, name, redact
 
+__all__ = ["read_raw_url", "reads", "session_urls", "sniff_url"]
+
 Progress = Callable[[str], None]
 
 _READS: list[tuple[str, int, int, int]] = []

@@ -49,6 +49,40 @@ from ftlog.io.stamps import repeats, spread_equal_stamps
 from ftlog.io.tf import MAX_TF_MESSAGES, TF_TOPICS, TF_TYPES, TfEdge, decode_tf
 from ftlog.storage.url import is_url, redact
 
+__all__ = [
+    "JOIN_PERIODS",
+    "JOIN_SHARE",
+    "ROBOT_DESCRIPTION",
+    "JointTopicShape",
+    "Paths",
+    "Progress",
+    "RawSession",
+    "RawTopic",
+    "WrenchChooser",
+    "decoded",
+    "description_text",
+    "header_stamps",
+    "is_wanted",
+    "joint_topic_shape",
+    "kind_of",
+    "log_times",
+    "merge_raw",
+    "open_bag",
+    "payload_encoding",
+    "predecode",
+    "read_raw",
+    "read_raw_bag",
+    "read_raw_mcap",
+    "read_session",
+    "session_files",
+    "session_paths",
+    "session_sources",
+    "tf_edges",
+    "to_recording",
+    "topic_infos",
+    "wrench_stream",
+]
+
 ROBOT_DESCRIPTION = "/robot_description"
 Progress = Callable[[str], None]
 
@@ -934,17 +968,3 @@ def _joined_joints(
         f"{float(gap[near].max()) * 1e-6:.3g} ms; --joints-topic to use one alone)"
     )
     return js
-
-
-__all__ = [
-    "ChannelInfo",
-    "JointTopicShape",
-    "RawSession",
-    "RawTopic",
-    "description_text",
-    "joint_topic_shape",
-    "merge_raw",
-    "read_raw",
-    "read_session",
-    "tf_edges",
-]

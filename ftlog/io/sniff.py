@@ -6,6 +6,8 @@ from pathlib import Path
 
 from ftlog.errors import ReaderError
 
+__all__ = ["MCAP_MAGIC", "sniff"]
+
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 _KINDS = (

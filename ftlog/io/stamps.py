@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = ["COARSE_SHARE", "repeats", "spread_equal_stamps"]
+
 #: a clock is coarser than the messages when at least this share of the stamps repeat
 COARSE_SHARE = 0.1
 

@@ -20,6 +20,20 @@ from numpy.typing import NDArray
 from ftlog.dynamics.urdf import Pose
 from ftlog.io.decode import DecodeError, message_reader
 
+__all__ = [
+    "MAX_TF_MESSAGES",
+    "MAX_TRANSFORMS",
+    "MOVES_M",
+    "TF_TOPICS",
+    "TF_TYPES",
+    "TfEdge",
+    "decode_tf",
+    "fixed_edges",
+    "quat_to_matrix",
+    "resolve",
+    "wrench_in",
+]
+
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf2_msgs/TFMessage")
 TF_TOPICS = ("/tf_static", "/tf")
 MAX_TF_MESSAGES = 5000

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ["SHARE_BINS", "CalibrationRow", "LocalizedContact", "calibration"]
+
 #: the share groups, from the most confident down: (label, lowest share)
 SHARE_BINS = (("share ≥ 0.9", 0.9), ("0.5 ≤ share < 0.9", 0.5), ("share < 0.5", 0.0))
 

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+__all__ = ["ContactErrors", "accuracy_factor", "contact_errors"]
+
 F64 = NDArray[np.float64]
 
 

@@ -11,6 +11,8 @@ import numpy as np
 from ftlog.errors import AnalysisError
 from ftlog.metrics.errors import ContactErrors, contact_errors
 
+__all__ = ["GROUND_TRUTH_METADATA", "Score", "ScoredContact", "load_truth", "score"]
+
 GROUND_TRUTH_METADATA = "ftlog.ground_truth"
 
 

@@ -29,6 +29,20 @@ from ftlog.sim.motion import ContactSpec, RampTrajectory
 from ftlog.sim.scenarios import bundled_urdf, random_perpendicular, unit_vector
 from ftlog.sim.session import SensorNoise, SessionSpec, simulate
 
+__all__ = [
+    "CONTACT_S",
+    "EXP1_EVERY_S",
+    "EXP1_FIRST_S",
+    "EXP2_MOTION_S",
+    "EXP2_PEAK_S",
+    "JOINTS",
+    "exp1_spec",
+    "exp2_spec",
+    "noise_free",
+    "paper_text",
+    "simulate_paper",
+]
+
 JOINTS = ["joint1", "joint2", "joint3"]
 CONTACT_S = 0.3
 EXP1_FIRST_S, EXP1_EVERY_S = 1.5, 1.2

@@ -31,6 +31,16 @@ from numpy.typing import NDArray
 
 from ftlog.rows import finite_rows
 
+__all__ = [
+    "PAIRS",
+    "PLANES",
+    "PaperResult",
+    "localize_paper",
+    "pair_points",
+    "spread_stride",
+    "zeta",
+]
+
 F64 = NDArray[np.float64]
 PLANES = ("XOY", "XOZ", "YOZ")
 

@@ -26,6 +26,8 @@ from ftlog.paper.tables import TABLE2, TABLE3, TABLE4, PaperRow
 from ftlog.pipeline import analyze
 from ftlog.sim.session import SensorNoise
 
+__all__ = ["RUNS", "Estimate", "reproduce_paper"]
+
 Progress = Callable[[str], None]
 
 #: (column key, label, session noise, method, the paper method's pairs)

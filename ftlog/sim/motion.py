@@ -12,6 +12,15 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = [
+    "ContactSpec",
+    "PtpTrajectory",
+    "RampTrajectory",
+    "SineTrajectory",
+    "Trajectory",
+    "ptp_moves",
+]
+
 F64 = NDArray[np.float64]
 
 

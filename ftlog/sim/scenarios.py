@@ -18,6 +18,28 @@ from ftlog.errors import SimulationError
 from ftlog.sim.motion import ContactSpec, PtpTrajectory, SineTrajectory, Trajectory, ptp_moves
 from ftlog.sim.session import Physics, SessionSpec, simulate
 
+__all__ = [
+    "MOTIONS",
+    "PAPER_SCENARIOS",
+    "PROBE_COM_SENSOR_M",
+    "SCENARIOS",
+    "UR5_CONTACT_LINKS",
+    "UR5_JOINTS",
+    "any_robot",
+    "bundled_urdf",
+    "free_6dof",
+    "hand_guided",
+    "light_push",
+    "moving_6dof",
+    "random_perpendicular",
+    "run_scenario",
+    "sliding",
+    "tool_translate",
+    "unit_vector",
+    "with_probe_length",
+    "wrist_probe",
+]
+
 UR5_JOINTS = [
     "shoulder_pan_joint",
     "shoulder_lift_joint",

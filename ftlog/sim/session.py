@@ -23,6 +23,8 @@ from ftlog.errors import SimulationError
 from ftlog.sim.layout import Streams, write_recording
 from ftlog.sim.motion import ContactSpec, Trajectory
 
+__all__ = ["T0_NS", "Physics", "SensorNoise", "SessionSpec", "as_revolute", "simulate"]
+
 F64 = NDArray[np.float64]
 
 from ftlog.metrics.score import GROUND_TRUTH_METADATA  # noqa: E402

@@ -19,6 +19,8 @@ from ftlog.errors import ExportError
 from ftlog.storage.remote import retrying
 from ftlog.storage.url import filesystem, is_url, join, redact
 
+__all__ = ["output_dir", "output_file", "publish", "put_file", "put_text"]
+
 
 def put_file(local: Path, url: str) -> None:
     """Upload ``local`` to ``url`` atomically (temporary key, then a move)."""

@@ -22,6 +22,26 @@ from typing import Any, TypeVar
 from ftlog.errors import ReaderError
 from ftlog.storage.url import filesystem, redact
 
+__all__ = [
+    "BACKOFF_MAX_S",
+    "BACKOFF_S",
+    "BLOCK",
+    "IN_FLIGHT",
+    "JOIN_GAP",
+    "MAX_READ",
+    "RETRIES",
+    "RangedFile",
+    "RemoteObject",
+    "download_tree",
+    "exists",
+    "identity",
+    "listing",
+    "local_copy",
+    "plan",
+    "retrying",
+    "stat",
+]
+
 T = TypeVar("T")
 
 #: attempts after the first, for a read that fails with a connection or throttling error

@@ -8,6 +8,8 @@ from ftlog.io.paths import SESSION_SUFFIXES
 from ftlog.storage.remote import exists, listing, stat
 from ftlog.storage.url import StorageError, join, redact
 
+__all__ = ["find_urls", "recordings_at"]
+
 
 def _is_bag_folder(url: str) -> bool:
     return exists(join(url, "metadata.yaml"))

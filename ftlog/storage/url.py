@@ -18,6 +18,24 @@ from typing import Any
 
 from ftlog.errors import FtlogError
 
+__all__ = [
+    "EXTRAS",
+    "SECRET_WORDS",
+    "StorageError",
+    "filesystem",
+    "is_url",
+    "join",
+    "name",
+    "nest",
+    "options",
+    "parse_option",
+    "protocol",
+    "redact",
+    "set_options",
+    "stem",
+    "using",
+]
+
 _SCHEME = re.compile(r"^([a-zA-Z][a-zA-Z0-9+.-]+)://")
 #: the extra that brings each protocol's file system
 EXTRAS = {

@@ -18,6 +18,8 @@ import numpy as np
 
 from ftlog.io.recording import JointStream
 
+__all__ = ["TWO_PI", "unwrap_continuous"]
+
 TWO_PI = 2.0 * math.pi
 
 
