@@ -91,7 +91,8 @@ class CompiledJoint:
         ``parent_T_joint``'s translation (m) and the joint axis (unit, joint frame).
     prismatic : bool
     parent : int
-        Index of the parent body (0: the sensor's).
+        Index of the parent body (0: the sensor's); of an upstream step, the previous
+        upstream step's (-1: the root).
     q_index : int
         Column of the joint in ``q``.
     """

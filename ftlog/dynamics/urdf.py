@@ -45,8 +45,8 @@ MAX_LINKS = 2000
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 
-#: A document type or entity declaration (refused in an untrusted description: entities
-#: expand, internal ones into gigabytes, external ones into files read).
+#: A document type or entity declaration, refused in an untrusted description (an internal
+#: entity can expand into gigabytes, an external one reads a local file).
 DTD_DECLARATION = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
 
 Mat3 = NDArray[np.float64]

@@ -127,6 +127,7 @@ class Physics:
         Its URDF and sensor frame; ``mass_error`` and ``com_error_m`` perturb the bodies,
         the same for every session of one ``robot_seed``.
     rng : numpy.random.Generator
+        Not drawn from (the bodies' errors come from ``robot_seed`` alone).
     """
 
     def __init__(self, spec: SessionSpec, rng: np.random.Generator) -> None:
