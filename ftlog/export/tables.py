@@ -20,6 +20,19 @@ from ftlog.engine.result import Analysis
 from ftlog.engine.view import frame_columns
 from ftlog.export.atomic import atomic_path
 
+__all__ = [
+    "STATISTICS",
+    "WRENCH",
+    "errors_frame",
+    "events_frame",
+    "frame_table",
+    "tracks_frame",
+    "write_columns_parquet",
+    "write_csv",
+    "write_parquet",
+    "write_parquet_batches",
+]
+
 WRENCH = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 
 

@@ -21,16 +21,18 @@ from ftlog.io.session import (
     Paths,
     RawSession,
     RawTopic,
-    _log,
     decoded,
     description_text,
     joint_topic_shape,
     kind_of,
+    log_times,
     merge_raw,
     read_raw,
     session_sources,
     tf_edges,
 )
+
+__all__ = ["CONSTANT_RUN", "GAP_PERIODS", "render_info", "session_info"]
 
 GAP_PERIODS = 5.0
 CONSTANT_RUN = 20
@@ -64,7 +66,7 @@ def _runs(x: NDArray[np.float64]) -> tuple[int, int]:
 def _stamp_stats(rt: RawTopic) -> dict[str, Any]:
     kind = kind_of(rt.type) or "joints"
     d = decoded(rt, kind)
-    log_all = _log(rt)
+    log_all = log_times(rt)
     out: dict[str, Any] = {"undecodable": int((~d.ok).sum())}
     st = d.stamp_ns[d.ok]
     log = log_all[d.ok]
