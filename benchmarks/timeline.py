@@ -20,16 +20,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import ftlog.engine.analyze as analyze
 import ftlog.engine.checks as checks
-import ftlog.engine.decide as decide
+import ftlog.engine.choices as choices
 import ftlog.engine.localize as localize
+import ftlog.engine.stages as stages
 import ftlog.export.rrd as rrd
 import ftlog.export.session as session
 
 STAGES: dict[Any, tuple[str, ...]] = {
-    analyze: ("read_session",),
-    decide: (
+    stages: ("read_session",),
+    choices: (
         "session_model",
         "build_frames",
         "sensor_wrench",

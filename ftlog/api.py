@@ -31,9 +31,9 @@ import polars as pl
 
 from ftlog.detect.residual import ResidualStats
 from ftlog.dynamics.model import RobotModel
-from ftlog.engine.analyze import analyze as _analyze
-from ftlog.engine.decide import Progress
+from ftlog.engine.choices import Progress
 from ftlog.engine.result import Analysis as _Engine
+from ftlog.engine.stages import analyze as _analyze
 from ftlog.errors import AnalysisError
 from ftlog.io.recording import Recording
 from ftlog.io.session import Paths, read_session

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 
 from ftlog import __version__
-from ftlog.engine.analyze import analyze
 from ftlog.engine.result import Analysis
+from ftlog.engine.stages import analyze
 from ftlog.errors import FtlogError
 from ftlog.export.atomic import write_text
 from ftlog.metrics.errors import accuracy_factor

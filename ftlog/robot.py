@@ -20,6 +20,15 @@ from ftlog.io.tf import resolve, wrench_in
 from ftlog.options import AnalyzeOptions
 from ftlog.timeline.wrap import unwrap_continuous
 
+__all__ = [
+    "load_model",
+    "normalize",
+    "scaled",
+    "session_model",
+    "session_urdf",
+    "wrench_chooser",
+]
+
 
 def session_urdf(description: str | None, fmt: str, opts: AnalyzeOptions) -> tuple[Urdf, str]:
     """``opts.urdf`` (a URDF, or xacro expanded with ``opts.xacro_args``) or the recorded

@@ -17,13 +17,10 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = sorted(
     ".".join(p.relative_to(ROOT).parent.parts) for p in (ROOT / "ftlog").rglob("__init__.py")
 )
-#: private names still imported across modules (pipeline.py is being rewritten)
-KNOWN_PRIVATE = {
-    ("ftlog.engine.run", "ftlog.pipeline", "_same_tare"),
-    ("ftlog.engine.run", "ftlog.pipeline", "_unit_checks"),
-}
-#: modules a package takes names from that have no ``__all__`` yet (being edited)
-NO_ALL_YET = {"ftlog.timeline.frames"}
+#: private names still imported across modules
+KNOWN_PRIVATE: set[tuple[str, str, str]] = set()
+#: modules a package takes names from that have no ``__all__`` yet
+NO_ALL_YET: set[str] = set()
 
 
 def _source(package: str) -> ast.Module:

@@ -1,4 +1,5 @@
-"""Compensation and collision detection on the external wrench of a whole session."""
+"""Compensation and collision detection on the external wrench of a session's frames, held
+whole or in blocks (:mod:`~ftlog.detect.passes`)."""
 
 from __future__ import annotations
 
@@ -37,6 +38,7 @@ if TYPE_CHECKING:
         Event,
         Thresholds,
         detect,
+        detect_in,
         events_of_runs,
         levels,
         magnitude,
@@ -47,7 +49,6 @@ if TYPE_CHECKING:
         noise_of_sample,
         reaching,
         robust_sigma,
-        smooth,
         smooth_samples,
         sustain_samples,
         sustained,
@@ -58,6 +59,7 @@ if TYPE_CHECKING:
         window_ns,
         with_sustained,
     )
+    from ftlog.detect.passes import Compensation, PassSettings, Residual, residual_noise
     from ftlog.detect.residual import ResidualStats, model_excess, offset_sigma, residual_stats
 
 __all__ = [
@@ -65,8 +67,11 @@ __all__ = [
     "KNOT_S",
     "BiasEstimate",
     "ClockOffset",
+    "Compensation",
     "DetectionSettings",
     "Event",
+    "PassSettings",
+    "Residual",
     "ResidualStats",
     "Thresholds",
     "WrenchScale",
@@ -75,6 +80,7 @@ __all__ = [
     "coarse_offset",
     "describe",
     "detect",
+    "detect_in",
     "estimate_bias",
     "estimate_offset",
     "events_of_runs",
@@ -91,11 +97,11 @@ __all__ = [
     "noise_of_sample",
     "offset_sigma",
     "reaching",
+    "residual_noise",
     "residual_stats",
     "rest_windows",
     "robust_sigma",
     "significant",
-    "smooth",
     "smooth_samples",
     "split_windows",
     "sustain_samples",
@@ -121,11 +127,12 @@ __getattr__, __dir__ = attach(
             "WrenchScale ambiguity_warning describe fit_convention fit_mount mount_warning usable"
         ),
         "events": (
-            "DetectionSettings Event Thresholds detect events_of_runs levels magnitude "
+            "DetectionSettings Event Thresholds detect detect_in events_of_runs levels magnitude "
             "margin_frames median_period_s moving_averages near_events noise_of_sample reaching "
-            "robust_sigma smooth smooth_samples sustain_samples sustained sustained_levels thin "
+            "robust_sigma smooth_samples sustain_samples sustained sustained_levels thin "
             "thresholds true_runs window_ns with_sustained"
         ),
+        "passes": "Compensation PassSettings Residual residual_noise",
         "residual": "ResidualStats model_excess offset_sigma residual_stats",
     },
 )

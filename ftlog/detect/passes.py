@@ -42,6 +42,19 @@ from ftlog.detect.residual import ResidualStats
 from ftlog.errors import AnalysisError
 from ftlog.timeline.store import FrameStore, StoreColumn, column
 
+__all__ = [
+    "QUIETER",
+    "Compensation",
+    "PassSettings",
+    "Residual",
+    "compensate",
+    "first_tare",
+    "quieter",
+    "residual_noise",
+    "retare",
+    "same_tare",
+]
+
 F64 = NDArray[np.float64]
 
 #: the noise measured away from the contacts found sets the levels when it is this much less

@@ -17,6 +17,17 @@ from ftlog.paper.method import PAIRS
 from ftlog.rows import finite_rows, row_norms
 from ftlog.timeline.frames import Frames
 
+__all__ = [
+    "FAR_EXCESS",
+    "FLOOR_MIN",
+    "check_options",
+    "far_residual",
+    "floored_excess",
+    "massless_warning",
+    "predicted_accel_noise",
+    "unit_checks",
+]
+
 F64 = NDArray[np.float64]
 
 

@@ -30,6 +30,21 @@ from ftlog.options import AnalyzeOptions
 from ftlog.paper.method import localize_paper, spread_stride
 from ftlog.parallel import even_parts, map_forked, threads
 
+__all__ = [
+    "EXACT_SHAPE_M",
+    "FORK_EVENTS",
+    "FORK_EVENTS_WHOLE",
+    "LOCALIZE_CHUNK",
+    "SHAPE_MISFIT",
+    "EventWindow",
+    "event_results",
+    "exact_shape_hint",
+    "localize_all",
+    "localize_checked",
+    "localize_in_parts",
+    "surfaces_of",
+]
+
 F64 = NDArray[np.float64]
 
 

@@ -34,6 +34,13 @@ if TYPE_CHECKING:
     from ftlog.identification import Identification
 
 
+__all__ = [
+    "Analysis",
+    "EventResult",
+    "RobotSeries",
+    "Series",
+]
+
 F64 = NDArray[np.float64]
 
 

@@ -1,7 +1,7 @@
 """A long session analyzed in blocks: read once, frames and dynamics a block at a time onto
 disk, then tare, detection, localization and statistics in passes over those blocks.
 
-What the whole-session analysis (:func:`ftlog.engine.analyze.analyze`) decides from all of the
+What the whole-session analysis (:func:`ftlog.engine.stages.analyze`) decides from all of the
 session, the engine decides on its head (the first ``head_s`` seconds, analyzed whole; where
 the robot is still there, ``head_s`` seconds from where it starts to move): the robot model
 (the tool's mass, identification), the clock offset, each joint's acceleration filter and
@@ -32,13 +32,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.detect.compensate import BiasEstimate, at_rest
-from ftlog.detect.events import Event, median_period_s, thin, true_runs
+from ftlog.detect.events import Event, median_period_s, true_runs
 from ftlog.detect.passes import Residual, compensate
 from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.dynamics.urdf import Urdf
-from ftlog.engine.analyze import score_events
 from ftlog.engine.checks import predicted_accel_noise, unit_checks
-from ftlog.engine.decide import (
+from ftlog.engine.choices import (
     AUTO_IDENTIFY_FRAMES,
     Decided,
     Progress,
@@ -50,7 +49,8 @@ from ftlog.engine.localize import EventWindow, exact_shape_hint, localize_all, s
 from ftlog.engine.result import Analysis, EventResult
 from ftlog.engine.sample import SpreadSample
 from ftlog.engine.source import Buffer, End, Item, session_items
-from ftlog.engine.view import _view, table_batches
+from ftlog.engine.stages import score_events
+from ftlog.engine.view import table_batches, view_rows
 from ftlog.errors import AnalysisError, FtlogError, ReaderError
 from ftlog.io.recording import JointStream, Recording, TopicInfo, WrenchStream
 from ftlog.io.session import (
@@ -73,6 +73,15 @@ from ftlog.timeline.store import Store
 if TYPE_CHECKING:
     from ftlog.dynamics.model import RobotModel
     from ftlog.identification import Identification
+
+__all__ = [
+    "MOTION_RANGE",
+    "Blocks",
+    "EngineSettings",
+    "analyze_blocks",
+    "block_frames",
+    "moving_seconds",
+]
 
 F64 = NDArray[np.float64]
 
@@ -565,7 +574,7 @@ def analyze_blocks(
         warnings += sorted(notes - set(warnings))[:20] + end.problems
         if end.partial:
             warnings.insert(0, end.partial)
-        view = _view(blocks, bias, thr, ok, results, model.joint_names, head.frames)
+        view = view_rows(blocks, bias, thr, ok, results, model.joint_names, head.frames)
         frames, pred, ext, mag, held, in_contact, local = view
         if not model.external:  # (the readings' units against the predicted load)
             warnings.extend(w for w in unit_checks(model, frames, pred) if w not in warnings)
@@ -729,6 +738,3 @@ def _predict_again(store: Store, model: RobotModel) -> NDArray[np.bool_]:
         store.put("pred", pred, i == 0)
         finite.append(finite_rows(store.read("wrench", a, b) - pred))
     return np.concatenate(finite) if finite else np.zeros(0, bool)
-
-
-__all__ = ["Blocks", "EngineSettings", "analyze_blocks", "block_frames", "thin"]

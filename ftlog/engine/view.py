@@ -19,6 +19,14 @@ from ftlog.timeline.frames import WRENCH_COLS, Frames
 if TYPE_CHECKING:
     from ftlog.engine.run import Blocks
 
+__all__ = [
+    "VIEW_POINTS",
+    "frame_columns",
+    "spread_ranges",
+    "table_batches",
+    "view_rows",
+]
+
 F64 = NDArray[np.float64]
 
 
@@ -39,7 +47,7 @@ def frame_columns(
     return frames.columns(extra)
 
 
-def _spread(lo: NDArray[np.intp], hi: NDArray[np.intp], most: int) -> NDArray[np.intp]:
+def spread_ranges(lo: NDArray[np.intp], hi: NDArray[np.intp], most: int) -> NDArray[np.intp]:
     """Every k-th row of the union of the row ranges ``[lo, hi)``, k the least that keeps at
     most ``most`` of them (built range by range: no per-frame array)."""
     if not lo.size:
@@ -57,7 +65,7 @@ def _spread(lo: NDArray[np.intp], hi: NDArray[np.intp], most: int) -> NDArray[np
     return np.concatenate(parts).astype(np.intp)
 
 
-def _view(
+def view_rows(
     blocks: Blocks,
     bias: BiasEstimate,
     thr: Thresholds,
@@ -85,7 +93,7 @@ def _view(
         ev = np.array([(r.event.start, r.event.end, r.event.peak) for r in results], np.intp)
         lo = np.minimum(edges[:, 0], ev[:, 0])
         hi = np.maximum(edges[:, 1], ev[:, 1])
-        near = _spread(lo.astype(np.intp), hi.astype(np.intp), VIEW_POINTS)
+        near = spread_ranges(lo.astype(np.intp), hi.astype(np.intp), VIEW_POINTS)
         marks = np.concatenate((ev[:, 0], ev[:, 1] - 1, ev[:, 2]))
     else:
         ev = np.zeros((0, 3), np.intp)

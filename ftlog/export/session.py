@@ -8,10 +8,10 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from ftlog.engine.analyze import analyze
-from ftlog.engine.decide import Hooks, Progress
+from ftlog.engine.choices import Hooks, Progress
 from ftlog.engine.result import Analysis, RobotSeries, Series
 from ftlog.engine.run import Blocks, EngineSettings, analyze_blocks
+from ftlog.engine.stages import analyze
 from ftlog.errors import ReaderError
 from ftlog.export.report import write_report
 from ftlog.export.rrd import RrdStream, write_rrd
@@ -118,7 +118,7 @@ def analyze_to(
     figures: bool = False,
     engine: EngineSettings | None = None,
 ) -> Analysis:
-    """``ftlog analyze``: :func:`ftlog.engine.analyze.analyze` and :func:`write_outputs`, with the
+    """``ftlog analyze``: :func:`ftlog.engine.stages.analyze` and :func:`write_outputs`, with the
     frame table written on another thread from the moment it is final (localization and the
     other outputs go on meanwhile). The same files as ``write_outputs(analyze(path), out)``.
 

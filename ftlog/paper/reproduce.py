@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from ftlog.engine.analyze import analyze
+from ftlog.engine.stages import analyze
 from ftlog.export.atomic import atomic_path, write_text
 from ftlog.export.markdown import md_table
 from ftlog.metrics.errors import accuracy_factor, contact_errors

@@ -18,6 +18,14 @@ from typing import Any, Literal, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = [
+    "FrameStore",
+    "MemoryStore",
+    "Store",
+    "StoreColumn",
+    "column",
+]
+
 
 class FrameStore(Protocol):
     """Columns of equal length (``t_ns`` among them) read by row range, a block at a time."""

@@ -237,10 +237,10 @@ def test_events_localized_in_processes_as_in_one(monkeypatch: pytest.MonkeyPatch
     together, in other company than in one process)."""
     from pathlib import Path
 
-    import ftlog.engine.analyze as stages
     import ftlog.engine.localize as localize
+    import ftlog.engine.stages as stages
     from ftlog import parallel
-    from ftlog.engine.analyze import analyze
+    from ftlog.engine.stages import analyze
 
     parts: list[int] = []
 

@@ -29,7 +29,7 @@ from ftlog.dynamics.regressor import (
 )
 from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.dynamics.urdf import load_urdf, parse_urdf
-from ftlog.engine.analyze import analyze
+from ftlog.engine.stages import analyze
 from ftlog.export.urdf import identified_urdf
 from ftlog.identification import IdentifySettings, identify_sessions
 from ftlog.io.session import read_session

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftlog.engine.analyze import analyze
+from ftlog.engine.stages import analyze
 from ftlog.options import AnalyzeOptions
 from tests import formats
 from tests.conftest import ROOT, run_json_script

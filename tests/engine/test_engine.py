@@ -16,10 +16,10 @@ import polars as pl
 import pytest
 
 from ftlog.cli.main import main, memory_size
-from ftlog.engine.analyze import analyze
 from ftlog.engine.result import Analysis
 from ftlog.engine.run import EngineSettings, analyze_blocks, block_frames
-from ftlog.engine.view import _spread, frame_columns, table_batches
+from ftlog.engine.stages import analyze
+from ftlog.engine.view import frame_columns, spread_ranges, table_batches
 from ftlog.io.recording import JointStream, Recording, WrenchStream
 from ftlog.options import AnalyzeOptions
 from ftlog.timeline.store import Store
@@ -254,7 +254,7 @@ def test_spread_against_a_mask() -> None:
             mask[a:b] = True
         every = np.flatnonzero(mask)
         k = max(1, -(-every.size // most))
-        np.testing.assert_array_equal(_spread(lo, hi, most), every[::k])
+        np.testing.assert_array_equal(spread_ranges(lo, hi, most), every[::k])
 
 
 def test_block_length_from_the_memory_limit() -> None:

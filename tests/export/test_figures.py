@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 
 from ftlog.contact.surface import Mesh
-from ftlog.engine.analyze import analyze
 from ftlog.engine.result import Analysis
+from ftlog.engine.stages import analyze
 from tests.conftest import ROOT
 
 WRIST = ROOT / "fixtures" / "wrist_probe.mcap"

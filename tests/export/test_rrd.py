@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ftlog.engine.analyze import analyze
+from ftlog.engine.stages import analyze
 from ftlog.export.rrd import write_rrd
 from tests.conftest import ROOT
 

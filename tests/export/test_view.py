@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from ftlog.contact.surface import Mesh
-from ftlog.engine.analyze import analyze
 from ftlog.engine.result import Analysis
+from ftlog.engine.stages import analyze
 from ftlog.export.rrd import ARROW_M_PER_N, MAX_VIEW_FACES, write_rrd
 from ftlog.options import AnalyzeOptions
 from tests.conftest import ROOT

@@ -10,7 +10,7 @@ import pytest
 from mcap.writer import CompressionType
 
 from ftlog.cli.main import main
-from ftlog.engine.analyze import analyze
+from ftlog.engine.stages import analyze
 from ftlog.options import AnalyzeOptions
 from tests import formats
 from tests.conftest import ROOT

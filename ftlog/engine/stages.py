@@ -1,6 +1,6 @@
 """``analyze``: one session, end to end, as a short list of named stages.
 
-read → normalize → model → frames → compensate → detect (:func:`ftlog.engine.decide.
+read → normalize → model → frames → compensate → detect (:func:`ftlog.engine.choices.
 decide`, on the session held whole) → localize → score; the exporters then write what the
 :class:`~ftlog.engine.result.Analysis` holds. A session too long to hold whole goes through
 the same stages in blocks (:func:`ftlog.engine.run.analyze_blocks`): the choices on its
@@ -13,7 +13,7 @@ import time
 
 from ftlog.detect.events import near_events
 from ftlog.engine.checks import check_options, predicted_accel_noise
-from ftlog.engine.decide import Decided, Hooks, Progress, decide
+from ftlog.engine.choices import Decided, Hooks, Progress, decide
 from ftlog.engine.localize import (
     FORK_EVENTS_WHOLE,
     EventWindow,
@@ -27,6 +27,13 @@ from ftlog.io.session import Paths, read_session, session_paths
 from ftlog.metrics.score import load_truth, score
 from ftlog.options import AnalyzeOptions
 from ftlog.robot import wrench_chooser
+
+__all__ = [
+    "analyze",
+    "analyze_recording",
+    "localize_whole",
+    "score_events",
+]
 
 
 def analyze(

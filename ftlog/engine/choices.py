@@ -63,6 +63,19 @@ from ftlog.timeline.store import MemoryStore
 if TYPE_CHECKING:
     from ftlog.identification import Identification
 
+__all__ = [
+    "AUTO_IDENTIFY_FRAMES",
+    "IDENTIFY_EXCESS",
+    "IDENTIFY_GAIN",
+    "Decided",
+    "Hooks",
+    "Progress",
+    "decide",
+    "identified_of",
+    "in_memory",
+    "pass_settings",
+]
+
 F64 = NDArray[np.float64]
 Progress = Callable[[str], None]
 
@@ -246,12 +259,13 @@ class _Deciding:
         opts = self.opts
         return build_frames(
             self.rec.wrench,
-            self.shifted().joints,
+            self.rec.joints,
             self.robot.joint_names,
             opts.gap_periods,
             opts.accel_window_s,
             self.frame_warnings,
             fixed=opts.fixed_joints,
+            joint_shift_ns=self.shift_ns,
         )
 
     def frame_table(self) -> None:
