@@ -32,7 +32,7 @@ import polars as pl
 from ftlog.detect.residual import ResidualStats
 from ftlog.dynamics.model import RobotModel
 from ftlog.engine.choices import Progress
-from ftlog.engine.result import Analysis as _Engine
+from ftlog.engine.result import Analysis as _Result
 from ftlog.engine.stages import analyze as _analyze
 from ftlog.errors import AnalysisError
 from ftlog.io.recording import Recording
@@ -215,15 +215,18 @@ def _read(path: Paths, opts: AnalyzeOptions) -> Session:
 @dataclass
 class Analysis:
     """One session analyzed (:func:`analyze`): the tables ``ftlog analyze`` writes, as polars
-    DataFrames, and the engine's full result in ``engine``.
+    DataFrames, and the engine's full result in ``result``.
 
     Attributes
     ----------
-    engine : ftlog.engine.result.Analysis
-        Everything the exporters use (numpy arrays, the model, the bias, the thresholds).
+    result : ftlog.engine.result.Analysis
+        Everything the exporters use, in parts: the robot (``result.robot.model``), the
+        timeline (``result.timeline.frames``), the compensation (bias, predicted and external
+        wrench as numpy arrays), the detection (thresholds), the localization (the events)
+        and the scores.
     """
 
-    engine: _Engine
+    result: _Result
     _cache: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
@@ -232,7 +235,7 @@ class Analysis:
         if "events" not in self._cache:
             from ftlog.export.tables import events_frame
 
-            self._cache["events"] = events_frame(self.engine)
+            self._cache["events"] = events_frame(self.result)
         out: pl.DataFrame = self._cache["events"]
         return out
 
@@ -242,7 +245,7 @@ class Analysis:
         if "errors" not in self._cache:
             from ftlog.export.tables import errors_frame
 
-            self._cache["errors"] = errors_frame(self.engine)
+            self._cache["errors"] = errors_frame(self.result)
         out: pl.DataFrame | None = self._cache["errors"]
         return out
 
@@ -251,22 +254,22 @@ class Analysis:
         """The frame table with the analysis' columns (``frames.parquet``)."""
         from ftlog.export.tables import frame_table
 
-        return pl.DataFrame(frame_table(self.engine))
+        return pl.DataFrame(frame_table(self.result))
 
     @property
     def residual(self) -> ResidualStats:
         """The external wrench where no contact was found: RMS |F|, |M| and per axis."""
-        return self.engine.residual
+        return self.result.compensation.residual
 
     @property
     def warnings(self) -> list[str]:
         """What was wrong with the data, one line each (``ftlog: warning:`` on the CLI)."""
-        return self.engine.warnings
+        return self.result.warnings
 
     @property
     def timings(self) -> dict[str, float]:
         """Seconds per stage."""
-        return self.engine.timings_s
+        return self.result.timings_s
 
     def save(
         self, out_dir: str | Path, rrd: bool = True, figures: bool = False
@@ -290,9 +293,9 @@ class Analysis:
             from ftlog.storage.url import join
 
             with output_dir(out_dir) as local:
-                written = write_outputs(self.engine, local, rrd, figures)
+                written = write_outputs(self.result, local, rrd, figures)
             return [join(str(out_dir), *p.relative_to(local).parts) for p in written]
-        return write_outputs(self.engine, Path(out_dir), rrd, figures)
+        return write_outputs(self.result, Path(out_dir), rrd, figures)
 
     def plot(self, out_dir: str | Path | None = None) -> list[Any]:
         """The report's figures as matplotlib figures (written as PNG into ``out_dir``
@@ -308,7 +311,7 @@ class Analysis:
         """
         from ftlog.export.figures import figures
 
-        figs: list[Any] = figures(self.engine, None if out_dir is None else Path(out_dir))
+        figs: list[Any] = figures(self.result, None if out_dir is None else Path(out_dir))
         return figs
 
 

@@ -66,25 +66,26 @@ def _summary(a: Analysis) -> dict[str, Any]:
             "peak_force_n": round(e.peak_force_n, 6),
             "p_sensor_m": [_num(x, 7) for x in e.loc.p_sensor],
         }
-        for e in a.events
+        for e in a.localization.events
     ]
     out: dict[str, Any] = {
         "n_events": len(events),
         "events": events,
         "residual": {
-            "residual_force_rms_n": _num(a.residual.force_rms_n, 6),
-            "residual_moment_rms_nm": _num(a.residual.moment_rms_nm, 6),
+            "residual_force_rms_n": _num(a.compensation.residual.force_rms_n, 6),
+            "residual_moment_rms_nm": _num(a.compensation.residual.moment_rms_nm, 6),
         },
     }
-    if a.score is not None:
-        med = a.score.medians()
+    if a.scores.score is not None:
+        med = a.scores.score.medians()
         out["score"] = {
-            "n_found": a.score.n_found,
-            "n_false": len(a.score.false_events),
+            "n_found": a.scores.score.n_found,
+            "n_false": len(a.scores.score.false_events),
             "median_pos_err_m": _num(med["pos_err_m"], 7),
             "median_force_pct": _num(med["force_pct"], 6),
             "pos_pct": [
-                None if c.errors is None else _num(c.errors.pos_pct, 6) for c in a.score.contacts
+                None if c.errors is None else _num(c.errors.pos_pct, 6)
+                for c in a.scores.score.contacts
             ],
         }
     return out

@@ -245,8 +245,8 @@ def _analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[st
             "seconds": time.perf_counter() - t0,
         }
     contacts = []
-    if a.score is not None:
-        for c in a.score.contacts:
+    if a.scores.score is not None:
+        for c in a.scores.score.contacts:
             e = c.errors
             contacts.append(
                 {
@@ -261,20 +261,20 @@ def _analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[st
                     "dp_m": None if e is None else [float(x) for x in e.pos_abs_m],
                 }
             )
-    med = a.score.medians() if a.score is not None else {}
+    med = a.scores.score.medians() if a.scores.score is not None else {}
     return {
         **base,
         "status": "ok",
-        "robot": a.model.urdf.name,
-        "sensor": a.model.sensor,
+        "robot": a.robot.model.urdf.name,
+        "sensor": a.robot.model.sensor,
         "duration_s": (a.recording.end_ns - a.recording.start_ns) * 1e-9,
-        "events": len(a.events),
-        "localized": sum(e.loc.localized for e in a.events),
-        "residual_rms_n": a.residual.force_rms_n,
-        "residual_rms_nm": a.residual.moment_rms_nm,
+        "events": len(a.localization.events),
+        "localized": sum(e.loc.localized for e in a.localization.events),
+        "residual_rms_n": a.compensation.residual.force_rms_n,
+        "residual_rms_nm": a.compensation.residual.moment_rms_nm,
         "contacts": contacts,
-        "found": a.score.n_found if a.score is not None else None,
-        "false_events": len(a.score.false_events) if a.score is not None else None,
+        "found": a.scores.score.n_found if a.scores.score is not None else None,
+        "false_events": len(a.scores.score.false_events) if a.scores.score is not None else None,
         "median_pos_err_m": med.get("pos_err_m"),
         "median_force_pct": med.get("force_pct"),
         "warnings": list(a.warnings),

@@ -622,31 +622,33 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     _reads_note()
     for w in result.warnings:
         print(f"ftlog: warning: {w}", file=sys.stderr)
-    for note in (*result.recording.notes, result.model_note, result.localize_note):
+    for note in (*result.recording.notes, result.robot.note, result.localization.note):
         if note:
             print(f"ftlog: note: {note}", file=sys.stderr)
-    if result.block_s:
+    timeline = result.timeline
+    if timeline.block_s:
         print(
-            f"ftlog: note: analyzed in blocks of {result.block_s:g} s; the model, the clock "
-            f"offset and the filters come from {result.head_text()}",
+            f"ftlog: note: analyzed in blocks of {timeline.block_s:g} s; the model, the clock "
+            f"offset and the filters come from {timeline.head_text()}",
             file=sys.stderr,
         )
     if result.recording.mesh_note and args.package_path:
         print(f"ftlog: note: {result.recording.mesh_note}", file=sys.stderr)
-    n_loc = sum(e.loc.localized for e in result.events)
-    r = result.residual
+    n_loc = sum(e.loc.localized for e in result.localization.events)
+    r = result.compensation.residual
     line = (
-        f"ftlog: {' + '.join(url_name(p) for p in args.session)}: {len(result.events)} events "
+        f"ftlog: {' + '.join(url_name(p) for p in args.session)}: "
+        f"{len(result.localization.events)} events "
         f"({n_loc} localized), "
         f"residual RMS {r.force_rms_n:.3g} N / {r.moment_rms_nm:.3g} N·m"
     )
-    if result.score is not None and not result.score.contacts:
-        line += f"; truth: no contact, {len(result.score.false_events)} false events"
-    elif result.score is not None:
-        med = result.score.medians()
+    if result.scores.score is not None and not result.scores.score.contacts:
+        line += f"; truth: no contact, {len(result.scores.score.false_events)} false events"
+    elif result.scores.score is not None:
+        med = result.scores.score.medians()
         line += (
-            f"; truth: {result.score.n_found}/{len(result.score.contacts)} found, "
-            f"{len(result.score.false_events)} false, median error "
+            f"; truth: {result.scores.score.n_found}/{len(result.scores.score.contacts)} found, "
+            f"{len(result.scores.score.false_events)} false, median error "
             f"{med['pos_err_m'] * 1e3:.2f} mm / {med['force_pct']:.2f} %"
         )
     print(f"{line}; outputs in {out}", file=sys.stderr)

@@ -46,7 +46,16 @@ from ftlog.engine.choices import (
     pass_settings,
 )
 from ftlog.engine.localize import EventWindow, exact_shape_hint, localize_all, surfaces_of
-from ftlog.engine.result import Analysis, EventResult
+from ftlog.engine.result import (
+    Analysis,
+    CompensationPart,
+    DetectionPart,
+    EventResult,
+    LocalizationPart,
+    RobotPart,
+    ScoresPart,
+    TimelinePart,
+)
 from ftlog.engine.sample import SpreadSample
 from ftlog.engine.source import Buffer, End, Item, session_items
 from ftlog.engine.stages import score_events
@@ -334,105 +343,163 @@ def analyze_blocks(
     table_ready: Callable[[Iterator[dict[str, NDArray[Any]]]], None] | None = None,
 ) -> tuple[Analysis, Blocks]:
     """Analyze one recording (an MCAP file or a bag), or the several files of one session
-    (merged by log time, :func:`~ftlog.engine.source.session_items`), in blocks.
+    (merged by log time, :func:`~ftlog.engine.source.session_items`), in blocks: the stages
+    of :func:`ftlog.engine.stages.analyze`, the session-level choices made on the head.
 
     Returns the analysis, whose ``frames`` hold the rows the viewer gets (every k-th row
-    and all within 0.5 s of an event: :data:`VIEW_POINTS`), and the blocks on disk (the
-    whole frame table; :meth:`Store.close` them when written). ``table_ready`` is given
-    the frame table's :func:`table_batches` as soon as they are final, before the events
-    are localized (they read the blocks, which stay open until closed).
+    and all within 0.5 s of an event: :data:`~ftlog.engine.view.VIEW_POINTS`), and the
+    blocks on disk (the whole frame table; :meth:`Store.close` them when written).
+    ``table_ready`` is given the frame table's :func:`~ftlog.engine.view.table_batches` as
+    soon as they are final, before the events are localized (they read the blocks, which
+    stay open until closed).
     """
-    opts = opts or AnalyzeOptions()
-    st = settings or EngineSettings()
-    say = progress or (lambda _m: None)
-    t0 = time.perf_counter()
-    timings: dict[str, float] = {}
-    paths = session_paths(path)
-    name = " + ".join(str(p) for p in paths)  # as the whole analysis names them
-    reading = _Reading(Buffer(), iter(session_items(paths)), [], {})
+    run = _BlockRun(opts or AnalyzeOptions(), settings or EngineSettings(), progress)
+    run.read_head(session_paths(path))  # read, as far as the head
+    run.decide_on_head()  # normalize → model → frames → compensate → detect, on the head
+    run.store = Store.create()
+    try:  # the blocks are removed if the analysis fails from here on
+        run.frames_in_blocks()  # frames → dynamics, a block at a time onto disk
+        run.identify_again()  # a robot the head identified, on windows spread over all
+        run.compensate(table_ready)  # compensate → detect, over the blocks
+        run.localize()  # each event's frames read back from disk
+        analysis = run.result()
+        score_events(analysis)
+    except BaseException:
+        run.store.close()
+        raise
+    analysis.timings_s["total"] = time.perf_counter() - run.t0
+    run.blocks.results = run.results
+    return analysis, run.blocks
 
-    def decoded_topics() -> list[str]:
-        return list(reading.buffer.items)
 
-    def kinds() -> set[str | None]:
-        return {kind_of(lst[0].type) for lst in reading.buffer.items.values()}
+@dataclass
+class _BlockRun:
+    """The state :func:`analyze_blocks`' stages pass on, one method a stage."""
 
-    while not ({"joints"} <= kinds() and kinds() & {"wrench", "wrench_raw"}) and reading.pull():
-        pass
-    first = min((it.lo_ns for lst in reading.buffer.items.values() for it in lst), default=0)
-    head_end = first + int(st.head_s * 1e9)
-    reading.until(head_end + int((st.margin_s + SLACK_S) * 1e9), decoded_topics())
-    ros1 = "ros1" in {it.encoding for lst in reading.buffer.items.values() for it in lst}
-    fmt = "+".join(sorted({_format(p, ros1) for p in paths}))
+    opts: AnalyzeOptions
+    st: EngineSettings
+    progress: Progress | None
+    t0: float = field(default_factory=time.perf_counter)
+    timings: dict[str, float] = field(default_factory=dict)
+    store: Store = field(init=False)
+    #: the lines of the blocks' own reading (data loss, layout), each once
+    notes: set[str] = field(default_factory=set)
 
-    def raw(topics: list[str] | None, lo: int, hi: int) -> RawSession:
-        rs = reading.buffer.raw(name, fmt, topics or list(reading.buffer.items), lo, hi)
-        if topics is None:  # the head: the description and TF too
-            for it in reading.raw_items:
+    def say(self, msg: str) -> None:
+        if self.progress is not None:
+            self.progress(msg)
+
+    def read_head(self, paths: list[Path]) -> None:
+        """Read until the streams are known and the head (where the robot moves) is read."""
+        st, opts = self.st, self.opts
+        self.paths = paths
+        self.name = " + ".join(str(p) for p in paths)  # as the whole analysis names them
+        reading = self.reading = _Reading(Buffer(), iter(session_items(paths)), [], {})
+
+        def kinds() -> set[str | None]:
+            return {kind_of(lst[0].type) for lst in reading.buffer.items.values()}
+
+        while not ({"joints"} <= kinds() and kinds() & {"wrench", "wrench_raw"}):
+            if not reading.pull():
+                break
+        items = reading.buffer.items
+        first = self.first = min((it.lo_ns for lst in items.values() for it in lst), default=0)
+        head_end = first + int(st.head_s * 1e9)
+        reading.until(head_end + int((st.margin_s + SLACK_S) * 1e9), list(items))
+        ros1 = "ros1" in {it.encoding for lst in items.values() for it in lst}
+        self.fmt = "+".join(sorted({_format(p, ros1) for p in paths}))
+        self.say(
+            f"reading {self.name} in blocks; {st.head_s:g} s of it decide the model and filters"
+        )
+        head_rec = to_recording(
+            self.raw(None, first, head_end),
+            opts.wrench_topic,
+            opts.joints_topic,
+            wrench_chooser(opts),
+        )
+        self.wt, self.jt = head_rec.wrench.topic, head_rec.joints.topic
+        self.vt = head_rec.joints.velocity_topic  # velocities recorded apart, joined to jt's
+        self.streams = [self.wt, self.jt] + ([self.vt] if self.vt else [])
+        self.sensor_name = opts.sensor_frame or head_rec.wrench.frame_id
+        self.tf, self.description = head_rec.tf, head_rec.robot_description
+        _slice_streams(head_rec, first, head_end)
+        self.start_ns = int(head_rec.wrench.t_ns[0]) if len(head_rec.wrench.t_ns) else first
+        self.head_lo, self.still_note = _head_with_motion(
+            reading, self.raw, head_rec, self.wt, self.jt, first, st
+        )
+        if self.head_lo != first:  # the robot was still: the head is where it moves
+            head_end = self.head_lo + int(st.head_s * 1e9)
+            reading.until(head_end + int((st.margin_s + SLACK_S) * 1e9), self.streams)
+            head_rec = to_recording(
+                self.raw(None, self.head_lo, head_end), self.wt, self.jt, velocities_topic=self.vt
+            )
+            _slice_streams(head_rec, self.head_lo, head_end)
+        self.head_rec = head_rec
+
+    def raw(self, topics: list[str] | None, lo: int, hi: int) -> RawSession:
+        """The buffered messages of ``topics`` in log time ``[lo, hi)`` (None: every topic,
+        the description and TF too)."""
+        buffer = self.reading.buffer
+        rs = buffer.raw(self.name, self.fmt, topics or list(buffer.items), lo, hi)
+        if topics is None:
+            for it in self.reading.raw_items:
                 rt = rs.topics.setdefault(it.topic, RawTopic(it.topic, it.type, it.encoding))
                 if it.batch is not None:
                     rt.batches.append(it.batch)
                 rt.log_ns.append(it.log_ns)
         return rs
 
-    say(f"reading {name} in blocks; {st.head_s:g} s of it decide the model and filters")
-    head_rec = to_recording(
-        raw(None, first, head_end), opts.wrench_topic, opts.joints_topic, wrench_chooser(opts)
-    )
-    wt, jt = head_rec.wrench.topic, head_rec.joints.topic
-    vt = head_rec.joints.velocity_topic  # velocities recorded apart, joined to jt's
-    streams = [wt, jt] + ([vt] if vt else [])
-    sensor_name = opts.sensor_frame or head_rec.wrench.frame_id
-    tf, description = head_rec.tf, head_rec.robot_description
-    _slice_streams(head_rec, first, head_end)
-    start_ns = int(head_rec.wrench.t_ns[0]) if len(head_rec.wrench.t_ns) else first
-    head_lo, still_note = _head_with_motion(reading, raw, head_rec, wt, jt, first, st)
-    if head_lo != first:  # the robot was still: the head is where it moves
-        head_end = head_lo + int(st.head_s * 1e9)
-        reading.until(head_end + int((st.margin_s + SLACK_S) * 1e9), streams)
-        head_rec = to_recording(raw(None, head_lo, head_end), wt, jt, velocities_topic=vt)
-        _slice_streams(head_rec, head_lo, head_end)
-    head = decide(head_rec, paths[0].stem, opts, say)  # the choices, on the head
-    if opts.wrench_scale is None:  # the head's convention, for every block
-        opts = replace(opts, wrench_scale=(head.wrench_scale.force, head.wrench_scale.moment))
-    if still_note:
-        head.warnings.append(still_note)
-    model = head.model
-    shift = head.joint_shift_ns
-    period_s = median_period_s(head.frames.t_ns)
-    block_s = st.block_s or block_frames(st.memory_limit, 1.0 / period_s)
-    plan = FramePlan(
-        dict(head.frames.accel.joints),
-        dict(head.frames.periods_ns),
-        republished={k for k, n in head.frames.republished.items() if n},
-        retimed=set(head.frames.retimed),
-        unfollowed=set(head.frames.unfollowed),
-    )
-    timings["head"] = time.perf_counter() - t0
-
-    store = Store.create()
-    valid_parts: list[NDArray[np.bool_]] = []
-    ok_parts: list[NDArray[np.bool_]] = []
-    notes: set[str] = set()
-    m_ns, b_ns = int(st.margin_s * 1e9), int(block_s * 1e9)
-    pad = abs(shift) + int(SLACK_S * 1e9)
-    a = int(head.frames.t_ns[0]) if head_lo == first else start_ns
-    origin = a
-    moving = [j for j in model.joint_names if j not in opts.fixed_joints]
-    sample = (
-        SpreadSample(
-            origin, st.sample_window_s, max(2, round(st.sample_s / st.sample_window_s)), moving
+    def decide_on_head(self) -> None:
+        """The session-level choices on the head (:func:`~ftlog.engine.choices.decide`), and
+        what the blocks take of them: the wrench's convention, the joints' clock shift, each
+        joint's acceleration filter and the block length."""
+        opts, st = self.opts, self.st
+        head = self.head = decide(self.head_rec, self.paths[0].stem, opts, self.say)
+        del self.head_rec
+        if opts.wrench_scale is None:  # the head's convention, for every block
+            scale = head.wrench_scale
+            self.opts = replace(opts, wrench_scale=(scale.force, scale.moment))
+        if self.still_note:
+            head.warnings.append(self.still_note)
+        self.model = head.model
+        self.period_s = median_period_s(head.frames.t_ns)
+        self.block_s = st.block_s or block_frames(st.memory_limit, 1.0 / self.period_s)
+        f = head.frames
+        self.plan = FramePlan(
+            dict(f.accel.joints),
+            dict(f.periods_ns),
+            republished={k for k, n in f.republished.items() if n},
+            retimed=set(f.retimed),
+            unfollowed=set(f.unfollowed),
         )
-        if head.identification is not None and st.sample_s > 0
-        else None
-    )
-    t_read = t_dyn = 0.0
-    steps_ns: dict[str, list[NDArray[np.int64]]] = {}  # per joint: its acceleration steps
-    kinks_ns: list[NDArray[np.int64]] = [np.zeros(0, np.int64)]
-    unwrap_carry: dict[str, tuple[int, float]] = {}  # continuous joints' turns, block to block
-    unwrapped: dict[str, int] = {}
-    say(f"frames and dynamics in blocks of {block_s:g} s")
-    try:
+        self.timings["head"] = time.perf_counter() - self.t0
+
+    def frames_in_blocks(self) -> None:
+        """The frame table and the predicted wrench, a block at a time onto disk, each block
+        read ``margin_s`` beyond its edges; the acceleration steps and kinks each block found
+        in its own time gathered; the spread sample offered each block."""
+        opts, st, head, model = self.opts, self.st, self.head, self.model
+        reading, streams, store = self.reading, self.streams, self.store
+        valid_parts: list[NDArray[np.bool_]] = []
+        ok_parts: list[NDArray[np.bool_]] = []
+        m_ns, b_ns = int(st.margin_s * 1e9), int(self.block_s * 1e9)
+        shift = head.joint_shift_ns
+        pad = abs(shift) + int(SLACK_S * 1e9)
+        a = int(head.frames.t_ns[0]) if self.head_lo == self.first else self.start_ns
+        self.origin = origin = a
+        moving = [j for j in model.joint_names if j not in opts.fixed_joints]
+        windows = max(2, round(st.sample_s / st.sample_window_s))
+        self.sample = (
+            SpreadSample(origin, st.sample_window_s, windows, moving)
+            if head.identification is not None and st.sample_s > 0
+            else None
+        )
+        t_read = t_dyn = 0.0
+        steps_ns: dict[str, list[NDArray[np.int64]]] = {}  # per joint: its acceleration steps
+        kinks_ns: list[NDArray[np.int64]] = [np.zeros(0, np.int64)]
+        carry: dict[str, tuple[int, float]] = {}  # continuous joints' turns, block to block
+        self.unwrapped: dict[str, int] = {}
+        self.say(f"frames and dynamics in blocks of {self.block_s:g} s")
         while True:
             t1 = time.perf_counter()
             b = a + b_ns
@@ -441,44 +508,13 @@ def analyze_blocks(
                 reading.buffer.frontier.get(tp, -1) < b + m_ns + pad for tp in streams
             )
             lo, hi = a - m_ns, (b + m_ns if not last else np.iinfo(np.int64).max)
-            rs = reading.buffer.raw(name, fmt, streams, lo - pad, hi)
-            fr = None
-            if all(tp in rs.topics for tp in streams):
-                try:
-                    blk = to_recording(rs, wt, jt, velocities_topic=vt)
-                    blk.tf, blk.robot_description = tf, description
-                    blk, _ = normalize(blk, model.urdf, opts, unwrap_carry, sensor_name)
-                    for jn, k in blk.unwrapped.items():
-                        unwrapped[jn] = unwrapped.get(jn, 0) + k
-                    blk.joints.t_ns = blk.joints.t_ns - shift
-                    _slice_streams(blk, lo, hi)
-                    if sample is not None:
-                        sample.offer(blk, a, b if not last else hi)
-                    plan.next_from_ns = b - m_ns
-                    warns: list[str] = []
-                    fr = build_frames(
-                        blk.wrench,
-                        blk.joints,
-                        model.joint_names,
-                        opts.gap_periods,
-                        opts.accel_window_s,
-                        warns,
-                        fixed=opts.fixed_joints,
-                        plan=plan,
-                    )
-                    notes.update(blk.warnings)
-                except ReaderError as exc:
-                    notes.add(str(exc))
-                    fr = None
-            if fr is None and wt in rs.topics:  # the wrench kept, as the whole analysis does
-                fr = _unjointed(
-                    rs, wt, head.frames, tf, model.urdf, sensor_name, lo, hi, notes, opts
-                )
+            rs = reading.buffer.raw(self.name, self.fmt, streams, lo - pad, hi)
+            core_end = b if not last else hi
+            fr = self._block_frames(rs, carry, shift, lo, hi, a, core_end, b - m_ns)
             t_read += time.perf_counter() - t1
             if fr is not None:
-                ca, cb = np.searchsorted(fr.t_ns, [a, b if not last else hi])
+                ca, cb = np.searchsorted(fr.t_ns, [a, core_end])
                 core = slice(int(ca), int(cb))
-                core_end = b if not last else hi
                 for jn, at in fr.accel.steps_ns.items():  # the block's own, once each
                     mine = at[(at >= a) & (at < core_end)]
                     if len(mine):
@@ -498,144 +534,228 @@ def analyze_blocks(
                 break
             a = b
             reading.buffer.drop_before(a - m_ns - pad)
-            say(f"block to {(b - origin) * 1e-9:.0f} s: {store.n} frames")
+            self.say(f"block to {(b - origin) * 1e-9:.0f} s: {store.n} frames")
         while reading.pull():  # the metadata at the file's end
             pass
-    except BaseException:
-        store.close()
-        raise
-    head.frames.accel = replace(
-        head.frames.accel,
-        steps_ns={jn: np.concatenate(v) for jn, v in steps_ns.items()},
-        kinks_ns=np.concatenate(kinks_ns),
-    )
-    try:  # the blocks are removed if the analysis fails from here on
-        timings["read"], timings["dynamics"] = t_read, t_dyn
+        head.frames.accel = replace(
+            head.frames.accel,
+            steps_ns={jn: np.concatenate(v) for jn, v in steps_ns.items()},
+            kinks_ns=np.concatenate(kinks_ns),
+        )
+        self.timings["read"], self.timings["dynamics"] = t_read, t_dyn
         if store.n == 0:
             raise AnalysisError("no frame of the session could be analyzed")
-        valid = np.concatenate(valid_parts)
-        ok_all = np.concatenate(ok_parts)
-        del valid_parts, ok_parts
-        ident, model_note = head.identification, head.model_note
-        spread_warnings: list[str] = []
-        superseded: list[str] = []  # the head's lines a session-wide figure replaces
-        span_s = (store.last_ns[-1] - origin) * 1e-9
-        if sample is not None and ident is not None and span_s > SPREAD_FROM * st.head_s:
-            t5 = time.perf_counter()
-            spread = _identify_spread(sample, head, ident, opts, say, spread_warnings)
-            if spread is not None:
-                # the head's fit's caveats give way to the spread fit's
-                spread_warnings += spread.warnings
-                superseded += ident.warnings
-                ident, model = spread, spread.model
-                ok_all = valid & _predict_again(store, model)
-                first_fit = head.model_note or "identified the robot (--identify)"
-                model_note = (
-                    f"{first_fit} — on the head; then identified again on "
-                    f"{len(spread.sessions)} windows of {st.sample_window_s:g} s spread over "
-                    f"the session (every {sample.spacing_s:g} s): that model is used"
+        self.valid = np.concatenate(valid_parts)
+        self.ok_all = np.concatenate(ok_parts)
+
+    def _block_frames(
+        self,
+        rs: RawSession,
+        carry: dict[str, tuple[int, float]],
+        shift: int,
+        lo: int,
+        hi: int,
+        a: int,
+        core_end: int,
+        next_from_ns: int,
+    ) -> Frames | None:
+        """One block's frame table from its messages ``rs`` (log times ``[lo, hi)``; its own
+        rows ``[a, core_end)``), in the URDF's terms as the head's; None when its wrench
+        cannot be read either."""
+        opts, model = self.opts, self.model
+        if all(tp in rs.topics for tp in self.streams):
+            try:
+                blk = to_recording(rs, self.wt, self.jt, velocities_topic=self.vt)
+                blk.tf, blk.robot_description = self.tf, self.description
+                blk, _ = normalize(blk, model.urdf, opts, carry, self.sensor_name)
+                for jn, k in blk.unwrapped.items():
+                    self.unwrapped[jn] = self.unwrapped.get(jn, 0) + k
+                blk.joints.t_ns = blk.joints.t_ns - shift
+                _slice_streams(blk, lo, hi)
+                if self.sample is not None:
+                    self.sample.offer(blk, a, core_end)
+                self.plan.next_from_ns = next_from_ns
+                fr = build_frames(
+                    blk.wrench,
+                    blk.joints,
+                    model.joint_names,
+                    opts.gap_periods,
+                    opts.accel_window_s,
+                    [],
+                    fixed=opts.fixed_joints,
+                    plan=self.plan,
                 )
-            timings["identify"] = time.perf_counter() - t5
-        blocks = Blocks(store, valid, ok_all, origin, period_s)
-
-        t3 = time.perf_counter()
-        comp = compensate(blocks, pass_settings(opts), identified_of(ident))
-        bias, events, thr, free = comp.bias, comp.events, comp.thresholds, comp.free
-        ok = blocks.ok
-        blocks.events, blocks.bias = events, bias
-        if table_ready is not None:  # final from here: written while the events are localized
-            table_ready(table_batches(blocks, head.frames))
-        stats, sigma = comp.noise
-        timings["detect"] = time.perf_counter() - t3
-
-        say(f"localizing {len(events)} events")
-        t4 = time.perf_counter()
-        surfaces = surfaces_of(model, opts)  # the links' shapes, its meshes read on first use
-        # the head's data-loss lines give way to the whole session's too (the blocks' own
-        # were per block, with counts of their own)
-        lost = _joint_loss(valid, jt, opts.gap_periods, period_s, head.frames.joint_period_s)
-        warnings = [w for w in head.warnings if w not in superseded and not LOSS_LINE.match(w)]
-        warnings += lost + spread_warnings
-
-        results, ev_settings = localize_all(
-            events,
-            lambda e: _window(blocks, bias, ok, free, e, 2.0),  # read back as each comes
-            model,
+                self.notes.update(blk.warnings)
+                return fr
+            except ReaderError as exc:
+                self.notes.add(str(exc))
+        if self.wt not in rs.topics:
+            return None
+        # the wrench kept, as the whole analysis does
+        head = self.head
+        return _unjointed(
+            rs,
+            self.wt,
+            head.frames,
+            self.tf,
+            model.urdf,
+            self.sensor_name,
+            lo,
+            hi,
+            self.notes,
             opts,
-            sigma,
-            surfaces,
-            thr,
-            warnings,
         )
-        timings["localize"] = time.perf_counter() - t4
 
-        end = reading.end or End(fmt)
-        warnings = [w for w in warnings if not w.startswith("partial:")]
-        warnings += sorted(notes - set(warnings))[:20] + end.problems
+    def identify_again(self) -> None:
+        """A robot the head had to identify, identified again on windows spread over the
+        session (longer than :data:`SPREAD_FROM` heads), its prediction stored anew."""
+        head, st = self.head, self.st
+        self.ident, self.model_note = head.identification, head.model_note
+        self.spread_warnings: list[str] = []
+        self.superseded: list[str] = []  # the head's lines a session-wide figure replaces
+        span_s = (self.store.last_ns[-1] - self.origin) * 1e-9
+        sample, ident = self.sample, self.ident
+        if sample is None or ident is None or span_s <= SPREAD_FROM * st.head_s:
+            return
+        t5 = time.perf_counter()
+        spread = _identify_spread(sample, head, ident, self.opts, self.say, self.spread_warnings)
+        if spread is not None:
+            # the head's fit's caveats give way to the spread fit's
+            self.spread_warnings += spread.warnings
+            self.superseded += ident.warnings
+            self.ident, self.model = spread, spread.model
+            self.ok_all = self.valid & _predict_again(self.store, self.model)
+            first_fit = head.model_note or "identified the robot (--identify)"
+            self.model_note = (
+                f"{first_fit} — on the head; then identified again on "
+                f"{len(spread.sessions)} windows of {st.sample_window_s:g} s spread over "
+                f"the session (every {sample.spacing_s:g} s): that model is used"
+            )
+        self.timings["identify"] = time.perf_counter() - t5
+
+    def compensate(
+        self, table_ready: Callable[[Iterator[dict[str, NDArray[Any]]]], None] | None
+    ) -> None:
+        """The tare and the contacts over the blocks
+        (:func:`~ftlog.detect.passes.compensate`); the frame table to ``table_ready`` from
+        here."""
+        t3 = time.perf_counter()
+        blocks = self.blocks = Blocks(
+            self.store, self.valid, self.ok_all, self.origin, self.period_s
+        )
+        comp = self.comp = compensate(blocks, pass_settings(self.opts), identified_of(self.ident))
+        blocks.events, blocks.bias = comp.events, comp.bias
+        if table_ready is not None:  # final from here: written while the events are localized
+            table_ready(table_batches(blocks, self.head.frames))
+        self.stats, self.sigma = comp.noise
+        self.timings["detect"] = time.perf_counter() - t3
+
+    def localize(self) -> None:
+        """Every event localized from its frames read back from disk
+        (:func:`~ftlog.engine.localize.localize_all`); the head's data-loss lines give way
+        to the whole session's (the blocks' own were per block, with counts of their own)."""
+        comp, head, opts = self.comp, self.head, self.opts
+        self.say(f"localizing {len(comp.events)} events")
+        t4 = time.perf_counter()
+        self.surfaces = surfaces_of(self.model, opts)  # the links' shapes, meshes on first use
+        lost = _joint_loss(
+            self.valid, self.jt, opts.gap_periods, self.period_s, head.frames.joint_period_s
+        )
+        warnings = [w for w in head.warnings if w not in self.superseded and not LOSS_LINE.match(w)]
+        self.warnings = warnings + lost + self.spread_warnings
+        blocks, bias, ok, free = self.blocks, comp.bias, comp.ok, comp.free
+        self.results, self.evidence = localize_all(
+            comp.events,
+            lambda e: _window(blocks, bias, ok, free, e, 2.0),  # read back as each comes
+            self.model,
+            opts,
+            self.sigma,
+            self.surfaces,
+            comp.thresholds,
+            self.warnings,
+        )
+        self.timings["localize"] = time.perf_counter() - t4
+
+    def result(self) -> Analysis:
+        """The analysis: the rows the viewer gets (:func:`~ftlog.engine.view.view_rows`),
+        the events renumbered onto them, the recording as read, the warnings of it all."""
+        head, comp, model, st, store = self.head, self.comp, self.model, self.st, self.store
+        end = self.reading.end or End(self.fmt)
+        warnings = [w for w in self.warnings if not w.startswith("partial:")]
+        warnings += sorted(self.notes - set(warnings))[:20] + end.problems
         if end.partial:
             warnings.insert(0, end.partial)
-        view = view_rows(blocks, bias, thr, ok, results, model.joint_names, head.frames)
+        view = view_rows(
+            self.blocks,
+            comp.bias,
+            comp.thresholds,
+            comp.ok,
+            self.results,
+            model.joint_names,
+            head.frames,
+        )
         frames, pred, ext, mag, held, in_contact, local = view
         if not model.external:  # (the readings' units against the predicted load)
             warnings.extend(w for w in unit_checks(model, frames, pred) if w not in warnings)
+        described = head.recording
         rec = Recording(
-            name,
-            fmt,
-            list(reading.counts.values()),
-            WrenchStream(wt, head.recording.wrench.frame_id, frames.t_ns, frames.wrench),
-            JointStream(jt, frames.t_ns[[0, -1]], [], np.zeros((2, 0)), np.zeros((2, 0))),
-            description,
+            self.name,
+            self.fmt,
+            list(self.reading.counts.values()),
+            WrenchStream(self.wt, described.wrench.frame_id, frames.t_ns, frames.wrench),
+            JointStream(self.jt, frames.t_ns[[0, -1]], [], np.zeros((2, 0)), np.zeros((2, 0))),
+            self.description,
             end.metadata,
             [],
-            tf,
-            head.recording.frame_note,
-            head.recording.mesh_note,
-            unwrapped,
-            mesh_sources=head.recording.mesh_sources,
-            notes=head.recording.notes,
+            self.tf,
+            described.frame_note,
+            described.mesh_note,
+            self.unwrapped,
+            mesh_sources=described.mesh_sources,
+            notes=described.notes,
         )
-        analysis = Analysis(
+        head_s = min(st.head_s, (store.last_ns[-1] - max(self.origin, self.head_lo)) * 1e-9)
+        return Analysis(
             recording=rec,
-            model=model,
-            urdf_source=head.urdf_source,
-            frames=frames,
-            predicted=pred,
-            external=ext,
-            bias=bias,
-            thresholds=thr,
-            magnitude=mag,
-            in_contact=in_contact,
-            events=local,
-            residual=stats,
+            robot=RobotPart(
+                model=model,
+                urdf_source=head.urdf_source,
+                identification=self.ident,
+                tool=head.tool,
+                note=self.model_note,
+                excess_x=head.model_excess_x,
+                wrench_scale=head.wrench_scale,
+                predicted_noise=predicted_accel_noise(head.model, head.frames),
+                surfaces=self.surfaces,
+            ),
+            timeline=TimelinePart(
+                frames=frames,
+                clock=head.clock,
+                joint_shift_ns=head.joint_shift_ns,
+                n_frames=store.n,
+                n_valid=int(self.valid.sum()),
+                block_s=self.block_s,
+                head_s=head_s,
+                head_from_s=(self.head_lo - self.first) * 1e-9,
+            ),
+            compensation=CompensationPart(
+                predicted=pred, external=ext, bias=comp.bias, residual=self.stats
+            ),
+            detection=DetectionPart(
+                thresholds=comp.thresholds,
+                magnitude=mag,
+                in_contact=in_contact,
+                held_magnitude=held,
+            ),
+            localization=LocalizationPart(
+                events=local,
+                evidence=self.evidence,
+                note=exact_shape_hint(self.results, self.surfaces, self.evidence),
+            ),
+            scores=ScoresPart(truth=load_truth(end.metadata)),
             warnings=warnings,
-            truth=load_truth(end.metadata),
-            score=None,
-            timings_s=timings,
-            identification=ident,
-            predicted_noise=predicted_accel_noise(head.model, head.frames),
-            tool=head.tool,
-            clock=head.clock,
-            model_note=model_note,
-            surfaces=surfaces,
-            joint_shift_ns=shift,
-            evidence=ev_settings,
-            n_frames=store.n,
-            n_valid=int(blocks.valid.sum()),
-            block_s=block_s,
-            head_s=min(st.head_s, (store.last_ns[-1] - max(origin, head_lo)) * 1e-9),
-            head_from_s=(head_lo - first) * 1e-9,
-            localize_note=exact_shape_hint(results, surfaces, ev_settings),
-            held_magnitude=held,
-            wrench_scale=head.wrench_scale,
-            model_excess_x=head.model_excess_x,
+            timings_s=self.timings,
         )
-        score_events(analysis)
-        timings["total"] = time.perf_counter() - t0
-        blocks.results = results
-        return analysis, blocks
-    except BaseException:
-        store.close()
-        raise
 
 
 #: the whole analysis' lines about joint states missing (:func:`ftlog.timeline.frames.build_frames`)

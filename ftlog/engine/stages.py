@@ -21,7 +21,15 @@ from ftlog.engine.localize import (
     localize_all,
     surfaces_of,
 )
-from ftlog.engine.result import Analysis
+from ftlog.engine.result import (
+    Analysis,
+    CompensationPart,
+    DetectionPart,
+    LocalizationPart,
+    RobotPart,
+    ScoresPart,
+    TimelinePart,
+)
 from ftlog.io.recording import Recording
 from ftlog.io.session import Paths, read_session, session_paths
 from ftlog.metrics.score import load_truth, score
@@ -117,42 +125,48 @@ def localize_whole(d: Decided, opts: AnalyzeOptions, say: Progress) -> Analysis:
     d.timings["localize"] = time.perf_counter() - t3
     return Analysis(
         recording=d.recording,
-        model=model,
-        urdf_source=d.urdf_source,
-        frames=frames,
-        predicted=d.predicted,
-        external=ext,
-        bias=comp.bias,
-        thresholds=comp.thresholds,
-        magnitude=comp.mag,
-        in_contact=near_events(comp.events, n, 0),
-        events=results,
-        residual=stats,
+        robot=RobotPart(
+            model=model,
+            urdf_source=d.urdf_source,
+            identification=d.identification,
+            tool=d.tool,
+            note=d.model_note,
+            excess_x=d.model_excess_x,
+            wrench_scale=d.wrench_scale,
+            predicted_noise=predicted_accel_noise(model, frames),
+            surfaces=surfaces,
+        ),
+        timeline=TimelinePart(
+            frames=frames,
+            clock=d.clock,
+            joint_shift_ns=d.joint_shift_ns,
+            n_frames=n,
+            n_valid=int(frames.valid.sum()),
+        ),
+        compensation=CompensationPart(
+            predicted=d.predicted, external=ext, bias=comp.bias, residual=stats
+        ),
+        detection=DetectionPart(
+            thresholds=comp.thresholds,
+            magnitude=comp.mag,
+            in_contact=near_events(comp.events, n, 0),
+            held_magnitude=comp.held,
+        ),
+        localization=LocalizationPart(
+            events=results,
+            evidence=ev_settings,
+            note=exact_shape_hint(results, surfaces, ev_settings),
+        ),
+        scores=ScoresPart(truth=load_truth(d.recording.metadata)),
         warnings=warnings,
-        truth=load_truth(d.recording.metadata),
-        score=None,
         timings_s=d.timings,
-        identification=d.identification,
-        predicted_noise=predicted_accel_noise(model, frames),
-        tool=d.tool,
-        clock=d.clock,
-        model_note=d.model_note,
-        surfaces=surfaces,
-        joint_shift_ns=d.joint_shift_ns,
-        evidence=ev_settings,
-        n_frames=n,
-        n_valid=int(frames.valid.sum()),
-        localize_note=exact_shape_hint(results, surfaces, ev_settings),
-        held_magnitude=comp.held,
-        wrench_scale=d.wrench_scale,
-        model_excess_x=d.model_excess_x,
     )
 
 
 def score_events(analysis: Analysis) -> None:
     """Score the analysis' events against its ground truth, when it has some (sets
     ``analysis.score``)."""
-    if analysis.truth is None:
+    if analysis.scores.truth is None:
         return
     rows = [
         {
@@ -163,6 +177,6 @@ def score_events(analysis: Analysis) -> None:
             "force": r.force,
             "p_at": (lambda t, r=r: analysis.point_at(r, t)),
         }
-        for r in analysis.events
+        for r in analysis.localization.events
     ]
-    analysis.score = score(analysis.truth, rows)
+    analysis.scores.score = score(analysis.scores.truth, rows)

@@ -56,14 +56,19 @@ def _envelope(t: F64, y: F64, cols: int = COLUMNS) -> tuple[F64, F64, F64]:
 
 
 def _force(a: Analysis, plt: Any) -> Any:
-    t = (a.frames.t_ns - a.frames.t_ns[0]) * 1e-9
-    tt, lo, hi = _envelope(t, a.magnitude)
+    t = (a.timeline.frames.t_ns - a.timeline.frames.t_ns[0]) * 1e-9
+    tt, lo, hi = _envelope(t, a.detection.magnitude)
     fig, ax = plt.subplots(figsize=(11, 3.2))
     ax.fill_between(tt, lo, hi, color="0.3", lw=0.5, step="mid")
-    ax.axhline(a.thresholds.on_n, color="tab:red", lw=0.8, label=f"on {a.thresholds.on_n:.3g} N")
-    ax.axhline(a.thresholds.off_n, color="tab:orange", lw=0.8, ls="--", label="off")
+    ax.axhline(
+        a.detection.thresholds.on_n,
+        color="tab:red",
+        lw=0.8,
+        label=f"on {a.detection.thresholds.on_n:.3g} N",
+    )
+    ax.axhline(a.detection.thresholds.off_n, color="tab:orange", lw=0.8, ls="--", label="off")
     top = float(np.max(hi)) if len(hi) else 1.0
-    for e in a.events:
+    for e in a.localization.events:
         t0, t1 = t[e.event.start], t[e.event.end - 1]
         ax.axvspan(t0, t1, color="tab:blue", alpha=0.2, lw=0)
         ax.text((t0 + t1) / 2, top * 1.02, str(e.event_id), ha="center", va="bottom", fontsize=7)
@@ -76,18 +81,18 @@ def _force(a: Analysis, plt: Any) -> Any:
 
 
 def _events(a: Analysis, plt: Any) -> Any:
-    evs = a.events[:MAX_EVENTS]
+    evs = a.localization.events[:MAX_EVENTS]
     n = max(1, len(evs))
     cols = min(4, n)
     rows = -(-n // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.4 * rows), squeeze=False)
     for ax in axes.flat[len(evs) :]:
         ax.set_visible(False)
-    t_all = a.frames.t_ns
+    t_all = a.timeline.frames.t_ns
     for ax, e in zip(axes.flat, evs, strict=False):
         sl = slice(e.event.start, e.event.end)
         t = (t_all[sl] - t_all[e.event.start]) * 1e-9
-        f = a.external[sl, :3]
+        f = a.compensation.external[sl, :3]
         ax.plot(t, np.linalg.norm(f, axis=1), color="k", lw=1.0, label="|F|")
         for i, c in enumerate("xyz"):
             ax.plot(t, f[:, i], lw=0.7, label=f"F{c}")
@@ -115,13 +120,13 @@ def _lines_in_link(a: Analysis, e: EventResult, link: str | None) -> tuple[F64, 
     peak force) in ``link``'s frame (the sensor's for None): the point of each nearest the
     sensor origin, F × M / |F|², (L, 3), and the force's direction (L, 3)."""
     sl = slice(e.event.start, e.event.end)
-    f, m = a.external[sl, :3], a.external[sl, 3:]
+    f, m = a.compensation.external[sl, :3], a.compensation.external[sl, 3:]
     fn = np.linalg.norm(f, axis=1)
     ok = np.isfinite(fn) & (fn > 0)
     use = np.flatnonzero(ok & (fn >= 0.3 * np.max(fn, initial=0.0, where=ok)))
     use = use[:: max(1, len(use) // 20)]
-    if link is not None and link in a.model.link_body():
-        r, p = link_poses(a.model, a.frames.q[sl][use], [link])[link]
+    if link is not None and link in a.robot.model.link_body():
+        r, p = link_poses(a.robot.model, a.timeline.frames.q[sl][use], [link])[link]
     else:
         r, p = np.broadcast_to(np.eye(3), (len(use), 3, 3)), np.zeros((len(use), 3))
     foot = np.cross(f[use], m[use]) / (fn[use] ** 2)[:, None]
@@ -148,7 +153,7 @@ def _points(a: Analysis, plt: Any) -> Any:
     the link's shapes in grey behind the lines of action of its frames and its point."""
     from matplotlib.collections import PolyCollection
 
-    evs = a.events
+    evs = a.localization.events
     n = max(1, len(evs))
     cols = min(n, 6 if n <= 48 else 12)
     rows = -(-n // cols)
@@ -165,7 +170,7 @@ def _points(a: Analysis, plt: Any) -> Any:
         pt = e.loc.p_link if e.loc.localized else (hyp.p_link if hyp is not None else None)
         if pt is None or not np.isfinite(pt).all():
             pt = _nearest_to_lines(foot_l, dir_l)
-        mesh = a.surfaces.surface(link) if a.surfaces is not None and link else None
+        mesh = a.robot.surfaces.surface(link) if a.robot.surfaces is not None and link else None
         for row, (i, j) in enumerate(((0, 1), (0, 2))):
             ax = axes[2 * (k // cols) + row, k % cols]
             if mesh is not None:  # the link's shapes, seen along the third axis
@@ -204,9 +209,9 @@ def _points(a: Analysis, plt: Any) -> Any:
 
 
 def _residual(a: Analysis, plt: Any) -> Any:
-    free = a.frames.valid & ~a.in_contact
+    free = a.timeline.frames.valid & ~a.detection.in_contact
     idx = np.flatnonzero(free)[:: max(1, int(free.sum()) // 200_000)]
-    f = a.external[idx, :3]
+    f = a.compensation.external[idx, :3]
     f = f - np.median(f, axis=0)
     fig, axes = plt.subplots(1, 3, figsize=(10, 2.8), sharey=True)
     for i, ax in enumerate(axes):
@@ -223,7 +228,7 @@ def _residual(a: Analysis, plt: Any) -> Any:
 
 
 def _errors(a: Analysis, plt: Any) -> Any | None:
-    if a.score is None or not a.score.contacts:
+    if a.scores.score is None or not a.scores.score.contacts:
         return None
     rows = [
         (
@@ -231,7 +236,7 @@ def _errors(a: Analysis, plt: Any) -> Any | None:
             float(c.truth["peak_force_n"]),
             float(c.errors.pos_err_m) * 1e3,
         )
-        for c in a.score.contacts
+        for c in a.scores.score.contacts
         if c.errors is not None and np.isfinite(c.errors.pos_err_m)
     ]
     if not rows:

@@ -32,14 +32,14 @@ CAPTIONS = {
 
 def _detectable(a: Analysis) -> list[str]:
     """What the analysis could and could not have detected, before anything else."""
-    thr = a.thresholds
+    thr = a.detection.thresholds
     out = [
         "## What this analysis could detect",
         "",
         f"- contacts whose |F_ext| rose above the on-level, {thr.on_n:.3g} N (the "
         f"residual's noise {thr.noise_n:.3g} N); anything weaker was not seen",
     ]
-    x = a.model_excess_x
+    x = a.robot.excess_x
     if np.isfinite(x):
         out.append(
             f"- the model's collision-free residual is {x:.1f}× the sensor's own noise"
@@ -50,7 +50,7 @@ def _detectable(a: Analysis) -> list[str]:
                 else ""
             )
         )
-    elif a.model.external:
+    elif a.robot.model.external:
         out.append("- the wrench is an external estimate: its own noise sets the on-level")
     return [*out, ""]
 
@@ -78,7 +78,7 @@ def _tracks_section(a: Analysis) -> list[str]:
             _vec(tp.p_link * 1e3, "{:.1f}"),
             f"{tp.r95_m * 1e3:.1f}",
         )
-        for e in a.events
+        for e in a.localization.events
         for tp in e.loc.track
     ]
     if not rows:
@@ -98,11 +98,11 @@ def _tracks_section(a: Analysis) -> list[str]:
 def _calibration_section(a: Analysis) -> list[str]:
     """The reliability of the localized contacts' shares and r95 against the ground truth
     (:mod:`ftlog.metrics.calibration`); nothing when none is localized."""
-    if a.score is None:
+    if a.scores.score is None:
         return []
-    by_id = {e.event_id: e for e in a.events}
+    by_id = {e.event_id: e for e in a.localization.events}
     found = []
-    for c in a.score.contacts:
+    for c in a.scores.score.contacts:
         ev = by_id.get(c.event_id) if c.event_id is not None else None
         if ev is None or not ev.loc.localized or c.errors is None:
             continue
@@ -150,12 +150,12 @@ def render(
     pictures: list[str] | None = None,
 ) -> str:
     """The report's Markdown text (``pictures``: the figures written beside it)."""
-    rec, fr, m = a.recording, a.frames, a.model
+    rec, fr, m = a.recording, a.timeline.frames, a.robot.model
     dur = (rec.end_ns - rec.start_ns) * 1e-9
     out = [
         f"# ftlog report: {Path(rec.path).name}",
         "",
-        f"ftlog {__version__}; {len(a.events)} events in {dur:.3f} s.",
+        f"ftlog {__version__}; {len(a.localization.events)} events in {dur:.3f} s.",
         "",
         *_detectable(a),
     ]
@@ -167,12 +167,12 @@ def render(
         f"- wrench: `{rec.wrench.topic}` in frame `{rec.wrench.frame_id or '(none)'}`"
         + (f"; {rec.frame_note}" if rec.frame_note else ""),
         f"- joints: `{rec.joints.topic}`",
-        f"- wrench convention: {a.wrench_scale.summary()}",
+        f"- wrench convention: {a.robot.wrench_scale.summary()}",
         "- wrench kind: "
         + (
             "external (an estimate of the external wrench alone, taken as it is: no model "
             "prediction; bias tracked, contacts on the links beyond its frame)"
-            if a.model.external
+            if a.robot.model.external
             else "measured (the sensor's reading; the robot's own load predicted and taken out)"
         ),
         *(f"- note: {n}" for n in rec.notes),
@@ -188,7 +188,7 @@ def render(
     out += [
         "## Robot",
         "",
-        f"- URDF: {a.urdf_source} (robot `{m.urdf.name}`)",
+        f"- URDF: {a.robot.urdf_source} (robot `{m.urdf.name}`)",
         f"- sensor link: `{m.sensor}`; carried mass {carried:.3f} kg in {len(m.bodies)} "
         f"rigid bodies ({m.bodies[0].mass:.3f} kg fixed below the sensor)",
         f"- joints ({m.n_joints}): " + ", ".join(f"`{j}`" for j in m.joint_names),
@@ -205,8 +205,8 @@ def render(
         "",
     ]
     acc = fr.accel
-    n_frames = a.n_frames if a.n_frames >= 0 else len(fr.t_ns)
-    n_valid = a.n_valid if a.n_valid >= 0 else int(fr.valid.sum())
+    n_frames = a.timeline.n_frames if a.timeline.n_frames >= 0 else len(fr.t_ns)
+    n_valid = a.timeline.n_valid if a.timeline.n_valid >= 0 else int(fr.valid.sum())
     out += [
         "## Frame table",
         "",
@@ -261,14 +261,14 @@ def render(
         "predicted ddq error (rad/s²)",
     )
     out += [md_table(fcols, frows), ""]
-    if a.predicted_noise is not None:
-        pf, pm = a.predicted_noise
+    if a.robot.predicted_noise is not None:
+        pf, pm = a.robot.predicted_noise
         out += [
             f"- predicted wrench error from the acceleration estimates: {pf:.3g} N (RMS |F|), "
             f"{pm:.3g} N·m (RMS |M|)",
             "",
         ]
-    b = a.bias
+    b = a.compensation.bias
     if b.mode == "tracked":
         how = (
             f"tracked: {b.n_rest} rest window(s) and {len(b.windows_ns) - b.n_rest} stretch(es) "
@@ -278,21 +278,21 @@ def render(
     else:
         how = f"{b.mode}, from {len(b.windows_ns)} rest window(s)"
     out += ["## Compensation (Eq. 33)", ""]
-    if a.clock is not None:
-        out.append(f"- {a.clock.describe()}")
-    if a.tool is not None:
-        line = f"- tool: {a.tool.note}"
-        pay = a.tool.payload_option(a.tool.mass_kg - a.tool.delta_mass_kg)
-        if a.tool.applied and pay:
+    if a.timeline.clock is not None:
+        out.append(f"- {a.timeline.clock.describe()}")
+    if a.robot.tool is not None:
+        line = f"- tool: {a.robot.tool.note}"
+        pay = a.robot.tool.payload_option(a.robot.tool.mass_kg - a.robot.tool.delta_mass_kg)
+        if a.robot.tool.applied and pay:
             line += f" (as `--payload {pay}`)"
         out.append(line)
-        known = _true_tool(a.truth)
+        known = _true_tool(a.scores.truth)
         if known is not None:  # the simulator's tool, which the recorded URDF gives otherwise
             m_true, c_true = known
-            off = float(np.linalg.norm(a.tool.com_m - c_true))
+            off = float(np.linalg.norm(a.robot.tool.com_m - c_true))
             out.append(
                 f"  - ground truth: {m_true:.4g} kg, centre of mass {_vec(c_true)} m; mass "
-                f"error {100 * (a.tool.mass_kg - m_true) / m_true:+.2f} %, centre "
+                f"error {100 * (a.robot.tool.mass_kg - m_true) / m_true:+.2f} %, centre "
                 f"{off * 1e3:.2f} mm off"
             )
     out += [f"- bias: {how}"]
@@ -301,14 +301,14 @@ def render(
             f"  - [{(w0 - rec.start_ns) * 1e-9:.3f}, {(w1 - rec.start_ns) * 1e-9:.3f}) s: "
             f"F {_vec(v[:3])} N, M {_vec(v[3:])} N·m"
         )
-    r = a.residual
+    r = a.compensation.residual
     out += [
         f"- collision-free residual ({r.n_frames} frames): RMS |F| {r.force_rms_n:.4g} N, "
         f"RMS |M| {r.moment_rms_nm:.4g} N·m; per axis F {_vec(r.force_axis_rms_n)} N, "
         f"M {_vec(r.moment_axis_rms_nm)} N·m",
         "",
     ]
-    th = a.thresholds
+    th = a.detection.thresholds
     out += [
         "## Detection",
         "",
@@ -351,20 +351,20 @@ def render(
             "other link (schemas/events.json).",
             "",
         ]
-        if a.localize_note:
-            out += [a.localize_note, ""]
+        if a.localization.note:
+            out += [a.localization.note, ""]
         out += _tracks_section(a)
     else:
         out += ["No event.", ""]
-    if a.score is not None and errors is not None:
-        med = a.score.medians()
-        n = len(a.score.contacts)
+    if a.scores.score is not None and errors is not None:
+        med = a.scores.score.medians()
+        n = len(a.scores.score.contacts)
         out += [
             "## Errors against ground truth",
             "",
-            f"- contacts found: {a.score.n_found}/{n}; false events: "
-            f"{len(a.score.false_events)}; link right: "
-            f"{sum(c.link_ok for c in a.score.contacts)}/{n}",
+            f"- contacts found: {a.scores.score.n_found}/{n}; false events: "
+            f"{len(a.scores.score.false_events)}; link right: "
+            f"{sum(c.link_ok for c in a.scores.score.contacts)}/{n}",
             f"- median position error {med['pos_err_m'] * 1e3:.3f} mm (Euclidean), "
             f"{med['pos_pct']:.3f} % (paper, Eq. 39); median force error "
             f"{med['force_pct']:.3f} % (Eq. 36)",
@@ -382,8 +382,8 @@ def render(
         )
         out += [md_table(ecols, errors.select(ecols).rows()), ""]
         out += _calibration_section(a)
-    if a.identification is not None:
-        idf = a.identification
+    if a.robot.identification is not None:
+        idf = a.robot.identification
         sf = idf.sessions[0]
         out += [
             "## Identification",
@@ -397,8 +397,8 @@ def render(
             f"- bias at mid-session {_vec(sf.bias_mid)}, drift {_vec(sf.drift)} per s",
             "",
         ]
-    if a.model_note:
-        out += ["## The robot's model", "", a.model_note, ""]
+    if a.robot.note:
+        out += ["## The robot's model", "", a.robot.note, ""]
     if pictures:
         out += ["## Figures", ""]
         for name in pictures:
@@ -407,9 +407,10 @@ def render(
         out += ["## Warnings", ""] + [f"- {w}" for w in a.warnings] + [""]
     timing = ", ".join(f"{k} {v:.3f} s" for k, v in a.timings_s.items())
     how = (
-        f"in blocks of {a.block_s:g} s (the frame table on disk meanwhile); the model, the "
-        f"clock offset and the filters come from {a.head_text()}"
-        if a.block_s
+        f"in blocks of {a.timeline.block_s:g} s (the frame table on disk meanwhile); the model, "
+        "the "
+        f"clock offset and the filters come from {a.timeline.head_text()}"
+        if a.timeline.block_s
         else "whole (the session held in memory)"
     )
     out += [

@@ -134,14 +134,14 @@ def _series_rows(
 def series_of(a: Analysis) -> Series:
     """What :class:`RrdStream.series` logs, from a finished analysis."""
     return Series(
-        a.frames,
-        a.predicted,
-        a.external,
-        a.magnitude,
-        a.thresholds,
-        a.held_magnitude,
-        [(ev.t_start_ns, ev.t_end_ns) for ev in a.events],
-        a.model,
+        a.timeline.frames,
+        a.compensation.predicted,
+        a.compensation.external,
+        a.detection.magnitude,
+        a.detection.thresholds,
+        a.detection.held_magnitude,
+        [(ev.t_start_ns, ev.t_end_ns) for ev in a.localization.events],
+        a.robot.model,
         Path(a.recording.path).stem,
     )
 
@@ -338,8 +338,8 @@ def _log_robot(s: RobotSeries, rec: Sink, pose_hz: float) -> None:
 
 def _log_meshes(a: Analysis, rec: Sink) -> None:
     """The meshes the analysis read (``--package-path``), as static geometry."""
-    for ln in a.model.link_body():
-        meshes = [] if a.surfaces is None else a.surfaces.shapes(ln)
+    for ln in a.robot.model.link_body():
+        meshes = [] if a.robot.surfaces is None else a.robot.surfaces.shapes(ln)
         for k, m in enumerate(x for x in meshes if isinstance(x, Mesh)):
             if len(m.tri) > MAX_VIEW_FACES:
                 continue  # too large for the viewer; the analysis used it all the same
@@ -351,10 +351,10 @@ def _log_meshes(a: Analysis, rec: Sink) -> None:
 def _log_events(a: Analysis, rec: Sink) -> None:
     """The events: log entries, each contact over its event (cleared at its end) and the
     marks of the contacts that have ended on their links."""
-    if not a.events:
+    if not a.localization.events:
         return
     texts = []
-    for ev in a.events:
+    for ev in a.localization.events:
         where = (
             f"on {ev.loc.link} at ({', '.join(f'{x:.3f}' for x in ev.loc.p_sensor)}) m"
             if ev.loc.localized
@@ -364,11 +364,11 @@ def _log_events(a: Analysis, rec: Sink) -> None:
             f"event {ev.event_id}: {ev.peak_force_n:.1f} N, "
             f"{(ev.t_end_ns - ev.t_start_ns) * 1e-6:.0f} ms, {where}"
         )
-    t_peak = np.array([ev.t_peak_ns for ev in a.events], np.int64)
+    t_peak = np.array([ev.t_peak_ns for ev in a.localization.events], np.int64)
     rec.text_log("events", t_peak, texts, "WARN")
-    for ev in a.events:
+    for ev in a.localization.events:
         _log_contact(a, ev, rec)
-    _log_marks(a.events, set(a.model.link_body()), rec)
+    _log_marks(a.localization.events, set(a.robot.model.link_body()), rec)
 
 
 def _log_contact(a: Analysis, ev: EventResult, rec: Sink) -> None:
@@ -427,8 +427,8 @@ def _lines_of_action(
     """A few lines of action of the event (Eq. 3), sensor frame, ``half_m`` either side of the
     point of each line nearest the sensor origin (or nearest the estimate)."""
     e = ev.event
-    f = a.external[e.start : e.end, :3]
-    m = a.external[e.start : e.end, 3:]
+    f = a.compensation.external[e.start : e.end, :3]
+    m = a.compensation.external[e.start : e.end, 3:]
     fn = np.linalg.norm(f, axis=1)
     ok = np.isfinite(fn) & (fn > 0.3 * np.nanmax(fn))
     idx = np.flatnonzero(ok)

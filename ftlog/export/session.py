@@ -47,7 +47,7 @@ SEQUENTIAL_FROM_FRAMES = 1_000_000
 
 def _table_first(a: Analysis) -> bool:
     """Whether the frame table must be written before the rest (see the constant)."""
-    return a.frames.t_ns.size >= SEQUENTIAL_FROM_FRAMES
+    return a.timeline.frames.t_ns.size >= SEQUENTIAL_FROM_FRAMES
 
 
 def write_outputs(a: Analysis, out: Path, rrd: bool = True, figures: bool = False) -> list[Path]:
@@ -250,10 +250,10 @@ def _write_rest(
         written.append(out / "tracks.parquet")
     else:  # not an earlier run's
         (out / "tracks.parquet").unlink(missing_ok=True)
-    if a.identification is not None:
+    if a.robot.identification is not None:
         from ftlog.export.identified import write_identification
 
-        paths, notes = write_identification(a.identification, out / "robot_identified.urdf")
+        paths, notes = write_identification(a.robot.identification, out / "robot_identified.urdf")
         written += paths
         a.warnings.extend(notes)
     # before the report, which states the peak memory; a stream is the caller's, who

@@ -43,7 +43,7 @@ def _f(x: float) -> float | None:
 def events_frame(a: Analysis) -> pl.DataFrame:
     """One row per detected event (``schemas/events.json``)."""
     rows: list[dict[str, Any]] = []
-    for ev in a.events:
+    for ev in a.localization.events:
         loc = ev.loc
         ru = loc.runner_up
         row: dict[str, Any] = {
@@ -132,7 +132,7 @@ def tracks_frame(a: Analysis) -> pl.DataFrame | None:
             **dict(zip(("px_m", "py_m", "pz_m"), map(float, tp.p_sensor), strict=True)),
             "r95_m": _f(tp.r95_m),
         }
-        for ev in a.events
+        for ev in a.localization.events
         for tp in ev.loc.track
     ]
     if not rows:
@@ -161,13 +161,13 @@ def write_parquet(df: pl.DataFrame, path: Path) -> None:
 
 def errors_frame(a: Analysis) -> pl.DataFrame | None:
     """One row per ground-truth contact (``schemas/errors.json``), or None without truth."""
-    if a.score is None:
+    if a.scores.score is None:
         return None
     rows = []
-    for c in a.score.contacts:
+    for c in a.scores.score.contacts:
         t = c.truth
         e = c.errors
-        ev = a.events[c.event_id] if c.event_id is not None else None
+        ev = a.localization.events[c.event_id] if c.event_id is not None else None
         rows.append(
             {
                 "contact_id": t["id"],
@@ -219,7 +219,9 @@ def errors_frame(a: Analysis) -> pl.DataFrame | None:
 
 def frame_table(a: Analysis) -> dict[str, Any]:
     """The full frame table's columns (``schemas/frame_table.json``), as array views."""
-    return frame_columns(a.frames, a.predicted, a.external, a.in_contact)
+    return frame_columns(
+        a.timeline.frames, a.compensation.predicted, a.compensation.external, a.detection.in_contact
+    )
 
 
 #: the columns whose row groups carry min/max statistics: a time range, valid frames and

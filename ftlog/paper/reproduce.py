@@ -54,12 +54,12 @@ def _estimates(
     out: list[Estimate | None] = []
     for p in paths:
         a = analyze(p, AnalyzeOptions(method=method, paper_pairs=pairs))
-        assert a.score is not None
-        for c in a.score.contacts:
+        assert a.scores.score is not None
+        for c in a.scores.score.contacts:
             if c.event_id is None:
                 out.append(None)
                 continue
-            ev = a.events[c.event_id]
+            ev = a.localization.events[c.event_id]
             out.append(Estimate(ev.force, a.point_at(ev, c.truth["t_peak_ns"]) * 1e3, ev.loc.link))
     if len(out) != n_rows:
         raise RuntimeError(f"expected {n_rows} contacts, found {len(out)}")

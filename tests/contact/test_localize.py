@@ -253,11 +253,15 @@ def test_events_localized_in_processes_as_in_one(monkeypatch: pytest.MonkeyPatch
     monkeypatch.setattr(stages, "FORK_EVENTS_WHOLE", 8)
     monkeypatch.setattr(localize, "map_forked", forking)
     forked = analyze(session)
-    assert len(forked.events) >= 8 and parallel._TASK is None and parts and parts[0] == 2
+    assert (
+        len(forked.localization.events) >= 8 and parallel._TASK is None and parts and parts[0] == 2
+    )
     monkeypatch.setenv("FTLOG_THREADS", "1")
     alone = analyze(session)
-    assert [r.event for r in forked.events] == [r.event for r in alone.events]
-    for f, a in zip(forked.events, alone.events, strict=True):
+    assert [r.event for r in forked.localization.events] == [
+        r.event for r in alone.localization.events
+    ]
+    for f, a in zip(forked.localization.events, alone.localization.events, strict=True):
         assert f.loc.link == a.loc.link and f.loc.reason == a.loc.reason
         np.testing.assert_array_equal(f.loc.p_sensor, a.loc.p_sensor)
         assert f.loc.r95_m == a.loc.r95_m

@@ -222,15 +222,21 @@ def test_calibrate_on_one_session_analyze_another(tmp_path: Path) -> None:
     assert main(["identify", str(CALIB), "--out", str(out), "-q"]) == 0
     nominal = analyze(MOVING_ERR, AnalyzeOptions(identify=False))
     calibrated = analyze(MOVING_ERR, AnalyzeOptions(urdf=out, identify=False))
-    r0, r1 = nominal.residual.moment_rms_nm, calibrated.residual.moment_rms_nm
+    r0, r1 = (
+        nominal.compensation.residual.moment_rms_nm,
+        calibrated.compensation.residual.moment_rms_nm,
+    )
     assert r0 / r1 >= 4.0 and r1 <= 0.1, (r0, r1)
-    assert nominal.score is not None and calibrated.score is not None
-    assert calibrated.score.n_found == 9 and not calibrated.score.false_events
-    assert calibrated.score.medians()["pos_err_m"] <= 0.005
+    assert nominal.scores.score is not None and calibrated.scores.score is not None
+    assert calibrated.scores.score.n_found == 9 and not calibrated.scores.score.false_events
+    assert calibrated.scores.score.medians()["pos_err_m"] <= 0.005
     # the model error does matter: fewer contacts localized, and less well
-    n_nominal = sum(e.loc.localized for e in nominal.events)
+    n_nominal = sum(e.loc.localized for e in nominal.localization.events)
     assert n_nominal < 9
-    assert nominal.score.medians()["pos_err_m"] > 2 * calibrated.score.medians()["pos_err_m"]
+    assert (
+        nominal.scores.score.medians()["pos_err_m"]
+        > 2 * calibrated.scores.score.medians()["pos_err_m"]
+    )
 
 
 def test_analyze_identify_on_the_session_itself(tmp_path: Path) -> None:
@@ -248,23 +254,23 @@ def test_the_default_identifies_when_the_model_leaves_a_residual(
     than the sensor's noise (3 %/3 mm of model error), and say so; --no-identify keeps the
     URDF's; a session the nominal model explains is not identified."""
     a = analyze(MOVING_ERR)
-    assert a.identification is not None and a.model_note is not None
-    assert a.model_note.startswith("the URDF's model left a collision-free residual")
-    assert a.residual.moment_rms_nm < 0.03
-    assert a.score is not None and a.score.medians()["pos_err_m"] <= 0.003
-    assert analyze(MOVING_ERR, AnalyzeOptions(identify=False)).identification is None
+    assert a.robot.identification is not None and a.robot.note is not None
+    assert a.robot.note.startswith("the URDF's model left a collision-free residual")
+    assert a.compensation.residual.moment_rms_nm < 0.03
+    assert a.scores.score is not None and a.scores.score.medians()["pos_err_m"] <= 0.003
+    assert analyze(MOVING_ERR, AnalyzeOptions(identify=False)).robot.identification is None
     exact = analyze(Path(__file__).parents[2] / "fixtures" / "moving_6dof.mcap")
-    assert exact.identification is None and exact.model_note is None
+    assert exact.robot.identification is None and exact.robot.note is None
     capsys.readouterr()
     rc = main(["analyze", str(MOVING_ERR), "--out", str(tmp_path / "d"), "-q", "--no-rrd"])
     assert rc == 0  # the identification's notes (#34: about ftlog's own choice) exit 0
     assert "ftlog: warning" not in capsys.readouterr().err
     assert "## The robot's model" in (tmp_path / "d" / "report.md").read_text()
     a = analyze(MOVING_ERR, AnalyzeOptions(identify=True))
-    assert a.identification is not None
-    assert a.identification.sessions[0].n_events == 9  # the contacts were left out
-    assert a.score is not None and a.score.medians()["pos_err_m"] <= 0.005
-    assert a.residual.moment_rms_nm <= 0.1
+    assert a.robot.identification is not None
+    assert a.robot.identification.sessions[0].n_events == 9  # the contacts were left out
+    assert a.scores.score is not None and a.scores.score.medians()["pos_err_m"] <= 0.005
+    assert a.compensation.residual.moment_rms_nm <= 0.1
 
 
 def test_identify_several_sessions_one_bias_each() -> None:

@@ -130,13 +130,13 @@ def test_fault_is_reported_and_the_rest_analyzed(
     if warning is not None:
         assert any(warning in w for w in a.warnings), a.warnings
     if n_found is not None:
-        assert len(a.events) == n_found
+        assert len(a.localization.events) == n_found
         ref = analyze(formats.write_mcap(base, tmp_path / "ref.mcap"), AnalyzeOptions(urdf=URDF))
-        for e, r in zip(a.events, ref.events, strict=True):
+        for e, r in zip(a.localization.events, ref.localization.events, strict=True):
             assert e.loc.link == r.loc.link
             assert np.linalg.norm(e.loc.p_sensor - r.loc.p_sensor) < 0.003
     if name == "no_velocity":
-        assert a.frames.velocity_source == "savitzky-golay"
+        assert a.timeline.frames.velocity_source == "savitzky-golay"
 
 
 def test_messages_recorded_twice_are_read_once(base: list[Msg], tmp_path: Path) -> None:
@@ -148,9 +148,9 @@ def test_messages_recorded_twice_are_read_once(base: list[Msg], tmp_path: Path) 
     said = [w for w in a.warnings if "recorded twice" in w]
     assert len(said) == 2 and said[0].startswith("/ft_sensor/wrench: "), a.warnings
     assert said[1].startswith("/joint_states: "), a.warnings
-    assert len(a.frames.t_ns) == len(ref.frames.t_ns)
-    np.testing.assert_array_equal(a.external, ref.external)
-    assert [e.event for e in a.events] == [e.event for e in ref.events]
+    assert len(a.timeline.frames.t_ns) == len(ref.timeline.frames.t_ns)
+    np.testing.assert_array_equal(a.compensation.external, ref.compensation.external)
+    assert [e.event for e in a.localization.events] == [e.event for e in ref.localization.events]
 
 
 @pytest.fixture(scope="module")

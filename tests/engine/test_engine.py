@@ -46,23 +46,36 @@ def _same(whole: Analysis, blocked: Analysis, blocks: Any) -> None:
     """Events, points, tare, levels and every column of the frame table alike (floats within
     1e-9: the blocks' FFTs and running sums round differently in the last bits)."""
     got = blocks.results
-    assert [r.event for r in got] == [r.event for r in whole.events]
-    for g, w in zip(got, whole.events, strict=True):
+    assert [r.event for r in got] == [r.event for r in whole.localization.events]
+    for g, w in zip(got, whole.localization.events, strict=True):
         assert g.loc.link == w.loc.link and g.loc.localized == w.loc.localized
         assert g.loc.reason == w.loc.reason or g.loc.localized
         np.testing.assert_allclose(g.loc.p_sensor, w.loc.p_sensor, atol=1e-9, rtol=0)
         np.testing.assert_allclose(g.force, w.force, atol=1e-9, rtol=0)
         assert (g.t_start_ns, g.t_end_ns, g.t_peak_ns) == (w.t_start_ns, w.t_end_ns, w.t_peak_ns)
-    assert blocks.bias.windows_ns == whole.bias.windows_ns
-    np.testing.assert_allclose(blocks.bias.values, whole.bias.values, atol=1e-9, rtol=0)
-    assert blocked.thresholds.on_n == pytest.approx(whole.thresholds.on_n, abs=1e-9)
-    assert blocked.thresholds.sustain_on_n == pytest.approx(whole.thresholds.sustain_on_n, abs=1e-9)
-    assert blocked.residual.force_rms_n == pytest.approx(whole.residual.force_rms_n, rel=1e-9)
+    assert blocks.bias.windows_ns == whole.compensation.bias.windows_ns
+    np.testing.assert_allclose(
+        blocks.bias.values, whole.compensation.bias.values, atol=1e-9, rtol=0
+    )
+    assert blocked.detection.thresholds.on_n == pytest.approx(
+        whole.detection.thresholds.on_n, abs=1e-9
+    )
+    assert blocked.detection.thresholds.sustain_on_n == pytest.approx(
+        whole.detection.thresholds.sustain_on_n, abs=1e-9
+    )
+    assert blocked.compensation.residual.force_rms_n == pytest.approx(
+        whole.compensation.residual.force_rms_n, rel=1e-9
+    )
     cols: dict[str, list[Any]] = {}
-    for batch in table_batches(blocks, blocked.frames):
+    for batch in table_batches(blocks, blocked.timeline.frames):
         for k, v in batch.items():
             cols.setdefault(k, []).append(np.asarray(v))
-    ref = frame_columns(whole.frames, whole.predicted, whole.external, whole.in_contact)
+    ref = frame_columns(
+        whole.timeline.frames,
+        whole.compensation.predicted,
+        whole.compensation.external,
+        whole.detection.in_contact,
+    )
     assert list(cols) == list(ref)
     for k, v in ref.items():
         b = np.concatenate(cols[k])
@@ -82,8 +95,8 @@ def test_fixtures_alike_in_random_blocks(name: str, options: dict[str, Any]) -> 
     blocked, blocks = analyze_blocks(path, opts, EngineSettings(block_s=block_s, head_s=1e4))
     try:
         _same(whole, blocked, blocks)
-        assert blocked.n_frames == len(whole.frames.t_ns)
-        assert blocked.block_s == block_s
+        assert blocked.timeline.n_frames == len(whole.timeline.frames.t_ns)
+        assert blocked.timeline.block_s == block_s
     finally:
         blocks.store.close()
 
@@ -122,7 +135,7 @@ def test_other_rates_alike_in_blocks(slow_joints: Path, block_s: float) -> None:
     whole = analyze(slow_joints)
     blocked, blocks = analyze_blocks(slow_joints, None, EngineSettings(block_s=block_s, head_s=1e4))
     try:
-        assert whole.events
+        assert whole.localization.events
         _same(whole, blocked, blocks)
     finally:
         blocks.store.close()
@@ -185,8 +198,8 @@ def test_joint_gap_longer_than_a_block(tmp_path: Path) -> None:
     assert any("gaps longer than" in w for w in whole.warnings)
     blocked, blocks = analyze_blocks(src, None, EngineSettings(block_s=2.5, head_s=1e4))
     try:
-        assert blocks.store.n == len(whole.frames.t_ns)
-        assert not blocks.valid[whole.frames.valid == 0].any()
+        assert blocks.store.n == len(whole.timeline.frames.t_ns)
+        assert not blocks.valid[whole.timeline.frames.valid == 0].any()
         _same(whole, blocked, blocks)
     finally:
         blocks.store.close()
@@ -212,12 +225,12 @@ def test_head_shorter_than_the_session(slow_joints: Path) -> None:
     whole = analyze(slow_joints)
     blocked, blocks = analyze_blocks(slow_joints, None, EngineSettings(block_s=6.0, head_s=15.0))
     try:
-        assert [r.event for r in blocks.results] == [r.event for r in whole.events]
-        for g, w in zip(blocks.results, whole.events, strict=True):
+        assert [r.event for r in blocks.results] == [r.event for r in whole.localization.events]
+        for g, w in zip(blocks.results, whole.localization.events, strict=True):
             assert g.loc.link == w.loc.link
             if w.loc.localized and g.loc.localized:
                 assert np.linalg.norm(g.loc.p_sensor - w.loc.p_sensor) < 2e-3
-        assert blocked.head_s == 15.0
+        assert blocked.timeline.head_s == 15.0
     finally:
         blocks.store.close()
 
@@ -409,7 +422,7 @@ def test_variety_alike_in_blocks(tmp_path: Path, extra: list[str], options: dict
     whole = analyze(p, opts)
     blocked, blocks = analyze_blocks(p, opts, EngineSettings(block_s=3.3, head_s=1e4))
     try:
-        assert whole.events
+        assert whole.localization.events
         _same(whole, blocked, blocks)
     finally:
         blocks.store.close()
@@ -424,7 +437,7 @@ def test_light_pushes_alike_in_blocks(tmp_path: Path) -> None:
     whole = analyze(p)
     blocked, blocks = analyze_blocks(p, None, EngineSettings(block_s=2.9, head_s=1e4))
     try:
-        assert len(whole.events) == 3
+        assert len(whole.localization.events) == 3
         _same(whole, blocked, blocks)
     finally:
         blocks.store.close()
@@ -441,9 +454,11 @@ def test_a_republishing_driver_alike_in_blocks(tmp_path: Path) -> None:
     whole = analyze(p)
     blocked, blocks = analyze_blocks(p, None, EngineSettings(block_s=2.9, head_s=1e4))
     try:
-        assert whole.score is not None and whole.score.n_found == len(whole.score.contacts)
-        assert not whole.score.false_events
-        assert any("republished by the driver" in s for s in whole.frames.sources)
+        assert whole.scores.score is not None and whole.scores.score.n_found == len(
+            whole.scores.score.contacts
+        )
+        assert not whole.scores.score.false_events
+        assert any("republished by the driver" in s for s in whole.timeline.frames.sources)
         _same(whole, blocked, blocks)
     finally:
         blocks.store.close()
@@ -461,7 +476,7 @@ def test_continuous_joints_reported_wrapped_alike_in_blocks(tmp_path: Path) -> N
     try:
         assert whole.recording.unwrapped.keys() == {"shoulder_pan_joint", "wrist_3_joint"}
         assert blocked.recording.unwrapped == whole.recording.unwrapped
-        assert whole.score is not None and not whole.score.false_events
+        assert whole.scores.score is not None and not whole.scores.score.false_events
         _same(whole, blocked, blocks)
     finally:
         blocks.store.close()
@@ -487,13 +502,15 @@ def test_a_session_in_several_files_alike_in_blocks(tmp_path: Path, how: str) ->
     _copy_mcap(src, [folder / f"part_{k}.mcap" for k in range(n)], SPLITS[how])
     one = analyze(src)
     whole = analyze(folder)
-    assert [r.event for r in whole.events] == [r.event for r in one.events]
+    assert [r.event for r in whole.localization.events] == [
+        r.event for r in one.localization.events
+    ]
     blocked, blocks = analyze_blocks(folder, None, EngineSettings(block_s=2.5, head_s=1e4))
     try:
         _same(whole, blocked, blocks)
         assert blocked.recording.path == whole.recording.path
         assert blocked.recording.format == whole.recording.format == "mcap-ros2"
-        assert blocked.truth == whole.truth and blocked.score is not None
+        assert blocked.scores.truth == whole.scores.truth and blocked.scores.score is not None
     finally:
         blocks.store.close()
 
@@ -573,7 +590,7 @@ def test_cli_a_folder_of_files_in_blocks(
     )
     assert "analyzed in blocks of" in capsys.readouterr().err
     ev = pl.read_csv(out / "events.csv")
-    assert len(ev) == len(analyze(FIXTURES / "moving_6dof.mcap").events)
+    assert len(ev) == len(analyze(FIXTURES / "moving_6dof.mcap").localization.events)
     assert pl.read_parquet(out / "frames.parquet").height > 0
 
 
@@ -589,7 +606,7 @@ def test_split_ros1_bags_alike_in_blocks(tmp_path: Path) -> None:
     write_rosbag1([m for m in msgs if m[2] < cut], folder / "s_0.bag", "")
     write_rosbag1([m for m in msgs if m[2] >= cut], folder / "s_1.bag", "lz4")
     whole = analyze(folder)
-    assert whole.events and whole.recording.format == "ros1-bag"
+    assert whole.localization.events and whole.recording.format == "ros1-bag"
     blocked, blocks = analyze_blocks(folder, None, EngineSettings(block_s=3.1, head_s=1e4))
     try:
         _same(whole, blocked, blocks)
@@ -615,14 +632,23 @@ def test_a_still_start_moves_the_head(late_start: Path) -> None:
     whole = analyze(late_start)
     blocked, blocks = analyze_blocks(late_start, None, EngineSettings(block_s=4.0, head_s=8.0))
     try:
-        assert 13.0 < blocked.head_from_s < 15.0
-        assert "8 s from 1" in blocked.head_text() and "still before" in blocked.head_text()
-        assert [r.event for r in blocks.results] == [r.event for r in whole.events]
-        assert sum(r.loc.localized for r in blocks.results) >= sum(
-            r.loc.localized for r in whole.events
+        assert 13.0 < blocked.timeline.head_from_s < 15.0
+        assert (
+            "8 s from 1" in blocked.timeline.head_text()
+            and "still before" in blocked.timeline.head_text()
         )
-        assert blocked.residual.moment_rms_nm < 1.1 * whole.residual.moment_rms_nm
-        assert blocked.residual.force_rms_n < 1.02 * whole.residual.force_rms_n
+        assert [r.event for r in blocks.results] == [r.event for r in whole.localization.events]
+        assert sum(r.loc.localized for r in blocks.results) >= sum(
+            r.loc.localized for r in whole.localization.events
+        )
+        assert (
+            blocked.compensation.residual.moment_rms_nm
+            < 1.1 * whole.compensation.residual.moment_rms_nm
+        )
+        assert (
+            blocked.compensation.residual.force_rms_n
+            < 1.02 * whole.compensation.residual.force_rms_n
+        )
         assert not any("still robot" in w for w in blocked.warnings)
     finally:
         blocks.store.close()
@@ -635,7 +661,7 @@ def test_a_head_with_no_motion_in_reach_is_said(late_start: Path) -> None:
         late_start, None, EngineSettings(block_s=4.0, head_s=3.0, memory_limit=2 << 20)
     )
     try:
-        assert blocked.head_from_s == 0.0
+        assert blocked.timeline.head_from_s == 0.0
         assert any("chosen on a still robot" in w for w in blocked.warnings)
     finally:
         blocks.store.close()
@@ -720,7 +746,7 @@ def test_a_robot_identified_on_its_head_is_identified_again_on_a_spread_sample(
     over the session (4 s every 16 s), the residual is within 15 % of the whole's and every
     contact the whole analysis localizes is localized."""
     whole = analyze(wrong_urdf)
-    assert whole.identification is not None
+    assert whole.robot.identification is not None
     runs = {}
     for sample_s in (0.0, 16.0):
         st = EngineSettings(block_s=5.0, head_s=8.0, sample_s=sample_s, sample_window_s=4.0)
@@ -728,17 +754,24 @@ def test_a_robot_identified_on_its_head_is_identified_again_on_a_spread_sample(
         blocks.store.close()
         runs[sample_s] = (blocked, sum(r.loc.localized for r in blocks.results))
     head_only, spread = runs[0.0][0], runs[16.0][0]
-    assert head_only.identification is not None and len(head_only.identification.sessions) == 1
-    assert spread.identification is not None
-    assert [s.name for s in spread.identification.sessions] == [
+    assert (
+        head_only.robot.identification is not None
+        and len(head_only.robot.identification.sessions) == 1
+    )
+    assert spread.robot.identification is not None
+    assert [s.name for s in spread.robot.identification.sessions] == [
         "window at 0 s",
         "window at 16 s",
         "window at 32 s",
     ]
-    assert spread.model_note is not None and "spread over the session" in spread.model_note
-    m_whole = whole.residual.moment_rms_nm
-    assert spread.residual.moment_rms_nm <= 1.15 * m_whole < head_only.residual.moment_rms_nm
-    assert runs[16.0][1] >= sum(e.loc.localized for e in whole.events) > runs[0.0][1]
+    assert spread.robot.note is not None and "spread over the session" in spread.robot.note
+    m_whole = whole.compensation.residual.moment_rms_nm
+    assert (
+        spread.compensation.residual.moment_rms_nm
+        <= 1.15 * m_whole
+        < head_only.compensation.residual.moment_rms_nm
+    )
+    assert runs[16.0][1] >= sum(e.loc.localized for e in whole.localization.events) > runs[0.0][1]
 
 
 @pytest.mark.long
@@ -750,6 +783,9 @@ def test_a_spread_window_the_joints_left_is_skipped(wrong_urdf: Path, tmp_path: 
     st = EngineSettings(block_s=5.0, head_s=8.0, sample_s=16.0, sample_window_s=4.0)
     blocked, blocks = analyze_blocks(gap, None, st)
     blocks.store.close()
-    assert blocked.identification is not None
-    assert [s.name for s in blocked.identification.sessions] == ["window at 0 s", "window at 32 s"]
+    assert blocked.robot.identification is not None
+    assert [s.name for s in blocked.robot.identification.sessions] == [
+        "window at 0 s",
+        "window at 32 s",
+    ]
     assert any("gaps longer than" in w or "not analyzed" in w for w in blocked.warnings)

@@ -29,11 +29,11 @@ def test_points_draws_every_event_over_its_links_shapes(wrist: Analysis) -> None
     fig = _points(wrist, plt)
     try:
         shown = [ax for ax in fig.axes if ax.get_visible()]
-        assert len(wrist.events) == 9 and len(shown) == 2 * 9  # two projections each
+        assert len(wrist.localization.events) == 9 and len(shown) == 2 * 9  # two projections each
         titles = [ax.get_title() for ax in shown if ax.get_title()]
-        assert titles == [f"event {e.event_id}: probe" for e in wrist.events]
-        assert wrist.surfaces is not None
-        probe = wrist.surfaces.surface("probe")
+        assert titles == [f"event {e.event_id}: probe" for e in wrist.localization.events]
+        assert wrist.robot.surfaces is not None
+        probe = wrist.robot.surfaces.surface("probe")
         assert isinstance(probe, Mesh)
         for ax in shown:  # the probe's cylinder, projected, behind the lines
             shapes = [c for c in ax.collections if isinstance(c, PolyCollection)]
@@ -51,9 +51,9 @@ def test_an_event_not_localized_is_drawn_in_its_likeliest_links_frame(wrist: Ana
     from ftlog.export.figures import _plt, _points
 
     plt = _plt()
-    first = wrist.events[0]
+    first = wrist.localization.events[0]
     loc = replace(first.loc, localized=False, link=None)
-    a = replace(wrist, events=[replace(first, loc=loc)])
+    a = replace(wrist, localization=replace(wrist.localization, events=[replace(first, loc=loc)]))
     fig = _points(a, plt)
     try:
         titles = [ax.get_title() for ax in fig.axes if ax.get_visible() and ax.get_title()]

@@ -196,7 +196,7 @@ def test_native_recording_equals_rerun_sdk(
         )
     else:
         a = analyze(ROOT / "fixtures" / f"{fixture}.mcap")
-    assert a.events
+    assert a.localization.events
     write_rrd(a, tmp_path / "sdk.rrd", sink=SdkSink)
     sdk = list(capture)
     capture.clear()
@@ -462,9 +462,11 @@ def test_outputs_given_before_a_check_changed_them_are_made_again(
     monkeypatch.setenv("FTLOG_THREADS", "2")
     a = analyze_to(session, tmp_path / "o")
     if change == "clock offset":
-        assert a.clock.corrected and a.clock.offset_s == pytest.approx(0.03, abs=2e-3)
+        assert a.timeline.clock.corrected and a.timeline.clock.offset_s == pytest.approx(
+            0.03, abs=2e-3
+        )
     else:
-        assert a.identification is not None and not a.clock.corrected
+        assert a.robot.identification is not None and not a.timeline.clock.corrected
 
     def logged(rec: Any) -> list[tuple[Any, ...]]:
         return [c for r, c in calls if r is rec and not str(c[1]).startswith(BLUEPRINT)]
@@ -484,7 +486,9 @@ def test_outputs_given_before_a_check_changed_them_are_made_again(
         _equal(x, y)
     assert not list((tmp_path / "o").glob(".*.tmp"))
     table = pl.read_parquet(tmp_path / "o" / "frames.parquet")
-    want = frame_columns(a.frames, a.predicted, a.external, a.in_contact)
+    want = frame_columns(
+        a.timeline.frames, a.compensation.predicted, a.compensation.external, a.detection.in_contact
+    )
     assert table.columns == list(want)
     for k, v in want.items():
         np.testing.assert_array_equal(table[k].to_numpy(), v, err_msg=k)

@@ -59,9 +59,9 @@ def _at(store: Any, contents: list[str], times: list[int]) -> list[dict[str, Any
 
 def test_the_contacts_of_a_moment_and_only_those(recorded: tuple[Analysis, Any]) -> None:
     a, store = recorded
-    events = a.events
+    events = a.localization.events
     assert len(events) >= 5 and all(e.t_start_ns < e.t_end_ns for e in events)
-    times = [events[0].t_start_ns - 1, int(a.frames.t_ns[-1])]
+    times = [events[0].t_start_ns - 1, int(a.timeline.frames.t_ns[-1])]
     for e in events:
         times += [e.t_start_ns, e.t_peak_ns, e.t_end_ns - 1, e.t_end_ns]
     rows = _at(store, ["/contact/**"], times)
@@ -93,11 +93,11 @@ def test_the_contacts_that_have_ended_stay_as_marks_on_their_links(
     recorded: tuple[Analysis, Any],
 ) -> None:
     a, store = recorded
-    events = [e for e in a.events if e.loc.localized]
+    events = [e for e in a.localization.events if e.loc.localized]
     links = sorted({str(e.loc.link) for e in events})
-    assert set(links) <= set(a.model.link_body())
+    assert set(links) <= set(a.robot.model.link_body())
     times = [e.t_end_ns - 1 for e in events] + [e.t_end_ns for e in events]
-    times.append(int(a.frames.t_ns[-1]))
+    times.append(int(a.timeline.frames.t_ns[-1]))
     rows = _at(store, [f"/robot/{ln}/contacts" for ln in links], times)
     for row in rows:
         for ln in links:
@@ -113,7 +113,7 @@ def test_the_contacts_that_have_ended_stay_as_marks_on_their_links(
 
 def test_the_meshes_found_are_drawn(recorded: tuple[Analysis, Any]) -> None:
     a, store = recorded
-    assert a.surfaces is not None
+    assert a.robot.surfaces is not None
     table = store.reader(index=None, contents=["/robot/**"]).to_arrow_table()
     drawn = {
         n.split(":")[0]: len(table[n][0].as_py())
@@ -121,8 +121,8 @@ def test_the_meshes_found_are_drawn(recorded: tuple[Analysis, Any]) -> None:
         if n.endswith(":Mesh3D:vertex_positions")
     }
     want = {}
-    for ln in a.model.link_body():
-        meshes = [m for m in a.surfaces.shapes(ln) if isinstance(m, Mesh)]
+    for ln in a.robot.model.link_body():
+        meshes = [m for m in a.robot.surfaces.shapes(ln) if isinstance(m, Mesh)]
         for k, m in enumerate(meshes):
             if len(m.tri) <= MAX_VIEW_FACES:
                 want[f"/robot/{ln}/mesh_{k}"] = 3 * len(m.tri)

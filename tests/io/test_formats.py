@@ -54,8 +54,8 @@ def reference(sessions: dict[str, Path]) -> tuple[pl.DataFrame, list[tuple[int, 
 
 def _analyze(path: Path) -> tuple[pl.DataFrame, list[tuple[int, str | None]]]:
     a = analyze(path, AnalyzeOptions(urdf=URDF))
-    frames = a.frames.to_polars()
-    return frames, [(e.t_peak_ns, e.loc.link) for e in a.events]
+    frames = a.timeline.frames.to_polars()
+    return frames, [(e.t_peak_ns, e.loc.link) for e in a.localization.events]
 
 
 @pytest.mark.parametrize(
