@@ -11,7 +11,7 @@ and then the physically consistent parameters nearest the nominal that reproduce
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -42,7 +42,7 @@ from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.errors import AnalysisError
 from ftlog.io.recording import Recording
 from ftlog.io.session import read_session
-from ftlog.options import AnalyzeOptions
+from ftlog.options import AnalyzeOptions, Progress
 from ftlog.robot import session_model, wrench_chooser
 from ftlog.rows import finite_rows
 from ftlog.storage import url
@@ -60,7 +60,6 @@ __all__ = [
 ]
 
 F64 = NDArray[np.float64]
-Progress = Callable[[str], None]
 
 
 @dataclass(frozen=True)

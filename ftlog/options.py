@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -10,6 +10,9 @@ from typing import Any
 from ftlog.contact.localize import LocalizeSettings
 from ftlog.detect.events import DetectionSettings
 from ftlog.option_schema import METHODS, NAMES, WRENCH_KINDS, settings
+
+#: what the analysis calls with a short line at each stage (the CLI prints it on stderr)
+Progress = Callable[[str], None]
 
 __all__ = ["METHODS", "WRENCH_KINDS", "AnalyzeOptions", "analyze_options", "from_settings"]
 

@@ -54,7 +54,7 @@ from ftlog.engine.result import RobotSeries, Series
 from ftlog.engine.view import frame_columns
 from ftlog.errors import FtlogError
 from ftlog.io.recording import Recording
-from ftlog.options import AnalyzeOptions
+from ftlog.options import AnalyzeOptions, Progress
 from ftlog.robot import scaled, session_model
 from ftlog.rows import finite_rows
 from ftlog.timeline.frames import Frames, build_frames
@@ -77,7 +77,6 @@ __all__ = [
 ]
 
 F64 = NDArray[np.float64]
-Progress = Callable[[str], None]
 
 #: the default identifies the robot when the collision-free residual is this many times the
 #: sensor's white noise, and keeps the identified model when it brings that excess (the

@@ -36,7 +36,7 @@ from ftlog.detect.events import Event, median_period_s, true_runs
 from ftlog.detect.passes import Residual, compensate
 from ftlog.dynamics.rnea import sensor_wrench
 from ftlog.dynamics.urdf import Urdf
-from ftlog.engine.checks import predicted_accel_noise, unit_checks
+from ftlog.engine.checks import unit_checks
 from ftlog.engine.choices import (
     AUTO_IDENTIFY_FRAMES,
     Decided,
@@ -52,13 +52,12 @@ from ftlog.engine.result import (
     DetectionPart,
     EventResult,
     LocalizationPart,
-    RobotPart,
     ScoresPart,
     TimelinePart,
 )
 from ftlog.engine.sample import SpreadSample
 from ftlog.engine.source import Buffer, End, Item, session_items
-from ftlog.engine.stages import score_events
+from ftlog.engine.stages import robot_part, score_events
 from ftlog.engine.view import table_batches, view_rows
 from ftlog.errors import AnalysisError, FtlogError, ReaderError
 from ftlog.io.recording import JointStream, Recording, TopicInfo, WrenchStream
@@ -717,17 +716,7 @@ class _BlockRun:
         head_s = min(st.head_s, (store.last_ns[-1] - max(self.origin, self.head_lo)) * 1e-9)
         return Analysis(
             recording=rec,
-            robot=RobotPart(
-                model=model,
-                urdf_source=head.urdf_source,
-                identification=self.ident,
-                tool=head.tool,
-                note=self.model_note,
-                excess_x=head.model_excess_x,
-                wrench_scale=head.wrench_scale,
-                predicted_noise=predicted_accel_noise(head.model, head.frames),
-                surfaces=self.surfaces,
-            ),
+            robot=robot_part(head, model, self.ident, self.model_note, self.surfaces),
             timeline=TimelinePart(
                 frames=frames,
                 clock=head.clock,

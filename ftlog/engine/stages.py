@@ -10,8 +10,11 @@ head, the compensation, detection and localization over the blocks on disk.
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
+from ftlog.contact.surface import Surfaces
 from ftlog.detect.events import near_events
+from ftlog.dynamics.model import RobotModel
 from ftlog.engine.checks import check_options, predicted_accel_noise
 from ftlog.engine.choices import Decided, Hooks, Progress, decide
 from ftlog.engine.localize import (
@@ -31,6 +34,9 @@ from ftlog.engine.result import (
     TimelinePart,
 )
 from ftlog.io.recording import Recording
+
+if TYPE_CHECKING:
+    from ftlog.identification import Identification
 from ftlog.io.session import Paths, read_session, session_paths
 from ftlog.metrics.score import load_truth, score
 from ftlog.options import AnalyzeOptions
@@ -40,6 +46,7 @@ __all__ = [
     "analyze",
     "analyze_recording",
     "localize_whole",
+    "robot_part",
     "score_events",
 ]
 
@@ -125,17 +132,7 @@ def localize_whole(d: Decided, opts: AnalyzeOptions, say: Progress) -> Analysis:
     d.timings["localize"] = time.perf_counter() - t3
     return Analysis(
         recording=d.recording,
-        robot=RobotPart(
-            model=model,
-            urdf_source=d.urdf_source,
-            identification=d.identification,
-            tool=d.tool,
-            note=d.model_note,
-            excess_x=d.model_excess_x,
-            wrench_scale=d.wrench_scale,
-            predicted_noise=predicted_accel_noise(model, frames),
-            surfaces=surfaces,
-        ),
+        robot=robot_part(d, model, d.identification, d.model_note, surfaces),
         timeline=TimelinePart(
             frames=frames,
             clock=d.clock,
@@ -160,6 +157,29 @@ def localize_whole(d: Decided, opts: AnalyzeOptions, say: Progress) -> Analysis:
         scores=ScoresPart(truth=load_truth(d.recording.metadata)),
         warnings=warnings,
         timings_s=d.timings,
+    )
+
+
+def robot_part(
+    d: Decided,
+    model: RobotModel,
+    identification: Identification | None,
+    note: str | None,
+    surfaces: Surfaces,
+) -> RobotPart:
+    """The robot part of an analysis: what ``d`` decided, with the ``model`` used, its
+    ``identification`` and the ``note`` on it (a long session's, identified again on
+    windows spread over it, differ from its head's)."""
+    return RobotPart(
+        model=model,
+        urdf_source=d.urdf_source,
+        identification=identification,
+        tool=d.tool,
+        note=note,
+        excess_x=d.model_excess_x,
+        wrench_scale=d.wrench_scale,
+        predicted_noise=predicted_accel_noise(d.model, d.frames),
+        surfaces=surfaces,
     )
 
 
