@@ -43,12 +43,16 @@ from ftlog.errors import AnalysisError
 from ftlog.timeline.store import FrameStore, StoreColumn, column
 
 __all__ = [
+    "HELD_FREE_SHARE",
+    "HELD_LIFT",
+    "HELD_QUIET",
     "QUIETER",
     "Compensation",
     "PassSettings",
     "Residual",
     "compensate",
     "first_tare",
+    "held_contacts",
     "quieter",
     "residual_noise",
     "retare",
@@ -59,6 +63,16 @@ F64 = NDArray[np.float64]
 
 #: the noise measured away from the contacts found sets the levels when it is this much less
 QUIETER = 0.9
+#: a first pass whose noise is this many times the rest windows' is lifted by something the
+#: rest windows do not hold: a contact covering most of the session, or the model's error
+#: in motion (:func:`held_contacts` tells them apart)
+HELD_LIFT = 3.0
+#: ... a contact when, away from the contacts the rest windows' levels find, the motion is
+#: as quiet as the rest (its noise at most this many times the rest windows') ...
+HELD_QUIET = 2.0
+#: ... and those frames are at least this share of the session's (not a residual above the
+#: rest's levels nearly everywhere: the model's error)
+HELD_FREE_SHARE = 0.15
 
 
 @dataclass(frozen=True)
@@ -276,8 +290,66 @@ def compensate(
         if quieter(again[1], thr):
             events, thr = again
             free = ~near_events(events, n, margin)
+    held = held_contacts(frames, settings, wins, thr, detect, detected_on)
+    if held is not None:
+        bias, events, thr = held
+        free = ~near_events(events, n, margin)
     free &= ok
     return Compensation(frames, bias, events, thr, free)
+
+
+def held_contacts(
+    frames: Residual,
+    settings: PassSettings,
+    wins: list[tuple[int, int]],
+    thr: Thresholds,
+    detect: Callable[..., Any],
+    detected_on: BiasEstimate,
+) -> tuple[BiasEstimate, list[Event], Thresholds] | None:
+    """The tare, events and levels of a session a contact holds for most of its length (a
+    person guiding the arm by hand), or None when the passes before saw it right.
+
+    A contact filling most of the half-second stretches lifts the noise they agree on (a
+    hand of 6–15 N on 70 % of a session: 4–7 N, an on level of 25–40 N), and the tare's
+    knots in the motion take its force for the bias. The rest windows (``wins``) hold
+    neither: when the first pass's noise ``thr.noise_n`` is over :data:`HELD_LIFT` times
+    theirs (on the magnitudes of the tare it detected on, ``detected_on``), the session is
+    tared on its rest windows alone, detected with the rest windows' levels, tared again
+    (with the knots) on the frames away from what that found, and detected once more with
+    the same levels. That is kept when the frames between the contacts found are at least
+    :data:`HELD_FREE_SHARE` of the session's and as quiet as the rest (their noise at most
+    :data:`HELD_QUIET` times the rest windows'): the model explains the motion there, and
+    what lifted the noise stepped on and off with the contacts. A model's error in motion
+    (always there, varying with the state) leaves its trace between the contacts, and the
+    passes' own result stands. ``detect(bias, quiet)``: the passes' detection."""
+    if not wins or settings.bias_window_s is not None or detected_on.mode == "given":
+        return None
+    ok, n = frames.ok, frames.store.n
+    rest = np.zeros(n, bool)
+    for a, b in wins:
+        rest[a:b] = True
+    rest &= ok
+    if int(rest.sum()) < 10:
+        return None
+    at_rest = detect(detected_on, rest)[1]  # the rest windows' noise, same magnitudes
+    if thr.noise_n <= HELD_LIFT * at_rest.noise_n:
+        return None
+    t, resid, v = frames.t(), frames.residual_column(), frames.valid
+    margin = margin_frames(frames.period_s, settings.free_margin_s)
+    base = estimate_bias(t, resid, wins, settings.bias_mode, v, knot_s=None)
+    detect(base)  # the magnitudes on the rest windows' tare
+    events = detect(base, rest)[0]
+    free = ok & ~near_events(events, n, margin)
+    bias = estimate_bias(t, resid, wins, settings.bias_mode, v, free)
+    detect(bias)
+    events = detect(bias, rest)[0]
+    between = ok & ~near_events(events, n, 0)  # the frames between the contacts
+    found = detect(bias, between)[1]
+    quiet = found.noise_n <= HELD_QUIET * at_rest.noise_n
+    if not quiet or between.sum() < HELD_FREE_SHARE * ok.sum():
+        detect(detected_on)  # the magnitudes back to the passes' own
+        return None
+    return bias, events, at_rest
 
 
 def residual_noise(
