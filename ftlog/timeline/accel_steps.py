@@ -332,7 +332,110 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
         spread[rows] = _spread(by_frac)
         passed = mine[:, :, 0] > chi2_quantile(1, P_JOINT)  # (k, J)
         joint_ok[:, rows] = passed.T
+    if len(where):
+        where, spread = _refine(x, s2, where, spread, half)
     return Junctions([where[ok] for ok in joint_ok], kinks_at, [spread[ok] for ok in joint_ok])
+
+
+#: the finest instants tried about a step, in a sixteenth's parts: four each side of the
+#: sixteenth's quarter nearest the top (tried first, four each side of the sixteenth)
+_FINE = 16
+#: the refined step keeps this many samples off its neighbours' (their own samples' share)
+_APART = 1
+#: the most a step's refinement reaches either side, in half-windows (a move's ramp lasts
+#: 0.16 s or more: the whole of it, where the window of ±half saw 0.1 s; the instant's
+#: noise falls as the reach's 1.5th power)
+REACH = 4
+
+
+def _refine(x: F64, s2: F64, where: F64, spread: F64, half: int) -> tuple[F64, F64]:
+    """The steps ``where`` (grid positions, ascending, to a sixteenth) placed between the
+    sixteenths, with their spread (samples): in the ±:data:`REACH` · ``half`` samples about
+    each, cut :data:`_APART` short of the steps either side (between two steps the motion
+    is one quadratic), the instant where a quadratic joined to another (position and
+    velocity continuous, the acceleration free to step) leaves the least, pooled over the
+    joints ``x`` (n, J) in noise units (``s2`` (J,)): tried in quarters of a sixteenth, then
+    in a sixteenth of that about the best, each time to the top of the parabola through
+    the best and its neighbours. A move's step is placed so to microseconds (5 µs median at
+    500 Hz, 30 µs in the ±half window, 40 µs to a sixteenth); a 1 kHz frame's stamp is
+    every eighth sixteenth at 500 Hz, and a frame on a step's sixteenth took half of either
+    side. The spread is the σ the χ²'s fall about the top gives, at most the sixteenths'.
+    A step with fewer than :data:`MIN_HALF` samples either side there keeps its own."""
+    n = x.shape[0]
+    w = REACH * half
+    c = _nearest(where)
+    tau = np.arange(-w, w + 1)
+    pos = c[:, None] + tau[None, :]  # (k, r)
+    prev = np.concatenate(([-np.inf], where[:-1]))
+    nxt = np.concatenate((where[1:], [np.inf]))
+    mask = (pos > prev[:, None] + _APART) & (pos < nxt[:, None] - _APART)
+    mask &= (pos >= 0) & (pos < n)
+    frac = where - c
+    left = (mask & (tau[None, :] < frac[:, None])).sum(axis=1)
+    right = (mask & (tau[None, :] > frac[:, None])).sum(axis=1)
+    ok = (left >= MIN_HALF) & (right >= MIN_HALF)
+    out_at, out_sd = where.copy(), spread.copy()
+    scale = 1.0 / np.sqrt(s2)
+    u = tau / w
+    for lo in range(0, len(where), 512):  # (a bounded block of steps at a time)
+        sel = np.flatnonzero(ok[lo : lo + 512]) + lo
+        if not len(sel):
+            continue
+        m = mask[sel].astype(np.float64)  # (k, r)
+        p = np.clip(pos[sel], 0, n - 1)
+        rows = (x[p] - x[c[sel]][:, None, :]) * scale[None, None, :] * m[:, :, None]  # (k, r, J)
+        # everything from sums of uᵖ times the samples, their mask, over the window and past
+        # each trial's step: the quadratic's normal equations (G, 3 × 3; its coefficients
+        # ``beta``), and the step's column (u − d)₊² = u² − 2ud + d² past d against the
+        # samples, the quadratic and itself. The trials' steps are within 0.6 of a sample
+        # of the centre: the first sample past each is one of the four from the centre's
+        # left neighbour on
+        first, count = w - 1, 4
+        up = u[None, :] ** np.arange(5)[:, None]  # (5, r)
+        mom = up @ m.T  # (5, k): Σ m uᵖ
+        gram = np.stack([mom[i : i + 3].T for i in range(3)], axis=1)  # (k, 3, 3)
+        inv = np.linalg.inv(gram)
+        beta = inv @ (up[:3] @ rows)  # (k, 3, J)
+        tail_x = _tail_sums(rows, u, 3, first, count)  # (3, k, count, J)
+        tail_m = _tail_sums(m[:, :, None], u, 5, first, count)[..., 0]  # (5, k, count)
+        at, sd = frac[sel], out_sd[sel]
+        k = np.arange(len(sel))[:, None]
+        for h in (1.0 / (4 * SUBSTEPS), 1.0 / (_FINE * SUBSTEPS)):  # coarse, then fine
+            trial = np.arange(-4, 5) * h  # (D,)
+            d = (at[:, None] + trial[None, :]) / w  # (k, D)
+            past = np.clip(np.floor(d * w).astype(np.int64) + w + 1 - first, 0, count - 1)
+            tm = tail_m[:, k, past]  # (5, k, D)
+            col_q = np.stack(
+                [tm[i + 2] - 2 * d * tm[i + 1] + d**2 * tm[i] for i in range(3)], axis=2
+            )  # (k, D, 3): the column against 1, u, u²
+            dd = d[..., None]
+            tx = tail_x[:, k, past]  # (3, k, D, J)
+            proj = tx[2] - 2 * dd * tx[1] + dd**2 * tx[0] - col_q @ beta  # (k, D, J)
+            norm = tm[4] - 4 * d * tm[3] + 6 * d**2 * tm[2] - 4 * d**3 * tm[1] + d**4 * tm[0]
+            norm -= np.einsum("kdp,kpq,kdq->kd", col_q, inv, col_q)
+            score = (proj * proj).sum(axis=2) / np.maximum(norm, 1e-300)  # (k, D)
+            i = np.clip(np.argmax(score, axis=1), 1, len(trial) - 2)
+            a, b, e = (score[k[:, 0], i + o] for o in (-1, 0, 1))
+            curve = a - 2.0 * b + e  # = −2 h² / σ² about the top
+            peak = curve < 0
+            shift = np.where(peak, 0.5 * (a - e) / np.where(peak, curve, -1.0), 0.0)
+            at = at + trial[i] + h * np.clip(shift, -1.0, 1.0)
+        out_at[sel] = c[sel] + at
+        sd = np.where(peak, h * np.sqrt(2.0 / np.maximum(-curve, 1e-300)), sd)
+        out_sd[sel] = np.minimum(sd, out_sd[sel])
+    return out_at, out_sd
+
+
+def _tail_sums(v: F64, u: F64, powers: int, first: int, count: int) -> F64:
+    """For ``v`` (k, r, C) and the window's times ``u`` (r,): the sums from each of the
+    samples ``first … first + count − 1`` on, ``Σ_{s ≥ i} u_sᵖ v_s`` for p < ``powers``
+    (powers, k, count, C)."""
+    up = u[None, :] ** np.arange(powers)[:, None]  # (powers, r)
+    out = np.empty((powers, v.shape[0], count, v.shape[2]))
+    out[:, :, -1] = np.swapaxes(up[:, first + count - 1 :] @ v[:, first + count - 1 :], 0, 1)
+    for j in range(count - 2, -1, -1):  # (the few samples by the centre, added one at a time)
+        out[:, :, j] = out[:, :, j + 1] + up[:, first + j, None, None] * v[None, :, first + j]
+    return out
 
 
 def _centred_step(x: F64, s2: F64, h: int) -> Callable[[NDArray[np.intp]], F64]:
