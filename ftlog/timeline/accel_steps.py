@@ -794,10 +794,10 @@ def distance(n: int, at: F64) -> I64:
 EDGE_SHARE = 0.75
 
 
-def _taps(half: int, offsets: I64, deriv: int, period_s: float) -> F64:
+def _taps(half: int, offsets: F64, deriv: int, period_s: float) -> F64:
     """Taps (k, 2·half + 1) giving the ``deriv``-th derivative at the centre of the
     least-squares polynomial of :data:`FIT_ORDER` with a step ``(τ − τⱼ)₊²`` at each of the
-    offsets (k, m) (samples from the centre, inside the window); a step beyond
+    offsets (k, m) (samples from the centre, between the samples, inside the window); a step beyond
     :data:`EDGE_SHARE` of the half-window drops the samples past it instead."""
     tau = np.arange(-half, half + 1) / half
     d = offsets / half  # (k, m)
@@ -821,13 +821,13 @@ def _taps(half: int, offsets: I64, deriv: int, period_s: float) -> F64:
     cols[:, :, p:] *= ~far[:, None, :]
     row[:, p:] *= ~far
     wc = cols * weight[:, :, None]
-    gram = np.einsum("krc,krd->kcd", wc, cols)
+    gram = np.swapaxes(wc, 1, 2) @ cols  # (k, c, c)
     gram[:, np.arange(p, p + m), np.arange(p, p + m)] += far  # (a dropped column: inert)
     try:
         z = np.linalg.solve(gram, row[:, :, None])[:, :, 0]
     except np.linalg.LinAlgError:  # two steps by the window's edge leave a column no sample
         z = (np.linalg.pinv(gram, hermitian=True) @ row[:, :, None])[:, :, 0]
-    out: F64 = np.einsum("krc,kc->kr", wc, z) / (half * period_s) ** deriv
+    out: F64 = (wc @ z[:, :, None])[:, :, 0] / (half * period_s) ** deriv
     return out
 
 
@@ -841,9 +841,11 @@ def fit_across(
     vel: F64 | None,
 ) -> None:
     """Overwrite ``acc`` (and ``vel``) of ``x`` (n,) within ``reach`` samples of a step
-    with the fits across the steps ``at`` (grid positions, each taken at its nearest
-    sample; see the module's text); the rare sample whose window holds three steps or more
-    keeps its value."""
+    with the fits across the steps ``at`` (grid positions: each joined at its own instant,
+    to a :data:`FIT_PARTS` th of a sample; which windows hold it, by its nearest sample;
+    see the module's text); the rare sample whose window holds three steps or more keeps
+    its value. (Joined at the nearest sample instead, a step half a sample off bent the
+    pieces beside it: 0.01–0.05 rad/s² within 20 ms of a move's step.)"""
     n = len(x)
     if not len(at):
         return
@@ -860,18 +862,54 @@ def fit_across(
         if not sel.any():
             continue
         mid = idx[sel]
-        if m:
-            offs = np.stack([steps[lo[sel] + j] - mid for j in range(m)], axis=1)
-            # the distinct offsets, as np.unique(offs, axis=0) orders them, by one integer
-            # each (rows of offsets within the window sort as their codes do)
-            code = (offs + half) @ (2 * half + 1) ** np.arange(m - 1, -1, -1)
-            _, at_first, inv = np.unique(code, return_index=True, return_inverse=True)
-            keys, inv = offs[at_first], inv.reshape(-1)
+        if m:  # each step at its own instant (to a 64th of a sample), from each sample
+            offs = np.stack([at[lo[sel] + j] - mid for j in range(m)], axis=1)
+            codes = np.rint(offs * FIT_PARTS).astype(np.int64)
         else:  # no step inside the window: the plain quadratic
-            keys, inv = np.zeros((1, 0), np.int64), np.zeros(len(mid), np.intp)
-        ka = _taps(half, keys, 2, period_s)
-        kv = _taps(half, keys, 1, period_s) if vel is not None else None
+            codes = np.zeros((len(mid), 0), np.int64)
+        # the distinct offsets, by one integer each
+        code = (codes + half * FIT_PARTS) @ (2 * half * FIT_PARTS + 1) ** np.arange(m - 1, -1, -1)
+        keys, inv = np.unique(code, return_inverse=True)
+        inv = inv.reshape(-1)
+        ka = _step_taps(half, m, keys, 2, period_s)
+        kv = _step_taps(half, m, keys, 1, period_s) if vel is not None else None
         _apply_taps(x, mid, inv, half, ka, kv, acc, vel)
+
+
+#: the steps' instants in the fits across them, in parts of a sample: a step's own
+#: instant is known to 0.01 sample (:func:`_refine`); its taps for each of the 64 parts of
+#: each sample are computed once (:data:`_STEP_TAPS`)
+FIT_PARTS = 64
+#: the fits' taps computed so far, by (half-width, steps in the window, derivative): the
+#: offsets' codes (ascending, one integer for the m offsets in :data:`FIT_PARTS`) and their
+#: taps, unscaled (every joint's steps and every block's take the same ones)
+_STEP_TAPS: dict[tuple[int, int, int], tuple[I64, F64]] = {}
+
+
+def _step_taps(half: int, m: int, code: I64, deriv: int, period_s: float) -> F64:
+    """:func:`_taps` (k, 2·half + 1) for the ``m`` steps' offsets coded ``code`` (k,
+    ascending: samples from the centre times :data:`FIT_PARTS`, plus ``half ·
+    FIT_PARTS``, the digits of one integer in base ``2 · half · FIT_PARTS + 1``), each
+    computed once (:data:`_STEP_TAPS`)."""
+    known, taps = _STEP_TAPS.get(
+        (half, m, deriv), (np.zeros(0, np.int64), np.zeros((0, 2 * half + 1)))
+    )
+    at = np.minimum(np.searchsorted(known, code), max(len(known) - 1, 0))
+    new = code if not len(known) else code[known[at] != code]
+    if len(new):
+        if len(known) + len(new) > _KINK_TAPS_MAX:
+            known, taps = np.zeros(0, np.int64), np.zeros((0, 2 * half + 1))
+        base = 2 * half * FIT_PARTS + 1
+        digits = (new[:, None] // base ** np.arange(m - 1, -1, -1)[None, :]) % base  # (k, m)
+        offs = (digits - half * FIT_PARTS) / FIT_PARTS
+        got = [_taps(half, offs[k0 : k0 + 4096], deriv, 1.0) for k0 in range(0, len(new), 4096)]
+        known = np.concatenate((known, new))
+        order = np.argsort(known, kind="stable")
+        known, taps = known[order], np.concatenate((taps, *got))[order]
+        _STEP_TAPS[(half, m, deriv)] = (known, taps)
+        at = np.searchsorted(known, code)
+    out: F64 = taps[at] / period_s**deriv
+    return out
 
 
 #: an offset from the junctions this many samples share is applied by its taps alone
