@@ -8,13 +8,18 @@ a fresh process (so that each one's peak RSS is its own, the server's not counte
 requests and the peak RSS (and the RSS before reading: the imports and, for S3, the store's
 client, ~28 MiB of s3fs/aiobotocore), then the ratios. With ``--extra-mib N`` the session
 carries N MiB more of a topic ftlog does not use, recorded before the robot's data (chunks
-of its own: what the index lets the remote read skip).
+of its own: what the index lets the remote read skip). With ``--blocks``, each process
+analyzes the session in blocks instead (``ftlog.engine.run.analyze_blocks``, the block
+length from the default ``--memory-limit``, as ``ftlog analyze`` on a session too long to
+hold whole): the S3 row is the streaming source's ranged reads, the disk row its walk of the
+file.
 
 moto's server copies the whole stored object for every GET, ranged or not (its
 ``FakeKey.value``), so the time of the S3 row grows with requests × object size: it is
 moto's cost, not a store's (the ``requests`` column says how many there were).
 
-Run: ``python benchmarks/storage.py [--minutes 10] [--session FILE] [--extra-mib 0]``
+Run: ``python benchmarks/storage.py [--minutes 10] [--session FILE] [--extra-mib 0]
+[--blocks]``
 (needs the test extra: moto[server], s3fs).
 """
 
@@ -46,8 +51,9 @@ def _rss_now() -> int:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
-def child(source: str) -> None:
-    """Read ``source`` once and print time, bytes read and peak RSS as one JSON line."""
+def child(source: str, blocks: bool = False) -> None:
+    """Read ``source`` once (``blocks``: analyze it in blocks) and print time, bytes read and
+    peak RSS as one JSON line."""
     from ftlog.heap import session_bytes, tune_heap
 
     tune_heap(session_bytes([source]))  # as `ftlog analyze` does
@@ -59,25 +65,33 @@ def child(source: str) -> None:
         filesystem(source)  # the store's client imported and made: in the baseline
     base = _rss_now()
     t = time.perf_counter()
-    rec = read_session(source)
+    if blocks:
+        from ftlog.engine.run import EngineSettings, analyze_blocks
+        from ftlog.export.session import default_memory_limit
+
+        engine = EngineSettings(memory_limit=default_memory_limit())
+        a, store = analyze_blocks(source, None, engine)
+        store.store.close()
+        n = a.timeline.n_frames
+    else:
+        n = len(read_session(source).wrench.t_ns)
     seconds = time.perf_counter() - t
     got = remote.reads()
     nbytes = got[0][1] if got else os.stat(source).st_size  # a local file is walked whole
     requests = got[0][3] if got else 0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    n = len(rec.wrench.t_ns)
     out = {"s": seconds, "bytes": nbytes, "rss": peak, "base": base, "n": n, "req": requests}
     print(json.dumps(out))
 
 
-def _run(source: str, env: dict[str, str]) -> dict[str, float]:
+def _run(source: str, env: dict[str, str], blocks: bool) -> dict[str, float]:
     out = subprocess.run(
-        [sys.executable, __file__, "--child", source],
+        [sys.executable, __file__, "--child", source, *(["--blocks"] if blocks else [])],
         env=env,
         capture_output=True,
         text=True,
         check=True,
-        timeout=600,
+        timeout=1800,
     )
     result: dict[str, float] = json.loads(out.stdout.strip().splitlines()[-1])
     return result
@@ -110,10 +124,11 @@ def main() -> None:
     ap.add_argument("--session", type=Path, help="an MCAP to read (default: one made)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--extra-mib", type=int, default=0)
+    ap.add_argument("--blocks", action="store_true", help="analyze in blocks, not read whole")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child:
-        child(a.child)
+        child(a.child, a.blocks)
         return
     import boto3
 
@@ -162,17 +177,19 @@ def main() -> None:
             size = session.stat().st_size
             rows = {}
             for name, source in (("disk", str(session)), ("s3 (moto, 127.0.0.1)", url)):
-                runs = [_run(source, env) for _ in range(a.repeat)]
+                runs = [_run(source, env, a.blocks) for _ in range(a.repeat)]
                 rows[name] = min(runs, key=lambda r: r["s"])
                 rows[name]["rss"] = max(r["rss"] for r in runs)
                 rows[name]["base"] = max(r["base"] for r in runs)
         finally:
             server.terminate()
             server.wait(timeout=20)
+    what = "frames" if a.blocks else "wrench samples"
     print(
-        f"session: {size / 2**20:.1f} MiB, {rows['disk']['n']:.0f} wrench samples "
+        f"session: {size / 2**20:.1f} MiB, {rows['disk']['n']:.0f} {what} "
         f"({a.minutes:g} min{f', + {a.extra_mib} MiB unused topic' if a.extra_mib else ''}); "
-        f"best of {a.repeat}, each read in a fresh process"
+        f"best of {a.repeat}, each {'analyzed in blocks' if a.blocks else 'read'} in a fresh "
+        "process"
     )
     head = ("source", "time (s)", "bytes read (MiB)", "of size", "requests", "peak RSS (MiB)")
     print(

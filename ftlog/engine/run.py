@@ -56,7 +56,7 @@ from ftlog.engine.result import (
     TimelinePart,
 )
 from ftlog.engine.sample import SpreadSample
-from ftlog.engine.source import Buffer, End, Item, session_items
+from ftlog.engine.source import Buffer, End, Item, Source, session_items
 from ftlog.engine.stages import robot_part, score_events
 from ftlog.engine.view import table_batches, view_rows
 from ftlog.errors import AnalysisError, FtlogError, ReaderError
@@ -66,7 +66,7 @@ from ftlog.io.session import (
     RawSession,
     RawTopic,
     kind_of,
-    session_paths,
+    session_sources,
     to_recording,
     wrench_stream,
 )
@@ -75,6 +75,7 @@ from ftlog.metrics.score import load_truth
 from ftlog.options import AnalyzeOptions
 from ftlog.robot import normalize, wrench_chooser
 from ftlog.rows import finite_rows
+from ftlog.storage.url import is_url, redact, stem
 from ftlog.timeline.frames import FramePlan, Frames, build_frames
 from ftlog.timeline.store import Store
 
@@ -327,9 +328,15 @@ def _head_with_motion(
     )
 
 
-def _format(path: Path, ros1: bool) -> str:
+def _format(path: Source, ros1: bool) -> str:
     """A file's format as the whole analysis names it (``ros1``: ROS 1 messages)."""
-    if path.is_file() and path.suffix != ".bag":
+    if is_url(path):
+        from ftlog.io.remote import kind_at
+
+        mcap = kind_at(str(path)) == "mcap"
+    else:
+        mcap = Path(path).is_file() and Path(path).suffix != ".bag"
+    if mcap:
         return "mcap-ros1" if ros1 else "mcap-ros2"
     return "ros1-bag" if ros1 else "ros2-bag"
 
@@ -341,8 +348,9 @@ def analyze_blocks(
     progress: Progress | None = None,
     table_ready: Callable[[Iterator[dict[str, NDArray[Any]]]], None] | None = None,
 ) -> tuple[Analysis, Blocks]:
-    """Analyze one recording (an MCAP file or a bag), or the several files of one session
-    (merged by log time, :func:`~ftlog.engine.source.session_items`), in blocks: the stages
+    """Analyze one recording (an MCAP file or a bag, local or at a URL), or the several files
+    of one session (merged by log time, :func:`~ftlog.engine.source.session_items`), in
+    blocks: the stages
     of :func:`ftlog.engine.stages.analyze`, the session-level choices made on the head.
 
     Returns the analysis, whose ``frames`` hold the rows the viewer gets (every k-th row
@@ -353,7 +361,7 @@ def analyze_blocks(
     stay open until closed).
     """
     run = _BlockRun(opts or AnalyzeOptions(), settings or EngineSettings(), progress)
-    run.read_head(session_paths(path))  # read, as far as the head
+    run.read_head(session_sources(path))  # read, as far as the head
     run.decide_on_head()  # normalize → model → frames → compensate → detect, on the head
     run.store = Store.create()
     try:  # the blocks are removed if the analysis fails from here on
@@ -388,11 +396,12 @@ class _BlockRun:
         if self.progress is not None:
             self.progress(msg)
 
-    def read_head(self, paths: list[Path]) -> None:
+    def read_head(self, paths: list[Source]) -> None:
         """Read until the streams are known and the head (where the robot moves) is read."""
         st, opts = self.st, self.opts
         self.paths = paths
-        self.name = " + ".join(str(p) for p in paths)  # as the whole analysis names them
+        # as the whole analysis names them (a URL without its user info or query)
+        self.name = " + ".join(redact(str(p)) if is_url(p) else str(p) for p in paths)
         reading = self.reading = _Reading(Buffer(), iter(session_items(paths)), [], {})
 
         def kinds() -> set[str | None]:
@@ -453,7 +462,7 @@ class _BlockRun:
         what the blocks take of them: the wrench's convention, the joints' clock shift, each
         joint's acceleration filter and the block length."""
         opts, st = self.opts, self.st
-        head = self.head = decide(self.head_rec, self.paths[0].stem, opts, self.say)
+        head = self.head = decide(self.head_rec, stem(self.paths[0]), opts, self.say)
         del self.head_rec
         if opts.wrench_scale is None:  # the head's convention, for every block
             scale = head.wrench_scale

@@ -4,6 +4,12 @@ time windows of the two streams the analysis uses.
 The file is walked on a helper thread (MCAP: ftlog's own scanner, whose chunks are inflated
 and decoded ahead; bags: rosbags, a batch of messages at a time) that hands decoded batches
 over a bounded queue, so memory holds a few chunks ahead plus the windows still wanted.
+
+A recording at a URL is read the same way through :mod:`ftlog.io.remote`, never whole into
+memory: an MCAP by its chunk index, only the chunks of the wanted topics, in file order, a
+few ranged reads in flight (one without summary or index: in one streaming pass into a
+local temporary file); a ROS 1 bag by its index, then the chunks of the wanted connections
+fetched ahead; a ROS 2 bag folder copied into a local temporary folder first.
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ftlog.errors import ReaderError
+from ftlog.errors import FtlogError, ReaderError
 from ftlog.io.batch import Batch
 from ftlog.io.decode import Decoded, decode_batch
 from ftlog.io.mcap_container import OP_CHUNK, OP_MESSAGE, ChannelInfo, scan_mcap
@@ -36,6 +42,10 @@ from ftlog.io.session import (
     predecode,
 )
 from ftlog.io.sniff import sniff
+from ftlog.storage.url import is_url, redact
+
+#: a recording: a local path, or a URL (``s3://…``)
+Source = Path | str
 
 __all__ = [
     "BAG_BATCH",
@@ -44,6 +54,7 @@ __all__ = [
     "Buffer",
     "End",
     "Item",
+    "Source",
     "can_stream",
     "first_log_ns",
     "items",
@@ -94,7 +105,7 @@ def _decoded_item(topic: str, typ: str, enc: str, log: NDArray[np.int64], d: Dec
     return Item(topic, typ, enc, log, d, None, lo, hi)
 
 
-def _mcap(path: Path, put: Any) -> End:
+def _mcap(path: Source, put: Any) -> End:
     def sink(ch: ChannelInfo, batch: Batch, pre: Decoded | None) -> bool:
         enc = payload_encoding(ch.message_encoding)
         if pre is not None:
@@ -103,9 +114,15 @@ def _mcap(path: Path, put: Any) -> End:
             put(_item(ch.topic, ch.schema_name, enc, batch.log_ns, batch))
         return True
 
-    res = scan_mcap(
-        path, lambda c: is_wanted(c.topic, c.schema_name), None, sink, predecode, keep_log=False
-    )
+    def want(c: ChannelInfo) -> bool:
+        return is_wanted(c.topic, c.schema_name)
+
+    if is_url(path):
+        from ftlog.io.remote import stream_mcap
+
+        res = stream_mcap(str(path), want, sink, predecode, lambda _m: None)
+    else:
+        res = scan_mcap(path, want, None, sink, predecode, keep_log=False)
     fmt = "mcap-" + (
         "ros1"
         if any(c.message_encoding.startswith("ros1") for c in res.channels.values())
@@ -114,16 +131,24 @@ def _mcap(path: Path, put: Any) -> End:
     problems = list(res.problems)
     if res.bad_chunks:
         problems.append(f"{res.bad_chunks} damaged chunks skipped")
+    cut = "object cut" if is_url(path) else "file cut"
     partial = (
-        f"partial: file cut at byte {res.truncated_at} of {res.file_size}"
+        f"partial: {cut} at byte {res.truncated_at} of {res.file_size}"
         if res.truncated_at is not None
         else None
     )
     return End(fmt, res.metadata, problems, partial)
 
 
-def _bag(path: Path, kind: str, put: Any) -> End:
-    reader = open_bag(path, kind)
+def _bag(path: Source, kind: str, put: Any) -> End:
+    if is_url(path) and kind == "rosbag2":  # SQLite reads local files only
+        from ftlog.io.remote import local_folder
+
+        url = str(path)
+        with local_folder(url) as local:
+            end = _bag(local, kind, put)
+        end.problems = [p.replace(str(local), redact(url)) for p in end.problems]
+        return end
     enc = "ros1" if kind == "rosbag1" else "cdr"
     problems: list[str] = []
     pending: dict[int, tuple[Any, list[bytes], list[int]]] = {}
@@ -135,16 +160,12 @@ def _bag(path: Path, kind: str, put: Any) -> End:
             put(_item(conn.topic, conn.msgtype, enc, log, Batch.from_payloads(pays, logs)))
 
     try:
-        with reader:
-            want = {c.id for c in reader.connections if is_wanted(c.topic, c.msgtype)}
-            for c, ts, raw in reader.messages():
-                if c.id not in want:
-                    continue
-                entry = pending.setdefault(c.id, (c, [], []))
-                entry[1].append(bytes(raw))
-                entry[2].append(int(ts))
-                if len(entry[1]) >= BAG_BATCH:
-                    flush(c.id)
+        for c, ts, raw in _bag_messages(path, kind):
+            entry = pending.setdefault(c.id, (c, [], []))
+            entry[1].append(bytes(raw))
+            entry[2].append(int(ts))
+            if len(entry[1]) >= BAG_BATCH:
+                flush(c.id)
     except ReaderError:
         raise
     except Exception as exc:
@@ -154,21 +175,52 @@ def _bag(path: Path, kind: str, put: Any) -> End:
     return End("ros1-bag" if kind == "rosbag1" else "ros2-bag", {}, problems)
 
 
-def can_stream(path: Path) -> bool:
-    """Whether :func:`items` reads this recording (one MCAP file or one bag)."""
+def _bag_messages(path: Source, kind: str) -> Iterator[tuple[Any, int, Any]]:
+    """The wanted connections' messages of a bag (a local one, or a ROS 1 bag at a URL), in
+    rosbags' order."""
+    if is_url(path):
+        from ftlog.io.remote import bag1_messages
+
+        yield from bag1_messages(str(path), is_wanted)
+        return
+    with open_bag(Path(path), kind) as reader:
+        want = {c.id for c in reader.connections if is_wanted(c.topic, c.msgtype)}
+        for c, ts, raw in reader.messages():
+            if c.id in want:
+                yield c, ts, raw
+
+
+def _kind(path: Source) -> str:
+    if is_url(path):
+        from ftlog.io.remote import kind_at
+
+        return kind_at(str(path))
+    return sniff(Path(path))
+
+
+def can_stream(path: Source) -> bool:
+    """Whether :func:`items` reads this recording (one MCAP file or one bag, local or at a
+    URL)."""
     try:
-        return sniff(path) in ("mcap", "a ROS 1 bag", "a ROS 2 bag folder") and not any(
-            path.glob("*-wal")
+        kind = _kind(path)
+        if kind not in ("mcap", "a ROS 1 bag", "a ROS 2 bag folder"):
+            return False
+        if not is_url(path):
+            return not any(Path(path).glob("*-wal"))
+        from ftlog.storage.remote import listing
+
+        return kind != "a ROS 2 bag folder" or not any(
+            u.endswith("-wal") for u, _ in listing(str(path))
         )
-    except (OSError, ReaderError):
+    except (OSError, FtlogError):  # (a store out of reach: the analysis says what is wrong)
         return False
 
 
-def items(path: Path) -> Iterator[Item | End]:
+def items(path: Source) -> Iterator[Item | End]:
     """Every wanted batch of the recording in file order, then its :class:`End`.
 
     The file is read on a helper thread; an error there is raised here."""
-    kind = sniff(path)
+    kind = _kind(path)
     q: queue.Queue[Item | End | BaseException] = queue.Queue(QUEUE_ITEMS)
     stop = threading.Event()
 
@@ -214,15 +266,19 @@ class _StoppedError(Exception):
     """The reading side went away."""
 
 
-def first_log_ns(path: Path) -> int | None:
+def first_log_ns(path: Source) -> int | None:
     """The earliest log time a recording holds, from its first records (MCAP: the first
     chunk's or message's; a bag: its index or metadata), without reading it; None when that
-    cannot be told cheaply."""
+    cannot be told cheaply (a ROS 2 bag folder at a URL)."""
     try:
-        kind = sniff(path)
+        kind = _kind(path)
         if kind == "mcap":
-            return _mcap_first_ns(path)
-        reader = open_bag(path, "rosbag1" if kind == "a ROS 1 bag" else "rosbag2")
+            return _mcap_first_ns(_head(path))
+        if is_url(path):
+            from ftlog.io.remote import bag1_start_ns
+
+            return bag1_start_ns(str(path)) if kind == "a ROS 1 bag" else None
+        reader = open_bag(Path(path), "rosbag1" if kind == "a ROS 1 bag" else "rosbag2")
         with reader:
             return int(reader.start_time) if reader.message_count else None
     except Exception:  # any doubt: the file is opened with the first ones
@@ -233,9 +289,17 @@ def first_log_ns(path: Path) -> int | None:
 FIRST_RECORD_BYTES = 1 << 20
 
 
-def _mcap_first_ns(path: Path) -> int | None:
+def _head(path: Source) -> bytes:
+    """The first :data:`FIRST_RECORD_BYTES` of a file or an object."""
+    if is_url(path):
+        from ftlog.storage.remote import RemoteObject
+
+        return RemoteObject(str(path)).read(0, FIRST_RECORD_BYTES)
     with open(path, "rb") as f:
-        head = f.read(FIRST_RECORD_BYTES)
+        return f.read(FIRST_RECORD_BYTES)
+
+
+def _mcap_first_ns(head: bytes) -> int | None:
     pos = 8  # the magic
     while pos + 9 <= len(head):
         op = head[pos]
@@ -249,7 +313,7 @@ def _mcap_first_ns(path: Path) -> int | None:
     return None
 
 
-def session_items(paths: list[Path]) -> Iterator[Item | End]:
+def session_items(paths: list[Source]) -> Iterator[Item | End]:
     """:func:`items` of several files of one session, merged by log time, then one
     :class:`End` for them all.
 
@@ -295,13 +359,14 @@ def session_items(paths: list[Path]) -> Iterator[Item | End]:
     yield end
 
 
-def _merged_end(ends: list[End], paths: list[Path]) -> End:
+def _merged_end(ends: list[End], paths: list[Source]) -> End:
     """The files' ends as the session's, as :func:`ftlog.io.session.merge_raw` pools them."""
     metadata: dict[str, dict[str, str]] = {}
     for e in ends:
         metadata.update(e.metadata)
-    problems = [f"{p}: {x}" for e, p in zip(ends, paths, strict=True) for x in e.problems]
-    partial = "; ".join(f"{p}: {e.partial}" for e, p in zip(ends, paths, strict=True) if e.partial)
+    names = [redact(str(p)) for p in paths]
+    problems = [f"{p}: {x}" for e, p in zip(ends, names, strict=True) for x in e.problems]
+    partial = "; ".join(f"{p}: {e.partial}" for e, p in zip(ends, names, strict=True) if e.partial)
     return End("+".join(sorted({e.fmt for e in ends})), metadata, problems, partial or None)
 
 

@@ -12,7 +12,7 @@ from ftlog.engine.choices import Hooks, Progress
 from ftlog.engine.result import Analysis, RobotSeries, Series
 from ftlog.engine.run import Blocks, EngineSettings, analyze_blocks
 from ftlog.engine.stages import analyze
-from ftlog.errors import ReaderError
+from ftlog.errors import FtlogError
 from ftlog.export.report import write_report
 from ftlog.export.rrd import RrdStream, write_rrd
 from ftlog.export.tables import (
@@ -25,7 +25,7 @@ from ftlog.export.tables import (
     write_parquet,
     write_parquet_batches,
 )
-from ftlog.io.session import Paths, session_paths
+from ftlog.io.session import Paths, session_sources
 from ftlog.options import AnalyzeOptions
 from ftlog.parallel import threads
 
@@ -88,24 +88,35 @@ BASE_BYTES = 300 << 20
 
 
 def in_blocks(path: Paths, engine: EngineSettings) -> bool:
-    """Whether a session goes to the block engine: one recording (MCAP file or bag), or the
-    several files of one session, that the whole-session analysis would hold in more than
-    ``engine.memory_limit``, or any such when the blocks' length is given."""
+    """Whether a session goes to the block engine: one recording (MCAP file or bag, local or
+    at a URL), or the several files of one session, that the whole-session analysis would
+    hold in more than ``engine.memory_limit``, or any such when the blocks' length is given.
+    An object's size is the store's (nothing of it is read for it)."""
     from ftlog.engine.source import can_stream
 
     try:
-        paths = session_paths(path)
-    except ReaderError:  # the analysis says what is wrong
+        paths = session_sources(path)
+    except FtlogError:  # the analysis says what is wrong
         return False
     if not all(can_stream(p) for p in paths):
         return False
     if engine.block_s is not None:
         return True
-    size = sum(p.stat().st_size if p.is_file() else _folder_bytes(p) for p in paths)
+    try:
+        size = sum(_bytes(p) for p in paths)
+    except FtlogError:
+        return False
     return BASE_BYTES + WHOLE_BYTES_PER_FILE_BYTE * size > engine.memory_limit
 
 
-def _folder_bytes(p: Path) -> int:
+def _bytes(p: str | Path) -> int:
+    """A recording's bytes: a file's, a folder's files', an object's or a prefix's objects'."""
+    if isinstance(p, str):
+        from ftlog.storage.remote import size_of
+
+        return size_of(p)
+    if p.is_file():
+        return p.stat().st_size
     return sum(f.stat().st_size for f in p.rglob("*") if f.is_file())
 
 

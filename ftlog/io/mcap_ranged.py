@@ -82,9 +82,15 @@ def scan_object(
     sink: Callable[[ChannelInfo, Batch, Any], bool] | None = None,
     predecode: Callable[[ChannelInfo, Batch], Any] | None = None,
     keep_log: bool = True,
+    counts: bool = True,
 ) -> ScanResult | None:
     """:func:`ftlog.io.mcap_container.scan_mcap` of a remote object by ranged reads (the
-    same arguments, the same result), or None when it has no usable summary."""
+    same arguments, the same result), or None when it has no usable summary.
+
+    The chunks are read in file order, :data:`~ftlog.storage.remote.IN_FLIGHT` ranges at
+    once, each handed to the sink once fetched (memory: the ranges in flight). ``counts``
+    False: the chunks no wanted channel is in are not read at all (a stream, which counts
+    only the topics it reads, needs not their message indexes)."""
     found = _summary(obj)
     if found is None:
         return None
@@ -141,7 +147,7 @@ def scan_object(
         if need:
             ranges.append((ch.start, end))
             whole[ch.start] = True
-        elif ch.index_length:
+        elif ch.index_length and counts:
             ranges.append((ch.start + ch.length, end))
             whole[ch.start + ch.length] = False
     if progress:

@@ -16,8 +16,9 @@ object.
 
 from __future__ import annotations
 
+import contextlib
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +30,18 @@ from ftlog.io.sniff import MCAP_MAGIC
 from ftlog.storage.remote import RangedFile, RemoteObject, exists, stat
 from ftlog.storage.url import join, name, redact
 
-__all__ = ["read_raw_url", "reads", "session_urls", "sniff_url"]
+__all__ = [
+    "bag1_messages",
+    "bag1_start_ns",
+    "kind_at",
+    "local_folder",
+    "read_raw_url",
+    "reads",
+    "scan_url",
+    "session_urls",
+    "sniff_url",
+    "stream_mcap",
+]
 
 Progress = Callable[[str], None]
 
@@ -95,11 +107,7 @@ def _read(url: str, obj: RemoteObject | None, kind: str, say: Progress) -> Any:
     if kind == "a ROS 1 bag" and obj is not None:
         return _bag1(obj, say)
     if kind == "a ROS 2 bag folder":
-        with tempfile.TemporaryDirectory(prefix="ftlog-bag-") as tmp:
-            from ftlog.storage.remote import download_tree
-
-            local = Path(tmp) / name(url)
-            download_tree(url, local)
+        with local_folder(url) as local:
             raw = s.read_raw_bag(local, "rosbag2", say)
         raw.path = url
         raw.problems = [p.replace(str(local), url) for p in raw.problems]
@@ -112,36 +120,88 @@ def _read(url: str, obj: RemoteObject | None, kind: str, say: Progress) -> Any:
     )
 
 
-def _mcap(obj: RemoteObject, say: Progress) -> Any:
-    from ftlog.io import session as s
+def kind_at(url: str) -> str:
+    """:func:`sniff_url` of ``url`` (a stat, and for an object its first 16 bytes)."""
+    return sniff_url(url, RemoteObject.at(url))
+
+
+@contextlib.contextmanager
+def local_folder(url: str) -> Iterator[Path]:
+    """A ROS 2 bag folder at ``url`` copied into a local temporary folder (SQLite reads
+    local files only), removed afterwards."""
+    from ftlog.storage.remote import download_tree
+
+    with tempfile.TemporaryDirectory(prefix="ftlog-bag-") as tmp:
+        local = Path(tmp) / name(url)
+        download_tree(url, local)
+        yield local
+
+
+def scan_url(
+    obj: RemoteObject,
+    want: Callable[[Any], bool],
+    prog: Callable[[int, int], None] | None,
+    sink: Callable[..., bool] | None,
+    predecode: Callable[..., Any] | None,
+    say: Progress,
+    keep_log: bool = True,
+    counts: bool = True,
+) -> Any:
+    """:func:`ftlog.io.mcap_container.scan_mcap` of an MCAP object (its arguments and
+    result): by its summary and chunk index (:func:`ftlog.io.mcap_ranged.scan_object`; with
+    ``counts`` False the chunks no wanted channel is in are not read at all); an object with
+    no summary or index, or cut short, in one streaming pass into a local temporary file
+    (removed when scanned: the mapping of its pages stays valid), scanned as a file is."""
     from ftlog.io.mcap_container import scan_mcap
     from ftlog.io.mcap_ranged import scan_object
 
+    res = scan_object(obj, want, prog, sink, predecode, keep_log, counts)
+    if res is not None:
+        return res
     url = obj.url
-    spooled: list[Path] = []
+    say(f"{url}: no summary and chunk index (or cut short): read in one pass")
+    tmp = tempfile.NamedTemporaryFile(prefix="ftlog-", suffix=".mcap", delete=False)  # noqa: SIM115
+    tmp.close()
+    spooled = Path(tmp.name)
+    try:
+        obj.spool(spooled)
+        res = scan_mcap(spooled, want, prog, sink, predecode, keep_log)
+    except ReaderError as exc:  # named by its URL, not the local copy
+        raise ReaderError(str(exc).replace(str(spooled), url)) from None
+    finally:
+        spooled.unlink(missing_ok=True)
+    res.bytes_read = obj.bytes_read
+    return res
+
+
+def stream_mcap(
+    url: str,
+    want: Callable[[Any], bool],
+    sink: Callable[..., bool],
+    predecode: Callable[..., Any] | None,
+    say: Progress,
+) -> Any:
+    """An MCAP object read once for a stream (the block engine's source): its wanted
+    channels' batches to ``sink`` in file order, a bounded number of ranges in flight
+    (:meth:`RemoteObject.fetch`), never the whole object in memory; the other chunks not
+    read. Returns the :class:`~ftlog.io.mcap_container.ScanResult` (its reads counted in
+    :func:`reads`)."""
+    obj = RemoteObject(url)
+    try:
+        return scan_url(obj, want, None, sink, predecode, say, keep_log=False, counts=False)
+    finally:
+        _count(obj)
+
+
+def _mcap(obj: RemoteObject, say: Progress) -> Any:
+    from ftlog.io import session as s
 
     def scan(_p: object, want: Any, prog: Any, sink: Any, predecode: Any) -> Any:
-        res = scan_object(obj, want, prog, sink, predecode)
-        if res is not None:
-            return res
-        # no summary or index, or cut short: one streaming pass into a local file
-        say(f"{url}: no summary and chunk index (or cut short): read in one pass")
-        tmp = tempfile.NamedTemporaryFile(prefix="ftlog-", suffix=".mcap", delete=False)  # noqa: SIM115
-        tmp.close()
-        spooled.append(Path(tmp.name))
-        obj.spool(spooled[0])
-        try:
-            res = scan_mcap(spooled[0], want, prog, sink, predecode)
-        except ReaderError as exc:  # named by its URL, not the local copy
-            raise ReaderError(str(exc).replace(str(spooled[0]), url)) from None
-        res.bytes_read = obj.bytes_read
-        return res
+        return scan_url(obj, want, prog, sink, predecode, say)
 
     try:
-        raw = s.read_raw_mcap(url, say, scan)
+        raw = s.read_raw_mcap(obj.url, say, scan)
     finally:
-        for f in spooled:  # the mapping of its pages, if any, stays valid
-            f.unlink(missing_ok=True)
         _count(obj)
     raw.partial = raw.partial and raw.partial.replace("file cut", "object cut")
     return raw
@@ -164,24 +224,65 @@ class _ObjectPath:
         return self.obj.url
 
 
-def _bag1(obj: RemoteObject, say: Progress) -> Any:
+def _open_bag1(obj: RemoteObject) -> tuple[Any, _ObjectPath]:
+    """rosbags' ROS 1 reader on the object, opened (its index read)."""
     from rosbags.rosbag1 import Reader as Reader1
 
+    where = _ObjectPath(obj)
+    try:
+        reader = Reader1(where)  # type: ignore[arg-type]
+        reader.open()
+    except Exception as exc:
+        raise ReaderError(f"{obj.url}: cannot open the bag ({type(exc).__name__}: {exc})") from None
+    return reader, where
+
+
+def _fetch_ahead(reader: Any, where: _ObjectPath, want: list[Any]) -> None:
+    """The chunks of the connections ``want``, fetched ahead in file order."""
+    need = sorted({e.chunk_pos for c in want for e in reader.indexes.get(c.id, [])})
+    heads = [reader.chunks[p] for p in need]
+    where.file.prefetch([(h.datapos, h.datapos + h.datasize) for h in heads])
+
+
+def bag1_messages(url: str, wanted: Callable[[str, str], bool]) -> Iterator[tuple[Any, int, Any]]:
+    """The messages of a ROS 1 bag object's connections ``wanted(topic, type)`` accepts, as
+    rosbags' ``Reader.messages`` gives them (in time order): the index, then only those
+    connections' chunks, fetched ahead (a bounded number in flight); its reads counted in
+    :func:`reads`."""
+    obj = RemoteObject(url)
+    try:
+        reader, where = _open_bag1(obj)
+        try:
+            want = [c for c in reader.connections if wanted(c.topic, c.msgtype)]
+            _fetch_ahead(reader, where, want)
+            if want:
+                yield from reader.messages(connections=want)
+        finally:
+            reader.close()
+    finally:
+        _count(obj)
+
+
+def bag1_start_ns(url: str) -> int | None:
+    """A ROS 1 bag object's earliest log time, from its index (None: no message)."""
+    reader, _ = _open_bag1(RemoteObject(url))
+    try:
+        return int(reader.start_time) if reader.message_count else None
+    finally:
+        reader.close()
+
+
+def _bag1(obj: RemoteObject, say: Progress) -> Any:
     from ftlog.io import session as s
 
     url = obj.url
-    where = _ObjectPath(obj)
     topics: dict[str, Any] = {}
     problems: list[str] = []
     logs: dict[str, list[Any]] = {}  # log times from the index (connections not read)
     payloads: dict[str, list[bytes]] = {}
     times: dict[str, list[int]] = {}
     try:
-        try:
-            reader = Reader1(where)  # type: ignore[arg-type]
-            reader.open()
-        except Exception as exc:
-            raise ReaderError(f"{url}: cannot open the bag ({type(exc).__name__}: {exc})") from None
+        reader, where = _open_bag1(obj)
         try:
             conns = list(reader.connections)
             want = [c for c in conns if s.is_wanted(c.topic, c.msgtype)]
@@ -194,10 +295,7 @@ def _bag1(obj: RemoteObject, say: Progress) -> Any:
                 if c.id not in ids:
                     idx = reader.indexes.get(c.id, [])
                     logs[c.topic].append(np.fromiter((e.time for e in idx), np.int64, len(idx)))
-            # the chunks of the wanted connections, fetched ahead in file order
-            need = sorted({e.chunk_pos for c in want for e in reader.indexes.get(c.id, [])})
-            heads = [reader.chunks[p] for p in need]
-            where.file.prefetch([(h.datapos, h.datapos + h.datasize) for h in heads])
+            _fetch_ahead(reader, where, want)
             if want:
                 for n, (c, ts, raw) in enumerate(reader.messages(connections=want), 1):
                     times[c.topic].append(int(ts))

@@ -18,6 +18,7 @@ if TYPE_CHECKING:
         exists,
         identity,
         local_copy,
+        size_of,
         stat,
     )
     from ftlog.storage.sessions import find_urls, recordings_at
@@ -53,6 +54,7 @@ __all__ = [
     "recordings_at",
     "redact",
     "set_options",
+    "size_of",
     "stat",
     "stem",
     "using",
@@ -62,7 +64,7 @@ __getattr__, __dir__ = attach(
     __name__,
     {
         "outputs": "output_dir output_file",
-        "remote": "RangedFile RemoteObject download_tree exists identity local_copy stat",
+        "remote": "RangedFile RemoteObject download_tree exists identity local_copy size_of stat",
         "sessions": "find_urls recordings_at",
         "url": "is_url join name nest options parse_option redact set_options stem using",
     },

@@ -39,6 +39,7 @@ __all__ = [
     "local_copy",
     "plan",
     "retrying",
+    "size_of",
     "stat",
 ]
 
@@ -291,6 +292,21 @@ def stat(url: str) -> dict[str, Any]:
     fs, path = _fresh(url)
     info: dict[str, Any] = retrying(lambda: fs.info(path), url)
     return info
+
+
+def size_of(url: str) -> int:
+    """The bytes of the object ``url``, or of every object under the prefix ``url`` (a ROS 2
+    bag folder, the several files of one session); nothing is read for it."""
+    fs, path = _fresh(url)
+
+    def total() -> int:
+        info: dict[str, Any] = fs.info(path)
+        if info.get("type") != "directory":
+            return int(info["size"])
+        found: dict[str, dict[str, Any]] = fs.find(path, detail=True)
+        return sum(int(v.get("size") or 0) for v in found.values())
+
+    return int(retrying(total, url))
 
 
 def exists(url: str) -> bool:

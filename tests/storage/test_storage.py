@@ -320,6 +320,112 @@ def test_errors_name_no_secret_and_write_nothing(
     assert _keys(client, "reports/failed") == []
 
 
+@pytest.fixture(scope="module")
+def long_session(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A simulated session (moving_6dof, 20 s at 1 kHz) rewritten by mcap's writer in
+    chunks of 128 KiB: many ranges to read, the last ones inside the tail read first."""
+    msgs = formats.load(FIXTURES / "moving_6dof.mcap")
+    return formats.write_mcap(
+        msgs, tmp_path_factory.mktemp("long") / "s.mcap", chunk_size=128 << 10
+    )
+
+
+@pytest.fixture(scope="module")
+def in_blocks_local(long_session: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``ftlog analyze --block-seconds 3`` of the session on disk: the outputs' folder."""
+    out = tmp_path_factory.mktemp("blocks-local")
+    assert main(["analyze", str(long_session), "--out", str(out), "--no-rrd", "-q",
+                 "--block-seconds", "3"]) == 0  # fmt: skip
+    return out
+
+
+def test_url_session_in_blocks_as_from_disk(
+    s3: tuple[Server, Any],
+    long_session: Path,
+    in_blocks_local: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A session in the bucket goes to the block engine on its object's size (here: over a
+    small --memory-limit) and with --block-seconds, read by ranges never longer than a read
+    may be (the object is never held whole): the same events.csv and frame table as the
+    same session analyzed in blocks from disk, the same events as analyzed whole."""
+    from ftlog.storage import remote as storage_remote
+
+    _, client = s3
+    url = _put(client, long_session, "long/s.mcap")
+    size = long_session.stat().st_size
+    monkeypatch.setattr(storage_remote, "MAX_READ", 256 << 10)
+    longest = [0]
+    real = storage_remote.RemoteObject.read
+
+    def read(self: Any, start: int, end: int) -> bytes:
+        data = real(self, start, end)
+        longest[0] = max(longest[0], len(data))
+        return data
+
+    monkeypatch.setattr(storage_remote.RemoteObject, "read", read)
+    capsys.readouterr()
+    outs = {}
+    for how, extra in (("limit", ["--memory-limit", "64M"]), ("seconds", ["--block-seconds", "3"])):
+        outs[how] = f"s3://{BUCKET}/long-out/{how}"
+        assert main(["analyze", url, "--out", outs[how], "--no-rrd", "-q", *extra]) == 0
+        err = capsys.readouterr().err
+        assert "analyzed in blocks of" in err
+        assert f"ftlog: note: {url}: read" in err  # the bytes read, against the size
+    assert 0 < longest[0] <= 256 << 10 < size  # ranged reads only
+    got = client.get_object(Bucket=BUCKET, Key="long-out/seconds/events.csv")["Body"].read()
+    assert got == (in_blocks_local / "events.csv").read_bytes()
+    table = client.get_object(Bucket=BUCKET, Key="long-out/seconds/frames.parquet")["Body"].read()
+    (tmp_path / "frames.parquet").write_bytes(table)
+    import polars as pl
+
+    want = pl.read_parquet(in_blocks_local / "frames.parquet")
+    assert pl.read_parquet(tmp_path / "frames.parquet").equals(want)
+    # whole: the same events (the blocks' floats differ from the whole's in the last bits)
+    monkeypatch.setattr(storage_remote.RemoteObject, "read", real)
+    assert main(["analyze", url, "--out", str(tmp_path / "whole"), "--no-rrd", "-q"]) == 0
+    assert "analyzed in blocks" not in capsys.readouterr().err
+    whole = pl.read_csv(tmp_path / "whole" / "events.csv")
+    blocks = pl.read_csv(in_blocks_local / "events.csv")
+    assert len(whole) > 0
+    assert whole["t_start_ns"].to_list() == blocks["t_start_ns"].to_list()
+    assert whole["link"].to_list() == blocks["link"].to_list()
+
+
+@pytest.mark.parametrize("layout", ["no-summary", "ros1-bag", "ros2-bag"])
+def test_other_layouts_at_a_url_in_blocks_as_from_disk(
+    s3: tuple[Server, Any], tmp_path: Path, layout: str
+) -> None:
+    """An MCAP without summary (one streaming pass), a ROS 1 bag (its index, then the
+    chunks) and a ROS 2 bag folder (copied first) in the bucket, analyzed in blocks: the
+    events.csv of the same recording analyzed in blocks from disk."""
+    from ftlog.engine.run import EngineSettings
+    from ftlog.export.session import analyze_to
+
+    _, client = s3
+    msgs = formats.load(FIXTURES / "moving_6dof.mcap")
+    if layout == "no-summary":
+        local = formats.write_mcap(msgs, tmp_path / "s.mcap", summary=False)
+    elif layout == "ros1-bag":
+        local = formats.write_rosbag1(msgs, tmp_path / "s.bag", "lz4")
+    else:
+        local = formats.write_rosbag2(msgs, tmp_path / "s2", "sqlite3")
+    url = _put(client, local, f"layouts-blocks/{local.name}")
+    engine = EngineSettings(block_s=3.3)
+    remote.reads(clear=True)
+    a = analyze_to(url, tmp_path / "url", rrd=False, engine=engine)
+    got = [r[0] for r in remote.reads(clear=True)]
+    assert got == ([] if layout == "ros2-bag" else [url])  # (a bag folder: copied, not read)
+    b = analyze_to(local, tmp_path / "local", rrd=False, engine=engine)
+    assert a.timeline.block_s == b.timeline.block_s == 3.3
+    assert a.recording.path == url and a.recording.format == b.recording.format
+    events = (tmp_path / "url" / "events.csv").read_bytes()
+    assert events == (tmp_path / "local" / "events.csv").read_bytes()
+    assert len(a.localization.events) > 0
+
+
 def test_connection_cut_mid_read_is_retried(s3: tuple[Server, Any]) -> None:
     """The server stopped after the summary is read and started again 1 s later: the chunk
     reads fail, are retried with backoff, and the session is read whole."""
