@@ -90,9 +90,10 @@ def _run(source: str, env: dict[str, str], blocks: bool) -> dict[str, float]:
         env=env,
         capture_output=True,
         text=True,
-        check=True,
         timeout=1800,
     )
+    if out.returncode:
+        raise SystemExit(f"{source}: the reading process failed:\n{out.stderr[-3000:]}")
     result: dict[str, float] = json.loads(out.stdout.strip().splitlines()[-1])
     return result
 

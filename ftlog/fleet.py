@@ -224,10 +224,6 @@ def _analyze_one(session: str, out_dir: str, options: dict[str, Any]) -> dict[st
         opts = dict(options)
         rrd = bool(opts.pop("rrd", True))
         figs = bool(opts.pop("figures", False))
-        if is_url(opts.get("urdf")):
-            from ftlog.storage.remote import local_copy
-
-            opts["urdf"] = str(local_copy(opts["urdf"]))
         with output_dir(out_dir) as local:
             a = analyze_to(session, local, from_settings(opts), rrd=rrd, figures=figs)
     except FtlogError as exc:

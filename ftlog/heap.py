@@ -31,6 +31,7 @@ through them).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import sys
@@ -71,10 +72,21 @@ def _libc() -> ctypes.CDLL | None:
 
 
 def session_bytes(paths: Iterable[str | Path]) -> int:
-    """The largest size of the sessions named (a ROS 2 bag folder: the sum of its files);
-    0 for what does not exist."""
+    """The largest size of the sessions named (a ROS 2 bag folder: the sum of its files; a
+    URL: the store's size of its object or prefix, nothing read); 0 for what does not
+    exist."""
+    from ftlog.errors import FtlogError
+    from ftlog.storage.url import is_url
+
     sizes = [0]
-    for p in map(Path, paths):
+    for x in paths:
+        if is_url(x):
+            from ftlog.storage.remote import size_of
+
+            with contextlib.suppress(FtlogError):  # (the command says what is wrong)
+                sizes.append(size_of(str(x)))
+            continue
+        p = Path(x)
         try:
             if p.is_dir():
                 sizes.append(sum(q.stat().st_size for q in p.rglob("*") if q.is_file()))

@@ -87,10 +87,12 @@ class AnalyzeOptions:
 def from_settings(data: Mapping[str, Any]) -> AnalyzeOptions:
     """The options of :func:`ftlog.option_schema.settings`' plain data (the missing at
     their defaults)."""
+    from ftlog.dynamics.urdf import model_file
+
     s = dict(data)
     urdf = s.pop("urdf", None)
     return AnalyzeOptions(
-        urdf=Path(urdf) if urdf else None,
+        urdf=model_file(urdf) if urdf else None,  # a URL's copied (the parsers read files)
         package_paths=[Path(p) for p in s.pop("package_paths", [])],
         detection=DetectionSettings(**s.pop("detection", {})),
         **s,

@@ -36,6 +36,7 @@ if TYPE_CHECKING:
         Pose,
         Urdf,
         load_urdf,
+        model_file,
         parse_urdf,
         rpy_to_matrix,
     )
@@ -69,6 +70,7 @@ __all__ = [
     "load_urdf",
     "mesh_report",
     "mesh_sources",
+    "model_file",
     "model_params",
     "nearest_consistent",
     "package_paths",
@@ -97,7 +99,7 @@ __getattr__, __dir__ = attach(
         "resources": "mesh_report mesh_sources package_paths resolve_uri",
         "rnea": "accel_sensitivity link_poses sensor_wrench",
         "sensor_link": "better_links likely_link",
-        "urdf": "DTD_DECLARATION Geometry Pose Urdf load_urdf parse_urdf rpy_to_matrix",
+        "urdf": "DTD_DECLARATION Geometry Pose Urdf load_urdf model_file parse_urdf rpy_to_matrix",
         "xacro_run": "expand is_xacro",
     },
 )

@@ -32,6 +32,7 @@ __all__ = [
     "Pose",
     "Urdf",
     "load_urdf",
+    "model_file",
     "parse_urdf",
     "rpy_to_matrix",
 ]
@@ -400,6 +401,20 @@ def parse_urdf(text: str | bytes, source: str = "URDF") -> Urdf:
 def _get(el: ET.Element, tag: str, attr: str) -> str | None:
     sub = el.find(tag)
     return None if sub is None else sub.get(attr)
+
+
+def model_file(urdf: str | Path) -> Path:
+    """The local file of a robot model (URDF or xacro) given as a path or a URL: a URL's
+    object is copied once per process into a local temporary folder
+    (:func:`ftlog.storage.remote.local_copy`; one over :data:`MAX_URDF_BYTES` is refused
+    before any of it is read), since the parsers read files."""
+    from ftlog.storage.url import is_url
+
+    if not is_url(urdf):
+        return Path(urdf)
+    from ftlog.storage.remote import local_copy
+
+    return local_copy(str(urdf), MAX_URDF_BYTES)
 
 
 def load_urdf(path: str | Path) -> Urdf:

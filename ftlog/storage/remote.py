@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from ftlog.errors import ReaderError
-from ftlog.storage.url import filesystem, redact
+from ftlog.storage.url import StorageError, filesystem, redact
 
 __all__ = [
     "BACKOFF_MAX_S",
@@ -369,17 +369,22 @@ def download_tree(url: str, target: Path) -> None:
 _COPIES: dict[str, Path] = {}
 
 
-def local_copy(url: str) -> Path:
+def local_copy(url: str, max_bytes: int | None = None) -> Path:
     """A local copy of the object ``url`` under its own name (a robot description: the
     model's parser reads a file), made once per process in a temporary folder removed at
-    exit."""
+    exit; an object over ``max_bytes`` is refused before any of it is read."""
     if url not in _COPIES:
         import atexit
         import tempfile
 
+        obj = RemoteObject(url)
+        if max_bytes is not None and obj.size > max_bytes:
+            raise StorageError(
+                f"{redact(url)}: {obj.size} bytes, over the {max_bytes} bytes it may have"
+            )
         folder = Path(tempfile.mkdtemp(prefix="ftlog-copy-"))
         atexit.register(shutil.rmtree, folder, True)
         target = folder / url.rstrip("/").rsplit("/", 1)[-1]
-        RemoteObject(url).spool(target)
+        obj.spool(target)
         _COPIES[url] = target
     return _COPIES[url]

@@ -356,6 +356,9 @@ def test_url_session_in_blocks_as_from_disk(
     _, client = s3
     url = _put(client, long_session, "long/s.mcap")
     size = long_session.stat().st_size
+    from ftlog.heap import session_bytes
+
+    assert session_bytes([url]) == storage_remote.size_of(f"s3://{BUCKET}/long") == size
     monkeypatch.setattr(storage_remote, "MAX_READ", 256 << 10)
     longest = [0]
     real = storage_remote.RemoteObject.read
@@ -424,6 +427,41 @@ def test_other_layouts_at_a_url_in_blocks_as_from_disk(
     events = (tmp_path / "url" / "events.csv").read_bytes()
     assert events == (tmp_path / "local" / "events.csv").read_bytes()
     assert len(a.localization.events) > 0
+
+
+def test_a_robot_model_at_a_url_through_the_api_and_the_cli(
+    s3: tuple[Server, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``urdf="s3://…"`` (a URDF, or a xacro: expanded from its local copy) gives the events
+    of the same model from disk; an object larger than a robot description may be is
+    refused before it is read, in one line."""
+    import ftlog
+    from ftlog.dynamics.urdf import MAX_URDF_BYTES
+    from ftlog.errors import FtlogError
+
+    _, client = s3
+    model = FIXTURES / "paper_3dof.urdf"
+    xacro = tmp_path / "paper_3dof.urdf.xacro"
+    text = model.read_text().replace(
+        "<robot ", '<robot xmlns:xacro="http://www.ros.org/wiki/xacro" '
+    )
+    xacro.write_text(text)
+    session = f"s3://{BUCKET}/fleet/paper_exp2_p01.mcap"
+    want = ftlog.analyze(EXP2[0], urdf=model).events
+    assert len(want) > 0
+    for local in (model, xacro):
+        url = _put(client, local, f"models/{local.name}")
+        assert ftlog.analyze(session, urdf=url).events.equals(want)
+    big = tmp_path / "big.urdf"
+    big.write_bytes(b" " * (MAX_URDF_BYTES + 1))
+    url = _put(client, big, "models/big.urdf")
+    remote.reads(clear=True)
+    with pytest.raises(FtlogError, match="bytes it may have"):
+        ftlog.analyze(session, urdf=url)
+    assert remote.reads() == []  # nothing of the session read either
+    assert main(["analyze", session, "--urdf", url, "--out", str(tmp_path / "o"), "-q"]) == 1
+    assert capsys.readouterr().err.startswith(f"ftlog: error: {url}: {MAX_URDF_BYTES + 1} bytes")
+    assert not (tmp_path / "o").exists()
 
 
 def test_connection_cut_mid_read_is_retried(s3: tuple[Server, Any]) -> None:
