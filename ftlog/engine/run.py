@@ -350,8 +350,8 @@ def analyze_blocks(
 ) -> tuple[Analysis, Blocks]:
     """Analyze one recording (an MCAP file or a bag, local or at a URL), or the several files
     of one session (merged by log time, :func:`~ftlog.engine.source.session_items`), in
-    blocks: the stages
-    of :func:`ftlog.engine.stages.analyze`, the session-level choices made on the head.
+    blocks: the stages of :func:`ftlog.engine.stages.analyze`, the session-level choices
+    made on the head.
 
     Returns the analysis, whose ``frames`` hold the rows the viewer gets (every k-th row
     and all within 0.5 s of an event: :data:`~ftlog.engine.view.VIEW_POINTS`), and the

@@ -159,7 +159,7 @@ def scan_url(
     if res is not None:
         return res
     url = obj.url
-    say(f"{url}: no summary and chunk index (or cut short): read in one pass")
+    say(f"{redact(url)}: no summary and chunk index (or cut short): read in one pass")
     tmp = tempfile.NamedTemporaryFile(prefix="ftlog-", suffix=".mcap", delete=False)  # noqa: SIM115
     tmp.close()
     spooled = Path(tmp.name)
