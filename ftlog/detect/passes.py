@@ -85,6 +85,10 @@ class PassSettings:
     bias_mode: str = "interpolated"
     detection: DetectionSettings = field(default_factory=DetectionSettings)
     free_margin_s: float = 0.25
+    #: whether a session the rest windows show held for most of its length is tared and
+    #: detected on them (:func:`held_contacts`); off while a tool the model gives no mass is
+    #: still to be weighed (its unexplained weight in motion is not a hand)
+    held: bool = True
 
 
 @dataclass
@@ -322,7 +326,9 @@ def held_contacts(
     what lifted the noise stepped on and off with the contacts. A model's error in motion
     (always there, varying with the state) leaves its trace between the contacts, and the
     passes' own result stands. ``detect(bias, quiet)``: the passes' detection."""
-    if not wins or settings.bias_window_s is not None or detected_on.mode == "given":
+    if not settings.held or not wins or settings.bias_window_s is not None:
+        return None
+    if detected_on.mode == "given":
         return None
     ok, n = frames.ok, frames.store.n
     rest = np.zeros(n, bool)

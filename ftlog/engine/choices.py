@@ -141,9 +141,12 @@ class Decided:
     timings: dict[str, float]
 
 
-def pass_settings(opts: AnalyzeOptions) -> PassSettings:
-    """What the compensation's passes take of the options."""
-    return PassSettings(opts.bias_window_s, opts.bias_mode, opts.detection, opts.free_margin_s)
+def pass_settings(opts: AnalyzeOptions, held: bool = True) -> PassSettings:
+    """What the compensation's passes take of the options (``held``: see
+    :attr:`~ftlog.detect.passes.PassSettings.held`)."""
+    return PassSettings(
+        opts.bias_window_s, opts.bias_mode, opts.detection, opts.free_margin_s, held
+    )
 
 
 def identified_of(ident: Identification | None) -> Callable[[Any], BiasEstimate] | None:
@@ -343,9 +346,8 @@ class _Deciding:
             self.pred = self._predict()
 
     def _compensate(self, pred: F64, ident: Identification | None) -> Compensation:
-        return compensate(
-            in_memory(self.frames, pred), pass_settings(self.opts), identified_of(ident)
-        )
+        settings = pass_settings(self.opts, held=not self._weighs_tool())
+        return compensate(in_memory(self.frames, pred), settings, identified_of(ident))
 
     def _shift_joints(self, delta_s: float) -> None:
         """The joints' stamps moved back by ``delta_s`` (their clock ran that far ahead):
@@ -372,16 +374,9 @@ class _Deciding:
     def tool_mass(self) -> None:
         """A tool the URDF gives no mass: its weight from the poses the session visits (the
         contacts found change once it is known: refit)."""
-        opts, model = self.opts, self.robot
-        if not (
-            opts.payload is None
-            and opts.tool_estimate
-            and self.ident is None
-            and not model.external
-            and tool_only(model)
-        ):
+        if not self._weighs_tool():
             return
-        f = self.frames
+        f, model = self.frames, self.robot
         nominal, raw = model, f.wrench - self.pred
         tool = None
         for _ in range(3):
@@ -395,10 +390,25 @@ class _Deciding:
             tool = est
             self.robot = with_payload(nominal, tool)
             self.pred = self._predict()
+            if done:  # weighed: from here on the passes may take a session as held
+                self.tool = tool
             self.tare_and_detect()
             if done:
                 break
         self.tool = tool
+
+    def _weighs_tool(self) -> bool:
+        """Whether a tool the URDF gives no mass is to be weighed on the session (and is
+        not yet)."""
+        opts, model = self.opts, self.robot
+        return (
+            self.tool is None
+            and opts.payload is None
+            and opts.tool_estimate
+            and self.ident is None
+            and not model.external
+            and tool_only(model)
+        )
 
     def show(self) -> None:
         """The frame table and the series to the hooks: from here on they are written
