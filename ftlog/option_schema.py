@@ -247,10 +247,10 @@ OPTIONS: tuple[Option, ...] = (
     Option(
         "--package-path",
         "package_paths",
-        "a folder holding ROS packages, for package:// and $(find); repeatable, before "
-        "ROS_PACKAGE_PATH",
+        "a folder holding ROS packages, for package:// and $(find) (or a URL: its "
+        "descriptions, meshes and package.xml copied); repeatable, before ROS_PACKAGE_PATH",
         "list of str or Path",
-        Path,
+        location,
         (),
         metavar="DIR",
         repeat=True,

@@ -58,8 +58,9 @@ class AnalyzeOptions:
     time_offset_s: float | None = None
     #: ``NAME:=VALUE`` arguments of a xacro description (``--xacro-arg``)
     xacro_args: dict[str, str] = field(default_factory=dict)
-    #: folders holding ROS packages, for ``package://`` and ``$(find)`` (``--package-path``)
-    package_paths: list[Path] = field(default_factory=list)
+    #: folders holding ROS packages, for ``package://`` and ``$(find)`` (``--package-path``;
+    #: a URL kept as its text)
+    package_paths: list[Path | str] = field(default_factory=list)
     #: the factors (force, moment) that bring the recorded wrench to the robot's on the
     #: sensor in N and N·m (``--wrench-scale``); None: found from the readings against the
     #: predicted load (:mod:`ftlog.detect.convention`)
@@ -87,13 +88,16 @@ class AnalyzeOptions:
 def from_settings(data: Mapping[str, Any]) -> AnalyzeOptions:
     """The options of :func:`ftlog.option_schema.settings`' plain data (the missing at
     their defaults)."""
-    from ftlog.dynamics.urdf import model_file
+    from ftlog.dynamics.resources import description_file
+    from ftlog.option_schema import location
 
     s = dict(data)
     urdf = s.pop("urdf", None)
+    packages = [location(str(p)) for p in s.pop("package_paths", [])]
     return AnalyzeOptions(
-        urdf=model_file(urdf) if urdf else None,  # a URL's copied (the parsers read files)
-        package_paths=[Path(p) for p in s.pop("package_paths", [])],
+        # a URL's copied (the parsers read files)
+        urdf=description_file(urdf, packages) if urdf else None,
+        package_paths=packages,
         detection=DetectionSettings(**s.pop("detection", {})),
         **s,
     )

@@ -925,10 +925,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     set_options(nest(dict(getattr(args, "storage_option", []))))
     if is_url(getattr(args, "urdf", None)) and args.command != "batch":
-        from ftlog.dynamics.urdf import model_file
+        from ftlog.dynamics.resources import description_file
 
         try:  # the model's parser reads a file (a batch's workers copy it for themselves)
-            args.urdf = model_file(args.urdf)
+            args.urdf = description_file(args.urdf, getattr(args, "package_path", None) or ())
         except FtlogError as exc:
             print(f"ftlog: error: {redact(str(exc))}", file=sys.stderr)
             return EXIT_ERROR

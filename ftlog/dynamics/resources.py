@@ -31,7 +31,11 @@ from ftlog.dynamics.urdf import Urdf
 
 __all__ = [
     "MAX_DEPTH",
+    "PACKAGE_MAX_BYTES",
+    "PACKAGE_MAX_FILES",
+    "PACKAGE_SUFFIXES",
     "MeshSource",
+    "description_file",
     "find_package",
     "mesh_report",
     "mesh_sources",
@@ -45,23 +49,79 @@ _NAME = re.compile(rb"<name>\s*([^<\s]+)\s*</name>")
 _SCHEMES = ("package://", "model://")  # model://: Gazebo's, resolved the same way
 
 
+#: what of a package path at a URL is copied to be read: descriptions, their includes and
+#: data, the meshes, and ``package.xml``
+PACKAGE_SUFFIXES = (
+    ".xml",
+    ".urdf",
+    ".xacro",
+    ".yaml",
+    ".yml",
+    ".stl",
+    ".dae",
+    ".obj",
+    ".ply",
+    ".glb",
+    ".gltf",
+)
+#: ... at most this many bytes of them, and this many files (a prefix of a whole bucket
+#: given by mistake is refused, not copied)
+PACKAGE_MAX_BYTES = 1 << 30
+PACKAGE_MAX_FILES = 20_000
+
+
 def package_paths(extra: Sequence[str | Path] = ()) -> list[Path]:
-    """The folders to look for packages in, in order: ``--package-path`` folders, those of
-    ``ROS_PACKAGE_PATH``, ``<prefix>/share`` of each ``AMENT_PREFIX_PATH`` prefix, and the
-    ``cmeel.prefix/share`` of this Python's site-packages (where pip installs
-    ``example-robot-data``) when there is one."""
+    """The folders to look for packages in, in order: ``--package-path`` folders (a URL,
+    ``s3://bucket/ws/src``: its descriptions, meshes and ``package.xml`` copied once into a
+    local folder, :func:`ftlog.storage.remote.local_tree`), those of ``ROS_PACKAGE_PATH``,
+    ``<prefix>/share`` of each ``AMENT_PREFIX_PATH`` prefix, and the ``cmeel.prefix/share``
+    of this Python's site-packages (where pip installs ``example-robot-data``) when there
+    is one."""
     env = [p for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
     ament = [
         str(Path(p) / "share")
         for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
         if p
     ]
-    out = [Path(p) for p in [*extra, *env, *ament]]
+    out = [_local(p) for p in [*extra, *env, *ament]]
     for site in {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}:
         cmeel = Path(site) / "cmeel.prefix" / "share"
         if cmeel.is_dir() and cmeel not in out:
             out.append(cmeel)
     return out
+
+
+def _local(path: str | Path) -> Path:
+    """A package path as a local folder (a URL's packages copied)."""
+    from ftlog.storage.url import is_url
+
+    if not is_url(path):
+        return Path(path)
+    from ftlog.storage.remote import local_tree
+
+    return local_tree(str(path), PACKAGE_SUFFIXES, PACKAGE_MAX_BYTES, PACKAGE_MAX_FILES)
+
+
+def description_file(urdf: str | Path, packages: Sequence[str | Path] = ()) -> Path:
+    """The local file of a robot model given as a path or a URL
+    (:func:`~ftlog.dynamics.urdf.model_file`); a URL under a package path's URL is the file
+    in that package path's copy, so that the includes beside it are there too."""
+    from ftlog.dynamics.urdf import model_file
+    from ftlog.storage.url import is_url
+
+    if is_url(urdf):
+        for p in packages:
+            prefix = str(p).rstrip("/") + "/"
+            if is_url(p) and str(urdf).startswith(prefix):
+                return _local(p) / str(urdf)[len(prefix) :]
+    return model_file(urdf)
+
+
+def _shown(folder: Path) -> str:
+    """A folder as the user gave it: a package path's URL where it was copied from one."""
+    from ftlog.storage.remote import tree_url
+
+    return tree_url(folder) or str(folder)
 
 
 def _xml_name(folder: Path) -> str | None:
@@ -148,7 +208,7 @@ class MeshSource:
     def line(self) -> str:
         if self.folder is None:
             return f"{self.origin}: 0 of {self.named} found (not under any package path)"
-        return f"{self.origin}: {self.found} of {self.named} found in `{self.folder}`"
+        return f"{self.origin}: {self.found} of {self.named} found in `{_shown(self.folder)}`"
 
 
 def mesh_uris(urdf: Urdf) -> list[str]:

@@ -37,10 +37,12 @@ __all__ = [
     "identity",
     "listing",
     "local_copy",
+    "local_tree",
     "plan",
     "retrying",
     "size_of",
     "stat",
+    "tree_url",
 ]
 
 T = TypeVar("T")
@@ -388,3 +390,61 @@ def local_copy(url: str, max_bytes: int | None = None) -> Path:
         obj.spool(target)
         _COPIES[url] = target
     return _COPIES[url]
+
+
+_TREES: dict[str, Path] = {}
+
+
+def local_tree(url: str, suffixes: Iterable[str], max_bytes: int, max_files: int) -> Path:
+    """A local copy of the objects under the prefix ``url`` whose names end in one of
+    ``suffixes`` (case-insensitive), in their folders: ROS packages whose meshes, xacro and
+    ``package.xml`` the description's readers take as files. Made once per process in a
+    temporary folder removed at exit; a prefix holding more than ``max_files`` such objects
+    or ``max_bytes`` of them is refused before any is read (one line, the URL redacted)."""
+    if url in _TREES:
+        return _TREES[url]
+    import atexit
+    import tempfile
+
+    fs, root = _fresh(url)
+    ends = tuple(x.lower() for x in suffixes)
+
+    def find() -> dict[str, dict[str, Any]]:
+        found: dict[str, dict[str, Any]] = fs.find(root, detail=True)
+        return found
+
+    found = retrying(find, url)
+    base = root.rstrip("/") + "/"
+    wanted = sorted(
+        (k, int(v.get("size") or 0))
+        for k, v in found.items()
+        if k.startswith(base) and k.lower().endswith(ends) and v.get("type") != "directory"
+    )
+    total = sum(n for _, n in wanted)
+    if len(wanted) > max_files or total > max_bytes:
+        raise StorageError(
+            f"{redact(url)}: {len(wanted)} files of {total} bytes to copy, over the "
+            f"{max_files} files or {max_bytes} bytes a package path may hold"
+        )
+    folder = Path(tempfile.mkdtemp(prefix="ftlog-tree-"))
+    atexit.register(shutil.rmtree, folder, True)
+    proto = url.split("://", 1)[0]
+    for key, _ in wanted:
+        rel = Path(key[len(base) :])
+        if rel.is_absolute() or ".." in rel.parts:
+            continue  # (a key that would leave the folder)
+        dest = folder / rel
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        RemoteObject(key if "://" in key else f"{proto}://{key}").spool(dest)
+    _TREES[url] = folder
+    return folder
+
+
+def tree_url(path: Path) -> str | None:
+    """The URL (redacted) a path inside a :func:`local_tree` copy stands for; None for any
+    other path."""
+    for url, folder in _TREES.items():
+        if path == folder or folder in path.parents:
+            rel = path.relative_to(folder).as_posix()
+            return redact(url.rstrip("/") + ("/" + rel if rel != "." else ""))
+    return None
