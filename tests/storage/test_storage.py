@@ -649,3 +649,107 @@ def test_packages_at_a_url_give_the_meshes_and_the_xacro_includes(
     assert err.startswith(f"ftlog: error: {many}: ") and "over the 3 files" in err
     assert SECRET not in err and KEY_ID not in err
     assert not any((tmp_path / "x").glob("*"))  # no output written
+
+
+class Throttling:
+    """A forwarding proxy in front of the server that answers the first ``budget`` ranged
+    GETs with S3's throttling answer (503 SlowDown), as a store under load does."""
+
+    def __init__(self, upstream_port: int, budget: float) -> None:
+        import http.client
+        from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+        self.budget, self.throttled, self.forwarded = budget, 0, 0
+        lock = threading.Lock()
+        me = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *_a: Any) -> None:
+                pass
+
+            def _any(self) -> None:
+                n = int(self.headers.get("Content-Length") or 0)
+                body = self.rfile.read(n) if n else None
+                with lock:
+                    throttle = self.command == "GET" and "Range" in self.headers
+                    throttle = throttle and me.throttled < me.budget
+                    me.throttled += throttle
+                    me.forwarded += not throttle
+                if throttle:
+                    text = (
+                        b"<?xml version='1.0' encoding='UTF-8'?><Error><Code>SlowDown</Code>"
+                        b"<Message>Please reduce your request rate.</Message></Error>"
+                    )
+                    self.send_response(503)
+                    self.send_header("Content-Type", "application/xml")
+                    self.send_header("Content-Length", str(len(text)))
+                    self.end_headers()
+                    self.wfile.write(text)
+                    return
+                conn = http.client.HTTPConnection("127.0.0.1", upstream_port, timeout=30)
+                conn.request(self.command, self.path, body, dict(self.headers))
+                resp = conn.getresponse()
+                data = resp.read()
+                self.send_response(resp.status)
+                head = self.command == "HEAD"  # (its length is the object's)
+                skip = {"transfer-encoding", "connection"} | (set() if head else {"content-length"})
+                for k, v in resp.getheaders():
+                    if k.lower() not in skip:
+                        self.send_header(k, v)
+                if not head:
+                    self.send_header("Content-Length", str(len(data)))
+                self.end_headers()
+                self.wfile.write(data)
+                conn.close()
+
+            do_GET = do_PUT = do_POST = do_HEAD = do_DELETE = _any
+
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.endpoint = f"http://127.0.0.1:{self.httpd.server_address[1]}"
+        threading.Thread(target=self.httpd.serve_forever, daemon=True).start()
+
+    def close(self) -> None:
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+@pytest.mark.long
+def test_throttling_is_retried_then_fails_in_one_line(
+    s3: tuple[Server, Any], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Throttled reads (503 SlowDown from a proxy in front of the server) are retried with
+    backoff to the same recording as from disk; a store that never stops throttling fails
+    the session after the bounded attempts with one line naming no secret."""
+    from ftlog.storage import remote as storage_remote
+
+    server, _ = s3
+    url = f"s3://{BUCKET}/fleet/paper_exp2_p03.mcap"
+    monkeypatch.setattr(storage_remote, "BACKOFF_S", 0.01)
+    proxy = Throttling(server.port, budget=3)
+    try:
+        storage_url.set_options({"endpoint_url": proxy.endpoint})
+        raw = read_raw(url)
+        assert proxy.throttled == 3 and proxy.forwarded > 0
+        local = read_raw(EXP2[2])
+        assert {k: t.count for k, t in raw.topics.items()} == {
+            k: t.count for k, t in local.topics.items()
+        }
+        assert not raw.problems and raw.partial is None
+        proxy.budget = float("inf")  # a store that never stops throttling
+        import s3fs
+
+        # (s3fs's own retries nest: 5 of its tries in each of 5 per request; ftlog's bound
+        # is what is tested here)
+        monkeypatch.setattr(s3fs.S3FileSystem, "retries", 1)
+        t0 = time.perf_counter()
+        rc = main(["analyze", url, "--out", f"s3://{BUCKET}/throttled", "--no-rrd", "-q",
+                   f"--storage-option=endpoint_url={proxy.endpoint}"])  # fmt: skip
+        assert time.perf_counter() - t0 < 10.0
+    finally:
+        storage_url.set_options({})
+        proxy.close()
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1, err
+    assert err.startswith(f"ftlog: error: {url}") and "failed after 5 attempts" in err
+    assert "reduce your request rate" in err
+    assert SECRET not in err and KEY_ID not in err
