@@ -753,3 +753,28 @@ def test_throttling_is_retried_then_fails_in_one_line(
     assert err.startswith(f"ftlog: error: {url}") and "failed after 5 attempts" in err
     assert "reduce your request rate" in err
     assert SECRET not in err and KEY_ID not in err
+
+
+def test_a_session_split_into_files_under_a_prefix(s3: tuple[Server, Any], tmp_path: Path) -> None:
+    """A prefix holding the three files a recorder split one session into (written by
+    mcap's own writer) is that one session, whole and in blocks: the events of the same
+    folder on disk, byte for byte."""
+    from tests.formats import load, write_mcap
+
+    _, client = s3
+    msgs = load(FIXTURES / "paper_exp2_p04.mcap")
+    t0, t1 = msgs[0][2], msgs[-1][2]
+    folder = tmp_path / "split"
+    folder.mkdir()
+    for k in range(3):
+        lo, hi = t0 + k * (t1 - t0) // 3, t0 + (k + 1) * (t1 - t0) // 3 + (k == 2)
+        write_mcap([m for m in msgs if lo <= m[2] < hi], folder / f"part_{k}.mcap")
+    prefix = _put(client, folder, "split") + "/"
+    for extra in ([], ["--block-seconds", "2"]):
+        name = "blocks" if extra else "whole"
+        args = ["--no-rrd", "-q", *extra]
+        assert main(["analyze", str(folder), "--out", str(tmp_path / f"l_{name}"), *args]) == 0
+        assert main(["analyze", prefix, "--out", str(tmp_path / f"u_{name}"), *args]) == 0
+        got = (tmp_path / f"u_{name}" / "events.csv").read_bytes()
+        assert got == (tmp_path / f"l_{name}" / "events.csv").read_bytes()
+        assert got.count(b"\n") > 1  # the session's contact is there
