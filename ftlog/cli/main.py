@@ -358,6 +358,13 @@ def build_parser() -> argparse.ArgumentParser:
         "obstacle): all of them, or that share of them (0-1, drawn at random)",
     )
     s.add_argument(
+        "--two-entry",
+        action="store_true",
+        help="moving-6dof with --package-path: each push's line of action also enters "
+        "another link's mesh (with --no-turn and --motion still, nothing in the wrench "
+        "tells the two apart)",
+    )
+    s.add_argument(
         "--near-end",
         action="store_true",
         help="wrist-probe, light-push: pushes within 15 mm of the probe's free end",
@@ -791,6 +798,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         opts["joint_velocities"] = False
     if args.near_end:
         opts["near_end"] = True
+    if args.two_entry:
+        opts["two_entry"] = True
     if args.no_turn >= 1.0:
         opts["turn"] = False
     elif args.no_turn > 0.0:

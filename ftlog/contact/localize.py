@@ -45,6 +45,8 @@ from ftlog.rows import row_dots, row_norms
 __all__ = [
     "PART_CELLS",
     "R95_SIGMAS",
+    "SLIDE_D2",
+    "SLIDE_FLOOR_M",
     "SLIDE_MIN_M",
     "SLIDE_SPAN_S",
     "SLIDE_WINDOWS",
@@ -78,6 +80,8 @@ class LocalizeSettings:
     max_frames: int = 600
     max_r95_m: float = 0.02  # a point less sure than this is reported unlocalized
     prior_m: float = 2.0  # the point is within about this of its body's origin
+    #: a push that never turns: r95 holds every entry of its line with this share or more
+    entry_share: float = 0.01
     evidence: EvidenceSettings = field(default_factory=EvidenceSettings)
 
 
@@ -161,6 +165,9 @@ class Localization:
     track: list[TrackPoint] = field(default_factory=list)
     #: the link whose shapes the lines met outside of, by more than their tolerance
     outside_link: str | None = None
+    #: a push whose force never turned: its lines give one line of action, whose entries
+    #: into the surface the wrench cannot tell apart (their shares are the prior's)
+    line_only: bool = False
 
 
 @dataclass(frozen=True)
@@ -583,9 +590,10 @@ def _unless_sliding(
 ) -> Localization:
     """``whole`` unlocalized when the windows of its time put its point on other links, or
     on its link at places farther apart than :data:`SLIDE_MIN_M` and than their r95
-    together: a contact that slides (the lines of a point that moves while the force turns
-    can meet near one virtual point far from the contact, with a small residual); its
-    track is then the windows' points (their peaks stamped ``peaks_ns``)."""
+    together, or when one window's own fit lies beyond :data:`SLIDE_D2` of the whole's
+    (:func:`_window_apart`): a contact that slides (the lines of a point that moves while
+    the force turns can meet near one virtual point far from the contact, with a small
+    residual); its track is then the windows' points (their peaks stamped ``peaks_ns``)."""
     if not whole.localized:
         return whole
     found = [w for w in windows if w.localized]
@@ -598,12 +606,19 @@ def _unless_sliding(
             if d > max(SLIDE_MIN_M, a.r95_m + b.r95_m) and d > gap:
                 far, gap = (a, b), d
     fitted = f"slides: fitted in {len(windows)} windows of its time, "
+    apart = _window_apart(whole, windows)
     if others:
         why = f"{fitted}its point moves from {whole.link} to {', '.join(others)}"
     elif far is not None:
         why = (
             f"{fitted}its point moves {gap * 1e3:.0f} mm on {whole.link} (r95 "
             f"{far[0].r95_m * 1e3:.0f} and {far[1].r95_m * 1e3:.0f} mm)"
+        )
+    elif apart is not None:
+        k, d2, moved = apart
+        why = (
+            f"{fitted}its lines in window {k + 1} meet {moved * 1e3:.0f} mm from the whole's "
+            f"point on {whole.link}, {math.sqrt(d2):.1f}σ of that window's fit"
         )
     else:
         return whole
@@ -622,6 +637,44 @@ def _unless_sliding(
         reason=f"{why}: no one point stands for it (its track: tracks.parquet)",
         track=track,
     )
+
+
+#: a window whose own fit on the contact's link lies farther than this (squared, in its
+#: covariance with SLIDE_FLOOR_M added per axis) from the whole contact's fit disagrees
+#: with it: the point moved. The whole's frames include the window's, so under a fixed
+#: point their difference varies less than the window's fit alone: the test is
+#: conservative. (Simulated, 3 × 30 s: windows of fixed points held for seconds, light
+#: pushes, hands and probe pushes, at most 11.7; of the 17 slides still localized without
+#: it, each had a window at 24 or more.)
+SLIDE_D2 = 20.0
+SLIDE_FLOOR_M = 0.001
+
+
+def _window_apart(
+    whole: Localization, windows: list[Localization]
+) -> tuple[int, float, float] | None:
+    """The window whose lines of action, fitted alone, put the point on ``whole``'s link
+    farthest from the whole contact's fit in that window's own metric, when farther than
+    :data:`SLIDE_D2`: (window, squared distance, distance in m); None otherwise. The fits
+    compared are each one's off-surface hypothesis on that link (the lines' own point)."""
+
+    def fitted(loc: Localization) -> Hypothesis | None:
+        return next((h for h in loc.hypotheses if h.link == whole.link and not h.on_surface), None)
+
+    h0 = fitted(whole)
+    if h0 is None:
+        return None
+    best: tuple[int, float, float] | None = None
+    for k, w in enumerate(windows):
+        hw = fitted(w)
+        if hw is None or not np.isfinite(hw.cov_link).all():
+            continue
+        dlt = hw.p_link - h0.p_link
+        cov = hw.cov_link + SLIDE_FLOOR_M**2 * np.eye(3)
+        d2 = float(dlt @ np.linalg.solve(cov, dlt))
+        if d2 > SLIDE_D2 and (best is None or d2 > best[1]):
+            best = (k, d2, float(np.linalg.norm(dlt)))
+    return best
 
 
 def _localize_all(
@@ -800,6 +853,14 @@ def _decide(
     link_share: dict[str, float] = {}
     for h in hyps:
         link_share[h.link] = link_share.get(h.link, 0.0) + h.share
+    line_only = bool(not turns[ci] and np.isfinite(directions[ci]).all())
+    entries = [j for j, h in enumerate(hyps) if h.on_surface and h.share >= settings.entry_share]
+    if line_only:
+        # a push that never turns gives its line of action, not the point along it: every
+        # entry of the line into the surface fits the wrench alike, their shares are the
+        # prior's, and r95 holds each that the prior leaves a share of entry_share or more
+        for j in entries:
+            r95 = max(r95, float(np.linalg.norm(in_s[j][0] - p_sensor)))
     others = [j for j, h in enumerate(hyps) if h.link != chosen.link]
     runner = None
     if others:
@@ -855,6 +916,13 @@ def _decide(
             if not turns[ci]
             else f"lines of action near-parallel (cond {float(fit.cond[ci]):.3g})"
         )
+        apart = sorted({hyps[j].link for j in entries})
+        if line_only and len(apart) > 1:
+            what += (
+                f": its line enters {', '.join(apart)}, which the wrench cannot tell apart "
+                "(shares by the prior: equal per entry, less beyond the friction cone or "
+                "without room for an obstacle)"
+            )
         alt = (
             f"; {chosen.link} {link_share[chosen.link]:.0%} against {runner.link} "
             f"{runner.share:.0%}"
@@ -883,6 +951,7 @@ def _decide(
         hyps,
         f"{outside}: {moved}" if ok and outside else "",
         outside_link=chosen.link if outside else None,
+        line_only=line_only,
     )
 
 

@@ -351,6 +351,19 @@ def render(
             "other link (schemas/events.json).",
             "",
         ]
+        lines = [e.event_id for e in a.localization.events if e.loc.line_only]
+        if lines:
+            out += [
+                f"Events {', '.join(str(i) for i in lines)}: the force never turned, so the "
+                "wrench gives the line of action but not the point along it. Every place "
+                "the line enters a link's surface fits it alike; their shares are the "
+                "prior's: equal per entry, less where the force lies beyond a 45° friction "
+                "cone of every face within 3σ of the shapes' tolerance, or where no "
+                "obstacle has room in front of the point. r95 then holds each entry with a "
+                "share of 1 % or more, so such a contact is localized only when one entry "
+                "is clearly preferred.",
+                "",
+            ]
         if a.localization.note:
             out += [a.localization.note, ""]
         out += _tracks_section(a)

@@ -272,10 +272,13 @@ def moving_6dof(
     turn: bool = True,
     package_paths: list[Path] | None = None,
     no_turn_share: float = 0.0,
+    two_entry: bool = False,
     **kw: Any,
 ) -> tuple[SessionSpec, list[str]]:
     """UR5 on a base sensor, moving through eight contacts of 30–150 N, 150–400 ms,
-    turning 8–30°, on links past the first, 3–6 cm off the link axes."""
+    turning 8–30°, on links past the first, 3–6 cm off the link axes. ``two_entry`` (with
+    ``package_paths``): each push's line of action also enters another link's mesh
+    (:func:`_two_entry`), so that a push that never turns cannot tell the two apart."""
     rng = np.random.default_rng(seed)
     text = bundled_urdf("ur5_ft.urdf")
     traj = _ur5_trajectory(duration_s, rng, motion)
@@ -290,10 +293,85 @@ def moving_6dof(
 
         surfaces = Surfaces(parse_urdf(text), package_paths)
     spec.contacts = _contacts(text, traj, links, times, rng, phys, UR5_JOINTS, surfaces)
+    if two_entry:
+        if surfaces is None:
+            raise SimulationError("two-entry pushes need the meshes (package_paths)")
+        spec.contacts = _two_entry(spec.contacts, traj, surfaces, phys, UR5_JOINTS, rng)
     if not turn:
         spec.contacts = [replace(c, turn_rad=0.0) for c in spec.contacts]
     spec.contacts = _steady_share(spec.contacts, no_turn_share, seed)
     return spec, UR5_JOINTS
+
+
+def _two_entry(
+    contacts: list[ContactSpec],
+    traj: Trajectory,
+    surfaces: Any,
+    physics: Physics,
+    names: list[str],
+    rng: np.random.Generator,
+    tries: int = 2000,
+) -> list[ContactSpec]:
+    """Each contact moved to a point of its link's mesh (an obstacle can reach it: nothing on
+    its outward normal) and given a direction whose line of action, at the contact's peak
+    pose, also enters another link's mesh 4-40 cm away (beyond the point along the force,
+    or before it), within 40° of the point's inward normal: the wrench of a push that never
+    turns gives that line and nothing to tell the two entries apart. A contact for which
+    no such line is found in ``tries`` draws is kept as it was."""
+    from ftlog.contact.surface import Mesh, mesh_entry
+
+    meshed = [
+        ln for ln in surfaces.urdf.links if any(isinstance(m, Mesh) for m in surfaces.shapes(ln))
+    ]
+    out = []
+    for c in contacts:
+        qp, _, _ = traj.state(np.array([c.t_peak_s]))
+        q = qp[0]
+        ra, ta = physics.link_pose(names, q, c.link)
+        others = [ln for ln in meshed if ln != c.link]
+        posed = {ln: physics.link_pose(names, q, ln) for ln in others}
+        found = None
+        for _ in range(tries):
+            on = _on_mesh(surfaces, c.link, rng)
+            if on is None:
+                break
+            p_link, n_link = on
+            if not _reachable(surfaces, physics, names, q, c.link, p_link, n_link):
+                continue
+            other = others[int(rng.integers(len(others)))]
+            hit = _on_mesh(surfaces, other, rng)
+            if hit is None:
+                continue
+            rb, tb = posed[other]
+            p_w, n_w = ra @ p_link + ta, ra @ n_link
+            q_w = rb @ hit[0] + tb
+            gap = float(np.linalg.norm(q_w - p_w))
+            if not 0.04 <= gap <= 0.40:
+                continue
+            d = (q_w - p_w) / gap  # beyond the point, along the force
+            if rng.random() < 0.5:
+                d = -d  # or before it: the line enters the other link first
+            if d @ -n_w < math.cos(math.radians(40.0)):
+                continue
+            mb = next(m for m in surfaces.shapes(other) if isinstance(m, Mesh))
+            o_b, d_b = rb.T @ (p_w - tb), rb.T @ d
+            enters = mesh_entry(mb, o_b - 3.0 * d_b, d_b)
+            if enters is None:
+                continue
+            found = (p_link, d)
+            break
+        if found is None:
+            out.append(c)
+            continue
+        out.append(
+            replace(
+                c,
+                p_link=found[0],
+                direction=found[1],
+                turn_axis=random_perpendicular(found[1], rng),
+            )
+        )
+    return out
 
 
 def _steady_share(contacts: list[ContactSpec], share: float, seed: int) -> list[ContactSpec]:

@@ -40,10 +40,11 @@ def test_slides_are_found_and_few_left_as_a_wrong_point(
     slid: tuple[dict[str, Any], pl.DataFrame, pl.DataFrame, Path],
 ) -> None:
     """Five slides: without the windows' fits three were localized, two of them 24 and
-    39 mm off their paths with r95 15 and 5 mm. Now two are found to slide, two are
-    uncertain along near-parallel lines, and one is still localized 39 mm off its path:
-    its later windows' lines are too near-parallel to be localized, so they cannot show the
-    slide (issue 35's target, none beyond 20 mm, is not met here)."""
+    39 mm off their paths with r95 15 and 5 mm; with the windows compared on their link's
+    points only, one was still localized 39 mm off its path (its later windows' lines too
+    near-parallel to be localized). Each window's own fit is now also held against the
+    whole's in that window's metric (``SLIDE_D2``): none is localized more than 20 mm off
+    its path (issue 35's target)."""
     truth, events, errors, _ = slid
     contacts = truth["contacts"]
     assert len(contacts) == 5
@@ -56,7 +57,7 @@ def test_slides_are_found_and_few_left_as_a_wrong_point(
         if ev["localized"]:
             p = np.array([ev["link_px_m"], ev["link_py_m"], ev["link_pz_m"]])
             off.append(_path_distance(p, contacts[row["contact_id"]]))
-    assert len(off) <= 1 and sum(d > 0.02 for d in off) <= 1
+    assert all(d <= 0.02 for d in off)
     slides = [n for n in events["note"].to_list() if n and n.startswith("slides: fitted in 3")]
     assert len(slides) >= 2
 
