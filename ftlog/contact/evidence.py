@@ -46,7 +46,6 @@ from ftlog.rows import row_norms
 
 __all__ = [
     "NORMAL_REACH_M",
-    "NORMAL_REACH_SIGMAS",
     "TIE_M",
     "EvidenceSettings",
     "Hypothesis",
@@ -145,6 +144,7 @@ def surface_hypotheses(
     force_dir: F64,
     settings: EvidenceSettings,
     sigma_m: float,
+    normal_reach_m: float = 0.0,
 ) -> list[tuple[F64, F64, float, float, F64]]:
     """Surface points for a fit on one link.
 
@@ -158,6 +158,10 @@ def surface_hypotheses(
         The mean force's unit direction, link frame: only faces it pushes into count.
     sigma_m : float
         How well the triangles stand for the real surface (m).
+    normal_reach_m : float
+        The incidence is taken with the most favourable normal of the faces within this of
+        the point (:func:`_incidence`; a mesh's, whose edges are chance); 0: the point's own
+        face (a box's, cylinder's or sphere's edges are the shape's).
 
     Returns
     -------
@@ -191,33 +195,32 @@ def surface_hypotheses(
         p_new, cov_new = plane_update(p, cov, ps, n, sigma_m)
         if any(np.linalg.norm(p_new - o[0]) <= settings.separation_m for o in out):
             continue  # another face's update that lands on a point already found
-        out.append((p_new, cov_new, float(d2[k]), _incidence(tri, nrm, ps, force_dir, sigma_m), n))
+        cos_in = float(-(n @ force_dir))
+        if normal_reach_m > 0:
+            cos_in = max(cos_in, _incidence(tri, nrm, ps, force_dir, normal_reach_m))
+        out.append((p_new, cov_new, float(d2[k]), cos_in, n))
     return out
 
 
-#: the faces within this many of the shapes' tolerance (``sigma_m``), and at most
-#: NORMAL_REACH_M, of a surface point may hold its real normal
-NORMAL_REACH_SIGMAS, NORMAL_REACH_M = 3.0, 0.005
+#: a mesh's faces within this of a surface point (three of its tolerance) may hold the
+#: real surface's normal there
+NORMAL_REACH_M = 0.0045
 
 
-def _incidence(tri: F64, nrm: F64, ps: F64, force_dir: F64, sigma_m: float) -> float:
+def _incidence(tri: F64, nrm: F64, ps: F64, force_dir: F64, reach: float) -> float:
     """The cosine of the force ``force_dir`` with the inward normal at the surface point
     ``ps``, taken with the most favourable normal of the faces ``tri`` (T, 3, 3), normals
-    ``nrm``, within :data:`NORMAL_REACH_SIGMAS` × ``sigma_m`` of it: a mesh stands for the
+    ``nrm``, within ``reach`` (m) of it (:data:`NORMAL_REACH_M`): a mesh stands for the
     real surface only to its tolerance, and near one of its edges the face a point falls on
     is chance (a coarse mesh's chamfer turns the normal by 45° within a millimetre: the
     incidence then taken from the wrong face put a true contact beyond the friction cone
     and its share at 5 %, the line's other entry on another link at 95 %)."""
-    reach = min(NORMAL_REACH_SIGMAS * sigma_m, NORMAL_REACH_M)
-    near = np.linalg.norm(tri.mean(axis=1) - ps, axis=1) <= reach + np.linalg.norm(
-        tri - tri.mean(axis=1, keepdims=True), axis=2
-    ).max(axis=1)
-    cands = np.flatnonzero(near)
+    centre = tri.mean(axis=1)
+    extent = np.linalg.norm(tri - centre[:, None], axis=2).max(axis=1)
+    cands = np.flatnonzero(np.linalg.norm(centre - ps, axis=1) <= reach + extent)
     gap = np.linalg.norm(closest_points(tri[cands], ps) - ps, axis=1)
     within = cands[gap <= reach]
-    if not within.size:
-        return float(-(nrm[cands[np.argmin(gap)]] @ force_dir)) if cands.size else math.nan
-    return float(np.max(-(nrm[within] @ force_dir)))
+    return float(np.max(-(nrm[within] @ force_dir))) if within.size else -1.0
 
 
 def distance_penalty(d2: float, settings: EvidenceSettings) -> float:

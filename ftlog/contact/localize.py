@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftlog.contact.evidence import (
+    NORMAL_REACH_M,
     EvidenceSettings,
     Hypothesis,
     distance_penalty,
@@ -421,7 +422,8 @@ def _hypotheses(
             if tri is None or not pushes:
                 continue
             sg = es.primitive_sigma_m if mesh_d is None else es.surface_sigma_m
-            for p_s, c_s, d2, cos_in, n in surface_hypotheses(tri, p_l, c_l, d_l, es, sg):
+            reach = 0.0 if mesh_d is None else NORMAL_REACH_M
+            for p_s, c_s, d2, cos_in, n in surface_hypotheses(tri, p_l, c_l, d_l, es, sg, reach):
                 score = fit_term + distance_penalty(d2, es) + incidence_penalty(cos_in, es)
                 out.append(Hypothesis(ln, b, p_s, c_s, score, d2, cos_in, True, 0.0, n))
     weigh(out)
