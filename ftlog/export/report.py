@@ -358,7 +358,7 @@ def render(
                 "wrench gives the line of action but not the point along it. Every place "
                 "the line enters a link's surface fits it alike; their shares are the "
                 "prior's: equal per entry, less where the force lies beyond a 45° friction "
-                "cone of every face within 3σ of the shapes' tolerance, or where no "
+                "cone (on a mesh, of every face within 4.5 mm of the point), or where no "
                 "obstacle has room in front of the point. r95 then holds each entry with a "
                 "share of 1 % or more, so such a contact is localized only when one entry "
                 "is clearly preferred.",

@@ -55,9 +55,10 @@ def _rows(a: Any, name: str) -> pl.DataFrame:
 
 
 @pytest.fixture(scope="module")
-def two_entry(tmp_path_factory: pytest.TempPathFactory) -> pl.DataFrame:
+def sessions(tmp_path_factory: pytest.TempPathFactory) -> tuple[pl.DataFrame, str]:
+    """The two-entry sessions' contacts, and the first one's report.md."""
     tmp = tmp_path_factory.mktemp("two_entry")
-    rows = []
+    rows, report = [], ""
     for seed in TWO_ENTRY_SEEDS:
         path = tmp / f"te{seed}.mcap"
         ftlog.simulate(
@@ -70,8 +71,17 @@ def two_entry(tmp_path_factory: pytest.TempPathFactory) -> pl.DataFrame:
             two_entry=True,
             package_paths=[DATA],
         )
-        rows.append(_rows(ftlog.analyze(path, package_path=[DATA]), f"two-entry-{seed}"))
-    return pl.concat(rows)
+        a = ftlog.analyze(path, package_path=[DATA])
+        rows.append(_rows(a, f"two-entry-{seed}"))
+        if not report:
+            a.save(tmp / f"out{seed}", rrd=False)
+            report = (tmp / f"out{seed}" / "report.md").read_text()
+    return pl.concat(rows), report
+
+
+@pytest.fixture(scope="module")
+def two_entry(sessions: tuple[pl.DataFrame, str]) -> pl.DataFrame:
+    return sessions[0]
 
 
 @pytest.fixture(scope="module")
@@ -116,6 +126,12 @@ def test_two_entries_are_localized_only_with_an_r95_that_holds_the_truth(
     # an entry on another link with a share of its own is never left out of r95
     left = two_entry.filter(~pl.col("localized"))
     assert (left["r95_m"] > 0.02).all()
+
+
+def test_report_names_the_prior(sessions: tuple[pl.DataFrame, str]) -> None:
+    report = sessions[1]
+    assert "the force never turned, so the wrench gives the line of action" in report
+    assert "equal per entry" in report
 
 
 def test_reliability_of_shares_and_r95(matrix: pl.DataFrame) -> None:
