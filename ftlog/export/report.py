@@ -15,6 +15,7 @@ from ftlog.engine.result import Analysis
 from ftlog.export.atomic import write_text
 from ftlog.export.markdown import md_table
 from ftlog.metrics.calibration import LocalizedContact, calibration
+from ftlog.rows import row_norms
 
 
 def _vec(v: np.ndarray, fmt: str = "{:.4g}") -> str:
@@ -89,6 +90,60 @@ def _tracks_section(a: Analysis) -> list[str]:
         "",
         "Each is unlocalized (no one point stands for it); its point fitted on each window of "
         "its time (`tracks.parquet`):",
+        "",
+        md_table(cols, rows),
+        "",
+    ]
+
+
+#: an event lasting this long or longer (s: a hand guiding the arm, a held push) gets its
+#: force profile in the report
+LONG_CONTACT_S = 2.0
+#: ... over this many equal stretches of its time
+PROFILE_PARTS = 10
+
+
+def _long_contacts_section(a: Analysis) -> list[str]:
+    """The events lasting :data:`LONG_CONTACT_S` or longer with their force profile: the
+    mean |F_ext| (N) over each of :data:`PROFILE_PARTS` equal stretches of the event's
+    time, and its mean and largest; nothing when no event lasts that long."""
+    t = a.timeline.frames.t_ns
+    ext = a.compensation.external
+    rows = []
+    for e in a.localization.events:
+        dur_s = (e.t_end_ns - e.t_start_ns) * 1e-9
+        if dur_s < LONG_CONTACT_S:
+            continue
+        sel = (t >= e.t_start_ns) & (t < e.t_end_ns)
+        f = row_norms(ext[sel, :3])
+        ok = np.isfinite(f)
+        if not ok.any():
+            continue
+        part = ((t[sel] - e.t_start_ns) * PROFILE_PARTS // (e.t_end_ns - e.t_start_ns)).clip(
+            0, PROFILE_PARTS - 1
+        )
+        means = [
+            f"{float(f[ok & (part == k)].mean()):.1f}" if (ok & (part == k)).any() else "–"
+            for k in range(PROFILE_PARTS)
+        ]
+        rows.append(
+            (
+                e.event_id,
+                f"{(e.t_start_ns - a.recording.start_ns) * 1e-9:.3f}",
+                f"{dur_s:.2f}",
+                f"{float(f[ok].mean()):.1f}",
+                f"{float(f[ok].max()):.1f}",
+                " ".join(means),
+            )
+        )
+    if not rows:
+        return []
+    cols = ("event_id", "start (s)", "duration (s)", "mean |F| (N)", "max |F| (N)", "profile")
+    return [
+        "### Long contacts",
+        "",
+        f"Events of {LONG_CONTACT_S:g} s or longer (a hand guiding the arm, a held push): "
+        f"|F_ext|'s mean over each tenth of the event's time, N (profile, first to last):",
         "",
         md_table(cols, rows),
         "",
@@ -366,6 +421,7 @@ def render(
             ]
         if a.localization.note:
             out += [a.localization.note, ""]
+        out += _long_contacts_section(a)
         out += _tracks_section(a)
     else:
         out += ["No event.", ""]

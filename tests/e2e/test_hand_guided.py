@@ -49,7 +49,7 @@ def analyzed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
 def test_the_guided_pushes_and_holds_are_found_without_false_events(
     analyzed: dict[str, Any], name: str
 ) -> None:
-    rc, events, errors, _ = analyzed[name]
+    rc, events, errors, session = analyzed[name]
     assert rc == 0  # the hand is not taken for the model's error (no far-residual warning)
     assert errors["detected"].all(), errors.filter(~pl.col("detected"))
     false = set(events["event_id"]) - set(errors["event_id"].drop_nulls())
@@ -59,6 +59,15 @@ def test_the_guided_pushes_and_holds_are_found_without_false_events(
     assert len(long) == 3, long
     assert (long["duration_s"] > 6.5).all()
     assert len(events) == len(errors) == 19
+    # report.md gives each hold's force profile: ten means of |F| over its time, within the
+    # hand's 6–15 N (its force varies slowly; the pushes are shorter than 2 s)
+    report = (session.parent / name / "report.md").read_text(encoding="utf-8")
+    section = report.split("### Long contacts", 1)[1].split("\n#", 1)[0]
+    rows = [r for r in section.splitlines() if r.startswith("| ") and r[2].isdigit()]
+    assert [int(r.split("|")[1]) for r in rows] == sorted(long["event_id"].to_list())
+    for r in rows:
+        profile = [float(x) for x in r.split("|")[6].split()]
+        assert len(profile) == 10 and min(profile) >= 4.0 and max(profile) <= 18.0, r
 
 
 def test_in_blocks_as_whole(analyzed: dict[str, Any], tmp_path: Path) -> None:
