@@ -1072,3 +1072,71 @@ def side_of_step(
     past = 0.5 * np.array([math.erfc(-v) for v in z.tolist()])
     acc_frames[i[soft]] = before[soft] + past * (after[soft] - before[soft])
     acc_frames[ih] = np.where(t_frames[ih] < t_step[j[~soft]], before[~soft], after[~soft])
+
+
+#: a piece between two steps is fitted whole when it is at most this many half-windows long
+#: (a move's ramp, cruise or dwell: 0.07–1 s; a block of a long session, read 3 s beyond its
+#: edges, sees every such piece whole, so it fits what the whole fits)
+PIECE_MAX = 16
+#: the fewest samples strictly inside a piece fitted whole (a quadratic: three parameters)
+PIECE_MIN = 8
+#: a piece is one quadratic when its residual is within this many standard deviations of
+#: the χ² of white noise with its degrees of freedom
+PIECE_Z = 4.0
+
+
+def fit_pieces(
+    x: F64,
+    at: F64,
+    sigma: float,
+    half: int,
+    period_s: float,
+    acc: F64,
+    vel: F64 | None,
+) -> NDArray[np.bool_]:
+    """Overwrite ``acc`` (and ``vel``) of ``x`` (n,) between two steps ``at`` (grid
+    positions, ascending) with the derivatives of one least-squares quadratic through all
+    the samples between them, where that quadratic leaves no more than white noise of
+    ``sigma`` would (χ² within :data:`PIECE_Z` σ of its degrees of freedom): between the
+    steps of a trapezoidal profile the position is one quadratic, and a fit over the whole
+    piece (0.07–1 s) has a fraction of the noise of the ±``half`` windows about each sample
+    (at 500 Hz with 5 µrad, 0.004 → 1e-4 rad/s²). Pieces longer than :data:`PIECE_MAX`
+    half-windows, with fewer than :data:`PIECE_MIN` samples, or before the first step and
+    after the last (a block's edge may cut them) keep their values. Returns the samples
+    (n,) so fitted."""
+    n = len(x)
+    done = np.zeros(n, bool)
+    if len(at) < 2 or n < PIECE_MIN:
+        return done
+    # the samples strictly inside each piece (a sample on a step belongs to neither)
+    first = np.floor(at[:-1]).astype(np.int64) + 1
+    last = np.ceil(at[1:]).astype(np.int64) - 1
+    first, last = np.clip(first, 0, n - 1), np.clip(last, 0, n - 1)
+    count = last - first + 1
+    keep = (count >= PIECE_MIN) & (at[1:] - at[:-1] <= PIECE_MAX * half)
+    first, last, count = first[keep], last[keep], count[keep]
+    if not len(first):
+        return done
+    starts = np.cumsum(count) - count
+    piece = np.repeat(np.arange(len(first)), count)
+    idx = first[piece] + (np.arange(count.sum()) - starts[piece])
+    mid = 0.5 * (first + last)
+    scale = np.maximum(0.5 * (last - first), 1.0)
+    u = (idx - mid[piece]) / scale[piece]
+    y = x[idx] - x[first][piece]  # (less each piece's first sample: no cancellation)
+    mom = np.stack([np.add.reduceat(u**p, starts) for p in range(5)])  # (5, k)
+    rhs = np.stack([np.add.reduceat(u**p * y, starts) for p in range(3)], axis=1)  # (k, 3)
+    gram = np.stack([mom[i : i + 3].T for i in range(3)], axis=1)  # (k, 3, 3)
+    coef = np.linalg.solve(gram, rhs[:, :, None])[:, :, 0]  # (k, 3)
+    c = coef[piece]
+    res = y - (c[:, 0] + u * (c[:, 1] + u * c[:, 2]))
+    chi2 = np.add.reduceat(res * res, starts) / max(sigma, SIGMA_FLOOR) ** 2
+    dof = count - 3.0
+    good = chi2 <= dof + PIECE_Z * np.sqrt(2.0 * dof)
+    sel = good[piece]
+    i, cs, sc = idx[sel], c[sel], (scale[piece] * period_s)[sel]
+    acc[i] = 2.0 * cs[:, 2] / sc**2
+    if vel is not None:
+        vel[i] = (cs[:, 1] + 2.0 * cs[:, 2] * u[sel]) / sc
+    done[i] = True
+    return done

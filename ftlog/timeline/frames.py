@@ -46,6 +46,7 @@ from ftlog.timeline.accel_steps import (
     find_junctions,
     fit_across,
     fit_kinks,
+    fit_pieces,
     side_of_step,
 )
 from ftlog.timeline.accel_steps import distance as step_distance
@@ -573,11 +574,17 @@ def _filter_segment(
     quiet_all = np.zeros((qu.shape[1], n_u), bool)  # by joint: the reduction below is fast
     half = steps_half(p_s)
     pooled, found = _junctions(qu, filters, half)
+    # every step of the time line (a move's joints step together: a joint whose own
+    # evidence missed one is still one quadratic on either side of it)
+    union = np.unique(np.concatenate([found.steps[c] for c in pooled])) if pooled else np.zeros(0)
 
     def column(c: int) -> None:
         x = np.ascontiguousarray(qu[:, c])  # (differences of a strided column cost 3×)
         kinks = found.kinks if c in pooled else None
-        a, v, quiet = _filter_column(x, p_s, filters[c], found.steps[c], kinks, half, want_velocity)
+        pieces = union if c in pooled else found.steps[c]
+        a, v, quiet = _filter_column(
+            x, p_s, filters[c], found.steps[c], kinks, half, want_velocity, pieces
+        )
         acc[:, c] = a
         if vel is not None and v is not None:
             vel[:, c] = v
@@ -617,6 +624,7 @@ def _filter_column(
     kinks: NDArray[np.float64] | None,
     half: int,
     want_velocity: bool,
+    pieces: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.bool_]]:
     """One joint's positions ``x`` (n,) on a uniform grid ``p_s`` apart through its filter
     ``jf``: its acceleration and velocity (n,) (None when not wanted) and where it is still
@@ -633,6 +641,7 @@ def _filter_column(
     if w < min_window(order):
         v0 = (np.gradient(x, p_s) if n_u > 1 else np.zeros(n_u)) if want_velocity else None
         return np.zeros(n_u), v0, np.zeros(n_u, bool)
+    whole = np.zeros(n_u, bool)  # the samples of a piece fitted whole (no zeroing there)
     if jf.adaptive:
         ws = [k for k in ladder(jf, n_u) if k >= min_window(order)] or [w]
         a, v = ici_derivatives(
@@ -650,6 +659,9 @@ def _filter_column(
             fit_kinks(x, kinks, steps, half, p_s, a, v)
         if len(steps):
             fit_across(x, steps, half, half, p_s, a, v)
+        pieces = steps if pieces is None else pieces
+        if len(pieces):
+            whole = fit_pieces(x, pieces, jf.noise, half, p_s, a, v)
     else:
         a = savgol_filter(x, w, order, deriv=2, delta=p_s)
         v = savgol_filter(x, w, order, deriv=1, delta=p_s) if want_velocity else None
@@ -657,8 +669,9 @@ def _filter_column(
     # term from it there (a quantum of 1e-9 is the floor when no noise was measured)
     sig = max(jf.noise, 1e-9)
     quiet = _within_noise(a, sig * noise_gain(n_u, w, order, 2, p_s), w)
-    a[quiet] = 0.0
+    zero = quiet & ~whole  # (a piece fitted whole has a fraction of that noise)
+    a[zero] = 0.0
     if want_velocity and v is not None:
         g1 = noise_gain(n_u, w, order, 1, p_s)
-        v[quiet & (np.abs(v) <= 3 * g1 * sig)] = 0.0
+        v[zero & (np.abs(v) <= 3 * g1 * sig)] = 0.0
     return a, v, quiet
