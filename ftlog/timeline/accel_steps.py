@@ -334,6 +334,9 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
         joint_ok[:, rows] = passed.T
     if len(where):
         where, spread = _refine(x, s2, where, spread, half)
+        where, spread, joint_ok, missed = _missed_steps(x, s2, where, spread, joint_ok, half)
+        if len(kinks_at) and len(missed):  # a step taken for a kink: the step
+            kinks_at = kinks_at[distance(n, missed)[_nearest(kinks_at)] > half]
     return Junctions([where[ok] for ok in joint_ok], kinks_at, [spread[ok] for ok in joint_ok])
 
 
@@ -348,7 +351,15 @@ _APART = 1
 REACH = 4
 
 
-def _refine(x: F64, s2: F64, where: F64, spread: F64, half: int) -> tuple[F64, F64]:
+def _refine(
+    x: F64,
+    s2: F64,
+    where: F64,
+    spread: F64,
+    half: int,
+    only: NDArray[np.bool_] | None = None,
+    near: bool = True,
+) -> tuple[F64, F64]:
     """The steps ``where`` (grid positions, ascending, to a sixteenth) placed between the
     sixteenths, with their spread (samples): in the ±:data:`REACH` · ``half`` samples about
     each, cut :data:`_APART` short of the steps either side (between two steps the motion
@@ -360,7 +371,9 @@ def _refine(x: F64, s2: F64, where: F64, spread: F64, half: int) -> tuple[F64, F
     500 Hz, 30 µs in the ±half window, 40 µs to a sixteenth); a 1 kHz frame's stamp is
     every eighth sixteenth at 500 Hz, and a frame on a step's sixteenth took half of either
     side. The spread is the σ the χ²'s fall about the top gives, at most the sixteenths'.
-    A step with fewer than :data:`MIN_HALF` samples either side there keeps its own."""
+    A step with fewer than :data:`MIN_HALF` samples either side there keeps its own; so
+    does every step not in ``only``. Unless ``near`` (the instants known to a sixteenth),
+    each is first looked for within a sample, in quarters and sixteenths."""
     n = x.shape[0]
     w = REACH * half
     c = _nearest(where)
@@ -374,7 +387,12 @@ def _refine(x: F64, s2: F64, where: F64, spread: F64, half: int) -> tuple[F64, F
     left = (mask & (tau[None, :] < frac[:, None])).sum(axis=1)
     right = (mask & (tau[None, :] > frac[:, None])).sum(axis=1)
     ok = (left >= MIN_HALF) & (right >= MIN_HALF)
+    if only is not None:
+        ok &= only
     out_at, out_sd = where.copy(), spread.copy()
+    stages: tuple[float, ...] = (1.0 / (4 * SUBSTEPS), 1.0 / (_FINE * SUBSTEPS))
+    if not near:
+        stages = (0.25, 1.0 / SUBSTEPS, *stages)
     scale = 1.0 / np.sqrt(s2)
     u = tau / w
     for lo in range(0, len(where), 512):  # (a bounded block of steps at a time)
@@ -400,7 +418,7 @@ def _refine(x: F64, s2: F64, where: F64, spread: F64, half: int) -> tuple[F64, F
         tail_m = _tail_sums(m[:, :, None], u, 5, first, count)[..., 0]  # (5, k, count)
         at, sd = frac[sel], out_sd[sel]
         k = np.arange(len(sel))[:, None]
-        for h in (1.0 / (4 * SUBSTEPS), 1.0 / (_FINE * SUBSTEPS)):  # coarse, then fine
+        for h in stages:  # coarse, then fine
             trial = np.arange(-4, 5) * h  # (D,)
             d = (at[:, None] + trial[None, :]) / w  # (k, D)
             past = np.clip(np.floor(d * w).astype(np.int64) + w + 1 - first, 0, count - 1)
@@ -419,11 +437,165 @@ def _refine(x: F64, s2: F64, where: F64, spread: F64, half: int) -> tuple[F64, F
             curve = a - 2.0 * b + e  # = −2 h² / σ² about the top
             peak = curve < 0
             shift = np.where(peak, 0.5 * (a - e) / np.where(peak, curve, -1.0), 0.0)
-            at = at + trial[i] + h * np.clip(shift, -1.0, 1.0)
+            at = np.clip(at + trial[i] + h * np.clip(shift, -1.0, 1.0), -1.5, 1.5)
         out_at[sel] = c[sel] + at
         sd = np.where(peak, h * np.sqrt(2.0 / np.maximum(-curve, 1e-300)), sd)
         out_sd[sel] = np.minimum(sd, out_sd[sel])
     return out_at, out_sd
+
+
+#: the most rounds of :func:`_missed_steps` (two steps missed between two found: a move's
+#: cruise steps, where its ramps' were found)
+SPLIT_ROUNDS = 3
+
+
+def _powers(u: F64, top: int) -> list[F64]:
+    """``u⁰ … u^top`` by products (a float power costs ten of them)."""
+    out = [np.ones_like(u), u]
+    for _ in range(top - 1):
+        out.append(out[-1] * u)
+    return out[: top + 1]
+
+
+def _piece_chi2(x: F64, s2: F64, first: I64, last: I64) -> F64:
+    """The χ² (k,) that one quadratic a joint leaves over each piece's samples ``[first,
+    last]`` of ``x`` (n, J), pooled over the joints (noise ``s2`` (J,))."""
+    count = last - first + 1
+    starts = np.cumsum(count) - count
+    piece = np.repeat(np.arange(len(first)), count)
+    idx = first[piece] + (np.arange(count.sum()) - starts[piece])
+    mid = 0.5 * (first + last)
+    scale = np.maximum(0.5 * (last - first), 1.0)
+    u = (idx - mid[piece]) / scale[piece]
+    y = (x[idx] - x[first][piece]) / np.sqrt(s2)[None, :]  # (m, J)
+    up = _powers(u, 4)
+    mom = np.stack([np.add.reduceat(v, starts) for v in up])  # (5, k)
+    rhs = np.stack([np.add.reduceat(up[p][:, None] * y, starts) for p in range(3)], 1)  # (k, 3, J)
+    gram = np.stack([mom[i : i + 3].T for i in range(3)], axis=1)  # (k, 3, 3)
+    coef = np.linalg.solve(gram, rhs)  # (k, 3, J)
+    c = coef[piece]
+    res = y - (c[:, 0] + u[:, None] * (c[:, 1] + u[:, None] * c[:, 2]))
+    out: F64 = np.add.reduceat((res * res).sum(axis=1), starts)
+    return out
+
+
+def _best_split(y: F64) -> tuple[float, float]:
+    """For one piece's samples ``y`` (m, J) (noise units), the instant (samples from its
+    first, between two samples, to a sixteenth) where a quadratic joined to another
+    (position and velocity continuous) explains the most beyond one quadratic, with at
+    least :data:`MIN_HALF` samples either side; and what it explains (χ²)."""
+    m = len(y)
+    t = np.arange(m, dtype=np.float64)
+    scale = max(0.5 * (m - 1), 1.0)
+    u = (t - 0.5 * (m - 1)) / scale
+    basis = u[None, :] ** np.arange(3)[:, None]  # (3, m)
+    inv = np.linalg.inv(basis @ basis.T)
+    beta = inv @ (basis @ y)  # (3, J)
+
+    def explained(d: F64) -> F64:  # d (D,): the joins, samples from the first
+        col = np.clip(u[None, :] - ((d - 0.5 * (m - 1)) / scale)[:, None], 0.0, None) ** 2
+        cb = col @ basis.T  # (D, 3)
+        proj = col @ y - cb @ beta  # (D, J)
+        norm = (col * col).sum(axis=1) - np.einsum("dp,pq,dq->d", cb, inv, cb)
+        out: F64 = (proj * proj).sum(axis=1) / np.maximum(norm, 1e-300)
+        return out
+
+    coarse = np.arange(MIN_HALF - 0.5, m - MIN_HALF, 1.0)
+    if not len(coarse):
+        return 0.0, 0.0
+    e = explained(coarse)
+    top = coarse[int(np.argmax(e))]
+    fine = top + np.arange(-SUBSTEPS, SUBSTEPS + 1) / SUBSTEPS
+    fine = fine[(fine > MIN_HALF - 1) & (fine < m - MIN_HALF)]
+    ef = explained(fine)
+    i = int(np.argmax(ef))
+    return float(fine[i]), float(ef[i])
+
+
+def _insert(
+    x: F64, s2: F64, where: F64, spread: F64, new: F64, half: int
+) -> tuple[F64, F64, NDArray[np.bool_], NDArray[np.intp]]:
+    """The steps ``where`` (their ``spread``) with the steps ``new``, these and their
+    neighbours placed anew (:func:`_refine`, from a sample away); returns the steps, their
+    spreads, which are new, and the order that merged them."""
+    grown = np.concatenate((where, new))
+    order = np.argsort(grown, kind="stable")
+    is_new = np.concatenate((np.zeros(len(where), bool), np.ones(len(new), bool)))[order]
+    at, sd = grown[order], np.concatenate((spread, np.full(len(new), 0.5)))[order]
+    redo = is_new | np.roll(is_new, 1) | np.roll(is_new, -1)
+    at, sd = _refine(x, s2, at, sd, half, redo, near=False)
+    return at, sd, is_new, order
+
+
+def _white(x: F64, s2: F64, where: F64, a: I64, b: I64) -> NDArray[np.bool_]:
+    """Whether one quadratic a joint leaves no more than white noise would (pooled, within
+    :data:`PIECE_Z` σ of the χ²) over the samples strictly between the steps ``where[a]``
+    and ``where[b]`` (k,) each; so where there are too few samples to tell."""
+    n, nj = x.shape
+    first = np.clip(np.floor(where[a]).astype(np.int64) + 1, 0, n - 1)
+    last = np.clip(np.ceil(where[b]).astype(np.int64) - 1, 0, n - 1)
+    count = last - first + 1
+    out = count < MIN_HALF
+    sel = np.flatnonzero(~out)
+    if len(sel):
+        dof = nj * (count[sel] - 3.0)
+        chi2 = _piece_chi2(x, s2, first[sel], last[sel])
+        out[sel] = chi2 - dof <= PIECE_Z * np.sqrt(2.0 * dof)
+    return out
+
+
+def _missed_steps(
+    x: F64, s2: F64, where: F64, spread: F64, joint_ok: NDArray[np.bool_], half: int
+) -> tuple[F64, F64, NDArray[np.bool_], F64]:
+    """The steps ``where`` (ascending, refined; their ``spread`` and the joints that take
+    each, ``joint_ok`` (J, k)) with the steps the search missed: between two steps the
+    motion is one quadratic, so a piece between two (at most :data:`PIECE_MAX`
+    half-windows) whose one quadratic a joint leaves more than white noise would (pooled,
+    :data:`PIECE_Z` σ over its χ²) holds another step, where a quadratic joined to another
+    explains the most, when that is beyond χ²_J at :data:`P_FALSE` by :data:`MARGIN`; kept
+    where, with it and its neighbours placed as :func:`_refine` places them, both pieces
+    beside it are white noise (:func:`_white`); every joint takes a new step. A move's
+    short dwell (0.1 s: its stop and the next start 8 samples apart at 79 Hz), both of its
+    cruise steps, or a step taken for a kink were missed one time in 30. Returns the
+    steps, their spreads, the joints that take them, and the new steps alone."""
+    n, nj = x.shape
+    sure = chi2_quantile(nj, P_FALSE) + MARGIN
+    added = np.zeros(len(where), bool)
+    fresh = np.ones(len(where), bool)  # the steps whose pieces are still to be judged
+    for _ in range(SPLIT_ROUNDS):
+        if len(where) < 2:
+            break
+        first = np.floor(where[:-1]).astype(np.int64) + 1
+        last = np.ceil(where[1:]).astype(np.int64) - 1
+        count = last - first + 1
+        keep = (count >= 2 * MIN_HALF + 1) & (where[1:] - where[:-1] <= PIECE_MAX * half)
+        keep &= (first >= 0) & (last < n) & (fresh[:-1] | fresh[1:])
+        pieces = np.flatnonzero(keep)
+        if not len(pieces):
+            break
+        bad = ~_white(x, s2, where, pieces, pieces + 1)
+        new = []
+        for p in pieces[bad].tolist():
+            f, la = int(first[p]), int(last[p])
+            at, by = _best_split((x[f : la + 1] - x[f]) / np.sqrt(s2)[None, :])
+            if by > sure:
+                new.append(f + at)
+        if not new:
+            break
+        # placed, with their neighbours; kept where both pieces beside are then white noise
+        # (the misfit of a neighbour placed off is no step)
+        tried = _insert(x, s2, where, spread, np.array(new), half)
+        pos = np.flatnonzero(tried[2])
+        good = _white(x, s2, tried[0], pos - 1, pos) & _white(x, s2, tried[0], pos, pos + 1)
+        if not good.any():
+            break
+        if not good.all():
+            tried = _insert(x, s2, where, spread, np.array(new)[good], half)
+        where, spread, is_new, order = tried
+        joint_ok = np.concatenate((joint_ok, np.ones((nj, int(is_new.sum())), bool)), 1)[:, order]
+        added = np.concatenate((added, np.ones(int(is_new.sum()), bool)))[order]
+        fresh = is_new
+    return where, spread, joint_ok, where[added]
 
 
 def _tail_sums(v: F64, u: F64, powers: int, first: int, count: int) -> F64:
@@ -1037,6 +1209,8 @@ def side_of_step(
     at: F64,
     period: float,
     spread: F64 | None = None,
+    vel_frames: F64 | None = None,
+    vel_grid: F64 | None = None,
 ) -> None:
     """Frames ``t_frames`` (m,) whose accelerations ``acc_frames`` (m,) were interpolated
     between the two grid samples around a step ``at`` (grid positions; the grid
@@ -1046,7 +1220,10 @@ def side_of_step(
     With the steps' ``spread`` (σ of each instant, samples), a frame takes the two sides
     weighed by the chance that it is past the step: a frame 0.1 ms from a step at 125 Hz
     could be on either side, and the wrong one's full step (6.8 rad/s², 23 N·m on a UR5)
-    was the largest error of a session."""
+    was the largest error of a session. With the grid's velocities ``vel_grid`` (n,), the
+    frames' velocities ``vel_frames`` (m,) so too: their side's, carried from its grid
+    sample at its acceleration (interpolated, the velocity's kink at a step was cut
+    short: 2–4 mrad/s within 5 ms of a step at 79 Hz)."""
     if not len(at) or len(t_grid) < 3:
         return
     k = np.clip(_nearest(at), 1, len(t_grid) - 2)
@@ -1071,13 +1248,22 @@ def side_of_step(
     z = (t_frames[i[soft]] - t_step[js]) / (sd[js] * math.sqrt(2.0))
     past = 0.5 * np.array([math.erfc(-v) for v in z.tolist()])
     acc_frames[i[soft]] = before[soft] + past * (after[soft] - before[soft])
-    acc_frames[ih] = np.where(t_frames[ih] < t_step[j[~soft]], before[~soft], after[~soft])
+    hard = t_frames[ih] >= t_step[j[~soft]]
+    acc_frames[ih] = np.where(hard, after[~soft], before[~soft])
+    if vel_frames is None or vel_grid is None:
+        return
+    kj = k[j]
+    v_before = vel_grid[kj - 1] + before * ((t_frames[i] - t_grid[kj - 1]) * 1e-9)
+    v_after = vel_grid[kj + 1] - after * ((t_grid[kj + 1] - t_frames[i]) * 1e-9)
+    vel_frames[i[soft]] = v_before[soft] + past * (v_after[soft] - v_before[soft])
+    vel_frames[ih] = np.where(hard, v_after[~soft], v_before[~soft])
 
 
 #: a piece between two steps is fitted whole when it is at most this many half-windows long
-#: (a move's ramp, cruise or dwell: 0.07–1 s; a block of a long session, read 3 s beyond its
-#: edges, sees every such piece whole, so it fits what the whole fits)
-PIECE_MAX = 16
+#: (2.4 s: a move's ramp, cruise or dwell lasts 0.07–1 s, two steps missed between two found
+#: 2.8 s; a block of a long session, read 3 s beyond its edges, sees every such piece whole
+#: and its ends' steps found as the whole finds them, so it fits what the whole fits)
+PIECE_MAX = 24
 #: the fewest samples strictly inside a piece fitted whole (a quadratic: three parameters)
 PIECE_MIN = 8
 #: a piece is one quadratic when its residual is within this many standard deviations of
@@ -1124,8 +1310,9 @@ def fit_pieces(
     scale = np.maximum(0.5 * (last - first), 1.0)
     u = (idx - mid[piece]) / scale[piece]
     y = x[idx] - x[first][piece]  # (less each piece's first sample: no cancellation)
-    mom = np.stack([np.add.reduceat(u**p, starts) for p in range(5)])  # (5, k)
-    rhs = np.stack([np.add.reduceat(u**p * y, starts) for p in range(3)], axis=1)  # (k, 3)
+    up = _powers(u, 4)
+    mom = np.stack([np.add.reduceat(v, starts) for v in up])  # (5, k)
+    rhs = np.stack([np.add.reduceat(up[p] * y, starts) for p in range(3)], axis=1)  # (k, 3)
     gram = np.stack([mom[i : i + 3].T for i in range(3)], axis=1)  # (k, 3, 3)
     coef = np.linalg.solve(gram, rhs[:, :, None])[:, :, 0]  # (k, 3)
     c = coef[piece]

@@ -366,17 +366,33 @@ def _estimate_segment(
     est.add_junctions(line.names, found, seg.tu[0], period_ns)
     seg.to_wrench_clock(acc, vel_u, tw, out)
     lo, hi = seg.lo, seg.hi
+    # every step of the time line, for each joint searched (one whose own evidence missed
+    # a step has the same acceleration either side of it, or nearly)
+    searched = [c for c, f in enumerate(filters) if f.adaptive and not f.coarse_quantum]
+    union, spread = _union(found, searched)
     for c in range(len(line.names)):
         side_of_step(
             tw[lo:hi],
             out.ddq[lo:hi, c],
             seg.tu,
             acc[:, c],
-            found.steps[c],
+            union if c in searched else found.steps[c],
             period_ns,
-            found.spread[c],
+            spread if c in searched else found.spread[c],
+            out.dq[lo:hi, c] if vel_u is not None else None,
+            vel_u[:, c] if vel_u is not None else None,
         )
     est.valid[lo:hi] = True
+
+
+def _union(found: Junctions, cols: list[int]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The steps of the columns ``cols`` together (ascending), with their spreads."""
+    if not cols:
+        return np.zeros(0), np.zeros(0)
+    at = np.concatenate([found.steps[c] for c in cols])
+    sd = [found.spread[c] if len(found.spread[c]) else np.zeros(len(found.steps[c])) for c in cols]
+    steps, first = np.unique(at, return_index=True)
+    return steps, np.concatenate(sd)[first]
 
 
 def _mark_invalid(
@@ -576,7 +592,7 @@ def _filter_segment(
     pooled, found = _junctions(qu, filters, half)
     # every step of the time line (a move's joints step together: a joint whose own
     # evidence missed one is still one quadratic on either side of it)
-    union = np.unique(np.concatenate([found.steps[c] for c in pooled])) if pooled else np.zeros(0)
+    union = _union(found, pooled)[0]
 
     def column(c: int) -> None:
         x = np.ascontiguousarray(qu[:, c])  # (differences of a strided column cost 3×)
