@@ -345,10 +345,11 @@ def find_junctions(x: F64, sigma: F64, half: int) -> Junctions:
 _FINE = 16
 #: the refined step keeps this many samples off its neighbours' (their own samples' share)
 _APART = 1
-#: the most a step's refinement reaches either side, in half-windows (a move's ramp lasts
-#: 0.16 s or more: the whole of it, where the window of ±half saw 0.1 s; the instant's
-#: noise falls as the reach's 1.5th power)
-REACH = 4
+#: the most a step's refinement reaches either side, in half-windows (a move's ramp,
+#: cruise or dwell lasts 0.07–1 s: the whole of it, where the window of ±half saw 0.1 s;
+#: the instant's noise falls as the reach's 1.5th power. 0.4 s → 0.8 s: the steps' median
+#: error 4.4 → 3.2 µs at 500 Hz, 10.5 → 7.3 µs at 79 Hz; 1.2 s no better)
+REACH = 8
 
 
 def _refine(
@@ -1011,19 +1012,23 @@ def fit_across(
     period_s: float,
     acc: F64,
     vel: F64 | None,
+    skip: NDArray[np.bool_] | None = None,
 ) -> None:
     """Overwrite ``acc`` (and ``vel``) of ``x`` (n,) within ``reach`` samples of a step
     with the fits across the steps ``at`` (grid positions: each joined at its own instant,
     to a :data:`FIT_PARTS` th of a sample; which windows hold it, by its nearest sample;
     see the module's text); the rare sample whose window holds three steps or more keeps
-    its value. (Joined at the nearest sample instead, a step half a sample off bent the
-    pieces beside it: 0.01–0.05 rad/s² within 20 ms of a move's step.)"""
+    its value, and so does every sample in ``skip`` (n,). (Joined at the nearest sample
+    instead, a step half a sample off bent the pieces beside it: 0.01–0.05 rad/s² within
+    20 ms of a move's step.)"""
     n = len(x)
     if not len(at):
         return
     steps = _nearest(at)
     near = distance(n, at) <= reach
     near[:half], near[n - half :] = False, False
+    if skip is not None:
+        near &= ~skip
     idx = np.flatnonzero(near)
     # the steps strictly inside each sample's window (one at its very edge adds nothing)
     lo = np.searchsorted(steps, idx - half + 1)

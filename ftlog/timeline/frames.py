@@ -673,11 +673,11 @@ def _filter_column(
         )
         if kinks is not None and len(kinks):
             fit_kinks(x, kinks, steps, half, p_s, a, v)
-        if len(steps):
-            fit_across(x, steps, half, half, p_s, a, v)
         pieces = steps if pieces is None else pieces
-        if len(pieces):
+        if len(pieces):  # (first: the fits across the steps only where these are not)
             whole = fit_pieces(x, pieces, jf.noise, half, p_s, a, v)
+        if len(steps):
+            fit_across(x, steps, half, half, p_s, a, v, whole)
     else:
         a = savgol_filter(x, w, order, deriv=2, delta=p_s)
         v = savgol_filter(x, w, order, deriv=1, delta=p_s) if want_velocity else None
