@@ -42,6 +42,10 @@ Here, for the joints of one time line on their uniform grid (:func:`find_junctio
    (:func:`side_of_step`). Every sample within ``half`` of a kink takes those of a quintic
    through twice the window joined at the kink to another whose jerk may step
    (:func:`fit_kinks`).
+5. **Fit the pieces whole.** Between two steps the motion is one quadratic: every sample
+   strictly between two of the time line's steps takes the derivatives of one quadratic
+   through the whole piece where it leaves white noise (:func:`fit_pieces`); a piece that
+   does not holds a step the search missed, looked for there (:func:`_missed_steps`).
 
 Smooth motion between them is left to the adaptive windows; so is a joint whose error is a
 coarse encoder's sawtooth (see :func:`ftlog.timeline.accel.coarse_quantum`), which is not white
