@@ -13,6 +13,9 @@ import pytest
 import ftlog
 from ftlog.sim.scenarios import run_scenario
 
+#: three sessions simulated and analyzed: with the long end-to-end runs (CI runs them)
+pytestmark = pytest.mark.long
+
 SEEDS = (1, 2, 3)
 
 
