@@ -462,9 +462,10 @@ def _powers(u: F64, top: int) -> list[F64]:
     return out[: top + 1]
 
 
-def _piece_chi2(x: F64, s2: F64, first: I64, last: I64) -> F64:
-    """The χ² (k,) that one quadratic a joint leaves over each piece's samples ``[first,
-    last]`` of ``x`` (n, J), pooled over the joints (noise ``s2`` (J,))."""
+def _piece_rows(first: I64, last: I64) -> tuple[I64, I64, I64, F64, F64]:
+    """The samples of the pieces ``[first, last]`` (k,) laid end to end: where each
+    piece's rows start (k,), each row's piece (m,) and sample (m,), its time within its
+    piece ``u`` in [−1, 1] (m,), and the pieces' half-lengths in samples (k,)."""
     count = last - first + 1
     starts = np.cumsum(count) - count
     piece = np.repeat(np.arange(len(first)), count)
@@ -472,14 +473,27 @@ def _piece_chi2(x: F64, s2: F64, first: I64, last: I64) -> F64:
     mid = 0.5 * (first + last)
     scale = np.maximum(0.5 * (last - first), 1.0)
     u = (idx - mid[piece]) / scale[piece]
-    y = (x[idx] - x[first][piece]) / np.sqrt(s2)[None, :]  # (m, J)
+    return starts, piece, idx, u, scale
+
+
+def _piece_quadratics(u: F64, y: F64, starts: I64, piece: I64) -> tuple[F64, F64]:
+    """One least-squares quadratic in ``u`` per piece through the rows ``y`` (m, C) of
+    :func:`_piece_rows`: each row's coefficients (m, 3, C) and residual (m, C)."""
     up = _powers(u, 4)
     mom = np.stack([np.add.reduceat(v, starts) for v in up])  # (5, k)
-    rhs = np.stack([np.add.reduceat(up[p][:, None] * y, starts) for p in range(3)], 1)  # (k, 3, J)
+    rhs = np.stack([np.add.reduceat(up[p][:, None] * y, starts) for p in range(3)], 1)  # (k, 3, C)
     gram = np.stack([mom[i : i + 3].T for i in range(3)], axis=1)  # (k, 3, 3)
-    coef = np.linalg.solve(gram, rhs)  # (k, 3, J)
-    c = coef[piece]
+    c = np.linalg.solve(gram, rhs)[piece]  # (m, 3, C)
     res = y - (c[:, 0] + u[:, None] * (c[:, 1] + u[:, None] * c[:, 2]))
+    return c, res
+
+
+def _piece_chi2(x: F64, s2: F64, first: I64, last: I64) -> F64:
+    """The χ² (k,) that one quadratic a joint leaves over each piece's samples ``[first,
+    last]`` of ``x`` (n, J), pooled over the joints (noise ``s2`` (J,))."""
+    starts, piece, idx, u, _ = _piece_rows(first, last)
+    y = (x[idx] - x[first][piece]) / np.sqrt(s2)[None, :]  # (m, J)
+    _, res = _piece_quadratics(u, y, starts, piece)
     out: F64 = np.add.reduceat((res * res).sum(axis=1), starts)
     return out
 
@@ -1312,20 +1326,10 @@ def fit_pieces(
     first, last, count = first[keep], last[keep], count[keep]
     if not len(first):
         return done
-    starts = np.cumsum(count) - count
-    piece = np.repeat(np.arange(len(first)), count)
-    idx = first[piece] + (np.arange(count.sum()) - starts[piece])
-    mid = 0.5 * (first + last)
-    scale = np.maximum(0.5 * (last - first), 1.0)
-    u = (idx - mid[piece]) / scale[piece]
+    starts, piece, idx, u, scale = _piece_rows(first, last)
     y = x[idx] - x[first][piece]  # (less each piece's first sample: no cancellation)
-    up = _powers(u, 4)
-    mom = np.stack([np.add.reduceat(v, starts) for v in up])  # (5, k)
-    rhs = np.stack([np.add.reduceat(up[p] * y, starts) for p in range(3)], axis=1)  # (k, 3)
-    gram = np.stack([mom[i : i + 3].T for i in range(3)], axis=1)  # (k, 3, 3)
-    coef = np.linalg.solve(gram, rhs[:, :, None])[:, :, 0]  # (k, 3)
-    c = coef[piece]
-    res = y - (c[:, 0] + u * (c[:, 1] + u * c[:, 2]))
+    c3, res3 = _piece_quadratics(u, y[:, None], starts, piece)
+    c, res = c3[:, :, 0], res3[:, 0]
     chi2 = np.add.reduceat(res * res, starts) / max(sigma, SIGMA_FLOOR) ** 2
     dof = count - 3.0
     good = chi2 <= dof + PIECE_Z * np.sqrt(2.0 * dof)
