@@ -70,8 +70,8 @@ HELD_LIFT = 3.0
 #: ... a contact when, away from the contacts the rest windows' levels find, the motion is
 #: as quiet as the rest (its noise at most this many times the rest windows') ...
 HELD_QUIET = 2.0
-#: ... and those frames are at least this share of the session's (not a residual above the
-#: rest's levels nearly everywhere: the model's error)
+#: ... and those frames are at least this share of the frames in motion (not a residual
+#: above the rest's levels nearly everywhere: the model's error)
 HELD_FREE_SHARE = 0.15
 
 
@@ -319,10 +319,11 @@ def held_contacts(
     neither: when the first pass's noise ``thr.noise_n`` is over :data:`HELD_LIFT` times
     theirs (on the magnitudes of the tare it detected on, ``detected_on``), the session is
     tared on its rest windows alone, detected with the rest windows' levels, tared again
-    (with the knots) on the frames away from what that found, and detected once more with
-    the same levels. That is kept when the frames between the contacts found are at least
-    :data:`HELD_FREE_SHARE` of the session's and as quiet as the rest (their noise at most
-    :data:`HELD_QUIET` times the rest windows'): the model explains the motion there, and
+    (with the knots) on the frames away from what that found, and detected once more on
+    the rest windows' levels of that tare (the levels returned). That is kept when the
+    frames in motion between the contacts found (the rest windows left out) are at least
+    :data:`HELD_FREE_SHARE` of those in motion and as quiet as the rest (their noise at
+    most :data:`HELD_QUIET` times the rest windows'): the model explains the motion there, and
     what lifted the noise stepped on and off with the contacts. A model's error in motion
     (always there, varying with the state) leaves its trace between the contacts, and the
     passes' own result stands. ``detect(bias, quiet)``: the passes' detection."""
@@ -348,14 +349,18 @@ def held_contacts(
     free = ok & ~near_events(events, n, margin)
     bias = estimate_bias(t, resid, wins, settings.bias_mode, v, free)
     detect(bias)
-    events = detect(bias, rest)[0]
-    between = ok & ~near_events(events, n, 0)  # the frames between the contacts
-    found = detect(bias, between)[1]
-    quiet = found.noise_n <= HELD_QUIET * at_rest.noise_n
-    if not quiet or between.sum() < HELD_FREE_SHARE * ok.sum():
+    events, levels = detect(bias, rest)
+    # the frames in motion between the contacts (not the rest windows: what is asked is
+    # whether the model explains the motion)
+    moving = ok & ~rest
+    between = moving & ~near_events(events, n, 0)
+    count = int(between.sum())
+    quiet = count >= max(10.0, HELD_FREE_SHARE * moving.sum())
+    quiet = quiet and detect(bias, between)[1].noise_n <= HELD_QUIET * levels.noise_n
+    if not quiet:
         detect(detected_on)  # the magnitudes back to the passes' own
         return None
-    return bias, events, at_rest
+    return bias, events, levels
 
 
 def residual_noise(

@@ -15,7 +15,8 @@ rospack, Pinocchio's ``package_dirs``, yourdfpy, RViz's resource retriever):
 - a folder at most ``MAX_DEPTH`` below it holding a ``package.xml`` whose ``<name>`` (or,
   lacking one, whose folder name) is NAME (a catkin or colcon workspace's ``src/``).
 
-Nothing is fetched: a URI that does not resolve to a file here is reported missing.
+Nothing is fetched but a package path given as a URL (copied once, bounded): a URI that
+does not resolve to a file here is reported missing.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ftlog.dynamics.urdf import Urdf
+from ftlog.errors import ModelError
 
 __all__ = [
     "MAX_DEPTH",
@@ -113,7 +115,15 @@ def description_file(urdf: str | Path, packages: Sequence[str | Path] = ()) -> P
         for p in packages:
             prefix = str(p).rstrip("/") + "/"
             if is_url(p) and str(urdf).startswith(prefix):
-                return _local(p) / str(urdf)[len(prefix) :]
+                found = _local(p) / str(urdf)[len(prefix) :]
+                if found.is_file():
+                    return found
+                from ftlog.storage.url import redact
+
+                raise ModelError(
+                    f"{redact(str(urdf))}: not among the descriptions copied from the package "
+                    f"path {redact(str(p))} (its {', '.join(PACKAGE_SUFFIXES)} files)"
+                )
     return model_file(urdf)
 
 

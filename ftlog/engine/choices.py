@@ -122,6 +122,8 @@ class Decided:
         model used (NaN: an external estimate, which has none)
     warnings : the data's and the model's, in the order they were found
     timings : seconds per stage so far
+    held : whether the passes may take the session as held (off while a tool the URDF
+        gives no mass could not be weighed)
     """
 
     recording: Recording
@@ -139,6 +141,8 @@ class Decided:
     joint_shift_ns: int
     warnings: list[str]
     timings: dict[str, float]
+    #: whether the passes may take the session as held (the blocks' passes do alike)
+    held: bool = True
 
 
 def pass_settings(opts: AnalyzeOptions, held: bool = True) -> PassSettings:
@@ -222,6 +226,9 @@ class _Deciding:
     comp: Compensation = field(init=False)
     ident: Identification | None = None
     tool: PayloadEstimate | None = None
+    #: whether the last compensation could take the session as held (off while a tool the
+    #: URDF gives no mass is to be weighed: :attr:`~ftlog.detect.passes.PassSettings.held`)
+    held: bool = True
     scale: WrenchScale = field(default_factory=WrenchScale)
     clock: ClockOffset = field(default_factory=lambda: ClockOffset(0.0, 0.0, False, "none"))
     coarse: float = 0.0
@@ -346,7 +353,8 @@ class _Deciding:
             self.pred = self._predict()
 
     def _compensate(self, pred: F64, ident: Identification | None) -> Compensation:
-        settings = pass_settings(self.opts, held=not self._weighs_tool())
+        self.held = not self._weighs_tool()
+        settings = pass_settings(self.opts, held=self.held)
         return compensate(in_memory(self.frames, pred), settings, identified_of(ident))
 
     def _shift_joints(self, delta_s: float) -> None:
@@ -396,6 +404,8 @@ class _Deciding:
             if done:
                 break
         self.tool = tool
+        if not self.held and not self._weighs_tool():  # weighed after its last tare
+            self.tare_and_detect()
 
     def _weighs_tool(self) -> bool:
         """Whether a tool the URDF gives no mass is to be weighed on the session (and is
@@ -542,4 +552,5 @@ class _Deciding:
             joint_shift_ns=self.shift_ns,
             warnings=self.warnings,
             timings=self.timings,
+            held=self.held,
         )

@@ -651,7 +651,8 @@ class _BlockRun:
         blocks = self.blocks = Blocks(
             self.store, self.valid, self.ok_all, self.origin, self.period_s
         )
-        comp = self.comp = compensate(blocks, pass_settings(self.opts), identified_of(self.ident))
+        settings = pass_settings(self.opts, held=self.head.held)  # (as the head's)
+        comp = self.comp = compensate(blocks, settings, identified_of(self.ident))
         blocks.events, blocks.bias = comp.events, comp.bias
         if table_ready is not None:  # final from here: written while the events are localized
             table_ready(table_batches(blocks, self.head.frames))

@@ -146,7 +146,10 @@ def _bag(path: Source, kind: str, put: Any) -> End:
 
         url = str(path)
         with local_folder(url) as local:
-            end = _bag(local, kind, put)
+            try:
+                end = _bag(local, kind, put)
+            except ReaderError as exc:  # named by its URL, not the local copy
+                raise ReaderError(str(exc).replace(str(local), redact(url))) from None
         end.problems = [p.replace(str(local), redact(url)) for p in end.problems]
         return end
     enc = "ros1" if kind == "rosbag1" else "cdr"
@@ -169,7 +172,8 @@ def _bag(path: Source, kind: str, put: Any) -> End:
     except ReaderError:
         raise
     except Exception as exc:
-        problems.append(f"the bag could not be read to its end ({type(exc).__name__}: {exc})")
+        why = f"({type(exc).__name__}: {exc})"
+        problems.append(f"the bag could not be read to its end {redact(why)}")
     for cid in list(pending):
         flush(cid)
     return End("ros1-bag" if kind == "rosbag1" else "ros2-bag", {}, problems)

@@ -10,6 +10,8 @@ import numpy as np
 import polars as pl
 
 from ftlog import __version__
+from ftlog.contact.evidence import NORMAL_REACH_M
+from ftlog.contact.localize import LocalizeSettings
 from ftlog.engine.checks import FAR_EXCESS
 from ftlog.engine.result import Analysis
 from ftlog.export.atomic import write_text
@@ -413,10 +415,10 @@ def render(
                 "wrench gives the line of action but not the point along it. Every place "
                 "the line enters a link's surface fits it alike; their shares are the "
                 "prior's: equal per entry, less where the force lies beyond a 45° friction "
-                "cone (on a mesh, of every face within 4.5 mm of the point), or where no "
-                "obstacle has room in front of the point. r95 then holds each entry with a "
-                "share of 1 % or more, so such a contact is localized only when one entry "
-                "is clearly preferred.",
+                f"cone (on a mesh, of every face within {NORMAL_REACH_M * 1e3:g} mm of the "
+                "point), or where no obstacle has room in front of the point. r95 then holds "
+                f"each entry with a share of {LocalizeSettings.entry_share * 100:g} % or more, so "
+                "such a contact is localized only when one entry is clearly preferred.",
                 "",
             ]
         if a.localization.note:

@@ -167,7 +167,7 @@ def scan_url(
         obj.spool(spooled)
         res = scan_mcap(spooled, want, prog, sink, predecode, keep_log)
     except ReaderError as exc:  # named by its URL, not the local copy
-        raise ReaderError(str(exc).replace(str(spooled), url)) from None
+        raise ReaderError(redact(str(exc).replace(str(spooled), url))) from None
     finally:
         spooled.unlink(missing_ok=True)
     res.bytes_read = obj.bytes_read
@@ -233,7 +233,8 @@ def _open_bag1(obj: RemoteObject) -> tuple[Any, _ObjectPath]:
         reader = Reader1(where)  # type: ignore[arg-type]
         reader.open()
     except Exception as exc:
-        raise ReaderError(f"{obj.url}: cannot open the bag ({type(exc).__name__}: {exc})") from None
+        why = redact(f"{obj.url}: cannot open the bag ({type(exc).__name__}: {exc})")
+        raise ReaderError(why) from None
     return reader, where
 
 

@@ -421,6 +421,10 @@ def local_tree(url: str, suffixes: Iterable[str], max_bytes: int, max_files: int
         if k.startswith(base) and k.lower().endswith(ends) and v.get("type") != "directory"
     )
     total = sum(n for _, n in wanted)
+    if not wanted:
+        raise StorageError(
+            f"{redact(url)}: no {', '.join(ends)} file under it (is it the packages' folder?)"
+        )
     if len(wanted) > max_files or total > max_bytes:
         raise StorageError(
             f"{redact(url)}: {len(wanted)} files of {total} bytes to copy, over the "

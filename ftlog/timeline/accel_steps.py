@@ -1092,8 +1092,9 @@ def _step_taps(half: int, m: int, code: I64, deriv: int, period_s: float) -> F64
     at = np.minimum(np.searchsorted(known, code), max(len(known) - 1, 0))
     new = code if not len(known) else code[known[at] != code]
     if len(new):
-        if len(known) + len(new) > _KINK_TAPS_MAX:
+        if len(known) + len(new) > _KINK_TAPS_MAX:  # full: kept are this call's alone
             known, taps = np.zeros(0, np.int64), np.zeros((0, 2 * half + 1))
+            new = code
         base = 2 * half * FIT_PARTS + 1
         digits = (new[:, None] // base ** np.arange(m - 1, -1, -1)[None, :]) % base  # (k, m)
         offs = (digits - half * FIT_PARTS) / FIT_PARTS
@@ -1163,13 +1164,16 @@ def _kink_taps(wide: int, offsets: F64, deriv: int, period_s: float) -> F64:
     from the centre) to another whose jerk may step there (``(τ − δ)₊³, ⁴, ⁵``); each
     offset's computed once (:data:`_KINK_TAPS`)."""
     offsets = np.asarray(offsets, np.float64)
-    missing = [o for o in dict.fromkeys(offsets.tolist()) if (wide, deriv, o) not in _KINK_TAPS]
+    wanted = list(dict.fromkeys(offsets.tolist()))
+    mine = {o: t for o in wanted if (t := _KINK_TAPS.get((wide, deriv, o))) is not None}
+    missing = [o for o in wanted if o not in mine]
     if missing:
-        if len(_KINK_TAPS) + len(missing) > _KINK_TAPS_MAX:
+        got = _kink_taps_new(wide, np.array(missing), deriv)
+        mine.update(zip(missing, got, strict=True))
+        if len(_KINK_TAPS) + len(missing) > _KINK_TAPS_MAX:  # (this call's taps are its own)
             _KINK_TAPS.clear()
-        for o, taps in zip(missing, _kink_taps_new(wide, np.array(missing), deriv), strict=True):
-            _KINK_TAPS[(wide, deriv, o)] = taps
-    out: F64 = np.stack([_KINK_TAPS[(wide, deriv, o)] for o in offsets.tolist()])
+        _KINK_TAPS.update(((wide, deriv, o), t) for o, t in zip(missing, got, strict=True))
+    out: F64 = np.stack([mine[o] for o in offsets.tolist()])
     out /= (wide * period_s) ** deriv
     return out
 

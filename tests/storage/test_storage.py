@@ -649,6 +649,14 @@ def test_packages_at_a_url_give_the_meshes_and_the_xacro_includes(
     assert err.startswith(f"ftlog: error: {many}: ") and "over the 3 files" in err
     assert SECRET not in err and KEY_ID not in err
     assert not any((tmp_path / "x").glob("*"))  # no output written
+    # a prefix with no package under it, and a --urdf under a package path that is not there
+    from ftlog.errors import ModelError
+    from ftlog.storage.url import StorageError
+
+    with pytest.raises(StorageError, match=re.escape("no .xml, .urdf, .xacro")):
+        resources.package_paths([f"s3://{BUCKET}/pkgs/nothing-here"])
+    with pytest.raises(ModelError, match="not among the descriptions copied"):
+        resources.description_file(f"{src}/robot.txt", [src])
 
 
 class Throttling:

@@ -304,3 +304,23 @@ def test_a_steps_spread_from_the_fall_of_its_evidence() -> None:
         got = st._spread((100.0 - (d - d0) ** 2 / sigma**2)[None, :])
         assert got[0] == pytest.approx(sigma, rel=1e-9 if abs(d0) < 0.5 else 0.6)
     assert st._spread(np.ones((1, len(d))))[0] == 0.5
+
+
+def test_the_tap_caches_when_full_give_each_call_its_own_taps(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A call that finds the caches full gets the taps of its own offsets (the cache
+    emptied, not what it held before): the steps' and the kinks' alike."""
+    monkeypatch.setattr(st, "_KINK_TAPS_MAX", 4)
+    monkeypatch.setattr(st, "_STEP_TAPS", {})
+    monkeypatch.setattr(st, "_KINK_TAPS", {})
+    half, base = 10, 10 * st.FIT_PARTS
+    st._step_taps(half, 1, np.array([0, 5, 9]) + base, 2, 0.002)
+    code = np.array([0, 5, 9, 11, 13, 15]) + base
+    got = st._step_taps(half, 1, code, 2, 0.002)
+    want = st._taps(half, ((code - base) / st.FIT_PARTS)[:, None], 2, 0.002)
+    assert np.allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+    st._kink_taps(10, np.array([0.5, 1.0]), 2, 0.002)
+    offs = np.array([0.5, 1.0, 1.5, 2.0, 2.5])
+    kinks = st._kink_taps(10, offs, 2, 0.002)
+    assert np.allclose(kinks, st._kink_taps_new(10, offs, 2) / (10 * 0.002) ** 2)
