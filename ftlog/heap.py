@@ -76,24 +76,12 @@ def session_bytes(paths: Iterable[str | Path]) -> int:
     URL: the store's size of its object or prefix, nothing read); 0 for what does not
     exist."""
     from ftlog.errors import FtlogError
-    from ftlog.storage.url import is_url
+    from ftlog.storage.remote import bytes_of
 
     sizes = [0]
     for x in paths:
-        if is_url(x):
-            from ftlog.storage.remote import size_of
-
-            with contextlib.suppress(FtlogError):  # (the command says what is wrong)
-                sizes.append(size_of(str(x)))
-            continue
-        p = Path(x)
-        try:
-            if p.is_dir():
-                sizes.append(sum(q.stat().st_size for q in p.rglob("*") if q.is_file()))
-            elif p.exists():
-                sizes.append(p.stat().st_size)
-        except OSError:
-            continue
+        with contextlib.suppress(OSError, FtlogError):  # (the command says what is wrong)
+            sizes.append(bytes_of(x))
     return max(sizes)
 
 

@@ -28,6 +28,7 @@ from ftlog.export.tables import (
 from ftlog.io.session import Paths, session_sources
 from ftlog.options import AnalyzeOptions
 from ftlog.parallel import threads
+from ftlog.storage.remote import bytes_of
 
 __all__ = [
     "BASE_BYTES",
@@ -103,21 +104,10 @@ def in_blocks(path: Paths, engine: EngineSettings) -> bool:
     if engine.block_s is not None:
         return True
     try:
-        size = sum(_bytes(p) for p in paths)
-    except FtlogError:
+        size = sum(bytes_of(p) for p in paths)
+    except (OSError, FtlogError):
         return False
     return BASE_BYTES + WHOLE_BYTES_PER_FILE_BYTE * size > engine.memory_limit
-
-
-def _bytes(p: str | Path) -> int:
-    """A recording's bytes: a file's, a folder's files', an object's or a prefix's objects'."""
-    if isinstance(p, str):
-        from ftlog.storage.remote import size_of
-
-        return size_of(p)
-    if p.is_file():
-        return p.stat().st_size
-    return sum(f.stat().st_size for f in p.rglob("*") if f.is_file())
 
 
 def analyze_to(

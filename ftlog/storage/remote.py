@@ -32,6 +32,7 @@ __all__ = [
     "RETRIES",
     "RangedFile",
     "RemoteObject",
+    "bytes_of",
     "download_tree",
     "exists",
     "identity",
@@ -309,6 +310,27 @@ def size_of(url: str) -> int:
         return sum(int(v.get("size") or 0) for v in found.values())
 
     return int(retrying(total, url))
+
+
+def bytes_of(where: str | Path) -> int:
+    """A recording's bytes, nothing of it read: a file's, a folder's files' (a ROS 2 bag),
+    an object's or a prefix's objects' (:func:`size_of`; a URL given as text).
+
+    Raises
+    ------
+    OSError
+        A local file that cannot be stat'ed.
+    ReaderError
+        A store that cannot say.
+    """
+    from ftlog.storage.url import is_url
+
+    if is_url(where):
+        return size_of(str(where))
+    p = Path(where)
+    if p.is_file():
+        return p.stat().st_size
+    return sum(f.stat().st_size for f in p.rglob("*") if f.is_file())
 
 
 def exists(url: str) -> bool:
