@@ -32,10 +32,10 @@ def put_file(local: Path, url: str) -> None:
         # a copy inside the store, then the temporary key deleted: what s3fs's move does,
         # and what gcsfs's falls back to where the store has no move (a flat GCS bucket)
         retrying(lambda: fs.copy(tmp, path), f"upload to {url}")
-        retrying(lambda: fs.rm_file(tmp), f"upload to {url}")  # (one object: no batch)
+        retrying(lambda: fs.rm(tmp), f"upload to {url}")
     except Exception as exc:
         with contextlib.suppress(Exception):
-            fs.rm_file(tmp)
+            fs.rm(tmp)
         raise ExportError(f"cannot write {redact(url)}: {redact(str(exc))}") from None
 
 
