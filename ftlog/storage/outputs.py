@@ -29,10 +29,7 @@ def put_file(local: Path, url: str) -> None:
     tmp = f"{head}/.{leaf}.{uuid.uuid4().hex[:12]}.tmp"
     try:
         retrying(lambda: fs.put_file(str(local), tmp), f"upload to {url}")
-        # a copy inside the store, then the temporary key deleted: what s3fs's move does,
-        # and what gcsfs's falls back to where the store has no move (a flat GCS bucket)
-        retrying(lambda: fs.copy(tmp, path), f"upload to {url}")
-        retrying(lambda: fs.rm(tmp), f"upload to {url}")
+        retrying(lambda: fs.mv(tmp, path), f"upload to {url}")
     except Exception as exc:
         with contextlib.suppress(Exception):
             fs.rm(tmp)
